@@ -1,0 +1,3 @@
+//! One module per subcommand group; each exposes a clap type and a `run` function.
+
+pub mod dti;

@@ -1,0 +1,45 @@
+//! # pennate (command-line program)
+//!
+//! The `pennate` binary: subcommands, project files, progress bars, plots, reports
+//! and the built-in demo. It owns user interaction only — parsing arguments,
+//! choosing defaults, printing progress and errors — and delegates every
+//! computation to the library crates (`pennate-mesh`, `-io`, `-dti`, `-fit`,
+//! `-mech`, `-calib`). Nothing here should be needed to use pennate as a library.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// From muscle imaging to a calibrated, fibre-informed finite element model.
+///
+/// Units everywhere: lengths in mm, stresses in MPa (N/mm²), forces in N,
+/// b-values in s/mm², diffusivities in mm²/s.
+#[derive(Parser)]
+#[command(name = "pennate", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Diffusion tensor imaging: fit tensors, extract fibres, track, evaluate.
+    #[command(subcommand)]
+    Dti(cmd::dti::DtiCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Dti(c) => cmd::dti::run(c),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
