@@ -1,1 +1,40 @@
-//! placeholder
+//! # pennate-mesh
+//!
+//! The finite element mesh and field model every other stage shares: interpolation
+//! bases (Lagrange 1–3, cubic Hermite, Hermite serendipity, mixed products),
+//! element field templates in the Zinc sense (basis functions mapped to nodal
+//! parameters with labels, versions and scale factors — so collapsed elements and
+//! sign flips are exact), nodes, fields, quadrature, evaluation of values and
+//! ξ-derivatives, Jacobians and volumes, faces, point location and closest-face
+//! projection, arc-length scale factors, and mesh generators (boxes, muscle
+//! bellies). It owns no file formats (that is `pennate-io`), no fitting and no
+//! mechanics; it must stay free of I/O and of anything above it in the pipeline.
+//!
+//! Lengths are in mm wherever a physical meaning is implied (generators, volumes).
+
+pub mod basis;
+pub mod error;
+pub mod faces;
+pub mod field;
+pub mod generate;
+pub mod geometry;
+pub mod hyperdual;
+pub mod labels;
+pub mod locate;
+pub mod mesh;
+pub mod poly;
+pub mod quadrature;
+pub mod scale;
+pub mod template;
+
+pub use basis::{Basis, Basis1D, BasisFactor, BasisValues};
+pub use error::MeshError;
+pub use faces::{FaceRef, external_faces};
+pub use field::{CoordinateSystem, ElementMap, Field, FieldEval, FieldKind, NodeFieldTemplate};
+pub use generate::{Belly, BellyProfile, BoxBasis, Generated, generate_box};
+pub use labels::ValueLabel;
+pub use locate::{ElementLocator, FaceProjector, Location, Projection};
+pub use mesh::{Element, Group, LowerMesh, Mesh};
+pub use quadrature::{Quadrature, gauss_legendre};
+pub use scale::{ScaleFactorMode, normalise_scale_factors};
+pub use template::{ElementFieldDef, ElementFieldTemplate, ScaleFactorSet, Term};

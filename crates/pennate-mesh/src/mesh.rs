@@ -1,0 +1,151 @@
+//! Mesh topology: nodes, elements (with their local node lists), lower-dimensional
+//! face/line meshes kept from files, and named groups.
+
+use std::collections::HashMap;
+
+use crate::error::MeshError;
+use crate::faces::FaceRef;
+
+/// One element of the top-dimensional mesh (or of a face/line mesh).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Element {
+    /// Identifier as written in EX files (unique within its mesh).
+    pub id: u32,
+    /// Local node list: indices into the mesh's node table. Repeated entries are
+    /// allowed (collapsed elements).
+    pub nodes: Vec<usize>,
+    /// Identifiers of the face elements of each local face (`Faces:` in EX files), in
+    /// the order ξ1=0, ξ1=1, ξ2=0, ξ2=1, ξ3=0, ξ3=1; 0 where no face element exists.
+    /// Empty when the mesh has no face mesh.
+    pub faces: Vec<u32>,
+}
+
+/// A face or line mesh read from a file (topology only; fields are inherited from
+/// the parent elements).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LowerMesh {
+    pub dimension: usize,
+    pub elements: Vec<Element>,
+}
+
+/// A named set of nodes, elements and faces (Zinc group, CMISS group).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Group {
+    pub name: String,
+    /// Node indices.
+    pub nodes: Vec<usize>,
+    /// Top-dimensional element indices.
+    pub elements: Vec<usize>,
+    /// Faces of top-dimensional elements.
+    pub faces: Vec<FaceRef>,
+    /// Face-mesh and line-mesh element identifiers, as read from an EX file (kept so
+    /// a read–write round trip preserves them).
+    pub lower_ids: Vec<(usize, Vec<u32>)>,
+}
+
+/// Nodes and elements of one region.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    dimension: usize,
+    node_ids: Vec<u32>,
+    node_lookup: HashMap<u32, usize>,
+    elements: Vec<Element>,
+    element_lookup: HashMap<u32, usize>,
+    /// Face (dimension − 1) and line (dimension − 2) meshes read from a file.
+    pub lower: Vec<LowerMesh>,
+    pub groups: Vec<Group>,
+}
+
+impl Mesh {
+    pub fn new(dimension: usize) -> Mesh {
+        assert!((1..=3).contains(&dimension));
+        Mesh {
+            dimension,
+            ..Default::default()
+        }
+    }
+
+    pub fn dimension(&self) -> usize {
+        self.dimension
+    }
+
+    /// Adds a node with the given identifier and returns its index.
+    pub fn add_node(&mut self, id: u32) -> Result<usize, MeshError> {
+        if self.node_lookup.contains_key(&id) {
+            return Err(MeshError::DuplicateNode(id));
+        }
+        let i = self.node_ids.len();
+        self.node_ids.push(id);
+        self.node_lookup.insert(id, i);
+        Ok(i)
+    }
+
+    /// Adds an element whose local nodes are given as node *indices*.
+    pub fn add_element(&mut self, id: u32, nodes: Vec<usize>) -> Result<usize, MeshError> {
+        if self.element_lookup.contains_key(&id) {
+            return Err(MeshError::DuplicateElement(id));
+        }
+        if let Some(&bad) = nodes.iter().find(|&&n| n >= self.node_ids.len()) {
+            return Err(MeshError::Invalid(format!(
+                "element {id}: node index {bad} out of range"
+            )));
+        }
+        let i = self.elements.len();
+        self.elements.push(Element {
+            id,
+            nodes,
+            faces: Vec::new(),
+        });
+        self.element_lookup.insert(id, i);
+        Ok(i)
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.node_ids.len()
+    }
+    pub fn element_count(&self) -> usize {
+        self.elements.len()
+    }
+    pub fn node_id(&self, index: usize) -> u32 {
+        self.node_ids[index]
+    }
+    pub fn node_ids(&self) -> &[u32] {
+        &self.node_ids
+    }
+    pub fn node_index(&self, id: u32) -> Option<usize> {
+        self.node_lookup.get(&id).copied()
+    }
+    pub fn element(&self, index: usize) -> &Element {
+        &self.elements[index]
+    }
+    pub fn element_mut(&mut self, index: usize) -> &mut Element {
+        &mut self.elements[index]
+    }
+    pub fn elements(&self) -> &[Element] {
+        &self.elements
+    }
+    pub fn element_index(&self, id: u32) -> Option<usize> {
+        self.element_lookup.get(&id).copied()
+    }
+
+    pub fn group(&self, name: &str) -> Option<&Group> {
+        self.groups.iter().find(|g| g.name == name)
+    }
+
+    /// Returns the group called `name`, creating an empty one if needed.
+    pub fn group_mut(&mut self, name: &str) -> &mut Group {
+        if let Some(i) = self.groups.iter().position(|g| g.name == name) {
+            &mut self.groups[i]
+        } else {
+            self.groups.push(Group {
+                name: name.to_string(),
+                ..Default::default()
+            });
+            self.groups.last_mut().unwrap()
+        }
+    }
+
+    pub fn group_names(&self) -> Vec<&str> {
+        self.groups.iter().map(|g| g.name.as_str()).collect()
+    }
+}

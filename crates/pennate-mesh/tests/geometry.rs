@@ -1,0 +1,117 @@
+//! Volumes, Jacobians, deformation gradients and convergence under refinement.
+
+use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box};
+use pennate_mesh::geometry::{deformation_gradient, jacobian, mesh_volume, nonpositive_jacobians};
+
+const ALL_BOX: [BoxBasis; 4] = [
+    BoxBasis::LinearLagrange,
+    BoxBasis::QuadraticLagrange,
+    BoxBasis::CubicLagrange,
+    BoxBasis::CubicHermite,
+];
+
+#[test]
+fn box_volume_is_exact_for_every_basis() {
+    for b in ALL_BOX {
+        let g = generate_box([10.0, 2.0, 3.5], [3, 2, 2], b);
+        let v = mesh_volume(&g.mesh, &g.coordinates, 2);
+        assert!((v - 70.0).abs() < 1e-11, "{b:?}: {v}");
+        // Jacobian is the element size on the diagonal
+        let j = jacobian(&g.coordinates, 0, &[0.3, 0.4, 0.5]).unwrap();
+        assert!((j[(0, 0)] - 10.0 / 3.0).abs() < 1e-12 && (j[(1, 1)] - 1.0).abs() < 1e-12);
+        assert!(j[(0, 1)].abs() < 1e-12);
+    }
+}
+
+#[test]
+fn deformation_gradient_of_an_affine_map_is_exact() {
+    let r = generate_box([1.0, 1.0, 1.0], [2, 1, 1], BoxBasis::CubicHermite);
+    let mut c = r.coordinates.clone();
+    let f = [[1.2, 0.1, 0.0], [0.0, 0.9, 0.3], [-0.2, 0.0, 1.1]];
+    // apply x = F X to every nodal parameter (values and derivatives are all linear)
+    for n in 0..r.mesh.node_count() {
+        let params = r.coordinates.node_parameters(n);
+        for (_, comp, label, version) in &params {
+            if *comp != 0 {
+                continue;
+            }
+            let x: Vec<f64> = (0..3)
+                .map(|k| r.coordinates.node_value(n, k, *label, *version).unwrap())
+                .collect();
+            for (i, fi) in f.iter().enumerate() {
+                let v = fi[0] * x[0] + fi[1] * x[1] + fi[2] * x[2];
+                c.set_node_value(n, i, *label, *version, v);
+            }
+        }
+    }
+    let fg = deformation_gradient(&r.coordinates, &c, 1, &[0.2, 0.7, 0.4]).unwrap();
+    for i in 0..3 {
+        for j in 0..3 {
+            assert!((fg[(i, j)] - f[i][j]).abs() < 1e-12);
+        }
+    }
+}
+
+fn observed_order(errors: &[(f64, f64)]) -> f64 {
+    // least-squares slope of log(error) against log(h)
+    let n = errors.len() as f64;
+    let (sx, sy, sxx, sxy) = errors.iter().fold((0.0, 0.0, 0.0, 0.0), |a, (h, e)| {
+        let (x, y) = (h.ln(), e.ln());
+        (a.0 + x, a.1 + y, a.2 + x * x, a.3 + x * y)
+    });
+    (n * sxy - sx * sy) / (n * sxx - sx * sx)
+}
+
+#[test]
+fn spindle_volume_converges_at_fourth_order() {
+    let mut errs = Vec::new();
+    for n in [2usize, 4, 8] {
+        let belly = Belly {
+            length: 60.0,
+            radii: [8.0, 5.0],
+            bow: 6.0,
+            elements: [2 * n, n, 2 * n],
+            profile: BellyProfile::Spindle { end_fraction: 0.3 },
+        };
+        let g = belly.generate();
+        assert!(nonpositive_jacobians(&g.mesh, &g.coordinates, 3).is_empty());
+        let v = mesh_volume(&g.mesh, &g.coordinates, 6);
+        let exact = belly.analytic_volume();
+        errs.push((1.0 / n as f64, (v - exact).abs() / exact));
+        eprintln!(
+            "spindle n={n}: volume {v:.6} exact {exact:.6} rel.err {:.3e}",
+            (v - exact).abs() / exact
+        );
+    }
+    let p = observed_order(&errs);
+    eprintln!("spindle observed order {p:.2}");
+    assert!(p > 3.5, "observed order {p}");
+    assert!(errs.last().unwrap().1 < 1e-4);
+}
+
+#[test]
+fn collapsed_spindle_and_ellipsoid_converge_to_analytic_volume() {
+    for profile in [
+        BellyProfile::Spindle { end_fraction: 0.0 },
+        BellyProfile::Ellipsoid,
+    ] {
+        let mut errs = Vec::new();
+        for n in [2usize, 4, 8] {
+            let belly = Belly {
+                length: 50.0,
+                radii: [8.0, 8.0],
+                bow: 0.0,
+                elements: [2 * n, n, 2 * n],
+                profile,
+            };
+            let g = belly.generate();
+            let v = mesh_volume(&g.mesh, &g.coordinates, 6);
+            let exact = belly.analytic_volume();
+            errs.push((1.0 / n as f64, (v - exact).abs() / exact));
+            eprintln!("{profile:?} n={n}: volume {v:.6} exact {exact:.6}");
+        }
+        let p = observed_order(&errs);
+        eprintln!("{profile:?} observed order {p:.2}");
+        assert!(p > 3.0, "{profile:?}: observed order {p}");
+    }
+}
