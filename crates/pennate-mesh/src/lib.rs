@@ -24,6 +24,7 @@ pub mod locate;
 pub mod mesh;
 pub mod poly;
 pub mod quadrature;
+pub mod region;
 pub mod scale;
 pub mod template;
 
@@ -36,5 +37,6 @@ pub use labels::ValueLabel;
 pub use locate::{ElementLocator, FaceProjector, Location, Projection};
 pub use mesh::{Element, Group, LowerMesh, Mesh};
 pub use quadrature::{Quadrature, gauss_legendre};
+pub use region::{PointField, PointSet, Region};
 pub use scale::{ScaleFactorMode, normalise_scale_factors};
 pub use template::{ElementFieldDef, ElementFieldTemplate, ScaleFactorSet, Term};
