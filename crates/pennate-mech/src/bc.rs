@@ -1,0 +1,204 @@
+//! Dirichlet conditions: which nodal parameters are prescribed, and to what.
+
+use std::collections::BTreeMap;
+
+use pennate_mesh::{FaceRef, Field, Mesh, ValueLabel};
+
+use crate::error::MechError;
+use crate::problem::{Constraint, Target};
+
+/// A prescribed nodal parameter: x_d = X_d + load · `displacement`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Prescribed {
+    pub dof: usize,
+    /// Displacement at full load (0 for derivative parameters and fixed values).
+    pub displacement: f64,
+}
+
+/// Global dofs of one component that shape a face: the parameters of the basis
+/// functions at basis nodes on the face that do not differentiate across it.
+/// Returns (dof, is a value parameter).
+pub fn face_dofs(
+    mesh: &Mesh,
+    geometry: &Field,
+    face: FaceRef,
+    component: usize,
+) -> Vec<(usize, bool)> {
+    let Some(def) = geometry.element_def(face.element) else {
+        return Vec::new();
+    };
+    let t = &def.templates[component];
+    let el = mesh.element(face.element);
+    let mut out = Vec::new();
+    for (f, bf) in t.basis.functions().iter().enumerate() {
+        let nxi = t.basis.node_xi(bf.node);
+        if (nxi[face.axis()] - face.side() as f64).abs() > 1e-12
+            || bf.label.has_direction(face.axis())
+        {
+            continue;
+        }
+        for term in &t.functions[f] {
+            let node = el.nodes[term.local_node];
+            if let Some(d) = geometry.dof(node, component, term.label, term.version) {
+                out.push((d, term.label == ValueLabel::Value));
+            }
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+/// Resolves constraints into prescribed dofs; conflicting prescriptions of the same
+/// parameter are an error naming the node.
+pub fn prescribed_dofs(
+    mesh: &Mesh,
+    geometry: &Field,
+    constraints: &[Constraint],
+) -> Result<Vec<Prescribed>, MechError> {
+    let mut map: BTreeMap<usize, f64> = BTreeMap::new();
+    let mut put = |dof: usize, u: f64, what: &str| -> Result<(), MechError> {
+        if let Some(old) = map.insert(dof, u)
+            && (old - u).abs() > 1e-12 * (1.0 + old.abs().max(u.abs()))
+        {
+            return Err(MechError::Setup(format!(
+                "conflicting boundary conditions on {what}: displacement {old} and {u}"
+            )));
+        }
+        Ok(())
+    };
+    for c in constraints {
+        for comp in 0..3 {
+            let Some(u) = c.displacement[comp] else {
+                continue;
+            };
+            match &c.target {
+                Target::Faces(faces) => {
+                    for f in faces {
+                        for (d, is_value) in face_dofs(mesh, geometry, *f, comp) {
+                            let what = format!(
+                                "a face of element {} (component {comp})",
+                                mesh.element(f.element).id
+                            );
+                            put(d, if is_value { u } else { 0.0 }, &what)?;
+                        }
+                    }
+                }
+                Target::Nodes(nodes) => {
+                    for &n in nodes {
+                        let d = geometry.dof(n, comp, ValueLabel::Value, 0).ok_or_else(|| {
+                            MechError::Setup(format!(
+                                "node {} has no coordinate value",
+                                mesh.node_id(n)
+                            ))
+                        })?;
+                        put(
+                            d,
+                            u,
+                            &format!("node {} (component {comp})", mesh.node_id(n)),
+                        )?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(map
+        .into_iter()
+        .map(|(dof, displacement)| Prescribed { dof, displacement })
+        .collect())
+}
+
+/// Rigid-body motions (3 translations, 3 rotations about the centroid) that the
+/// prescribed parameters do not restrain. An unrestrained motion makes the static
+/// problem singular; the returned names go into the error message.
+pub fn free_rigid_motions(
+    mesh: &Mesh,
+    geometry: &Field,
+    constrained: &[usize],
+) -> Vec<&'static str> {
+    const NAMES: [&str; 6] = [
+        "translation in x",
+        "translation in y",
+        "translation in z",
+        "rotation about x",
+        "rotation about y",
+        "rotation about z",
+    ];
+    let is_c: std::collections::HashSet<usize> = constrained.iter().copied().collect();
+    // centroid of node values
+    let mut centre = [0.0; 3];
+    let mut count = 0.0;
+    for n in 0..mesh.node_count() {
+        if let (Some(x), Some(y), Some(z)) = (
+            geometry.node_value(n, 0, ValueLabel::Value, 0),
+            geometry.node_value(n, 1, ValueLabel::Value, 0),
+            geometry.node_value(n, 2, ValueLabel::Value, 0),
+        ) {
+            centre[0] += x;
+            centre[1] += y;
+            centre[2] += z;
+            count += 1.0;
+        }
+    }
+    if count > 0.0 {
+        centre.iter_mut().for_each(|c| *c /= count);
+    }
+    // normal matrix of the six modes restricted to the constrained parameters
+    let mut m = [[0.0f64; 6]; 6];
+    for n in 0..mesh.node_count() {
+        for (dof, comp, label, version) in geometry.node_parameters(n) {
+            if !is_c.contains(&dof) {
+                continue;
+            }
+            let v: [f64; 3] = std::array::from_fn(|c| {
+                let raw = geometry.node_value(n, c, label, version).unwrap_or(0.0);
+                if label == ValueLabel::Value {
+                    raw - centre[c]
+                } else {
+                    raw
+                }
+            });
+            let mut row = [0.0; 6];
+            if label == ValueLabel::Value {
+                row[comp] = 1.0;
+            }
+            // (e_k × v)_comp
+            for k in 0..3 {
+                let mut e = [0.0; 3];
+                e[k] = 1.0;
+                let cr = [
+                    e[1] * v[2] - e[2] * v[1],
+                    e[2] * v[0] - e[0] * v[2],
+                    e[0] * v[1] - e[1] * v[0],
+                ];
+                row[3 + k] = cr[comp];
+            }
+            for a in 0..6 {
+                for b in 0..6 {
+                    m[a][b] += row[a] * row[b];
+                }
+            }
+        }
+    }
+    let mat = nalgebra::Matrix6::from_fn(|a, b| m[a][b]);
+    let eig = nalgebra::SymmetricEigen::new(mat);
+    let scale = eig
+        .eigenvalues
+        .iter()
+        .fold(0.0f64, |s, v| s.max(v.abs()))
+        .max(1e-300);
+    let mut free = Vec::new();
+    for k in 0..6 {
+        if eig.eigenvalues[k] <= 1e-10 * scale {
+            // name the pure motion that dominates this null vector
+            let v = eig.eigenvectors.column(k);
+            let (i, _) =
+                v.iter().enumerate().fold(
+                    (0, 0.0),
+                    |b, (i, x)| if x.abs() > b.1 { (i, x.abs()) } else { b },
+                );
+            free.push(NAMES[i]);
+        }
+    }
+    free
+}

@@ -1,0 +1,84 @@
+//! Fibre, sheet and sheet-normal directions in the reference configuration.
+
+use nalgebra::{Matrix3, Vector3};
+use pennate_mesh::Field;
+
+/// A user function from reference position to (fibre, sheet) directions.
+pub type FibreFunction = std::sync::Arc<dyn Fn([f64; 3]) -> ([f64; 3], [f64; 3]) + Send + Sync>;
+
+/// Where the local material axes come from.
+#[derive(Clone)]
+pub enum FibreSource {
+    /// One fibre and sheet direction everywhere (sheet orthogonalised against the
+    /// fibre; normal = fibre × sheet).
+    Uniform { fibre: [f64; 3], sheet: [f64; 3] },
+    /// A 3-component fibre *vector* field on the mesh (normalised where evaluated);
+    /// the sheet is the given direction orthogonalised against it.
+    VectorField { field: Box<Field>, sheet: [f64; 3] },
+    /// Three fibre angles (fibre, imbrication, sheet; radians) per the CMISS
+    /// convention, relative to the local frame of the element ξ directions (see
+    /// [`frame_from_angles`]).
+    AngleField { field: Box<Field> },
+    /// Any function of the reference position returning (fibre, sheet).
+    Function(FibreFunction),
+}
+
+impl std::fmt::Debug for FibreSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FibreSource::Uniform { fibre, sheet } => {
+                write!(f, "Uniform {{ fibre: {fibre:?}, sheet: {sheet:?} }}")
+            }
+            FibreSource::VectorField { field, .. } => write!(f, "VectorField({})", field.name),
+            FibreSource::AngleField { field } => write!(f, "AngleField({})", field.name),
+            FibreSource::Function(_) => write!(f, "Function"),
+        }
+    }
+}
+
+/// Orthonormal frame Q = [f s n] (columns) from a fibre and a sheet hint: the sheet
+/// is made orthogonal to the fibre (Gram–Schmidt) and n = f × s. If the hint is
+/// parallel to the fibre, a perpendicular axis is chosen.
+pub fn orthonormal_frame(fibre: [f64; 3], sheet: [f64; 3]) -> Option<Matrix3<f64>> {
+    let f = Vector3::from(fibre);
+    let nf = f.norm();
+    if !(nf > 0.0) || !nf.is_finite() {
+        return None;
+    }
+    let f = f / nf;
+    let mut s = Vector3::from(sheet);
+    s -= f * f.dot(&s);
+    if s.norm() < 1e-8 {
+        // any axis not parallel to f
+        let a = if f.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        s = a - f * f.dot(&a);
+    }
+    let s = s.normalize();
+    let n = f.cross(&s);
+    Some(Matrix3::from_columns(&[f, s, n]))
+}
+
+/// The CMISS fibre-angle frame: starting from the local frame (g1 along ∂X/∂ξ1,
+/// g2 in the ξ1–ξ2 plane orthogonal to g1, g3 = g1 × g2), rotate by the fibre angle
+/// α about g3, then the imbrication angle β about the new sheet axis, then the
+/// sheet angle γ about the new fibre axis.
+pub fn frame_from_angles(dx_dxi: &Matrix3<f64>, angles: [f64; 3]) -> Option<Matrix3<f64>> {
+    let base = orthonormal_frame(
+        [dx_dxi[(0, 0)], dx_dxi[(1, 0)], dx_dxi[(2, 0)]],
+        [dx_dxi[(0, 1)], dx_dxi[(1, 1)], dx_dxi[(2, 1)]],
+    )?;
+    let rot = |axis: usize, t: f64| -> Matrix3<f64> {
+        let (s, c) = t.sin_cos();
+        match axis {
+            0 => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c),
+            1 => Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+            _ => Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+        }
+    };
+    // intrinsic rotations: about local 3 (fibre angle), new 2 (imbrication), new 1 (sheet)
+    Some(base * rot(2, angles[0]) * rot(1, -angles[1]) * rot(0, angles[2]))
+}

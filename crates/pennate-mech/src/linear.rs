@@ -1,0 +1,405 @@
+//! Linear solves of the Newton systems.
+//!
+//! The tangent of the mixed u–p problem is a saddle-point matrix, symmetric except
+//! for the load stiffness of follower pressures. Two strategies, measured on Land
+//! et al.'s beam (Q2/Q1, 20 465 unknowns, 3.6 M nonzeros, 2 cores):
+//!
+//! - faer's sparse LU with partial pivoting (its COLAMD ordering works on the
+//!   AᵀA structure): robust, but 2.9 s per factorisation there;
+//! - faer's supernodal LDLᵀ of the symmetric part, AMD-ordered, with dynamic
+//!   regularisation of the pivots by their expected sign (+ for displacements,
+//!   − for pressures — the matrix is quasi-definite while the displacement block is
+//!   positive definite): 0.34 s per factorisation. Its inexactness (the skew load
+//!   stiffness, regularised pivots) is removed by right-preconditioned GMRES with
+//!   the true matrix, to 1e-12 relative residual.
+//!
+//! The default is LDLᵀ + GMRES, falling back to LU for the rest of the solve if
+//! GMRES stalls (an indefinite displacement block, e.g. near buckling). faer's
+//! sparse LBLᵀ was also tried: it returns NaN on the zero pressure block unless
+//! that block is perturbed (measured by the project earlier).
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::prelude::Solve;
+use faer::sparse::linalg::cholesky::{
+    LdltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, Par, Side};
+
+use crate::error::MechError;
+
+/// Which factorisation the solver uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LinearStrategy {
+    /// LDLᵀ of the symmetric part + GMRES, LU fallback.
+    LdltGmres,
+    /// Sparse LU only.
+    Lu,
+}
+
+/// Statistics of the last solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LinearStats {
+    pub gmres_iterations: usize,
+    pub relative_residual: f64,
+    pub used_lu: bool,
+}
+
+pub struct LinearSolver {
+    pub strategy: LinearStrategy,
+    pattern: SymbolicSparseColMat<usize>,
+    /// Expected pivot signs (+1 displacement, −1 pressure).
+    signs: Vec<i8>,
+    upper: Option<UpperPart>,
+    lu_symbolic: Option<SymbolicLu<usize>>,
+    pub last: LinearStats,
+}
+
+struct UpperPart {
+    /// Whether `l_values` holds a factorisation that may precondition the next solve.
+    factored: bool,
+    pattern: SymbolicSparseColMat<usize>,
+    /// For each upper entry, positions of (i, j) and (j, i) in the full values.
+    pairs: Vec<(usize, usize)>,
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    mem: MemBuffer,
+}
+
+fn par() -> Par {
+    faer::get_global_parallelism()
+}
+
+impl LinearSolver {
+    pub fn new(
+        pattern: SymbolicSparseColMat<usize>,
+        is_pressure: Vec<bool>,
+        strategy: LinearStrategy,
+    ) -> LinearSolver {
+        LinearSolver {
+            strategy,
+            pattern,
+            signs: is_pressure
+                .iter()
+                .map(|&p| if p { -1 } else { 1 })
+                .collect(),
+            upper: None,
+            lu_symbolic: None,
+            last: LinearStats::default(),
+        }
+    }
+
+    fn build_upper(&self) -> Result<UpperPart, MechError> {
+        let n = self.pattern.nrows();
+        let cp = self.pattern.col_ptr();
+        let ri = self.pattern.row_idx();
+        let mut ncp = Vec::with_capacity(n + 1);
+        ncp.push(0usize);
+        let mut nri = Vec::new();
+        let mut pairs = Vec::new();
+        for c in 0..n {
+            for k in cp[c]..cp[c + 1] {
+                let r = ri[k];
+                if r <= c {
+                    let kt = cp[r]
+                        + ri[cp[r]..cp[r + 1]].binary_search(&c).map_err(|_| {
+                            MechError::Linear(
+                                "tangent pattern is not structurally symmetric".into(),
+                            )
+                        })?;
+                    nri.push(r);
+                    pairs.push((k, kt));
+                }
+            }
+            ncp.push(nri.len());
+        }
+        let pattern = SymbolicSparseColMat::new_checked(n, n, ncp, None, nri);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Upper,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| MechError::Linear(format!("symbolic LDLᵀ failed: {e:?}")))?;
+        let l_values = vec![0.0; symbolic.len_val()];
+        let mem = MemBuffer::new(
+            symbolic
+                .factorize_numeric_ldlt_scratch::<f64>(par(), Default::default())
+                .or(symbolic.solve_in_place_scratch::<f64>(1, par())),
+        );
+        Ok(UpperPart {
+            factored: false,
+            pattern,
+            pairs,
+            symbolic,
+            l_values,
+            mem,
+        })
+    }
+
+    /// Solves A x = b for the matrix with the solver's pattern and `values`.
+    pub fn solve(&mut self, values: &[f64], b: &[f64]) -> Result<Vec<f64>, MechError> {
+        if self.strategy == LinearStrategy::LdltGmres
+            && let Some(x) = self.solve_ldlt_gmres(values, b)?
+        {
+            return Ok(x);
+        }
+        let x = self.solve_lu(values, b)?;
+        self.last = LinearStats {
+            gmres_iterations: 0,
+            relative_residual: relative_residual(&self.pattern, values, &x, b),
+            used_lu: true,
+        };
+        Ok(x)
+    }
+
+    fn solve_lu(&mut self, values: &[f64], b: &[f64]) -> Result<Vec<f64>, MechError> {
+        let mat = SparseColMatRef::new(self.pattern.as_ref(), values);
+        if self.lu_symbolic.is_none() {
+            self.lu_symbolic = Some(
+                SymbolicLu::try_new(self.pattern.as_ref())
+                    .map_err(|e| MechError::Linear(format!("symbolic LU failed: {e:?}")))?,
+            );
+        }
+        let lu = Lu::try_new_with_symbolic(self.lu_symbolic.clone().unwrap(), mat).map_err(|e| {
+            MechError::Linear(format!(
+                "LU factorisation failed (singular system — check that the boundary conditions remove rigid motions): {e:?}"
+            ))
+        })?;
+        let rhs = faer::col::Col::<f64>::from_fn(b.len(), |i| b[i]);
+        let sol = lu.solve(&rhs);
+        let x: Vec<f64> = (0..b.len()).map(|i| sol[i]).collect();
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(MechError::Linear(
+                "the linear solve returned non-finite values (singular tangent: check the boundary conditions)".into(),
+            ));
+        }
+        Ok(x)
+    }
+
+    /// `None` when GMRES does not reach the tolerance (caller falls back to LU).
+    ///
+    /// The previous factorisation is tried first as the preconditioner (the
+    /// tangent changes little between Newton iterations and GMRES makes up the
+    /// difference); it is refactorised when GMRES needs more than
+    /// `REUSE_ITERATIONS` iterations or stalls.
+    fn solve_ldlt_gmres(
+        &mut self,
+        values: &[f64],
+        b: &[f64],
+    ) -> Result<Option<Vec<f64>>, MechError> {
+        const REUSE_ITERATIONS: usize = 12;
+        if self.upper.is_none() {
+            self.upper = Some(self.build_upper()?);
+        }
+        let profile = std::env::var_os("PENNATE_PROFILE").is_some();
+        let pattern = &self.pattern;
+        let apply = |v: &[f64]| matvec(pattern, values, v);
+        let n = b.len();
+        let up = self.upper.as_mut().unwrap();
+        if up.factored {
+            let ldlt = LdltRef::new(&up.symbolic, &up.l_values);
+            let mut precond = |v: &[f64]| -> Vec<f64> {
+                let mut m = faer::Mat::<f64>::from_fn(n, 1, |i, _| v[i]);
+                ldlt.solve_in_place_with_conj(
+                    Conj::No,
+                    m.as_mut(),
+                    par(),
+                    MemStack::new(&mut up.mem),
+                );
+                (0..n).map(|i| m[(i, 0)]).collect()
+            };
+            let (x, its, rel) = gmres(&apply, &mut precond, b, 1e-12, REUSE_ITERATIONS, 1);
+            if profile {
+                eprintln!("  gmres (reused factor): {its} iterations, relative residual {rel:.3e}");
+            }
+            if rel <= 1e-9 && x.iter().all(|v| v.is_finite()) {
+                self.last = LinearStats {
+                    gmres_iterations: its,
+                    relative_residual: rel,
+                    used_lu: false,
+                };
+                return Ok(Some(x));
+            }
+        }
+        let uv: Vec<f64> = up
+            .pairs
+            .iter()
+            .map(|&(k, kt)| 0.5 * (values[k] + values[kt]))
+            .collect();
+        // regularise pivots that come out too small or of the wrong sign
+        let scale = uv.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let reg = LdltRegularization {
+            dynamic_regularization_signs: Some(&self.signs),
+            dynamic_regularization_delta: 1e-10 * scale.max(1e-300),
+            dynamic_regularization_epsilon: 1e-14 * scale.max(1e-300),
+        };
+        up.factored = false;
+        let factor = up.symbolic.factorize_numeric_ldlt(
+            &mut up.l_values,
+            SparseColMatRef::new(up.pattern.as_ref(), &uv),
+            Side::Upper,
+            reg,
+            par(),
+            MemStack::new(&mut up.mem),
+            Default::default(),
+        );
+        if let Err(e) = factor {
+            if profile {
+                eprintln!("  ldlt failed: {e:?}");
+            }
+            return Ok(None);
+        }
+        up.factored = true;
+        let ldlt = LdltRef::new(&up.symbolic, &up.l_values);
+        let mut precond = |v: &[f64]| -> Vec<f64> {
+            let mut m = faer::Mat::<f64>::from_fn(n, 1, |i, _| v[i]);
+            ldlt.solve_in_place_with_conj(Conj::No, m.as_mut(), par(), MemStack::new(&mut up.mem));
+            (0..n).map(|i| m[(i, 0)]).collect()
+        };
+        let (x, its, rel) = gmres(&apply, &mut precond, b, 1e-12, 60, 4);
+        if profile {
+            eprintln!("  gmres: {its} iterations, relative residual {rel:.3e}");
+        }
+        self.last = LinearStats {
+            gmres_iterations: its,
+            relative_residual: rel,
+            used_lu: false,
+        };
+        // the direct LU reaches ~1e-10 on these badly scaled saddle systems too
+        if rel <= 1e-9 && x.iter().all(|v| v.is_finite()) {
+            Ok(Some(x))
+        } else {
+            up.factored = false;
+            Ok(None)
+        }
+    }
+}
+
+fn matvec(pattern: &SymbolicSparseColMat<usize>, values: &[f64], x: &[f64]) -> Vec<f64> {
+    let n = pattern.nrows();
+    let cp = pattern.col_ptr();
+    let ri = pattern.row_idx();
+    let mut y = vec![0.0; n];
+    for c in 0..n {
+        let xc = x[c];
+        if xc == 0.0 {
+            continue;
+        }
+        for k in cp[c]..cp[c + 1] {
+            y[ri[k]] += values[k] * xc;
+        }
+    }
+    y
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|a| a * a).sum::<f64>().sqrt()
+}
+
+fn relative_residual(
+    pattern: &SymbolicSparseColMat<usize>,
+    values: &[f64],
+    x: &[f64],
+    b: &[f64],
+) -> f64 {
+    let ax = matvec(pattern, values, x);
+    let r: Vec<f64> = b.iter().zip(&ax).map(|(a, c)| a - c).collect();
+    norm(&r) / norm(b).max(1e-300)
+}
+
+/// Right-preconditioned restarted GMRES (Saad & Schultz 1986) with modified
+/// Gram–Schmidt and Givens rotations. Returns (x, iterations, relative residual).
+/// Written by hand: a few dozen lines, and no well-kept Rust crate offers GMRES on
+/// faer's sparse matrices with a user preconditioner.
+pub fn gmres(
+    apply: &dyn Fn(&[f64]) -> Vec<f64>,
+    precond: &mut dyn FnMut(&[f64]) -> Vec<f64>,
+    b: &[f64],
+    tol: f64,
+    restart: usize,
+    max_restarts: usize,
+) -> (Vec<f64>, usize, f64) {
+    let n = b.len();
+    let bn = norm(b).max(1e-300);
+    let mut x = vec![0.0; n];
+    let mut total = 0usize;
+    let mut rel;
+    for _ in 0..max_restarts {
+        let ax = apply(&x);
+        let r: Vec<f64> = b.iter().zip(&ax).map(|(a, c)| a - c).collect();
+        let beta = norm(&r);
+        rel = beta / bn;
+        if rel <= tol {
+            return (x, total, rel);
+        }
+        let mut v: Vec<Vec<f64>> = vec![r.iter().map(|a| a / beta).collect()];
+        let mut z: Vec<Vec<f64>> = Vec::new();
+        let mut h = vec![vec![0.0; restart]; restart + 1];
+        let mut cs = vec![0.0; restart];
+        let mut sn = vec![0.0; restart];
+        let mut g = vec![0.0; restart + 1];
+        g[0] = beta;
+        let mut k_used = 0;
+        for k in 0..restart {
+            let zk = precond(&v[k]);
+            let mut w = apply(&zk);
+            z.push(zk);
+            for i in 0..=k {
+                let hik: f64 = w.iter().zip(&v[i]).map(|(a, b)| a * b).sum();
+                h[i][k] = hik;
+                for (wj, vj) in w.iter_mut().zip(&v[i]) {
+                    *wj -= hik * vj;
+                }
+            }
+            let hn = norm(&w);
+            h[k + 1][k] = hn;
+            for i in 0..k {
+                let t = cs[i] * h[i][k] + sn[i] * h[i + 1][k];
+                h[i + 1][k] = -sn[i] * h[i][k] + cs[i] * h[i + 1][k];
+                h[i][k] = t;
+            }
+            let d = (h[k][k] * h[k][k] + h[k + 1][k] * h[k + 1][k]).sqrt();
+            if d == 0.0 {
+                k_used = k;
+                break;
+            }
+            cs[k] = h[k][k] / d;
+            sn[k] = h[k + 1][k] / d;
+            h[k][k] = d;
+            h[k + 1][k] = 0.0;
+            g[k + 1] = -sn[k] * g[k];
+            g[k] *= cs[k];
+            total += 1;
+            k_used = k + 1;
+            rel = g[k + 1].abs() / bn;
+            if rel <= tol || hn == 0.0 {
+                break;
+            }
+            v.push(w.iter().map(|a| a / hn).collect());
+        }
+        // back substitution for y, then x += Z y
+        let m = k_used;
+        let mut y = vec![0.0; m];
+        for i in (0..m).rev() {
+            let mut s = g[i];
+            for j in (i + 1)..m {
+                s -= h[i][j] * y[j];
+            }
+            y[i] = s / h[i][i];
+        }
+        for (j, yj) in y.iter().enumerate() {
+            for (xi, zi) in x.iter_mut().zip(&z[j]) {
+                *xi += yj * zi;
+            }
+        }
+        // the recurrence's residual estimate can drift from the true residual
+        // when the preconditioner is inexact: the next cycle starts from the
+        // true residual and stops at once if it is small enough
+    }
+    let ax = apply(&x);
+    let r: Vec<f64> = b.iter().zip(&ax).map(|(a, c)| a - c).collect();
+    (x, total, norm(&r) / bn)
+}

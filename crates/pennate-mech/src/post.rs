@@ -1,0 +1,331 @@
+//! Post-processing: deformed geometry, displacement and pressure fields, strains,
+//! principal strains and directions, Cauchy stress, point and reaction probes.
+
+use nalgebra::{Matrix3, SymmetricEigen};
+use pennate_mesh::{ElementLocator, FaceRef, Field, FieldKind};
+
+use crate::bc::face_dofs;
+use crate::element::{Constitutive, point_response};
+use crate::error::MechError;
+use crate::solver::{Solution, Solver};
+use crate::space::{corner_trilinear_field, dof_basis};
+
+/// Strain and stress at one material point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointTensors {
+    /// Deformation gradient in global axes.
+    pub f: Matrix3<f64>,
+    pub j: f64,
+    /// Green–Lagrange strain in global axes.
+    pub green: Matrix3<f64>,
+    /// Green–Lagrange strain in fibre axes (fibre, sheet, normal).
+    pub green_fibre: Matrix3<f64>,
+    /// Principal Green strains, descending, and their directions (columns, reference
+    /// configuration).
+    pub principal: [f64; 3],
+    pub principal_directions: Matrix3<f64>,
+    /// Cauchy stress σ = J⁻¹ F S Fᵀ (MPa), global axes.
+    pub cauchy: Matrix3<f64>,
+    /// Hydrostatic pressure unknown (MPa).
+    pub pressure: f64,
+}
+
+impl Solver {
+    /// The current geometry as a field (same interpolation as the reference).
+    pub fn deformed_field(&self, sol: &Solution) -> Field {
+        let mut f = self.reference.clone();
+        f.values_mut().copy_from_slice(&sol.x);
+        f
+    }
+
+    /// Displacement u = x − X as a field named `displacement`.
+    pub fn displacement_field(&self, sol: &Solution) -> Field {
+        let mut f = self.reference.clone();
+        f.name = "displacement".into();
+        f.kind = FieldKind::General;
+        for (v, (x, x0)) in f
+            .values_mut()
+            .iter_mut()
+            .zip(sol.x.iter().zip(self.reference.values()))
+        {
+            *v = x - x0;
+        }
+        f
+    }
+
+    /// The pressure field (trilinear case), with the solution's values.
+    pub fn pressure_field(&self, sol: &Solution) -> Option<Field> {
+        let mut f = self.spaces.pressure_field.clone()?;
+        f.values_mut().copy_from_slice(&sol.p);
+        Some(f)
+    }
+
+    /// Deformed position of the material point at reference position `point` (mm);
+    /// `None` if the point is outside the reference mesh.
+    pub fn deformed_position(&self, sol: &Solution, point: [f64; 3]) -> Option<[f64; 3]> {
+        let loc = ElementLocator::new(&self.mesh, &self.reference).locate(point)?;
+        let cur = self.deformed_field(sol);
+        let v = cur.evaluate(loc.element, &loc.xi, 0)?.value;
+        Some([v[0], v[1], v[2]])
+    }
+
+    /// Total reaction force (N) on faces: the internal force summed over the value
+    /// parameters that shape them.
+    pub fn reaction(&self, sol: &Solution, faces: &[FaceRef]) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for (c, o) in out.iter_mut().enumerate() {
+            let mut dofs: Vec<usize> = faces
+                .iter()
+                .flat_map(|f| face_dofs(&self.mesh, &self.reference, *f, c))
+                .filter(|(_, v)| *v)
+                .map(|(d, _)| d)
+                .collect();
+            dofs.sort_unstable();
+            dofs.dedup();
+            *o = dofs.iter().map(|&d| sol.internal_force[d]).sum();
+        }
+        out
+    }
+
+    /// Deformed volume (mm³) by quadrature of det F.
+    pub fn deformed_volume(&self, sol: &Solution) -> f64 {
+        let mut v = 0.0;
+        for el in &self.spaces.elements {
+            for gp in &el.gauss {
+                let mut f = Matrix3::<f64>::zeros();
+                for c in 0..3 {
+                    for (j, d) in el.u_dofs[c].iter().enumerate() {
+                        for a in 0..3 {
+                            f[(c, a)] += sol.x[*d] * gp.dndx[j][a];
+                        }
+                    }
+                }
+                v += gp.weight * f.determinant();
+            }
+        }
+        v
+    }
+
+    /// Strains and stresses at (element, ξ).
+    pub fn tensors_at(
+        &self,
+        sol: &Solution,
+        element: usize,
+        xi: &[f64; 3],
+        load: f64,
+    ) -> Result<PointTensors, MechError> {
+        let el = &self.spaces.elements[element];
+        let (n, dn) = dof_basis(&self.reference, element, 0, xi);
+        let _ = n;
+        let params: Vec<Vec<f64>> = (0..3)
+            .map(|c| {
+                el.u_dofs[c]
+                    .iter()
+                    .map(|&d| self.reference.values()[d])
+                    .collect()
+            })
+            .collect();
+        let mut j0 = Matrix3::zeros();
+        for (k, d) in dn.iter().enumerate() {
+            for c in 0..3 {
+                for a in 0..3 {
+                    j0[(c, a)] += params[c][k] * d[a];
+                }
+            }
+        }
+        let inv = j0.try_inverse().ok_or_else(|| {
+            MechError::Setup(format!(
+                "element {}: singular reference Jacobian",
+                self.mesh.element(element).id
+            ))
+        })?;
+        // fibre frame at this point: nearest Gauss point's frame
+        let gp = el
+            .gauss
+            .iter()
+            .min_by(|a, b| {
+                let d = |g: &crate::space::GaussPoint| {
+                    (0..3).map(|i| (g.xi[i] - xi[i]).powi(2)).sum::<f64>()
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        let q = gp.frame;
+        let dndx: Vec<[f64; 3]> = dn
+            .iter()
+            .map(|d| {
+                let g =
+                    q.transpose() * (inv.transpose() * nalgebra::Vector3::new(d[0], d[1], d[2]));
+                [g.x, g.y, g.z]
+            })
+            .collect();
+        let x: [Vec<f64>; 3] =
+            std::array::from_fn(|c| el.u_dofs[c].iter().map(|&d| sol.x[d]).collect());
+        let p = match &self.spaces.pressure_field {
+            Some(pf) => {
+                let (psi, _) = dof_basis(pf, element, 0, xi);
+                el.p_dofs.iter().zip(&psi).map(|(&d, s)| sol.p[d] * s).sum()
+            }
+            None => el.p_dofs.iter().map(|&d| sol.p[d]).sum(),
+        };
+        let act = self.active.as_ref().map(|a| (a, a.activation(load)));
+        let law = Constitutive {
+            material: &self.material,
+            active: act,
+            penalty: match self.spaces.incompressibility {
+                crate::problem::Incompressibility::Penalty { bulk_modulus } => Some(bulk_modulus),
+                _ => None,
+            },
+        };
+        let (st, _, _) = point_response(&dndx, &x, p, &law, false)
+            .map_err(|f| MechError::Setup(f.to_string()))?;
+        let ff = Matrix3::from_fn(|i, a| st.f[i][a]); // spatial × fibre-frame
+        let f_global = ff * q.transpose();
+        let e_f = Matrix3::new(
+            st.e[0], st.e[3], st.e[4], st.e[3], st.e[1], st.e[5], st.e[4], st.e[5], st.e[2],
+        );
+        let green = q * e_f * q.transpose();
+        let s_f = Matrix3::new(
+            st.s[0], st.s[3], st.s[4], st.s[3], st.s[1], st.s[5], st.s[4], st.s[5], st.s[2],
+        );
+        let cauchy = ff * s_f * ff.transpose() / st.j;
+        let eig = SymmetricEigen::new(green);
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|a, b| eig.eigenvalues[*b].total_cmp(&eig.eigenvalues[*a]));
+        let principal = [
+            eig.eigenvalues[idx[0]],
+            eig.eigenvalues[idx[1]],
+            eig.eigenvalues[idx[2]],
+        ];
+        let principal_directions = Matrix3::from_columns(&[
+            eig.eigenvectors.column(idx[0]).into_owned(),
+            eig.eigenvectors.column(idx[1]).into_owned(),
+            eig.eigenvectors.column(idx[2]).into_owned(),
+        ]);
+        Ok(PointTensors {
+            f: f_global,
+            j: st.j,
+            green,
+            green_fibre: e_f,
+            principal,
+            principal_directions,
+            cauchy,
+            pressure: p,
+        })
+    }
+
+    /// Nodal fields for output, averaged over the elements sharing each corner node
+    /// (continuous trilinear fields on the corner nodes): `J`, `green_strain` (6:
+    /// 11 22 33 12 13 23, global), `fibre_strain` (6, fibre axes), `principal_strain`
+    /// (3, descending), `principal_direction_1..3` (3 each), `cauchy_stress` (6, MPa).
+    pub fn nodal_result_fields(&self, sol: &Solution) -> Result<Vec<Field>, MechError> {
+        let sym = ["11", "22", "33", "12", "13", "23"];
+        let specs: Vec<(&str, Vec<String>)> = vec![
+            ("J", vec!["J".into()]),
+            (
+                "green_strain",
+                sym.iter().map(|s| format!("E{s}")).collect(),
+            ),
+            (
+                "fibre_strain",
+                sym.iter().map(|s| format!("E{s}")).collect(),
+            ),
+            (
+                "principal_strain",
+                vec!["E1".into(), "E2".into(), "E3".into()],
+            ),
+            (
+                "principal_direction_1",
+                vec!["x".into(), "y".into(), "z".into()],
+            ),
+            (
+                "principal_direction_2",
+                vec!["x".into(), "y".into(), "z".into()],
+            ),
+            (
+                "principal_direction_3",
+                vec!["x".into(), "y".into(), "z".into()],
+            ),
+            (
+                "cauchy_stress",
+                sym.iter().map(|s| format!("s{s}")).collect(),
+            ),
+        ];
+        let mut fields = Vec::new();
+        for (name, comps) in &specs {
+            let c: Vec<&str> = comps.iter().map(|s| s.as_str()).collect();
+            fields.push(corner_trilinear_field(
+                &self.mesh,
+                &self.reference,
+                name,
+                &c,
+            )?);
+        }
+        let mut sums: Vec<Vec<f64>> = fields.iter().map(|f| vec![0.0; f.dof_count()]).collect();
+        let mut counts: Vec<Vec<f64>> = fields.iter().map(|f| vec![0.0; f.dof_count()]).collect();
+        let v6 = |m: &Matrix3<f64>| {
+            [
+                m[(0, 0)],
+                m[(1, 1)],
+                m[(2, 2)],
+                m[(0, 1)],
+                m[(0, 2)],
+                m[(1, 2)],
+            ]
+        };
+        for e in 0..self.mesh.element_count() {
+            for corner in 0..8usize {
+                let xi = [
+                    (corner & 1) as f64,
+                    ((corner >> 1) & 1) as f64,
+                    ((corner >> 2) & 1) as f64,
+                ];
+                // evaluate just inside the corner so collapsed corners stay admissible
+                let xi_in = xi.map(|v| v.clamp(1e-6, 1.0 - 1e-6));
+                let Ok(t) = self.tensors_at(sol, e, &xi_in, 1.0) else {
+                    continue;
+                };
+                let dir = |k: usize| {
+                    (0..3)
+                        .map(|r| t.principal_directions[(r, k)])
+                        .collect::<Vec<f64>>()
+                };
+                let values: Vec<Vec<f64>> = vec![
+                    vec![t.j],
+                    v6(&t.green).to_vec(),
+                    v6(&t.green_fibre).to_vec(),
+                    t.principal.to_vec(),
+                    dir(0),
+                    dir(1),
+                    dir(2),
+                    v6(&t.cauchy).to_vec(),
+                ];
+                // corner c is function c of the trilinear basis (ξ1 fastest)
+                for (fi, vals) in values.iter().enumerate() {
+                    for (c, v) in vals.iter().enumerate() {
+                        let m = fields[fi].element_map(e, c).unwrap();
+                        let Some(en) = m.entries.iter().find(|en| en.function as usize == corner)
+                        else {
+                            continue;
+                        };
+                        let d = m.dofs[en.local_dof as usize];
+                        if v.is_finite() {
+                            sums[fi][d] += v;
+                            counts[fi][d] += 1.0;
+                        }
+                    }
+                }
+            }
+        }
+        for (fi, f) in fields.iter_mut().enumerate() {
+            for (d, v) in f.values_mut().iter_mut().enumerate() {
+                *v = if counts[fi][d] > 0.0 {
+                    sums[fi][d] / counts[fi][d]
+                } else {
+                    0.0
+                };
+            }
+        }
+        Ok(fields)
+    }
+}

@@ -1,0 +1,79 @@
+//! What to solve: mesh, reference geometry, law, fibres, activation, boundary
+//! conditions and loads. Plain data; [`crate::solver::Solver`] turns it into
+//! function spaces and forms.
+
+use pennate_mesh::{FaceRef, Field, Mesh};
+
+use crate::active::ActiveTension;
+use crate::fibres::FibreSource;
+use crate::law::Material;
+
+/// How incompressibility is imposed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Incompressibility {
+    /// Mixed u–p with a continuous trilinear pressure on the element corner nodes
+    /// (Q2/Q1 Taylor–Hood for triquadratic elements; tricubic Hermite with
+    /// trilinear pressure as CMISS did). The default.
+    TrilinearPressure,
+    /// Mixed u–p with one pressure per element (for trilinear Q1/P0 elements).
+    ElementPressure,
+    /// Nearly incompressible penalty `κ/2 (J − 1)²` (κ in MPa), displacement only —
+    /// a checked alternative that locks; never the default.
+    Penalty { bulk_modulus: f64 },
+}
+
+/// Where a boundary condition or load acts.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Target {
+    /// Element faces: every nodal parameter that shapes the face is constrained
+    /// (values and in-face derivatives), so the face moves rigidly with the
+    /// prescription; derivatives across the face stay free.
+    Faces(Vec<FaceRef>),
+    /// Nodes (indices): their value parameters.
+    Nodes(Vec<usize>),
+}
+
+/// A Dirichlet condition: per component (x, y, z), `Some(u)` prescribes the
+/// displacement u (mm; 0 = fixed) at the end of the load ramp, `None` leaves it free.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Constraint {
+    pub target: Target,
+    pub displacement: [Option<f64>; 3],
+}
+
+/// External loads, all scaled by the load parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Load {
+    /// Follower pressure (MPa) on faces, acting against the current outward
+    /// normal (positive pushes into the body).
+    Pressure { faces: Vec<FaceRef>, pressure: f64 },
+    /// A total force (N) spread over faces as a uniform dead traction per
+    /// reference area (a tendon force).
+    FaceForce {
+        faces: Vec<FaceRef>,
+        force: [f64; 3],
+    },
+    /// A dead body force per reference volume (N/mm³).
+    BodyForce([f64; 3]),
+}
+
+/// A complete static problem.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    pub mesh: Mesh,
+    /// Reference coordinates (mm); the displacement uses the same interpolation.
+    pub reference: Field,
+    pub material: Material,
+    pub fibres: FibreSource,
+    pub active: Option<ActiveTension>,
+    pub incompressibility: Incompressibility,
+    pub constraints: Vec<Constraint>,
+    pub loads: Vec<Load>,
+    /// Gauss points per direction (default: 2 for trilinear, 3 for quadratic,
+    /// 4 for cubic elements).
+    pub quadrature: Option<usize>,
+    /// Fixes the first pressure unknown to this value (MPa). Needed when every
+    /// boundary point has a prescribed displacement: the pressure of an enclosed
+    /// incompressible body is then determined only up to a constant.
+    pub pressure_datum: Option<f64>,
+}

@@ -1,0 +1,327 @@
+//! Function spaces: the displacement space (the reference geometry's own
+//! interpolation, so x = X + u is isoparametric) and the pressure space, plus the
+//! reference-configuration data every Gauss point needs.
+
+use std::sync::Arc;
+
+use nalgebra::{Matrix3, Vector3};
+use pennate_mesh::{
+    Basis, Basis1D, ElementFieldDef, ElementFieldTemplate, Field, FieldKind, Mesh,
+    NodeFieldTemplate, Quadrature, ValueLabel, field::CoordinateSystem,
+};
+use rayon::prelude::*;
+
+use crate::error::MechError;
+use crate::fibres::{FibreSource, frame_from_angles, orthonormal_frame};
+use crate::problem::Incompressibility;
+
+/// Reference data at one Gauss point.
+#[derive(Clone, Debug)]
+pub struct GaussPoint {
+    pub xi: [f64; 3],
+    /// Quadrature weight × det(∂X/∂ξ): the reference volume it represents (mm³).
+    pub weight: f64,
+    /// Displacement basis values, one per local dof.
+    pub n: Vec<f64>,
+    /// ∂N/∂X' in the local fibre frame (X' = Qᵀ X).
+    pub dndx: Vec<[f64; 3]>,
+    /// Pressure basis values.
+    pub psi: Vec<f64>,
+    /// Q = [f s n]: fibre, sheet, normal (reference configuration).
+    pub frame: Matrix3<f64>,
+    /// Reference position (mm).
+    pub position: [f64; 3],
+}
+
+/// Per-element degrees of freedom and Gauss data.
+#[derive(Clone, Debug)]
+pub struct ElementSpace {
+    /// Global displacement dofs of each component, in local order.
+    pub u_dofs: [Vec<usize>; 3],
+    /// Pressure unknowns (indices into the pressure vector).
+    pub p_dofs: Vec<usize>,
+    pub gauss: Vec<GaussPoint>,
+}
+
+impl ElementSpace {
+    pub fn nloc(&self) -> usize {
+        self.u_dofs[0].len()
+    }
+    pub fn np(&self) -> usize {
+        self.p_dofs.len()
+    }
+    /// Size of the local system: 3·nloc + np.
+    pub fn size(&self) -> usize {
+        3 * self.nloc() + self.np()
+    }
+}
+
+/// The discretised problem's spaces.
+#[derive(Clone, Debug)]
+pub struct Spaces {
+    /// Number of displacement (geometry) parameters.
+    pub n_u: usize,
+    /// Number of pressure unknowns.
+    pub n_p: usize,
+    pub elements: Vec<ElementSpace>,
+    /// The pressure field (trilinear case), with the mesh's node numbering.
+    pub pressure_field: Option<Field>,
+    pub incompressibility: Incompressibility,
+}
+
+/// Default Gauss order for a basis: its highest polynomial degree + 1 (exact for
+/// the volume of affine elements and sufficient for the nonlinear integrands).
+pub fn default_gauss_order(basis: &Basis) -> usize {
+    let d = basis.degrees().into_iter().max().unwrap_or(1);
+    (d + 1).clamp(2, 6)
+}
+
+/// Dof-basis values and ξ-gradients of one element component at ξ.
+pub(crate) fn dof_basis(
+    field: &Field,
+    element: usize,
+    component: usize,
+    xi: &[f64; 3],
+) -> (Vec<f64>, Vec<[f64; 3]>) {
+    let def = field.element_def(element).expect("field defined");
+    let t = &def.templates[component];
+    let bv = t.basis.evaluate(xi, 1);
+    let map = field.element_map(element, component).expect("compiled");
+    let nd = map.dofs.len();
+    let mut n = vec![0.0; nd];
+    let mut dn = vec![[0.0; 3]; nd];
+    for e in &map.entries {
+        let f = e.function as usize;
+        let j = e.local_dof as usize;
+        n[j] += e.coef * bv.values[f];
+        for a in 0..3 {
+            dn[j][a] += e.coef * bv.d1[f][a];
+        }
+    }
+    (n, dn)
+}
+
+fn same_structure(field: &Field, element: usize) -> bool {
+    let m0 = field.element_map(element, 0).unwrap();
+    (1..3).all(|c| {
+        let m = field.element_map(element, c).unwrap();
+        m.dofs.len() == m0.dofs.len()
+            && m.entries.len() == m0.entries.len()
+            && m.entries.iter().zip(&m0.entries).all(|(a, b)| {
+                a.function == b.function
+                    && a.local_dof == b.local_dof
+                    && (a.coef - b.coef).abs() <= 1e-14 * b.coef.abs()
+            })
+    })
+}
+
+/// Local node at each element corner, from the geometry's value terms.
+fn corner_local_nodes(field: &Field, element: usize) -> Option<Vec<usize>> {
+    let t = &field.element_def(element)?.templates[0];
+    t.basis
+        .corner_nodes()
+        .into_iter()
+        .map(|bn| {
+            let f = t
+                .basis
+                .functions()
+                .iter()
+                .position(|f| f.node == bn && f.label == ValueLabel::Value)?;
+            t.functions[f].first().map(|term| term.local_node)
+        })
+        .collect()
+}
+
+/// A continuous trilinear field on the element corner nodes (pressure, or any
+/// post-processed nodal quantity), with `components` components.
+pub fn corner_trilinear_field(
+    mesh: &Mesh,
+    geometry: &Field,
+    name: &str,
+    components: &[&str],
+) -> Result<Field, MechError> {
+    let mut f = Field::new(
+        name,
+        FieldKind::General,
+        CoordinateSystem::RectangularCartesian,
+        components,
+    );
+    let basis = Arc::new(Basis::uniform(Basis1D::LinearLagrange, 3));
+    let nt = Arc::new(NodeFieldTemplate::uniform(
+        components.len(),
+        &[ValueLabel::Value],
+    ));
+    let mut corners = Vec::new();
+    for e in 0..mesh.element_count() {
+        let c = corner_local_nodes(geometry, e).ok_or_else(|| {
+            MechError::Setup(format!(
+                "element {}: cannot find the corner nodes of the geometry",
+                mesh.element(e).id
+            ))
+        })?;
+        for &l in &c {
+            let n = mesh.element(e).nodes[l];
+            if !f.is_defined_at_node(n) {
+                f.define_node(n, nt.clone());
+            }
+        }
+        corners.push(c);
+    }
+    let mut cache: std::collections::HashMap<Vec<usize>, Arc<ElementFieldTemplate>> =
+        Default::default();
+    for (e, c) in corners.into_iter().enumerate() {
+        let t = cache
+            .entry(c.clone())
+            .or_insert_with(|| Arc::new(ElementFieldTemplate::standard_on_nodes(basis.clone(), &c)))
+            .clone();
+        f.define_element(mesh, e, ElementFieldDef::uniform(t, components.len()))?;
+    }
+    Ok(f)
+}
+
+fn frame_at(
+    fibres: &FibreSource,
+    reference: &Field,
+    element: usize,
+    xi: &[f64; 3],
+    position: [f64; 3],
+    dx_dxi: &Matrix3<f64>,
+) -> Result<Matrix3<f64>, MechError> {
+    let bad = |what: &str| MechError::Setup(format!("element {element}: {what} at ξ = {xi:?}"));
+    match fibres {
+        FibreSource::Uniform { fibre, sheet } => orthonormal_frame(*fibre, *sheet)
+            .ok_or_else(|| bad("fibre direction is zero or not finite")),
+        FibreSource::VectorField { field, sheet } => {
+            let v = field
+                .evaluate(element, xi, 0)
+                .ok_or_else(|| bad("the fibre field is not defined"))?;
+            orthonormal_frame([v.value[0], v.value[1], v.value[2]], *sheet)
+                .ok_or_else(|| bad("the fibre field is zero"))
+        }
+        FibreSource::AngleField { field } => {
+            let v = field
+                .evaluate(element, xi, 0)
+                .ok_or_else(|| bad("the fibre angle field is not defined"))?;
+            let a = [
+                v.value[0],
+                v.value.get(1).copied().unwrap_or(0.0),
+                v.value.get(2).copied().unwrap_or(0.0),
+            ];
+            let _ = reference;
+            frame_from_angles(dx_dxi, a).ok_or_else(|| bad("degenerate element frame"))
+        }
+        FibreSource::Function(f) => {
+            let (fi, s) = f(position);
+            orthonormal_frame(fi, s).ok_or_else(|| bad("the fibre function returned a zero vector"))
+        }
+    }
+}
+
+impl Spaces {
+    /// Builds the spaces and all reference Gauss data.
+    pub fn new(
+        mesh: &Mesh,
+        reference: &Field,
+        fibres: &FibreSource,
+        incompressibility: Incompressibility,
+        quadrature: Option<usize>,
+    ) -> Result<Spaces, MechError> {
+        if reference.component_count() != 3 || mesh.dimension() != 3 {
+            return Err(MechError::Setup(
+                "mechanics needs a 3-D mesh with a 3-component geometry".into(),
+            ));
+        }
+        let pressure_field = match incompressibility {
+            Incompressibility::TrilinearPressure => {
+                Some(corner_trilinear_field(mesh, reference, "pressure", &["p"])?)
+            }
+            _ => None,
+        };
+        let n_p = match incompressibility {
+            Incompressibility::TrilinearPressure => pressure_field.as_ref().unwrap().dof_count(),
+            Incompressibility::ElementPressure => mesh.element_count(),
+            Incompressibility::Penalty { .. } => 0,
+        };
+        let elements: Result<Vec<ElementSpace>, MechError> = (0..mesh.element_count())
+            .into_par_iter()
+            .map(|e| {
+                let id = mesh.element(e).id;
+                if !reference.is_defined_on_element(e) {
+                    return Err(MechError::Setup(format!("element {id}: the geometry is not defined")));
+                }
+                if !same_structure(reference, e) {
+                    return Err(MechError::Setup(format!(
+                        "element {id}: x, y and z are not interpolated alike; mechanics needs one interpolation for all components"
+                    )));
+                }
+                let t = &reference.element_def(e).unwrap().templates[0];
+                let order = quadrature.unwrap_or_else(|| default_gauss_order(&t.basis));
+                let q = Quadrature::gauss_uniform(3, order);
+                let u_dofs: [Vec<usize>; 3] =
+                    std::array::from_fn(|c| reference.element_map(e, c).unwrap().dofs.clone());
+                let p_dofs: Vec<usize> = match incompressibility {
+                    Incompressibility::TrilinearPressure => {
+                        pressure_field.as_ref().unwrap().element_map(e, 0).unwrap().dofs.clone()
+                    }
+                    Incompressibility::ElementPressure => vec![e],
+                    Incompressibility::Penalty { .. } => Vec::new(),
+                };
+                let params: Vec<Vec<f64>> = (0..3).map(|c| u_dofs[c].iter().map(|&d| reference.values()[d]).collect()).collect();
+                let mut gauss = Vec::with_capacity(q.len());
+                for (xi, w) in q.points.iter().zip(&q.weights) {
+                    let (n, dn) = dof_basis(reference, e, 0, xi);
+                    let mut j0 = Matrix3::zeros();
+                    let mut pos = [0.0; 3];
+                    for (k, dnk) in dn.iter().enumerate() {
+                        for c in 0..3 {
+                            pos[c] += params[c][k] * n[k];
+                            for a in 0..3 {
+                                j0[(c, a)] += params[c][k] * dnk[a];
+                            }
+                        }
+                    }
+                    let det = j0.determinant();
+                    if !(det > 0.0) {
+                        return Err(MechError::Setup(format!(
+                            "element {id}: reference Jacobian det = {det:.3e} ≤ 0 at ξ = {xi:?} (inverted or degenerate element)"
+                        )));
+                    }
+                    let frame = frame_at(fibres, reference, e, xi, pos, &j0)?;
+                    let jinv_t = j0.try_inverse().unwrap().transpose();
+                    let qt = frame.transpose();
+                    let dndx = dn
+                        .iter()
+                        .map(|d| {
+                            let g = qt * (jinv_t * Vector3::new(d[0], d[1], d[2]));
+                            [g.x, g.y, g.z]
+                        })
+                        .collect();
+                    let psi = match incompressibility {
+                        Incompressibility::TrilinearPressure => {
+                            dof_basis(pressure_field.as_ref().unwrap(), e, 0, xi).0
+                        }
+                        Incompressibility::ElementPressure => vec![1.0],
+                        Incompressibility::Penalty { .. } => Vec::new(),
+                    };
+                    gauss.push(GaussPoint {
+                        xi: *xi,
+                        weight: w * det,
+                        n,
+                        dndx,
+                        psi,
+                        frame,
+                        position: pos,
+                    });
+                }
+                Ok(ElementSpace { u_dofs, p_dofs, gauss })
+            })
+            .collect();
+        Ok(Spaces {
+            n_u: reference.dof_count(),
+            n_p,
+            elements: elements?,
+            pressure_field,
+            incompressibility,
+        })
+    }
+}

@@ -1,0 +1,105 @@
+//! Hand-derived stresses and tangents agree with hyper-dual automatic
+//! differentiation of W(E) for every law.
+
+use pennate_mech::law::{Material, derivatives_by_ad};
+use pennate_mech::{Guccione, MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm};
+
+fn laws() -> Vec<Material> {
+    let mut sym = PoleZero::rabbit();
+    sym.form = PoleZeroForm::Symmetric;
+    let mut pz = PoleZero::human(2);
+    pz.b = [1.0, 1.5, 2.0, 1.0, 0.7, 1.2];
+    vec![
+        Material::NeoHookean(NeoHookean { c1: 0.0123 }),
+        Material::MooneyRivlin(MooneyRivlin {
+            c1: 0.01,
+            c2: 0.004,
+        }),
+        Material::Guccione(Guccione {
+            c: 0.002,
+            bf: 8.0,
+            bt: 2.0,
+            bfs: 4.0,
+        }),
+        Material::PoleZero(PoleZero::rabbit()),
+        Material::PoleZero(pz),
+        Material::PoleZero(sym),
+    ]
+}
+
+#[test]
+fn hand_derivatives_match_automatic_differentiation() {
+    let strains = [
+        [0.05, -0.02, -0.03, 0.01, -0.015, 0.02],
+        [-0.1, 0.04, 0.05, -0.03, 0.02, -0.01],
+        [0.2, -0.08, -0.07, 0.0, 0.0, 0.0],
+        [0.0; 6],
+    ];
+    for m in laws() {
+        for e in &strains {
+            let Ok(h) = m.derivatives(e) else {
+                continue;
+            };
+            let ad = derivatives_by_ad(&m, e);
+            let scale = 1e-12 * (1.0 + ad.gradient.iter().map(|v| v.abs()).fold(0.0, f64::max));
+            assert!(
+                (h.energy - ad.energy).abs() < scale,
+                "{}: energy",
+                m.law_name()
+            );
+            for i in 0..6 {
+                assert!(
+                    (h.gradient[i] - ad.gradient[i]).abs() < scale,
+                    "{} g{i}: {} vs {}",
+                    m.law_name(),
+                    h.gradient[i],
+                    ad.gradient[i]
+                );
+                for j in 0..6 {
+                    let s = 1e-11 * (1.0 + ad.hessian[i][j].abs());
+                    assert!(
+                        (h.hessian[i][j] - ad.hessian[i][j]).abs() < s,
+                        "{} H{i}{j}: {} vs {}",
+                        m.law_name(),
+                        h.hessian[i][j],
+                        ad.hessian[i][j]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn pole_zero_rejects_strains_at_or_past_the_pole() {
+    let m = Material::PoleZero(PoleZero::rabbit());
+    let err = m
+        .derivatives(&[0.0, 0.097, 0.0, 0.0, 0.0, 0.0])
+        .unwrap_err();
+    assert_eq!(err.component, 1);
+    assert!(err.to_string().contains("E22"));
+    // compression is soft in the standard form but a pole in the symmetric one
+    assert!(m.derivatives(&[0.0, -0.5, 0.0, 0.0, 0.0, 0.0]).is_ok());
+    let mut s = PoleZero::rabbit();
+    s.form = PoleZeroForm::Symmetric;
+    let e = Material::PoleZero(s)
+        .derivatives(&[0.0, -0.1, 0.0, 0.0, 0.0, 0.0])
+        .unwrap_err();
+    assert!(e.pole < 0.0);
+}
+
+#[test]
+fn parameters_round_trip_by_name() {
+    let mut m = Material::PoleZero(PoleZero::rabbit());
+    assert!(m.set_parameter("a22", 0.2));
+    assert_eq!(m.parameter("a22"), Some(0.2));
+    assert!(!m.set_parameter("zz", 1.0));
+    let mut g = Material::Guccione(Guccione {
+        c: 1.0,
+        bf: 1.0,
+        bt: 1.0,
+        bfs: 1.0,
+    });
+    assert!(g.set_parameter("bf", 8.0));
+    assert_eq!(g.parameter("bf"), Some(8.0));
+}

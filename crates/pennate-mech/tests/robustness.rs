@@ -1,0 +1,184 @@
+//! Pole crossing, inverted elements and Newton divergence: each is provoked, then
+//! recovered by step cutting, or reported clearly when it cannot be.
+
+mod common;
+
+use common::faces;
+use pennate_mech::{
+    Constraint, FibreSource, Guccione, Incompressibility, Load, Material, MechError, NeoHookean,
+    PoleZero, Problem, Solver, SolverOptions, Target,
+};
+use pennate_mesh::ValueLabel;
+use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
+
+/// A 2×1×1 block with symmetry planes x0, y0, z0 and either a prescribed end
+/// displacement or a total end force on x1 (fibres along x).
+fn block(material: Material, end: Result<f64, f64>) -> (Generated, Problem) {
+    let g = generate_box([2.0, 1.0, 1.0], [2, 1, 1], BoxBasis::QuadraticLagrange);
+    let mut constraints = vec![
+        Constraint {
+            target: Target::Faces(faces(&g, "x0")),
+            displacement: [Some(0.0), None, None],
+        },
+        Constraint {
+            target: Target::Faces(faces(&g, "y0")),
+            displacement: [None, Some(0.0), None],
+        },
+        Constraint {
+            target: Target::Faces(faces(&g, "z0")),
+            displacement: [None, None, Some(0.0)],
+        },
+    ];
+    let mut loads = vec![];
+    match end {
+        Ok(disp) => constraints.push(Constraint {
+            target: Target::Faces(faces(&g, "x1")),
+            displacement: [Some(disp), None, None],
+        }),
+        Err(force) => loads.push(Load::FaceForce {
+            faces: faces(&g, "x1"),
+            force: [force, 0.0, 0.0],
+        }),
+    }
+    let p = Problem {
+        mesh: g.mesh.clone(),
+        reference: g.coordinates.clone(),
+        material,
+        fibres: FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        },
+        active: None,
+        incompressibility: Incompressibility::TrilinearPressure,
+        constraints,
+        loads,
+        quadrature: None,
+        pressure_datum: None,
+    };
+    (g, p)
+}
+
+fn nominal_stress(m: &Material, lambda: f64) -> f64 {
+    let e11 = 0.5 * (lambda * lambda - 1.0);
+    let e22 = 0.5 * (1.0 / lambda - 1.0);
+    let d = m.derivatives(&[e11, e22, e22, 0.0, 0.0, 0.0]).unwrap();
+    lambda * d.gradient[0] - d.gradient[1] / (lambda * lambda)
+}
+
+fn end_stretch(g: &Generated, x: &[f64]) -> f64 {
+    let n = g.mesh.group("x1").unwrap().nodes[0];
+    x[g.coordinates.dof(n, 0, ValueLabel::Value, 0).unwrap()] / 2.0
+}
+
+fn one_step(max_iterations: usize) -> SolverOptions {
+    SolverOptions {
+        load_steps: 1,
+        max_iterations,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn pole_crossing_iterate_is_rejected_and_the_step_recovers() {
+    let mut pz = PoleZero::human(1);
+    pz.a[0] = 0.2;
+    let m = Material::PoleZero(pz);
+    // the force that holds E11 = 0.18, close to the pole 0.2; the reference
+    // tangent's linear prediction overshoots the pole by far
+    let lambda = (1.0f64 + 2.0 * 0.18).sqrt();
+    let force = nominal_stress(&m, lambda) * 1.0;
+    let (g, p) = block(m, Err(force));
+    let mut s = Solver::new(p).unwrap();
+    let sol = s.solve(&one_step(25)).unwrap();
+    let cut_back = sol.cuts > 0 || sol.history.iter().any(|r| r.step_length < 1.0);
+    assert!(
+        cut_back,
+        "the overshoot past the pole must have been cut back"
+    );
+    let got = end_stretch(&g, &sol.x);
+    assert!((got - lambda).abs() < 1e-8, "stretch {got} vs {lambda}");
+}
+
+#[test]
+fn an_unreachable_pole_is_reported_with_element_point_component_and_pole() {
+    let mut pz = PoleZero::human(1);
+    pz.a[0] = 0.1;
+    // prescribed stretch 1.2 needs E11 = 0.22 > a11 = 0.1: no solution exists
+    let (_, p) = block(Material::PoleZero(pz), Ok(0.4));
+    let mut s = Solver::new(p).unwrap();
+    let err = s.solve(&one_step(25)).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, MechError::StepFailed { .. }), "{msg}");
+    for needle in ["element", "Gauss point", "E11", "pole", "a = 0.100000"] {
+        assert!(msg.contains(needle), "message lacks `{needle}`: {msg}");
+    }
+}
+
+#[test]
+fn an_inverted_trial_state_is_cut_back_and_recovered() {
+    let m = Material::NeoHookean(NeoHookean { c1: 0.01 });
+    // compressive force for λ = 0.5: the linear predictor (initial modulus 6c1)
+    // asks for λ ≈ −0.17, an inverted element
+    let force = nominal_stress(&m, 0.5);
+    let (g, p) = block(m, Err(force));
+    let mut s = Solver::new(p).unwrap();
+    let sol = s.solve(&one_step(40)).unwrap();
+    assert!(sol.cuts > 0 || sol.history.iter().any(|r| r.step_length < 1.0));
+    let got = end_stretch(&g, &sol.x);
+    assert!((got - 0.5).abs() < 1e-8, "stretch {got}");
+}
+
+#[test]
+fn newton_that_cannot_converge_in_time_is_recovered_by_step_halving() {
+    let m = Material::Guccione(Guccione {
+        c: 0.002,
+        bf: 30.0,
+        bt: 2.0,
+        bfs: 4.0,
+    });
+    let lambda = 1.25;
+    let force = nominal_stress(&m, lambda);
+    let (g, p) = block(m, Err(force));
+    let mut s = Solver::new(p).unwrap();
+    // four iterations are not enough for the exponential law in one step
+    let sol = s.solve(&one_step(4)).unwrap();
+    assert!(sol.cuts > 0, "expected halved load steps");
+    let got = end_stretch(&g, &sol.x);
+    assert!((got - lambda).abs() < 1e-7, "stretch {got}");
+}
+
+#[test]
+fn a_mechanism_is_reported_as_missing_boundary_conditions() {
+    let g = generate_box([2.0, 1.0, 1.0], [2, 1, 1], BoxBasis::QuadraticLagrange);
+    let p = Problem {
+        mesh: g.mesh.clone(),
+        reference: g.coordinates.clone(),
+        material: Material::NeoHookean(NeoHookean { c1: 0.01 }),
+        fibres: FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        },
+        active: None,
+        incompressibility: Incompressibility::TrilinearPressure,
+        // only x is held: the block can slide in y and z
+        constraints: vec![Constraint {
+            target: Target::Faces(faces(&g, "x0")),
+            displacement: [Some(0.0), None, None],
+        }],
+        loads: vec![Load::FaceForce {
+            faces: faces(&g, "x1"),
+            force: [0.01, 0.0, 0.0],
+        }],
+        quadrature: None,
+        pressure_datum: None,
+    };
+    let msg = Solver::new(p)
+        .err()
+        .expect("must refuse a mechanism")
+        .to_string();
+    assert!(msg.contains("boundary conditions"), "{msg}");
+    assert!(
+        msg.contains("translation in y") && msg.contains("translation in z"),
+        "{msg}"
+    );
+}
