@@ -100,6 +100,7 @@ pub struct Solver {
     reference_volume: f64,
     length_scale: f64,
     pressure_datum: Option<f64>,
+    progress: Option<Box<dyn FnMut(&NewtonRecord) + Send + Sync>>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -240,12 +241,18 @@ impl Solver {
             reference_volume,
             length_scale: reference_volume.cbrt(),
             pressure_datum,
+            progress: None,
         })
     }
 
     /// Free unknowns of the linear systems.
     pub fn unknowns(&self) -> usize {
         self.pattern.n_free
+    }
+
+    /// Calls `f` after every Newton iteration (progress display).
+    pub fn set_progress(&mut self, f: Box<dyn FnMut(&NewtonRecord) + Send + Sync>) {
+        self.progress = Some(f);
     }
 
     /// Chooses the linear solver strategy (default: LDLᵀ + GMRES with LU fallback).
@@ -616,7 +623,7 @@ impl Solver {
             sys = s;
             pending = pend_t;
             f_ref = f_ref_t;
-            records.push(NewtonRecord {
+            let rec = NewtonRecord {
                 increment: number,
                 load,
                 iteration: it,
@@ -624,7 +631,11 @@ impl Solver {
                 residual_volume: rp,
                 update,
                 step_length: alpha,
-            });
+            };
+            if let Some(cb) = self.progress.as_mut() {
+                cb(&rec);
+            }
+            records.push(rec);
             let converged = !any_pending(&pending)
                 && ru <= opts.tolerance * f_ref
                 && rp <= opts.tolerance * v_ref
@@ -752,5 +763,48 @@ impl Solver {
             }
         }
         (self.pattern.symbolic.clone(), a.values, is_p)
+    }
+}
+
+impl Solver {
+    /// Finite-difference check of the assembled tangent at state (x, p, load):
+    /// the largest |K_fd − K| over the free columns given, relative to the largest
+    /// |K| entry of those columns. For tests and diagnostics.
+    pub fn tangent_error(&self, x: &[f64], p: &[f64], load: f64, columns: &[usize], h: f64) -> f64 {
+        let n_u = self.spaces.n_u;
+        let a = self.assemble(x, p, load, true, true, None).expect("admissible state");
+        let cp = self.pattern.symbolic.col_ptr();
+        let ri = self.pattern.symbolic.row_idx();
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for &col in columns {
+            // unknown of this free column
+            let u = self.pattern.free.iter().position(|&f| f == col).unwrap();
+            let perturb = |sign: f64| {
+                let (mut xx, mut pp) = (x.to_vec(), p.to_vec());
+                if u < n_u {
+                    xx[u] += sign * h;
+                } else {
+                    pp[u - n_u] += sign * h;
+                }
+                self.assemble(&xx, &pp, load, false, true, None).expect("admissible").residual
+            };
+            let (rp, rm) = (perturb(1.0), perturb(-1.0));
+            let mut fd = vec![0.0; self.pattern.n_free];
+            for (uu, &f) in self.pattern.free.iter().enumerate() {
+                if f != CONSTRAINED {
+                    fd[f] = (rp[uu] - rm[uu]) / (2.0 * h);
+                }
+            }
+            let mut k = vec![0.0; self.pattern.n_free];
+            for q in cp[col]..cp[col + 1] {
+                k[ri[q]] = a.values[q];
+            }
+            for i in 0..k.len() {
+                worst = worst.max((fd[i] - k[i]).abs());
+                scale = scale.max(k[i].abs());
+            }
+        }
+        worst / scale.max(1e-300)
     }
 }

@@ -497,3 +497,175 @@ impl Belly {
         g
     }
 }
+
+/// Builds a Lagrange mesh (`b1` in every direction) from a map of a parameter
+/// box; nodes at coincident positions are merged, so elements whose edges collapse
+/// simply repeat nodes.
+pub fn lagrange_from_map(
+    counts: [usize; 3],
+    ranges: [[f64; 2]; 3],
+    map: &dyn Fn([f64; 3]) -> [f64; 3],
+    b1: Basis1D,
+) -> Generated {
+    let order = b1.node_count() - 1;
+    let ng = [counts[0] * order + 1, counts[1] * order + 1, counts[2] * order + 1];
+    let gidx = |i: usize, j: usize, k: usize| i + ng[0] * (j + ng[1] * k);
+    let mut pos = Vec::with_capacity(ng[0] * ng[1] * ng[2]);
+    for k in 0..ng[2] {
+        for j in 0..ng[1] {
+            for i in 0..ng[0] {
+                let p: [f64; 3] = std::array::from_fn(|d| {
+                    let g = [i, j, k][d] as f64 / (ng[d] - 1) as f64;
+                    ranges[d][0] + g * (ranges[d][1] - ranges[d][0])
+                });
+                pos.push(map(p));
+            }
+        }
+    }
+    let scale = pos.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    let tol = 1e-9 * scale;
+    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    let mut node_pos: Vec<[f64; 3]> = Vec::new();
+    let mut node_of = vec![0usize; pos.len()];
+    for (g, x) in pos.iter().enumerate() {
+        let key = x.map(|v| (v / (4.0 * tol)).floor() as i64);
+        let mut found = None;
+        'search: for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    if let Some(list) = cells.get(&[key[0] + dx, key[1] + dy, key[2] + dz]) {
+                        for &n in list {
+                            if (0..3).all(|c| (node_pos[n][c] - x[c]).abs() <= tol) {
+                                found = Some(n);
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        node_of[g] = found.unwrap_or_else(|| {
+            node_pos.push(*x);
+            cells.entry(key).or_default().push(node_pos.len() - 1);
+            node_pos.len() - 1
+        });
+    }
+    let mut mesh = Mesh::new(3);
+    let mut field = Field::coordinates(3);
+    let nt = Arc::new(NodeFieldTemplate::uniform(3, &[ValueLabel::Value]));
+    for (n, x) in node_pos.iter().enumerate() {
+        let idx = mesh.add_node(n as u32 + 1).expect("unique ids");
+        field.define_node(idx, nt.clone());
+        for c in 0..3 {
+            field.set_node_value(idx, c, ValueLabel::Value, 0, x[c]);
+        }
+    }
+    let eft = Arc::new(ElementFieldTemplate::standard(Arc::new(Basis::uniform(b1, 3))));
+    let p = order + 1;
+    for ek in 0..counts[2] {
+        for ej in 0..counts[1] {
+            for ei in 0..counts[0] {
+                let mut nodes = Vec::with_capacity(p * p * p);
+                for c in 0..p {
+                    for b in 0..p {
+                        for a in 0..p {
+                            nodes.push(node_of[gidx(ei * order + a, ej * order + b, ek * order + c)]);
+                        }
+                    }
+                }
+                let id = ei + counts[0] * (ej + counts[1] * ek) + 1;
+                let e = mesh.add_element(id as u32, nodes).expect("unique ids");
+                field
+                    .define_element(&mesh, e, ElementFieldDef::uniform(eft.clone(), 3))
+                    .expect("consistent template");
+            }
+        }
+    }
+    Generated {
+        mesh,
+        coordinates: field,
+    }
+}
+
+/// The truncated thick-walled ellipsoid of Land et al. 2015 (problems 2 and 3):
+/// `x = r_s sin ν cos θ`, `y = r_s sin ν sin θ`, `z = r_l cos ν`, with the
+/// endocardium r_s = 7, r_l = 17 mm and the epicardium r_s = 10, r_l = 20 mm,
+/// radii varying linearly through the wall, ν from the apex (−π) to the flat base
+/// z = 5 mm (ν = −arccos(5/r_l)).
+///
+/// ξ1 runs around (θ), ξ2 from the apex to the base, ξ3 from the endocardium out;
+/// the apex elements are collapsed. Groups: `endocardium`, `epicardium`, `base`
+/// (faces) and `apex_endocardium`, `apex_epicardium` (the apex node of each
+/// surface). `basis` is quadratic Lagrange or cubic Hermite.
+pub fn land_ellipsoid(counts: [usize; 3], basis: BoxBasis) -> Generated {
+    let (rs, rl) = ([7.0f64, 10.0], [17.0f64, 20.0]);
+    let pi = std::f64::consts::PI;
+    let shape = move |t: f64| {
+        let r_s = rs[0] + t * (rs[1] - rs[0]);
+        let r_l = rl[0] + t * (rl[1] - rl[0]);
+        (r_s, r_l, -(5.0 / r_l).acos())
+    };
+    let mut g = match basis {
+        BoxBasis::CubicHermite => {
+            let map = move |p: [HyperDual3; 3]| {
+                let (th, u, t) = (p[0], p[1], p[2]);
+                // radii and base angle as hyper-dual functions of t
+                let r_s = t * (rs[1] - rs[0]) + rs[0];
+                let r_l = t * (rl[1] - rl[0]) + rl[0];
+                let q = HyperDual3::constant(5.0) * r_l.powi(-1);
+                let nu_base = acos_hd(q) * -1.0;
+                let nu = (nu_base + pi) * u + (-pi);
+                let (sn, cs) = (nu.sin(), nu.cos());
+                [r_s * sn * th.cos(), r_s * sn * th.sin(), r_l * cs]
+            };
+            hermite_from_map(counts, [[0.0, 2.0 * pi], [0.0, 1.0], [0.0, 1.0]], &map, true)
+        }
+        other => {
+            let b1 = other.lagrange_1d().expect("Lagrange basis");
+            let map = move |p: [f64; 3]| {
+                let (th, u, t) = (p[0], p[1], p[2]);
+                let (r_s, r_l, nb) = shape(t);
+                let nu = -pi + u * (nb + pi);
+                [r_s * nu.sin() * th.cos(), r_s * nu.sin() * th.sin(), r_l * nu.cos()]
+            };
+            lagrange_from_map(counts, [[0.0, 2.0 * pi], [0.0, 1.0], [0.0, 1.0]], &map, b1)
+        }
+    };
+    let [n1, n2, n3] = counts;
+    let eidx = |i: usize, j: usize, k: usize| i + n1 * (j + n2 * k);
+    let endo: Vec<FaceRef> = (0..n2).flat_map(|j| (0..n1).map(move |i| FaceRef::new(eidx(i, j, 0), 2, 0))).collect();
+    let epi: Vec<FaceRef> = (0..n2)
+        .flat_map(|j| (0..n1).map(move |i| FaceRef::new(eidx(i, j, n3 - 1), 2, 1)))
+        .collect();
+    let base: Vec<FaceRef> = (0..n3)
+        .flat_map(|k| (0..n1).map(move |i| FaceRef::new(eidx(i, n2 - 1, k), 1, 1)))
+        .collect();
+    for (name, faces) in [("endocardium", endo), ("epicardium", epi), ("base", base)] {
+        let nodes = nodes_of_faces(&g.mesh, &g.coordinates, &faces);
+        let grp = g.mesh.group_mut(name);
+        grp.faces = faces;
+        grp.nodes = nodes;
+    }
+    // apex nodes: the value node at (ν = −π) of the inner and outer surfaces
+    for (name, z) in [("apex_endocardium", -rl[0]), ("apex_epicardium", -rl[1])] {
+        let n = (0..g.mesh.node_count()).find(|&n| {
+            let v = |c| g.coordinates.node_value(n, c, ValueLabel::Value, 0).unwrap_or(f64::NAN);
+            v(0).abs() < 1e-9 && v(1).abs() < 1e-9 && (v(2) - z).abs() < 1e-9
+        });
+        if let Some(n) = n {
+            g.mesh.group_mut(name).nodes = vec![n];
+        }
+    }
+    g
+}
+
+/// arccos of a hyper-dual number (exact derivatives through the chain rule:
+/// d/dq acos q = −1/√(1 − q²)).
+fn acos_hd(q: HyperDual3) -> HyperDual3 {
+    let x = q.re();
+    let s = 1.0 - x * x;
+    let d1 = -1.0 / s.sqrt();
+    let d2 = -x / (s * s.sqrt());
+    let d3 = -(1.0 + 2.0 * x * x) / (s * s * s.sqrt());
+    q.apply_public([x.acos(), d1, d2, d3])
+}

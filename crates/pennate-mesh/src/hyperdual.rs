@@ -41,6 +41,11 @@ impl HyperDual3 {
         }
         out
     }
+    /// f(a) from f and its first three derivatives at the real part.
+    pub fn apply_public(self, d: [f64; 4]) -> Self {
+        self.apply(d)
+    }
+
     pub fn sin(self) -> Self {
         let (s, c) = self.0[0].sin_cos();
         self.apply([s, c, -s, -c])

@@ -11,6 +11,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod io_bridge;
+mod problem_file;
 
 /// From muscle imaging to a calibrated, fibre-informed finite element model.
 ///
@@ -28,12 +30,15 @@ enum Command {
     /// Diffusion tensor imaging: fit tensors, extract fibres, track, evaluate.
     #[command(subcommand)]
     Dti(cmd::dti::DtiCommand),
+    /// Solve a finite-elasticity problem described by a TOML file.
+    Solve(cmd::solve::SolveArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dti(c) => cmd::dti::run(c),
+        Command::Solve(a) => cmd::solve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,105 @@
+//! Land et al. 2015 problems 2 (passive inflation) and 3 (inflation with active
+//! contraction) on the truncated ellipsoid. The benchmark has no closed form; these
+//! tests check that the definitions run and that the results are plausible (the
+//! apex moves down under inflation, volume is conserved), and print the apex z for
+//! the notes.
+
+use std::sync::Arc;
+
+use pennate_mech::{
+    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Load, Material, Problem, Solver, SolverOptions,
+    Target,
+};
+use pennate_mesh::generate::{BoxBasis, land_ellipsoid};
+
+/// Transmural coordinate t ∈ [0, 1], meridian angle ν and azimuth θ of a point of
+/// the ellipsoidal wall (r_s = 7 + 3t, r_l = 17 + 3t), by bisection on t.
+fn wall_coordinates(x: [f64; 3]) -> (f64, f64, f64) {
+    let rho = (x[0] * x[0] + x[1] * x[1]).sqrt();
+    let g = |t: f64| {
+        let (rs, rl) = (7.0 + 3.0 * t, 17.0 + 3.0 * t);
+        (rho / rs).powi(2) + (x[2] / rl).powi(2) - 1.0
+    };
+    let (mut lo, mut hi) = (-0.1f64, 1.1f64);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if g(mid) > 0.0 { lo = mid } else { hi = mid }
+    }
+    let t = 0.5 * (lo + hi);
+    let (rs, rl) = (7.0 + 3.0 * t, 17.0 + 3.0 * t);
+    let nu = -(rho / rs).atan2(x[2] / rl).abs();
+    (t, nu, x[1].atan2(x[0]))
+}
+
+fn helix_fibres() -> FibreSource {
+    FibreSource::Function(Arc::new(|x: [f64; 3]| {
+        let (t, nu, th) = wall_coordinates(x);
+        let (rs, rl) = (7.0 + 3.0 * t, 17.0 + 3.0 * t);
+        let alpha = (90.0 - 180.0 * t.clamp(0.0, 1.0)).to_radians();
+        let e_th = [-th.sin(), th.cos(), 0.0];
+        // ∂X/∂ν, apex → base
+        let mut e_nu = [rs * nu.cos() * th.cos(), rs * nu.cos() * th.sin(), -rl * nu.sin()];
+        let n = (e_nu[0] * e_nu[0] + e_nu[1] * e_nu[1] + e_nu[2] * e_nu[2]).sqrt();
+        e_nu.iter_mut().for_each(|v| *v /= n);
+        let f = std::array::from_fn(|i| alpha.cos() * e_th[i] + alpha.sin() * e_nu[i]);
+        // sheet: transmural (outward normal of the ellipsoid)
+        let s = [x[0] / (rs * rs), x[1] / (rs * rs), x[2] / (rl * rl)];
+        (f, s)
+    }))
+}
+
+fn run(problem3: bool) -> (f64, f64, f64) {
+    let g = land_ellipsoid([8, 6, 2], BoxBasis::QuadraticLagrange);
+    let faces = |n: &str| g.mesh.group(n).unwrap().faces.clone();
+    let (material, pressure, fibres, active) = if problem3 {
+        (
+            Material::Guccione(Guccione { c: 0.002, bf: 8.0, bt: 2.0, bfs: 4.0 }),
+            0.015,
+            helix_fibres(),
+            Some(ActiveTension::constant(0.06)),
+        )
+    } else {
+        (
+            Material::Guccione(Guccione { c: 0.01, bf: 1.0, bt: 1.0, bfs: 1.0 }),
+            0.010,
+            FibreSource::Uniform { fibre: [1.0, 0.0, 0.0], sheet: [0.0, 1.0, 0.0] },
+            None,
+        )
+    };
+    let problem = Problem {
+        mesh: g.mesh.clone(),
+        reference: g.coordinates.clone(),
+        material,
+        fibres,
+        active,
+        incompressibility: Incompressibility::TrilinearPressure,
+        constraints: vec![Constraint { target: Target::Faces(faces("base")), displacement: [Some(0.0); 3] }],
+        loads: vec![Load::Pressure { faces: faces("endocardium"), pressure }],
+        quadrature: None,
+        pressure_datum: None,
+    };
+    let mut s = Solver::new(problem).unwrap();
+    let sol = s.solve(&SolverOptions { load_steps: 8, ..Default::default() }).unwrap();
+    let z = |grp: &str| {
+        let n = g.mesh.group(grp).unwrap().nodes[0];
+        sol.x[g.coordinates.dof(n, 2, pennate_mesh::ValueLabel::Value, 0).unwrap()]
+    };
+    let dv = (s.deformed_volume(&sol) - s.reference_volume()) / s.reference_volume();
+    (z("apex_endocardium"), z("apex_epicardium"), dv)
+}
+
+#[test]
+fn land_problem_2_passive_inflation() {
+    let (endo, epi, dv) = run(false);
+    eprintln!("Land problem 2 (Q2/Q1 8×6×2): apex z endocardium {endo:.3} mm, epicardium {epi:.3} mm, ΔV/V {dv:.1e}");
+    assert!(endo < -17.0 && epi < -20.0, "inflation must push the apex down");
+    assert!(dv.abs() < 1e-8);
+}
+
+#[test]
+fn land_problem_3_active_contraction_runs() {
+    let (endo, epi, dv) = run(true);
+    eprintln!("Land problem 3 (Q2/Q1 8×6×2): apex z endocardium {endo:.3} mm, epicardium {epi:.3} mm, ΔV/V {dv:.1e}");
+    assert!(endo.is_finite() && epi.is_finite());
+    assert!(dv.abs() < 1e-8);
+}

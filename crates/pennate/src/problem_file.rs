@@ -1,0 +1,559 @@
+//! The `pennate solve` problem file (TOML): parsing with clear errors, and its
+//! translation into a `pennate_mech::Problem`.
+//!
+//! ```toml
+//! [mesh]
+//! generator = "box"                 # or "spindle", or: file = "muscle.exf"
+//! size = [10.0, 1.0, 1.0]           # mm
+//! elements = [10, 1, 1]
+//! basis = "quadratic-lagrange"      # "linear-lagrange" | "quadratic-lagrange" | "cubic-hermite"
+//! [material]
+//! law = "guccione"                  # "neo-hookean" | "mooney-rivlin" | "guccione" | "pole-zero"
+//! C = 0.002                         # MPa
+//! bf = 8.0
+//! bt = 2.0
+//! bfs = 4.0
+//! [fibres]
+//! direction = [1.0, 0.0, 0.0]
+//! sheet = [0.0, 1.0, 0.0]
+//! [[boundary]]
+//! face = "x0"
+//! fix = ["x", "y", "z"]
+//! [[boundary]]
+//! face = "z0"
+//! pressure = 4.0e-6                 # MPa, follower
+//! [solver]
+//! load_steps = 4
+//! [[probe]]
+//! point = [10.0, 0.5, 1.0]
+//! [[probe]]
+//! reaction = "x1"
+//! [output]
+//! dir = "out"
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use pennate_mech::{
+    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Load, Material, MooneyRivlin, NeoHookean,
+    PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
+};
+use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box};
+use pennate_mesh::{FaceRef, Field, Mesh};
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemFile {
+    pub mesh: MeshSpec,
+    pub material: MaterialSpec,
+    #[serde(default)]
+    pub fibres: Option<FibreSpec>,
+    #[serde(default)]
+    pub active: Option<ActiveSpec>,
+    #[serde(default)]
+    pub boundary: Vec<BoundarySpec>,
+    #[serde(default)]
+    pub solver: SolverSpec,
+    #[serde(default)]
+    pub probe: Vec<ProbeSpec>,
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSpec {
+    /// "box" or "spindle" (generated), unless `file` is given.
+    pub generator: Option<String>,
+    /// An EX mesh file, relative to the problem file.
+    pub file: Option<PathBuf>,
+    /// Box size (mm).
+    pub size: Option<[f64; 3]>,
+    pub elements: Option<[usize; 3]>,
+    pub basis: Option<String>,
+    /// Spindle: length (mm), radii (mm), bow (mm), ends.
+    pub length: Option<f64>,
+    pub radii: Option<[f64; 2]>,
+    pub bow: Option<f64>,
+    /// "collapsed", "ellipsoid" or "flat:FRACTION".
+    pub ends: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    pub law: String,
+    #[serde(rename = "C")]
+    pub c_upper: Option<f64>,
+    pub c1: Option<f64>,
+    pub c2: Option<f64>,
+    pub bf: Option<f64>,
+    pub bt: Option<f64>,
+    pub bfs: Option<f64>,
+    pub k: Option<[f64; 6]>,
+    pub a: Option<[f64; 6]>,
+    pub b: Option<[f64; 6]>,
+    /// Pole-zero preset: "rabbit" or "human1".."human4".
+    pub preset: Option<String>,
+    /// "standard" (default) or "symmetric".
+    pub form: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FibreSpec {
+    pub direction: Option<[f64; 3]>,
+    pub sheet: Option<[f64; 3]>,
+    /// A fibre vector field in an EX file (component names x, y, z).
+    pub field: Option<PathBuf>,
+    pub field_name: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActiveSpec {
+    /// MPa.
+    pub t_ref: f64,
+    pub beta: Option<f64>,
+    pub hill: Option<f64>,
+    pub c50: Option<f64>,
+    pub ca: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    /// A face group: box faces x0 … z1, spindle origin / insertion / surface, or a
+    /// group of the mesh file.
+    pub face: Option<String>,
+    /// A node group (value parameters).
+    pub nodes: Option<String>,
+    #[serde(default)]
+    pub fix: Vec<String>,
+    pub displacement: Option<BTreeMap<String, f64>>,
+    /// Follower pressure (MPa).
+    pub pressure: Option<f64>,
+    /// Total force (N) as a dead traction.
+    pub force: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    pub load_steps: Option<usize>,
+    pub max_iterations: Option<usize>,
+    pub tolerance: Option<f64>,
+    /// "mixed" (default), "element-pressure", "penalty".
+    pub incompressibility: Option<String>,
+    /// MPa, for the penalty form.
+    pub bulk_modulus: Option<f64>,
+    pub quadrature: Option<usize>,
+    pub body_force: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    pub point: Option<[f64; 3]>,
+    pub reaction: Option<String>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    pub dir: Option<PathBuf>,
+    /// VTU sub-samples per element edge.
+    pub resolution: Option<usize>,
+}
+
+impl ProblemFile {
+    pub fn read(path: &Path) -> Result<ProblemFile> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        ProblemFile::parse(&text).with_context(|| format!("in problem file {}", path.display()))
+    }
+
+    pub fn parse(text: &str) -> Result<ProblemFile> {
+        toml::from_str(text).map_err(|e| anyhow!("{e}"))
+    }
+}
+
+fn need<T: Copy>(v: Option<T>, key: &str, form: &str) -> Result<T> {
+    v.ok_or_else(|| anyhow!("missing key `{key}` (expected {form})"))
+}
+
+fn positive(v: f64, key: &str) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        bail!("`{key}` must be a positive number, got {v}")
+    }
+}
+
+impl MaterialSpec {
+    pub fn to_material(&self) -> Result<Material> {
+        let m = match self.law.as_str() {
+            "neo-hookean" => Material::NeoHookean(NeoHookean {
+                c1: positive(need(self.c1.or(self.c_upper), "material.c1", "a stiffness in MPa")?, "material.c1")?,
+            }),
+            "mooney-rivlin" => Material::MooneyRivlin(MooneyRivlin {
+                c1: need(self.c1, "material.c1", "MPa")?,
+                c2: need(self.c2, "material.c2", "MPa")?,
+            }),
+            "guccione" => Material::Guccione(Guccione {
+                c: positive(need(self.c_upper, "material.C", "MPa")?, "material.C")?,
+                bf: need(self.bf, "material.bf", "a number")?,
+                bt: need(self.bt, "material.bt", "a number")?,
+                bfs: need(self.bfs, "material.bfs", "a number")?,
+            }),
+            "pole-zero" => {
+                let mut pz = match self.preset.as_deref() {
+                    None => PoleZero {
+                        k: need(self.k, "material.k", "6 values in MPa, order 11 22 33 12 13 23")?,
+                        a: need(self.a, "material.a", "6 poles, order 11 22 33 12 13 23")?,
+                        b: self.b.unwrap_or([1.0; 6]),
+                        form: PoleZeroForm::Standard,
+                    },
+                    Some("rabbit") => PoleZero::rabbit(),
+                    Some(s) if s.starts_with("human") => {
+                        let n: usize = s[5..].parse().map_err(|_| anyhow!("material.preset `{s}`: expected human1 … human4"))?;
+                        if !(1..=4).contains(&n) {
+                            bail!("material.preset `{s}`: expected human1 … human4");
+                        }
+                        PoleZero::human(n)
+                    }
+                    Some(s) => bail!("material.preset `{s}`: expected `rabbit` or `human1` … `human4`"),
+                };
+                if self.preset.is_some() {
+                    if let Some(k) = self.k {
+                        pz.k = k;
+                    }
+                    if let Some(a) = self.a {
+                        pz.a = a;
+                    }
+                    if let Some(b) = self.b {
+                        pz.b = b;
+                    }
+                }
+                pz.form = match self.form.as_deref() {
+                    None | Some("standard") => PoleZeroForm::Standard,
+                    Some("symmetric") => PoleZeroForm::Symmetric,
+                    Some(f) => bail!("material.form `{f}`: expected `standard` or `symmetric`"),
+                };
+                if pz.a.iter().any(|a| !(*a > 0.0)) {
+                    bail!("material.a: every pole must be positive");
+                }
+                Material::PoleZero(pz)
+            }
+            other => bail!(
+                "material.law `{other}`: expected one of `neo-hookean`, `mooney-rivlin`, `guccione`, `pole-zero`"
+            ),
+        };
+        Ok(m)
+    }
+}
+
+/// The mesh, geometry and named face/node groups a problem refers to.
+pub struct MeshBuild {
+    pub mesh: Mesh,
+    pub geometry: Field,
+    pub basis: BoxBasis,
+}
+
+impl MeshSpec {
+    pub fn build(&self, base_dir: &Path) -> Result<MeshBuild> {
+        if let Some(file) = &self.file {
+            let path = base_dir.join(file);
+            let region = crate::io_bridge::read_mesh(&path)?;
+            let geometry = region
+                .coordinates()
+                .cloned()
+                .ok_or_else(|| anyhow!("{}: the mesh has no coordinate field", path.display()))?;
+            let basis = guess_basis(&geometry);
+            return Ok(MeshBuild {
+                mesh: region.mesh,
+                geometry,
+                basis,
+            });
+        }
+        let generator = self.generator.as_deref().unwrap_or("box");
+        let basis_name = self.basis.as_deref().unwrap_or(if generator == "spindle" {
+            "cubic-hermite"
+        } else {
+            "quadratic-lagrange"
+        });
+        let basis = BoxBasis::parse(basis_name).ok_or_else(|| {
+            anyhow!(
+                "mesh.basis `{basis_name}`: expected `linear-lagrange`, `quadratic-lagrange`, `cubic-lagrange` or `cubic-hermite`"
+            )
+        })?;
+        let counts = need(self.elements, "mesh.elements", "three element counts, e.g. [10, 1, 1]")?;
+        if counts.contains(&0) {
+            bail!("mesh.elements: every count must be at least 1");
+        }
+        match generator {
+            "box" => {
+                let size = need(self.size, "mesh.size", "three lengths in mm, e.g. [10.0, 1.0, 1.0]")?;
+                for (i, s) in size.iter().enumerate() {
+                    positive(*s, &format!("mesh.size[{i}]"))?;
+                }
+                let g = generate_box(size, counts, basis);
+                Ok(MeshBuild {
+                    mesh: g.mesh,
+                    geometry: g.coordinates,
+                    basis,
+                })
+            }
+            "spindle" => {
+                if basis != BoxBasis::CubicHermite {
+                    bail!("mesh.basis: the spindle generator makes tricubic Hermite meshes (`cubic-hermite`)");
+                }
+                let profile = match self.ends.as_deref().unwrap_or("flat:0.3") {
+                    "collapsed" => BellyProfile::Spindle { end_fraction: 0.0 },
+                    "ellipsoid" => BellyProfile::Ellipsoid,
+                    s if s.starts_with("flat:") => {
+                        let f: f64 = s[5..]
+                            .parse()
+                            .map_err(|_| anyhow!("mesh.ends `{s}`: expected flat:FRACTION with 0 < FRACTION ≤ 1"))?;
+                        if !(f > 0.0 && f <= 1.0) {
+                            bail!("mesh.ends `{s}`: expected flat:FRACTION with 0 < FRACTION ≤ 1");
+                        }
+                        BellyProfile::Spindle { end_fraction: f }
+                    }
+                    s => bail!("mesh.ends `{s}`: expected `collapsed`, `ellipsoid` or `flat:FRACTION`"),
+                };
+                let belly = Belly {
+                    length: positive(need(self.length, "mesh.length", "mm")?, "mesh.length")?,
+                    radii: need(self.radii, "mesh.radii", "two semi-axes in mm")?,
+                    bow: self.bow.unwrap_or(0.0),
+                    elements: counts,
+                    profile,
+                };
+                if belly.elements[2] < 3 {
+                    bail!("mesh.elements[2] (elements around) must be at least 3");
+                }
+                let g = belly.generate();
+                Ok(MeshBuild {
+                    mesh: g.mesh,
+                    geometry: g.coordinates,
+                    basis,
+                })
+            }
+            g => bail!("mesh.generator `{g}`: expected `box` or `spindle` (or give mesh.file)"),
+        }
+    }
+}
+
+fn guess_basis(f: &Field) -> BoxBasis {
+    use pennate_mesh::Basis1D;
+    let Some(def) = (0..f.element_slots()).find_map(|e| f.element_def(e)) else {
+        return BoxBasis::LinearLagrange;
+    };
+    let t = &def.templates[0];
+    if t.basis.has_derivatives() {
+        return BoxBasis::CubicHermite;
+    }
+    match t.basis.factors()[0] {
+        pennate_mesh::BasisFactor::One(Basis1D::QuadraticLagrange) => BoxBasis::QuadraticLagrange,
+        pennate_mesh::BasisFactor::One(Basis1D::CubicLagrange) => BoxBasis::CubicLagrange,
+        _ => BoxBasis::LinearLagrange,
+    }
+}
+
+fn components(names: &[String], key: &str) -> Result<[bool; 3]> {
+    let mut out = [false; 3];
+    for n in names {
+        let i = match n.as_str() {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            other => bail!("{key}: component `{other}`: expected `x`, `y` or `z`"),
+        };
+        out[i] = true;
+    }
+    Ok(out)
+}
+
+/// A problem with the names the result file refers to.
+pub struct BuiltProblem {
+    pub problem: Problem,
+    pub options: SolverOptions,
+    /// Named face groups used by probes.
+    pub faces: BTreeMap<String, Vec<FaceRef>>,
+}
+
+pub fn face_group(mesh: &Mesh, name: &str, key: &str) -> Result<Vec<FaceRef>> {
+    let g = mesh.group(name).ok_or_else(|| {
+        anyhow!(
+            "{key}: no group `{name}` in the mesh (groups: {})",
+            mesh.group_names().join(", ")
+        )
+    })?;
+    if g.faces.is_empty() {
+        bail!("{key}: group `{name}` has no faces");
+    }
+    Ok(g.faces.clone())
+}
+
+impl ProblemFile {
+    pub fn build(&self, base_dir: &Path) -> Result<(BuiltProblem, MeshBuild)> {
+        let mb = self.mesh.build(base_dir)?;
+        let material = self.material.to_material()?;
+        let fibres = match &self.fibres {
+            None => FibreSource::Uniform {
+                fibre: [1.0, 0.0, 0.0],
+                sheet: [0.0, 1.0, 0.0],
+            },
+            Some(f) => {
+                if let Some(file) = &f.field {
+                    let path = base_dir.join(file);
+                    let field = crate::io_bridge::read_fibre_field(&path, f.field_name.as_deref(), &mb.mesh)?;
+                    FibreSource::VectorField {
+                        field: Box::new(field),
+                        sheet: f.sheet.unwrap_or([0.0, 1.0, 0.0]),
+                    }
+                } else {
+                    let d = need(f.direction, "fibres.direction", "a vector [x, y, z]")?;
+                    if d.iter().all(|v| *v == 0.0) || d.iter().any(|v| !v.is_finite()) {
+                        bail!("fibres.direction must be a finite non-zero vector");
+                    }
+                    FibreSource::Uniform {
+                        fibre: d,
+                        sheet: f.sheet.unwrap_or([0.0, 1.0, 0.0]),
+                    }
+                }
+            }
+        };
+        let active = self.active.as_ref().map(|a| {
+            let d = ActiveTension::default();
+            ActiveTension {
+                t_ref: a.t_ref,
+                beta: a.beta.unwrap_or(d.beta),
+                hill: a.hill.unwrap_or(d.hill),
+                c50: a.c50.unwrap_or(d.c50),
+                ca: a.ca.unwrap_or(d.ca),
+            }
+        });
+        let mut constraints = Vec::new();
+        let mut loads = Vec::new();
+        for (i, b) in self.boundary.iter().enumerate() {
+            let key = format!("boundary[{i}]");
+            let target = match (&b.face, &b.nodes) {
+                (Some(f), None) => Target::Faces(face_group(&mb.mesh, f, &format!("{key}.face"))?),
+                (None, Some(n)) => {
+                    let g = mb
+                        .mesh
+                        .group(n)
+                        .ok_or_else(|| anyhow!("{key}.nodes: no group `{n}` in the mesh"))?;
+                    if g.nodes.is_empty() {
+                        bail!("{key}.nodes: group `{n}` has no nodes");
+                    }
+                    Target::Nodes(g.nodes.clone())
+                }
+                _ => bail!("{key}: give exactly one of `face = \"NAME\"` or `nodes = \"NAME\"`"),
+            };
+            let mut used = false;
+            let fixed = components(&b.fix, &format!("{key}.fix"))?;
+            let mut disp: [Option<f64>; 3] = std::array::from_fn(|c| fixed[c].then_some(0.0));
+            if let Some(d) = &b.displacement {
+                for (k, v) in d {
+                    let c = components(std::slice::from_ref(k), &format!("{key}.displacement"))?;
+                    let ci = c.iter().position(|x| *x).unwrap();
+                    if !v.is_finite() {
+                        bail!("{key}.displacement.{k} must be finite");
+                    }
+                    disp[ci] = Some(*v);
+                }
+            }
+            if disp.iter().any(|d| d.is_some()) {
+                constraints.push(Constraint {
+                    target: target.clone(),
+                    displacement: disp,
+                });
+                used = true;
+            }
+            if let Some(p) = b.pressure {
+                let Target::Faces(faces) = &target else {
+                    bail!("{key}.pressure needs `face`, not `nodes`");
+                };
+                loads.push(Load::Pressure {
+                    faces: faces.clone(),
+                    pressure: p,
+                });
+                used = true;
+            }
+            if let Some(f) = b.force {
+                let Target::Faces(faces) = &target else {
+                    bail!("{key}.force needs `face`, not `nodes`");
+                };
+                loads.push(Load::FaceForce {
+                    faces: faces.clone(),
+                    force: f,
+                });
+                used = true;
+            }
+            if !used {
+                bail!("{key}: nothing to apply — give `fix`, `displacement`, `pressure` or `force`");
+            }
+        }
+        if let Some(bf) = self.solver.body_force {
+            loads.push(Load::BodyForce(bf));
+        }
+        let incompressibility = match self.solver.incompressibility.as_deref() {
+            None | Some("mixed") => {
+                if mb.basis == BoxBasis::LinearLagrange {
+                    Incompressibility::ElementPressure
+                } else {
+                    Incompressibility::TrilinearPressure
+                }
+            }
+            Some("element-pressure") => Incompressibility::ElementPressure,
+            Some("penalty") => Incompressibility::Penalty {
+                bulk_modulus: positive(
+                    need(self.solver.bulk_modulus, "solver.bulk_modulus", "MPa")?,
+                    "solver.bulk_modulus",
+                )?,
+            },
+            Some(s) => bail!("solver.incompressibility `{s}`: expected `mixed`, `element-pressure` or `penalty`"),
+        };
+        let mut faces = BTreeMap::new();
+        for (i, p) in self.probe.iter().enumerate() {
+            match (p.point, &p.reaction) {
+                (Some(_), None) => {}
+                (None, Some(r)) => {
+                    faces.insert(r.clone(), face_group(&mb.mesh, r, &format!("probe[{i}].reaction"))?);
+                }
+                _ => bail!("probe[{i}]: give exactly one of `point = [x, y, z]` or `reaction = \"FACE\"`"),
+            }
+        }
+        let d = SolverOptions::default();
+        let options = SolverOptions {
+            load_steps: self.solver.load_steps.unwrap_or(1).max(1),
+            max_iterations: self.solver.max_iterations.unwrap_or(d.max_iterations),
+            tolerance: self.solver.tolerance.unwrap_or(d.tolerance),
+            ..d
+        };
+        let problem = Problem {
+            mesh: mb.mesh.clone(),
+            reference: mb.geometry.clone(),
+            material,
+            fibres,
+            active,
+            incompressibility,
+            constraints,
+            loads,
+            quadrature: self.solver.quadrature,
+            pressure_datum: None,
+        };
+        Ok((
+            BuiltProblem {
+                problem,
+                options,
+                faces,
+            },
+            mb,
+        ))
+    }
+}
