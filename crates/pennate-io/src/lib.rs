@@ -8,3 +8,7 @@
 //! goes through [`atomic::write_atomic`] so no half file is ever left behind.
 
 pub mod atomic;
+pub mod csv_points;
+pub mod ex;
+pub mod format_error;
+pub mod vtu;

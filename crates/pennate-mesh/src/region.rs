@@ -50,7 +50,11 @@ impl PointSet {
             (0..self.len())
                 .map(|i| {
                     let p = f.point(i);
-                    [p[0], if n > 1 { p[1] } else { 0.0 }, if n > 2 { p[2] } else { 0.0 }]
+                    [
+                        p[0],
+                        if n > 1 { p[1] } else { 0.0 },
+                        if n > 2 { p[2] } else { 0.0 },
+                    ]
                 })
                 .collect(),
         )

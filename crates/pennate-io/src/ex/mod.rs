@@ -1,0 +1,102 @@
+//! Zinc / CMGUI EX files: the format cmlibs.zinc 4.x reads and writes (`EX
+//! Version: 3`, `.exf`), its version 2 predecessor, and the legacy CMGUI/CMISS
+//! `.exnode` / `.exelem` / `.exdata` files.
+//!
+//! * [`read_files`] reads one or more files (e.g. an `.exnode` and its `.exelem`)
+//!   into one [`Region`]; [`ExReader`] does the same incrementally. Files named
+//!   `*.exdata` put nodes without a `!#nodeset` directive into the data points.
+//! * [`write_region`] writes a region as Zinc 4 does: node and element templates
+//!   (deduplicated), scale factor sets, versions, face/line meshes, groups, data
+//!   points; numbers as `%.15e` (16 significant digits).
+//! * [`write_datapoints`] writes a [`PointSet`] alone (`!#nodeset datapoints`).
+//!
+//! Every error names the file and line and says what was expected; no input makes
+//! the reader panic (it is fuzzed, see `fuzz/`).
+
+mod build;
+mod lexer;
+mod read;
+mod write;
+
+use std::path::Path;
+
+use pennate_mesh::{PointSet, Region};
+
+use crate::format_error::FormatError;
+
+pub use write::{datapoints_to_string, region_to_string, write_datapoints, write_region};
+
+/// Reads EX files one after another into one region (Zinc's `Region.readFile`
+/// called once per file).
+///
+/// Nodes, elements and groups with the same identifier or name in several files
+/// are merged, so an `.exelem` may come before or after its `.exnode`.
+#[derive(Debug, Default)]
+pub struct ExReader {
+    builder: build::Builder,
+}
+
+impl ExReader {
+    pub fn new() -> ExReader {
+        ExReader::default()
+    }
+
+    /// Reads a file; `*.exdata` files default to data points.
+    pub fn read_file(&mut self, path: &Path) -> Result<(), FormatError> {
+        let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+        let data = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("exdata"));
+        let name = path.display().to_string();
+        self.read_bytes(&name, &bytes, data)
+    }
+
+    /// Reads EX text held in memory; `name` is used in error messages.
+    /// `datapoints` makes nodes outside any `!#nodeset` directive data points (as
+    /// for `.exdata` files).
+    pub fn read_bytes(
+        &mut self,
+        name: &str,
+        bytes: &[u8],
+        datapoints: bool,
+    ) -> Result<(), FormatError> {
+        read::Parser::new(name, bytes, &mut self.builder, datapoints).run()
+    }
+
+    /// Builds the region from everything read. Call only after every read succeeded.
+    pub fn finish(self) -> Result<Region, FormatError> {
+        self.builder.build()
+    }
+}
+
+/// Reads one or more EX files into one region.
+pub fn read_files<P: AsRef<Path>>(paths: &[P]) -> Result<Region, FormatError> {
+    let mut r = ExReader::new();
+    for p in paths {
+        r.read_file(p.as_ref())?;
+    }
+    r.finish()
+}
+
+/// Reads one EX file.
+pub fn read_file(path: &Path) -> Result<Region, FormatError> {
+    read_files(&[path])
+}
+
+/// Reads EX text; `name` is used in error messages.
+pub fn read_str(name: &str, text: &str) -> Result<Region, FormatError> {
+    read_bytes(name, text.as_bytes())
+}
+
+/// Reads EX bytes (any bytes: invalid input gives an error, never a panic).
+pub fn read_bytes(name: &str, bytes: &[u8]) -> Result<Region, FormatError> {
+    let mut r = ExReader::new();
+    r.read_bytes(name, bytes, false)?;
+    r.finish()
+}
+
+/// Reads the data points of an EX file (`.exdata` or any file with `!#nodeset
+/// datapoints`); an empty set when it has none.
+pub fn read_datapoints(path: &Path) -> Result<PointSet, FormatError> {
+    Ok(read_file(path)?.datapoints.unwrap_or_default())
+}
