@@ -28,12 +28,17 @@ enum Command {
     /// Diffusion tensor imaging: fit tensors, extract fibres, track, evaluate.
     #[command(subcommand)]
     Dti(cmd::dti::DtiCommand),
+    /// Finite element meshes: inspect, convert (EX, VTU, CSV points), generate.
+    /// Lengths in mm, volumes in mm³.
+    #[command(subcommand)]
+    Mesh(cmd::mesh::MeshCommand),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dti(c) => cmd::dti::run(c),
+        Command::Mesh(c) => cmd::mesh::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

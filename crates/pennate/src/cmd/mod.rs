@@ -1,3 +1,4 @@
 //! One module per subcommand group; each exposes a clap type and a `run` function.
 
 pub mod dti;
+pub mod mesh;

@@ -1,0 +1,558 @@
+//! `pennate mesh …`: inspect, convert and generate finite element meshes.
+//!
+//! Formats by file extension: Zinc/CMGUI EX (`.exf`, `.ex`, `.ex2`, `.exfile`;
+//! legacy `.exnode` + `.exelem`; data points `.exdata`), ParaView `.vtu`, CSV point
+//! clouds `.csv` (`x,y,z[,weight]`). All lengths are in mm, volumes in mm³.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, anyhow, bail};
+use clap::{Args, Subcommand};
+use pennate_io::csv_points::{CsvPoints, read_csv_points, write_csv_points};
+use pennate_io::ex;
+use pennate_io::vtu::{self, VtuOptions};
+use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, Generated, generate_box};
+use pennate_mesh::geometry::{mesh_volume, nonpositive_jacobians};
+use pennate_mesh::{PointSet, Region};
+
+#[derive(Subcommand)]
+pub enum MeshCommand {
+    /// Print node/element counts, fields with their bases, groups, the volume (mm³,
+    /// 4×4×4 Gauss points per element) and the bounding box (mm) of a model.
+    ///
+    /// Several files are read into one region, e.g. `pennate mesh info cube.exnode
+    /// cube.exelem`.
+    Info {
+        /// EX files (.exf, .ex, .exnode, .exelem, .exdata) read into one model.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Convert between formats, chosen by extension: IN… (EX files read into one
+    /// model, or CSV points) → OUT (.exf EX, .exdata data points, .vtu ParaView,
+    /// .csv points). Lengths stay in mm.
+    ///
+    /// Writing is atomic (no partial file on error) and never replaces an input.
+    Convert {
+        /// Input files followed by the output file.
+        #[arg(required = true, num_args = 2.., value_name = "IN… OUT")]
+        paths: Vec<PathBuf>,
+        /// Sub-cells per ξ direction when sampling curved (Hermite, quadratic,
+        /// cubic) elements into VTU hexahedra; linear elements are written exactly.
+        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
+        resolution: u32,
+    },
+    /// Generate a mesh (box or muscle spindle) and write it (.exf or .vtu).
+    #[command(subcommand)]
+    Generate(GenerateCommand),
+}
+
+#[derive(Subcommand)]
+pub enum GenerateCommand {
+    /// A box [0,X]×[0,Y]×[0,Z] mm with groups x0, x1, y0, y1, z0, z1 of its faces.
+    Box {
+        /// Edge lengths X,Y,Z in mm.
+        #[arg(long, value_name = "X,Y,Z")]
+        size: String,
+        /// Elements along x, y, z.
+        #[arg(long, value_name = "I,J,K")]
+        elements: String,
+        /// Interpolation: linear-lagrange, quadratic-lagrange, cubic-lagrange or
+        /// cubic-hermite.
+        #[arg(long, default_value = "cubic-hermite")]
+        basis: String,
+        #[command(flatten)]
+        out: OutArgs,
+    },
+    /// A spindle-shaped muscle belly along z in tricubic Hermite: length L mm,
+    /// widest cross-section semi-axes A,B mm, centre line bowed sideways by W mm,
+    /// with groups surface, origin and insertion.
+    Spindle {
+        /// Length along z in mm.
+        #[arg(long, value_name = "L")]
+        length: f64,
+        /// Semi-axes of the widest cross-section in x and y, in mm.
+        #[arg(long, value_name = "A,B")]
+        radii: String,
+        /// Largest sideways (x) offset of the centre line, at mid-length, in mm.
+        #[arg(long, value_name = "W", default_value_t = 0.0)]
+        bow: f64,
+        /// Elements along the muscle, from the axis to the surface, and around
+        /// (around ≥ 3).
+        #[arg(long, value_name = "ALONG,RADIAL,AROUND")]
+        elements: String,
+        /// End shape: `collapsed` (tendon tips), `flat:FRACTION` (flat end faces of
+        /// FRACTION times the belly radii, 0 < FRACTION < 1) or `ellipsoid`.
+        #[arg(long, default_value = "collapsed")]
+        ends: String,
+        #[command(flatten)]
+        out: OutArgs,
+    },
+}
+
+#[derive(Args)]
+pub struct OutArgs {
+    /// Output file: .exf (EX) or .vtu (ParaView).
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Sub-cells per ξ direction for .vtu output of curved elements.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
+    resolution: u32,
+}
+
+pub fn run(cmd: MeshCommand) -> Result<()> {
+    match cmd {
+        MeshCommand::Info { files } => info(&files),
+        MeshCommand::Convert { paths, resolution } => {
+            let (out, inputs) = paths.split_last().expect("clap requires two paths");
+            convert(inputs, out, resolution as usize)
+        }
+        MeshCommand::Generate(g) => generate(g),
+    }
+}
+
+fn ext(p: &Path) -> String {
+    p.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+fn is_ex(p: &Path) -> bool {
+    matches!(
+        ext(p).as_str(),
+        "exf" | "ex" | "ex2" | "ex3" | "exfile" | "exnode" | "exelem" | "exdata"
+    )
+}
+
+fn read_model(files: &[PathBuf]) -> Result<Region> {
+    if let Some(bad) = files.iter().find(|p| !is_ex(p)) {
+        bail!(
+            "{}: not an EX file (expected .exf, .ex, .exnode, .exelem or .exdata)",
+            bad.display()
+        );
+    }
+    Ok(ex::read_files(files)?)
+}
+
+fn model_name(files: &[PathBuf]) -> String {
+    files
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(" + ")
+}
+
+fn info(files: &[PathBuf]) -> Result<()> {
+    let region = read_model(files)?;
+    let mesh = &region.mesh;
+    let dim = mesh.dimension();
+    println!("model: {}", model_name(files));
+    println!("region: {}", region.path);
+    println!("nodes: {}", mesh.node_count());
+    let mut counts = vec![format!("{} ({dim}-D)", mesh.element_count())];
+    for l in &mesh.lower {
+        counts.push(format!("{} ({}-D)", l.elements.len(), l.dimension));
+    }
+    println!("elements: {}", counts.join(", "));
+    let ndata = region.datapoints.as_ref().map_or(0, PointSet::len);
+    println!("data points: {ndata}");
+    println!("fields: {}", region.fields.len());
+    for f in &region.fields {
+        let mut bases: Vec<(String, usize)> = Vec::new();
+        for e in 0..mesh.element_count() {
+            if let Some(def) = f.element_def(e) {
+                let names: Vec<String> = def.templates.iter().map(|t| t.basis.ex_name()).collect();
+                let mut names = names.clone();
+                names.dedup();
+                let key = names.join(" | ");
+                match bases.iter_mut().find(|(k, _)| *k == key) {
+                    Some(b) => b.1 += 1,
+                    None => bases.push((key, 1)),
+                }
+            }
+        }
+        let basis_text = if bases.is_empty() {
+            "nodes only".to_string()
+        } else {
+            bases
+                .iter()
+                .map(|(b, n)| format!("{b} on {n} elements"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        };
+        let kind = match f.kind {
+            pennate_mesh::FieldKind::Coordinate => "coordinate",
+            pennate_mesh::FieldKind::Anatomical => "anatomical",
+            pennate_mesh::FieldKind::General => "field",
+        };
+        println!(
+            "  {}: {kind}, {} components ({}); {basis_text}",
+            f.name,
+            f.component_count(),
+            f.component_names().join(", ")
+        );
+    }
+    if let Some(dp) = &region.datapoints {
+        for f in &dp.fields {
+            println!(
+                "  {} (data points): {} components ({})",
+                f.name,
+                f.component_count(),
+                f.component_names.join(", ")
+            );
+        }
+    }
+    if !mesh.groups.is_empty() {
+        println!("groups: {}", mesh.groups.len());
+        for g in &mesh.groups {
+            let lower: usize = g.lower_ids.iter().map(|(_, v)| v.len()).sum();
+            println!(
+                "  {}: {} nodes, {} elements, {} faces, {} face/line elements",
+                g.name,
+                g.nodes.len(),
+                g.elements.len(),
+                g.faces.len(),
+                lower
+            );
+        }
+    }
+    let Some(geometry) = region.coordinates() else {
+        println!("volume: no coordinate field");
+        return Ok(());
+    };
+    let defined = (0..mesh.element_count())
+        .filter(|&e| geometry.is_defined_on_element(e))
+        .count();
+    if dim == 3 && geometry.component_count() == 3 && defined > 0 {
+        let v = mesh_volume(mesh, geometry, 4);
+        println!(
+            "volume: {v:.10} mm³ (field {}, 4×4×4 Gauss points per element)",
+            geometry.name
+        );
+        let bad = nonpositive_jacobians(mesh, geometry, 3);
+        if bad.is_empty() {
+            println!("det J > 0 at all 3×3×3 Gauss points of every element");
+        } else {
+            let ids: Vec<String> = bad
+                .iter()
+                .take(10)
+                .map(|(e, d)| format!("{} ({d:.3e})", mesh.element(*e).id))
+                .collect();
+            println!(
+                "warning: {} elements have det J ≤ 0 at a Gauss point: {}",
+                bad.len(),
+                ids.join(", ")
+            );
+        }
+    } else {
+        println!("volume: not computed ({dim}-D mesh or no 3-component geometry on elements)");
+    }
+    // bounding box of the geometry sampled at 5 points per ξ direction
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let nc = geometry.component_count().min(3);
+    let mut add = |x: &[f64]| {
+        for c in 0..nc {
+            lo[c] = lo[c].min(x[c]);
+            hi[c] = hi[c].max(x[c]);
+        }
+    };
+    for e in 0..mesh.element_count() {
+        let grid = 5usize;
+        let total = grid.pow(dim as u32);
+        for q in 0..total {
+            let mut xi = [0.0; 3];
+            let mut r = q;
+            for x in xi.iter_mut().take(dim) {
+                *x = (r % grid) as f64 / (grid - 1) as f64;
+                r /= grid;
+            }
+            if let Some(ev) = geometry.evaluate(e, &xi[..dim], 0) {
+                add(&ev.value);
+            }
+        }
+    }
+    for n in 0..mesh.node_count() {
+        let x: Vec<f64> = (0..nc)
+            .filter_map(|c| geometry.node_value(n, c, pennate_mesh::ValueLabel::Value, 0))
+            .collect();
+        if x.len() == nc {
+            add(&x);
+        }
+    }
+    if lo[0].is_finite() {
+        let axes = ["x", "y", "z"];
+        let parts: Vec<String> = (0..nc)
+            .map(|c| format!("{} [{:.6}, {:.6}]", axes[c], lo[c], hi[c]))
+            .collect();
+        println!("bounding box (mm): {}", parts.join(", "));
+    }
+    Ok(())
+}
+
+/// Refuses an output path that is one of the inputs.
+fn check_not_input(out: &Path, inputs: &[PathBuf]) -> Result<()> {
+    let canon = |p: &Path| -> Option<PathBuf> {
+        if let Ok(c) = p.canonicalize() {
+            return Some(c);
+        }
+        let parent = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        Some(parent.canonicalize().ok()?.join(p.file_name()?))
+    };
+    let o = canon(out);
+    for i in inputs {
+        if o.is_some() && canon(i) == o {
+            bail!(
+                "{}: the output is also an input; choose another output file",
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn points_of(region: &Region, out: &Path) -> Result<PointSet> {
+    match &region.datapoints {
+        Some(p) if !p.is_empty() => Ok(p.clone()),
+        _ => bail!(
+            "{}: the input has no data points to write as points",
+            out.display()
+        ),
+    }
+}
+
+fn convert(inputs: &[PathBuf], out: &Path, resolution: usize) -> Result<()> {
+    check_not_input(out, inputs)?;
+    let all_csv = inputs.iter().all(|p| ext(p) == "csv");
+    if inputs.iter().any(|p| ext(p) == "csv") && !all_csv {
+        bail!("cannot mix CSV point files with EX files in one conversion");
+    }
+    let (region, points) = if all_csv {
+        if inputs.len() != 1 {
+            bail!("convert one CSV point file at a time");
+        }
+        let p = read_csv_points(&inputs[0])?;
+        (None, p.to_point_set())
+    } else {
+        let r = read_model(inputs)?;
+        let p = r.datapoints.clone().unwrap_or_default();
+        (Some(r), p)
+    };
+    let opts = VtuOptions { resolution };
+    match ext(out).as_str() {
+        "exf" | "ex" | "ex2" | "ex3" | "exfile" => match &region {
+            Some(r) => {
+                ex::write_region(out, r)?;
+                println!(
+                    "wrote {}: {} nodes, {} elements, {} fields",
+                    out.display(),
+                    r.mesh.node_count(),
+                    r.mesh.element_count(),
+                    r.fields.len()
+                );
+            }
+            None => {
+                ex::write_datapoints(out, &points)?;
+                println!("wrote {}: {} data points", out.display(), points.len());
+            }
+        },
+        "exdata" => {
+            let p = match &region {
+                Some(r) => points_of(r, out)?,
+                None => points,
+            };
+            ex::write_datapoints(out, &p)?;
+            println!("wrote {}: {} data points", out.display(), p.len());
+        }
+        "vtu" => {
+            let s = match &region {
+                Some(r) if r.mesh.element_count() > 0 => vtu::write_mesh_vtu(out, r, &opts)?,
+                Some(r) => vtu::write_points_vtu(out, &points_of(r, out)?)?,
+                None => vtu::write_points_vtu(out, &points)?,
+            };
+            println!(
+                "wrote {}: {} points, {} cells",
+                out.display(),
+                s.points,
+                s.cells
+            );
+        }
+        "csv" => {
+            let p = match &region {
+                Some(r) => points_of(r, out)?,
+                None => points,
+            };
+            let xyz = p
+                .coordinates()
+                .ok_or_else(|| anyhow!("{}: the data points have no coordinates", out.display()))?;
+            let weights = p
+                .field("weight")
+                .filter(|f| f.component_count() == 1)
+                .map(|f| f.values.clone());
+            let c = CsvPoints {
+                points: xyz,
+                weights,
+            };
+            write_csv_points(out, &c)?;
+            println!("wrote {}: {} points", out.display(), c.len());
+        }
+        other => bail!(
+            "{}: unknown output format `.{other}` (use .exf, .exdata, .vtu or .csv)",
+            out.display()
+        ),
+    }
+    Ok(())
+}
+
+fn parse_list<T: std::str::FromStr, const N: usize>(s: &str, what: &str) -> Result<[T; N]> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        bail!("--{what} needs {N} comma-separated values, got `{s}`");
+    }
+    let mut out = Vec::with_capacity(N);
+    for p in parts {
+        out.push(
+            p.parse::<T>()
+                .map_err(|_| anyhow!("--{what}: `{p}` is not a valid number"))?,
+        );
+    }
+    out.try_into()
+        .map_err(|_| anyhow!("--{what}: wrong number of values"))
+}
+
+fn write_generated(g: Generated, out: &OutArgs, what: &str) -> Result<()> {
+    let region = Region {
+        path: "/".into(),
+        mesh: g.mesh,
+        fields: vec![g.coordinates],
+        datapoints: None,
+    };
+    let v = mesh_volume(&region.mesh, &region.fields[0], 4);
+    match ext(&out.out).as_str() {
+        "exf" | "ex" | "ex2" | "ex3" | "exfile" => ex::write_region(&out.out, &region)?,
+        "vtu" => {
+            vtu::write_mesh_vtu(
+                &out.out,
+                &region,
+                &VtuOptions {
+                    resolution: out.resolution as usize,
+                },
+            )?;
+        }
+        other => bail!(
+            "{}: unknown output format `.{other}` (use .exf or .vtu)",
+            out.out.display()
+        ),
+    }
+    println!(
+        "wrote {}: {what}, {} nodes, {} elements, volume {v:.6} mm³",
+        out.out.display(),
+        region.mesh.node_count(),
+        region.mesh.element_count()
+    );
+    Ok(())
+}
+
+fn generate(cmd: GenerateCommand) -> Result<()> {
+    match cmd {
+        GenerateCommand::Box {
+            size,
+            elements,
+            basis,
+            out,
+        } => {
+            let size: [f64; 3] = parse_list(&size, "size")?;
+            let counts: [usize; 3] = parse_list(&elements, "elements")?;
+            if size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+                bail!("--size: edge lengths must be positive mm, got {size:?}");
+            }
+            if counts.iter().any(|&c| c == 0 || c > 1000) {
+                bail!("--elements: counts must be 1–1000, got {counts:?}");
+            }
+            let b = BoxBasis::parse(&basis).ok_or_else(|| {
+                anyhow!(
+                    "--basis `{basis}`: use linear-lagrange, quadratic-lagrange, cubic-lagrange \
+                     or cubic-hermite"
+                )
+            })?;
+            let g = generate_box(size, counts, b);
+            write_generated(
+                g,
+                &out,
+                &format!("{}×{}×{} mm box, {basis}", size[0], size[1], size[2]),
+            )
+        }
+        GenerateCommand::Spindle {
+            length,
+            radii,
+            bow,
+            elements,
+            ends,
+            out,
+        } => {
+            let radii: [f64; 2] = parse_list(&radii, "radii")?;
+            let counts: [usize; 3] = parse_list(&elements, "elements")?;
+            if !(length.is_finite() && length > 0.0) {
+                bail!("--length must be positive mm, got {length}");
+            }
+            if radii.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
+                bail!("--radii must be positive mm, got {radii:?}");
+            }
+            if !bow.is_finite() {
+                bail!("--bow must be finite mm, got {bow}");
+            }
+            if counts[0] == 0 || counts[1] == 0 || counts[2] < 3 || counts.iter().any(|&c| c > 500)
+            {
+                bail!(
+                    "--elements ALONG,RADIAL,AROUND: need ALONG ≥ 1, RADIAL ≥ 1, AROUND ≥ 3 \
+                     (each ≤ 500), got {counts:?}"
+                );
+            }
+            let profile = match ends.as_str() {
+                "collapsed" => BellyProfile::Spindle { end_fraction: 0.0 },
+                "ellipsoid" => BellyProfile::Ellipsoid,
+                s => match s.strip_prefix("flat:").map(str::parse::<f64>) {
+                    Some(Ok(f)) if f > 0.0 && f < 1.0 => BellyProfile::Spindle { end_fraction: f },
+                    _ => bail!(
+                        "--ends `{ends}`: use collapsed, ellipsoid or flat:FRACTION with 0 < \
+                         FRACTION < 1"
+                    ),
+                },
+            };
+            let belly = Belly {
+                length,
+                radii,
+                bow,
+                elements: counts,
+                profile,
+            };
+            let g = belly.generate();
+            write_generated(
+                g,
+                &out,
+                &format!(
+                    "spindle L={length} mm, radii {}×{} mm, {ends} ends (analytic volume {:.6} mm³)",
+                    radii[0],
+                    radii[1],
+                    belly.analytic_volume()
+                ),
+            )
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lists_parse_and_report_errors() {
+        let v: [f64; 3] = parse_list("1, 2.5,3", "size").unwrap();
+        assert_eq!(v, [1.0, 2.5, 3.0]);
+        assert!(parse_list::<f64, 3>("1,2", "size").is_err());
+        let e = parse_list::<usize, 3>("1,x,3", "elements").unwrap_err();
+        assert!(e.to_string().contains("`x`"));
+    }
+}

@@ -1,0 +1,280 @@
+//! `pennate mesh …` end to end: generate, info, convert, error handling.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn pennate(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pennate"))
+        .args(args)
+        .output()
+        .expect("run pennate")
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = pennate(args);
+    assert!(
+        o.status.success(),
+        "pennate {args:?} failed:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn fails(args: &[&str]) -> String {
+    let o = pennate(args);
+    assert!(!o.status.success(), "pennate {args:?} should fail");
+    String::from_utf8(o.stderr).unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn legacy_data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../pennate-io/tests/data")
+        .join(name)
+}
+
+/// The number after `key` on the line starting with `key`.
+fn number_after(text: &str, key: &str) -> f64 {
+    let line = text
+        .lines()
+        .find(|l| l.starts_with(key))
+        .unwrap_or_else(|| panic!("no `{key}` in\n{text}"));
+    line[key.len()..]
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn help_states_units() {
+    let h = ok(&["mesh", "--help"]);
+    assert!(h.contains("mm"), "{h}");
+    let h = ok(&["mesh", "generate", "spindle", "--help"]);
+    assert!(h.contains("in mm"), "{h}");
+    let h = ok(&["mesh", "generate", "box", "--help"]);
+    assert!(h.contains("X,Y,Z in mm"), "{h}");
+}
+
+#[test]
+fn generated_box_has_the_exact_volume_for_every_basis() {
+    let dir = tempfile::tempdir().unwrap();
+    for basis in [
+        "linear-lagrange",
+        "quadratic-lagrange",
+        "cubic-lagrange",
+        "cubic-hermite",
+    ] {
+        let out = dir.path().join(format!("{basis}.exf"));
+        ok(&[
+            "mesh",
+            "generate",
+            "box",
+            "--size",
+            "30,20,10",
+            "--elements",
+            "3,2,1",
+            "--basis",
+            basis,
+            "--out",
+            s(&out),
+        ]);
+        let info = ok(&["mesh", "info", s(&out)]);
+        assert_eq!(number_after(&info, "elements:"), 6.0, "{info}");
+        let v = number_after(&info, "volume:");
+        assert!((v - 6000.0).abs() < 1e-8, "{basis}: volume {v}");
+        assert!(info.contains("x [0.000000, 30.000000]"), "{info}");
+        assert!(info.contains("x0: "), "face groups listed: {info}");
+    }
+}
+
+#[test]
+fn spindle_volume_approaches_the_analytic_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("spindle.exf");
+    let text = ok(&[
+        "mesh",
+        "generate",
+        "spindle",
+        "--length",
+        "60",
+        "--radii",
+        "9,6",
+        "--bow",
+        "4",
+        "--elements",
+        "8,2,8",
+        "--ends",
+        "collapsed",
+        "--out",
+        s(&out),
+    ]);
+    // analytic volume of the collapsed spindle: π a b L / 2
+    let exact = std::f64::consts::PI * 9.0 * 6.0 * 60.0 / 2.0;
+    assert!(
+        text.contains(&format!("analytic volume {exact:.6}")),
+        "{text}"
+    );
+    let v = number_after(&ok(&["mesh", "info", s(&out)]), "volume:");
+    assert!((v - exact).abs() < 0.01 * exact, "volume {v} vs {exact}");
+    for ends in ["flat:0.3", "ellipsoid"] {
+        let o = dir.path().join("s2.exf");
+        ok(&[
+            "mesh",
+            "generate",
+            "spindle",
+            "--length",
+            "50",
+            "--radii",
+            "5,5",
+            "--elements",
+            "4,1,4",
+            "--ends",
+            ends,
+            "--out",
+            s(&o),
+        ]);
+    }
+    let e = fails(&[
+        "mesh",
+        "generate",
+        "spindle",
+        "--length",
+        "50",
+        "--radii",
+        "5,5",
+        "--elements",
+        "4,1,2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(e.contains("AROUND ≥ 3"), "{e}");
+    let e = fails(&[
+        "mesh",
+        "generate",
+        "spindle",
+        "--length",
+        "50",
+        "--radii",
+        "5,5",
+        "--elements",
+        "4,1,4",
+        "--ends",
+        "flat:2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(e.contains("flat:FRACTION"), "{e}");
+}
+
+#[test]
+fn convert_ex_to_ex_and_vtu() {
+    let dir = tempfile::tempdir().unwrap();
+    let node = legacy_data("legacy_hermite_versions.exnode");
+    let elem = legacy_data("legacy_hermite_versions.exelem");
+    let exf = dir.path().join("legacy.exf");
+    let t = ok(&["mesh", "convert", s(&node), s(&elem), s(&exf)]);
+    assert!(t.contains("12 nodes, 2 elements"), "{t}");
+    let zinc = std::fs::read_to_string(legacy_data("legacy_hermite_versions.zinc.exf")).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(&exf).unwrap(),
+        zinc,
+        "written as Zinc writes it"
+    );
+    let vtu = dir.path().join("legacy.vtu");
+    let t = ok(&["mesh", "convert", "--resolution", "3", s(&exf), s(&vtu)]);
+    assert!(
+        t.contains(&format!("{} points, {} cells", 2 * 64, 2 * 27)),
+        "{t}"
+    );
+    let xml = std::fs::read_to_string(&vtu).unwrap();
+    assert!(xml.contains("NumberOfPoints=\"128\" NumberOfCells=\"54\""));
+    // the same volume from the EX and from the converted EX
+    let a = number_after(&ok(&["mesh", "info", s(&node), s(&elem)]), "volume:");
+    let b = number_after(&ok(&["mesh", "info", s(&exf)]), "volume:");
+    assert_eq!(a, b);
+    assert!((a - 1.99624143).abs() < 1e-7, "Zinc's volume: {a}");
+}
+
+#[test]
+fn csv_points_convert_to_exdata_vtu_and_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("p.csv");
+    std::fs::write(&csv, "x,y,z,weight\n0,0,0,1\n1.5,2,3,0.5\n").unwrap();
+    let exdata = dir.path().join("p.exdata");
+    assert!(ok(&["mesh", "convert", s(&csv), s(&exdata)]).contains("2 data points"));
+    let vtu = dir.path().join("p.vtu");
+    assert!(ok(&["mesh", "convert", s(&exdata), s(&vtu)]).contains("2 points, 2 cells"));
+    let back = dir.path().join("back.csv");
+    ok(&["mesh", "convert", s(&exdata), s(&back)]);
+    assert_eq!(
+        std::fs::read_to_string(&back).unwrap(),
+        "x,y,z,weight\n0,0,0,1\n1.5,2,3,0.5\n"
+    );
+    let info = ok(&["mesh", "info", s(&exdata)]);
+    assert!(info.contains("data points: 2"), "{info}");
+}
+
+#[test]
+fn malformed_input_fails_with_file_and_line_and_leaves_output_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.exf");
+    std::fs::write(
+        &bad,
+        "EX Version: 3\nRegion: /\n!#nodeset nodes\nDefine node template: node1\nShape. Dimension=0\n#Fields=1\n1) coordinates, coordinate, rectangular cartesian, real, #Components=1\n x. #Valus=1 (value)\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out.vtu");
+    std::fs::write(&out, "old").unwrap();
+    let e = fails(&["mesh", "convert", s(&bad), s(&out)]);
+    assert!(
+        e.contains(&format!(
+            "{}:8: expected `#Values=`, found `#Valus=1`",
+            bad.display()
+        )),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        "old",
+        "output unchanged"
+    );
+    let e = fails(&["mesh", "info", s(&bad)]);
+    assert!(e.contains("bad.exf:8:"), "{e}");
+    let csv = dir.path().join("bad.csv");
+    std::fs::write(&csv, "x,y,z\n1,2,nan\n").unwrap();
+    let e = fails(&["mesh", "convert", s(&csv), s(&out)]);
+    assert!(e.contains("bad.csv:2: column 3 (z)"), "{e}");
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(leftovers.len(), 3, "no temporary files left: {leftovers:?}");
+}
+
+#[test]
+fn convert_never_overwrites_an_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let exf = dir.path().join("m.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "1,1,1",
+        "--elements",
+        "1,1,1",
+        "--out",
+        s(&exf),
+    ]);
+    let before = std::fs::read(&exf).unwrap();
+    let e = fails(&["mesh", "convert", s(&exf), s(&exf)]);
+    assert!(e.contains("the output is also an input"), "{e}");
+    assert_eq!(std::fs::read(&exf).unwrap(), before);
+    let e = fails(&["mesh", "convert", s(&exf), s(&dir.path().join("m.obj"))]);
+    assert!(e.contains("unknown output format `.obj`"), "{e}");
+}
