@@ -852,7 +852,11 @@ fn region_text(region: &Region, file: &str) -> Result<String> {
     if let Some(dp) = &region.datapoints {
         w.datapoints(dp)?;
     }
-    for (gi, g) in mesh.groups.iter().enumerate() {
+    // Zinc writes groups in name order (its field manager is sorted by name)
+    let mut order: Vec<usize> = (0..mesh.groups.len()).collect();
+    order.sort_by(|&a, &b| mesh.groups[a].name.cmp(&mesh.groups[b].name));
+    for gi in order {
+        let g = &mesh.groups[gi];
         let _ = writeln!(w.out, "Group name: {}", g.name);
         if !g.nodes.is_empty() {
             w.out.push_str("!#nodeset nodes\nNode group:\n");

@@ -26,6 +26,11 @@ pub enum MeshCommand {
         /// EX files (.exf, .ex, .exnode, .exelem, .exdata) read into one model.
         #[arg(required = true)]
         files: Vec<PathBuf>,
+        /// Also evaluate the coordinates (mm) at the element + ξ locations of a CSV
+        /// file of rows `element_id,xi1,xi2,xi3` (a header line is allowed), as
+        /// peers/zinc_check.py does.
+        #[arg(long, value_name = "POINTS.csv")]
+        xi: Option<PathBuf>,
     },
     /// Convert between formats, chosen by extension: IN… (EX files read into one
     /// model, or CSV points) → OUT (.exf EX, .exdata data points, .vtu ParaView,
@@ -101,7 +106,7 @@ pub struct OutArgs {
 
 pub fn run(cmd: MeshCommand) -> Result<()> {
     match cmd {
-        MeshCommand::Info { files } => info(&files),
+        MeshCommand::Info { files, xi } => info(&files, xi.as_deref()),
         MeshCommand::Convert { paths, resolution } => {
             let (out, inputs) = paths.split_last().expect("clap requires two paths");
             convert(inputs, out, resolution as usize)
@@ -141,7 +146,39 @@ fn model_name(files: &[PathBuf]) -> String {
         .join(" + ")
 }
 
-fn info(files: &[PathBuf]) -> Result<()> {
+/// `element_id,xi1[,xi2[,xi3]]` rows; a first line that does not start with a
+/// number is a header.
+fn read_xi_points(path: &Path) -> Result<Vec<(u32, Vec<f64>)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let row = line.trim();
+        if row.is_empty() || row.starts_with('#') {
+            continue;
+        }
+        let cells: Vec<&str> = row.split(',').map(str::trim).collect();
+        let Ok(id) = cells[0].parse::<u32>() else {
+            if i == 0 {
+                continue; // header
+            }
+            bail!("{}:{}: `{}` is not an element identifier", path.display(), i + 1, cells[0]);
+        };
+        let mut xi = Vec::new();
+        for c in &cells[1..] {
+            match c.parse::<f64>() {
+                Ok(v) if v.is_finite() => xi.push(v),
+                _ => bail!("{}:{}: `{c}` is not a finite ξ value", path.display(), i + 1),
+            }
+        }
+        if xi.is_empty() || xi.len() > 3 {
+            bail!("{}:{}: expected element_id and 1–3 ξ values", path.display(), i + 1);
+        }
+        out.push((id, xi));
+    }
+    Ok(out)
+}
+
+fn info(files: &[PathBuf], xi_points: Option<&Path>) -> Result<()> {
     let region = read_model(files)?;
     let mesh = &region.mesh;
     let dim = mesh.dimension();
@@ -285,6 +322,27 @@ fn info(files: &[PathBuf]) -> Result<()> {
             .map(|c| format!("{} [{:.6}, {:.6}]", axes[c], lo[c], hi[c]))
             .collect();
         println!("bounding box (mm): {}", parts.join(", "));
+    }
+    if let Some(p) = xi_points {
+        let points = read_xi_points(p)?;
+        println!("evaluations: element xi -> {} (mm)", geometry.name);
+        for (id, xi) in points {
+            let Some(e) = mesh.element_index(id) else {
+                println!("  element {id} not found");
+                continue;
+            };
+            if xi.len() != dim {
+                bail!("{}: element {id} needs {dim} ξ values, got {}", p.display(), xi.len());
+            }
+            let xs: Vec<String> = xi.iter().map(|v| format!("{v}")).collect();
+            match geometry.evaluate(e, &xi, 0) {
+                Some(ev) => {
+                    let vs: Vec<String> = ev.value.iter().map(|v| format!("{v:.17e}")).collect();
+                    println!("  {id} {} -> {}", xs.join(" "), vs.join(" "));
+                }
+                None => println!("  {id} {} -> undefined", xs.join(" ")),
+            }
+        }
     }
     Ok(())
 }
