@@ -8,7 +8,8 @@
 # (pip packages cmlibs.zinc, meshio, numpy), builds the pennate binary with cargo
 # (honouring CARGO_TARGET_DIR) and runs tests/external/check_zinc.py and
 # check_meshio.py. The shared example files are included when ../shared (or
-# $PENNATE_SHARED) exists. Exit status is non-zero if any check fails.
+# $PENNATE_SHARED) exists; PENNATE_CI_VTK=1 also installs `vtk` so the VTU files
+# are read by VTK's own XML reader too. Exit status is non-zero if any check fails.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -23,6 +24,10 @@ fi
 if ! "$VENV/bin/python" -c "import cmlibs.zinc, meshio, numpy" 2>/dev/null; then
     "$VENV/bin/pip" install --quiet --upgrade pip
     "$VENV/bin/pip" install --quiet "cmlibs.zinc>=4.2" meshio numpy
+fi
+# optional: the VTK library ParaView is built on (large download), for a second VTU reader
+if [ "${PENNATE_CI_VTK:-0}" = 1 ] && ! "$VENV/bin/python" -c "import vtk" 2>/dev/null; then
+    "$VENV/bin/pip" install --quiet vtk
 fi
 "$VENV/bin/python" -c "import cmlibs.zinc, meshio; print('cmlibs.zinc', cmlibs.zinc.__version__ if hasattr(cmlibs.zinc, '__version__') else '', 'meshio', meshio.__version__)"
 

@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """External check: VTU files pennate writes open in meshio (the common Python VTK
 reader) with the expected point and cell counts, cell types, point/cell data
-arrays, and point positions (generated boxes are affine, so exact).
+arrays, and point positions (generated boxes are affine, so exact). When the `vtk`
+package (the library ParaView is built on) is installed, every file is also read
+with vtkXMLUnstructuredGridReader: same counts, no reader error, and positive
+volume of every hexahedron (vtkMeshQuality).
 
 Usage: check_meshio.py --pennate PATH/TO/pennate [--keep DIR]
 Requires: meshio, numpy (pip).
@@ -33,7 +36,33 @@ def run(pennate, *args):
     return p.stdout
 
 
+try:
+    import vtk  # optional: the VTK XML reader ParaView uses
+except ImportError:
+    vtk = None
+
+
+def vtk_check(path, name, points, cells):
+    r = vtk.vtkXMLUnstructuredGridReader()
+    r.SetFileName(path)
+    r.Update()
+    g = r.GetOutput()
+    check(r.GetErrorCode() == 0, "%s: VTK reader error %d" % (name, r.GetErrorCode()))
+    check(g.GetNumberOfPoints() == points and g.GetNumberOfCells() == cells,
+          "%s: VTK reads %d points %d cells" % (name, g.GetNumberOfPoints(), g.GetNumberOfCells()))
+    if g.GetNumberOfCells() and g.GetCellType(0) == vtk.VTK_HEXAHEDRON:
+        q = vtk.vtkMeshQuality()
+        q.SetInputData(g)
+        q.SetHexQualityMeasureToVolume()
+        q.Update()
+        a = q.GetOutput().GetCellData().GetArray("Quality")
+        low = min(a.GetValue(i) for i in range(a.GetNumberOfTuples()))
+        check(low > 0, "%s: a hexahedron has volume %g in VTK" % (name, low))
+
+
 def expect(path, name, points, cells, cell_type, point_arrays=(), cell_arrays=()):
+    if vtk is not None:
+        vtk_check(path, name, points, cells)
     m = meshio.read(path)
     np_, nc = len(m.points), sum(len(b.data) for b in m.cells)
     check(np_ == points, "%s: %d points, expected %d" % (name, np_, points))
@@ -117,7 +146,9 @@ def main():
     if FAILURES:
         print("%d check(s) failed" % len(FAILURES))
         sys.exit(1)
-    print("all VTU files read by meshio %s as expected" % meshio.__version__)
+    print("all VTU files read by meshio %s%s as expected" % (
+        meshio.__version__,
+        " and VTK %s" % vtk.vtkVersion.GetVTKVersion() if vtk is not None else " (vtk not installed: VTK reader check skipped)"))
 
 
 if __name__ == "__main__":

@@ -81,3 +81,36 @@ fn legacy_pair_is_rewritten_exactly_as_zinc_writes_it() {
     let v = f.evaluate(0, &[0.3, 0.6, 0.2], 0).unwrap().value;
     assert!((v[0] - 0.3563469666).abs() < 1e-9);
 }
+
+#[test]
+fn ex_version_2_file_is_rewritten_exactly_as_zinc_writes_it() {
+    // EX version 2 layout (top-level `Shape.`/`#Fields=`, group members listed as
+    // `Node:`/`Element:` under `#Fields=0` headers), mixed bases per component,
+    // a second field and per-element scale factors
+    let r =
+        ex::read_file(&data("ex2_hermite_lagrange_group.exf")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((r.mesh.node_count(), r.mesh.element_count()), (12, 2));
+    assert_eq!(r.fields.len(), 2);
+    let g = r.mesh.group("right").unwrap();
+    assert_eq!((g.nodes.len(), g.elements.len()), (4, 1));
+    let ours = ex::region_to_string(&r).unwrap();
+    let zinc = std::fs::read_to_string(data("ex2_hermite_lagrange_group.zinc.exf")).unwrap();
+    assert_eq!(ours, zinc);
+    // Zinc 4.2.1 (peers/zinc_check.py): centroids and the 4×4×4-Gauss volume
+    let f = r.coordinates().unwrap();
+    for (e, want) in [
+        (0, [1.05, 0.85, 0.2525]),
+        (1, [3.11328125, 1.05625, 0.2575]),
+    ] {
+        let v = f.evaluate(e, &[0.5; 3], 0).unwrap().value;
+        for c in 0..3 {
+            assert!(
+                (v[c] - want[c]).abs() < 1e-12,
+                "element {} centroid {v:?}",
+                e + 1
+            );
+        }
+    }
+    let vol = mesh_volume(&r.mesh, f, 4);
+    assert!((vol - 2.979992813).abs() < 1e-9 * vol, "volume {vol}");
+}

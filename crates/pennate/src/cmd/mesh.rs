@@ -161,17 +161,30 @@ fn read_xi_points(path: &Path) -> Result<Vec<(u32, Vec<f64>)>> {
             if i == 0 {
                 continue; // header
             }
-            bail!("{}:{}: `{}` is not an element identifier", path.display(), i + 1, cells[0]);
+            bail!(
+                "{}:{}: `{}` is not an element identifier",
+                path.display(),
+                i + 1,
+                cells[0]
+            );
         };
         let mut xi = Vec::new();
         for c in &cells[1..] {
             match c.parse::<f64>() {
                 Ok(v) if v.is_finite() => xi.push(v),
-                _ => bail!("{}:{}: `{c}` is not a finite ξ value", path.display(), i + 1),
+                _ => bail!(
+                    "{}:{}: `{c}` is not a finite ξ value",
+                    path.display(),
+                    i + 1
+                ),
             }
         }
         if xi.is_empty() || xi.len() > 3 {
-            bail!("{}:{}: expected element_id and 1–3 ξ values", path.display(), i + 1);
+            bail!(
+                "{}:{}: expected element_id and 1–3 ξ values",
+                path.display(),
+                i + 1
+            );
         }
         out.push((id, xi));
     }
@@ -332,7 +345,11 @@ fn info(files: &[PathBuf], xi_points: Option<&Path>) -> Result<()> {
                 continue;
             };
             if xi.len() != dim {
-                bail!("{}: element {id} needs {dim} ξ values, got {}", p.display(), xi.len());
+                bail!(
+                    "{}: element {id} needs {dim} ξ values, got {}",
+                    p.display(),
+                    xi.len()
+                );
             }
             let xs: Vec<String> = xi.iter().map(|v| format!("{v}")).collect();
             match geometry.evaluate(e, &xi, 0) {
