@@ -716,6 +716,12 @@ fn region_text(region: &Region, file: &str) -> Result<String> {
         .map(|e| mesh.element(e).faces.clone())
         .collect();
     for (e, f) in faces.iter().enumerate() {
+        if dim == 1 && f.iter().any(|&id| id != 0) {
+            return Err(w.invalid(format!(
+                "1-D element {} lists faces; 1-D meshes have no face mesh",
+                mesh.element(e).id
+            )));
+        }
         if !f.is_empty() && f.len() != nfaces {
             return Err(w.invalid(format!(
                 "element {} lists {} faces; a {dim}-D element has {nfaces}",
