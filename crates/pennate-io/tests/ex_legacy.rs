@@ -114,3 +114,30 @@ fn ex_version_2_file_is_rewritten_exactly_as_zinc_writes_it() {
     let vol = mesh_volume(&r.mesh, f, 4);
     assert!((vol - 2.979992813).abs() < 1e-9 * vol, "volume {vol}");
 }
+
+#[test]
+fn legacy_exdata_reads_as_data_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("surface.exdata");
+    std::fs::write(
+        &path,
+        " Group name: digitised\n #Fields=2\n 1) coordinates, coordinate, rectangular cartesian, #Components=3\n   x.  Value index=1, #Derivatives=0\n   y.  Value index=2, #Derivatives=0\n   z.  Value index=3, #Derivatives=0\n 2) weight, field, rectangular cartesian, #Components=1\n   1.  Value index=4, #Derivatives=0\n Node: 1\n 1.5 2 3 1\n Node: 7\n -4 5e1 6\n 0.5\n",
+    )
+    .unwrap();
+    let r = ex::read_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        r.mesh.node_count(),
+        0,
+        "an .exdata file holds data points, not nodes"
+    );
+    let p = r.datapoints.expect("data points");
+    assert_eq!(p.ids, vec![1, 7]);
+    assert_eq!(
+        p.coordinates().unwrap(),
+        vec![[1.5, 2.0, 3.0], [-4.0, 50.0, 6.0]]
+    );
+    assert_eq!(p.field("weight").unwrap().values, vec![1.0, 0.5]);
+    // the group of data points only is not kept (PointSet has no groups)
+    assert!(r.mesh.groups.is_empty());
+    assert_eq!(ex::read_datapoints(&path).unwrap(), p);
+}

@@ -141,7 +141,6 @@ pub(crate) struct GroupRec {
     pub datapoints: BTreeSet<u32>,
     /// Element identifiers per mesh dimension (index 1..=3).
     pub elements: [BTreeSet<u32>; 4],
-    pub src: Src,
 }
 
 /// Everything read so far, across files.
@@ -166,13 +165,12 @@ impl Builder {
             && self.groups.is_empty()
     }
 
-    pub fn group_index(&mut self, name: &str, src: Src) -> usize {
+    pub fn group_index(&mut self, name: &str) -> usize {
         if let Some(i) = self.groups.iter().position(|g| g.name == name) {
             return i;
         }
         self.groups.push(GroupRec {
             name: name.to_string(),
-            src,
             ..Default::default()
         });
         self.groups.len() - 1
@@ -321,15 +319,12 @@ impl Builder {
             }
         }
         for g in &self.groups {
-            if !g.datapoints.is_empty() {
-                return Err(self.err(
-                    g.src,
-                    format!(
-                        "group `{}` holds data points; pennate keeps groups of nodes and \
-                         elements only",
-                        g.name
-                    ),
-                ));
+            // Data point membership is not part of pennate's model (PointSet has no
+            // groups): a group of data points only, as every legacy .exdata file
+            // has, is not kept; a mixed group keeps its nodes and elements.
+            let has_mesh_members = !g.nodes.is_empty() || g.elements.iter().any(|e| !e.is_empty());
+            if !g.datapoints.is_empty() && !has_mesh_members {
+                continue;
             }
             let grp = mesh.group_mut(&g.name);
             grp.nodes = g.nodes.iter().map(|id| node_index[id]).collect();

@@ -12,6 +12,15 @@
 //!
 //! Every error names the file and line and says what was expected; no input makes
 //! the reader panic (it is fuzzed, see `fuzz/`).
+//!
+//! Model limits (refused with an error naming the line, never skipped): real
+//! values only (no integer, string or element:xi fields), node-based parameters
+//! only (no `element based`/`grid based`/`constant` fields, no time sequences),
+//! line/square/cube shapes, `no modify` bases, one region per model. Fields on
+//! face/line elements are refused; face and line meshes are kept as topology.
+//! The one thing read but not kept: which groups data points belong to (a
+//! [`PointSet`] has no groups), so a group of data points only — the `Group name:`
+//! every legacy `.exdata` file starts with — is dropped.
 
 mod build;
 mod lexer;

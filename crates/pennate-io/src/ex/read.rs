@@ -322,11 +322,7 @@ impl<'a, 'b> Parser<'a, 'b> {
                 format!("group `{name}` has the name of a field; names must be unique"),
             ));
         }
-        let src = Src {
-            file: self.file,
-            line,
-        };
-        self.group = Some(self.b.group_index(&name, src));
+        self.group = Some(self.b.group_index(&name));
         Ok(())
     }
 
