@@ -30,6 +30,10 @@ enum Command {
     /// Diffusion tensor imaging: fit tensors, extract fibres, track, evaluate.
     #[command(subcommand)]
     Dti(cmd::dti::DtiCommand),
+    /// Finite element meshes: inspect, convert (EX, VTU, CSV points), generate.
+    /// Lengths in mm, volumes in mm³.
+    #[command(subcommand)]
+    Mesh(cmd::mesh::MeshCommand),
     /// Solve a finite-elasticity problem described by a TOML file.
     Solve(cmd::solve::SolveArgs),
 }
@@ -38,6 +42,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dti(c) => cmd::dti::run(c),
+        Command::Mesh(c) => cmd::mesh::run(c),
         Command::Solve(a) => cmd::solve::run(a),
     };
     match result {

@@ -1,4 +1,5 @@
 //! One module per subcommand group; each exposes a clap type and a `run` function.
 
 pub mod dti;
+pub mod mesh;
 pub mod solve;
