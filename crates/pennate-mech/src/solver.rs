@@ -62,6 +62,9 @@ pub struct NewtonRecord {
     pub step_length: f64,
 }
 
+/// A progress callback, called after every Newton iteration.
+pub type ProgressFn = Box<dyn FnMut(&NewtonRecord) + Send + Sync>;
+
 /// The converged state.
 #[derive(Clone, Debug)]
 pub struct Solution {
@@ -100,7 +103,7 @@ pub struct Solver {
     reference_volume: f64,
     length_scale: f64,
     pressure_datum: Option<f64>,
-    progress: Option<Box<dyn FnMut(&NewtonRecord) + Send + Sync>>,
+    progress: Option<ProgressFn>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -251,7 +254,7 @@ impl Solver {
     }
 
     /// Calls `f` after every Newton iteration (progress display).
-    pub fn set_progress(&mut self, f: Box<dyn FnMut(&NewtonRecord) + Send + Sync>) {
+    pub fn set_progress(&mut self, f: ProgressFn) {
         self.progress = Some(f);
     }
 
@@ -772,7 +775,9 @@ impl Solver {
     /// |K| entry of those columns. For tests and diagnostics.
     pub fn tangent_error(&self, x: &[f64], p: &[f64], load: f64, columns: &[usize], h: f64) -> f64 {
         let n_u = self.spaces.n_u;
-        let a = self.assemble(x, p, load, true, true, None).expect("admissible state");
+        let a = self
+            .assemble(x, p, load, true, true, None)
+            .expect("admissible state");
         let cp = self.pattern.symbolic.col_ptr();
         let ri = self.pattern.symbolic.row_idx();
         let mut worst: f64 = 0.0;
@@ -787,7 +792,9 @@ impl Solver {
                 } else {
                     pp[u - n_u] += sign * h;
                 }
-                self.assemble(&xx, &pp, load, false, true, None).expect("admissible").residual
+                self.assemble(&xx, &pp, load, false, true, None)
+                    .expect("admissible")
+                    .residual
             };
             let (rp, rm) = (perturb(1.0), perturb(-1.0));
             let mut fd = vec![0.0; self.pattern.n_free];

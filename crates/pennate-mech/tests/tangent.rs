@@ -3,8 +3,8 @@
 //! tension and the pressure unknowns.
 
 use pennate_mech::{
-    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Load, Material, MooneyRivlin, PoleZero,
-    Problem, Solver, Target,
+    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Load, Material,
+    MooneyRivlin, PoleZero, Problem, Solver, Target,
 };
 use pennate_mesh::generate::{BoxBasis, generate_box, land_ellipsoid};
 
@@ -16,7 +16,9 @@ fn deformed_state(s: &Solver, amp: f64) -> (Vec<f64>, Vec<f64>) {
         .enumerate()
         .map(|(i, v)| v + amp * (((i * 37) % 11) as f64 / 10.0 - 0.5))
         .collect();
-    let p: Vec<f64> = (0..s.spaces.n_p).map(|i| 0.001 * (((i * 13) % 7) as f64 - 3.0)).collect();
+    let p: Vec<f64> = (0..s.spaces.n_p)
+        .map(|i| 0.001 * (((i * 13) % 7) as f64 - 3.0))
+        .collect();
     (x, p)
 }
 
@@ -36,15 +38,30 @@ fn box_problem(basis: BoxBasis, material: Material, active: bool) -> Problem {
         mesh: g.mesh.clone(),
         reference: g.coordinates.clone(),
         material,
-        fibres: FibreSource::Uniform { fibre: [1.0, 0.3, 0.1], sheet: [0.0, 1.0, 0.0] },
+        fibres: FibreSource::Uniform {
+            fibre: [1.0, 0.3, 0.1],
+            sheet: [0.0, 1.0, 0.0],
+        },
         active: active.then(ActiveTension::default),
         incompressibility: if basis == BoxBasis::LinearLagrange {
             Incompressibility::ElementPressure
         } else {
             Incompressibility::TrilinearPressure
         },
-        constraints: vec![Constraint { target: Target::Faces(f("x0")), displacement: [Some(0.0); 3] }],
-        loads: vec![Load::Pressure { faces: f("z0"), pressure: 0.01 }, Load::Pressure { faces: f("y1"), pressure: 0.005 }],
+        constraints: vec![Constraint {
+            target: Target::Faces(f("x0")),
+            displacement: [Some(0.0); 3],
+        }],
+        loads: vec![
+            Load::Pressure {
+                faces: f("z0"),
+                pressure: 0.01,
+            },
+            Load::Pressure {
+                faces: f("y1"),
+                pressure: 0.005,
+            },
+        ],
         quadrature: None,
         pressure_datum: None,
     }
@@ -53,11 +70,23 @@ fn box_problem(basis: BoxBasis, material: Material, active: bool) -> Problem {
 #[test]
 fn tangent_matches_finite_differences_on_boxes() {
     let laws = [
-        Material::MooneyRivlin(MooneyRivlin { c1: 0.01, c2: 0.004 }),
-        Material::Guccione(Guccione { c: 0.002, bf: 8.0, bt: 2.0, bfs: 4.0 }),
+        Material::MooneyRivlin(MooneyRivlin {
+            c1: 0.01,
+            c2: 0.004,
+        }),
+        Material::Guccione(Guccione {
+            c: 0.002,
+            bf: 8.0,
+            bt: 2.0,
+            bfs: 4.0,
+        }),
         Material::PoleZero(PoleZero::human(2)),
     ];
-    for basis in [BoxBasis::LinearLagrange, BoxBasis::QuadraticLagrange, BoxBasis::CubicHermite] {
+    for basis in [
+        BoxBasis::LinearLagrange,
+        BoxBasis::QuadraticLagrange,
+        BoxBasis::CubicHermite,
+    ] {
         for m in &laws {
             check(box_problem(basis, m.clone(), true), 0.02);
         }
@@ -71,12 +100,26 @@ fn tangent_matches_finite_differences_on_the_collapsed_ellipsoid() {
     let problem = Problem {
         mesh: g.mesh.clone(),
         reference: g.coordinates.clone(),
-        material: Material::Guccione(Guccione { c: 0.01, bf: 1.0, bt: 1.0, bfs: 1.0 }),
-        fibres: FibreSource::Uniform { fibre: [1.0, 0.0, 0.0], sheet: [0.0, 1.0, 0.0] },
+        material: Material::Guccione(Guccione {
+            c: 0.01,
+            bf: 1.0,
+            bt: 1.0,
+            bfs: 1.0,
+        }),
+        fibres: FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        },
         active: None,
         incompressibility: Incompressibility::TrilinearPressure,
-        constraints: vec![Constraint { target: Target::Faces(f("base")), displacement: [Some(0.0); 3] }],
-        loads: vec![Load::Pressure { faces: f("endocardium"), pressure: 0.01 }],
+        constraints: vec![Constraint {
+            target: Target::Faces(f("base")),
+            displacement: [Some(0.0); 3],
+        }],
+        loads: vec![Load::Pressure {
+            faces: f("endocardium"),
+            pressure: 0.01,
+        }],
         quadrature: None,
         pressure_datum: None,
     };

@@ -508,7 +508,11 @@ pub fn lagrange_from_map(
     b1: Basis1D,
 ) -> Generated {
     let order = b1.node_count() - 1;
-    let ng = [counts[0] * order + 1, counts[1] * order + 1, counts[2] * order + 1];
+    let ng = [
+        counts[0] * order + 1,
+        counts[1] * order + 1,
+        counts[2] * order + 1,
+    ];
     let gidx = |i: usize, j: usize, k: usize| i + ng[0] * (j + ng[1] * k);
     let mut pos = Vec::with_capacity(ng[0] * ng[1] * ng[2]);
     for k in 0..ng[2] {
@@ -522,7 +526,11 @@ pub fn lagrange_from_map(
             }
         }
     }
-    let scale = pos.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    let scale = pos
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(1e-300);
     let tol = 1e-9 * scale;
     let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
     let mut node_pos: Vec<[f64; 3]> = Vec::new();
@@ -560,7 +568,9 @@ pub fn lagrange_from_map(
             field.set_node_value(idx, c, ValueLabel::Value, 0, x[c]);
         }
     }
-    let eft = Arc::new(ElementFieldTemplate::standard(Arc::new(Basis::uniform(b1, 3))));
+    let eft = Arc::new(ElementFieldTemplate::standard(Arc::new(Basis::uniform(
+        b1, 3,
+    ))));
     let p = order + 1;
     for ek in 0..counts[2] {
         for ej in 0..counts[1] {
@@ -569,7 +579,9 @@ pub fn lagrange_from_map(
                 for c in 0..p {
                     for b in 0..p {
                         for a in 0..p {
-                            nodes.push(node_of[gidx(ei * order + a, ej * order + b, ek * order + c)]);
+                            nodes.push(
+                                node_of[gidx(ei * order + a, ej * order + b, ek * order + c)],
+                            );
                         }
                     }
                 }
@@ -618,7 +630,12 @@ pub fn land_ellipsoid(counts: [usize; 3], basis: BoxBasis) -> Generated {
                 let (sn, cs) = (nu.sin(), nu.cos());
                 [r_s * sn * th.cos(), r_s * sn * th.sin(), r_l * cs]
             };
-            hermite_from_map(counts, [[0.0, 2.0 * pi], [0.0, 1.0], [0.0, 1.0]], &map, true)
+            hermite_from_map(
+                counts,
+                [[0.0, 2.0 * pi], [0.0, 1.0], [0.0, 1.0]],
+                &map,
+                true,
+            )
         }
         other => {
             let b1 = other.lagrange_1d().expect("Lagrange basis");
@@ -626,14 +643,20 @@ pub fn land_ellipsoid(counts: [usize; 3], basis: BoxBasis) -> Generated {
                 let (th, u, t) = (p[0], p[1], p[2]);
                 let (r_s, r_l, nb) = shape(t);
                 let nu = -pi + u * (nb + pi);
-                [r_s * nu.sin() * th.cos(), r_s * nu.sin() * th.sin(), r_l * nu.cos()]
+                [
+                    r_s * nu.sin() * th.cos(),
+                    r_s * nu.sin() * th.sin(),
+                    r_l * nu.cos(),
+                ]
             };
             lagrange_from_map(counts, [[0.0, 2.0 * pi], [0.0, 1.0], [0.0, 1.0]], &map, b1)
         }
     };
     let [n1, n2, n3] = counts;
     let eidx = |i: usize, j: usize, k: usize| i + n1 * (j + n2 * k);
-    let endo: Vec<FaceRef> = (0..n2).flat_map(|j| (0..n1).map(move |i| FaceRef::new(eidx(i, j, 0), 2, 0))).collect();
+    let endo: Vec<FaceRef> = (0..n2)
+        .flat_map(|j| (0..n1).map(move |i| FaceRef::new(eidx(i, j, 0), 2, 0)))
+        .collect();
     let epi: Vec<FaceRef> = (0..n2)
         .flat_map(|j| (0..n1).map(move |i| FaceRef::new(eidx(i, j, n3 - 1), 2, 1)))
         .collect();
@@ -649,7 +672,11 @@ pub fn land_ellipsoid(counts: [usize; 3], basis: BoxBasis) -> Generated {
     // apex nodes: the value node at (ν = −π) of the inner and outer surfaces
     for (name, z) in [("apex_endocardium", -rl[0]), ("apex_epicardium", -rl[1])] {
         let n = (0..g.mesh.node_count()).find(|&n| {
-            let v = |c| g.coordinates.node_value(n, c, ValueLabel::Value, 0).unwrap_or(f64::NAN);
+            let v = |c| {
+                g.coordinates
+                    .node_value(n, c, ValueLabel::Value, 0)
+                    .unwrap_or(f64::NAN)
+            };
             v(0).abs() < 1e-9 && v(1).abs() < 1e-9 && (v(2) - z).abs() < 1e-9
         });
         if let Some(n) = n {

@@ -120,13 +120,18 @@ fn collapsed_spindle_and_ellipsoid_converge_to_analytic_volume() {
 fn land_ellipsoid_wall_volume_converges_for_q2_and_hermite() {
     use pennate_mesh::generate::land_ellipsoid;
     // volume below z = 5 of the ellipsoid (r_s, r_l): π r_s² [(5 + r_l) − (125 + r_l³)/(3 r_l²)]
-    let v = |rs: f64, rl: f64| std::f64::consts::PI * rs * rs * ((5.0 + rl) - (125.0 + rl.powi(3)) / (3.0 * rl * rl));
+    let v = |rs: f64, rl: f64| {
+        std::f64::consts::PI * rs * rs * ((5.0 + rl) - (125.0 + rl.powi(3)) / (3.0 * rl * rl))
+    };
     let exact = v(10.0, 20.0) - v(7.0, 17.0);
     for basis in [BoxBasis::QuadraticLagrange, BoxBasis::CubicHermite] {
         let mut errs = Vec::new();
         for n in [1usize, 2, 4] {
             let g = land_ellipsoid([4 * n, 3 * n, n], basis);
-            assert!(nonpositive_jacobians(&g.mesh, &g.coordinates, 3).is_empty(), "{basis:?} n={n}");
+            assert!(
+                nonpositive_jacobians(&g.mesh, &g.coordinates, 3).is_empty(),
+                "{basis:?} n={n}"
+            );
             let vol = mesh_volume(&g.mesh, &g.coordinates, 5);
             errs.push((1.0 / n as f64, (vol - exact).abs() / exact));
             eprintln!("Land ellipsoid {basis:?} n={n}: {vol:.4} vs {exact:.4}");

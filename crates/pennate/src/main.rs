@@ -27,6 +27,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the whole chain on a built-in synthetic muscle (no external data).
+    Demo(cmd::demo::DemoArgs),
     /// Diffusion tensor imaging: fit tensors, extract fibres, track, evaluate.
     #[command(subcommand)]
     Dti(cmd::dti::DtiCommand),
@@ -41,6 +43,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
         Command::Dti(c) => cmd::dti::run(c),
         Command::Mesh(c) => cmd::mesh::run(c),
         Command::Solve(a) => cmd::solve::run(a),

@@ -37,8 +37,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use pennate_mech::{
-    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Load, Material, MooneyRivlin, NeoHookean,
-    PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
+    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Load, Material,
+    MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
 };
 use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box};
 use pennate_mesh::{FaceRef, Field, Mesh};
@@ -171,7 +171,8 @@ pub struct OutputSpec {
 
 impl ProblemFile {
     pub fn read(path: &Path) -> Result<ProblemFile> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         ProblemFile::parse(&text).with_context(|| format!("in problem file {}", path.display()))
     }
 
@@ -196,7 +197,14 @@ impl MaterialSpec {
     pub fn to_material(&self) -> Result<Material> {
         let m = match self.law.as_str() {
             "neo-hookean" => Material::NeoHookean(NeoHookean {
-                c1: positive(need(self.c1.or(self.c_upper), "material.c1", "a stiffness in MPa")?, "material.c1")?,
+                c1: positive(
+                    need(
+                        self.c1.or(self.c_upper),
+                        "material.c1",
+                        "a stiffness in MPa",
+                    )?,
+                    "material.c1",
+                )?,
             }),
             "mooney-rivlin" => Material::MooneyRivlin(MooneyRivlin {
                 c1: need(self.c1, "material.c1", "MPa")?,
@@ -211,20 +219,28 @@ impl MaterialSpec {
             "pole-zero" => {
                 let mut pz = match self.preset.as_deref() {
                     None => PoleZero {
-                        k: need(self.k, "material.k", "6 values in MPa, order 11 22 33 12 13 23")?,
+                        k: need(
+                            self.k,
+                            "material.k",
+                            "6 values in MPa, order 11 22 33 12 13 23",
+                        )?,
                         a: need(self.a, "material.a", "6 poles, order 11 22 33 12 13 23")?,
                         b: self.b.unwrap_or([1.0; 6]),
                         form: PoleZeroForm::Standard,
                     },
                     Some("rabbit") => PoleZero::rabbit(),
                     Some(s) if s.starts_with("human") => {
-                        let n: usize = s[5..].parse().map_err(|_| anyhow!("material.preset `{s}`: expected human1 … human4"))?;
+                        let n: usize = s[5..].parse().map_err(|_| {
+                            anyhow!("material.preset `{s}`: expected human1 … human4")
+                        })?;
                         if !(1..=4).contains(&n) {
                             bail!("material.preset `{s}`: expected human1 … human4");
                         }
                         PoleZero::human(n)
                     }
-                    Some(s) => bail!("material.preset `{s}`: expected `rabbit` or `human1` … `human4`"),
+                    Some(s) => {
+                        bail!("material.preset `{s}`: expected `rabbit` or `human1` … `human4`")
+                    }
                 };
                 if self.preset.is_some() {
                     if let Some(k) = self.k {
@@ -289,13 +305,21 @@ impl MeshSpec {
                 "mesh.basis `{basis_name}`: expected `linear-lagrange`, `quadratic-lagrange`, `cubic-lagrange` or `cubic-hermite`"
             )
         })?;
-        let counts = need(self.elements, "mesh.elements", "three element counts, e.g. [10, 1, 1]")?;
+        let counts = need(
+            self.elements,
+            "mesh.elements",
+            "three element counts, e.g. [10, 1, 1]",
+        )?;
         if counts.contains(&0) {
             bail!("mesh.elements: every count must be at least 1");
         }
         match generator {
             "box" => {
-                let size = need(self.size, "mesh.size", "three lengths in mm, e.g. [10.0, 1.0, 1.0]")?;
+                let size = need(
+                    self.size,
+                    "mesh.size",
+                    "three lengths in mm, e.g. [10.0, 1.0, 1.0]",
+                )?;
                 for (i, s) in size.iter().enumerate() {
                     positive(*s, &format!("mesh.size[{i}]"))?;
                 }
@@ -308,21 +332,25 @@ impl MeshSpec {
             }
             "spindle" => {
                 if basis != BoxBasis::CubicHermite {
-                    bail!("mesh.basis: the spindle generator makes tricubic Hermite meshes (`cubic-hermite`)");
+                    bail!(
+                        "mesh.basis: the spindle generator makes tricubic Hermite meshes (`cubic-hermite`)"
+                    );
                 }
                 let profile = match self.ends.as_deref().unwrap_or("flat:0.3") {
                     "collapsed" => BellyProfile::Spindle { end_fraction: 0.0 },
                     "ellipsoid" => BellyProfile::Ellipsoid,
                     s if s.starts_with("flat:") => {
-                        let f: f64 = s[5..]
-                            .parse()
-                            .map_err(|_| anyhow!("mesh.ends `{s}`: expected flat:FRACTION with 0 < FRACTION ≤ 1"))?;
+                        let f: f64 = s[5..].parse().map_err(|_| {
+                            anyhow!("mesh.ends `{s}`: expected flat:FRACTION with 0 < FRACTION ≤ 1")
+                        })?;
                         if !(f > 0.0 && f <= 1.0) {
                             bail!("mesh.ends `{s}`: expected flat:FRACTION with 0 < FRACTION ≤ 1");
                         }
                         BellyProfile::Spindle { end_fraction: f }
                     }
-                    s => bail!("mesh.ends `{s}`: expected `collapsed`, `ellipsoid` or `flat:FRACTION`"),
+                    s => bail!(
+                        "mesh.ends `{s}`: expected `collapsed`, `ellipsoid` or `flat:FRACTION`"
+                    ),
                 };
                 let belly = Belly {
                     length: positive(need(self.length, "mesh.length", "mm")?, "mesh.length")?,
@@ -409,7 +437,11 @@ impl ProblemFile {
             Some(f) => {
                 if let Some(file) = &f.field {
                     let path = base_dir.join(file);
-                    let field = crate::io_bridge::read_fibre_field(&path, f.field_name.as_deref(), &mb.mesh)?;
+                    let field = crate::io_bridge::read_fibre_field(
+                        &path,
+                        f.field_name.as_deref(),
+                        &mb.mesh,
+                    )?;
                     FibreSource::VectorField {
                         field: Box::new(field),
                         sheet: f.sheet.unwrap_or([0.0, 1.0, 0.0]),
@@ -495,7 +527,9 @@ impl ProblemFile {
                 used = true;
             }
             if !used {
-                bail!("{key}: nothing to apply — give `fix`, `displacement`, `pressure` or `force`");
+                bail!(
+                    "{key}: nothing to apply — give `fix`, `displacement`, `pressure` or `force`"
+                );
             }
         }
         if let Some(bf) = self.solver.body_force {
@@ -516,16 +550,23 @@ impl ProblemFile {
                     "solver.bulk_modulus",
                 )?,
             },
-            Some(s) => bail!("solver.incompressibility `{s}`: expected `mixed`, `element-pressure` or `penalty`"),
+            Some(s) => bail!(
+                "solver.incompressibility `{s}`: expected `mixed`, `element-pressure` or `penalty`"
+            ),
         };
         let mut faces = BTreeMap::new();
         for (i, p) in self.probe.iter().enumerate() {
             match (p.point, &p.reaction) {
                 (Some(_), None) => {}
                 (None, Some(r)) => {
-                    faces.insert(r.clone(), face_group(&mb.mesh, r, &format!("probe[{i}].reaction"))?);
+                    faces.insert(
+                        r.clone(),
+                        face_group(&mb.mesh, r, &format!("probe[{i}].reaction"))?,
+                    );
                 }
-                _ => bail!("probe[{i}]: give exactly one of `point = [x, y, z]` or `reaction = \"FACE\"`"),
+                _ => bail!(
+                    "probe[{i}]: give exactly one of `point = [x, y, z]` or `reaction = \"FACE\"`"
+                ),
             }
         }
         let d = SolverOptions::default();

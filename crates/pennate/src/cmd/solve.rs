@@ -42,13 +42,19 @@ fn record_json(r: &NewtonRecord) -> serde_json::Value {
 pub fn run(args: SolveArgs) -> Result<()> {
     let t0 = Instant::now();
     let file = ProblemFile::read(&args.problem)?;
-    let base = args.problem.parent().map(|p| p.to_path_buf()).unwrap_or_default();
+    let base = args
+        .problem
+        .parent()
+        .map(|p| p.to_path_buf())
+        .unwrap_or_default();
     let out_dir = args
         .out
         .clone()
         .or_else(|| file.output.dir.as_ref().map(|d| base.join(d)))
         .unwrap_or_else(|| base.join("out"));
-    let (built, _mesh) = file.build(&base).with_context(|| format!("in problem file {}", args.problem.display()))?;
+    let (built, _mesh) = file
+        .build(&base)
+        .with_context(|| format!("in problem file {}", args.problem.display()))?;
     let mut solver = Solver::new(built.problem).context("setting up the problem")?;
     let setup = t0.elapsed().as_secs_f64();
     if !args.quiet {
@@ -87,8 +93,14 @@ pub fn run(args: SolveArgs) -> Result<()> {
     }
     let v0 = solver.reference_volume();
     let v = solver.deformed_volume(&sol);
-    std::fs::create_dir_all(&out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
-    let mesh_files = crate::io_bridge::write_solution(&solver, &sol, &out_dir, file.output.resolution.unwrap_or(4))?;
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("cannot create {}", out_dir.display()))?;
+    let mesh_files = crate::io_bridge::write_solution(
+        &solver,
+        &sol,
+        &out_dir,
+        file.output.resolution.unwrap_or(4),
+    )?;
     let output_s = t2.elapsed().as_secs_f64();
     let result = json!({
         "probes": probes,
@@ -102,8 +114,11 @@ pub fn run(args: SolveArgs) -> Result<()> {
         "units": {"length": "mm", "stress": "MPa", "force": "N"},
     });
     let path = out_dir.join("result.json");
-    pennate_io::atomic::write_atomic_bytes(&path, serde_json::to_string_pretty(&result)?.as_bytes())
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    pennate_io::atomic::write_atomic_bytes(
+        &path,
+        serde_json::to_string_pretty(&result)?.as_bytes(),
+    )
+    .with_context(|| format!("cannot write {}", path.display()))?;
     if !args.quiet {
         for p in &probes {
             eprintln!("  probe {p}");
