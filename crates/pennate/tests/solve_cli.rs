@@ -1,0 +1,93 @@
+//! `pennate solve`: the Land et al. beam through the CLI, and bad problem files.
+
+use std::process::Command;
+
+fn pennate() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pennate"))
+}
+
+const LAND: &str = r#"
+[mesh]
+generator = "box"
+size = [10.0, 1.0, 1.0]
+elements = [10, 1, 1]
+basis = "quadratic-lagrange"
+[material]
+law = "guccione"
+C = 0.002
+bf = 8.0
+bt = 2.0
+bfs = 4.0
+[fibres]
+direction = [1.0, 0.0, 0.0]
+sheet = [0.0, 1.0, 0.0]
+[[boundary]]
+face = "x0"
+fix = ["x", "y", "z"]
+[[boundary]]
+face = "z0"
+pressure = 4.0e-6
+[solver]
+load_steps = 4
+[[probe]]
+point = [10.0, 0.5, 1.0]
+[[probe]]
+reaction = "x0"
+[output]
+dir = "out"
+"#;
+
+#[test]
+fn land_beam_through_the_cli_writes_result_and_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("problem.toml");
+    std::fs::write(&p, LAND).unwrap();
+    let out = pennate().arg("solve").arg(&p).arg("-q").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/result.json")).unwrap()).unwrap();
+    let z = r["probes"][0]["deformed"][2].as_f64().unwrap();
+    assert!((4.14..=4.20).contains(&z), "z = {z}");
+    assert_eq!(r["probes"][0]["point"][0].as_f64(), Some(10.0));
+    assert_eq!(r["probes"][1]["reaction"].as_str(), Some("x0"));
+    assert_eq!(r["probes"][1]["force"].as_array().unwrap().len(), 3);
+    assert!(r["volume"]["relative_change"].as_f64().unwrap().abs() < 1e-9);
+    assert!(r["newton"].as_array().unwrap().len() >= 4);
+    for f in ["deformed.exf", "deformed.vtu"] {
+        assert!(dir.path().join("out").join(f).exists(), "{f} missing");
+    }
+    // the deformed EX file reads back and carries the result fields
+    let info = pennate().args(["mesh", "info"]).arg(dir.path().join("out/deformed.exf")).output().unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    for f in ["displacement", "pressure", "green_strain", "principal_strain", "cauchy_stress", "J:"] {
+        assert!(text.contains(f), "{f} missing from: {text}");
+    }
+}
+
+fn solve_error(toml: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.toml");
+    std::fs::write(&p, toml).unwrap();
+    let out = pennate().arg("solve").arg(&p).output().unwrap();
+    assert!(!out.status.success());
+    assert!(!dir.path().join("out").exists(), "no output on error");
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+#[test]
+fn bad_problem_files_name_the_key_and_the_expected_form() {
+    let e = solve_error(&LAND.replace("law = \"guccione\"", "law = \"rubber\""));
+    assert!(e.contains("material.law") && e.contains("pole-zero"), "{e}");
+    let e = solve_error(&LAND.replace("bfs = 4.0", "bfs = 4.0\nbfz = 1.0"));
+    assert!(e.contains("unknown field") && e.contains("bfz"), "{e}");
+    let e = solve_error(&LAND.replace("face = \"z0\"", "face = \"bottom\""));
+    assert!(e.contains("boundary[1].face") && e.contains("bottom") && e.contains("x0"), "{e}");
+    let e = solve_error(&LAND.replace("size = [10.0, 1.0, 1.0]", "size = [10.0, 1.0]"));
+    assert!(e.contains("size"), "{e}");
+    let e = solve_error(&LAND.replace("fix = [\"x\", \"y\", \"z\"]", "fix = [\"x\", \"w\"]"));
+    assert!(e.contains("boundary[0].fix") && e.contains("`w`"), "{e}");
+    let e = solve_error(&LAND.replace("point = [10.0, 0.5, 1.0]", "point = [50.0, 0.5, 1.0]"));
+    assert!(e.contains("probe[0]") && e.contains("outside"), "{e}");
+    let e = solve_error(&LAND.replace("fix = [\"x\", \"y\", \"z\"]", "fix = [\"x\"]"));
+    assert!(e.contains("rigid-body"), "{e}");
+}
