@@ -1,1 +1,24 @@
-//! placeholder
+//! # pennate-calib
+//!
+//! Estimation of material parameters: objectives that compare simulated muscle
+//! shapes (surface RMS distance, mm) or forces (N) with measurements at several
+//! positions, a box-bounded Levenberg–Marquardt optimiser with finite-difference
+//! Jacobians, a multi-start global option for poor initial guesses, and ±δ
+//! sensitivity tables. It drives `pennate-mech` solvers and measures their results
+//! with `pennate-mesh` projections; it knows nothing of files or the command line.
+
+pub mod calibration;
+pub mod error;
+pub mod lm;
+pub mod objective;
+pub mod parameters;
+pub mod sensitivity;
+
+pub use calibration::{
+    Calibration, CalibrationOptions, CalibrationResult, GlobalStrategy, IterationRecord,
+};
+pub use error::CalibError;
+pub use lm::{LmOptions, LmOutcome, levenberg_marquardt};
+pub use objective::{Evaluation, Position, PositionResult, Target};
+pub use parameters::Parameter;
+pub use sensitivity::{SensitivityRow, sensitivity};

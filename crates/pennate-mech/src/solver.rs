@@ -677,15 +677,23 @@ impl Solver {
         previous: &Solution,
         opts: &SolverOptions,
     ) -> Result<Solution, MechError> {
-        let one = SolverOptions {
-            load_steps: 1,
-            min_step: 1.0,
-            ..opts.clone()
-        };
-        match self.solve_from(previous.x.clone(), previous.p.clone(), 1.0 - 1e-15, &one) {
-            Ok(s) => Ok(s),
-            Err(_) => self.solve(opts),
+        let t0 = Instant::now();
+        let mut x = previous.x.clone();
+        let mut p = previous.p.clone();
+        if let Attempt::Converged(history) = self.increment(&mut x, &mut p, 1.0, 1, opts)? {
+            let internal = self
+                .assemble(&x, &p, 1.0, false, false, None)
+                .map_err(|e| MechError::Setup(format!("final state not admissible: {e}")))?;
+            return Ok(Solution {
+                internal_force: internal.residual[..self.spaces.n_u].to_vec(),
+                x,
+                p,
+                history,
+                cuts: 0,
+                seconds: t0.elapsed().as_secs_f64(),
+            });
         }
+        self.solve(opts)
     }
 
     fn solve_from(

@@ -182,3 +182,20 @@ fn a_mechanism_is_reported_as_missing_boundary_conditions() {
         "{msg}"
     );
 }
+
+#[test]
+fn a_warm_start_after_a_parameter_change_finds_the_new_solution() {
+    let (g, p) = block(Material::NeoHookean(NeoHookean { c1: 0.01 }), Err(0.01));
+    let mut s = Solver::new(p).unwrap();
+    let first = s.solve(&one_step(25)).unwrap();
+    s.material = Material::NeoHookean(NeoHookean { c1: 0.012 });
+    let warm = s.solve_warm(&first, &one_step(25)).unwrap();
+    let cold = s.solve(&one_step(25)).unwrap();
+    let (lw, lc) = (end_stretch(&g, &warm.x), end_stretch(&g, &cold.x));
+    assert!((lw - lc).abs() < 1e-10, "warm {lw} vs cold {lc}");
+    assert!(
+        (lw - end_stretch(&g, &first.x)).abs() > 1e-4,
+        "the stiffer law must stretch less"
+    );
+    assert!(warm.history.len() < cold.history.len() + 2);
+}

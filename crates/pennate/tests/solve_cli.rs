@@ -43,9 +43,14 @@ fn land_beam_through_the_cli_writes_result_and_meshes() {
     let p = dir.path().join("problem.toml");
     std::fs::write(&p, LAND).unwrap();
     let out = pennate().arg("solve").arg(&p).arg("-q").output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/result.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/result.json")).unwrap())
+            .unwrap();
     let z = r["probes"][0]["deformed"][2].as_f64().unwrap();
     assert!((4.14..=4.20).contains(&z), "z = {z}");
     assert_eq!(r["probes"][0]["point"][0].as_f64(), Some(10.0));
@@ -57,9 +62,20 @@ fn land_beam_through_the_cli_writes_result_and_meshes() {
         assert!(dir.path().join("out").join(f).exists(), "{f} missing");
     }
     // the deformed EX file reads back and carries the result fields
-    let info = pennate().args(["mesh", "info"]).arg(dir.path().join("out/deformed.exf")).output().unwrap();
+    let info = pennate()
+        .args(["mesh", "info"])
+        .arg(dir.path().join("out/deformed.exf"))
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&info.stdout);
-    for f in ["displacement", "pressure", "green_strain", "principal_strain", "cauchy_stress", "J:"] {
+    for f in [
+        "displacement",
+        "pressure",
+        "green_strain",
+        "principal_strain",
+        "cauchy_stress",
+        "J:",
+    ] {
         assert!(text.contains(f), "{f} missing from: {text}");
     }
 }
@@ -81,7 +97,10 @@ fn bad_problem_files_name_the_key_and_the_expected_form() {
     let e = solve_error(&LAND.replace("bfs = 4.0", "bfs = 4.0\nbfz = 1.0"));
     assert!(e.contains("unknown field") && e.contains("bfz"), "{e}");
     let e = solve_error(&LAND.replace("face = \"z0\"", "face = \"bottom\""));
-    assert!(e.contains("boundary[1].face") && e.contains("bottom") && e.contains("x0"), "{e}");
+    assert!(
+        e.contains("boundary[1].face") && e.contains("bottom") && e.contains("x0"),
+        "{e}"
+    );
     let e = solve_error(&LAND.replace("size = [10.0, 1.0, 1.0]", "size = [10.0, 1.0]"));
     assert!(e.contains("size"), "{e}");
     let e = solve_error(&LAND.replace("fix = [\"x\", \"y\", \"z\"]", "fix = [\"x\", \"w\"]"));

@@ -1,0 +1,308 @@
+//! A calibration: positions, parameters, weights; local (LM) and global
+//! (multi-start) estimation; iteration records for progress and checkpoints.
+
+use std::time::Instant;
+
+use pennate_mech::Material;
+
+use crate::error::CalibError;
+use crate::lm::{EvalKind, LmOptions, levenberg_marquardt};
+use crate::objective::{Evaluation, Position, Weights, evaluate};
+use crate::parameters::{Parameter, apply};
+
+/// Strategy for a poor initial guess.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GlobalStrategy {
+    /// Levenberg–Marquardt from the start values only.
+    None,
+    /// Evaluate `starts` Latin-hypercube points in the bounds (and the given start),
+    /// run LM from the `keep` best, return the best result.
+    MultiStart {
+        starts: usize,
+        keep: usize,
+        seed: u64,
+    },
+}
+
+#[derive(Clone, Debug)]
+pub struct CalibrationOptions {
+    pub lm: LmOptions,
+    pub global: GlobalStrategy,
+    pub weights: Weights,
+    /// Resume from these parameter values (a checkpoint) instead of the starts.
+    pub resume: Option<Vec<f64>>,
+}
+
+impl Default for CalibrationOptions {
+    fn default() -> Self {
+        CalibrationOptions {
+            lm: LmOptions::default(),
+            global: GlobalStrategy::None,
+            weights: Weights::default(),
+            resume: None,
+        }
+    }
+}
+
+/// One accepted LM step (or a multi-start probe).
+#[derive(Clone, Debug, PartialEq)]
+pub struct IterationRecord {
+    /// Which LM run (0 for a single start).
+    pub run: usize,
+    pub iteration: usize,
+    /// Parameter values.
+    pub values: Vec<f64>,
+    /// Σr² and, for surface targets, the combined RMS (mm).
+    pub cost: f64,
+    pub rms_mm: Option<f64>,
+    pub seconds: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct CalibrationResult {
+    pub names: Vec<String>,
+    pub values: Vec<f64>,
+    pub evaluation: Evaluation,
+    pub history: Vec<IterationRecord>,
+    pub evaluations: usize,
+    pub converged: bool,
+    pub reason: String,
+    pub seconds: f64,
+    /// Residual Jacobian at the solution with respect to the parameters (not unit
+    /// coordinates): rows residuals, columns parameters.
+    pub jacobian: Option<nalgebra::DMatrix<f64>>,
+}
+
+pub struct Calibration {
+    pub base_material: Material,
+    pub parameters: Vec<Parameter>,
+    pub positions: Vec<Position>,
+    /// Called after every accepted iteration (progress bars, checkpoints).
+    pub on_iteration: Option<Box<dyn FnMut(&IterationRecord) + Send>>,
+}
+
+/// Deterministic 64-bit generator (SplitMix64) for the Latin hypercube.
+struct SplitMix(u64);
+impl SplitMix {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn latin_hypercube(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = SplitMix(seed);
+    let mut cols: Vec<Vec<f64>> = (0..dim)
+        .map(|_| {
+            let mut c: Vec<f64> = (0..n).map(|i| (i as f64 + rng.next()) / n as f64).collect();
+            // Fisher–Yates
+            for i in (1..n).rev() {
+                let j = (rng.next() * (i + 1) as f64) as usize;
+                c.swap(i, j.min(i));
+            }
+            c
+        })
+        .collect();
+    (0..n)
+        .map(|i| cols.iter_mut().map(|c| c[i]).collect())
+        .collect()
+}
+
+impl Calibration {
+    pub fn validate(&self) -> Result<(), CalibError> {
+        for p in &self.parameters {
+            p.validate(&self.base_material)?;
+        }
+        if self.positions.is_empty() {
+            return Err(CalibError::Position {
+                position: "-".into(),
+                message: "a calibration needs at least one position".into(),
+            });
+        }
+        for pos in &self.positions {
+            if pos.residual_count() == 0 {
+                return Err(CalibError::Position {
+                    position: pos.name.clone(),
+                    message: "it has no target (surface points or a force)".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    pub fn names(&self) -> Vec<String> {
+        self.parameters.iter().map(|p| p.name.clone()).collect()
+    }
+
+    fn values_of(&self, u: &[f64]) -> Vec<f64> {
+        self.parameters
+            .iter()
+            .zip(u)
+            .map(|(p, x)| p.from_unit(*x))
+            .collect()
+    }
+
+    /// Evaluates the objective at parameter values (warm starts move on).
+    pub fn evaluate(&mut self, values: &[f64], weights: &Weights) -> Evaluation {
+        let m = apply(&self.base_material, &self.parameters, values);
+        evaluate(&mut self.positions, &m, weights, true)
+    }
+
+    fn run_lm(
+        &mut self,
+        u0: &[f64],
+        options: &CalibrationOptions,
+        run: usize,
+        t0: Instant,
+        history: &mut Vec<IterationRecord>,
+    ) -> crate::lm::LmOutcome {
+        let base = self.base_material.clone();
+        let params = self.parameters.clone();
+        let weights = options.weights;
+        let positions = &mut self.positions;
+        let on_it = &mut self.on_iteration;
+        let mut last_rms: Option<f64> = None;
+        let mut residual = |u: &[f64], kind: EvalKind| -> Option<Vec<f64>> {
+            let values: Vec<f64> = params.iter().zip(u).map(|(p, x)| p.from_unit(*x)).collect();
+            let m = apply(&base, &params, &values);
+            let ev = evaluate(positions, &m, &weights, kind == EvalKind::Point);
+            if kind == EvalKind::Point {
+                last_rms = ev.surface_rms();
+            }
+            // every failed position is penalised; a point where all fail is unusable
+            (ev.failures < ev.positions.len()).then_some(ev.residuals)
+        };
+        let mut record = |it: usize, u: &[f64], cost: f64| {
+            let values: Vec<f64> = params.iter().zip(u).map(|(p, x)| p.from_unit(*x)).collect();
+            let rec = IterationRecord {
+                run,
+                iteration: it,
+                values,
+                cost,
+                rms_mm: None,
+                seconds: t0.elapsed().as_secs_f64(),
+            };
+            if let Some(cb) = on_it.as_mut() {
+                cb(&rec);
+            }
+            history.push(rec);
+        };
+        let out = levenberg_marquardt(&mut residual, u0, &options.lm, &mut record);
+        // attach the RMS of the accepted point to the last record of this run
+        if let Some(last) = history.iter_mut().rev().find(|r| r.run == run) {
+            last.rms_mm = last_rms;
+        }
+        out
+    }
+
+    /// Runs the calibration.
+    pub fn run(&mut self, options: &CalibrationOptions) -> Result<CalibrationResult, CalibError> {
+        self.validate()?;
+        let t0 = Instant::now();
+        let n = self.parameters.len();
+        let start_values: Vec<f64> = options
+            .resume
+            .clone()
+            .unwrap_or_else(|| self.parameters.iter().map(|p| p.start).collect());
+        let u_start: Vec<f64> = self
+            .parameters
+            .iter()
+            .zip(&start_values)
+            .map(|(p, v)| p.to_unit(*v))
+            .collect();
+        let mut history = Vec::new();
+        let mut evaluations = 0usize;
+        let mut starts: Vec<Vec<f64>> = vec![u_start.clone()];
+        if let GlobalStrategy::MultiStart {
+            starts: k,
+            keep,
+            seed,
+        } = options.global
+        {
+            // screen the Latin-hypercube points by one evaluation each (cold
+            // starts: a probe far from the last solution should not warm-start)
+            let mut scored: Vec<(f64, Vec<f64>)> = Vec::new();
+            let mut candidates = latin_hypercube(k.max(1), n, seed);
+            candidates.push(u_start.clone());
+            for (i, u) in candidates.into_iter().enumerate() {
+                for p in self.positions.iter_mut() {
+                    p.last = None;
+                }
+                let values = self.values_of(&u);
+                let ev = self.evaluate(&values, &options.weights);
+                evaluations += 1;
+                let cost = if ev.failures == 0 {
+                    ev.cost
+                } else {
+                    f64::INFINITY
+                };
+                history.push(IterationRecord {
+                    run: 0,
+                    iteration: i,
+                    values,
+                    cost,
+                    rms_mm: ev.surface_rms(),
+                    seconds: t0.elapsed().as_secs_f64(),
+                });
+                scored.push((cost, u));
+            }
+            scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+            starts = scored
+                .into_iter()
+                .filter(|(c, _)| c.is_finite())
+                .take(keep.max(1))
+                .map(|(_, u)| u)
+                .collect();
+            if starts.is_empty() {
+                return Err(CalibError::StartFailed(
+                    "no multi-start point could be solved; widen or move the bounds".into(),
+                ));
+            }
+        }
+        let mut best: Option<(crate::lm::LmOutcome, usize)> = None;
+        for (run, u0) in starts.iter().enumerate() {
+            for p in self.positions.iter_mut() {
+                p.last = None;
+            }
+            let out = self.run_lm(u0, options, run + 1, t0, &mut history);
+            evaluations += out.evaluations;
+            if best.as_ref().is_none_or(|(b, _)| out.cost < b.cost) {
+                best = Some((out, run + 1));
+            }
+        }
+        let (out, _) = best.expect("at least one start");
+        if !out.cost.is_finite() {
+            return Err(CalibError::StartFailed(out.reason));
+        }
+        let values = self.values_of(&out.u);
+        for p in self.positions.iter_mut() {
+            p.last = None;
+        }
+        let evaluation = self.evaluate(&values, &options.weights);
+        evaluations += 1;
+        // Jacobian in parameter units: ∂r/∂θ = ∂r/∂u / (upper − lower)
+        let jacobian = out.jacobian.map(|mut j| {
+            for (k, p) in self.parameters.iter().enumerate() {
+                let w = p.upper - p.lower;
+                for i in 0..j.nrows() {
+                    j[(i, k)] /= w;
+                }
+            }
+            j
+        });
+        Ok(CalibrationResult {
+            names: self.names(),
+            values,
+            evaluation,
+            history,
+            evaluations,
+            converged: out.converged,
+            reason: out.reason,
+            seconds: t0.elapsed().as_secs_f64(),
+            jacobian,
+        })
+    }
+}

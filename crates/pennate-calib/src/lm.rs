@@ -1,0 +1,261 @@
+//! Box-bounded Levenberg–Marquardt with finite-difference Jacobians.
+//!
+//! Written here because argmin 0.11 has no bounded LM and a second nalgebra
+//! version would come with the alternatives. Variables are scaled to the unit box
+//! [0, 1]ⁿ of their bounds; steps are projected onto it (a variable held at a bound
+//! by the gradient does not move); the damping follows Nielsen's update
+//! (Madsen, Nielsen & Tingleff, *Methods for non-linear least squares problems*,
+//! 2004, alg. 3.16) with Marquardt's diagonal scaling.
+
+use nalgebra::{DMatrix, DVector};
+
+#[derive(Clone, Debug)]
+pub struct LmOptions {
+    pub max_iterations: usize,
+    /// Stop when the relative decrease of the cost in an iteration is below this.
+    pub cost_tolerance: f64,
+    /// Stop when the step (in unit-box coordinates) is below this.
+    pub step_tolerance: f64,
+    /// Forward-difference step in unit-box coordinates.
+    pub fd_step: f64,
+}
+
+impl Default for LmOptions {
+    fn default() -> Self {
+        LmOptions {
+            max_iterations: 40,
+            cost_tolerance: 1e-12,
+            step_tolerance: 1e-10,
+            fd_step: 1e-5,
+        }
+    }
+}
+
+/// Why the iteration stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LmOutcome {
+    /// Final point (unit box).
+    pub u: Vec<f64>,
+    pub cost: f64,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub converged: bool,
+    pub reason: String,
+    /// Jacobian of the residuals at the final point (unit-box columns).
+    pub jacobian: Option<DMatrix<f64>>,
+}
+
+/// What an evaluation is for: an accepted/trial point (warm starts may move) or a
+/// finite-difference column (they must not).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvalKind {
+    Point,
+    Difference,
+}
+
+/// Minimises ½‖r(u)‖² over the unit box. `residual` returns `None` when the model
+/// cannot be evaluated (treated as an infinitely bad point). `on_iteration` gets
+/// (iteration, u, cost) after every accepted step.
+pub fn levenberg_marquardt(
+    residual: &mut dyn FnMut(&[f64], EvalKind) -> Option<Vec<f64>>,
+    u0: &[f64],
+    opts: &LmOptions,
+    on_iteration: &mut dyn FnMut(usize, &[f64], f64),
+) -> LmOutcome {
+    let n = u0.len();
+    let mut u: Vec<f64> = u0.iter().map(|v| v.clamp(0.0, 1.0)).collect();
+    let mut evaluations = 0usize;
+    let cost_of = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+    let Some(mut r) = residual(&u, EvalKind::Point) else {
+        return LmOutcome {
+            u,
+            cost: f64::INFINITY,
+            iterations: 0,
+            evaluations: 1,
+            converged: false,
+            reason: "the model cannot be evaluated at the start point".into(),
+            jacobian: None,
+        };
+    };
+    evaluations += 1;
+    let mut cost = cost_of(&r);
+    let mut mu = -1.0f64;
+    let mut nu = 2.0f64;
+    let mut reason = String::from("iteration limit reached");
+    let mut converged = false;
+    let mut last_j: Option<DMatrix<f64>> = None;
+    let mut iterations = 0;
+    for it in 1..=opts.max_iterations {
+        iterations = it;
+        // forward differences, stepping inward at the upper bound
+        let m = r.len();
+        let mut jac = DMatrix::<f64>::zeros(m, n);
+        for k in 0..n {
+            let h = if u[k] + opts.fd_step <= 1.0 {
+                opts.fd_step
+            } else {
+                -opts.fd_step
+            };
+            let mut uk = u.clone();
+            uk[k] += h;
+            evaluations += 1;
+            match residual(&uk, EvalKind::Difference) {
+                Some(rk) if rk.len() == m => {
+                    for i in 0..m {
+                        jac[(i, k)] = (rk[i] - r[i]) / h;
+                    }
+                }
+                _ => {
+                    // the other side, then give up on this column
+                    let mut uk = u.clone();
+                    uk[k] -= h;
+                    evaluations += 1;
+                    if let Some(rk) = residual(&uk, EvalKind::Difference).filter(|rk| rk.len() == m)
+                    {
+                        for i in 0..m {
+                            jac[(i, k)] = (r[i] - rk[i]) / h;
+                        }
+                    }
+                }
+            }
+        }
+        let rv = DVector::from_column_slice(&r);
+        let g = jac.transpose() * &rv;
+        let a = jac.transpose() * &jac;
+        last_j = Some(jac);
+        // projected gradient: components pushing out of the box at a bound vanish
+        let pg: f64 = (0..n)
+            .map(|k| {
+                if (u[k] <= 0.0 && g[k] > 0.0) || (u[k] >= 1.0 && g[k] < 0.0) {
+                    0.0
+                } else {
+                    g[k].abs()
+                }
+            })
+            .fold(0.0, f64::max);
+        if pg <= 1e-14 * (1.0 + cost) {
+            converged = true;
+            reason = "gradient vanished".into();
+            break;
+        }
+        if mu < 0.0 {
+            let amax = (0..n).map(|k| a[(k, k)]).fold(0.0, f64::max);
+            mu = 1e-3 * amax.max(1e-300);
+        }
+        let mut accepted = false;
+        for _ in 0..30 {
+            let mut lhs = a.clone();
+            for k in 0..n {
+                lhs[(k, k)] += mu * a[(k, k)].max(1e-12 * (1.0 + a[(k, k)]));
+            }
+            let Some(delta) = lhs.clone().cholesky().map(|c| c.solve(&(-&g))) else {
+                mu *= nu;
+                nu *= 2.0;
+                continue;
+            };
+            let unew: Vec<f64> = (0..n).map(|k| (u[k] + delta[k]).clamp(0.0, 1.0)).collect();
+            let s = DVector::from_iterator(n, (0..n).map(|k| unew[k] - u[k]));
+            let snorm = s.amax();
+            if snorm < opts.step_tolerance {
+                converged = true;
+                reason = "step below tolerance".into();
+                break;
+            }
+            evaluations += 1;
+            let trial = residual(&unew, EvalKind::Point);
+            let Some(rn) = trial.filter(|rn| rn.len() == r.len()) else {
+                mu *= nu;
+                nu *= 2.0;
+                continue;
+            };
+            let cost_new = cost_of(&rn);
+            let predicted = -(g.dot(&s) + 0.5 * s.dot(&(&a * &s))) * 2.0;
+            let actual = cost - cost_new;
+            let rho = if predicted > 0.0 {
+                actual / predicted
+            } else {
+                -1.0
+            };
+            if actual > 0.0 && rho > 0.0 {
+                let rel = actual / cost.max(1e-300);
+                u = unew;
+                r = rn;
+                cost = cost_new;
+                mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                nu = 2.0;
+                accepted = true;
+                on_iteration(it, &u, cost);
+                if rel < opts.cost_tolerance {
+                    converged = true;
+                    reason = "cost decrease below tolerance".into();
+                }
+                break;
+            }
+            mu *= nu;
+            nu *= 2.0;
+        }
+        if converged {
+            break;
+        }
+        if !accepted {
+            reason = "no step reduced the cost".into();
+            converged = cost.sqrt() < 1e-12;
+            break;
+        }
+    }
+    LmOutcome {
+        u,
+        cost,
+        iterations,
+        evaluations,
+        converged,
+        reason,
+        jacobian: last_j,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rosenbrock_in_a_box() {
+        // residuals of Rosenbrock, parameters x = 4u − 2 ∈ [−2, 2]
+        let mut f = |u: &[f64], _: EvalKind| {
+            let (x, y) = (4.0 * u[0] - 2.0, 4.0 * u[1] - 2.0);
+            Some(vec![10.0 * (y - x * x), 1.0 - x])
+        };
+        let out = levenberg_marquardt(
+            &mut f,
+            &[0.2, 0.9],
+            &LmOptions {
+                max_iterations: 200,
+                ..Default::default()
+            },
+            &mut |_, _, _| {},
+        );
+        let (x, y) = (4.0 * out.u[0] - 2.0, 4.0 * out.u[1] - 2.0);
+        assert!(
+            (x - 1.0).abs() < 1e-6 && (y - 1.0).abs() < 1e-6,
+            "{x} {y} ({})",
+            out.reason
+        );
+    }
+
+    #[test]
+    fn a_minimum_outside_the_box_stops_at_the_bound() {
+        // minimum at x = 2 but the box is [0, 1]
+        let mut f = |u: &[f64], _: EvalKind| Some(vec![u[0] - 2.0, 0.1 * (u[1] - 0.3)]);
+        let out = levenberg_marquardt(
+            &mut f,
+            &[0.5, 0.5],
+            &LmOptions::default(),
+            &mut |_, _, _| {},
+        );
+        assert!(
+            (out.u[0] - 1.0).abs() < 1e-12 && (out.u[1] - 0.3).abs() < 1e-6,
+            "{:?}",
+            out.u
+        );
+    }
+}
