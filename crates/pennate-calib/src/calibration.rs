@@ -73,12 +73,15 @@ pub struct CalibrationResult {
     pub jacobian: Option<nalgebra::DMatrix<f64>>,
 }
 
+/// Called after every accepted iteration.
+pub type IterationCallback = Box<dyn FnMut(&IterationRecord) + Send>;
+
 pub struct Calibration {
     pub base_material: Material,
     pub parameters: Vec<Parameter>,
     pub positions: Vec<Position>,
     /// Called after every accepted iteration (progress bars, checkpoints).
-    pub on_iteration: Option<Box<dyn FnMut(&IterationRecord) + Send>>,
+    pub on_iteration: Option<IterationCallback>,
 }
 
 /// Deterministic 64-bit generator (SplitMix64) for the Latin hypercube.

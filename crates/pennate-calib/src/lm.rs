@@ -53,11 +53,14 @@ pub enum EvalKind {
     Difference,
 }
 
+/// The residual function: `None` where the model cannot be evaluated.
+pub type ResidualFn<'a> = dyn FnMut(&[f64], EvalKind) -> Option<Vec<f64>> + 'a;
+
 /// Minimises ½‖r(u)‖² over the unit box. `residual` returns `None` when the model
 /// cannot be evaluated (treated as an infinitely bad point). `on_iteration` gets
 /// (iteration, u, cost) after every accepted step.
 pub fn levenberg_marquardt(
-    residual: &mut dyn FnMut(&[f64], EvalKind) -> Option<Vec<f64>>,
+    residual: &mut ResidualFn<'_>,
     u0: &[f64],
     opts: &LmOptions,
     on_iteration: &mut dyn FnMut(usize, &[f64], f64),
