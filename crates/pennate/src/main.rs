@@ -12,6 +12,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod io_bridge;
+mod plots;
 mod problem_file;
 
 /// From muscle imaging to a calibrated, fibre-informed finite element model.
