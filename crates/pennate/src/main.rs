@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod calibration_file;
 mod cmd;
 mod io_bridge;
 mod plots;
@@ -39,6 +40,12 @@ enum Command {
     Mesh(cmd::mesh::MeshCommand),
     /// Solve a finite-elasticity problem described by a TOML file.
     Solve(cmd::solve::SolveArgs),
+    /// Estimate material parameters from measured shapes or forces.
+    Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Change of the calibration objective for ±δ changes of each parameter.
+    Sensitivity(cmd::calibrate::SensitivityArgs),
+    /// Errors of fitted parameters on another subject's calibration file.
+    Predict(cmd::calibrate::PredictArgs),
 }
 
 fn main() -> ExitCode {
@@ -48,6 +55,9 @@ fn main() -> ExitCode {
         Command::Dti(c) => cmd::dti::run(c),
         Command::Mesh(c) => cmd::mesh::run(c),
         Command::Solve(a) => cmd::solve::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run_calibrate(a),
+        Command::Sensitivity(a) => cmd::calibrate::run_sensitivity(a),
+        Command::Predict(a) => cmd::calibrate::run_predict(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -412,7 +412,15 @@ pub struct BuiltProblem {
     pub faces: BTreeMap<String, Vec<FaceRef>>,
 }
 
+/// Faces of one group, or of several groups given as `a,b,c`.
 pub fn face_group(mesh: &Mesh, name: &str, key: &str) -> Result<Vec<FaceRef>> {
+    if name.contains(',') {
+        let mut out = Vec::new();
+        for n in name.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            out.extend(face_group(mesh, n, key)?);
+        }
+        return Ok(out);
+    }
     let g = mesh.group(name).ok_or_else(|| {
         anyhow!(
             "{key}: no group `{name}` in the mesh (groups: {})",

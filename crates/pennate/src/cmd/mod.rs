@@ -1,5 +1,6 @@
 //! One module per subcommand group; each exposes a clap type and a `run` function.
 
+pub mod calibrate;
 pub mod demo;
 pub mod dti;
 pub mod mesh;

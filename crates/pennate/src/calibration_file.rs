@@ -1,0 +1,264 @@
+//! The calibration file (TOML) of `pennate calibrate`, `sensitivity` and `predict`.
+//!
+//! ```toml
+//! problem = "base.toml"            # a `pennate solve` problem file: mesh, law, fibres, base boundaries
+//!
+//! [[position]]
+//! name = "10 degrees"
+//! [[position.boundary]]            # added to the problem's boundaries
+//! face = "insertion"
+//! force = [0.0, 0.0, 2.0]          # N
+//! [position.target]
+//! points = "position1.csv"         # measured deformed surface (CSV x,y,z[,weight] or EX data points), mm
+//! faces = "surface"                # the face group those points lie on
+//! # or a force target: force = 1.23 (N), reaction = "insertion", direction = [0, 0, 1]
+//!
+//! [[parameter]]
+//! name = "k11"                     # a law parameter
+//! lower = 0.01
+//! upper = 1.0
+//! start = 0.1
+//! tie = ["k33"]                    # law parameters that take the same value
+//!
+//! [objective]
+//! surface_weight = 1.0
+//! force_weight = 1.0
+//! relative_force = true            # force residuals as fractions of the measured force
+//!
+//! [optimizer]
+//! max_iterations = 40
+//! global = "none"                  # or "multistart"
+//! starts = 8
+//! keep = 2
+//! seed = 1
+//!
+//! [output]
+//! dir = "calibration"
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use pennate_calib::objective::Weights;
+use pennate_calib::{Calibration, CalibrationOptions, GlobalStrategy, LmOptions, Parameter, Position, Target};
+use pennate_mech::Solver;
+use serde::Deserialize;
+
+use crate::problem_file::{BoundarySpec, ProblemFile, face_group};
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    pub problem: PathBuf,
+    #[serde(default)]
+    pub position: Vec<PositionSpec>,
+    #[serde(default)]
+    pub parameter: Vec<ParameterSpec>,
+    #[serde(default)]
+    pub objective: ObjectiveSpec,
+    #[serde(default)]
+    pub optimizer: OptimizerSpec,
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionSpec {
+    pub name: String,
+    #[serde(default)]
+    pub boundary: Vec<BoundarySpec>,
+    pub target: TargetSpec,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetSpec {
+    pub points: Option<PathBuf>,
+    pub faces: Option<String>,
+    pub force: Option<f64>,
+    pub reaction: Option<String>,
+    pub direction: Option<[f64; 3]>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParameterSpec {
+    pub name: String,
+    pub lower: f64,
+    pub upper: f64,
+    pub start: f64,
+    #[serde(default)]
+    pub tie: Vec<String>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectiveSpec {
+    pub surface_weight: Option<f64>,
+    pub force_weight: Option<f64>,
+    pub relative_force: Option<bool>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimizerSpec {
+    pub max_iterations: Option<usize>,
+    pub global: Option<String>,
+    pub starts: Option<usize>,
+    pub keep: Option<usize>,
+    pub seed: Option<u64>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    pub dir: Option<PathBuf>,
+}
+
+/// Reads measured points from CSV (`x,y,z[,weight]`) or EX data points.
+pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let pts = if ext.eq_ignore_ascii_case("csv") {
+        let c = pennate_io::csv_points::read_csv_points(path)?;
+        c.points.clone()
+    } else {
+        let ps = pennate_io::ex::read_datapoints(path)?;
+        ps.coordinates()
+            .ok_or_else(|| anyhow!("{}: the data points have no `coordinates` field", path.display()))?
+    };
+    if pts.is_empty() {
+        bail!("{}: no points", path.display());
+    }
+    Ok(pts)
+}
+
+impl CalibrationFile {
+    pub fn read(path: &Path) -> Result<CalibrationFile> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        toml::from_str(&text).map_err(|e| anyhow!("in calibration file {}: {e}", path.display()))
+    }
+
+    pub fn weights(&self) -> Weights {
+        let d = Weights::default();
+        Weights {
+            surface: self.objective.surface_weight.unwrap_or(d.surface),
+            force: self.objective.force_weight.unwrap_or(d.force),
+            relative_force: self.objective.relative_force.unwrap_or(d.relative_force),
+            penalty_mm: d.penalty_mm,
+        }
+    }
+
+    pub fn options(&self) -> Result<CalibrationOptions> {
+        let o = &self.optimizer;
+        let global = match o.global.as_deref() {
+            None | Some("none") => GlobalStrategy::None,
+            Some("multistart") => GlobalStrategy::MultiStart {
+                starts: o.starts.unwrap_or(8),
+                keep: o.keep.unwrap_or(2),
+                seed: o.seed.unwrap_or(1),
+            },
+            Some(g) => bail!("optimizer.global `{g}`: expected `none` or `multistart`"),
+        };
+        Ok(CalibrationOptions {
+            lm: LmOptions {
+                max_iterations: o.max_iterations.unwrap_or(40),
+                ..Default::default()
+            },
+            global,
+            weights: self.weights(),
+            resume: None,
+        })
+    }
+
+    /// Builds the calibration: one solver per position, the targets, the parameters.
+    pub fn build(&self, calib_path: &Path) -> Result<Calibration> {
+        let base_dir = calib_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let problem_path = base_dir.join(&self.problem);
+        let base = ProblemFile::read(&problem_path)?;
+        let problem_dir = problem_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        if self.position.is_empty() {
+            bail!("{}: no [[position]] given", calib_path.display());
+        }
+        if self.parameter.is_empty() {
+            bail!("{}: no [[parameter]] to estimate", calib_path.display());
+        }
+        let mut positions = Vec::new();
+        let mut base_material = None;
+        for (i, p) in self.position.iter().enumerate() {
+            let key = format!("position[{i}] (`{}`)", p.name);
+            let mut pf = base.clone();
+            pf.boundary.extend(p.boundary.iter().cloned());
+            let (built, mb) = pf.build(&problem_dir).with_context(|| format!("building {key}"))?;
+            if base_material.is_none() {
+                base_material = Some(built.problem.material.clone());
+            }
+            let t = &p.target;
+            let mut targets = Vec::new();
+            if let Some(pts) = &t.points {
+                let faces_name = t
+                    .faces
+                    .as_deref()
+                    .ok_or_else(|| anyhow!("{key}.target: `points` needs `faces = \"GROUP\"`"))?;
+                let faces = face_group(&mb.mesh, faces_name, &format!("{key}.target.faces"))?;
+                let points = read_points(&base_dir.join(pts))?;
+                targets.push(Target::Surface { points, faces });
+            }
+            if let Some(f) = t.force {
+                let r = t
+                    .reaction
+                    .as_deref()
+                    .ok_or_else(|| anyhow!("{key}.target: `force` needs `reaction = \"FACE\"`"))?;
+                let faces = face_group(&mb.mesh, r, &format!("{key}.target.reaction"))?;
+                let d = t.direction.unwrap_or([0.0, 0.0, 1.0]);
+                let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                if !(n > 0.0) {
+                    bail!("{key}.target.direction must be a non-zero vector");
+                }
+                targets.push(Target::Force {
+                    faces,
+                    direction: d.map(|v| v / n),
+                    measured: f,
+                });
+            }
+            if targets.is_empty() {
+                bail!("{key}.target: give `points` + `faces`, or `force` + `reaction`");
+            }
+            let solver = Solver::new(built.problem).with_context(|| format!("setting up {key}"))?;
+            positions.push(Position {
+                name: p.name.clone(),
+                solver,
+                targets,
+                options: built.options,
+                last: None,
+            });
+        }
+        let parameters = self
+            .parameter
+            .iter()
+            .map(|p| Parameter {
+                name: p.name.clone(),
+                lower: p.lower,
+                upper: p.upper,
+                start: p.start,
+                tied: p.tie.clone(),
+            })
+            .collect();
+        let cal = Calibration {
+            base_material: base_material.unwrap(),
+            parameters,
+            positions,
+            on_iteration: None,
+        };
+        cal.validate()?;
+        Ok(cal)
+    }
+
+    pub fn output_dir(&self, calib_path: &Path, over: Option<&Path>) -> PathBuf {
+        if let Some(o) = over {
+            return o.to_path_buf();
+        }
+        let base = calib_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        base.join(self.output.dir.clone().unwrap_or_else(|| PathBuf::from("calibration")))
+    }
+}

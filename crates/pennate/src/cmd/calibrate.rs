@@ -1,0 +1,312 @@
+//! `pennate calibrate`, `pennate sensitivity`, `pennate predict`.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use pennate_calib::{Calibration, CalibrationResult, Evaluation, sensitivity};
+use serde_json::{Value, json};
+
+use crate::calibration_file::CalibrationFile;
+use crate::plots::{Series, line_chart};
+
+/// Estimate material parameters so simulated shapes (surface RMS, mm) or forces
+/// (N) match the measured ones at every position.
+///
+/// Writes OUT/calibration.json (fitted parameters, per-position errors, history),
+/// OUT/positions.md (the per-position table), OUT/convergence.png, the deformed
+/// meshes of every position (EX and VTU), and OUT/checkpoint.json after every
+/// iteration (`--resume` continues from it).
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// Calibration file (TOML).
+    pub file: PathBuf,
+    /// Output folder (default: [output].dir, or `calibration` beside the file).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue from OUT/checkpoint.json.
+    #[arg(long)]
+    pub resume: bool,
+    /// Override the global strategy: `none` or `multistart`.
+    #[arg(long)]
+    pub global: Option<String>,
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Perturb each parameter by ±DELTA and report the change of the objective.
+#[derive(Args, Debug)]
+pub struct SensitivityArgs {
+    /// Calibration file (TOML).
+    pub file: PathBuf,
+    /// Parameter values: a calibration.json written by `pennate calibrate`.
+    #[arg(long)]
+    pub values: Option<PathBuf>,
+    /// Parameter values as NAME=VALUE (repeatable; overrides --values).
+    #[arg(long = "set")]
+    pub set: Vec<String>,
+    /// Relative perturbation.
+    #[arg(long, default_value_t = 0.1)]
+    pub delta: f64,
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Apply fitted parameters to another subject's calibration file and report the
+/// error at each of its positions.
+#[derive(Args, Debug)]
+pub struct PredictArgs {
+    /// The other subject's calibration file.
+    pub file: PathBuf,
+    #[arg(long)]
+    pub values: Option<PathBuf>,
+    #[arg(long = "set")]
+    pub set: Vec<String>,
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Parameter values from a calibration.json and NAME=VALUE overrides, in the order
+/// of the calibration's parameters (start values where not given).
+pub fn parameter_values(cal: &Calibration, values: Option<&Path>, set: &[String]) -> Result<Vec<f64>> {
+    let mut out: Vec<f64> = cal.parameters.iter().map(|p| p.start).collect();
+    if let Some(path) = values {
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?)
+            .with_context(|| format!("{} is not JSON", path.display()))?;
+        for (k, p) in cal.parameters.iter().enumerate() {
+            let x = v["parameters"][&p.name]["fitted"]
+                .as_f64()
+                .or_else(|| v["parameters"][&p.name]["recovered"].as_f64())
+                .or_else(|| v["parameters"][&p.name].as_f64())
+                .ok_or_else(|| anyhow!("{}: no value for parameter `{}`", path.display(), p.name))?;
+            out[k] = x;
+        }
+    }
+    for s in set {
+        let (n, v) = s
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--set `{s}`: expected NAME=VALUE"))?;
+        let k = cal
+            .parameters
+            .iter()
+            .position(|p| p.name == n.trim())
+            .ok_or_else(|| anyhow!("--set `{s}`: the calibration has no parameter `{n}`"))?;
+        out[k] = v.trim().parse().map_err(|_| anyhow!("--set `{s}`: `{v}` is not a number"))?;
+    }
+    Ok(out)
+}
+
+/// The per-position table (thesis Table 5-4 style) as Markdown.
+pub fn positions_markdown(ev: &Evaluation) -> String {
+    let mut s = String::from("| position | points | RMS (mm) | max (mm) | force simulated (N) | force measured (N) | force error (%) | solved |\n|---|---|---|---|---|---|---|---|\n");
+    let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "–".into());
+    for p in &ev.positions {
+        let err = match (p.force_simulated, p.force_measured) {
+            (Some(a), Some(b)) => Some(100.0 * (a - b) / b),
+            _ => None,
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            p.name,
+            p.points,
+            f(p.rms_mm, 3),
+            f(p.max_mm, 3),
+            f(p.force_simulated, 4),
+            f(p.force_measured, 4),
+            f(err, 2),
+            if p.converged { "yes" } else { "no" }
+        ));
+    }
+    if let Some(r) = ev.surface_rms() {
+        s.push_str(&format!("\nCombined surface RMS: {r:.3} mm\n"));
+    }
+    s
+}
+
+pub fn evaluation_json(ev: &Evaluation) -> Value {
+    json!({
+        "objective": ev.cost.sqrt(),
+        "surface_rms_mm": ev.surface_rms(),
+        "failures": ev.failures,
+        "positions": ev.positions.iter().map(|p| json!({
+            "name": p.name, "points": p.points, "rms_mm": p.rms_mm, "max_mm": p.max_mm,
+            "force_simulated_N": p.force_simulated, "force_measured_N": p.force_measured,
+            "converged": p.converged, "message": p.message,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn write_json(path: &Path, v: &Value) -> Result<()> {
+    pennate_io::atomic::write_atomic_bytes(path, serde_json::to_string_pretty(v)?.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Writes the deformed mesh of every position (after an evaluation).
+pub fn write_position_meshes(cal: &Calibration, dir: &Path) -> Result<Vec<String>> {
+    let mut files = Vec::new();
+    for (i, p) in cal.positions.iter().enumerate() {
+        if let Some(sol) = &p.last {
+            let region = crate::io_bridge::solution_region(&p.solver, sol)?;
+            files.extend(crate::io_bridge::write_region_pair(&region, dir, &format!("position_{}", i + 1), 3)?);
+        }
+    }
+    Ok(files)
+}
+
+/// Runs a calibration with progress display and checkpoints; returns the result
+/// and writes everything into `out`.
+pub fn calibrate(cal: &mut Calibration, file: &CalibrationFile, out: &Path, resume: bool, quiet: bool) -> Result<CalibrationResult> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut options = file.options()?;
+    let checkpoint = out.join("checkpoint.json");
+    if resume {
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&checkpoint).with_context(|| {
+            format!("--resume: cannot read {}", checkpoint.display())
+        })?)?;
+        let values: Vec<f64> = v["values"]
+            .as_array()
+            .ok_or_else(|| anyhow!("{}: no `values`", checkpoint.display()))?
+            .iter()
+            .map(|x| x.as_f64().unwrap_or(f64::NAN))
+            .collect();
+        if values.len() != cal.parameters.len() || values.iter().any(|x| !x.is_finite()) {
+            bail!("{}: the checkpoint does not match this calibration's parameters", checkpoint.display());
+        }
+        options.resume = Some(values);
+    }
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new_spinner() };
+    bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap());
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar.set_message("evaluating the start point");
+    let names = cal.names();
+    let bar2 = bar.clone();
+    let ck = checkpoint.clone();
+    let last_err: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
+    let le = last_err.clone();
+    cal.on_iteration = Some(Box::new(move |r| {
+        let vals: Vec<String> = names.iter().zip(&r.values).map(|(n, v)| format!("{n}={v:.5}")).collect();
+        bar2.set_message(format!("run {} iteration {}: objective {:.4e}  {}", r.run, r.iteration, r.cost.sqrt(), vals.join(" ")));
+        let v = json!({"run": r.run, "iteration": r.iteration, "values": r.values, "names": names, "objective": r.cost.sqrt()});
+        if let Err(e) = write_json(&ck, &v) {
+            *le.lock().unwrap() = Some(e.to_string());
+        }
+    }));
+    let res = cal.run(&options)?;
+    bar.finish_and_clear();
+    if let Some(e) = last_err.lock().unwrap().take() {
+        eprintln!("warning: checkpoint not written: {e}");
+    }
+    // outputs
+    let meshes = write_position_meshes(cal, out)?;
+    let history: Vec<Value> = res
+        .history
+        .iter()
+        .map(|h| json!({"run": h.run, "iteration": h.iteration, "values": h.values, "objective": h.cost.sqrt(), "rms_mm": h.rms_mm, "seconds": h.seconds}))
+        .collect();
+    let mut params = serde_json::Map::new();
+    for (p, v) in cal.parameters.iter().zip(&res.values) {
+        params.insert(p.name.clone(), json!({"fitted": v, "start": p.start, "lower": p.lower, "upper": p.upper, "tied": p.tied}));
+    }
+    let result = json!({
+        "parameters": params,
+        "evaluation": evaluation_json(&res.evaluation),
+        "history": history,
+        "evaluations": res.evaluations,
+        "converged": res.converged,
+        "reason": res.reason,
+        "seconds": res.seconds,
+        "files": meshes,
+        "units": {"length": "mm", "force": "N", "stress": "MPa"},
+    });
+    write_json(&out.join("calibration.json"), &result)?;
+    pennate_io::atomic::write_atomic_bytes(&out.join("positions.md"), positions_markdown(&res.evaluation).as_bytes())?;
+    let pts: Vec<(f64, f64)> = res
+        .history
+        .iter()
+        .filter(|h| h.run > 0 && h.cost.is_finite())
+        .enumerate()
+        .map(|(i, h)| (i as f64 + 1.0, h.cost.sqrt()))
+        .collect();
+    if !pts.is_empty() {
+        line_chart(&out.join("convergence.png"), "Calibration convergence", "accepted iteration", "objective", &[Series { name: "objective", points: pts }], true)?;
+    }
+    Ok(res)
+}
+
+pub fn run_calibrate(args: CalibrateArgs) -> Result<()> {
+    let mut file = CalibrationFile::read(&args.file)?;
+    if let Some(g) = &args.global {
+        file.optimizer.global = Some(g.clone());
+    }
+    let mut cal = file.build(&args.file)?;
+    let out = file.output_dir(&args.file, args.out.as_deref());
+    let res = calibrate(&mut cal, &file, &out, args.resume, args.quiet)?;
+    if !args.quiet {
+        for (n, v) in res.names.iter().zip(&res.values) {
+            println!("{n} = {v:.6}");
+        }
+        print!("{}", positions_markdown(&res.evaluation));
+        println!(
+            "{} evaluations in {:.1} s ({}); results in {}",
+            res.evaluations,
+            res.seconds,
+            res.reason,
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+pub fn sensitivity_markdown(rows: &[pennate_calib::SensitivityRow], delta: f64) -> String {
+    let mut s = format!(
+        "| parameter | value | objective −{p:.0} % | objective | objective +{p:.0} % | change −{p:.0} % | change +{p:.0} % | local (θ/f)∂f/∂θ |\n|---|---|---|---|---|---|---|---|\n",
+        p = 100.0 * delta
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {:.5} | {:.4e} | {:.4e} | {:.4e} | {:+.1} % | {:+.1} % | {:.3} |\n",
+            r.name, r.value, r.minus, r.base, r.plus, r.change_minus_percent, r.change_plus_percent, r.normalised
+        ));
+    }
+    s
+}
+
+pub fn run_sensitivity(args: SensitivityArgs) -> Result<()> {
+    let file = CalibrationFile::read(&args.file)?;
+    let mut cal = file.build(&args.file)?;
+    let values = parameter_values(&cal, args.values.as_deref(), &args.set)?;
+    if !(args.delta > 0.0 && args.delta < 1.0) {
+        bail!("--delta must be between 0 and 1 (a fraction), got {}", args.delta);
+    }
+    let rows = sensitivity(&mut cal, &values, args.delta, &file.weights());
+    let md = sensitivity_markdown(&rows, args.delta);
+    print!("{md}");
+    let out = file.output_dir(&args.file, args.out.as_deref());
+    std::fs::create_dir_all(&out)?;
+    pennate_io::atomic::write_atomic_bytes(&out.join("sensitivity.md"), md.as_bytes())?;
+    let v = json!({"delta": args.delta, "rows": rows.iter().map(|r| json!({
+        "name": r.name, "value": r.value, "objective_minus": r.minus, "objective": r.base, "objective_plus": r.plus,
+        "change_minus_percent": r.change_minus_percent, "change_plus_percent": r.change_plus_percent, "local": r.normalised,
+    })).collect::<Vec<_>>()});
+    write_json(&out.join("sensitivity.json"), &v)
+}
+
+pub fn run_predict(args: PredictArgs) -> Result<()> {
+    let file = CalibrationFile::read(&args.file)?;
+    let mut cal = file.build(&args.file)?;
+    let values = parameter_values(&cal, args.values.as_deref(), &args.set)?;
+    let ev = cal.evaluate(&values, &file.weights());
+    let md = positions_markdown(&ev);
+    print!("{md}");
+    let out = file.output_dir(&args.file, args.out.as_deref()).join("prediction");
+    std::fs::create_dir_all(&out)?;
+    let meshes = write_position_meshes(&cal, &out)?;
+    pennate_io::atomic::write_atomic_bytes(&out.join("positions.md"), md.as_bytes())?;
+    let mut params = serde_json::Map::new();
+    for (p, v) in cal.parameters.iter().zip(&values) {
+        params.insert(p.name.clone(), json!(v));
+    }
+    write_json(&out.join("prediction.json"), &json!({"parameters": params, "evaluation": evaluation_json(&ev), "files": meshes}))
+}

@@ -1,0 +1,146 @@
+//! `pennate calibrate`, `sensitivity` and `predict` on synthetic measurements made
+//! with known pole-zero parameters.
+
+use std::path::Path;
+use std::process::Command;
+
+use pennate_mech::{Constraint, FibreSource, Incompressibility, Load, Material, PoleZero, Problem, Solver, SolverOptions, Target};
+use pennate_mesh::generate::{BoxBasis, generate_box};
+
+fn pennate() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pennate"))
+}
+
+const BASE: &str = r#"
+[mesh]
+generator = "box"
+size = [10.0, 4.0, 4.0]
+elements = [3, 1, 1]
+basis = "quadratic-lagrange"
+[material]
+law = "pole-zero"
+preset = "human1"
+a = [0.45, 0.8, 0.8, 0.8, 0.8, 0.8]
+[fibres]
+direction = [1.0, 0.0, 0.0]
+[[boundary]]
+face = "x0"
+fix = ["x", "y", "z"]
+[solver]
+load_steps = 2
+"#;
+
+const FORCES: [f64; 4] = [1.0, 2.0, 3.5, 5.0];
+
+/// Surface points (5×5 per face on y0 y1 z0 z1 x1) of the deformed box under a
+/// tendon force, for the true parameters k11 = 0.1, a11 = 0.3.
+fn measured_points(force: f64) -> Vec<[f64; 3]> {
+    let g = generate_box([10.0, 4.0, 4.0], [3, 1, 1], BoxBasis::QuadraticLagrange);
+    let f = |n: &str| g.mesh.group(n).unwrap().faces.clone();
+    let mut pz = PoleZero::human(1);
+    pz.a[0] = 0.3;
+    let mut s = Solver::new(Problem {
+        mesh: g.mesh.clone(),
+        reference: g.coordinates.clone(),
+        material: Material::PoleZero(pz),
+        fibres: FibreSource::Uniform { fibre: [1.0, 0.0, 0.0], sheet: [0.0, 1.0, 0.0] },
+        active: None,
+        incompressibility: Incompressibility::TrilinearPressure,
+        constraints: vec![Constraint { target: Target::Faces(f("x0")), displacement: [Some(0.0); 3] }],
+        loads: vec![Load::FaceForce { faces: f("x1"), force: [force, 0.0, 0.05 * force] }],
+        quadrature: None,
+        pressure_datum: None,
+    })
+    .unwrap();
+    let sol = s.solve(&SolverOptions { load_steps: 2, ..Default::default() }).unwrap();
+    let d = s.deformed_field(&sol);
+    let mut pts = Vec::new();
+    for name in ["y0", "y1", "z0", "z1", "x1"] {
+        for face in f(name) {
+            for j in 0..5 {
+                for i in 0..5 {
+                    let st = [0.1 + 0.2 * i as f64, 0.1 + 0.2 * j as f64];
+                    let v = d.evaluate(face.element, &face.xi(3, &st), 0).unwrap().value;
+                    pts.push([v[0], v[1], v[2]]);
+                }
+            }
+        }
+    }
+    pts
+}
+
+fn write_subject(dir: &Path) {
+    std::fs::write(dir.join("base.toml"), BASE).unwrap();
+    let mut calib = String::from("problem = \"base.toml\"\n");
+    for (i, f) in FORCES.iter().enumerate() {
+        let mut csv = String::from("x,y,z\n");
+        for p in measured_points(*f) {
+            csv.push_str(&format!("{:.17e},{:.17e},{:.17e}\n", p[0], p[1], p[2]));
+        }
+        std::fs::write(dir.join(format!("position{}.csv", i + 1)), csv).unwrap();
+        calib.push_str(&format!(
+            "[[position]]\nname = \"{f} N\"\n[[position.boundary]]\nface = \"x1\"\nforce = [{f}, 0.0, {}]\n[position.target]\npoints = \"position{}.csv\"\nfaces = \"y0,y1,z0,z1,x1\"\n",
+            0.05 * f,
+            i + 1
+        ));
+    }
+    calib.push_str("[[parameter]]\nname = \"k11\"\nlower = 0.01\nupper = 1.0\nstart = 0.15\n");
+    calib.push_str("[[parameter]]\nname = \"a11\"\nlower = 0.05\nupper = 1.5\nstart = 0.45\n");
+    calib.push_str("[output]\ndir = \"out\"\n");
+    std::fs::write(dir.join("calib.toml"), calib).unwrap();
+}
+
+#[test]
+fn calibrate_sensitivity_and_predict_through_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    write_subject(dir.path());
+    let calib = dir.path().join("calib.toml");
+    let out = pennate().arg("calibrate").arg(&calib).arg("-q").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/calibration.json")).unwrap()).unwrap();
+    let k = r["parameters"]["k11"]["fitted"].as_f64().unwrap();
+    let a = r["parameters"]["a11"]["fitted"].as_f64().unwrap();
+    assert!(((k - 0.1) / 0.1).abs() < 0.01 && ((a - 0.3) / 0.3).abs() < 0.01, "k11 {k} a11 {a}");
+    for f in ["positions.md", "convergence.png", "checkpoint.json", "position_1.exf", "position_4.vtu"] {
+        assert!(dir.path().join("out").join(f).exists(), "{f} missing");
+    }
+    let table = std::fs::read_to_string(dir.path().join("out/positions.md")).unwrap();
+    assert!(table.contains("| 5 N |"), "{table}");
+
+    let out = pennate()
+        .arg("sensitivity")
+        .arg(&calib)
+        .arg("--values")
+        .arg(dir.path().join("out/calibration.json"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = std::fs::read_to_string(dir.path().join("out/sensitivity.md")).unwrap();
+    assert!(s.contains("| k11 |") && s.contains("| a11 |"), "{s}");
+
+    let out = pennate().arg("predict").arg(&calib).args(["--set", "k11=0.1", "--set", "a11=0.3"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/prediction/prediction.json")).unwrap()).unwrap();
+    assert!(p["evaluation"]["surface_rms_mm"].as_f64().unwrap() < 1e-6);
+
+    // resume continues from the checkpoint and ends at the same place
+    let out = pennate().arg("calibrate").arg(&calib).args(["-q", "--resume"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn bad_calibration_files_are_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("base.toml"), BASE).unwrap();
+    let calib = dir.path().join("c.toml");
+    std::fs::write(&calib, "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[position.target]\nforce = 1.0\nreaction = \"x1\"\n[[parameter]]\nname = \"k99\"\nlower = 0.0\nupper = 1.0\nstart = 0.5\n").unwrap();
+    let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("k99") && e.contains("pole-zero"), "{e}");
+    std::fs::write(&calib, "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[position.target]\npoints = \"missing.csv\"\nfaces = \"y0\"\n[[parameter]]\nname = \"k11\"\nlower = 0.0\nupper = 1.0\nstart = 0.5\n").unwrap();
+    let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("missing.csv"), "{e}");
+}
