@@ -40,7 +40,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use pennate_calib::objective::Weights;
-use pennate_calib::{Calibration, CalibrationOptions, GlobalStrategy, LmOptions, Parameter, Position, Target};
+use pennate_calib::{
+    Calibration, CalibrationOptions, GlobalStrategy, LmOptions, Parameter, Position, Target,
+};
 use pennate_mech::Solver;
 use serde::Deserialize;
 
@@ -124,8 +126,12 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>> {
         c.points.clone()
     } else {
         let ps = pennate_io::ex::read_datapoints(path)?;
-        ps.coordinates()
-            .ok_or_else(|| anyhow!("{}: the data points have no `coordinates` field", path.display()))?
+        ps.coordinates().ok_or_else(|| {
+            anyhow!(
+                "{}: the data points have no `coordinates` field",
+                path.display()
+            )
+        })?
     };
     if pts.is_empty() {
         bail!("{}: no points", path.display());
@@ -135,7 +141,8 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>> {
 
 impl CalibrationFile {
     pub fn read(path: &Path) -> Result<CalibrationFile> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         toml::from_str(&text).map_err(|e| anyhow!("in calibration file {}: {e}", path.display()))
     }
 
@@ -173,10 +180,16 @@ impl CalibrationFile {
 
     /// Builds the calibration: one solver per position, the targets, the parameters.
     pub fn build(&self, calib_path: &Path) -> Result<Calibration> {
-        let base_dir = calib_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let base_dir = calib_path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
         let problem_path = base_dir.join(&self.problem);
         let base = ProblemFile::read(&problem_path)?;
-        let problem_dir = problem_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let problem_dir = problem_path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
         if self.position.is_empty() {
             bail!("{}: no [[position]] given", calib_path.display());
         }
@@ -189,7 +202,9 @@ impl CalibrationFile {
             let key = format!("position[{i}] (`{}`)", p.name);
             let mut pf = base.clone();
             pf.boundary.extend(p.boundary.iter().cloned());
-            let (built, mb) = pf.build(&problem_dir).with_context(|| format!("building {key}"))?;
+            let (built, mb) = pf
+                .build(&problem_dir)
+                .with_context(|| format!("building {key}"))?;
             if base_material.is_none() {
                 base_material = Some(built.problem.material.clone());
             }
@@ -258,7 +273,15 @@ impl CalibrationFile {
         if let Some(o) = over {
             return o.to_path_buf();
         }
-        let base = calib_path.parent().map(Path::to_path_buf).unwrap_or_default();
-        base.join(self.output.dir.clone().unwrap_or_else(|| PathBuf::from("calibration")))
+        let base = calib_path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        base.join(
+            self.output
+                .dir
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("calibration")),
+        )
     }
 }

@@ -46,6 +46,8 @@ enum Command {
     Sensitivity(cmd::calibrate::SensitivityArgs),
     /// Errors of fitted parameters on another subject's calibration file.
     Predict(cmd::calibrate::PredictArgs),
+    /// Deformed shape with the fibre field versus with parallel fibres.
+    CompareFibres(cmd::compare::CompareFibresArgs),
 }
 
 fn main() -> ExitCode {
@@ -58,6 +60,7 @@ fn main() -> ExitCode {
         Command::Calibrate(a) => cmd::calibrate::run_calibrate(a),
         Command::Sensitivity(a) => cmd::calibrate::run_sensitivity(a),
         Command::Predict(a) => cmd::calibrate::run_predict(a),
+        Command::CompareFibres(a) => cmd::compare::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -45,14 +45,24 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
         return (0.0, 1.0);
     }
     if hi - lo < 1e-12 * (1.0 + hi.abs()) {
-        return (lo - 0.5 * (1.0 + lo.abs()) * 0.1, hi + 0.5 * (1.0 + hi.abs()) * 0.1);
+        return (
+            lo - 0.5 * (1.0 + lo.abs()) * 0.1,
+            hi + 0.5 * (1.0 + hi.abs()) * 0.1,
+        );
     }
     let pad = 0.05 * (hi - lo);
     (lo - pad, hi + pad)
 }
 
 /// A line chart (with markers) of several series; `log_y` plots log10(y).
-pub fn line_chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series], log_y: bool) -> Result<()> {
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    log_y: bool,
+) -> Result<()> {
     register_font();
     let tmp = path.with_extension("tmp.png");
     {
@@ -68,7 +78,11 @@ pub fn line_chart(path: &Path, title: &str, x_label: &str, y_label: &str, series
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| anyhow!("{e}"))?;
-        let yl = if log_y { format!("log10 {y_label}") } else { y_label.to_string() };
+        let yl = if log_y {
+            format!("log10 {y_label}")
+        } else {
+            y_label.to_string()
+        };
         chart
             .configure_mesh()
             .x_desc(x_label)
@@ -78,12 +92,19 @@ pub fn line_chart(path: &Path, title: &str, x_label: &str, y_label: &str, series
             .map_err(|e| anyhow!("{e}"))?;
         for (i, s) in series.iter().enumerate() {
             let c = COLOURS[i % COLOURS.len()];
-            let pts: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x, ty(y))).filter(|p| p.1.is_finite()).collect();
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .map(|&(x, y)| (x, ty(y)))
+                .filter(|p| p.1.is_finite())
+                .collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                 .map_err(|e| anyhow!("{e}"))?
                 .label(s.name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
             chart
                 .draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))
                 .map_err(|e| anyhow!("{e}"))?;
@@ -104,7 +125,14 @@ pub fn line_chart(path: &Path, title: &str, x_label: &str, y_label: &str, series
 }
 
 /// A histogram of `values` with `bins` equal bins.
-pub fn histogram(path: &Path, title: &str, x_label: &str, values: &[f64], bins: usize) -> Result<()> {
+#[allow(dead_code)] // used by the report (in progress)
+pub fn histogram(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    values: &[f64],
+    bins: usize,
+) -> Result<()> {
     register_font();
     let tmp = path.with_extension("tmp.png");
     {
@@ -136,7 +164,10 @@ pub fn histogram(path: &Path, title: &str, x_label: &str, values: &[f64], bins: 
         chart
             .draw_series(counts.iter().enumerate().map(|(k, &c)| {
                 let x0 = lo + k as f64 * w;
-                Rectangle::new([(x0, 0.0), (x0 + w, c as f64)], COLOURS[0].mix(0.8).filled())
+                Rectangle::new(
+                    [(x0, 0.0), (x0 + w, c as f64)],
+                    COLOURS[0].mix(0.8).filled(),
+                )
             }))
             .map_err(|e| anyhow!("{e}"))?;
         root.present().map_err(|e| anyhow!("{e}"))?;
@@ -158,7 +189,16 @@ mod tests {
             "convergence",
             "iteration",
             "RMS (mm)",
-            &[Series { name: "a", points: vec![(0.0, 1.0), (1.0, 0.1), (2.0, 0.01)] }, Series { name: "b", points: vec![(0.0, 2.0), (2.0, 0.5)] }],
+            &[
+                Series {
+                    name: "a",
+                    points: vec![(0.0, 1.0), (1.0, 0.1), (2.0, 0.01)],
+                },
+                Series {
+                    name: "b",
+                    points: vec![(0.0, 2.0), (2.0, 0.5)],
+                },
+            ],
             true,
         )
         .unwrap();

@@ -4,7 +4,10 @@
 use std::path::Path;
 use std::process::Command;
 
-use pennate_mech::{Constraint, FibreSource, Incompressibility, Load, Material, PoleZero, Problem, Solver, SolverOptions, Target};
+use pennate_mech::{
+    Constraint, FibreSource, Incompressibility, Load, Material, PoleZero, Problem, Solver,
+    SolverOptions, Target,
+};
 use pennate_mesh::generate::{BoxBasis, generate_box};
 
 fn pennate() -> Command {
@@ -43,16 +46,30 @@ fn measured_points(force: f64) -> Vec<[f64; 3]> {
         mesh: g.mesh.clone(),
         reference: g.coordinates.clone(),
         material: Material::PoleZero(pz),
-        fibres: FibreSource::Uniform { fibre: [1.0, 0.0, 0.0], sheet: [0.0, 1.0, 0.0] },
+        fibres: FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        },
         active: None,
         incompressibility: Incompressibility::TrilinearPressure,
-        constraints: vec![Constraint { target: Target::Faces(f("x0")), displacement: [Some(0.0); 3] }],
-        loads: vec![Load::FaceForce { faces: f("x1"), force: [force, 0.0, 0.05 * force] }],
+        constraints: vec![Constraint {
+            target: Target::Faces(f("x0")),
+            displacement: [Some(0.0); 3],
+        }],
+        loads: vec![Load::FaceForce {
+            faces: f("x1"),
+            force: [force, 0.0, 0.05 * force],
+        }],
         quadrature: None,
         pressure_datum: None,
     })
     .unwrap();
-    let sol = s.solve(&SolverOptions { load_steps: 2, ..Default::default() }).unwrap();
+    let sol = s
+        .solve(&SolverOptions {
+            load_steps: 2,
+            ..Default::default()
+        })
+        .unwrap();
     let d = s.deformed_field(&sol);
     let mut pts = Vec::new();
     for name in ["y0", "y1", "z0", "z1", "x1"] {
@@ -95,14 +112,34 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
     let dir = tempfile::tempdir().unwrap();
     write_subject(dir.path());
     let calib = dir.path().join("calib.toml");
-    let out = pennate().arg("calibrate").arg(&calib).arg("-q").output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/calibration.json")).unwrap()).unwrap();
+    let out = pennate()
+        .arg("calibrate")
+        .arg(&calib)
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/calibration.json")).unwrap(),
+    )
+    .unwrap();
     let k = r["parameters"]["k11"]["fitted"].as_f64().unwrap();
     let a = r["parameters"]["a11"]["fitted"].as_f64().unwrap();
-    assert!(((k - 0.1) / 0.1).abs() < 0.01 && ((a - 0.3) / 0.3).abs() < 0.01, "k11 {k} a11 {a}");
-    for f in ["positions.md", "convergence.png", "checkpoint.json", "position_1.exf", "position_4.vtu"] {
+    assert!(
+        ((k - 0.1) / 0.1).abs() < 0.01 && ((a - 0.3) / 0.3).abs() < 0.01,
+        "k11 {k} a11 {a}"
+    );
+    for f in [
+        "positions.md",
+        "convergence.png",
+        "checkpoint.json",
+        "position_1.exf",
+        "position_4.vtu",
+    ] {
         assert!(dir.path().join("out").join(f).exists(), "{f} missing");
     }
     let table = std::fs::read_to_string(dir.path().join("out/positions.md")).unwrap();
@@ -115,19 +152,43 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
         .arg(dir.path().join("out/calibration.json"))
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let s = std::fs::read_to_string(dir.path().join("out/sensitivity.md")).unwrap();
     assert!(s.contains("| k11 |") && s.contains("| a11 |"), "{s}");
 
-    let out = pennate().arg("predict").arg(&calib).args(["--set", "k11=0.1", "--set", "a11=0.3"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let p: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/prediction/prediction.json")).unwrap()).unwrap();
+    let out = pennate()
+        .arg("predict")
+        .arg(&calib)
+        .args(["--set", "k11=0.1", "--set", "a11=0.3"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let p: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/prediction/prediction.json")).unwrap(),
+    )
+    .unwrap();
     assert!(p["evaluation"]["surface_rms_mm"].as_f64().unwrap() < 1e-6);
 
     // resume continues from the checkpoint and ends at the same place
-    let out = pennate().arg("calibrate").arg(&calib).args(["-q", "--resume"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = pennate()
+        .arg("calibrate")
+        .arg(&calib)
+        .args(["-q", "--resume"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
@@ -138,7 +199,10 @@ fn bad_calibration_files_are_explained() {
     std::fs::write(&calib, "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[position.target]\nforce = 1.0\nreaction = \"x1\"\n[[parameter]]\nname = \"k99\"\nlower = 0.0\nupper = 1.0\nstart = 0.5\n").unwrap();
     let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
     let e = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && e.contains("k99") && e.contains("pole-zero"), "{e}");
+    assert!(
+        !out.status.success() && e.contains("k99") && e.contains("pole-zero"),
+        "{e}"
+    );
     std::fs::write(&calib, "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[position.target]\npoints = \"missing.csv\"\nfaces = \"y0\"\n[[parameter]]\nname = \"k11\"\nlower = 0.0\nupper = 1.0\nstart = 0.5\n").unwrap();
     let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
     let e = String::from_utf8_lossy(&out.stderr);

@@ -70,17 +70,26 @@ pub struct PredictArgs {
 
 /// Parameter values from a calibration.json and NAME=VALUE overrides, in the order
 /// of the calibration's parameters (start values where not given).
-pub fn parameter_values(cal: &Calibration, values: Option<&Path>, set: &[String]) -> Result<Vec<f64>> {
+pub fn parameter_values(
+    cal: &Calibration,
+    values: Option<&Path>,
+    set: &[String],
+) -> Result<Vec<f64>> {
     let mut out: Vec<f64> = cal.parameters.iter().map(|p| p.start).collect();
     if let Some(path) = values {
-        let v: Value = serde_json::from_str(&std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?)
-            .with_context(|| format!("{} is not JSON", path.display()))?;
+        let v: Value = serde_json::from_str(
+            &std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+        )
+        .with_context(|| format!("{} is not JSON", path.display()))?;
         for (k, p) in cal.parameters.iter().enumerate() {
             let x = v["parameters"][&p.name]["fitted"]
                 .as_f64()
                 .or_else(|| v["parameters"][&p.name]["recovered"].as_f64())
                 .or_else(|| v["parameters"][&p.name].as_f64())
-                .ok_or_else(|| anyhow!("{}: no value for parameter `{}`", path.display(), p.name))?;
+                .ok_or_else(|| {
+                    anyhow!("{}: no value for parameter `{}`", path.display(), p.name)
+                })?;
             out[k] = x;
         }
     }
@@ -93,14 +102,19 @@ pub fn parameter_values(cal: &Calibration, values: Option<&Path>, set: &[String]
             .iter()
             .position(|p| p.name == n.trim())
             .ok_or_else(|| anyhow!("--set `{s}`: the calibration has no parameter `{n}`"))?;
-        out[k] = v.trim().parse().map_err(|_| anyhow!("--set `{s}`: `{v}` is not a number"))?;
+        out[k] = v
+            .trim()
+            .parse()
+            .map_err(|_| anyhow!("--set `{s}`: `{v}` is not a number"))?;
     }
     Ok(out)
 }
 
 /// The per-position table (thesis Table 5-4 style) as Markdown.
 pub fn positions_markdown(ev: &Evaluation) -> String {
-    let mut s = String::from("| position | points | RMS (mm) | max (mm) | force simulated (N) | force measured (N) | force error (%) | solved |\n|---|---|---|---|---|---|---|---|\n");
+    let mut s = String::from(
+        "| position | points | RMS (mm) | max (mm) | force simulated (N) | force measured (N) | force error (%) | solved |\n|---|---|---|---|---|---|---|---|\n",
+    );
     let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "–".into());
     for p in &ev.positions {
         let err = match (p.force_simulated, p.force_measured) {
@@ -149,7 +163,12 @@ pub fn write_position_meshes(cal: &Calibration, dir: &Path) -> Result<Vec<String
     for (i, p) in cal.positions.iter().enumerate() {
         if let Some(sol) = &p.last {
             let region = crate::io_bridge::solution_region(&p.solver, sol)?;
-            files.extend(crate::io_bridge::write_region_pair(&region, dir, &format!("position_{}", i + 1), 3)?);
+            files.extend(crate::io_bridge::write_region_pair(
+                &region,
+                dir,
+                &format!("position_{}", i + 1),
+                3,
+            )?);
         }
     }
     Ok(files)
@@ -157,14 +176,21 @@ pub fn write_position_meshes(cal: &Calibration, dir: &Path) -> Result<Vec<String
 
 /// Runs a calibration with progress display and checkpoints; returns the result
 /// and writes everything into `out`.
-pub fn calibrate(cal: &mut Calibration, file: &CalibrationFile, out: &Path, resume: bool, quiet: bool) -> Result<CalibrationResult> {
+pub fn calibrate(
+    cal: &mut Calibration,
+    file: &CalibrationFile,
+    out: &Path,
+    resume: bool,
+    quiet: bool,
+) -> Result<CalibrationResult> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut options = file.options()?;
     let checkpoint = out.join("checkpoint.json");
     if resume {
-        let v: Value = serde_json::from_str(&std::fs::read_to_string(&checkpoint).with_context(|| {
-            format!("--resume: cannot read {}", checkpoint.display())
-        })?)?;
+        let v: Value = serde_json::from_str(
+            &std::fs::read_to_string(&checkpoint)
+                .with_context(|| format!("--resume: cannot read {}", checkpoint.display()))?,
+        )?;
         let values: Vec<f64> = v["values"]
             .as_array()
             .ok_or_else(|| anyhow!("{}: no `values`", checkpoint.display()))?
@@ -172,11 +198,18 @@ pub fn calibrate(cal: &mut Calibration, file: &CalibrationFile, out: &Path, resu
             .map(|x| x.as_f64().unwrap_or(f64::NAN))
             .collect();
         if values.len() != cal.parameters.len() || values.iter().any(|x| !x.is_finite()) {
-            bail!("{}: the checkpoint does not match this calibration's parameters", checkpoint.display());
+            bail!(
+                "{}: the checkpoint does not match this calibration's parameters",
+                checkpoint.display()
+            );
         }
         options.resume = Some(values);
     }
-    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new_spinner() };
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
     bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap());
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     bar.set_message("evaluating the start point");
@@ -186,8 +219,18 @@ pub fn calibrate(cal: &mut Calibration, file: &CalibrationFile, out: &Path, resu
     let last_err: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let le = last_err.clone();
     cal.on_iteration = Some(Box::new(move |r| {
-        let vals: Vec<String> = names.iter().zip(&r.values).map(|(n, v)| format!("{n}={v:.5}")).collect();
-        bar2.set_message(format!("run {} iteration {}: objective {:.4e}  {}", r.run, r.iteration, r.cost.sqrt(), vals.join(" ")));
+        let vals: Vec<String> = names
+            .iter()
+            .zip(&r.values)
+            .map(|(n, v)| format!("{n}={v:.5}"))
+            .collect();
+        bar2.set_message(format!(
+            "run {} iteration {}: objective {:.4e}  {}",
+            r.run,
+            r.iteration,
+            r.cost.sqrt(),
+            vals.join(" ")
+        ));
         let v = json!({"run": r.run, "iteration": r.iteration, "values": r.values, "names": names, "objective": r.cost.sqrt()});
         if let Err(e) = write_json(&ck, &v) {
             *le.lock().unwrap() = Some(e.to_string());
@@ -221,7 +264,10 @@ pub fn calibrate(cal: &mut Calibration, file: &CalibrationFile, out: &Path, resu
         "units": {"length": "mm", "force": "N", "stress": "MPa"},
     });
     write_json(&out.join("calibration.json"), &result)?;
-    pennate_io::atomic::write_atomic_bytes(&out.join("positions.md"), positions_markdown(&res.evaluation).as_bytes())?;
+    pennate_io::atomic::write_atomic_bytes(
+        &out.join("positions.md"),
+        positions_markdown(&res.evaluation).as_bytes(),
+    )?;
     let pts: Vec<(f64, f64)> = res
         .history
         .iter()
@@ -230,7 +276,17 @@ pub fn calibrate(cal: &mut Calibration, file: &CalibrationFile, out: &Path, resu
         .map(|(i, h)| (i as f64 + 1.0, h.cost.sqrt()))
         .collect();
     if !pts.is_empty() {
-        line_chart(&out.join("convergence.png"), "Calibration convergence", "accepted iteration", "objective", &[Series { name: "objective", points: pts }], true)?;
+        line_chart(
+            &out.join("convergence.png"),
+            "Calibration convergence",
+            "accepted iteration",
+            "objective",
+            &[Series {
+                name: "objective",
+                points: pts,
+            }],
+            true,
+        )?;
     }
     Ok(res)
 }
@@ -267,7 +323,14 @@ pub fn sensitivity_markdown(rows: &[pennate_calib::SensitivityRow], delta: f64) 
     for r in rows {
         s.push_str(&format!(
             "| {} | {:.5} | {:.4e} | {:.4e} | {:.4e} | {:+.1} % | {:+.1} % | {:.3} |\n",
-            r.name, r.value, r.minus, r.base, r.plus, r.change_minus_percent, r.change_plus_percent, r.normalised
+            r.name,
+            r.value,
+            r.minus,
+            r.base,
+            r.plus,
+            r.change_minus_percent,
+            r.change_plus_percent,
+            r.normalised
         ));
     }
     s
@@ -278,7 +341,10 @@ pub fn run_sensitivity(args: SensitivityArgs) -> Result<()> {
     let mut cal = file.build(&args.file)?;
     let values = parameter_values(&cal, args.values.as_deref(), &args.set)?;
     if !(args.delta > 0.0 && args.delta < 1.0) {
-        bail!("--delta must be between 0 and 1 (a fraction), got {}", args.delta);
+        bail!(
+            "--delta must be between 0 and 1 (a fraction), got {}",
+            args.delta
+        );
     }
     let rows = sensitivity(&mut cal, &values, args.delta, &file.weights());
     let md = sensitivity_markdown(&rows, args.delta);
@@ -300,7 +366,9 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     let ev = cal.evaluate(&values, &file.weights());
     let md = positions_markdown(&ev);
     print!("{md}");
-    let out = file.output_dir(&args.file, args.out.as_deref()).join("prediction");
+    let out = file
+        .output_dir(&args.file, args.out.as_deref())
+        .join("prediction");
     std::fs::create_dir_all(&out)?;
     let meshes = write_position_meshes(&cal, &out)?;
     pennate_io::atomic::write_atomic_bytes(&out.join("positions.md"), md.as_bytes())?;
@@ -308,5 +376,8 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     for (p, v) in cal.parameters.iter().zip(&values) {
         params.insert(p.name.clone(), json!(v));
     }
-    write_json(&out.join("prediction.json"), &json!({"parameters": params, "evaluation": evaluation_json(&ev), "files": meshes}))
+    write_json(
+        &out.join("prediction.json"),
+        &json!({"parameters": params, "evaluation": evaluation_json(&ev), "files": meshes}),
+    )
 }
