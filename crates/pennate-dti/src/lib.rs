@@ -1,1 +1,38 @@
-//! placeholder
+//! # pennate-dti
+//!
+//! The DTI stage: from diffusion-weighted samples and a gradient table to tensors,
+//! scalar maps and fibre directions the mesh stage can trust. It owns the
+//! gradient-table model and its checks, the log-linear design matrix, the OLS /
+//! WLS / thesis fits (DIPY's Model/Fit pattern: `TensorModel::new(gtab,
+//! method).fit(&dwi, &mask) -> TensorFit`), metrics as pure functions of the
+//! eigenvalues, masks and thresholds, sign consistency, neighbourhood averaging,
+//! the voxel → world frame rule, deterministic tractography and angle-error
+//! evaluation. It must not read or write files (that is `pennate-io`; only its
+//! plain types are used here), print, or know about meshes or mechanics.
+//!
+//! Units: b-values s/mm², diffusivities mm²/s, lengths mm, angles degrees at the
+//! API surface.
+
+pub mod angle;
+pub mod design;
+pub mod eig3;
+pub mod error;
+pub mod fastlog;
+pub mod fibres;
+pub mod fit;
+pub mod gradient_table;
+pub mod mask;
+pub mod metrics;
+pub mod regularise;
+pub mod sign;
+pub mod smooth;
+pub mod synth;
+pub mod tensor_order;
+pub mod track;
+pub mod world;
+
+pub use error::{DtiError, Result};
+pub use fit::{DwiSamples, FitMethod, FitOptions, TensorFit, TensorModel, VoxelTensor};
+pub use gradient_table::GradientTable;
+pub use regularise::EigenRule;
+pub use tensor_order::TensorOrder;

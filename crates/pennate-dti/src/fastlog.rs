@@ -1,0 +1,106 @@
+//! A fast natural logarithm for positive, finite, normal `f64`, written so that a
+//! loop over a slice vectorises (no table look-ups, no int→float conversion
+//! instruction, a single select for the range reduction).
+//!
+//! Why by hand: `f64::ln` calls libm once per sample and does not vectorise;
+//! the log of every sample is a third of the OLS fit's cost. The algorithm is
+//! fdlibm's `e_log.c` (Sun Microsystems, 1993): `x = 2^k (1 + f)` with
+//! `sqrt(2)/2 <= 1 + f < sqrt(2)`, `s = f / (2 + f)`, `log(1+f) = f - f²/2 +
+//! s (f²/2 + R(s²))` with fdlibm's degree-14 minimax polynomial `R` (coefficients
+//! Lg1..Lg7), and `k ln 2` split into a high and a low part. fdlibm bounds the
+//! error by 1 ulp; the test `fastlog_max_relative_error` measures it.
+//!
+//! Domain: the callers clamp samples to a positive floor (`min_signal`) first, so
+//! zero, negative, subnormal, NaN and infinite inputs never reach it; for those
+//! the result is meaningless (not an error).
+
+const LG1: f64 = 6.666666666666735130e-01;
+const LG2: f64 = 3.999999999940941908e-01;
+const LG3: f64 = 2.857142874366239149e-01;
+const LG4: f64 = 2.222219843214978396e-01;
+const LG5: f64 = 1.818357216161805012e-01;
+const LG6: f64 = 1.531383769920937332e-01;
+const LG7: f64 = 1.479819860511658591e-01;
+const LN2_HI: f64 = 6.93147180369123816490e-01;
+const LN2_LO: f64 = 1.90821492927058770002e-10;
+
+/// `ln(x)` for positive normal finite `x`, within about 1 ulp.
+#[inline(always)]
+pub fn fast_ln(x: f64) -> f64 {
+    let bits = x.to_bits();
+    // Exponent as a float without an int→float instruction: put the biased
+    // exponent into the mantissa of 2^52 and subtract.
+    let e_biased = f64::from_bits(0x4330_0000_0000_0000 | (bits >> 52)) - 4_503_599_627_370_496.0;
+    // Mantissa in [1, 2).
+    let m = f64::from_bits((bits & 0x000F_FFFF_FFFF_FFFF) | 0x3FF0_0000_0000_0000);
+    let big = m > std::f64::consts::SQRT_2;
+    let m = if big { m * 0.5 } else { m };
+    let k = e_biased - 1023.0 + if big { 1.0 } else { 0.0 };
+    let f = m - 1.0;
+    let hfsq = 0.5 * f * f;
+    let s = f / (2.0 + f);
+    let z = s * s;
+    let w = z * z;
+    let t1 = w * (LG2 + w * (LG4 + w * LG6));
+    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
+    let r = t2 + t1;
+    k * LN2_HI - ((hfsq - (s * (hfsq + r) + k * LN2_LO)) - f)
+}
+
+/// `v[i] = ln(max(v[i], floor))` over a slice; returns nothing, the loop
+/// vectorises. `floor` must be a positive normal number.
+#[inline(always)]
+pub fn ln_floor_in_place(v: &mut [f64], floor: f64) {
+    for x in v.iter_mut() {
+        *x = fast_ln(if *x > floor { *x } else { floor });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fastlog_max_relative_error() {
+        // Dense sweep over the ranges met in practice (1e-4 .. 1e5, signal
+        // intensities) plus the extremes of the normal range and exact powers
+        // of two, against libm's ln (itself correctly rounded to < 1 ulp).
+        let mut worst: f64 = 0.0;
+        let mut check = |x: f64| {
+            let a = fast_ln(x);
+            let b = x.ln();
+            let err = if b == 0.0 {
+                (a - b).abs()
+            } else {
+                ((a - b) / b).abs()
+            };
+            worst = worst.max(err);
+        };
+        let n = 2_000_000;
+        for i in 0..n {
+            let t = i as f64 / n as f64;
+            check(10f64.powf(-4.0 + 9.0 * t));
+        }
+        for i in 0..100_000 {
+            check(1.0 + (i as f64 - 50_000.0) * 1e-7); // near 1, where ln is tiny
+        }
+        for e in -1020..1020 {
+            check(2f64.powi(e));
+            check(2f64.powi(e) * std::f64::consts::SQRT_2);
+            check(2f64.powi(e) * 1.999_999_999);
+        }
+        check(f64::MIN_POSITIVE);
+        check(f64::MAX);
+        assert!(worst < 4.0 * f64::EPSILON, "max relative error {worst:e}");
+        assert_eq!(fast_ln(1.0), 0.0);
+    }
+
+    #[test]
+    fn floor_is_applied_before_the_log() {
+        let mut v = vec![0.0, -3.0, 1e-4, 2.0];
+        ln_floor_in_place(&mut v, 1e-4);
+        assert!((v[0] - 1e-4f64.ln()).abs() < 1e-15);
+        assert!((v[1] - 1e-4f64.ln()).abs() < 1e-15);
+        assert!((v[3] - 2f64.ln()).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,847 @@
+//! The tensor model and its fit (DIPY's Model/Fit pattern):
+//! `TensorModel::new(gtab, method).fit(&dwi, &mask) -> TensorFit`.
+//!
+//! Methods (chosen by name, DIPY's `fit_method` names plus the thesis's):
+//! - `ols`: `β = pinv(X) ln S` with `ln S0` an unknown (DIPY's OLS);
+//! - `wls`: weights = the OLS-predicted signal, one reweighting,
+//!   `β = pinv(W X) W ln S` (DIPY's WLS, Chung et al. 2006);
+//! - `thesis`: `ln(S_n / S̄0) = −b_n g_nᵀ D g_n` over the diffusion-weighted
+//!   volumes only, `S̄0` the mean of the b0 volumes, six unknowns.
+//!
+//! Every sample is clamped to `min_signal` (DIPY: 1e-4) before the log. The
+//! eigenvalues then go through the chosen [`EigenRule`].
+//!
+//! Speed: the pseudo-inverse is computed once; voxels are processed in blocks of
+//! [`BLOCK`] held as structure-of-arrays (`y[volume][voxel]`), so the log and the
+//! 7 × N product run as vector loops; the 3 × 3 eigen-decomposition is closed
+//! form ([`crate::eig3`]); slices run in parallel (rayon). On x86-64 the block
+//! kernel is compiled twice, for AVX2 and for the baseline, and picked at run
+//! time; both use the same operations in the same order (no FMA contraction), so
+//! results do not depend on the CPU.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+
+use crate::design::{DesignMatrix, design_row};
+use crate::eig3::{SymLower, compose_sym3, eig_sym3};
+use crate::error::{DtiError, Result};
+use crate::fastlog::fast_ln;
+use crate::gradient_table::GradientTable;
+use crate::metrics;
+use crate::regularise::EigenRule;
+use crate::tensor_order::TensorOrder;
+
+/// Voxels per structure-of-arrays block.
+pub const BLOCK: usize = 32;
+/// DIPY's default floor on samples before the log (`MIN_POSITIVE_SIGNAL`).
+pub const DEFAULT_MIN_SIGNAL: f64 = 1e-4;
+
+/// Fit method, by DIPY's names plus `thesis`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FitMethod {
+    Ols,
+    Wls,
+    Thesis,
+}
+
+impl FitMethod {
+    /// The one table of method names.
+    pub const ALL: [(&'static str, FitMethod); 3] = [
+        ("ols", FitMethod::Ols),
+        ("wls", FitMethod::Wls),
+        ("thesis", FitMethod::Thesis),
+    ];
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        let s = s.to_ascii_lowercase();
+        Self::ALL.iter().find(|(n, _)| *n == s).map(|(_, m)| *m)
+    }
+
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(_, m)| *m == self).unwrap().0
+    }
+}
+
+/// Named options of the fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// Samples below this are raised to it before the log (signal units).
+    pub min_signal: f64,
+    pub eigen_rule: EigenRule,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            min_signal: DEFAULT_MIN_SIGNAL,
+            eigen_rule: EigenRule::Dipy,
+        }
+    }
+}
+
+/// DWI samples: `data[i + nx*(j + ny*(k + nz*t))]` (NIfTI order).
+#[derive(Debug, Clone, Copy)]
+pub struct DwiSamples<'a> {
+    pub dims: [usize; 4],
+    pub data: &'a [f64],
+}
+
+impl<'a> From<&'a pennate_io::nifti::Volume> for DwiSamples<'a> {
+    fn from(v: &'a pennate_io::nifti::Volume) -> Self {
+        DwiSamples {
+            dims: v.dims,
+            data: &v.data,
+        }
+    }
+}
+
+/// Per-voxel result.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct VoxelTensor {
+    /// Eigenvalues after regularisation, descending, mm²/s.
+    pub evals: [f64; 3],
+    /// Unit eigenvectors, `evecs[k]` for `evals[k]`, in the table's frame.
+    pub evecs: [[f64; 3]; 3],
+    /// S0: fitted (`exp(−β7)`) for OLS/WLS, the mean b0 for the thesis method.
+    pub s0: f64,
+    /// RMS over volumes of the log-signal residual `ln S − Xβ` (dimensionless).
+    pub residual: f64,
+    /// Smallest eigenvalue before regularisation, mm²/s.
+    pub raw_min_eval: f64,
+    /// Samples raised to `min_signal`.
+    pub clamped: u16,
+    /// [`VoxelTensor::FITTED`] | [`VoxelTensor::REGULARISED`] | [`VoxelTensor::WLS_FALLBACK`].
+    pub flags: u8,
+}
+
+impl VoxelTensor {
+    pub const FITTED: u8 = 1;
+    pub const REGULARISED: u8 = 2;
+    /// The weighted normal equations were singular; the OLS result was kept.
+    pub const WLS_FALLBACK: u8 = 4;
+
+    pub fn fitted(&self) -> bool {
+        self.flags & Self::FITTED != 0
+    }
+}
+
+/// Precomputed matrices for one table and method.
+#[derive(Debug, Clone)]
+struct Kernel {
+    method: FitMethod,
+    /// Volumes.
+    n: usize,
+    floor: f64,
+    rule: EigenRule,
+    min_diffusivity: f64,
+    /// `pinv[c * n + v]`: OLS pseudo-inverse (7 × N) or, for the thesis
+    /// method, the 6 × M pseudo-inverse spread over the N volumes (zero on b0s).
+    pinv: Vec<f64>,
+    /// Row sums of the thesis pseudo-inverse (coefficient of ln S̄0).
+    rowsum: [f64; 6],
+    /// `x[v * 7 + c]`, design rows (thesis: b0 rows zero).
+    x: Vec<f64>,
+    /// Upper-triangle pairs (a, b), a ≤ b, of the 7 × 7 normal matrix and
+    /// `xx[v * 28 + e] = x[v][a] x[v][b]` (WLS).
+    pairs: Vec<(usize, usize)>,
+    xx: Vec<f64>,
+    /// b0 volumes (thesis mean) and their count.
+    b0: Vec<usize>,
+    /// Volumes in the thesis regression.
+    dw: Vec<usize>,
+    /// All volumes `0..n`.
+    all: Vec<usize>,
+}
+
+/// The tensor model of a gradient table: design, pseudo-inverse, options.
+#[derive(Debug, Clone)]
+pub struct TensorModel {
+    pub gtab: GradientTable,
+    pub method: FitMethod,
+    pub options: FitOptions,
+    pub design: DesignMatrix,
+    kernel: Kernel,
+}
+
+impl TensorModel {
+    /// Model with DIPY's default options.
+    pub fn new(gtab: GradientTable, method: FitMethod) -> Result<Self> {
+        Self::with_options(gtab, method, FitOptions::default())
+    }
+
+    pub fn with_options(
+        gtab: GradientTable,
+        method: FitMethod,
+        options: FitOptions,
+    ) -> Result<Self> {
+        if !(options.min_signal > 0.0 && options.min_signal.is_normal()) {
+            return Err(DtiError::Input(format!(
+                "min_signal must be a positive number (got {})",
+                options.min_signal
+            )));
+        }
+        let design = DesignMatrix::new(&gtab);
+        let n = gtab.len();
+        let b0: Vec<usize> = (0..n)
+            .filter(|&v| gtab.bvals[v] <= gtab.b0_threshold)
+            .collect();
+        let dw: Vec<usize> = (0..n)
+            .filter(|&v| gtab.bvals[v] > gtab.b0_threshold)
+            .collect();
+        let mut pinv = vec![0.0; 7 * n];
+        let mut x = vec![0.0; 7 * n];
+        let mut rowsum = [0.0; 6];
+        let min_diffusivity = match method {
+            FitMethod::Ols | FitMethod::Wls => {
+                for c in 0..7 {
+                    for v in 0..n {
+                        pinv[c * n + v] = design.pinv[c][v];
+                        x[v * 7 + c] = design.x[v][c];
+                    }
+                }
+                design.min_diffusivity
+            }
+            FitMethod::Thesis => {
+                if b0.is_empty() {
+                    return Err(DtiError::Input(
+                        "the thesis method normalises by the mean b0 but the table has no b0 volume (b <= b0 threshold)".into(),
+                    ));
+                }
+                let rows: Vec<[f64; 7]> = dw
+                    .iter()
+                    .map(|&v| {
+                        let mut r = design_row(&gtab.bvecs[v], gtab.bvals[v]);
+                        r[6] = 0.0;
+                        r
+                    })
+                    .collect();
+                let d6 = DesignMatrix::from_rows(rows, 6);
+                for c in 0..6 {
+                    for (m, &v) in dw.iter().enumerate() {
+                        pinv[c * n + v] = d6.pinv[c][m];
+                        rowsum[c] += d6.pinv[c][m];
+                    }
+                }
+                for (m, &v) in dw.iter().enumerate() {
+                    for c in 0..6 {
+                        x[v * 7 + c] = d6.x[m][c];
+                    }
+                }
+                d6.min_diffusivity
+            }
+        };
+        let mut pairs = Vec::new();
+        for a in 0..7 {
+            for b in a..7 {
+                pairs.push((a, b));
+            }
+        }
+        let mut xx = vec![0.0; 28 * n];
+        for v in 0..n {
+            for (e, &(a, b)) in pairs.iter().enumerate() {
+                xx[v * 28 + e] = x[v * 7 + a] * x[v * 7 + b];
+            }
+        }
+        let kernel = Kernel {
+            method,
+            n,
+            floor: options.min_signal,
+            rule: options.eigen_rule,
+            min_diffusivity,
+            pinv,
+            rowsum,
+            x,
+            pairs,
+            xx,
+            b0,
+            dw,
+            all: (0..n).collect(),
+        };
+        Ok(TensorModel {
+            gtab,
+            method,
+            options,
+            design,
+            kernel,
+        })
+    }
+
+    /// DIPY's eigenvalue floor for this design, mm²/s.
+    pub fn min_diffusivity(&self) -> f64 {
+        self.kernel.min_diffusivity
+    }
+
+    /// Fits every voxel where `mask` is true (`mask.len()` = voxels per volume).
+    pub fn fit(&self, dwi: &DwiSamples<'_>, mask: &[bool]) -> Result<TensorFit> {
+        self.fit_with_progress(dwi, mask, &|_, _| {})
+    }
+
+    /// As [`TensorModel::fit`], calling `progress(slices_done, slices)` after
+    /// each slice (from worker threads).
+    pub fn fit_with_progress(
+        &self,
+        dwi: &DwiSamples<'_>,
+        mask: &[bool],
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<TensorFit> {
+        let [nx, ny, nz, nt] = dwi.dims;
+        let nvox = nx * ny * nz;
+        if nt != self.gtab.len() {
+            return Err(DtiError::Input(format!(
+                "the image has {nt} volumes but the gradient table ({}) lists {}; they must describe the same acquisition",
+                self.gtab.report.source,
+                self.gtab.len()
+            )));
+        }
+        if dwi.data.len() != nvox * nt {
+            return Err(DtiError::Input(format!(
+                "internal: {} samples for dims {:?}",
+                dwi.data.len(),
+                dwi.dims
+            )));
+        }
+        if mask.len() != nvox {
+            return Err(DtiError::Input(format!(
+                "the mask has {} voxels but the image has {nvox} ({nx} x {ny} x {nz})",
+                mask.len()
+            )));
+        }
+        check_finite(dwi, mask)?;
+        let slice = nx * ny;
+        let mut voxels = vec![VoxelTensor::default(); nvox];
+        let done = AtomicUsize::new(0);
+        let k = &self.kernel;
+        voxels
+            .par_chunks_mut(slice.max(1))
+            .enumerate()
+            .for_each(|(z, out)| {
+                let base = z * slice;
+                fit_slice(k, dwi.data, nvox, base, &mask[base..base + out.len()], out);
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                progress(d, nz);
+            });
+        Ok(TensorFit {
+            dims: [nx, ny, nz],
+            method: self.method,
+            eigen_rule: self.options.eigen_rule,
+            min_diffusivity: self.kernel.min_diffusivity,
+            mask: mask.to_vec(),
+            voxels,
+        })
+    }
+
+    /// Fits one voxel's samples (one per volume).
+    pub fn fit_voxel(&self, samples: &[f64]) -> Result<VoxelTensor> {
+        let dwi = DwiSamples {
+            dims: [1, 1, 1, samples.len()],
+            data: samples,
+        };
+        Ok(self.fit(&dwi, &[true])?.voxels[0])
+    }
+}
+
+/// NaN/inf samples inside the mask are an error naming the first voxel.
+fn check_finite(dwi: &DwiSamples<'_>, mask: &[bool]) -> Result<()> {
+    let [nx, ny, nz, nt] = dwi.dims;
+    let nvox = nx * ny * nz;
+    let bad: Vec<(usize, usize, usize)> = (0..nt)
+        .into_par_iter()
+        .map(|t| {
+            let f = &dwi.data[t * nvox..(t + 1) * nvox];
+            let mut count = 0;
+            let mut first = usize::MAX;
+            for (v, (&s, &m)) in f.iter().zip(mask).enumerate() {
+                if m && !s.is_finite() {
+                    count += 1;
+                    first = first.min(v);
+                }
+            }
+            (count, first, t)
+        })
+        .filter(|(c, _, _)| *c > 0)
+        .collect();
+    if let Some(&(_, first, t)) = bad.iter().min_by_key(|(_, f, t)| (*f, *t)) {
+        let total: usize = bad.iter().map(|b| b.0).sum();
+        let (i, j, k) = (first % nx, (first / nx) % ny, first / (nx * ny));
+        return Err(DtiError::Input(format!(
+            "{total} NaN/infinite samples inside the mask, the first at voxel (i, j, k) = ({i}, {j}, {k}), volume {t}; exclude such voxels with --mask or repair the image"
+        )));
+    }
+    Ok(())
+}
+
+fn fit_slice(
+    k: &Kernel,
+    data: &[f64],
+    nvox: usize,
+    base: usize,
+    mask: &[bool],
+    out: &mut [VoxelTensor],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { fit_slice_avx2(k, data, nvox, base, mask, out) };
+            return;
+        }
+    }
+    fit_slice_impl(k, data, nvox, base, mask, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fit_slice_avx2(
+    k: &Kernel,
+    data: &[f64],
+    nvox: usize,
+    base: usize,
+    mask: &[bool],
+    out: &mut [VoxelTensor],
+) {
+    fit_slice_impl(k, data, nvox, base, mask, out);
+}
+
+/// Scratch buffers of one block, structure-of-arrays.
+struct Scratch {
+    /// `y[v * BLOCK + l]`: ln of the clamped sample of volume v, voxel l.
+    y: Vec<f64>,
+    /// `beta[c * BLOCK + l]`.
+    beta: [[f64; BLOCK]; 7],
+    ss: [f64; BLOCK],
+    ln_s0: [f64; BLOCK],
+    clamped: [u16; BLOCK],
+    /// WLS: the weighted system was singular, OLS kept.
+    fallback: [bool; BLOCK],
+    /// WLS: weights² per volume, normal matrix and right-hand side.
+    w2: Vec<f64>,
+    a: Vec<[f64; BLOCK]>,
+    rhs: [[f64; BLOCK]; 7],
+}
+
+#[inline(always)]
+fn fit_slice_impl(
+    k: &Kernel,
+    data: &[f64],
+    nvox: usize,
+    base: usize,
+    mask: &[bool],
+    out: &mut [VoxelTensor],
+) {
+    let n = k.n;
+    let mut s = Scratch {
+        y: vec![1.0; n * BLOCK],
+        beta: [[0.0; BLOCK]; 7],
+        ss: [0.0; BLOCK],
+        ln_s0: [0.0; BLOCK],
+        clamped: [0; BLOCK],
+        fallback: [false; BLOCK],
+        w2: if k.method == FitMethod::Wls {
+            vec![0.0; n * BLOCK]
+        } else {
+            Vec::new()
+        },
+        a: if k.method == FitMethod::Wls {
+            vec![[0.0; BLOCK]; 28]
+        } else {
+            Vec::new()
+        },
+        rhs: [[0.0; BLOCK]; 7],
+    };
+    let mut idx = [0usize; BLOCK];
+    let mut len = 0;
+    for (local, &m) in mask.iter().enumerate() {
+        if !m {
+            continue;
+        }
+        idx[len] = base + local;
+        len += 1;
+        if len == BLOCK {
+            fit_block(k, data, nvox, &idx[..len], &mut s, base, out);
+            len = 0;
+        }
+    }
+    if len > 0 {
+        fit_block(k, data, nvox, &idx[..len], &mut s, base, out);
+    }
+}
+
+#[inline(always)]
+fn fit_block(
+    k: &Kernel,
+    data: &[f64],
+    nvox: usize,
+    idx: &[usize],
+    s: &mut Scratch,
+    base: usize,
+    out: &mut [VoxelTensor],
+) {
+    let n = k.n;
+    let len = idx.len();
+    let floor = k.floor;
+    // 1. gather, count clamped samples, thesis mean b0 (raw samples).
+    s.clamped = [0; BLOCK];
+    for v in 0..n {
+        let src = &data[v * nvox..(v + 1) * nvox];
+        let row = &mut s.y[v * BLOCK..(v + 1) * BLOCK];
+        for l in 0..len {
+            row[l] = src[idx[l]];
+        }
+        for l in 0..len {
+            s.clamped[l] += (row[l] < floor) as u16;
+        }
+    }
+    if k.method == FitMethod::Thesis {
+        let inv = 1.0 / k.b0.len() as f64;
+        let mut m = [0.0; BLOCK];
+        for &v in &k.b0 {
+            let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
+            for l in 0..BLOCK {
+                m[l] += row[l];
+            }
+        }
+        for l in 0..BLOCK {
+            let mean = m[l] * inv;
+            s.ln_s0[l] = mean; // kept raw for S0 output; logged below
+        }
+    }
+    // 2. logs, in place, vectorised.
+    for v in 0..n {
+        let row = &mut s.y[v * BLOCK..(v + 1) * BLOCK];
+        for x in row.iter_mut() {
+            *x = fast_ln(if *x > floor { *x } else { floor });
+        }
+    }
+    let mut s0_raw = [0.0; BLOCK];
+    if k.method == FitMethod::Thesis {
+        for l in 0..BLOCK {
+            s0_raw[l] = s.ln_s0[l];
+            let m = s.ln_s0[l];
+            s.ln_s0[l] = fast_ln(if m > floor { m } else { floor });
+        }
+    }
+    // 3. β = P y (7 × N times N × BLOCK).
+    for c in 0..7 {
+        let mut acc = [0.0; BLOCK];
+        for v in 0..n {
+            let p = k.pinv[c * n + v];
+            let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
+            for l in 0..BLOCK {
+                acc[l] += p * row[l];
+            }
+        }
+        s.beta[c] = acc;
+    }
+    if k.method == FitMethod::Thesis {
+        for c in 0..6 {
+            let r = k.rowsum[c];
+            for l in 0..BLOCK {
+                s.beta[c][l] -= r * s.ln_s0[l];
+            }
+        }
+    }
+    // 4. residual sum of squares ‖y − Xβ‖², computed directly (the identity
+    //    ‖y‖² − βᵀXᵀXβ is cheaper but cancels to ~1e-7 in the RMS).
+    if k.method != FitMethod::Wls {
+        let mut ss = [0.0; BLOCK];
+        let thesis = k.method == FitMethod::Thesis;
+        let vols: &[usize] = if thesis { &k.dw } else { &k.all };
+        for &v in vols {
+            let xr = &k.x[v * 7..v * 7 + 7];
+            let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
+            let mut r = [0.0; BLOCK];
+            for l in 0..BLOCK {
+                r[l] = if thesis { row[l] - s.ln_s0[l] } else { row[l] };
+            }
+            for c in 0..7 {
+                let xc = xr[c];
+                for l in 0..BLOCK {
+                    r[l] -= xc * s.beta[c][l];
+                }
+            }
+            for l in 0..BLOCK {
+                ss[l] += r[l] * r[l];
+            }
+        }
+        s.ss = ss;
+    } else {
+        wls_block(k, s, len);
+    }
+    let nres = if k.method == FitMethod::Thesis {
+        k.dw.len()
+    } else {
+        n
+    } as f64;
+    // 5. per voxel: eigen-decomposition, regularisation, store.
+    for l in 0..len {
+        let b = |c: usize| s.beta[c][l];
+        let d: SymLower = [b(0), b(1), b(2), b(3), b(4), b(5)];
+        let e = eig_sym3(&d);
+        let mut evals = e.values;
+        let mut evecs = e.vectors;
+        let raw_min = evals[2];
+        let changed = k.rule.apply(&mut evals, &mut evecs, k.min_diffusivity);
+        let s0 = if k.method == FitMethod::Thesis {
+            s0_raw[l]
+        } else {
+            (-b(6)).exp()
+        };
+        let mut flags = VoxelTensor::FITTED;
+        if changed {
+            flags |= VoxelTensor::REGULARISED;
+        }
+        if s.fallback[l] {
+            flags |= VoxelTensor::WLS_FALLBACK;
+        }
+        out[idx[l] - base] = VoxelTensor {
+            evals,
+            evecs,
+            s0,
+            residual: (s.ss[l].abs() / nres).sqrt(),
+            raw_min_eval: raw_min,
+            clamped: s.clamped[l],
+            flags,
+        };
+    }
+}
+
+/// DIPY's WLS on a block: `w = exp(Xβ_ols)`, solve `(XᵀW²X) β = XᵀW² y` per voxel
+/// by a Jacobi-scaled Cholesky factorisation (the normal matrix is 7 × 7 SPD;
+/// scaling by its diagonal removes the 1 : b² spread between the S0 and tensor
+/// columns). Overwrites `s.beta` and sets `s.ss` to the unweighted residual sum
+/// of squares; a singular system keeps the OLS β and sets `s.fallback`.
+#[inline(always)]
+fn wls_block(k: &Kernel, s: &mut Scratch, len: usize) {
+    let n = k.n;
+    for v in 0..n {
+        let xr = &k.x[v * 7..v * 7 + 7];
+        let w2 = &mut s.w2[v * BLOCK..(v + 1) * BLOCK];
+        let mut pred = [0.0; BLOCK];
+        for c in 0..7 {
+            let xc = xr[c];
+            for l in 0..BLOCK {
+                pred[l] += xc * s.beta[c][l];
+            }
+        }
+        for l in 0..len {
+            w2[l] = (2.0 * pred[l]).exp();
+        }
+    }
+    for e in 0..28 {
+        let mut acc = [0.0; BLOCK];
+        for v in 0..n {
+            let q = k.xx[v * 28 + e];
+            let w2 = &s.w2[v * BLOCK..(v + 1) * BLOCK];
+            for l in 0..BLOCK {
+                acc[l] += q * w2[l];
+            }
+        }
+        s.a[e] = acc;
+    }
+    for c in 0..7 {
+        let mut acc = [0.0; BLOCK];
+        for v in 0..n {
+            let xc = k.x[v * 7 + c];
+            let w2 = &s.w2[v * BLOCK..(v + 1) * BLOCK];
+            let y = &s.y[v * BLOCK..(v + 1) * BLOCK];
+            for l in 0..BLOCK {
+                acc[l] += xc * w2[l] * y[l];
+            }
+        }
+        s.rhs[c] = acc;
+    }
+    for l in 0..len {
+        let mut a = [[0.0; 7]; 7];
+        for (e, &(i, j)) in k.pairs.iter().enumerate() {
+            a[i][j] = s.a[e][l];
+            a[j][i] = s.a[e][l];
+        }
+        let mut r = [0.0; 7];
+        for c in 0..7 {
+            r[c] = s.rhs[c][l];
+        }
+        let mut beta = [0.0; 7];
+        for c in 0..7 {
+            beta[c] = s.beta[c][l];
+        }
+        s.fallback[l] = match solve_spd7(&a, &r) {
+            Some(b) => {
+                beta = b;
+                false
+            }
+            None => true,
+        };
+        let mut ss = 0.0;
+        for v in 0..n {
+            let xr = &k.x[v * 7..v * 7 + 7];
+            let mut p = 0.0;
+            for c in 0..7 {
+                p += xr[c] * beta[c];
+            }
+            let d = s.y[v * BLOCK + l] - p;
+            ss += d * d;
+        }
+        s.ss[l] = ss;
+        for c in 0..7 {
+            s.beta[c][l] = beta[c];
+        }
+    }
+}
+
+/// Solves `A x = r` for a 7 × 7 symmetric positive definite `A` by Cholesky on
+/// the diagonally scaled matrix `D A D` (`D = diag(1/sqrt(A_ii))`); `None` when
+/// a pivot is not positive.
+#[inline(always)]
+fn solve_spd7(a: &[[f64; 7]; 7], r: &[f64; 7]) -> Option<[f64; 7]> {
+    let mut d = [0.0; 7];
+    for i in 0..7 {
+        if !(a[i][i] > 0.0) {
+            return None;
+        }
+        d[i] = 1.0 / a[i][i].sqrt();
+    }
+    let mut l = [[0.0; 7]; 7];
+    for i in 0..7 {
+        for j in 0..=i {
+            let mut sum = a[i][j] * d[i] * d[j];
+            for kk in 0..j {
+                sum -= l[i][kk] * l[j][kk];
+            }
+            if i == j {
+                if !(sum > 1e-14) {
+                    return None;
+                }
+                l[i][i] = sum.sqrt();
+            } else {
+                l[i][j] = sum / l[j][j];
+            }
+        }
+    }
+    let mut z = [0.0; 7];
+    for i in 0..7 {
+        let mut sum = r[i] * d[i];
+        for kk in 0..i {
+            sum -= l[i][kk] * z[kk];
+        }
+        z[i] = sum / l[i][i];
+    }
+    let mut x = [0.0; 7];
+    for i in (0..7).rev() {
+        let mut sum = z[i];
+        for kk in i + 1..7 {
+            sum -= l[kk][i] * x[kk];
+        }
+        x[i] = sum / l[i][i];
+    }
+    for i in 0..7 {
+        x[i] *= d[i];
+    }
+    Some(x)
+}
+
+/// Counts for the QA report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FitCounts {
+    pub fitted: usize,
+    /// Voxels with at least one sample raised to `min_signal`, and the samples.
+    pub clamped_voxels: usize,
+    pub clamped_samples: usize,
+    /// Voxels whose smallest raw eigenvalue was negative.
+    pub raw_negative: usize,
+    /// Voxels changed by the eigenvalue rule.
+    pub regularised: usize,
+    /// WLS voxels where the weighted system was singular (OLS result kept).
+    pub wls_fallback: usize,
+}
+
+/// The fitted tensors of a volume, with derived maps computed on demand.
+#[derive(Debug, Clone)]
+pub struct TensorFit {
+    /// `[nx, ny, nz]`.
+    pub dims: [usize; 3],
+    pub method: FitMethod,
+    pub eigen_rule: EigenRule,
+    pub min_diffusivity: f64,
+    /// The mask used.
+    pub mask: Vec<bool>,
+    /// One entry per voxel (NIfTI order); unfitted voxels are all zero.
+    pub voxels: Vec<VoxelTensor>,
+}
+
+impl TensorFit {
+    fn map(&self, f: impl Fn(&VoxelTensor) -> f64 + Sync) -> Vec<f64> {
+        self.voxels
+            .par_iter()
+            .map(|v| if v.fitted() { f(v) } else { 0.0 })
+            .collect()
+    }
+
+    pub fn fa(&self) -> Vec<f64> {
+        self.map(|v| metrics::fa(&v.evals))
+    }
+    pub fn md(&self) -> Vec<f64> {
+        self.map(|v| metrics::md(&v.evals))
+    }
+    pub fn ad(&self) -> Vec<f64> {
+        self.map(|v| metrics::ad(&v.evals))
+    }
+    pub fn rd(&self) -> Vec<f64> {
+        self.map(|v| metrics::rd(&v.evals))
+    }
+    pub fn mode(&self) -> Vec<f64> {
+        self.map(|v| metrics::mode(&v.evals))
+    }
+    pub fn s0(&self) -> Vec<f64> {
+        self.map(|v| v.s0)
+    }
+    pub fn residual(&self) -> Vec<f64> {
+        self.map(|v| v.residual)
+    }
+    /// Eigenvalue `k` (0 = largest), mm²/s.
+    pub fn eval(&self, k: usize) -> Vec<f64> {
+        self.map(|v| v.evals[k])
+    }
+    /// Eigenvector `k` of each voxel (zero where not fitted).
+    pub fn evec(&self, k: usize) -> Vec<[f64; 3]> {
+        self.voxels
+            .par_iter()
+            .map(|v| if v.fitted() { v.evecs[k] } else { [0.0; 3] })
+            .collect()
+    }
+    /// Tensors rebuilt from the regularised eigenvalues (DIPY's
+    /// `quadratic_form`), in the given element order.
+    pub fn tensor(&self, order: TensorOrder) -> Vec<[f64; 6]> {
+        self.voxels
+            .par_iter()
+            .map(|v| {
+                if v.fitted() {
+                    order.from_lower(&compose_sym3(&v.evals, &v.evecs))
+                } else {
+                    [0.0; 6]
+                }
+            })
+            .collect()
+    }
+
+    pub fn counts(&self) -> FitCounts {
+        let mut c = FitCounts::default();
+        for v in self.voxels.iter().filter(|v| v.fitted()) {
+            c.fitted += 1;
+            if v.clamped > 0 {
+                c.clamped_voxels += 1;
+                c.clamped_samples += v.clamped as usize;
+            }
+            if v.raw_min_eval < 0.0 {
+                c.raw_negative += 1;
+            }
+            if v.flags & VoxelTensor::REGULARISED != 0 {
+                c.regularised += 1;
+            }
+            if v.flags & VoxelTensor::WLS_FALLBACK != 0 {
+                c.wls_fallback += 1;
+            }
+        }
+        c
+    }
+}

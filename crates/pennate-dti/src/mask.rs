@@ -1,0 +1,106 @@
+//! Masks and thresholds: which voxels are fitted and which become fibre samples.
+//!
+//! - fit mask (default): mean of the b0 volumes `> 0` (the convention of the DIPY
+//!   reference outputs), optionally intersected with a mask image (non-zero =
+//!   inside) and an S0 background threshold;
+//! - the thesis's background threshold on S0: absolute (in stored units, e.g. 30
+//!   for an 8-bit export) or as a fraction of the maximum S0 (for data that are
+//!   not 8-bit);
+//! - an FA threshold (default 0.3) for fibre samples.
+
+use pennate_io::nifti::Volume;
+
+use crate::error::{DtiError, Result};
+use crate::fit::DwiSamples;
+use crate::gradient_table::GradientTable;
+
+/// Default FA threshold for fibre samples.
+pub const DEFAULT_FA_THRESHOLD: f64 = 0.3;
+
+/// Mean of the b0 volumes per voxel (signal units). `None` without b0 volumes.
+pub fn mean_b0(dwi: &DwiSamples<'_>, gtab: &GradientTable) -> Option<Vec<f64>> {
+    let nvox = dwi.dims[0] * dwi.dims[1] * dwi.dims[2];
+    let b0: Vec<usize> = gtab
+        .b0_mask()
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b)
+        .map(|(i, _)| i)
+        .collect();
+    if b0.is_empty() || dwi.dims[3] != gtab.len() {
+        return None;
+    }
+    let mut m = vec![0.0; nvox];
+    for &t in &b0 {
+        for (a, &s) in m.iter_mut().zip(&dwi.data[t * nvox..(t + 1) * nvox]) {
+            *a += s;
+        }
+    }
+    let inv = 1.0 / b0.len() as f64;
+    m.iter_mut().for_each(|a| *a *= inv);
+    Some(m)
+}
+
+/// Background threshold on S0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum S0Threshold {
+    None,
+    /// Keep voxels with S0 above this value (signal units).
+    Absolute(f64),
+    /// Keep voxels with S0 above this fraction of the maximum S0.
+    FractionOfMax(f64),
+}
+
+impl S0Threshold {
+    /// The cut-off value for these S0 values (`None` for no threshold).
+    pub fn cutoff(&self, s0: &[f64]) -> Option<f64> {
+        match *self {
+            S0Threshold::None => None,
+            S0Threshold::Absolute(v) => Some(v),
+            S0Threshold::FractionOfMax(f) => {
+                let max = s0
+                    .iter()
+                    .copied()
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max);
+                Some(f * max)
+            }
+        }
+    }
+
+    /// `true` where S0 passes.
+    pub fn keep(&self, s0: &[f64]) -> Vec<bool> {
+        match self.cutoff(s0) {
+            None => vec![true; s0.len()],
+            Some(c) => s0.iter().map(|&v| v > c).collect(),
+        }
+    }
+
+    pub fn describe(&self) -> String {
+        match self {
+            S0Threshold::None => "none".into(),
+            S0Threshold::Absolute(v) => format!("S0 > {v}"),
+            S0Threshold::FractionOfMax(f) => format!("S0 > {f} x max(S0)"),
+        }
+    }
+}
+
+/// A mask image as booleans (non-zero and finite = inside); its grid must match.
+pub fn mask_from_image(img: &Volume, dims: [usize; 3], name: &str) -> Result<Vec<bool>> {
+    if img.dims[..3] != dims[..] || img.dims[3] != 1 {
+        return Err(DtiError::Input(format!(
+            "mask {name} has dimensions {:?} but the image is {:?} (one 3D volume on the same grid is needed)",
+            img.dims, dims
+        )));
+    }
+    Ok(img
+        .data
+        .iter()
+        .map(|&v| v != 0.0 && v.is_finite())
+        .collect())
+}
+
+/// Element-wise AND.
+pub fn and(a: &[bool], b: &[bool]) -> Vec<bool> {
+    a.iter().zip(b).map(|(x, y)| *x && *y).collect()
+}

@@ -1,0 +1,257 @@
+//! Deterministic streamlines along the principal eigenvector.
+//!
+//! The tensor field (in the voxel-axis frame, mm²/s) is interpolated trilinearly
+//! — tensors, not eigenvectors, so no sign has to be chosen before interpolating
+//! — and the principal eigenvector of the interpolated tensor is sign-aligned to
+//! the current direction. Integration is classical RK4 in millimetres: each
+//! stage evaluates the aligned direction at the stage point; positions are kept
+//! in continuous voxel indices (a step of `h` mm along unit `d` moves
+//! `h d_i / voxel_size_i` voxels). A streamline stops when it leaves the volume
+//! or the mask, when the interpolated FA falls below `fa_stop`, when one step
+//! turns by more than `max_angle_deg`, or at `max_length_mm`; it is grown both
+//! ways from its seed and kept when at least `min_length_mm` long.
+//! Corners outside the mask get no weight in the interpolation.
+
+use rayon::prelude::*;
+
+use crate::eig3::{SymLower, eig_sym3};
+use crate::metrics;
+
+/// Tensor field on the voxel grid, in the voxel-axis frame.
+#[derive(Debug, Clone)]
+pub struct TensorField {
+    pub dims: [usize; 3],
+    pub voxel_size: [f64; 3],
+    /// Lower triangle `[xx, xy, yy, xz, yz, zz]` per voxel, mm²/s.
+    pub tensors: Vec<SymLower>,
+    /// Voxels that may be entered.
+    pub mask: Vec<bool>,
+}
+
+/// Tracking parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackOptions {
+    /// RK4 step, mm.
+    pub step_mm: f64,
+    pub fa_stop: f64,
+    /// Largest turn per step, degrees.
+    pub max_angle_deg: f64,
+    pub min_length_mm: f64,
+    pub max_length_mm: f64,
+}
+
+impl Default for TrackOptions {
+    fn default() -> Self {
+        TrackOptions {
+            step_mm: 0.5,
+            fa_stop: 0.2,
+            max_angle_deg: 45.0,
+            min_length_mm: 10.0,
+            max_length_mm: 500.0,
+        }
+    }
+}
+
+/// Seeds in continuous voxel coordinates: `per_axis³` evenly spaced points in
+/// every voxel of `mask`.
+pub fn seeds_in_mask(mask: &[bool], dims: [usize; 3], per_axis: usize) -> Vec<[f64; 3]> {
+    let [nx, ny, _] = dims;
+    let m = per_axis.max(1);
+    let offs: Vec<f64> = (0..m).map(|a| (a as f64 + 0.5) / m as f64 - 0.5).collect();
+    let mut out = Vec::new();
+    for (v, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
+        let (i, j, k) = (v % nx, (v / nx) % ny, v / (nx * ny));
+        for &oz in &offs {
+            for &oy in &offs {
+                for &ox in &offs {
+                    out.push([i as f64 + ox, j as f64 + oy, k as f64 + oz]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Seeds on a regular grid of spacing `spacing_mm` (from voxel 0), kept where
+/// the nearest voxel is in `mask`.
+pub fn seeds_on_grid(
+    mask: &[bool],
+    dims: [usize; 3],
+    voxel_size: [f64; 3],
+    spacing_mm: f64,
+) -> Vec<[f64; 3]> {
+    let [nx, ny, nz] = dims;
+    let step: Vec<f64> = (0..3).map(|a| spacing_mm / voxel_size[a]).collect();
+    let mut out = Vec::new();
+    let mut z = 0.0;
+    while z <= (nz - 1) as f64 + 1e-9 {
+        let mut y = 0.0;
+        while y <= (ny - 1) as f64 + 1e-9 {
+            let mut x = 0.0;
+            while x <= (nx - 1) as f64 + 1e-9 {
+                let (i, j, k) = (x.round() as usize, y.round() as usize, z.round() as usize);
+                if mask[i + nx * (j + ny * k)] {
+                    out.push([x, y, z]);
+                }
+                x += step[0];
+            }
+            y += step[1];
+        }
+        z += step[2];
+    }
+    out
+}
+
+impl TensorField {
+    fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        i + self.dims[0] * (j + self.dims[1] * k)
+    }
+
+    fn inside(&self, p: [f64; 3]) -> bool {
+        (0..3).all(|a| p[a] >= -0.5 && p[a] <= self.dims[a] as f64 - 0.5)
+    }
+
+    fn nearest_in_mask(&self, p: [f64; 3]) -> bool {
+        if !self.inside(p) {
+            return false;
+        }
+        let c = |a: usize| (p[a].round().max(0.0) as usize).min(self.dims[a] - 1);
+        self.mask[self.index(c(0), c(1), c(2))]
+    }
+
+    /// Trilinear tensor at `p` over the in-mask corners.
+    pub fn tensor_at(&self, p: [f64; 3]) -> Option<SymLower> {
+        if !self.inside(p) {
+            return None;
+        }
+        let mut base = [0usize; 3];
+        let mut frac = [0.0; 3];
+        for a in 0..3 {
+            let n = self.dims[a];
+            let x = p[a].clamp(0.0, (n - 1) as f64);
+            let b = (x.floor() as usize).min(n.saturating_sub(2));
+            base[a] = b;
+            frac[a] = if n == 1 { 0.0 } else { x - b as f64 };
+        }
+        let mut d = [0.0; 6];
+        let mut wsum = 0.0;
+        for c in 0..8 {
+            let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+            let mut idx = [0usize; 3];
+            let mut w = 1.0;
+            for a in 0..3 {
+                idx[a] = (base[a] + o[a]).min(self.dims[a] - 1);
+                w *= if o[a] == 1 { frac[a] } else { 1.0 - frac[a] };
+            }
+            if w == 0.0 {
+                continue;
+            }
+            let v = self.index(idx[0], idx[1], idx[2]);
+            if !self.mask[v] {
+                continue;
+            }
+            for e in 0..6 {
+                d[e] += w * self.tensors[v][e];
+            }
+            wsum += w;
+        }
+        if wsum < 1e-9 {
+            return None;
+        }
+        for e in d.iter_mut() {
+            *e /= wsum;
+        }
+        Some(d)
+    }
+
+    /// Principal direction at `p`, aligned with `prev`, and the FA there.
+    fn direction(&self, p: [f64; 3], prev: [f64; 3]) -> Option<([f64; 3], f64)> {
+        let d = self.tensor_at(p)?;
+        let e = eig_sym3(&d);
+        let mut v = e.vectors[0];
+        if v[0] * prev[0] + v[1] * prev[1] + v[2] * prev[2] < 0.0 {
+            v = [-v[0], -v[1], -v[2]];
+        }
+        Some((v, metrics::fa(&e.values)))
+    }
+
+    fn advance(&self, p: [f64; 3], d: [f64; 3], h: f64) -> [f64; 3] {
+        [
+            p[0] + h * d[0] / self.voxel_size[0],
+            p[1] + h * d[1] / self.voxel_size[1],
+            p[2] + h * d[2] / self.voxel_size[2],
+        ]
+    }
+
+    /// One direction from a seed: points after the seed, voxel coordinates.
+    fn grow(&self, seed: [f64; 3], d0: [f64; 3], o: &TrackOptions) -> Vec<[f64; 3]> {
+        let h = o.step_mm;
+        let cos_max = o.max_angle_deg.to_radians().cos();
+        let max_steps = (o.max_length_mm / h).floor() as usize;
+        let mut pts = Vec::new();
+        let (mut p, mut d) = (seed, d0);
+        for _ in 0..max_steps {
+            let Some((k1, _)) = self.direction(p, d) else {
+                break;
+            };
+            let Some((k2, _)) = self.direction(self.advance(p, k1, 0.5 * h), k1) else {
+                break;
+            };
+            let Some((k3, _)) = self.direction(self.advance(p, k2, 0.5 * h), k2) else {
+                break;
+            };
+            let Some((k4, _)) = self.direction(self.advance(p, k3, h), k3) else {
+                break;
+            };
+            let mut nd = [0.0; 3];
+            for a in 0..3 {
+                nd[a] = (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + k4[a]) / 6.0;
+            }
+            let nn = (nd[0] * nd[0] + nd[1] * nd[1] + nd[2] * nd[2]).sqrt();
+            if !(nn > 0.0) {
+                break;
+            }
+            nd = [nd[0] / nn, nd[1] / nn, nd[2] / nn];
+            if nd[0] * d[0] + nd[1] * d[1] + nd[2] * d[2] < cos_max {
+                break;
+            }
+            let np = self.advance(p, nd, h);
+            if !self.nearest_in_mask(np) {
+                break;
+            }
+            match self.direction(np, nd) {
+                Some((_, fa)) if fa >= o.fa_stop => {}
+                _ => break,
+            }
+            pts.push(np);
+            p = np;
+            d = nd;
+        }
+        pts
+    }
+
+    /// Tracks from every seed; returns streamlines in continuous voxel coordinates.
+    pub fn track(&self, seeds: &[[f64; 3]], o: &TrackOptions) -> Vec<Vec<[f64; 3]>> {
+        seeds
+            .par_iter()
+            .filter_map(|&s| {
+                if !self.nearest_in_mask(s) {
+                    return None;
+                }
+                let d = self.tensor_at(s)?;
+                let e = eig_sym3(&d);
+                if metrics::fa(&e.values) < o.fa_stop {
+                    return None;
+                }
+                let d0 = e.vectors[0];
+                let fwd = self.grow(s, d0, o);
+                let bwd = self.grow(s, [-d0[0], -d0[1], -d0[2]], o);
+                let mut line: Vec<[f64; 3]> = bwd.into_iter().rev().collect();
+                line.push(s);
+                line.extend(fwd);
+                let len = o.step_mm * (line.len() - 1) as f64;
+                (len >= o.min_length_mm && line.len() >= 2).then_some(line)
+            })
+            .collect()
+    }
+}

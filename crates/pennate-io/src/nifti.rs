@@ -1,0 +1,616 @@
+//! NIfTI-1 images (`.nii`, `.nii.gz`): 3D and 4D volumes of any common stored type,
+//! read into `f64` samples with `scl_slope`/`scl_inter` applied, the qform/sform
+//! affine kept; written from `u8`, RGB, integer or float samples.
+//!
+//! Reading uses the `nifti` crate (header parsing, gzip, extensions, byte order).
+//! Two things are written by hand, and why:
+//! - the conversion of the raw bytes to `f64`: the crate's route goes through an
+//!   `ndarray` and a per-element rescaler, twice the memory traffic of a single
+//!   pass, which on a 40 MB DWI is a measurable part of the whole command;
+//! - the writer: the crate's writer opens the destination path itself, so it can
+//!   not go through [`write_atomic`] (no half files), and it needs an `ndarray`.
+//!   The 348-byte header is serialised here field by field (NIfTI-1 standard,
+//!   `nifti1.h`), with the crate's `set_sform`/`set_qform` computing the quaternion.
+//!
+//! Sample order is the file's: `i` fastest, then `j`, `k`, then the volume index
+//! `t` (Fortran order). `sample(i, j, k, t) = data[i + nx*(j + ny*(k + nz*t))]`.
+
+use std::io::{Read, Write};
+use std::path::Path;
+
+use nalgebra::{Matrix3, Matrix4};
+use nifti::{NiftiObject, NiftiType, ReaderOptions};
+
+use crate::atomic::write_atomic;
+use crate::{FormatError, Result};
+
+/// Stored data type of a NIfTI file (the `datatype` header field).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StoredType {
+    U8,
+    I8,
+    I16,
+    U16,
+    I32,
+    U32,
+    I64,
+    U64,
+    F32,
+    F64,
+    /// Three `u8` per voxel (`NIFTI_TYPE_RGB24`), for colour maps.
+    Rgb24,
+}
+
+impl StoredType {
+    fn code(self) -> i16 {
+        match self {
+            StoredType::U8 => 2,
+            StoredType::I16 => 4,
+            StoredType::I32 => 8,
+            StoredType::F32 => 16,
+            StoredType::F64 => 64,
+            StoredType::Rgb24 => 128,
+            StoredType::I8 => 256,
+            StoredType::U16 => 512,
+            StoredType::U32 => 768,
+            StoredType::I64 => 1024,
+            StoredType::U64 => 1280,
+        }
+    }
+
+    /// Bytes of one sample (one voxel for RGB).
+    pub fn size(self) -> usize {
+        match self {
+            StoredType::U8 | StoredType::I8 => 1,
+            StoredType::I16 | StoredType::U16 => 2,
+            StoredType::Rgb24 => 3,
+            StoredType::I32 | StoredType::U32 | StoredType::F32 => 4,
+            StoredType::I64 | StoredType::U64 | StoredType::F64 => 8,
+        }
+    }
+
+    /// Name as nibabel prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            StoredType::U8 => "uint8",
+            StoredType::I8 => "int8",
+            StoredType::I16 => "int16",
+            StoredType::U16 => "uint16",
+            StoredType::I32 => "int32",
+            StoredType::U32 => "uint32",
+            StoredType::I64 => "int64",
+            StoredType::U64 => "uint64",
+            StoredType::F32 => "float32",
+            StoredType::F64 => "float64",
+            StoredType::Rgb24 => "rgb24",
+        }
+    }
+
+    fn from_nifti(t: NiftiType) -> Option<Self> {
+        Some(match t {
+            NiftiType::Uint8 => StoredType::U8,
+            NiftiType::Int8 => StoredType::I8,
+            NiftiType::Int16 => StoredType::I16,
+            NiftiType::Uint16 => StoredType::U16,
+            NiftiType::Int32 => StoredType::I32,
+            NiftiType::Uint32 => StoredType::U32,
+            NiftiType::Int64 => StoredType::I64,
+            NiftiType::Uint64 => StoredType::U64,
+            NiftiType::Float32 => StoredType::F32,
+            NiftiType::Float64 => StoredType::F64,
+            NiftiType::Rgb24 => StoredType::Rgb24,
+            _ => return None,
+        })
+    }
+}
+
+/// Which header fields gave the affine (nibabel's `get_best_affine` order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AffineSource {
+    /// `sform_code > 0`: the `srow_*` rows.
+    Sform,
+    /// `qform_code > 0` (and no sform): quaternion, offsets and `pixdim`.
+    Qform,
+    /// Neither code set: voxel sizes only, centred (as nibabel's base affine).
+    Pixdim,
+}
+
+/// Header facts a user may want to see in a QA report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeaderFacts {
+    pub stored_type: StoredType,
+    /// The slope and intercept actually applied (1 and 0 when unset/zero/NaN).
+    pub scl_slope: f64,
+    pub scl_inter: f64,
+    pub qform_code: i16,
+    pub sform_code: i16,
+    pub affine_source: AffineSource,
+    /// `descrip` header field.
+    pub description: String,
+    /// Byte order of the file.
+    pub little_endian: bool,
+}
+
+/// A 3D or 4D image with `f64` samples (stored type converted, scaling applied).
+#[derive(Debug, Clone)]
+pub struct Volume {
+    /// `[nx, ny, nz, nt]`; `nt = 1` for a 3D image.
+    pub dims: [usize; 4],
+    /// Samples in file order (`i` fastest, `t` slowest), length `nx*ny*nz*nt`.
+    pub data: Vec<f64>,
+    /// Voxel index (i, j, k) → scanner millimetres.
+    pub affine: Matrix4<f64>,
+    /// `pixdim[1..4]` in mm.
+    pub voxel_size: [f64; 3],
+    pub header: HeaderFacts,
+}
+
+impl Volume {
+    /// Voxels per volume, `nx*ny*nz`.
+    pub fn voxels(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    /// One 3D volume (`t`) as a slice.
+    pub fn frame(&self, t: usize) -> &[f64] {
+        let n = self.voxels();
+        &self.data[t * n..(t + 1) * n]
+    }
+}
+
+/// Reads a NIfTI-1 image (`.nii` or `.nii.gz`, single file), converting every
+/// sample to `f64` and applying `scl_slope`/`scl_inter` when set (a slope of 0 or
+/// NaN means "unset", as the standard and nibabel say).
+pub fn read_volume(path: &Path) -> Result<Volume> {
+    let name = path.to_string_lossy();
+    if !(name.ends_with(".nii") || name.ends_with(".nii.gz")) {
+        return Err(FormatError::content(
+            path,
+            None,
+            "not a NIfTI-1 single file: the name must end in .nii or .nii.gz",
+        ));
+    }
+    if !path.exists() {
+        return Err(FormatError::os(
+            path,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "file not found"),
+        ));
+    }
+    check_magic(path)?;
+    let obj = ReaderOptions::new()
+        .read_file(path)
+        .map_err(|e| FormatError::content(path, None, format!("cannot read NIfTI-1: {e}")))?;
+    let h = obj.header().clone();
+    let dim = h
+        .dim()
+        .map_err(|e| FormatError::content(path, None, format!("bad dim field: {e}")))?;
+    if dim.is_empty() || dim.len() > 4 {
+        return Err(FormatError::content(
+            path,
+            None,
+            format!(
+                "{}-dimensional image: only 3D and 4D are supported (dim = {:?})",
+                dim.len(),
+                dim
+            ),
+        ));
+    }
+    let mut dims = [1usize; 4];
+    for (d, v) in dims.iter_mut().zip(dim) {
+        *d = *v as usize;
+    }
+    let nifti_type = h
+        .data_type()
+        .map_err(|e| FormatError::content(path, None, format!("bad datatype field: {e}")))?;
+    let stored_type = StoredType::from_nifti(nifti_type).ok_or_else(|| {
+        FormatError::content(
+            path,
+            None,
+            format!(
+                "stored type {nifti_type:?} is not supported (use uint8, int16, uint16, int32, float32 or float64)"
+            ),
+        )
+    })?;
+    if stored_type == StoredType::Rgb24 {
+        return Err(FormatError::content(
+            path,
+            None,
+            "RGB24 images can be written but not read as scalar volumes",
+        ));
+    }
+    let (slope, inter) = applied_scaling(h.scl_slope, h.scl_inter);
+    let little = h.endianness == nifti::Endianness::Little;
+    let raw = obj.into_volume().into_raw_data();
+    let n: usize = dims.iter().product();
+    if raw.len() != n * stored_type.size() {
+        return Err(FormatError::content(
+            path,
+            None,
+            format!(
+                "data size {} bytes does not match the header ({} samples of {} bytes)",
+                raw.len(),
+                n,
+                stored_type.size()
+            ),
+        ));
+    }
+    let data = convert_samples(&raw, stored_type, little, slope, inter);
+    let (affine, affine_source) = best_affine(path, &h)?;
+    let voxel_size = [h.pixdim[1] as f64, h.pixdim[2] as f64, h.pixdim[3] as f64];
+    let description = String::from_utf8_lossy(&h.descrip)
+        .trim_end_matches('\0')
+        .to_string();
+    Ok(Volume {
+        dims,
+        data,
+        affine,
+        voxel_size,
+        header: HeaderFacts {
+            stored_type,
+            scl_slope: slope,
+            scl_inter: inter,
+            qform_code: h.qform_code,
+            sform_code: h.sform_code,
+            affine_source,
+            description,
+            little_endian: little,
+        },
+    })
+}
+
+/// Rejects NIfTI-2 and non-NIfTI files with a clear message before the crate
+/// tries to interpret them.
+fn check_magic(path: &Path) -> Result<()> {
+    let file = std::fs::File::open(path).map_err(|e| FormatError::os(path, e))?;
+    let mut head = [0u8; 348];
+    let gz = path.to_string_lossy().ends_with(".gz");
+    let got = if gz {
+        read_full(&mut flate2::read::GzDecoder::new(file), &mut head)
+    } else {
+        read_full(&mut std::io::BufReader::new(file), &mut head)
+    }
+    .map_err(|e| FormatError::content(path, None, format!("cannot read the header: {e}")))?;
+    if got < 348 {
+        return Err(FormatError::content(
+            path,
+            None,
+            format!("file too short for a NIfTI-1 header ({got} bytes < 348)"),
+        ));
+    }
+    let sizeof_le = i32::from_le_bytes(head[0..4].try_into().unwrap());
+    let sizeof_be = i32::from_be_bytes(head[0..4].try_into().unwrap());
+    if sizeof_le == 540 || sizeof_be == 540 {
+        return Err(FormatError::content(
+            path,
+            None,
+            "this is a NIfTI-2 file; only NIfTI-1 is supported (convert with nibabel: nib.Nifti1Image(img.dataobj, img.affine))",
+        ));
+    }
+    if sizeof_le != 348 && sizeof_be != 348 {
+        return Err(FormatError::content(
+            path,
+            None,
+            "not a NIfTI-1 file (sizeof_hdr is not 348)",
+        ));
+    }
+    if &head[344..347] != b"n+1" {
+        return Err(FormatError::content(
+            path,
+            None,
+            "not a single-file NIfTI-1 image (magic is not \"n+1\"); .hdr/.img pairs are not supported",
+        ));
+    }
+    Ok(())
+}
+
+fn read_full(r: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        let k = r.read(&mut buf[got..])?;
+        if k == 0 {
+            break;
+        }
+        got += k;
+    }
+    Ok(got)
+}
+
+/// The slope/intercept to apply: the standard says a slope of 0 means no scaling;
+/// nibabel also treats NaN/inf as unset.
+fn applied_scaling(slope: f32, inter: f32) -> (f64, f64) {
+    if slope == 0.0 || !slope.is_finite() {
+        (1.0, 0.0)
+    } else {
+        let inter = if inter.is_finite() { inter as f64 } else { 0.0 };
+        (slope as f64, inter)
+    }
+}
+
+fn convert_samples(raw: &[u8], t: StoredType, little: bool, slope: f64, inter: f64) -> Vec<f64> {
+    macro_rules! conv {
+        ($ty:ty, $n:expr) => {{
+            raw.chunks_exact($n)
+                .map(|c| {
+                    let b: [u8; $n] = c.try_into().unwrap();
+                    let v = if little {
+                        <$ty>::from_le_bytes(b)
+                    } else {
+                        <$ty>::from_be_bytes(b)
+                    };
+                    v as f64
+                })
+                .collect::<Vec<f64>>()
+        }};
+    }
+    let mut out = match t {
+        StoredType::U8 => raw.iter().map(|&v| v as f64).collect(),
+        StoredType::I8 => raw.iter().map(|&v| v as i8 as f64).collect(),
+        StoredType::I16 => conv!(i16, 2),
+        StoredType::U16 => conv!(u16, 2),
+        StoredType::I32 => conv!(i32, 4),
+        StoredType::U32 => conv!(u32, 4),
+        StoredType::I64 => conv!(i64, 8),
+        StoredType::U64 => conv!(u64, 8),
+        StoredType::F32 => conv!(f32, 4),
+        StoredType::F64 => conv!(f64, 8),
+        StoredType::Rgb24 => unreachable!("rejected by read_volume"),
+    };
+    if slope != 1.0 || inter != 0.0 {
+        for v in &mut out {
+            *v = *v * slope + inter;
+        }
+    }
+    out
+}
+
+fn best_affine(path: &Path, h: &nifti::NiftiHeader) -> Result<(Matrix4<f64>, AffineSource)> {
+    if h.sform_code > 0 {
+        let a: Matrix4<f64> = h.sform_affine();
+        if a.iter().all(|v| v.is_finite()) && a.fixed_view::<3, 3>(0, 0).determinant() != 0.0 {
+            return Ok((a, AffineSource::Sform));
+        }
+        return Err(FormatError::content(
+            path,
+            None,
+            "sform_code > 0 but the srow_x/y/z rows are singular or not finite; fix the header (e.g. nibabel img.set_sform(None, code=0))",
+        ));
+    }
+    if h.qform_code > 0 {
+        // The nifti crate panics on negative pixdim or qfac other than ±1; check
+        // first. The standard says qfac = 0 is to be read as 1.
+        if h.pixdim[1..4].iter().any(|&p| !(p > 0.0) || !p.is_finite()) {
+            return Err(FormatError::content(
+                path,
+                None,
+                format!(
+                    "qform_code > 0 but the voxel sizes pixdim[1..4] = {:?} are not all positive",
+                    &h.pixdim[1..4]
+                ),
+            ));
+        }
+        let mut hh = h.clone();
+        if (hh.pixdim[0].abs() - 1.0).abs() > 1e-6 {
+            hh.pixdim[0] = 1.0;
+        }
+        let a: Matrix4<f64> = hh.qform_affine();
+        return Ok((a, AffineSource::Qform));
+    }
+    // nibabel's base affine: diag(-dx, dy, dz) centred on the volume.
+    let d: Vec<f64> = (1..4).map(|i| h.pixdim[i].abs().max(0.0) as f64).collect();
+    let d: Vec<f64> = d.iter().map(|&v| if v > 0.0 { v } else { 1.0 }).collect();
+    let n: Vec<f64> = (1..4).map(|i| h.dim[i].max(1) as f64).collect();
+    let mut a = Matrix4::identity();
+    a[(0, 0)] = -d[0];
+    a[(1, 1)] = d[1];
+    a[(2, 2)] = d[2];
+    a[(0, 3)] = (n[0] - 1.0) / 2.0 * d[0];
+    a[(1, 3)] = -(n[1] - 1.0) / 2.0 * d[1];
+    a[(2, 3)] = -(n[2] - 1.0) / 2.0 * d[2];
+    Ok((a, AffineSource::Pixdim))
+}
+
+/// Sample values to write, borrowed, in file order.
+#[derive(Debug, Clone, Copy)]
+pub enum Samples<'a> {
+    U8(&'a [u8]),
+    I16(&'a [i16]),
+    U16(&'a [u16]),
+    I32(&'a [i32]),
+    F32(&'a [f32]),
+    F64(&'a [f64]),
+    /// Interleaved R, G, B per voxel (3 bytes a voxel).
+    Rgb24(&'a [u8]),
+}
+
+impl Samples<'_> {
+    fn stored_type(&self) -> StoredType {
+        match self {
+            Samples::U8(_) => StoredType::U8,
+            Samples::I16(_) => StoredType::I16,
+            Samples::U16(_) => StoredType::U16,
+            Samples::I32(_) => StoredType::I32,
+            Samples::F32(_) => StoredType::F32,
+            Samples::F64(_) => StoredType::F64,
+            Samples::Rgb24(_) => StoredType::Rgb24,
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Samples::U8(d) => d.len(),
+            Samples::I16(d) => d.len(),
+            Samples::U16(d) => d.len(),
+            Samples::I32(d) => d.len(),
+            Samples::F32(d) => d.len(),
+            Samples::F64(d) => d.len(),
+            Samples::Rgb24(d) => d.len() / 3,
+        }
+    }
+
+    fn write_le(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        // Little-endian on every platform pennate runs on; convert in chunks so
+        // a 100 MB map is not copied whole.
+        macro_rules! put {
+            ($d:expr, $n:expr) => {{
+                let mut buf = Vec::with_capacity(8192 * $n);
+                for chunk in $d.chunks(8192) {
+                    buf.clear();
+                    for v in chunk {
+                        buf.extend_from_slice(&v.to_le_bytes());
+                    }
+                    w.write_all(&buf)?;
+                }
+                Ok(())
+            }};
+        }
+        match self {
+            Samples::U8(d) | Samples::Rgb24(d) => w.write_all(d),
+            Samples::I16(d) => put!(d, 2),
+            Samples::U16(d) => put!(d, 2),
+            Samples::I32(d) => put!(d, 4),
+            Samples::F32(d) => put!(d, 4),
+            Samples::F64(d) => put!(d, 8),
+        }
+    }
+}
+
+/// What to write besides the samples.
+#[derive(Debug, Clone)]
+pub struct WriteOptions {
+    /// Voxel → scanner mm (written into sform and qform).
+    pub affine: Matrix4<f64>,
+    /// qform/sform codes (1 = scanner, 2 = aligned); the input's codes are kept
+    /// by callers so viewers treat the outputs like the input.
+    pub qform_code: i16,
+    pub sform_code: i16,
+    /// `descrip`, at most 79 bytes (longer text is cut).
+    pub description: String,
+    /// `scl_slope`, `scl_inter` written into the header (1, 0 for none).
+    pub scl_slope: f32,
+    pub scl_inter: f32,
+    /// NIfTI intent code (e.g. 1005 symmetric matrix, 1007 vector, 2001 label);
+    /// 0 for none.
+    pub intent_code: i16,
+    /// `intent_name`, at most 15 bytes.
+    pub intent_name: String,
+}
+
+impl WriteOptions {
+    /// Scanner-frame codes, no scaling, no intent.
+    pub fn new(affine: Matrix4<f64>) -> Self {
+        WriteOptions {
+            affine,
+            qform_code: 1,
+            sform_code: 1,
+            description: String::new(),
+            scl_slope: 1.0,
+            scl_inter: 0.0,
+            intent_code: 0,
+            intent_name: String::new(),
+        }
+    }
+}
+
+/// Writes a 3D (`dims[3] == 1`) or 4D NIfTI-1 image; `.nii.gz` names are gzipped
+/// (fast compression level). Goes through [`write_atomic`].
+pub fn write_volume(
+    path: &Path,
+    dims: [usize; 4],
+    samples: Samples<'_>,
+    opt: &WriteOptions,
+) -> Result<()> {
+    let n: usize = dims.iter().product();
+    if samples.len() != n {
+        return Err(FormatError::content(
+            path,
+            None,
+            format!(
+                "internal: {} samples for an image of {:?} ({} voxels)",
+                samples.len(),
+                dims,
+                n
+            ),
+        ));
+    }
+    if dims.iter().any(|&d| d == 0 || d > i16::MAX as usize) {
+        return Err(FormatError::content(
+            path,
+            None,
+            format!("dimensions {dims:?} cannot be stored in NIfTI-1 (1..=32767)"),
+        ));
+    }
+    let header = header_bytes(dims, samples.stored_type(), opt);
+    let gz = path.to_string_lossy().ends_with(".gz");
+    write_atomic(path, |w| {
+        if gz {
+            let mut enc = flate2::write::GzEncoder::new(w, flate2::Compression::fast());
+            enc.write_all(&header)?;
+            samples.write_le(&mut enc)?;
+            enc.finish()?;
+            Ok(())
+        } else {
+            w.write_all(&header)?;
+            samples.write_le(w)
+        }
+    })
+    .map_err(|e| FormatError::os(path, e))
+}
+
+/// The 348-byte header plus the 4-byte "no extension" flag (`vox_offset` 352).
+fn header_bytes(dims: [usize; 4], t: StoredType, opt: &WriteOptions) -> Vec<u8> {
+    let mut h = nifti::NiftiHeader::default();
+    let a = &opt.affine;
+    h.set_sform(a, nifti::XForm::ScannerAnat);
+    h.set_qform(a, nifti::XForm::ScannerAnat);
+    let m3: Matrix3<f64> = a.fixed_view::<3, 3>(0, 0).into_owned();
+    let zooms: Vec<f64> = (0..3).map(|c| m3.column(c).norm()).collect();
+
+    let mut b = vec![0u8; 352];
+    let put_i32 = |b: &mut Vec<u8>, o: usize, v: i32| b[o..o + 4].copy_from_slice(&v.to_le_bytes());
+    let put_i16 = |b: &mut Vec<u8>, o: usize, v: i16| b[o..o + 2].copy_from_slice(&v.to_le_bytes());
+    let put_f32 = |b: &mut Vec<u8>, o: usize, v: f32| b[o..o + 4].copy_from_slice(&v.to_le_bytes());
+    put_i32(&mut b, 0, 348);
+    b[38] = b'r';
+    let ndim = if dims[3] > 1 { 4 } else { 3 };
+    put_i16(&mut b, 40, ndim);
+    for (i, d) in dims.iter().enumerate() {
+        put_i16(&mut b, 42 + 2 * i, *d as i16);
+    }
+    for i in 4..7 {
+        put_i16(&mut b, 42 + 2 * i, 1);
+    }
+    put_i16(&mut b, 68, opt.intent_code);
+    put_i16(&mut b, 70, t.code());
+    put_i16(&mut b, 72, (t.size() * 8) as i16);
+    put_f32(&mut b, 76, h.pixdim[0]); // qfac from set_qform
+    for (i, z) in zooms.iter().enumerate() {
+        put_f32(&mut b, 80 + 4 * i, *z as f32);
+    }
+    put_f32(&mut b, 92, 1.0);
+    put_f32(&mut b, 108, 352.0);
+    put_f32(&mut b, 112, opt.scl_slope);
+    put_f32(&mut b, 116, opt.scl_inter);
+    b[123] = 2 | 8; // mm, s
+    let d = opt.description.as_bytes();
+    let dn = d.len().min(79);
+    b[148..148 + dn].copy_from_slice(&d[..dn]);
+    put_i16(&mut b, 252, opt.qform_code);
+    put_i16(&mut b, 254, opt.sform_code);
+    put_f32(&mut b, 256, h.quatern_b);
+    put_f32(&mut b, 260, h.quatern_c);
+    put_f32(&mut b, 264, h.quatern_d);
+    put_f32(&mut b, 268, h.quatern_x);
+    put_f32(&mut b, 272, h.quatern_y);
+    put_f32(&mut b, 276, h.quatern_z);
+    for c in 0..4 {
+        put_f32(&mut b, 280 + 4 * c, h.srow_x[c]);
+        put_f32(&mut b, 296 + 4 * c, h.srow_y[c]);
+        put_f32(&mut b, 312 + 4 * c, h.srow_z[c]);
+    }
+    let nm = opt.intent_name.as_bytes();
+    let nn = nm.len().min(15);
+    b[328..328 + nn].copy_from_slice(&nm[..nn]);
+    b[344..348].copy_from_slice(b"n+1\0");
+    // bytes 348..352: extension flag, all zero = no extensions.
+    b
+}
