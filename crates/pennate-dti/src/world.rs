@@ -90,6 +90,29 @@ impl Frame {
         normalised(self.rotation * Vector3::from(v))
     }
 
+    /// A table-frame tensor (lower triangle) in the voxel-axis frame:
+    /// `M D Mᵀ` with `M` the map of [`Frame::vector_voxel`].
+    pub fn tensor_voxel(&self, d: &crate::eig3::SymLower) -> crate::eig3::SymLower {
+        let m: Matrix3<f64> = match self.convention {
+            VectorConvention::FslImage => Matrix3::from_diagonal(&Vector3::new(
+                if self.fsl_flip { -1.0 } else { 1.0 },
+                1.0,
+                1.0,
+            )),
+            VectorConvention::Scanner => self.rotation_inv,
+        };
+        let t = Matrix3::new(d[0], d[1], d[3], d[1], d[2], d[4], d[3], d[4], d[5]);
+        let r = m * t * m.transpose();
+        [
+            r[(0, 0)],
+            r[(1, 0)],
+            r[(1, 1)],
+            r[(2, 0)],
+            r[(2, 1)],
+            r[(2, 2)],
+        ]
+    }
+
     /// The sentence written into outputs.
     pub fn describe(&self) -> String {
         let conv = match self.convention {

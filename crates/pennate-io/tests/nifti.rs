@@ -1,0 +1,171 @@
+//! NIfTI-1 reading and writing: every stored type with scaling, gzip, affines,
+//! the header checks, and the real small_64D file (opt-in shared tests).
+
+use nalgebra::Matrix4;
+use pennate_io::nifti::{
+    AffineSource, Samples, StoredType, WriteOptions, read_volume, write_volume,
+};
+
+fn oblique() -> Matrix4<f64> {
+    Matrix4::new(
+        0.0, -2.0, 0.0, 20.0, //
+        -1.94, 0.0, -0.487, 25.171, //
+        -0.487, 0.0, 1.94, 12.32, //
+        0.0, 0.0, 0.0, 1.0,
+    )
+}
+
+#[test]
+fn every_stored_type_round_trips_with_scaling() {
+    let dir = tempfile::tempdir().unwrap();
+    let dims = [3, 2, 2, 2];
+    let n = 24;
+    let u8s: Vec<u8> = (0..n).map(|i| (i * 10) as u8).collect();
+    let i16s: Vec<i16> = (0..n).map(|i| i as i16 * 100 - 1000).collect();
+    let u16s: Vec<u16> = (0..n).map(|i| i as u16 * 2000).collect();
+    let i32s: Vec<i32> = (0..n).map(|i| i as i32 * 100_000 - 7).collect();
+    let f32s: Vec<f32> = (0..n).map(|i| i as f32 * 0.25 - 1.0).collect();
+    let f64s: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3 + 1e-9).collect();
+    let cases: Vec<(&str, Samples, Vec<f64>, StoredType)> = vec![
+        (
+            "u8.nii",
+            Samples::U8(&u8s),
+            u8s.iter().map(|&v| v as f64).collect(),
+            StoredType::U8,
+        ),
+        (
+            "i16.nii.gz",
+            Samples::I16(&i16s),
+            i16s.iter().map(|&v| v as f64).collect(),
+            StoredType::I16,
+        ),
+        (
+            "u16.nii",
+            Samples::U16(&u16s),
+            u16s.iter().map(|&v| v as f64).collect(),
+            StoredType::U16,
+        ),
+        (
+            "i32.nii.gz",
+            Samples::I32(&i32s),
+            i32s.iter().map(|&v| v as f64).collect(),
+            StoredType::I32,
+        ),
+        (
+            "f32.nii",
+            Samples::F32(&f32s),
+            f32s.iter().map(|&v| v as f64).collect(),
+            StoredType::F32,
+        ),
+        (
+            "f64.nii.gz",
+            Samples::F64(&f64s),
+            f64s.clone(),
+            StoredType::F64,
+        ),
+    ];
+    for (name, samples, raw, t) in cases {
+        for (slope, inter) in [(1.0f32, 0.0f32), (0.5, 3.0), (0.0, 7.0)] {
+            let p = dir.path().join(format!("s{slope}_{name}"));
+            let mut o = WriteOptions::new(oblique());
+            o.scl_slope = slope;
+            o.scl_inter = inter;
+            write_volume(&p, dims, samples, &o).unwrap();
+            let v = read_volume(&p).unwrap();
+            assert_eq!(v.dims, dims);
+            assert_eq!(v.header.stored_type, t);
+            // slope 0 means "no scaling" (NIfTI standard)
+            let (s, i) = if slope == 0.0 {
+                (1.0, 0.0)
+            } else {
+                (slope as f64, inter as f64)
+            };
+            for (a, b) in v.data.iter().zip(&raw) {
+                assert_eq!(*a, b * s + i, "{name} slope {slope}");
+            }
+            assert_eq!(v.header.affine_source, AffineSource::Sform);
+            assert!((v.affine - oblique()).abs().max() < 1e-5, "{name}: affine");
+            assert!((v.voxel_size[0] - 2.0).abs() < 1e-3 && (v.voxel_size[1] - 2.0).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn qform_is_used_when_there_is_no_sform_and_agrees_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("q.nii");
+    let mut o = WriteOptions::new(oblique());
+    o.sform_code = 0;
+    write_volume(&p, [2, 2, 2, 1], Samples::U8(&[1; 8]), &o).unwrap();
+    let v = read_volume(&p).unwrap();
+    assert_eq!(v.header.affine_source, AffineSource::Qform);
+    assert!((v.affine - oblique()).abs().max() < 1e-4, "{}", v.affine);
+    let mut o = WriteOptions::new(Matrix4::new_nonuniform_scaling(&nalgebra::Vector3::new(
+        1.5, 1.5, 5.0,
+    )));
+    o.sform_code = 0;
+    o.qform_code = 0;
+    write_volume(&p, [2, 2, 2, 1], Samples::U8(&[1; 8]), &o).unwrap();
+    let v = read_volume(&p).unwrap();
+    assert_eq!(v.header.affine_source, AffineSource::Pixdim);
+    assert_eq!(v.affine[(0, 0)], -1.5);
+}
+
+#[test]
+fn bad_files_are_rejected_with_a_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("x.nii");
+    std::fs::write(&p, b"not an image").unwrap();
+    let e = read_volume(&p).unwrap_err().to_string();
+    assert!(e.contains("x.nii") && e.contains("too short"), "{e}");
+    let mut h = vec![0u8; 600];
+    h[0..4].copy_from_slice(&540i32.to_le_bytes());
+    std::fs::write(&p, &h).unwrap();
+    let e = read_volume(&p).unwrap_err().to_string();
+    assert!(e.contains("NIfTI-2"), "{e}");
+    let e = read_volume(&dir.path().join("missing.nii"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing.nii"), "{e}");
+    let e = read_volume(&dir.path().join("a.img"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(".nii"), "{e}");
+    // truncated data
+    write_volume(
+        &p,
+        [4, 4, 4, 2],
+        Samples::F32(&[1.0; 128]),
+        &WriteOptions::new(oblique()),
+    )
+    .unwrap();
+    let b = std::fs::read(&p).unwrap();
+    std::fs::write(&p, &b[..b.len() - 10]).unwrap();
+    assert!(read_volume(&p).is_err());
+}
+
+#[cfg(feature = "shared-tests")]
+#[test]
+fn small_64d_header_facts() {
+    let s = std::env::var_os("PENNATE_SHARED")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared")
+        });
+    let p = s.join("data/dti/small_64D.nii");
+    assert!(
+        p.exists(),
+        "shared-tests: {} missing (set PENNATE_SHARED)",
+        p.display()
+    );
+    let v = read_volume(&p).unwrap();
+    assert_eq!(v.dims, [10, 10, 10, 65]);
+    assert_eq!(v.header.stored_type, StoredType::I16);
+    assert_eq!((v.header.qform_code, v.header.sform_code), (1, 1));
+    assert_eq!((v.header.scl_slope, v.header.scl_inter), (1.0, 0.0));
+    assert!((v.affine - oblique()).abs().max() < 1e-3, "{}", v.affine);
+    let det = v.affine.fixed_view::<3, 3>(0, 0).determinant();
+    assert!((det + 8.0).abs() < 1e-3);
+    let max = v.data.iter().copied().fold(0.0, f64::max);
+    assert_eq!(max, 1675.0);
+}
