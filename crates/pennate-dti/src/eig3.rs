@@ -219,3 +219,167 @@ pub fn compose_sym3(values: &[f64; 3], vectors: &[[f64; 3]; 3]) -> SymLower {
     }
     d
 }
+
+#[inline(always)]
+fn sel(c: bool, a: f64, b: f64) -> f64 {
+    if c { a } else { b }
+}
+
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// The same decomposition for `B` matrices at once, structure-of-arrays, written
+/// without branches or calls so that the loop over lanes vectorises:
+/// `d[e][l]` is element `e` (lower-triangle order) of matrix `l`; on return
+/// `values[k][l]` and `vectors[k][c][l]` (component `c` of eigenvector `k`).
+///
+/// Differences from [`eig_sym3`]: the separated eigenvalue comes from Newton's
+/// method on the trisection cubic `4c³ − 3c = |det(B)/2|` (largest root, in
+/// [cos 30°, 1], where the derivative is ≥ 6: four steps from a linear guess give
+/// full precision) instead of `acos`/`cos`; lanes that need care — a zero, huge
+/// or non-finite matrix, a (nearly) triple root — are marked in `special` and
+/// must be redone with [`eig_sym3`].
+#[inline(always)]
+pub fn eig_sym3_lanes<const B: usize>(
+    d: &[[f64; B]; 6],
+    values: &mut [[f64; B]; 3],
+    vectors: &mut [[[f64; B]; 3]; 3],
+    special: &mut [bool; B],
+) {
+    for l in 0..B {
+        let (a00, a01, a11, a02, a12, a22) = (d[0][l], d[1][l], d[2][l], d[3][l], d[4][l], d[5][l]);
+        let amax = fmax(
+            fmax(fmax(a00.abs(), a01.abs()), fmax(a11.abs(), a02.abs())),
+            fmax(a12.abs(), a22.abs()),
+        );
+        let ok_scale = amax > 1e-300 && amax < 1e300;
+        let inv = 1.0 / sel(ok_scale, amax, 1.0);
+        let (a00, a01, a11, a02, a12, a22) = (
+            a00 * inv,
+            a01 * inv,
+            a11 * inv,
+            a02 * inv,
+            a12 * inv,
+            a22 * inv,
+        );
+        let q = (a00 + a11 + a22) * (1.0 / 3.0);
+        let (b00, b11, b22) = (a00 - q, a11 - q, a22 - q);
+        let p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12);
+        let ok_p = p2 > 1e-20;
+        let p = (sel(ok_p, p2, 1.0) * (1.0 / 6.0)).sqrt();
+        let ip = 1.0 / p;
+        let (c00, c11, c22, c01, c02, c12) =
+            (b00 * ip, b11 * ip, b22 * ip, a01 * ip, a02 * ip, a12 * ip);
+        let det = c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02)
+            + c02 * (c01 * c12 - c11 * c02);
+        let r = 0.5 * det;
+        let r = if r > 1.0 {
+            1.0
+        } else if r < -1.0 {
+            -1.0
+        } else {
+            r
+        };
+        let s = r.abs();
+        // largest root of 4c³ − 3c − s: c = cos(acos(s)/3) ∈ [0.866, 1]
+        let mut c = 0.866_025_403_784_438_6 + 0.133_974_596_215_561_4 * s;
+        for _ in 0..4 {
+            let c2 = c * c;
+            let f = (4.0 * c2 - 3.0) * c - s;
+            let fp = 12.0 * c2 - 3.0;
+            c -= f / fp;
+        }
+        let pos = r >= 0.0;
+        let lam = q + 2.0 * p * sel(pos, c, -c);
+        // eigenvector of the separated eigenvalue: best cross product of rows
+        let r0 = [a00 - lam, a01, a02];
+        let r1 = [a01, a11 - lam, a12];
+        let r2 = [a02, a12, a22 - lam];
+        let x01 = cross(r0, r1);
+        let x02 = cross(r0, r2);
+        let x12 = cross(r1, r2);
+        let (n01, n02, n12) = (dot(x01, x01), dot(x02, x02), dot(x12, x12));
+        let u01 = n01 >= n02 && n01 >= n12;
+        let u02 = !u01 && n02 >= n12;
+        let pick = |a: f64, b: f64, c: f64| sel(u01, a, sel(u02, b, c));
+        let nn = pick(n01, n02, n12);
+        let ok_v = nn > 1e-300;
+        let iv = 1.0 / sel(ok_v, nn, 1.0).sqrt();
+        let u = [
+            pick(x01[0], x02[0], x12[0]) * iv,
+            pick(x01[1], x02[1], x12[1]) * iv,
+            pick(x01[2], x02[2], x12[2]) * iv,
+        ];
+        let au = [
+            a00 * u[0] + a01 * u[1] + a02 * u[2],
+            a01 * u[0] + a11 * u[1] + a12 * u[2],
+            a02 * u[0] + a12 * u[1] + a22 * u[2],
+        ];
+        let lu = dot(u, au);
+        let big0 = u[0].abs() > u[1].abs();
+        let den = sel(big0, u[0] * u[0] + u[2] * u[2], u[1] * u[1] + u[2] * u[2]);
+        let il = 1.0 / sel(den > 0.0, den, 1.0).sqrt();
+        let e = [
+            sel(big0, -u[2] * il, 0.0),
+            sel(big0, 0.0, u[2] * il),
+            sel(big0, u[0] * il, -u[1] * il),
+        ];
+        let f = cross(u, e);
+        let ae = [
+            a00 * e[0] + a01 * e[1] + a02 * e[2],
+            a01 * e[0] + a11 * e[1] + a12 * e[2],
+            a02 * e[0] + a12 * e[1] + a22 * e[2],
+        ];
+        let af = [
+            a00 * f[0] + a01 * f[1] + a02 * f[2],
+            a01 * f[0] + a11 * f[1] + a12 * f[2],
+            a02 * f[0] + a12 * f[1] + a22 * f[2],
+        ];
+        let (m00, m01, m11) = (dot(e, ae), dot(e, af), dot(f, af));
+        let h = 0.5 * (m00 - m11);
+        let rr = (h * h + m01 * m01).sqrt();
+        let mean = 0.5 * (m00 + m11);
+        let (mub, mus) = (mean + rr, mean - rr);
+        let hp = h >= 0.0;
+        let (x, y) = (sel(hp, h + rr, m01), sel(hp, m01, rr - h));
+        let n2 = x * x + y * y;
+        let okw = n2 > 0.0;
+        let inw = 1.0 / sel(okw, n2, 1.0).sqrt();
+        let (x, y) = (sel(okw, x * inw, 1.0), sel(okw, y * inw, 0.0));
+        let w = [
+            x * e[0] + y * f[0],
+            x * e[1] + y * f[1],
+            x * e[2] + y * f[2],
+        ];
+        let t = cross(u, w);
+        let mut v = [sel(pos, lu, mub), sel(pos, mub, mus), sel(pos, mus, lu)];
+        let mut vv = [[0.0; 3]; 3];
+        for k in 0..3 {
+            vv[0][k] = sel(pos, u[k], w[k]);
+            vv[1][k] = sel(pos, w[k], t[k]);
+            vv[2][k] = sel(pos, t[k], u[k]);
+        }
+        // sorting network (0,1), (1,2), (0,1) for nearly triple roots
+        for (i, j) in [(0usize, 1usize), (1, 2), (0, 1)] {
+            let sw = v[i] < v[j];
+            let (vi, vj) = (v[i], v[j]);
+            v[i] = sel(sw, vj, vi);
+            v[j] = sel(sw, vi, vj);
+            for k in 0..3 {
+                let (a, b) = (vv[i][k], vv[j][k]);
+                vv[i][k] = sel(sw, b, a);
+                vv[j][k] = sel(sw, a, b);
+            }
+        }
+        let v2 = cross(vv[0], vv[1]);
+        for k in 0..3 {
+            values[k][l] = v[k] * amax;
+            vectors[0][k][l] = vv[0][k];
+            vectors[1][k][l] = vv[1][k];
+            vectors[2][k][l] = v2[k];
+        }
+        special[l] = !(ok_scale && ok_p && ok_v);
+    }
+}

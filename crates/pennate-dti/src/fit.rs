@@ -24,9 +24,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use crate::design::{DesignMatrix, design_row};
-use crate::eig3::{SymLower, compose_sym3, eig_sym3};
+use crate::eig3::{compose_sym3, eig_sym3, eig_sym3_lanes};
 use crate::error::{DtiError, Result};
-use crate::fastlog::fast_ln;
+use crate::fastmath::{fast_exp, fast_ln};
 use crate::gradient_table::GradientTable;
 use crate::metrics;
 use crate::regularise::EigenRule;
@@ -378,16 +378,15 @@ fn fit_slice(
     base: usize,
     mask: &[bool],
     out: &mut [VoxelTensor],
-) {
+) -> Option<usize> {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { fit_slice_avx2(k, data, nvox, base, mask, out) };
-            return;
+            return unsafe { fit_slice_avx2(k, data, nvox, base, mask, out) };
         }
     }
-    fit_slice_impl(k, data, nvox, base, mask, out);
+    fit_slice_impl(k, data, nvox, base, mask, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -399,8 +398,8 @@ fn fit_slice_avx2(
     base: usize,
     mask: &[bool],
     out: &mut [VoxelTensor],
-) {
-    fit_slice_impl(k, data, nvox, base, mask, out);
+) -> Option<usize> {
+    fit_slice_impl(k, data, nvox, base, mask, out)
 }
 
 /// Scratch buffers of one block, structure-of-arrays.
@@ -414,12 +413,16 @@ struct Scratch {
     clamped: [u16; BLOCK],
     /// WLS: the weighted system was singular, OLS kept.
     fallback: [bool; BLOCK],
+    /// Smallest voxel index with a NaN/inf sample (usize::MAX: none).
+    first_bad: usize,
     /// WLS: weights² per volume, normal matrix and right-hand side.
     w2: Vec<f64>,
     a: Vec<[f64; BLOCK]>,
     rhs: [[f64; BLOCK]; 7],
 }
 
+/// Fits the masked voxels of one slice; returns the first voxel with a
+/// non-finite sample, if any.
 #[inline(always)]
 fn fit_slice_impl(
     k: &Kernel,
@@ -428,7 +431,7 @@ fn fit_slice_impl(
     base: usize,
     mask: &[bool],
     out: &mut [VoxelTensor],
-) {
+) -> Option<usize> {
     let n = k.n;
     let mut s = Scratch {
         y: vec![1.0; n * BLOCK],
@@ -437,6 +440,7 @@ fn fit_slice_impl(
         ln_s0: [0.0; BLOCK],
         clamped: [0; BLOCK],
         fallback: [false; BLOCK],
+        first_bad: usize::MAX,
         w2: if k.method == FitMethod::Wls {
             vec![0.0; n * BLOCK]
         } else {
@@ -465,6 +469,7 @@ fn fit_slice_impl(
     if len > 0 {
         fit_block(k, data, nvox, &idx[..len], &mut s, base, out);
     }
+    (s.first_bad != usize::MAX).then_some(s.first_bad)
 }
 
 #[inline(always)]
@@ -480,16 +485,18 @@ fn fit_block(
     let n = k.n;
     let len = idx.len();
     let floor = k.floor;
-    // 1. gather, count clamped samples, thesis mean b0 (raw samples).
-    s.clamped = [0; BLOCK];
+    // 1. gather (a plain copy when the block is a run of voxels, as it is inside
+    //    a mask), count clamped samples, flag non-finite ones.
+    let run = idx[len - 1] - idx[0] == len - 1;
     for v in 0..n {
         let src = &data[v * nvox..(v + 1) * nvox];
         let row = &mut s.y[v * BLOCK..(v + 1) * BLOCK];
-        for l in 0..len {
-            row[l] = src[idx[l]];
-        }
-        for l in 0..len {
-            s.clamped[l] += (row[l] < floor) as u16;
+        if run {
+            row[..len].copy_from_slice(&src[idx[0]..idx[0] + len]);
+        } else {
+            for l in 0..len {
+                row[l] = src[idx[l]];
+            }
         }
     }
     if k.method == FitMethod::Thesis {
@@ -506,11 +513,24 @@ fn fit_block(
             s.ln_s0[l] = mean; // kept raw for S0 output; logged below
         }
     }
-    // 2. logs, in place, vectorised.
+    // 2. clamp, count, flag non-finite, log: one vectorised pass. `x * 0` is NaN
+    //    exactly for NaN/inf samples.
+    let mut nclamp = [0.0; BLOCK];
+    let mut nonfinite = [0.0; BLOCK];
     for v in 0..n {
         let row = &mut s.y[v * BLOCK..(v + 1) * BLOCK];
-        for x in row.iter_mut() {
-            *x = fast_ln(if *x > floor { *x } else { floor });
+        for l in 0..BLOCK {
+            let x = row[l];
+            let low = x < floor;
+            nclamp[l] += if low { 1.0 } else { 0.0 };
+            nonfinite[l] += x * 0.0;
+            row[l] = fast_ln(if low { floor } else { x });
+        }
+    }
+    for l in 0..len {
+        s.clamped[l] = nclamp[l] as u16;
+        if nonfinite[l].is_nan() {
+            s.first_bad = s.first_bad.min(idx[l]);
         }
     }
     let mut s0_raw = [0.0; BLOCK];
@@ -573,20 +593,39 @@ fn fit_block(
     } else {
         n
     } as f64;
-    // 5. per voxel: eigen-decomposition, regularisation, store.
-    for l in 0..len {
-        let b = |c: usize| s.beta[c][l];
-        let d: SymLower = [b(0), b(1), b(2), b(3), b(4), b(5)];
-        let e = eig_sym3(&d);
-        let mut evals = e.values;
-        let mut evecs = e.vectors;
-        let raw_min = evals[2];
-        let changed = k.rule.apply(&mut evals, &mut evecs, k.min_diffusivity);
-        let s0 = if k.method == FitMethod::Thesis {
+    // 5. eigen-decomposition of the block (vectorised), special lanes again with
+    //    the scalar solver; then per voxel: regularisation, store.
+    let mut d6 = [[0.0; BLOCK]; 6];
+    d6.copy_from_slice(&s.beta[..6]);
+    let mut vals = [[0.0; BLOCK]; 3];
+    let mut vecs = [[[0.0; BLOCK]; 3]; 3];
+    let mut special = [false; BLOCK];
+    eig_sym3_lanes(&d6, &mut vals, &mut vecs, &mut special);
+    let mut s0v = [0.0; BLOCK];
+    for l in 0..BLOCK {
+        s0v[l] = if k.method == FitMethod::Thesis {
             s0_raw[l]
         } else {
-            (-b(6)).exp()
+            fast_exp(-s.beta[6][l])
         };
+    }
+    for l in 0..len {
+        let (mut evals, mut evecs) = if special[l] {
+            let e = eig_sym3(&[d6[0][l], d6[1][l], d6[2][l], d6[3][l], d6[4][l], d6[5][l]]);
+            (e.values, e.vectors)
+        } else {
+            (
+                [vals[0][l], vals[1][l], vals[2][l]],
+                [
+                    [vecs[0][0][l], vecs[0][1][l], vecs[0][2][l]],
+                    [vecs[1][0][l], vecs[1][1][l], vecs[1][2][l]],
+                    [vecs[2][0][l], vecs[2][1][l], vecs[2][2][l]],
+                ],
+            )
+        };
+        let raw_min = evals[2];
+        let changed = k.rule.apply(&mut evals, &mut evecs, k.min_diffusivity);
+        let s0 = s0v[l];
         let mut flags = VoxelTensor::FITTED;
         if changed {
             flags |= VoxelTensor::REGULARISED;
@@ -612,7 +651,7 @@ fn fit_block(
 /// columns). Overwrites `s.beta` and sets `s.ss` to the unweighted residual sum
 /// of squares; a singular system keeps the OLS β and sets `s.fallback`.
 #[inline(always)]
-fn wls_block(k: &Kernel, s: &mut Scratch, len: usize) {
+fn wls_block(k: &Kernel, s: &mut Scratch, _len: usize) {
     let n = k.n;
     for v in 0..n {
         let xr = &k.x[v * 7..v * 7 + 7];
@@ -624,8 +663,8 @@ fn wls_block(k: &Kernel, s: &mut Scratch, len: usize) {
                 pred[l] += xc * s.beta[c][l];
             }
         }
-        for l in 0..len {
-            w2[l] = (2.0 * pred[l]).exp();
+        for l in 0..BLOCK {
+            w2[l] = fast_exp(2.0 * pred[l]);
         }
     }
     for e in 0..28 {
@@ -651,93 +690,124 @@ fn wls_block(k: &Kernel, s: &mut Scratch, len: usize) {
         }
         s.rhs[c] = acc;
     }
-    for l in 0..len {
-        let mut a = [[0.0; 7]; 7];
-        for (e, &(i, j)) in k.pairs.iter().enumerate() {
-            a[i][j] = s.a[e][l];
-            a[j][i] = s.a[e][l];
-        }
-        let mut r = [0.0; 7];
-        for c in 0..7 {
-            r[c] = s.rhs[c][l];
-        }
-        let mut beta = [0.0; 7];
-        for c in 0..7 {
-            beta[c] = s.beta[c][l];
-        }
-        s.fallback[l] = match solve_spd7(&a, &r) {
-            Some(b) => {
-                beta = b;
-                false
-            }
-            None => true,
-        };
-        let mut ss = 0.0;
-        for v in 0..n {
-            let xr = &k.x[v * 7..v * 7 + 7];
-            let mut p = 0.0;
-            for c in 0..7 {
-                p += xr[c] * beta[c];
-            }
-            let d = s.y[v * BLOCK + l] - p;
-            ss += d * d;
-        }
-        s.ss[l] = ss;
-        for c in 0..7 {
-            s.beta[c][l] = beta[c];
+    let mut beta = [[0.0; BLOCK]; 7];
+    let mut singular = [false; BLOCK];
+    solve_spd7_lanes(&k.pairs, &s.a, &s.rhs, &mut beta, &mut singular);
+    for c in 0..7 {
+        for l in 0..BLOCK {
+            // a singular weighted system keeps the OLS solution
+            s.beta[c][l] = if singular[l] {
+                s.beta[c][l]
+            } else {
+                beta[c][l]
+            };
         }
     }
+    s.fallback = singular;
+    let mut ss = [0.0; BLOCK];
+    for v in 0..n {
+        let xr = &k.x[v * 7..v * 7 + 7];
+        let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
+        let mut r = *<&[f64; BLOCK]>::try_from(row).unwrap();
+        for c in 0..7 {
+            let xc = xr[c];
+            for l in 0..BLOCK {
+                r[l] -= xc * s.beta[c][l];
+            }
+        }
+        for l in 0..BLOCK {
+            ss[l] += r[l] * r[l];
+        }
+    }
+    s.ss = ss;
 }
 
-/// Solves `A x = r` for a 7 × 7 symmetric positive definite `A` by Cholesky on
-/// the diagonally scaled matrix `D A D` (`D = diag(1/sqrt(A_ii))`); `None` when
-/// a pivot is not positive.
+/// Solves `A x = r` for `BLOCK` 7 × 7 symmetric positive definite systems at
+/// once (`a[e][l]` = upper-triangle entry `pairs[e]` of system `l`), by Cholesky
+/// on the diagonally scaled matrix `D A D`, `D = diag(1/sqrt(A_ii))` (which
+/// removes the 1 : b² spread between the S0 and tensor columns). Branch-free so
+/// that the lane loops vectorise; a pivot below 1e-14 marks the lane `singular`.
 #[inline(always)]
-fn solve_spd7(a: &[[f64; 7]; 7], r: &[f64; 7]) -> Option<[f64; 7]> {
-    let mut d = [0.0; 7];
-    for i in 0..7 {
-        if !(a[i][i] > 0.0) {
-            return None;
-        }
-        d[i] = 1.0 / a[i][i].sqrt();
+fn solve_spd7_lanes(
+    pairs: &[(usize, usize)],
+    a: &[[f64; BLOCK]],
+    r: &[[f64; BLOCK]; 7],
+    x: &mut [[f64; BLOCK]; 7],
+    singular: &mut [bool; BLOCK],
+) {
+    let mut m = [[[0.0; BLOCK]; 7]; 7];
+    for (e, &(i, j)) in pairs.iter().enumerate() {
+        m[i][j] = a[e];
+        m[j][i] = a[e];
     }
-    let mut l = [[0.0; 7]; 7];
+    let mut d = [[0.0; BLOCK]; 7];
+    *singular = [false; BLOCK];
+    for i in 0..7 {
+        for l in 0..BLOCK {
+            let ok = m[i][i][l] > 0.0;
+            singular[l] |= !ok;
+            d[i][l] = 1.0 / (if ok { m[i][i][l] } else { 1.0 }).sqrt();
+        }
+    }
+    let mut lo = [[[0.0; BLOCK]; 7]; 7];
+    let mut inv_diag = [[0.0; BLOCK]; 7];
     for i in 0..7 {
         for j in 0..=i {
-            let mut sum = a[i][j] * d[i] * d[j];
-            for kk in 0..j {
-                sum -= l[i][kk] * l[j][kk];
+            let mut sum = [0.0; BLOCK];
+            for l in 0..BLOCK {
+                sum[l] = m[i][j][l] * d[i][l] * d[j][l];
+            }
+            for q in 0..j {
+                for l in 0..BLOCK {
+                    sum[l] -= lo[i][q][l] * lo[j][q][l];
+                }
             }
             if i == j {
-                if !(sum > 1e-14) {
-                    return None;
+                for l in 0..BLOCK {
+                    let ok = sum[l] > 1e-14;
+                    singular[l] |= !ok;
+                    let piv = (if ok { sum[l] } else { 1.0 }).sqrt();
+                    lo[i][i][l] = piv;
+                    inv_diag[i][l] = 1.0 / piv;
                 }
-                l[i][i] = sum.sqrt();
             } else {
-                l[i][j] = sum / l[j][j];
+                for l in 0..BLOCK {
+                    lo[i][j][l] = sum[l] * inv_diag[j][l];
+                }
             }
         }
     }
-    let mut z = [0.0; 7];
+    let mut z = [[0.0; BLOCK]; 7];
     for i in 0..7 {
-        let mut sum = r[i] * d[i];
-        for kk in 0..i {
-            sum -= l[i][kk] * z[kk];
+        let mut sum = [0.0; BLOCK];
+        for l in 0..BLOCK {
+            sum[l] = r[i][l] * d[i][l];
         }
-        z[i] = sum / l[i][i];
+        for q in 0..i {
+            for l in 0..BLOCK {
+                sum[l] -= lo[i][q][l] * z[q][l];
+            }
+        }
+        for l in 0..BLOCK {
+            z[i][l] = sum[l] * inv_diag[i][l];
+        }
     }
-    let mut x = [0.0; 7];
     for i in (0..7).rev() {
         let mut sum = z[i];
-        for kk in i + 1..7 {
-            sum -= l[kk][i] * x[kk];
+        for q in i + 1..7 {
+            for l in 0..BLOCK {
+                sum[l] -= lo[q][i][l] * x[q][l];
+            }
         }
-        x[i] = sum / l[i][i];
+        for l in 0..BLOCK {
+            x[i][l] = sum[l] * inv_diag[i][l];
+        }
     }
     for i in 0..7 {
-        x[i] *= d[i];
+        for l in 0..BLOCK {
+            x[i][l] *= d[i][l];
+        }
     }
-    Some(x)
 }
 
 /// Counts for the QA report.

@@ -17,7 +17,7 @@ pub mod angle;
 pub mod design;
 pub mod eig3;
 pub mod error;
-pub mod fastlog;
+pub mod fastmath;
 pub mod fibres;
 pub mod fit;
 pub mod gradient_table;

@@ -141,3 +141,76 @@ fn well_separated_eigenvectors_are_recovered_exactly() {
         }
     }
 }
+
+/// The structure-of-arrays solver agrees with the scalar one (values to 1e-13 of
+/// the scale, vectors up to sign) on every lane it does not mark special.
+#[test]
+fn lane_solver_matches_scalar_solver() {
+    use pennate_dti::eig3::eig_sym3_lanes;
+    const B: usize = 32;
+    let mut rng = Rng::new(99);
+    let mut specials = 0;
+    for round in 0..2_000 {
+        let mut d = [[0.0; B]; 6];
+        let mut mats = Vec::new();
+        for l in 0..B {
+            let m = match (round + l) % 5 {
+                0 => [
+                    rng.normal(),
+                    rng.normal(),
+                    rng.normal(),
+                    rng.normal(),
+                    rng.normal(),
+                    rng.normal(),
+                ],
+                1 => compose_sym3(&[2.2e-3, 1.2e-3, 1.0e-3], &random_rotation(&mut rng)),
+                2 => compose_sym3(
+                    &[1.0 + 1e-12 * rng.uniform(), 1.0, 0.2],
+                    &random_rotation(&mut rng),
+                ),
+                3 => compose_sym3(
+                    &[1.0, 0.3 + 1e-9 * rng.uniform(), 0.3],
+                    &random_rotation(&mut rng),
+                ),
+                _ => compose_sym3(
+                    &[1e-3, 1e-3, 1e-3 * (1.0 - 1e-13)],
+                    &random_rotation(&mut rng),
+                ),
+            };
+            for e in 0..6 {
+                d[e][l] = m[e];
+            }
+            mats.push(m);
+        }
+        let mut vals = [[0.0; B]; 3];
+        let mut vecs = [[[0.0; B]; 3]; 3];
+        let mut special = [false; B];
+        eig_sym3_lanes(&d, &mut vals, &mut vecs, &mut special);
+        for l in 0..B {
+            if special[l] {
+                specials += 1;
+                continue;
+            }
+            let m = mats[l];
+            let scale = m.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            let s = eig_sym3(&m);
+            let a = mat(&m);
+            for k in 0..3 {
+                assert!(
+                    (vals[k][l] - s.values[k]).abs() <= 1e-13 * scale,
+                    "lane {l}: {:?} vs {:?}",
+                    vals[k][l],
+                    s.values
+                );
+                let v = nalgebra::Vector3::new(vecs[k][0][l], vecs[k][1][l], vecs[k][2][l]);
+                assert!((v.norm() - 1.0).abs() < 1e-12);
+                assert!(
+                    (a * v - v * vals[k][l]).norm() <= 1e-13 * scale,
+                    "lane {l}: residual"
+                );
+            }
+        }
+    }
+    // only the near-triple-root case may be handed back to the scalar solver
+    assert!(specials <= 2_000 * B / 5 + 1, "{specials} special lanes");
+}

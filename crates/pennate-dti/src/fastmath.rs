@@ -1,6 +1,6 @@
-//! A fast natural logarithm for positive, finite, normal `f64`, written so that a
-//! loop over a slice vectorises (no table look-ups, no int→float conversion
-//! instruction, a single select for the range reduction).
+//! Fast `ln` and `exp` for `f64`, written so that a loop over a slice vectorises
+//! (no table look-ups, no int↔float conversion instruction, selects instead of
+//! branches).
 //!
 //! Why by hand: `f64::ln` calls libm once per sample and does not vectorise;
 //! the log of every sample is a third of the OLS fit's cost. The algorithm is
@@ -46,6 +46,54 @@ pub fn fast_ln(x: f64) -> f64 {
     let r = t2 + t1;
     k * LN2_HI - ((hfsq - (s * (hfsq + r) + k * LN2_LO)) - f)
 }
+
+const LOG2E: f64 = std::f64::consts::LOG2_E;
+/// 1.5 · 2^52: adding it rounds a float of magnitude < 2^51 to an integer held
+/// in the low mantissa bits.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// `exp(x)` for `x` in [−708, 709], within about 2 ulp; outside that range the
+/// argument is clamped (result saturates to ~1e-308 / ~8e307). Used for the WLS
+/// weights. Cody–Waite reduction `x = n ln2 + r`, |r| ≤ ln2/2, then the degree-13
+/// Taylor polynomial of `e^r` (truncation < 2e-17), then `2^n` by building the
+/// exponent bits.
+#[inline(always)]
+pub fn fast_exp(x: f64) -> f64 {
+    let x = if x > 709.0 {
+        709.0
+    } else if x < -708.0 {
+        -708.0
+    } else {
+        x
+    };
+    let t = x * LOG2E + ROUND_MAGIC;
+    let n = t - ROUND_MAGIC; // round(x / ln 2) as a float
+    let bits_n = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits()); // the same integer, as bits
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let mut p = 1.0 / 6_227_020_800.0; // 1/13!
+    for k in (1..13).rev() {
+        p = p * r + INV_FACT[k];
+    }
+    let er = p * r + 1.0;
+    let scale = f64::from_bits(bits_n.wrapping_add(1023) << 52);
+    er * scale
+}
+
+const INV_FACT: [f64; 13] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+    1.0 / 479_001_600.0,
+];
 
 /// `v[i] = ln(max(v[i], floor))` over a slice; returns nothing, the loop
 /// vectorises. `floor` must be a positive normal number.
@@ -93,6 +141,24 @@ mod tests {
         check(f64::MAX);
         assert!(worst < 4.0 * f64::EPSILON, "max relative error {worst:e}");
         assert_eq!(fast_ln(1.0), 0.0);
+    }
+
+    #[test]
+    fn fastexp_max_relative_error() {
+        let mut worst: f64 = 0.0;
+        let n = 2_000_000;
+        for i in 0..=n {
+            let x = -700.0 + 1400.0 * i as f64 / n as f64;
+            let (a, b) = (fast_exp(x), x.exp());
+            worst = worst.max(((a - b) / b).abs());
+        }
+        for i in 0..100_000 {
+            let x = (i as f64 - 50_000.0) * 1e-5;
+            let (a, b) = (fast_exp(x), x.exp());
+            worst = worst.max(((a - b) / b).abs());
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "max relative error {worst:e}");
+        assert_eq!(fast_exp(0.0), 1.0);
     }
 
     #[test]
