@@ -9,7 +9,7 @@ use crate::metrics::percentiles;
 pub fn angle_deg(g: [f64; 3], v: [f64; 3]) -> Option<f64> {
     let ng = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     let nv = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if !(ng > 0.0 && nv > 0.0) || !ng.is_finite() || !nv.is_finite() {
+    if ng.is_nan() || nv.is_nan() || ng <= 0.0 || nv <= 0.0 || !ng.is_finite() || !nv.is_finite() {
         return None;
     }
     let c = ((g[0] * v[0] + g[1] * v[1] + g[2] * v[2]) / (ng * nv))

@@ -85,6 +85,6 @@ impl DesignMatrix {
 
     /// `true` when the columns are (numerically) dependent.
     pub fn rank_deficient(&self) -> bool {
-        !(self.condition_number < 1e10)
+        self.condition_number.is_nan() || self.condition_number >= 1e10
     }
 }

@@ -17,6 +17,10 @@
 //! slower per matrix; the fit calls this once per voxel. Checked against it in
 //! `tests/eig3.rs`.
 
+// The lane loops index several structure-of-arrays buffers in step; written as
+// index loops on purpose (they are what the vectoriser sees).
+#![allow(clippy::needless_range_loop)]
+
 /// A symmetric 3×3 matrix in DIPY's lower-triangular order:
 /// `[Dxx, Dxy, Dyy, Dxz, Dyz, Dzz]`.
 pub type SymLower = [f64; 6];
@@ -275,13 +279,7 @@ pub fn eig_sym3_lanes<const B: usize>(
         let det = c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02)
             + c02 * (c01 * c12 - c11 * c02);
         let r = 0.5 * det;
-        let r = if r > 1.0 {
-            1.0
-        } else if r < -1.0 {
-            -1.0
-        } else {
-            r
-        };
+        let r = r.clamp(-1.0, 1.0);
         let s = r.abs();
         // largest root of 4c³ − 3c − s: c = cos(acos(s)/3) ∈ [0.866, 1]
         let mut c = 0.866_025_403_784_438_6 + 0.133_974_596_215_561_4 * s;

@@ -14,6 +14,9 @@
 //! zero, negative, subnormal, NaN and infinite inputs never reach it; for those
 //! the result is meaningless (not an error).
 
+// fdlibm's constants, kept digit for digit as published.
+#![allow(clippy::excessive_precision)]
+
 const LG1: f64 = 6.666666666666735130e-01;
 const LG2: f64 = 3.999999999940941908e-01;
 const LG3: f64 = 2.857142874366239149e-01;
@@ -59,13 +62,7 @@ const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 /// exponent bits.
 #[inline(always)]
 pub fn fast_exp(x: f64) -> f64 {
-    let x = if x > 709.0 {
-        709.0
-    } else if x < -708.0 {
-        -708.0
-    } else {
-        x
-    };
+    let x = x.clamp(-708.0, 709.0);
     let t = x * LOG2E + ROUND_MAGIC;
     let n = t - ROUND_MAGIC; // round(x / ln 2) as a float
     let bits_n = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits()); // the same integer, as bits

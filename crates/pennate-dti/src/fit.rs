@@ -19,6 +19,10 @@
 //! time; both use the same operations in the same order (no FMA contraction), so
 //! results do not depend on the CPU.
 
+// The block loops index several structure-of-arrays buffers in step; written as
+// index loops on purpose (they are what the vectoriser sees).
+#![allow(clippy::needless_range_loop)]
+
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;

@@ -105,7 +105,7 @@ impl GradientTable {
                 bvecs.len()
             )));
         }
-        if !(b0_threshold >= 0.0) {
+        if b0_threshold.is_nan() || b0_threshold < 0.0 {
             return Err(fail(format!("b0 threshold {b0_threshold} must be >= 0")));
         }
         let mut report = TableReport {

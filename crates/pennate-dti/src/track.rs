@@ -150,8 +150,8 @@ impl TensorField {
             if !self.mask[v] {
                 continue;
             }
-            for e in 0..6 {
-                d[e] += w * self.tensors[v][e];
+            for (de, te) in d.iter_mut().zip(&self.tensors[v]) {
+                *de += w * te;
             }
             wsum += w;
         }
@@ -208,7 +208,7 @@ impl TensorField {
                 nd[a] = (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + k4[a]) / 6.0;
             }
             let nn = (nd[0] * nd[0] + nd[1] * nd[1] + nd[2] * nd[2]).sqrt();
-            if !(nn > 0.0) {
+            if nn.is_nan() || nn <= 0.0 {
                 break;
             }
             nd = [nd[0] / nn, nd[1] / nn, nd[2] / nn];

@@ -31,9 +31,9 @@ impl Frame {
         let m: Matrix3<f64> = affine.fixed_view::<3, 3>(0, 0).into_owned();
         let mut r = m;
         let mut vs = [1.0; 3];
-        for c in 0..3 {
+        for (c, v) in vs.iter_mut().enumerate() {
             let n = m.column(c).norm();
-            vs[c] = n;
+            *v = n;
             if n > 0.0 {
                 r.set_column(c, &(m.column(c) / n));
             }

@@ -1,6 +1,9 @@
 //! The closed-form eigensolver against nalgebra's iterative `SymmetricEigen`, on
 //! random, nearly degenerate, exactly degenerate and diagonal matrices.
 
+// Component loops index several arrays in step.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Matrix3, SymmetricEigen};
 use pennate_dti::eig3::{compose_sym3, eig_sym3};
 use pennate_dti::synth::Rng;

@@ -2,6 +2,9 @@
 //! thesis's 20+1 table at b = 500 and for a 64-direction table; DIPY's
 //! conventions (clamp, regularisation, S0) hold.
 
+// Component loops index several arrays in step.
+#![allow(clippy::needless_range_loop)]
+
 use pennate_dti::eig3::compose_sym3;
 use pennate_dti::gradient_table::GradientTable;
 use pennate_dti::synth::{Rng, signal, synthetic_muscle, thesis_table};

@@ -1,6 +1,9 @@
 //! Streamlines of known fields: a uniform field gives straight lines of the
 //! predicted length; a helical field is followed; the stopping rules hold.
 
+// Component loops index several arrays in step.
+#![allow(clippy::needless_range_loop)]
+
 use pennate_dti::eig3::compose_sym3;
 use pennate_dti::track::{TensorField, TrackOptions, seeds_in_mask, seeds_on_grid};
 

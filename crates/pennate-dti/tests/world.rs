@@ -4,6 +4,9 @@
 //! gradient tables, must give the same world-frame fibres at the same world
 //! points.
 
+// Component loops index several arrays in step.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use pennate_dti::eig3::compose_sym3;
 use pennate_dti::fibres::{FibreMaps, FibreOptions, fibre_samples};

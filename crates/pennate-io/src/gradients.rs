@@ -124,12 +124,10 @@ pub fn read_bvals(path: &Path) -> Result<Vec<f64>> {
     Ok(out)
 }
 
-/// Reads an FSL `bvec` file in either layout. `expected` (the number of
-/// b-values, when known) decides between the layouts when both shapes fit.
-pub fn read_bvecs(
-    path: &Path,
-    expected: Option<usize>,
-) -> Result<(Vec<[f64; 3]>, BvecLayout, Vec<String>)> {
+/// Reads an FSL `bvec` file in either layout: three rows of equal length N
+/// (N != 3) are FSL's 3 × N, rows of three numbers are N × 3, and a 3 × 3 table
+/// is read as FSL's (and noted as ambiguous).
+pub fn read_bvecs(path: &Path) -> Result<(Vec<[f64; 3]>, BvecLayout, Vec<String>)> {
     let rows = read_numbers(path, None)?;
     let mut notes = Vec::new();
     let all3 = rows.iter().all(|(_, r)| r.len() == 3);
@@ -141,7 +139,7 @@ pub fn read_bvecs(
             path.display()
         ));
         BvecLayout::ThreeByN
-    } else if three_rows && expected.is_none_or(|n| n == rows[0].1.len()) {
+    } else if three_rows {
         BvecLayout::ThreeByN
     } else if all3 {
         BvecLayout::NByThree
@@ -177,7 +175,7 @@ pub fn read_bvecs(
 /// Reads an FSL pair. The two files must describe the same number of volumes.
 pub fn read_fsl(bval_path: &Path, bvec_path: &Path) -> Result<GradientFile> {
     let bvals = read_bvals(bval_path)?;
-    let (bvecs, layout, notes) = read_bvecs(bvec_path, Some(bvals.len()))?;
+    let (bvecs, layout, notes) = read_bvecs(bvec_path)?;
     if bvecs.len() != bvals.len() {
         return Err(FormatError::content(
             bvec_path,

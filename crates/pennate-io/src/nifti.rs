@@ -378,7 +378,10 @@ fn best_affine(path: &Path, h: &nifti::NiftiHeader) -> Result<(Matrix4<f64>, Aff
     if h.qform_code > 0 {
         // The nifti crate panics on negative pixdim or qfac other than ±1; check
         // first. The standard says qfac = 0 is to be read as 1.
-        if h.pixdim[1..4].iter().any(|&p| !(p > 0.0) || !p.is_finite()) {
+        if h.pixdim[1..4]
+            .iter()
+            .any(|&p| p.is_nan() || p <= 0.0 || !p.is_finite())
+        {
             return Err(FormatError::content(
                 path,
                 None,

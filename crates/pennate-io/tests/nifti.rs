@@ -19,11 +19,11 @@ fn oblique() -> Matrix4<f64> {
 fn every_stored_type_round_trips_with_scaling() {
     let dir = tempfile::tempdir().unwrap();
     let dims = [3, 2, 2, 2];
-    let n = 24;
+    let n: i32 = 24;
     let u8s: Vec<u8> = (0..n).map(|i| (i * 10) as u8).collect();
     let i16s: Vec<i16> = (0..n).map(|i| i as i16 * 100 - 1000).collect();
     let u16s: Vec<u16> = (0..n).map(|i| i as u16 * 2000).collect();
-    let i32s: Vec<i32> = (0..n).map(|i| i as i32 * 100_000 - 7).collect();
+    let i32s: Vec<i32> = (0..n).map(|i| i * 100_000 - 7).collect();
     let f32s: Vec<f32> = (0..n).map(|i| i as f32 * 0.25 - 1.0).collect();
     let f64s: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3 + 1e-9).collect();
     let cases: Vec<(&str, Samples, Vec<f64>, StoredType)> = vec![

@@ -261,13 +261,13 @@ fn guard_outputs(inputs: &[&Path], outputs: &[PathBuf]) -> Result<()> {
         .filter_map(|p| std::fs::canonicalize(p).ok())
         .collect();
     for o in outputs {
-        if let Ok(c) = std::fs::canonicalize(o) {
-            if canon.contains(&c) {
-                bail!(
-                    "output {} is one of the inputs; choose another --out",
-                    o.display()
-                );
-            }
+        if let Ok(c) = std::fs::canonicalize(o)
+            && canon.contains(&c)
+        {
+            bail!(
+                "output {} is one of the inputs; choose another --out",
+                o.display()
+            );
         }
     }
     Ok(())
@@ -893,15 +893,15 @@ fn find_map(dir: &Path, name: &str) -> Result<PathBuf> {
 
 fn read_scalar(dir: &Path, name: &str, dims: Option<[usize; 3]>) -> Result<Volume> {
     let v = read_volume(&find_map(dir, name)?)?;
-    if let Some(d) = dims {
-        if v.dims[..3] != d[..] {
-            bail!(
-                "{name} in {} has dimensions {:?}, expected {:?}",
-                dir.display(),
-                v.dims,
-                d
-            );
-        }
+    if let Some(d) = dims
+        && v.dims[..3] != d[..]
+    {
+        bail!(
+            "{name} in {} has dimensions {:?}, expected {:?}",
+            dir.display(),
+            v.dims,
+            d
+        );
     }
     Ok(v)
 }
@@ -987,7 +987,7 @@ fn fibres(a: FibreArgs) -> Result<()> {
                     let r: f64 = val
                         .parse()
                         .map_err(|_| anyhow!("--average radius:MM needs a number"))?;
-                    if !(r > 0.0) {
+                    if r.is_nan() || r <= 0.0 {
                         bail!("--average radius must be positive");
                     }
                     Some(Neighbourhood::Radius(r))
@@ -1144,7 +1144,7 @@ fn fibres(a: FibreArgs) -> Result<()> {
 fn track(a: TrackArgs) -> Result<()> {
     let f = read_fit_dir(&a.fit)?;
     for (v, what) in [(a.step, "--step"), (a.max_length, "--max-length")] {
-        if !(v > 0.0) {
+        if v.is_nan() || v <= 0.0 {
             bail!("{what} must be positive");
         }
     }
@@ -1297,11 +1297,12 @@ fn angle_error(a: AngleArgs) -> Result<()> {
     let mut map = vec![0.0; n];
     let mut angles = Vec::new();
     for v in 0..n {
-        if mask[v] && f.fa[v] > a.fa_threshold {
-            if let Some(t) = angle_deg(gold[v], f.e1[v]) {
-                map[v] = t;
-                angles.push(t);
-            }
+        if mask[v]
+            && f.fa[v] > a.fa_threshold
+            && let Some(t) = angle_deg(gold[v], f.e1[v])
+        {
+            map[v] = t;
+            angles.push(t);
         }
     }
     let st = angle_stats(&angles)
@@ -1342,7 +1343,7 @@ fn bench(a: BenchArgs) -> Result<()> {
         .map(|s| s.trim().parse())
         .collect::<std::result::Result<_, _>>()
         .map_err(|_| anyhow!("--shape must be nx,ny,nz"))?;
-    if shape.len() != 3 || shape.iter().any(|&s| s == 0) {
+    if shape.len() != 3 || shape.contains(&0) {
         bail!("--shape must be three positive integers nx,ny,nz");
     }
     let threads: Vec<usize> = a

@@ -1,0 +1,635 @@
+//! `pennate dti …` end to end: outputs of `fit`, every bad-input case (message
+//! checked, nothing written), `fibres`, `track`, `angle-error`, `bench`, and the
+//! DIPY comparison on real data through the command line (opt-in).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use nalgebra::{Matrix3, Matrix4, Vector3};
+use pennate_dti::eig3::compose_sym3;
+use pennate_dti::synth::{signal, thesis_table};
+use pennate_io::gradients::{write_fsl, write_mrtrix};
+use pennate_io::nifti::{Samples, WriteOptions, read_volume, write_volume};
+
+fn pennate(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_pennate"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+const DIMS: [usize; 3] = [6, 5, 4];
+
+fn oblique() -> Matrix4<f64> {
+    let r = *nalgebra::Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 0.5)),
+        0.4,
+    )
+    .matrix();
+    let mut a = Matrix4::identity();
+    a.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(r * Matrix3::from_diagonal(&Vector3::new(1.5, 1.5, 5.0))));
+    a[(0, 3)] = -12.0;
+    a
+}
+
+/// Fibre direction per voxel (image frame, FSL bvecs): along (0.2, 0.3, 0.93).
+fn e1_true() -> [f64; 3] {
+    let v = Vector3::new(0.2, 0.3, 0.93).normalize();
+    [v[0], v[1], v[2]]
+}
+
+/// Noise-free thesis-table DWI as int16 (scl_slope 0.5) plus bval/bvec.
+struct Case {
+    dir: tempfile::TempDir,
+    dwi: PathBuf,
+    bval: PathBuf,
+    bvec: PathBuf,
+}
+
+fn write_case(mutate: impl Fn(&mut Vec<f64>, &mut Vec<[f64; 3]>, &mut Vec<f64>)) -> Case {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut b, mut g) = thesis_table();
+    let e1 = e1_true();
+    let t = Vector3::new(1.0, 0.0, 0.0);
+    let e2 = Vector3::from(e1).cross(&t).normalize();
+    let e3 = Vector3::from(e1).cross(&e2);
+    let d = compose_sym3(&[2.2e-3, 1.2e-3, 1.0e-3], &[e1, e2.into(), e3.into()]);
+    let sig = signal(&d, 3000.0, &b, &g);
+    let n = DIMS.iter().product::<usize>();
+    let mut data = vec![0.0; n * b.len()];
+    for t in 0..b.len() {
+        for v in 0..n {
+            data[v + n * t] = sig[t];
+        }
+    }
+    mutate(&mut data, &mut g, &mut b);
+    let nt = data.len() / n;
+    let dwi = dir.path().join("dwi.nii.gz");
+    let stored: Vec<f32> = data.iter().map(|&x| x as f32).collect();
+    write_volume(
+        &dwi,
+        [DIMS[0], DIMS[1], DIMS[2], nt],
+        Samples::F32(&stored),
+        &WriteOptions::new(oblique()),
+    )
+    .unwrap();
+    let (bval, bvec) = (dir.path().join("dwi.bval"), dir.path().join("dwi.bvec"));
+    write_fsl(&bval, &bvec, &b, &g).unwrap();
+    Case {
+        dir,
+        dwi,
+        bval,
+        bvec,
+    }
+}
+
+fn fit_args<'a>(c: &'a Case, out: &'a Path) -> Vec<&'a str> {
+    vec![
+        "dti",
+        "fit",
+        "--dwi",
+        s(&c.dwi),
+        "--bval",
+        s(&c.bval),
+        "--bvec",
+        s(&c.bvec),
+        "--out",
+        s(out),
+    ]
+}
+
+/// Runs a fit that must fail; checks the message and that nothing was written.
+fn must_fail(c: &Case, extra: &[&str], expect: &[&str]) {
+    let out = c.dir.path().join("out");
+    let mut a = fit_args(c, &out);
+    a.extend_from_slice(extra);
+    let (ok, _, err) = pennate(&a);
+    assert!(!ok, "must fail: {a:?}");
+    for e in expect {
+        assert!(err.contains(e), "stderr lacks '{e}':\n{err}");
+    }
+    assert!(!out.exists(), "no output may be written on bad input");
+}
+
+#[test]
+fn fit_writes_every_output_with_the_input_affine() {
+    let c = write_case(|_, _, _| {});
+    let out = c.dir.path().join("out");
+    let (ok, _, err) = pennate(&fit_args(&c, &out));
+    assert!(ok, "{err}");
+    for n in [
+        "FA", "MD", "AD", "RD", "L1", "L2", "L3", "V1", "V2", "V3", "colorFA", "tensor", "S0",
+        "residual", "mask",
+    ] {
+        let p = out.join(format!("{n}.nii"));
+        assert!(p.exists(), "{n}");
+        if n != "colorFA" {
+            let v = read_volume(&p).unwrap();
+            assert!((v.affine - oblique()).abs().max() < 1e-5, "{n}: affine");
+        }
+    }
+    let fa = read_volume(&out.join("FA.nii")).unwrap();
+    let expect = pennate_dti::metrics::fa(&[2.2e-3, 1.2e-3, 1.0e-3]);
+    assert!(
+        fa.data.iter().all(|&f| (f - expect).abs() < 1e-6),
+        "FA {:?} vs {expect}",
+        &fa.data[..3]
+    );
+    let v1 = read_volume(&out.join("V1.nii")).unwrap();
+    assert_eq!(v1.dims, [6, 5, 4, 3]);
+    let n = 120;
+    let e = e1_true();
+    let dot = (0..3).map(|c| v1.data[c * n] * e[c]).sum::<f64>().abs();
+    assert!(dot > 1.0 - 1e-6);
+    let t = read_volume(&out.join("tensor.nii")).unwrap();
+    assert_eq!(t.dims[3], 6);
+    let csv = std::fs::read_to_string(out.join("voxels.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "i,j,k,fa,md,l1,l2,l3,e1x,e1y,e1z");
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 120);
+    assert!(
+        rows[0].starts_with("0,0,0,") && rows[1].starts_with("0,0,1,"),
+        "C order of (i, j, k)"
+    );
+    let r: Vec<f64> = rows[0].split(',').map(|x| x.parse().unwrap()).collect();
+    // samples stored as float32: FA to ~1e-7
+    assert!(
+        (r[3] - expect).abs() < 1e-6 && (r[5] - 2.2e-3).abs() < 1e-9,
+        "{r:?}"
+    );
+    let big = (8..11)
+        .max_by(|&a, &b| r[a].abs().total_cmp(&r[b].abs()))
+        .unwrap();
+    assert!(r[big] > 0.0, "e1 sign: largest component positive");
+    let qa: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("qa.json")).unwrap()).unwrap();
+    assert_eq!(qa["fit"]["tensor_order"], "fsl");
+    assert_eq!(qa["gradient_table"]["b0_volumes"], 1);
+    assert_eq!(qa["counts"]["fitted"], 120);
+    assert!(
+        qa["fit"]["world_frame_rule"]
+            .as_str()
+            .unwrap()
+            .contains("world frame")
+    );
+    assert!(qa["timings_s"]["fit"].as_f64().unwrap() >= 0.0);
+    assert!(
+        std::fs::read_to_string(out.join("qa.txt"))
+            .unwrap()
+            .contains("Gradients: 21 volumes")
+    );
+}
+
+#[test]
+fn stored_types_and_scaling_give_the_same_fit() {
+    // The same signal stored as uint16 with slope 0.5 (values doubled).
+    let c = write_case(|_, _, _| {});
+    let v = read_volume(&c.dwi).unwrap();
+    let u: Vec<u16> = v.data.iter().map(|&x| (x * 2.0).round() as u16).collect();
+    let p = c.dir.path().join("u16.nii");
+    let mut o = WriteOptions::new(oblique());
+    o.scl_slope = 0.5;
+    write_volume(&p, v.dims, Samples::U16(&u), &o).unwrap();
+    let out = c.dir.path().join("o16");
+    let (ok, _, err) = pennate(&[
+        "dti",
+        "fit",
+        "--dwi",
+        s(&p),
+        "--bval",
+        s(&c.bval),
+        "--bvec",
+        s(&c.bvec),
+        "--out",
+        s(&out),
+    ]);
+    assert!(ok, "{err}");
+    let qa: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("qa.json")).unwrap()).unwrap();
+    assert_eq!(qa["input"]["stored_type"], "uint16");
+    assert_eq!(qa["input"]["scl_slope_applied"], 0.5);
+    let fa = read_volume(&out.join("FA.nii")).unwrap();
+    let expect = pennate_dti::metrics::fa(&[2.2e-3, 1.2e-3, 1.0e-3]);
+    assert!(
+        (fa.data[0] - expect).abs() < 1e-3,
+        "{} vs {expect}",
+        fa.data[0]
+    );
+}
+
+#[test]
+fn mrtrix_table_in_scanner_frame_is_accepted() {
+    let c = write_case(|_, _, _| {});
+    let (b, g) = thesis_table();
+    // scanner-frame vectors = R g for this (orthogonal-direction) affine
+    let r: Matrix3<f64> = {
+        let m = oblique().fixed_view::<3, 3>(0, 0).into_owned();
+        Matrix3::from_columns(&[
+            m.column(0).normalize(),
+            m.column(1).normalize(),
+            m.column(2).normalize(),
+        ])
+    };
+    let gw: Vec<[f64; 3]> = g.iter().map(|v| (r * Vector3::from(*v)).into()).collect();
+    let grad = c.dir.path().join("dwi.b");
+    write_mrtrix(&grad, &b, &gw).unwrap();
+    let out = c.dir.path().join("om");
+    let (ok, _, err) = pennate(&[
+        "dti",
+        "fit",
+        "--dwi",
+        s(&c.dwi),
+        "--grad",
+        s(&grad),
+        "--out",
+        s(&out),
+        "--method",
+        "wls",
+    ]);
+    assert!(ok, "{err}");
+    // V1 is now in the scanner frame: R e1
+    let v1 = read_volume(&out.join("V1.nii")).unwrap();
+    let ew = r * Vector3::from(e1_true());
+    let dot = (0..3).map(|c| v1.data[c * 120] * ew[c]).sum::<f64>().abs();
+    assert!(dot > 1.0 - 1e-6, "{dot}");
+}
+
+#[test]
+fn volume_count_mismatch() {
+    let c = write_case(|data, g, b| {
+        // 20 image volumes for a 21-entry table
+        let n = 120;
+        data.truncate(20 * n);
+        let _ = (g, b);
+    });
+    must_fail(&c, &[], &["20 volumes", "lists 21"]);
+}
+
+#[test]
+fn zero_norm_vector_at_high_b() {
+    let c = write_case(|_, g, _| g[4] = [0.0; 3]);
+    must_fail(
+        &c,
+        &[],
+        &["dwi.bvec", "volume 4", "zero-norm", "--b0-threshold"],
+    );
+}
+
+#[test]
+fn nan_vector_at_high_b() {
+    let c = write_case(|_, g, _| g[9] = [f64::NAN, 0.0, 0.0]);
+    must_fail(&c, &[], &["volume 9", "NaN"]);
+}
+
+#[test]
+fn non_unit_vectors_are_reported_and_fitted() {
+    let c = write_case(|_, g, _| g[3] = [g[3][0] * 1.05, g[3][1] * 1.05, g[3][2] * 1.05]);
+    let out = c.dir.path().join("out");
+    let (ok, _, err) = pennate(&fit_args(&c, &out));
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("warning") && err.contains("not unit length"),
+        "{err}"
+    );
+    let qa = std::fs::read_to_string(out.join("qa.json")).unwrap();
+    assert!(
+        qa.contains("not unit length")
+            && qa.contains("\"renormalised_vectors\": [\n      3\n    ]"),
+        "{qa}"
+    );
+}
+
+#[test]
+fn fewer_than_six_directions() {
+    let c = write_case(|data, g, b| {
+        let n = 120;
+        g.truncate(6);
+        b.truncate(6);
+        data.truncate(6 * n);
+    });
+    must_fail(&c, &[], &["only 5 non-collinear", "at least 6"]);
+}
+
+#[test]
+fn nan_and_inf_samples() {
+    let c = write_case(|data, _, _| {
+        data[7 + 120 * 3] = f64::NAN;
+        data[9 + 120 * 5] = f64::INFINITY;
+    });
+    must_fail(
+        &c,
+        &[],
+        &["2 NaN/infinite samples", "(1, 1, 0)", "volume 3", "--mask"],
+    );
+    // masked out, they are harmless
+    let m: Vec<u8> = (0..120).map(|v| (v != 7 && v != 9) as u8).collect();
+    let mp = c.dir.path().join("m.nii");
+    write_volume(
+        &mp,
+        [6, 5, 4, 1],
+        Samples::U8(&m),
+        &WriteOptions::new(oblique()),
+    )
+    .unwrap();
+    let out = c.dir.path().join("out");
+    let mut a = fit_args(&c, &out);
+    a.extend_from_slice(&["--mask", s(&mp)]);
+    let (ok, _, err) = pennate(&a);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn malformed_and_mismatched_tables() {
+    let c = write_case(|_, _, _| {});
+    std::fs::write(&c.bvec, "1 0 0 0\n0 1 zz 0\n0 0 1 0\n").unwrap();
+    must_fail(&c, &[], &["dwi.bvec:2", "'zz'"]);
+    let c = write_case(|_, _, _| {});
+    std::fs::write(&c.bval, "0 500 500\n").unwrap();
+    must_fail(&c, &[], &["21 vectors", "3 b-values"]);
+}
+
+#[test]
+fn bad_images_and_masks() {
+    let c = write_case(|_, _, _| {});
+    let m = c.dir.path().join("m.nii");
+    write_volume(
+        &m,
+        [3, 3, 3, 1],
+        Samples::U8(&[1; 27]),
+        &WriteOptions::new(oblique()),
+    )
+    .unwrap();
+    must_fail(&c, &["--mask", s(&m)], &["m.nii", "dimensions"]);
+    std::fs::write(&c.dwi, b"garbage").unwrap();
+    must_fail(&c, &[], &["dwi.nii.gz"]);
+}
+
+#[test]
+fn outputs_never_overwrite_inputs() {
+    let c = write_case(|_, _, _| {});
+    // an input image named like an output, inside the output directory
+    let inside = c.dir.path().join("FA.nii");
+    std::fs::copy(&c.dwi, c.dir.path().join("tmp.nii.gz")).unwrap();
+    let v = read_volume(&c.dwi).unwrap();
+    let f: Vec<f32> = v.data.iter().map(|&x| x as f32).collect();
+    write_volume(
+        &inside,
+        v.dims,
+        Samples::F32(&f),
+        &WriteOptions::new(oblique()),
+    )
+    .unwrap();
+    let before = std::fs::read(&inside).unwrap();
+    let (ok, _, err) = pennate(&[
+        "dti",
+        "fit",
+        "--dwi",
+        s(&inside),
+        "--bval",
+        s(&c.bval),
+        "--bvec",
+        s(&c.bvec),
+        "--out",
+        s(c.dir.path()),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("is one of the inputs"), "{err}");
+    assert_eq!(std::fs::read(&inside).unwrap(), before);
+}
+
+#[test]
+fn fibres_track_and_angle_error_from_a_fit() {
+    let c = write_case(|_, _, _| {});
+    let out = c.dir.path().join("fit");
+    assert!(pennate(&fit_args(&c, &out)).0);
+    let fib = c.dir.path().join("f/fibres");
+    let (ok, _, err) = pennate(&[
+        "dti",
+        "fibres",
+        "--fit",
+        s(&out),
+        "--out",
+        s(&fib),
+        "--average",
+        "cube:1",
+        "--orient",
+        "0,0,1",
+    ]);
+    assert!(ok, "{err}");
+    let csv = std::fs::read_to_string(fib.with_extension("csv")).unwrap();
+    assert!(csv.starts_with("# world frame"));
+    assert!(csv.lines().nth(1).unwrap() == "x,y,z,vx,vy,vz,fa,md");
+    assert_eq!(csv.lines().count(), 2 + 120);
+    // world direction = R e1 (det > 0 for this affine: FSL flip applies)
+    let m = oblique().fixed_view::<3, 3>(0, 0).into_owned();
+    let r = Matrix3::from_columns(&[
+        m.column(0).normalize(),
+        m.column(1).normalize(),
+        m.column(2).normalize(),
+    ]);
+    let e = e1_true();
+    let ew = (r * Vector3::new(-e[0], e[1], e[2])).normalize();
+    let row: Vec<f64> = csv
+        .lines()
+        .nth(2)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let d = Vector3::new(row[3], row[4], row[5]);
+    assert!(d.cross(&ew).norm() < 1e-6, "{d} vs {ew}");
+    assert!(d[2] > 0.0, "oriented along +z");
+    let p0 = oblique() * nalgebra::Vector4::new(0.0, 0.0, 0.0, 1.0);
+    assert!((row[0] - p0[0]).abs() < 1e-5);
+    let ex = pennate_io::exdata::read_datapoints(&fib.with_extension("exdata")).unwrap();
+    assert_eq!(ex.coordinates.len(), 120);
+    assert!(
+        std::fs::read_to_string(fib.with_extension("vtp"))
+            .unwrap()
+            .contains("Vectors=\"fibre\"")
+    );
+
+    let ang = c.dir.path().join("ang");
+    let dir = format!("{},{},{}", ew[0], ew[1], ew[2]);
+    let (ok, stdout, err) = pennate(&[
+        "dti",
+        "angle-error",
+        "--fit",
+        s(&out),
+        "--direction",
+        &dir,
+        "--out",
+        s(&ang),
+    ]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("over 120 voxels"), "{stdout}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ang.join("angle_error.json")).unwrap())
+            .unwrap();
+    assert!(j["max_deg"].as_f64().unwrap() < 1e-3, "{j}");
+    // the same direction given in the table frame
+    let (ok, _, _) = pennate(&[
+        "dti",
+        "angle-error",
+        "--fit",
+        s(&out),
+        "--direction",
+        &format!("{},{},{}", e[0], e[1], e[2]),
+        "--direction-frame",
+        "table",
+        "--out",
+        s(&ang),
+    ]);
+    assert!(ok);
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ang.join("angle_error.json")).unwrap())
+            .unwrap();
+    assert!(j["max_deg"].as_f64().unwrap() < 1e-3);
+    // a perpendicular direction gives 90°
+    let perp = Vector3::from(ew)
+        .cross(&Vector3::new(1.0, 0.0, 0.0))
+        .normalize();
+    let (ok, _, _) = pennate(&[
+        "dti",
+        "angle-error",
+        "--fit",
+        s(&out),
+        "--direction",
+        &format!("{},{},{}", perp[0], perp[1], perp[2]),
+        "--out",
+        s(&ang),
+    ]);
+    assert!(ok);
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ang.join("angle_error.json")).unwrap())
+            .unwrap();
+    assert!((j["median_deg"].as_f64().unwrap() - 90.0).abs() < 1e-3);
+    assert!(read_volume(&ang.join("angle_error.nii")).is_ok());
+
+    let tck = c.dir.path().join("t/tracks.tck");
+    let (ok, _, err) = pennate(&[
+        "dti",
+        "track",
+        "--fit",
+        s(&out),
+        "--out",
+        s(&tck),
+        "--min-length",
+        "2",
+    ]);
+    assert!(ok, "{err}");
+    let t = pennate_io::tck::read_tck(&tck).unwrap();
+    assert!(!t.streamlines.is_empty());
+    // a uniform field: every streamline is straight along ew
+    for l in &t.streamlines {
+        let (a, b) = (Vector3::from(l[0]), Vector3::from(*l.last().unwrap()));
+        assert!((b - a).normalize().cross(&ew).norm() < 1e-4);
+    }
+    assert!(tck.with_extension("vtp").exists());
+}
+
+#[test]
+fn bench_prints_voxels_per_second() {
+    let (ok, out, err) = pennate(&[
+        "dti",
+        "bench",
+        "--shape",
+        "16,16,4",
+        "--threads",
+        "1",
+        "--repeats",
+        "1",
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("M voxels/s") && out.contains("ols") && out.contains("wls"),
+        "{out}"
+    );
+}
+
+#[cfg(feature = "shared-tests")]
+#[test]
+fn small_64d_voxels_csv_matches_dipy_through_the_cli() {
+    let sh = std::env::var_os("PENNATE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
+    let d = sh.join("data/dti");
+    assert!(
+        d.join("small_64D.nii").exists(),
+        "shared-tests: {} missing (set PENNATE_SHARED)",
+        d.display()
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    for (method, csv, dfa, dang) in [
+        ("ols", "small_64D_dipy_ols.csv", 1e-4, 0.01),
+        ("wls", "small_64D_dipy_wls.csv", 1e-3, 0.1),
+    ] {
+        let out = tmp.path().join(method);
+        let (ok, _, err) = pennate(&[
+            "dti",
+            "fit",
+            "--dwi",
+            s(&d.join("small_64D.nii")),
+            "--bval",
+            s(&d.join("small_64D.bval")),
+            "--bvec",
+            s(&d.join("small_64D.bvec")),
+            "--method",
+            method,
+            "--out",
+            s(&out),
+        ]);
+        assert!(ok, "{err}");
+        let read = |p: &Path| -> Vec<Vec<f64>> {
+            std::fs::read_to_string(p)
+                .unwrap()
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+                .collect()
+        };
+        let ours = read(&out.join("voxels.csv"));
+        let refr = read(&d.join(csv));
+        assert_eq!(ours.len(), refr.len());
+        let mut n = 0;
+        for (a, b) in ours.iter().zip(&refr) {
+            assert_eq!(a[..3], b[..3]);
+            if b[7] < 1e-8 {
+                continue;
+            }
+            n += 1;
+            assert!(
+                (a[3] - b[3]).abs() < dfa,
+                "{method} {:?}: FA {} vs {}",
+                &a[..3],
+                a[3],
+                b[3]
+            );
+            assert!((a[4] - b[4]).abs() < 1e-8, "{method}: MD");
+            let dot = (a[8] * b[8] + a[9] * b[9] + a[10] * b[10]).abs().min(1.0);
+            assert!(
+                dot.acos().to_degrees() < dang,
+                "{method} {:?}: angle",
+                &a[..3]
+            );
+        }
+        assert_eq!(n, 972);
+        let qa = std::fs::read_to_string(out.join("qa.json")).unwrap();
+        assert!(
+            qa.contains("\"voxels_raw_min_eigenvalue_lt_0\": 28"),
+            "{qa}"
+        );
+        assert!(qa.contains("\"layout\": \"NByThree\""));
+    }
+}
