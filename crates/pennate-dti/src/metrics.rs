@@ -74,20 +74,26 @@ pub fn canonical_sign(v: [f64; 3]) -> [f64; 3] {
 }
 
 /// Percentiles (0..=100) of finite values, linear interpolation between order
-/// statistics (numpy's default); `None` for an empty set.
+/// statistics (numpy's default); `None` for an empty set. Uses selection
+/// (`select_nth_unstable`, O(n) per percentile) rather than a full sort.
 pub fn percentiles(values: &[f64], ps: &[f64]) -> Option<Vec<f64>> {
     let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
     if v.is_empty() {
         return None;
     }
-    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    let mut nth = |k: usize| -> f64 {
+        let (_, x, _) = v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+        *x
+    };
     Some(
         ps.iter()
             .map(|p| {
-                let r = p / 100.0 * (v.len() - 1) as f64;
+                let r = (p / 100.0).clamp(0.0, 1.0) * (n - 1) as f64;
                 let lo = r.floor() as usize;
                 let hi = r.ceil() as usize;
-                v[lo] + (v[hi] - v[lo]) * (r - lo as f64)
+                let (a, b) = (nth(lo), nth(hi));
+                a + (b - a) * (r - lo as f64)
             })
             .collect(),
     )

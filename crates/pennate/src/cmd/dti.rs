@@ -24,7 +24,9 @@ use pennate_dti::smooth::Neighbourhood;
 use pennate_dti::synth::synthetic_muscle;
 use pennate_dti::track::{TensorField, TrackOptions, seeds_in_mask, seeds_on_grid};
 use pennate_dti::world::Frame;
-use pennate_dti::{DwiSamples, EigenRule, FitMethod, FitOptions, TensorModel, TensorOrder};
+use pennate_dti::{
+    DwiSamples, EigenRule, FitMethod, FitOptions, TensorModel, TensorOrder, VoxelTensor, metrics,
+};
 use pennate_io::atomic::write_atomic;
 use pennate_io::gradients::{GradientFile, VectorConvention, read_fsl, read_mrtrix};
 use pennate_io::nifti::{Samples, Volume, WriteOptions, read_volume, write_volume};
@@ -118,6 +120,9 @@ pub struct FitArgs {
     /// Write .nii.gz instead of .nii (slower).
     #[arg(long)]
     pub compress: bool,
+    /// Outputs not to write, comma separated (e.g. `voxels.csv,V2,V3`); qa.json and qa.txt are always written.
+    #[arg(long, value_delimiter = ',')]
+    pub skip: Vec<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -314,7 +319,21 @@ impl LazyProgress {
     }
 }
 
-/// Appends `x` with 9 significant digits in scientific notation (`%.9e`-like;
+/// Powers of ten 1e-320 ..= 1e308, each correctly rounded (parsed from text).
+fn pow10_table() -> &'static [f64] {
+    static T: OnceLock<Vec<f64>> = OnceLock::new();
+    T.get_or_init(|| {
+        (-320..=308)
+            .map(|e| format!("1e{e}").parse::<f64>().unwrap())
+            .collect()
+    })
+}
+
+fn pow10(e: i32) -> f64 {
+    pow10_table()[(e.clamp(-320, 308) + 320) as usize]
+}
+
+/// Appends `x` with 9 significant digits in scientific notation (`%.8e`-like;
 /// the last digit can differ by one from printf in exact half-way cases).
 /// Hand-written because formatting ~10 M numbers with `format!` is a large
 /// part of the whole `fit` command's time.
@@ -337,16 +356,32 @@ fn push_sci9(buf: &mut Vec<u8>, x: f64) {
         buf.push(b'-');
     }
     let a = x.abs();
-    let mut e = a.log10().floor() as i32;
-    let mut m = (a / 10f64.powi(e - 8)).round() as u64;
-    if m >= 1_000_000_000 {
+    // decimal exponent from the binary one (log10(2) = 0.30103), then corrected
+    let e2 = ((a.to_bits() >> 52) & 0x7ff) as i32 - 1023;
+    let mut e = (e2 as f64 * std::f64::consts::LOG10_2).floor() as i32;
+    let scaled = |e: i32| -> f64 {
+        if (-300..=300).contains(&(8 - e)) && (-300..=300).contains(&e) {
+            a * pow10(8 - e)
+        } else {
+            a / 10f64.powi(e - 8)
+        }
+    };
+    let mut m = scaled(e).round();
+    while m >= 1e9 {
         e += 1;
-        m = (a / 10f64.powi(e - 8)).round() as u64;
-    } else if m < 100_000_000 {
-        e -= 1;
-        m = (a / 10f64.powi(e - 8)).round() as u64;
+        m = scaled(e).round();
     }
-    let m = m.clamp(100_000_000, 999_999_999);
+    while m < 1e8 {
+        e -= 1;
+        m = scaled(e).round();
+        if m >= 1e9 {
+            // rounding carried over: 99999999.5 -> 1e9
+            e += 1;
+            m = 1e8;
+            break;
+        }
+    }
+    let m = (m as u64).clamp(100_000_000, 999_999_999);
     let mut d = [0u8; 9];
     let mut t = m;
     for i in (0..9).rev() {
@@ -543,6 +578,15 @@ fn fit(a: FitArgs) -> Result<()> {
         "FA", "MD", "AD", "RD", "L1", "L2", "L3", "V1", "V2", "V3", "colorFA", "tensor", "S0",
         "residual", "mask",
     ];
+    for sk in &a.skip {
+        if !names.contains(&sk.as_str()) && sk != "voxels.csv" {
+            bail!(
+                "--skip {sk}: not an output (choose from {}, voxels.csv)",
+                names.join(", ")
+            );
+        }
+    }
+    let wanted = |n: &str| !a.skip.iter().any(|s| s == n);
     let out_paths: Vec<PathBuf> = names
         .iter()
         .map(|n| a.out.join(format!("{n}.{ext}")))
@@ -581,41 +625,54 @@ fn fit(a: FitArgs) -> Result<()> {
         intent_name: String::new(),
     };
     let d3 = [nx, ny, nz, 1];
-    let fa = tfit.fa();
-    let md = tfit.md();
-    let e1 = tfit.evec(0);
-    // Each job writes one file; the jobs run in parallel.
-    type Job<'a> = Box<dyn Fn() -> Result<()> + Send + Sync + 'a>;
-    let scalar = |name: &'static str, v: Vec<f64>, what: &'static str| -> Job<'_> {
+    // Each job writes one file; the jobs run in parallel. Maps are computed
+    // inside their job, straight into f32, so a skipped output costs nothing.
+    type Job<'a> = (&'static str, Box<dyn Fn() -> Result<()> + Send + Sync + 'a>);
+    let tf = &tfit;
+    let scalar = |name: &'static str, f: fn(&VoxelTensor) -> f64, what: &'static str| -> Job<'_> {
         let p = a.out.join(format!("{name}.{ext}"));
         let o = wopt(0, format!("{what}; {frame_note}"));
-        Box::new(move || Ok(write_volume(&p, d3, Samples::F32(&to_f32(&v)), &o)?))
+        let job = move || {
+            let v: Vec<f32> = tf
+                .voxels
+                .par_iter()
+                .map(|v| if v.fitted() { f(v) as f32 } else { 0.0 })
+                .collect();
+            Ok(write_volume(&p, d3, Samples::F32(&v), &o)?)
+        };
+        (name, Box::new(job))
     };
     let vector = |name: &'static str, k: usize| -> Job<'_> {
         let p = a.out.join(format!("{name}.{ext}"));
         let o = wopt(1007, format!("eigenvector {}; {frame_note}", k + 1));
-        let tf = &tfit;
-        Box::new(move || {
-            let ev = tf.evec(k);
+        let job = move || {
             let mut v = vec![0f32; 3 * n];
             for c in 0..3 {
-                for (x, e) in v[c * n..(c + 1) * n].iter_mut().zip(&ev) {
-                    *x = e[c] as f32;
-                }
+                v[c * n..(c + 1) * n]
+                    .par_iter_mut()
+                    .zip(&tf.voxels)
+                    .for_each(|(x, t)| {
+                        *x = if t.fitted() {
+                            t.evecs[k][c] as f32
+                        } else {
+                            0.0
+                        }
+                    });
             }
             Ok(write_volume(&p, [nx, ny, nz, 3], Samples::F32(&v), &o)?)
-        })
+        };
+        (name, Box::new(job))
     };
     let mut jobs: Vec<Job<'_>> = vec![
-        scalar("FA", fa.clone(), "fractional anisotropy"),
-        scalar("MD", md.clone(), "mean diffusivity mm^2/s"),
-        scalar("AD", tfit.ad(), "axial diffusivity mm^2/s"),
-        scalar("RD", tfit.rd(), "radial diffusivity mm^2/s"),
-        scalar("L1", tfit.eval(0), "eigenvalue 1 mm^2/s"),
-        scalar("L2", tfit.eval(1), "eigenvalue 2 mm^2/s"),
-        scalar("L3", tfit.eval(2), "eigenvalue 3 mm^2/s"),
-        scalar("S0", tfit.s0(), "S0 (signal units)"),
-        scalar("residual", tfit.residual(), "RMS log-signal residual"),
+        scalar("FA", |v| metrics::fa(&v.evals), "fractional anisotropy"),
+        scalar("MD", |v| metrics::md(&v.evals), "mean diffusivity mm^2/s"),
+        scalar("AD", |v| metrics::ad(&v.evals), "axial diffusivity mm^2/s"),
+        scalar("RD", |v| metrics::rd(&v.evals), "radial diffusivity mm^2/s"),
+        scalar("L1", |v| v.evals[0], "eigenvalue 1 mm^2/s"),
+        scalar("L2", |v| v.evals[1], "eigenvalue 2 mm^2/s"),
+        scalar("L3", |v| v.evals[2], "eigenvalue 3 mm^2/s"),
+        scalar("S0", |v| v.s0, "S0 (signal units)"),
+        scalar("residual", |v| v.residual, "RMS log-signal residual"),
         vector("V1", 0),
         vector("V2", 1),
         vector("V3", 2),
@@ -630,41 +687,54 @@ fn fit(a: FitArgs) -> Result<()> {
                 order.labels().join(" ")
             ),
         );
-        let tf = &tfit;
-        jobs.push(Box::new(move || {
-            let t = tf.tensor(order);
-            let mut v = vec![0f32; 6 * n];
-            for c in 0..6 {
-                for (x, e) in v[c * n..(c + 1) * n].iter_mut().zip(&t) {
-                    *x = e[c] as f32;
+        jobs.push((
+            "tensor",
+            Box::new(move || {
+                let t = tf.tensor(order);
+                let mut v = vec![0f32; 6 * n];
+                for c in 0..6 {
+                    for (x, e) in v[c * n..(c + 1) * n].iter_mut().zip(&t) {
+                        *x = e[c] as f32;
+                    }
                 }
-            }
-            Ok(write_volume(&p, [nx, ny, nz, 6], Samples::F32(&v), &o)?)
-        }));
+                Ok(write_volume(&p, [nx, ny, nz, 6], Samples::F32(&v), &o)?)
+            }),
+        ));
         let p = a.out.join(format!("colorFA.{ext}"));
         let o = wopt(0, format!("RGB = 255 FA |V1|; {frame_note}"));
-        let (fa_ref, e1_ref) = (&fa, &e1);
-        jobs.push(Box::new(move || {
-            let mut rgb = vec![0u8; 3 * n];
-            for v in 0..n {
-                rgb[3 * v..3 * v + 3].copy_from_slice(&color_fa(fa_ref[v], &e1_ref[v]));
-            }
-            Ok(write_volume(&p, d3, Samples::Rgb24(&rgb), &o)?)
-        }));
+        jobs.push((
+            "colorFA",
+            Box::new(move || {
+                let mut rgb = vec![0u8; 3 * n];
+                rgb.par_chunks_mut(3).zip(&tf.voxels).for_each(|(c, t)| {
+                    if t.fitted() {
+                        c.copy_from_slice(&color_fa(metrics::fa(&t.evals), &t.evecs[0]));
+                    }
+                });
+                Ok(write_volume(&p, d3, Samples::Rgb24(&rgb), &o)?)
+            }),
+        ));
         let p = a.out.join(format!("mask.{ext}"));
         let o = wopt(2001, "mask used by the fit".into());
-        let m: Vec<u8> = tfit.mask.iter().map(|&b| b as u8).collect();
-        jobs.push(Box::new(move || {
-            Ok(write_volume(&p, d3, Samples::U8(&m), &o)?)
-        }));
+        jobs.push((
+            "mask",
+            Box::new(move || {
+                let m: Vec<u8> = tf.mask.iter().map(|&b| b as u8).collect();
+                Ok(write_volume(&p, d3, Samples::U8(&m), &o)?)
+            }),
+        ));
         let p = a.out.join("voxels.csv");
-        let tf = &tfit;
-        jobs.push(Box::new(move || write_voxels_csv(&p, tf)));
+        jobs.push(("voxels.csv", Box::new(move || write_voxels_csv(&p, tf))));
     }
-    jobs.par_iter().map(|j| j()).collect::<Result<Vec<()>>>()?;
+    jobs.par_iter()
+        .filter(|(name, _)| wanted(name))
+        .map(|(_, j)| j())
+        .collect::<Result<Vec<()>>>()?;
     let t_write = t2.elapsed().as_secs_f64();
 
     // ---- QA
+    let fa = tfit.fa();
+    let md = tfit.md();
     let counts = tfit.counts();
     let in_mask = |v: &[f64]| -> Vec<f64> {
         v.iter()
@@ -1402,4 +1472,37 @@ fn bench(a: BenchArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::push_sci9;
+
+    #[test]
+    fn sci9_matches_printf_to_the_last_digit() {
+        let mut rng = pennate_dti::synth::Rng::new(4);
+        for _ in 0..200_000 {
+            let x = (rng.uniform() - 0.5) * 10f64.powi((rng.uniform() * 60.0) as i32 - 30);
+            let mut b = Vec::new();
+            push_sci9(&mut b, x);
+            let ours: f64 = String::from_utf8(b.clone()).unwrap().parse().unwrap();
+            let reference: f64 = format!("{x:.8e}").parse().unwrap();
+            // same value to within one unit of the 9th digit
+            assert!(
+                (ours - reference).abs() <= 1.01e-8 * reference.abs(),
+                "{x:e}: {} vs {x:.8e}",
+                String::from_utf8(b).unwrap()
+            );
+        }
+        for (x, s) in [
+            (1.0, "1.00000000e00"),
+            (-2.5e-3, "-2.50000000e-03"),
+            (999999999.7, "1.00000000e09"),
+            (0.0, "0"),
+        ] {
+            let mut b = Vec::new();
+            push_sci9(&mut b, x);
+            assert_eq!(String::from_utf8(b).unwrap(), s);
+        }
+    }
 }
