@@ -406,6 +406,32 @@ fn fit_slice_avx2(
     fit_slice_impl(k, data, nvox, base, mask, out)
 }
 
+/// How many blocks ahead the gather prefetches.
+const PREFETCH_BLOCKS: usize = 3;
+
+/// Asks for the cache lines of `src[at..at + BLOCK]`: the gather reads one
+/// stream per volume (21+ streams, each advancing 256 bytes a block), more than
+/// the hardware prefetcher follows; the load latency showed in profiles as the
+/// largest single cost of the kernel.
+#[inline(always)]
+fn prefetch_ahead(src: &[f64], at: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if at + BLOCK <= src.len() {
+            for line in 0..BLOCK / 8 {
+                // SAFETY: the address is inside `src` (checked above); a prefetch
+                // has no effect on program semantics.
+                unsafe {
+                    use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+                    _mm_prefetch::<_MM_HINT_T0>(src.as_ptr().add(at + 8 * line) as *const i8);
+                }
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (src, at);
+}
+
 /// Scratch buffers of one block, structure-of-arrays.
 struct Scratch {
     /// `y[v * BLOCK + l]`: ln of the clamped sample of volume v, voxel l.
@@ -497,6 +523,7 @@ fn fit_block(
         let row = &mut s.y[v * BLOCK..(v + 1) * BLOCK];
         if run {
             row[..len].copy_from_slice(&src[idx[0]..idx[0] + len]);
+            prefetch_ahead(src, idx[0] + PREFETCH_BLOCKS * BLOCK);
         } else {
             for l in 0..len {
                 row[l] = src[idx[l]];
