@@ -92,15 +92,6 @@ const INV_FACT: [f64; 13] = [
     1.0 / 479_001_600.0,
 ];
 
-/// `v[i] = ln(max(v[i], floor))` over a slice; returns nothing, the loop
-/// vectorises. `floor` must be a positive normal number.
-#[inline(always)]
-pub fn ln_floor_in_place(v: &mut [f64], floor: f64) {
-    for x in v.iter_mut() {
-        *x = fast_ln(if *x > floor { *x } else { floor });
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,14 +147,5 @@ mod tests {
         }
         assert!(worst < 4.0 * f64::EPSILON, "max relative error {worst:e}");
         assert_eq!(fast_exp(0.0), 1.0);
-    }
-
-    #[test]
-    fn floor_is_applied_before_the_log() {
-        let mut v = vec![0.0, -3.0, 1e-4, 2.0];
-        ln_floor_in_place(&mut v, 1e-4);
-        assert!((v[0] - 1e-4f64.ln()).abs() < 1e-15);
-        assert!((v[1] - 1e-4f64.ln()).abs() < 1e-15);
-        assert!((v[3] - 2f64.ln()).abs() < 1e-15);
     }
 }

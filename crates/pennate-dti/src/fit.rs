@@ -311,20 +311,26 @@ impl TensorModel {
                 mask.len()
             )));
         }
-        check_finite(dwi, mask)?;
         let slice = nx * ny;
         let mut voxels = vec![VoxelTensor::default(); nvox];
         let done = AtomicUsize::new(0);
         let k = &self.kernel;
-        voxels
+        let first_bad = voxels
             .par_chunks_mut(slice.max(1))
             .enumerate()
-            .for_each(|(z, out)| {
+            .filter_map(|(z, out)| {
                 let base = z * slice;
-                fit_slice(k, dwi.data, nvox, base, &mask[base..base + out.len()], out);
+                let bad = fit_slice(k, dwi.data, nvox, base, &mask[base..base + out.len()], out);
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
                 progress(d, nz);
-            });
+                bad
+            })
+            .min();
+        if first_bad.is_some() {
+            // The kernel saw NaN/inf samples inside the mask: count and locate
+            // them all for the message (no result is returned).
+            check_finite(dwi, mask)?;
+        }
         Ok(TensorFit {
             dims: [nx, ny, nz],
             method: self.method,

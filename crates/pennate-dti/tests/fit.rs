@@ -247,3 +247,38 @@ fn synthetic_muscle_with_noise_gives_sensible_directions() {
     assert!(s.n > 100);
     assert!(s.median < 10.0, "median angle error {}", s.median);
 }
+
+#[test]
+fn non_finite_samples_inside_the_mask_are_an_error_naming_the_voxel() {
+    let (b, g) = thesis_table();
+    let model = TensorModel::new(table(&b, &g), FitMethod::Ols).unwrap();
+    let d = compose_sym3(
+        &[2e-3, 1e-3, 0.5e-3],
+        &[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    );
+    let s = signal(&d, 500.0, &b, &g);
+    let (nx, ny, nz) = (8, 7, 3);
+    let n = nx * ny * nz;
+    let mut data = vec![0.0; n * b.len()];
+    for t in 0..b.len() {
+        for v in 0..n {
+            data[v + n * t] = s[t];
+        }
+    }
+    let bad = 3 + nx * (2 + ny); // voxel (3, 2, 1)
+    data[bad + n * 17] = f64::INFINITY;
+    // a mask with holes, so the block gather is not a plain run
+    let mut mask: Vec<bool> = (0..n).map(|v| v % 3 != 0).collect();
+    mask[bad] = true;
+    let dwi = DwiSamples {
+        dims: [nx, ny, nz, b.len()],
+        data: &data,
+    };
+    let e = model.fit(&dwi, &mask).unwrap_err().to_string();
+    assert!(
+        e.contains("1 NaN/infinite") && e.contains("(3, 2, 1)") && e.contains("volume 17"),
+        "{e}"
+    );
+    mask[bad] = false;
+    assert!(model.fit(&dwi, &mask).is_ok());
+}
