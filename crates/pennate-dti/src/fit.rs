@@ -521,8 +521,8 @@ fn fit_block(
     let n = k.n;
     let len = idx.len();
     let floor = k.floor;
-    // 1. gather (a plain copy when the block is a run of voxels, as it is inside
-    //    a mask), count clamped samples, flag non-finite ones.
+    // 1. gather: a plain copy when the block is a run of voxels (as it is inside
+    //    a mask), with the next blocks' cache lines requested ahead.
     let run = idx[len - 1] - idx[0] == len - 1;
     for v in 0..n {
         let src = &data[v * nvox..(v + 1) * nvox];
@@ -536,18 +536,20 @@ fn fit_block(
             }
         }
     }
+    // Thesis method: mean of the raw b0 samples (the S0 output) and its log.
+    let mut s0_raw = [0.0; BLOCK];
     if k.method == FitMethod::Thesis {
         let inv = 1.0 / k.b0.len() as f64;
-        let mut m = [0.0; BLOCK];
         for &v in &k.b0 {
             let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
             for l in 0..BLOCK {
-                m[l] += row[l];
+                s0_raw[l] += row[l];
             }
         }
         for l in 0..BLOCK {
-            let mean = m[l] * inv;
-            s.ln_s0[l] = mean; // kept raw for S0 output; logged below
+            let m = s0_raw[l] * inv;
+            s0_raw[l] = m;
+            s.ln_s0[l] = fast_ln(if m > floor { m } else { floor });
         }
     }
     // 2. clamp, count, flag non-finite, log: one vectorised pass. `x * 0` is NaN
@@ -568,14 +570,6 @@ fn fit_block(
         s.clamped[l] = nclamp[l] as u16;
         if nonfinite[l].is_nan() {
             s.first_bad = s.first_bad.min(idx[l]);
-        }
-    }
-    let mut s0_raw = [0.0; BLOCK];
-    if k.method == FitMethod::Thesis {
-        for l in 0..BLOCK {
-            s0_raw[l] = s.ln_s0[l];
-            let m = s.ln_s0[l];
-            s.ln_s0[l] = fast_ln(if m > floor { m } else { floor });
         }
     }
     // 3. β = P y (7 × N times N × BLOCK).
