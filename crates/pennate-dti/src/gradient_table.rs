@@ -6,7 +6,9 @@
 //! - b0 volumes: `b <= b0_threshold` (default 50 s/mm²); several are averaged for
 //!   the b0 image.
 //! - a non-finite vector on a b0 volume becomes (0, 0, 0) (DIPY's
-//!   `gradient_table` does the same); on a diffusion-weighted volume it is an error.
+//!   `gradient_table` does the same; unit b0 vectors are kept as given, so a
+//!   b = 5 s/mm² "b0" enters the design as DIPY's does); on a
+//!   diffusion-weighted volume a non-finite vector is an error.
 //! - a zero vector at `b > b0_threshold` is an error (the b-value or the vector
 //!   is wrong; raising the threshold turns the volume into a b0).
 //! - a diffusion vector whose norm differs from 1 by more than `unit_tolerance`
@@ -31,7 +33,8 @@ pub const DEFAULT_UNIT_TOLERANCE: f64 = 1e-3;
 pub struct GradientTable {
     /// b-values, s/mm², one per volume.
     pub bvals: Vec<f64>,
-    /// Unit directions (zero for b0 volumes), one per volume.
+    /// Unit directions for diffusion-weighted volumes; b0 volumes keep their
+    /// vector when it is unit (to 1e-2) and get zero otherwise, as in DIPY.
     pub bvecs: Vec<[f64; 3]>,
     pub b0_threshold: f64,
     /// Frame of the vectors (and so of the fitted eigenvectors).
@@ -129,7 +132,15 @@ impl GradientTable {
                 if !finite {
                     report.nonfinite_b0_fixed.push(i);
                 }
-                out.push([0.0; 3]);
+                // As DIPY's gradient_table: a b0 row keeps its vector when it is
+                // unit to 1e-2 (so a b = 5 volume still contributes b g gᵀ to the
+                // design), otherwise (zero, NaN) it becomes zero.
+                let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                out.push(if finite && (n - 1.0).abs() <= 1e-2 {
+                    *g
+                } else {
+                    [0.0; 3]
+                });
                 continue;
             }
             if !finite {

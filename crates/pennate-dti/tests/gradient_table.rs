@@ -117,3 +117,16 @@ fn table_length_mismatch_is_an_error() {
     let e = make(&b[..20], &g).unwrap_err();
     assert!(e.contains("20 b-values but 21 vectors"), "{e}");
 }
+
+#[test]
+fn low_b_volumes_keep_unit_vectors_as_dipy() {
+    let (mut b, mut g) = thesis_table();
+    b[0] = 5.0;
+    g[0] = [0.0, 0.6, 0.8];
+    b.push(3.0);
+    g.push([0.0, 0.0, 0.0]);
+    let t = make(&b, &g).unwrap();
+    assert_eq!(t.report.b0_volumes, 2);
+    assert_eq!(t.bvecs[0], [0.0, 0.6, 0.8]);
+    assert_eq!(t.bvecs[21], [0.0; 3]);
+}
