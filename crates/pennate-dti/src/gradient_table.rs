@@ -11,8 +11,9 @@
 //!   diffusion-weighted volume a non-finite vector is an error.
 //! - a zero vector at `b > b0_threshold` is an error (the b-value or the vector
 //!   is wrong; raising the threshold turns the volume into a b0).
-//! - a diffusion vector whose norm differs from 1 by more than `unit_tolerance`
-//!   (default 1e-3) gives a warning, and the vector is normalised (b kept);
+//! - a diffusion vector is used as written when its norm is 1 within
+//!   `unit_tolerance` (default 1e-3), as DIPY uses it; beyond that it gives a
+//!   warning and is normalised (b kept);
 //!   DIPY rejects such tables beyond 1e-2, MRtrix reads the norm as a b scaling.
 //! - at least 6 non-collinear diffusion directions (two directions count as one
 //!   when they are within 1° of each other up to sign), and a design matrix of
@@ -33,7 +34,8 @@ pub const DEFAULT_UNIT_TOLERANCE: f64 = 1e-3;
 pub struct GradientTable {
     /// b-values, s/mm², one per volume.
     pub bvals: Vec<f64>,
-    /// Unit directions for diffusion-weighted volumes; b0 volumes keep their
+    /// Directions: as written when unit within the tolerance, normalised
+    /// otherwise (reported); b0 volumes keep their
     /// vector when it is unit (to 1e-2) and get zero otherwise, as in DIPY.
     pub bvecs: Vec<[f64; 3]>,
     pub b0_threshold: f64,
@@ -159,8 +161,12 @@ impl GradientTable {
             report.b_min_dw = report.b_min_dw.min(b);
             if (n - 1.0).abs() > unit_tolerance {
                 report.renormalised.push(i);
+                out.push([g[0] / n, g[1] / n, g[2] / n]);
+            } else {
+                // Within tolerance the vector is used as written, as DIPY does
+                // (tables printed with 6 decimals are unit only to ~1e-6).
+                out.push(*g);
             }
-            out.push([g[0] / n, g[1] / n, g[2] / n]);
         }
         report.b_max = bvals.iter().copied().fold(0.0, f64::max);
         if !report.renormalised.is_empty() {
