@@ -128,7 +128,8 @@ fn recover(bvals: &[f64], bvecs: &[[f64; 3]], method: FitMethod, seed: u64) {
             let sin = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
             assert!(sin < 1e-10, "{method:?} voxel {v}: e1 off by {sin:e} rad");
         }
-        assert!(vt.residual < 1e-12, "{method:?}: residual {}", vt.residual);
+        // exact data: the residual is rounding only (pinv of a cond ~5e3 design)
+        assert!(vt.residual < 1e-10, "{method:?}: residual {}", vt.residual);
         assert_eq!(vt.clamped, 0);
     }
 }
