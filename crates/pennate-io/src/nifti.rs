@@ -327,39 +327,49 @@ fn applied_scaling(slope: f32, inter: f32) -> (f64, f64) {
 }
 
 fn convert_samples(raw: &[u8], t: StoredType, little: bool, slope: f64, inter: f64) -> Vec<f64> {
-    macro_rules! conv {
-        ($ty:ty, $n:expr) => {{
-            raw.chunks_exact($n)
-                .map(|c| {
-                    let b: [u8; $n] = c.try_into().unwrap();
-                    let v = if little {
-                        <$ty>::from_le_bytes(b)
-                    } else {
-                        <$ty>::from_be_bytes(b)
-                    };
-                    v as f64
-                })
-                .collect::<Vec<f64>>()
-        }};
-    }
-    let mut out = match t {
-        StoredType::U8 => raw.iter().map(|&v| v as f64).collect(),
-        StoredType::I8 => raw.iter().map(|&v| v as i8 as f64).collect(),
-        StoredType::I16 => conv!(i16, 2),
-        StoredType::U16 => conv!(u16, 2),
-        StoredType::I32 => conv!(i32, 4),
-        StoredType::U32 => conv!(u32, 4),
-        StoredType::I64 => conv!(i64, 8),
-        StoredType::U64 => conv!(u64, 8),
-        StoredType::F32 => conv!(f32, 4),
-        StoredType::F64 => conv!(f64, 8),
-        StoredType::Rgb24 => unreachable!("rejected by read_volume"),
-    };
-    if slope != 1.0 || inter != 0.0 {
-        for v in &mut out {
-            *v = *v * slope + inter;
-        }
-    }
+    use rayon::prelude::*;
+    // One pass, in parallel chunks: decode, convert, scale (a 4D DWI is tens of
+    // millions of samples; this and the page faults of the f64 buffer are most
+    // of the time of reading an uncompressed file).
+    const CHUNK: usize = 1 << 16;
+    let size = t.size();
+    let n = raw.len() / size;
+    let mut out = vec![0.0f64; n];
+    let scale = slope != 1.0 || inter != 0.0;
+    out.par_chunks_mut(CHUNK)
+        .zip(raw.par_chunks(CHUNK * size))
+        .for_each(|(o, r)| {
+            macro_rules! conv {
+                ($ty:ty, $n:expr) => {
+                    for (x, c) in o.iter_mut().zip(r.chunks_exact($n)) {
+                        let b: [u8; $n] = c.try_into().unwrap();
+                        *x = if little {
+                            <$ty>::from_le_bytes(b)
+                        } else {
+                            <$ty>::from_be_bytes(b)
+                        } as f64;
+                    }
+                };
+            }
+            match t {
+                StoredType::U8 => o.iter_mut().zip(r).for_each(|(x, &v)| *x = v as f64),
+                StoredType::I8 => o.iter_mut().zip(r).for_each(|(x, &v)| *x = v as i8 as f64),
+                StoredType::I16 => conv!(i16, 2),
+                StoredType::U16 => conv!(u16, 2),
+                StoredType::I32 => conv!(i32, 4),
+                StoredType::U32 => conv!(u32, 4),
+                StoredType::I64 => conv!(i64, 8),
+                StoredType::U64 => conv!(u64, 8),
+                StoredType::F32 => conv!(f32, 4),
+                StoredType::F64 => conv!(f64, 8),
+                StoredType::Rgb24 => unreachable!("rejected by read_volume"),
+            }
+            if scale {
+                for x in o.iter_mut() {
+                    *x = *x * slope + inter;
+                }
+            }
+        });
     out
 }
 
