@@ -333,10 +333,11 @@ fn pow10(e: i32) -> f64 {
     pow10_table()[(e.clamp(-320, 308) + 320) as usize]
 }
 
-/// Appends `x` with 9 significant digits in scientific notation (`%.8e`-like;
-/// the last digit can differ by one from printf in exact half-way cases).
-/// Hand-written because formatting ~10 M numbers with `format!` is a large
-/// part of the whole `fit` command's time.
+/// Appends `x` like C's `%.9g` (the format of the DIPY reference CSVs): 9
+/// significant digits, fixed notation for exponents −4..8, scientific
+/// otherwise, trailing zeros removed. The last digit can differ by one from
+/// printf in exact half-way cases. Hand-written because formatting ~10 M
+/// numbers with `format!` is a large part of the whole `fit` command's time.
 fn push_sci9(buf: &mut Vec<u8>, x: f64) {
     if x == 0.0 {
         buf.push(b'0');
@@ -388,13 +389,38 @@ fn push_sci9(buf: &mut Vec<u8>, x: f64) {
         d[i] = b'0' + (t % 10) as u8;
         t /= 10;
     }
-    buf.push(d[0]);
-    buf.push(b'.');
-    buf.extend_from_slice(&d[1..]);
-    buf.push(b'e');
-    if e < 0 {
-        buf.push(b'-');
+    // significant digits without trailing zeros
+    let mut nd = 9;
+    while nd > 1 && d[nd - 1] == b'0' {
+        nd -= 1;
     }
+    let d = &d[..nd];
+    if (-4..9).contains(&e) {
+        if e >= 0 {
+            let int = (e + 1) as usize;
+            for i in 0..int {
+                buf.push(if i < nd { d[i] } else { b'0' });
+            }
+            if nd > int {
+                buf.push(b'.');
+                buf.extend_from_slice(&d[int..]);
+            }
+        } else {
+            buf.extend_from_slice(b"0.");
+            for _ in 0..(-e - 1) {
+                buf.push(b'0');
+            }
+            buf.extend_from_slice(d);
+        }
+        return;
+    }
+    buf.push(d[0]);
+    if nd > 1 {
+        buf.push(b'.');
+        buf.extend_from_slice(&d[1..]);
+    }
+    buf.push(b'e');
+    buf.push(if e < 0 { b'-' } else { b'+' });
     let ea = e.unsigned_abs();
     if ea < 10 {
         buf.push(b'0');
@@ -1479,7 +1505,7 @@ mod tests {
     use super::push_sci9;
 
     #[test]
-    fn sci9_matches_printf_to_the_last_digit() {
+    fn g9_matches_printf_to_the_last_digit() {
         let mut rng = pennate_dti::synth::Rng::new(4);
         for _ in 0..200_000 {
             let x = (rng.uniform() - 0.5) * 10f64.powi((rng.uniform() * 60.0) as i32 - 30);
@@ -1494,11 +1520,20 @@ mod tests {
                 String::from_utf8(b).unwrap()
             );
         }
+        // the strings C's printf("%.9g") gives (checked with Python's '%.9g')
         for (x, s) in [
-            (1.0, "1.00000000e00"),
-            (-2.5e-3, "-2.50000000e-03"),
-            (999999999.7, "1.00000000e09"),
+            (1.0, "1"),
+            (-2.5e-3, "-0.0025"),
+            (999999999.7, "1e+09"),
             (0.0, "0"),
+            (0.428499813, "0.428499813"),
+            (0.000856682064, "0.000856682064"),
+            (1.007e-9, "1.007e-09"),
+            (12345.678901, "12345.6789"),
+            (123456789.0, "123456789"),
+            (1.5e-5, "1.5e-05"),
+            (0.0001, "0.0001"),
+            (-0.524235864, "-0.524235864"),
         ] {
             let mut b = Vec::new();
             push_sci9(&mut b, x);
