@@ -398,8 +398,9 @@ fn push_sci9(buf: &mut Vec<u8>, x: f64) {
     if (-4..9).contains(&e) {
         if e >= 0 {
             let int = (e + 1) as usize;
-            for i in 0..int {
-                buf.push(if i < nd { d[i] } else { b'0' });
+            buf.extend_from_slice(&d[..int.min(nd)]);
+            for _ in nd..int {
+                buf.push(b'0');
             }
             if nd > int {
                 buf.push(b'.');
