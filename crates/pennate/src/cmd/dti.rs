@@ -339,27 +339,42 @@ fn pow10(e: i32) -> f64 {
 /// printf in exact half-way cases. Hand-written because formatting ~10 M
 /// numbers with `format!` is a large part of the whole `fit` command's time.
 fn push_sci9(buf: &mut Vec<u8>, x: f64) {
+    // formatted on the stack, appended once (per-byte pushes cost more than the
+    // arithmetic)
+    let mut o = [0u8; 32];
+    let n = format_g9(&mut o, x);
+    buf.extend_from_slice(&o[..n]);
+}
+
+fn format_g9(o: &mut [u8; 32], x: f64) -> usize {
+    let mut k = 0;
+    let mut put = |o: &mut [u8; 32], c: u8| {
+        o[k] = c;
+        k += 1;
+    };
     if x == 0.0 {
-        buf.push(b'0');
-        return;
+        put(o, b'0');
+        return k;
     }
     if !x.is_finite() {
-        buf.extend_from_slice(if x.is_nan() {
+        let t: &[u8] = if x.is_nan() {
             b"nan"
         } else if x > 0.0 {
             b"inf"
         } else {
             b"-inf"
-        });
-        return;
+        };
+        o[..t.len()].copy_from_slice(t);
+        return t.len();
     }
     if x < 0.0 {
-        buf.push(b'-');
+        put(o, b'-');
     }
     let a = x.abs();
-    // decimal exponent from the binary one (log10(2) = 0.30103), then corrected
+    // decimal exponent from the binary one: floor(e2 log10 2) = (e2 * 78913) >> 18
+    // (exact for |e2| < 2620, as used by Ryu), then corrected below
     let e2 = ((a.to_bits() >> 52) & 0x7ff) as i32 - 1023;
-    let mut e = (e2 as f64 * std::f64::consts::LOG10_2).floor() as i32;
+    let mut e = (e2 * 78913) >> 18;
     let scaled = |e: i32| -> f64 {
         if (-300..=300).contains(&(8 - e)) && (-300..=300).contains(&e) {
             a * pow10(8 - e)
@@ -367,22 +382,24 @@ fn push_sci9(buf: &mut Vec<u8>, x: f64) {
             a / 10f64.powi(e - 8)
         }
     };
-    let mut m = scaled(e).round();
-    while m >= 1e9 {
+    // round half up; `as u64` truncates with a baseline instruction, where
+    // f64::round is a libm call on x86-64 without SSE4.1
+    let rnd = |v: f64| (v + 0.5) as u64;
+    let mut m = rnd(scaled(e));
+    while m >= 1_000_000_000 {
         e += 1;
-        m = scaled(e).round();
+        m = rnd(scaled(e));
     }
-    while m < 1e8 {
+    while m < 100_000_000 {
         e -= 1;
-        m = scaled(e).round();
-        if m >= 1e9 {
+        m = rnd(scaled(e));
+        if m >= 1_000_000_000 {
             // rounding carried over: 99999999.5 -> 1e9
             e += 1;
-            m = 1e8;
+            m = 100_000_000;
             break;
         }
     }
-    let m = (m as u64).clamp(100_000_000, 999_999_999);
     let mut d = [0u8; 9];
     let mut t = m;
     for i in (0..9).rev() {
@@ -394,39 +411,49 @@ fn push_sci9(buf: &mut Vec<u8>, x: f64) {
     while nd > 1 && d[nd - 1] == b'0' {
         nd -= 1;
     }
-    let d = &d[..nd];
     if (-4..9).contains(&e) {
         if e >= 0 {
             let int = (e + 1) as usize;
-            buf.extend_from_slice(&d[..int.min(nd)]);
+            for &c in &d[..int.min(nd)] {
+                put(o, c);
+            }
             for _ in nd..int {
-                buf.push(b'0');
+                put(o, b'0');
             }
             if nd > int {
-                buf.push(b'.');
-                buf.extend_from_slice(&d[int..]);
+                put(o, b'.');
+                for &c in &d[int..nd] {
+                    put(o, c);
+                }
             }
         } else {
-            buf.extend_from_slice(b"0.");
+            put(o, b'0');
+            put(o, b'.');
             for _ in 0..(-e - 1) {
-                buf.push(b'0');
+                put(o, b'0');
             }
-            buf.extend_from_slice(d);
+            for &c in &d[..nd] {
+                put(o, c);
+            }
         }
-        return;
+        return k;
     }
-    buf.push(d[0]);
+    put(o, d[0]);
     if nd > 1 {
-        buf.push(b'.');
-        buf.extend_from_slice(&d[1..]);
+        put(o, b'.');
+        for &c in &d[1..nd] {
+            put(o, c);
+        }
     }
-    buf.push(b'e');
-    buf.push(if e < 0 { b'-' } else { b'+' });
+    put(o, b'e');
+    put(o, if e < 0 { b'-' } else { b'+' });
     let ea = e.unsigned_abs();
-    if ea < 10 {
-        buf.push(b'0');
+    if ea >= 100 {
+        put(o, b'0' + (ea / 100) as u8);
     }
-    push_uint(buf, ea as u64);
+    put(o, b'0' + ((ea / 10) % 10) as u8);
+    put(o, b'0' + (ea % 10) as u8);
+    k
 }
 
 fn push_uint(buf: &mut Vec<u8>, mut v: u64) {
