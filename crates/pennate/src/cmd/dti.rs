@@ -384,7 +384,7 @@ fn format_g9(o: &mut [u8; 32], x: f64) -> usize {
     };
     // round half up; `as u64` truncates with a baseline instruction, where
     // f64::round is a libm call on x86-64 without SSE4.1
-    let rnd = |v: f64| (v + 0.5) as u64;
+    let rnd = |v: f64| (v + 0.5) as i64 as u64;
     let mut m = rnd(scaled(e));
     while m >= 1_000_000_000 {
         e += 1;
