@@ -780,16 +780,8 @@ fn fit(a: FitArgs) -> Result<()> {
         let p = a.out.join("voxels.csv");
         jobs.push(("voxels.csv", Box::new(move || write_voxels_csv(&p, tf))));
     }
-    jobs.par_iter()
-        .filter(|(name, _)| wanted(name))
-        .map(|(_, j)| j())
-        .collect::<Result<Vec<()>>>()?;
-    let t_write = t2.elapsed().as_secs_f64();
-
-    // ---- QA
-    let fa = tfit.fa();
-    let md = tfit.md();
-    let counts = tfit.counts();
+    // QA statistics (percentiles by selection over ~all voxels) run beside the
+    // writers.
     let in_mask = |v: &[f64]| -> Vec<f64> {
         v.iter()
             .zip(&tfit.mask)
@@ -806,6 +798,31 @@ fn fit(a: FitArgs) -> Result<()> {
                 .collect::<serde_json::Map<_, _>>()
         })
     };
+    let stats = || {
+        let fa = tfit.fa();
+        let md = tfit.md();
+        let fa_gt = fa
+            .iter()
+            .zip(&tfit.mask)
+            .filter(|(f, m)| **m && **f > 0.3)
+            .count();
+        let res_med = percentiles(&in_mask(&tfit.residual()), &[50.0]).map(|p| p[0]);
+        (pct(&fa), pct(&md), res_med, fa_gt)
+    };
+    let (written, (fa_pct, md_pct, res_med, fa_gt)) = rayon::join(
+        || {
+            jobs.par_iter()
+                .filter(|(name, _)| wanted(name))
+                .map(|(_, j)| j())
+                .collect::<Result<Vec<()>>>()
+        },
+        stats,
+    );
+    written?;
+    let t_write = t2.elapsed().as_secs_f64();
+
+    // ---- QA
+    let counts = tfit.counts();
     let h = &inp.dwi.header;
     let r = &inp.gtab.report;
     let qa = json!({
@@ -859,11 +876,11 @@ fn fit(a: FitArgs) -> Result<()> {
             "voxels_raw_min_eigenvalue_lt_0": counts.raw_negative,
             "voxels_regularised": counts.regularised,
             "wls_fallback_to_ols": counts.wls_fallback,
-            "fa_gt_0.3": fa.iter().zip(&tfit.mask).filter(|(f, m)| **m && **f > 0.3).count(),
+            "fa_gt_0.3": fa_gt,
         },
-        "fa_percentiles": pct(&fa),
-        "md_percentiles_mm2_s": pct(&md),
-        "residual_rms_median": percentiles(&in_mask(&tfit.residual()), &[50.0]).map(|p| p[0]),
+        "fa_percentiles": fa_pct,
+        "md_percentiles_mm2_s": md_pct,
+        "residual_rms_median": res_med,
         "timings_s": {"read": t_read, "fit": t_fit, "write": t_write, "total": t0.elapsed().as_secs_f64()},
         "threads": rayon::current_num_threads(),
     });
