@@ -45,6 +45,20 @@ impl FormatError {
         }
     }
 
+    /// A content error in `path`, at a 1-based `line` where one is to blame.
+    pub fn content(path: &Path, line: Option<usize>, message: impl Into<String>) -> FormatError {
+        let file = path.display().to_string();
+        match line {
+            Some(l) => FormatError::syntax(&file, l, message),
+            None => FormatError::invalid(&file, message),
+        }
+    }
+
+    /// The operating system refused (missing file, permissions, full disk).
+    pub fn os(path: &Path, source: io::Error) -> FormatError {
+        FormatError::io(path, source)
+    }
+
     /// The file the error is about.
     pub fn file(&self) -> &str {
         match self {

@@ -9,6 +9,17 @@
 
 pub mod atomic;
 pub mod csv_points;
+pub mod dicom;
 pub mod ex;
+pub mod exdata;
 pub mod format_error;
+pub mod gradients;
+pub mod nifti;
+pub mod tck;
+pub mod vtk_poly;
 pub mod vtu;
+
+pub use format_error::FormatError;
+
+/// Result type of this crate.
+pub type Result<T> = std::result::Result<T, FormatError>;
