@@ -1,1 +1,39 @@
-//! placeholder
+//! # pennate-fit
+//!
+//! Least-squares fitting of finite element fields with Sobolev smoothing, as CMISS
+//! did (thesis ch. 2): the geometry of a mesh to digitised surface points
+//! (orthogonal projection onto faces, linear least squares for the nodal
+//! parameters, iterate), and a continuous fibre field (vector components or the
+//! three fibre angles) to DTI fibre samples. It owns the fitting numerics — data
+//! projection loop, Sobolev penalty matrices, sparse normal equations (faer sparse
+//! Cholesky, assembled in parallel with rayon) — and the fit reports. It must not
+//! read or write files (that is `pennate-io`; this crate takes `pennate_mesh`
+//! types and plain point slices) and knows nothing of mechanics or the CLI.
+//!
+//! Lengths are in mm, angles in the reports in degrees, fibre angles in fields in
+//! radians.
+
+pub mod distance;
+pub mod error;
+pub mod fibre;
+pub mod field_fit;
+pub mod input;
+pub mod jacobian;
+pub mod smoothing;
+pub mod surface;
+pub mod synthetic;
+pub mod system;
+
+pub use distance::{DistanceStats, distance};
+pub use error::FitError;
+pub use fibre::{
+    AngleStats, FibreBasis, FibreFit, FibreFitOptions, FibreFitReport, FibreFitResult, FibreSample,
+};
+pub use field_fit::{FieldFitOptions, FieldFitResult, LocatedValue, fit_field};
+pub use input::{FaceSelection, FixedParameter, WeightedPoints, points_from_point_set};
+pub use smoothing::{FaceSmoothing, GroupWeights, SmoothingForm, VolumeSmoothing};
+pub use surface::{
+    FitReport, IterationStats, StopReason, SurfaceFit, SurfaceFitOptions, SurfaceFitResult,
+    fit_surface,
+};
+pub use system::{ElementTerm, NormalEquations, SolveStats};

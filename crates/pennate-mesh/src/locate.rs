@@ -425,9 +425,20 @@ fn newton_face(poly: &FacePoly, p: &[f64; 3], start: [f64; 2]) -> ([f64; 2], [f6
         match free {
             [true, true] => {
                 let det = h[0][0] * h[1][1] - h[0][1] * h[1][0];
-                if det.abs() > 1e-300 {
+                let scale = (h[0][0].abs() + h[1][1].abs()).powi(2);
+                if det.abs() > 1e-12 * scale && det.abs() > 1e-300 {
                     step[0] = -(h[1][1] * g[0] - h[0][1] * g[1]) / det;
                     step[1] = -(-h[1][0] * g[0] + h[0][0] * g[1]) / det;
+                } else {
+                    // Singular: on a collapsed edge one tangent vanishes (e.g. ∂x/∂t
+                    // at a tip where a whole edge is one node). Step in each variable
+                    // that has curvature, so the iterate leaves the edge instead of
+                    // stopping at it.
+                    for i in 0..2 {
+                        if h[i][i] > 1e-12 * scale.sqrt() {
+                            step[i] = -g[i] / h[i][i];
+                        }
+                    }
                 }
             }
             [true, false] if h[0][0] > 0.0 => step[0] = -g[0] / h[0][0],

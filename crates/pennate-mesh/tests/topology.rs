@@ -218,3 +218,42 @@ fn projection_onto_faces_finds_the_closest_surface_point() {
         }
     }
 }
+
+#[test]
+fn projection_near_a_collapsed_tip_finds_the_point_itself() {
+    // On the ellipsoid a whole element edge collapses to each tip, where one face
+    // tangent vanishes: a Newton start on that edge must still move off it.
+    let belly = Belly {
+        length: 50.0,
+        radii: [8.0, 8.0],
+        bow: 2.0,
+        elements: [6, 2, 8],
+        profile: BellyProfile::Ellipsoid,
+    };
+    let g = belly.generate();
+    let faces = g.mesh.group("surface").unwrap().faces.clone();
+    let proj = FaceProjector::new(&g.coordinates, &faces);
+    let mut rng = Lcg(13);
+    let mut worst = 0.0f64;
+    for f in faces
+        .iter()
+        .filter(|f| f.element % 6 == 0 || f.element % 6 == 5)
+    {
+        for _ in 0..40 {
+            let near_tip = 0.01 + 0.2 * rng.next();
+            let s = if f.element % 6 == 0 {
+                near_tip
+            } else {
+                1.0 - near_tip
+            };
+            let xi = f.xi(3, &[s, rng.next()]);
+            let v = g.coordinates.evaluate(f.element, &xi, 0).unwrap().value;
+            let pr = proj.project(&[v[0], v[1], v[2]]).unwrap();
+            worst = worst.max(pr.distance);
+        }
+    }
+    assert!(
+        worst < 1e-8,
+        "a surface point near a tip projects {worst} mm away"
+    );
+}

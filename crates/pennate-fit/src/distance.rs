@@ -1,0 +1,76 @@
+//! Distances from points to a mesh's faces (orthogonal projection), for fit reports
+//! and `pennate mesh distance`.
+
+use pennate_mesh::field::Field;
+use pennate_mesh::locate::{FaceProjector, Projection};
+use pennate_mesh::mesh::Mesh;
+use rayon::prelude::*;
+
+use crate::error::FitError;
+use crate::input::{FaceSelection, check_points};
+
+/// Summary of point-to-surface distances (mm).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DistanceStats {
+    pub points: usize,
+    /// √(mean d²).
+    pub rms: f64,
+    pub mean: f64,
+    pub max: f64,
+    /// Index of the point farthest away.
+    pub max_index: usize,
+}
+
+impl DistanceStats {
+    pub fn from_distances(d: &[f64]) -> DistanceStats {
+        if d.is_empty() {
+            return DistanceStats::default();
+        }
+        let n = d.len() as f64;
+        let (mut s, mut s2, mut max, mut imax) = (0.0, 0.0, f64::NEG_INFINITY, 0);
+        for (i, v) in d.iter().enumerate() {
+            s += v;
+            s2 += v * v;
+            if *v > max {
+                max = *v;
+                imax = i;
+            }
+        }
+        DistanceStats {
+            points: d.len(),
+            rms: (s2 / n).sqrt(),
+            mean: s / n,
+            max,
+            max_index: imax,
+        }
+    }
+}
+
+/// Projects every point onto the closest face, in parallel.
+pub(crate) fn project_points(projector: &FaceProjector, points: &[[f64; 3]]) -> Vec<Projection> {
+    points
+        .par_iter()
+        .map(|p| {
+            projector
+                .project(p)
+                .expect("projector has at least one face")
+        })
+        .collect()
+}
+
+/// Distances from `points` to the closest of the selected faces of the geometry.
+pub fn distance(
+    mesh: &Mesh,
+    geometry: &Field,
+    faces: &FaceSelection,
+    points: &[[f64; 3]],
+) -> Result<DistanceStats, FitError> {
+    check_points(points, None)?;
+    let faces = faces.resolve(mesh, geometry)?;
+    let projector = FaceProjector::new(geometry, &faces);
+    let d: Vec<f64> = project_points(&projector, points)
+        .iter()
+        .map(|p| p.distance)
+        .collect();
+    Ok(DistanceStats::from_distances(&d))
+}
