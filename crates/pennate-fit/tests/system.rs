@@ -5,9 +5,9 @@ use pennate_fit::system::{ElementTerm, NormalEquations};
 use pennate_mesh::{BoxBasis, generate_box};
 
 /// Element terms of a plain L² fit to a constant target: M = mass matrix by
-/// 2-point Gauss, r = M·(target at the nodes).
+/// 3-point Gauss (exact for up to quadratic bases), r = ∫ φ · target.
 fn mass_terms(g: &pennate_mesh::Generated, target: [f64; 3]) -> Vec<ElementTerm> {
-    let (gx, gw) = pennate_mesh::gauss_legendre(2);
+    let (gx, gw) = pennate_mesh::gauss_legendre(3);
     (0..g.mesh.element_count())
         .map(|e| {
             let basis = &g.coordinates.element_def(e).unwrap().templates[0].basis;
