@@ -44,11 +44,11 @@ use pennate_calib::{
     Calibration, CalibrationOptions, GlobalStrategy, LmOptions, Parameter, Position, Target,
 };
 use pennate_mech::Solver;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::problem_file::{BoundarySpec, ProblemFile, face_group};
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationFile {
     pub problem: PathBuf,
@@ -64,7 +64,7 @@ pub struct CalibrationFile {
     pub output: OutputSpec,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PositionSpec {
     pub name: String,
@@ -73,7 +73,7 @@ pub struct PositionSpec {
     pub target: TargetSpec,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TargetSpec {
     pub points: Option<PathBuf>,
@@ -83,7 +83,7 @@ pub struct TargetSpec {
     pub direction: Option<[f64; 3]>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParameterSpec {
     pub name: String,
@@ -94,7 +94,7 @@ pub struct ParameterSpec {
     pub tie: Vec<String>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectiveSpec {
     pub surface_weight: Option<f64>,
@@ -102,7 +102,7 @@ pub struct ObjectiveSpec {
     pub relative_force: Option<bool>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct OptimizerSpec {
     pub max_iterations: Option<usize>,
@@ -112,7 +112,7 @@ pub struct OptimizerSpec {
     pub seed: Option<u64>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
     pub dir: Option<PathBuf>,

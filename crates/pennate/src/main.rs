@@ -12,9 +12,11 @@ use clap::{Parser, Subcommand};
 
 mod calibration_file;
 mod cmd;
+mod demo_data;
 mod io_bridge;
 mod plots;
 mod problem_file;
+mod report;
 
 /// From muscle imaging to a calibrated, fibre-informed finite element model.
 ///
@@ -31,6 +33,8 @@ struct Cli {
 enum Command {
     /// Run the whole chain on a built-in synthetic muscle (no external data).
     Demo(cmd::demo::DemoArgs),
+    /// Run the whole chain for one subject described by a TOML file.
+    Run(cmd::run::RunArgs),
     /// Diffusion tensor imaging: fit tensors, extract fibres, track, evaluate.
     #[command(subcommand)]
     Dti(cmd::dti::DtiCommand),
@@ -50,10 +54,11 @@ enum Command {
     CompareFibres(cmd::compare::CompareFibresArgs),
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
+/// Runs one parsed command.
+fn dispatch(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Run(a) => cmd::run::run(a),
         Command::Dti(c) => cmd::dti::run(c),
         Command::Mesh(c) => cmd::mesh::run(c),
         Command::Solve(a) => cmd::solve::run(a),
@@ -61,8 +66,20 @@ fn main() -> ExitCode {
         Command::Sensitivity(a) => cmd::calibrate::run_sensitivity(a),
         Command::Predict(a) => cmd::calibrate::run_predict(a),
         Command::CompareFibres(a) => cmd::compare::run(a),
-    };
-    match result {
+    }
+}
+
+/// Runs a pennate command given as arguments (without the program name), as if
+/// typed on the command line; the whole-chain runner uses it so every stage goes
+/// through the same code and defaults as a user's call.
+pub(crate) fn run_command<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> anyhow::Result<()> {
+    let argv = std::iter::once(std::ffi::OsStr::new("pennate")).chain(args.iter().map(|a| a.as_ref()));
+    let cli = Cli::try_parse_from(argv).map_err(|e| anyhow::anyhow!("{e}"))?;
+    dispatch(cli)
+}
+
+fn main() -> ExitCode {
+    match dispatch(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -125,7 +125,6 @@ pub fn line_chart(
 }
 
 /// A histogram of `values` with `bins` equal bins.
-#[allow(dead_code)] // used by the report (in progress)
 pub fn histogram(
     path: &Path,
     title: &str,

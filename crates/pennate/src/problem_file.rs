@@ -42,9 +42,9 @@ use pennate_mech::{
 };
 use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box};
 use pennate_mesh::{FaceRef, Field, Mesh};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemFile {
     pub mesh: MeshSpec,
@@ -63,7 +63,7 @@ pub struct ProblemFile {
     pub output: OutputSpec,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshSpec {
     /// "box" or "spindle" (generated), unless `file` is given.
@@ -82,7 +82,7 @@ pub struct MeshSpec {
     pub ends: Option<String>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
     pub law: String,
@@ -102,7 +102,7 @@ pub struct MaterialSpec {
     pub form: Option<String>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FibreSpec {
     pub direction: Option<[f64; 3]>,
@@ -112,7 +112,7 @@ pub struct FibreSpec {
     pub field_name: Option<String>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActiveSpec {
     /// MPa.
@@ -123,7 +123,7 @@ pub struct ActiveSpec {
     pub ca: Option<f64>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoundarySpec {
     /// A face group: box faces x0 … z1, spindle origin / insertion / surface, or a
@@ -140,7 +140,7 @@ pub struct BoundarySpec {
     pub force: Option<[f64; 3]>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSpec {
     pub load_steps: Option<usize>,
@@ -154,14 +154,14 @@ pub struct SolverSpec {
     pub body_force: Option<[f64; 3]>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProbeSpec {
     pub point: Option<[f64; 3]>,
     pub reaction: Option<String>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
     pub dir: Option<PathBuf>,

@@ -5,4 +5,5 @@ pub mod compare;
 pub mod demo;
 pub mod dti;
 pub mod mesh;
+pub mod run;
 pub mod solve;

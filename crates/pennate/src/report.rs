@@ -1,0 +1,382 @@
+//! The readable report of a whole-chain run: `report.md` and `report.html` with the
+//! tables (surface fit, fibre angle errors, calibration per position, sensitivity,
+//! stage times), the plots (calibration convergence, force vs insertion
+//! displacement, FA histogram, fibre strain along the muscle) and links to the
+//! VTU/EX files to open in ParaView or CMGUI.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use serde_json::Value;
+
+use crate::calibration_file::CalibrationFile;
+use crate::cmd::run::RunOutcome;
+use crate::plots::{Series, histogram, line_chart};
+
+/// Known true parameter values (the demo's synthetic subject).
+pub type Truth = Vec<(String, f64)>;
+
+/// A report as sections of Markdown, with the files it links.
+pub struct Report {
+    pub sections: Vec<(String, String)>,
+    pub images: Vec<(String, PathBuf)>,
+    pub links: Vec<(String, PathBuf)>,
+}
+
+fn read_json(p: &Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok()
+}
+
+fn num(v: &Value) -> Option<f64> {
+    v.as_f64()
+}
+
+fn fmt_opt(v: Option<f64>, d: usize) -> String {
+    v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "–".into())
+}
+
+/// First of several keys that is present.
+fn pick<'a>(v: &'a Value, keys: &[&str]) -> Option<&'a Value> {
+    keys.iter().map(|k| &v[*k]).find(|x| !x.is_null())
+}
+
+fn dti_section(out: &Path, rep: &mut Report) -> Result<()> {
+    let mut s = String::new();
+    let fit = out.join("dti/fit");
+    if let Some(qa) = read_json(&fit.join("qa.json")) {
+        let _ = writeln!(s, "Tensor fit: `{}` (method {}).\n", fit.display(), pick(&qa, &["method"]).and_then(|v| v.as_str()).unwrap_or("ols"));
+        if let Some(c) = pick(&qa, &["counts", "voxel_counts"]) {
+            let _ = writeln!(s, "| count | voxels |\n|---|---|");
+            if let Some(o) = c.as_object() {
+                for (k, v) in o {
+                    let _ = writeln!(s, "| {k} | {v} |");
+                }
+            }
+            s.push('\n');
+        }
+    }
+    let csv = out.join("dti/fibres.csv");
+    if let Ok(text) = std::fs::read_to_string(&csv) {
+        let n = text.lines().filter(|l| !l.starts_with('#') && !l.starts_with('x') && !l.trim().is_empty()).count();
+        let _ = writeln!(s, "Fibre samples handed to the mesh stage: {n} (`dti/fibres.csv`, world frame, mm).\n");
+    }
+    // FA histogram inside the fit mask
+    let fa_path = ["FA.nii.gz", "FA.nii"].iter().map(|f| fit.join(f)).find(|p| p.exists());
+    let mask_path = ["mask.nii.gz", "mask.nii"].iter().map(|f| fit.join(f)).find(|p| p.exists());
+    if let Some(fa_path) = fa_path {
+        let fa = pennate_io::nifti::read_volume(&fa_path)?;
+        let mask = mask_path.and_then(|m| pennate_io::nifti::read_volume(&m).ok());
+        let vals: Vec<f64> = fa
+            .data
+            .iter()
+            .enumerate()
+            .filter(|(i, v)| v.is_finite() && mask.as_ref().is_none_or(|m| m.data[*i] > 0.5))
+            .map(|(_, v)| *v)
+            .collect();
+        if !vals.is_empty() {
+            let img = out.join("report/fa_histogram.png");
+            histogram(&img, "Fractional anisotropy in the mask", "FA", &vals, 40)?;
+            rep.images.push(("FA histogram".into(), img));
+        }
+    }
+    rep.links.push(("fibre samples (ParaView)".into(), out.join("dti/fibres.vtp")));
+    rep.sections.push(("Diffusion tensor imaging".into(), s));
+    Ok(())
+}
+
+fn surface_section(out: &Path, rep: &mut Report) {
+    let mut s = String::new();
+    if let Some(f) = read_json(&out.join("surface/fit.json")) {
+        let _ = writeln!(s, "| iteration | RMS (mm) | max (mm) |\n|---|---|---|");
+        if let Some(its) = pick(&f, &["iterations"]).and_then(|v| v.as_array()) {
+            for (i, it) in its.iter().enumerate() {
+                let rms = pick(it, &["rms_mm", "rms"]).and_then(num);
+                let max = pick(it, &["max_mm", "max"]).and_then(num);
+                let _ = writeln!(s, "| {} | {} | {} |", i + 1, fmt_opt(rms, 4), fmt_opt(max, 4));
+            }
+        }
+        if let Some(v) = pick(&f, &["final_volume_mm3", "volume_mm3", "final_volume"]).and_then(num) {
+            let _ = writeln!(s, "\nFitted volume: {v:.1} mm³.");
+        }
+        if let Some(t) = pick(&f, &["seconds", "time_s"]).and_then(num) {
+            let _ = writeln!(s, "Fit time: {t:.3} s.");
+        }
+    }
+    rep.links.push(("fitted rest mesh (EX)".into(), out.join("surface/muscle.exf")));
+    rep.links.push(("fitted rest mesh (ParaView)".into(), out.join("surface/muscle.vtu")));
+    rep.sections.push(("Surface fit of the rest shape".into(), s));
+}
+
+fn fibre_section(out: &Path, rep: &mut Report, truth_angles: Option<&Value>) {
+    let mut s = String::new();
+    if let Some(f) = read_json(&out.join("fibres/fibres.json")) {
+        let used = pick(&f, &["used", "samples_used"]).cloned().unwrap_or(Value::Null);
+        let dropped = pick(&f, &["dropped", "samples_dropped", "outside"]).cloned().unwrap_or(Value::Null);
+        let _ = writeln!(s, "Samples used: {used}, outside the mesh: {dropped}.\n");
+        let stats = pick(&f, &["angle_error_deg", "angle_error", "vector_error_deg", "errors_deg"]);
+        if let Some(st) = stats {
+            let _ = writeln!(s, "| angle between sample and fitted field | degrees |\n|---|---|");
+            for k in ["mean", "median", "p95", "max"] {
+                let _ = writeln!(s, "| {k} | {} |", fmt_opt(st[k].as_f64(), 2));
+            }
+            s.push('\n');
+        }
+    }
+    if let Some(t) = truth_angles {
+        let _ = writeln!(s, "| angle between fitted field and the true bipennate field | degrees |\n|---|---|");
+        for k in ["mean", "median", "p95", "max"] {
+            let _ = writeln!(s, "| {k} | {} |", fmt_opt(t[k].as_f64(), 2));
+        }
+        s.push('\n');
+    }
+    rep.links.push(("mesh with fibre field (EX)".into(), out.join("fibres/muscle.exf")));
+    rep.links.push(("mesh with fibre field (ParaView)".into(), out.join("fibres/muscle.vtu")));
+    rep.sections.push(("Fibre field".into(), s));
+}
+
+/// Tendon force (N) of each position, from the calibration file's boundaries.
+fn position_forces(out: &Path) -> Vec<Option<f64>> {
+    let Ok(cal) = CalibrationFile::read(&out.join("calibration/calib.toml")) else {
+        return Vec::new();
+    };
+    cal.position
+        .iter()
+        .map(|p| {
+            p.boundary
+                .iter()
+                .filter_map(|b| b.force)
+                .map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt())
+                .reduce(|a, b| a + b)
+        })
+        .collect()
+}
+
+fn mean_face_displacement(region: &pennate_mesh::Region, group: &str) -> Option<f64> {
+    let disp = region.field("displacement")?;
+    let g = region.mesh.group(group)?;
+    let mut s = 0.0;
+    let mut n = 0.0;
+    for &node in &g.nodes {
+        let u: Vec<f64> = (0..3)
+            .filter_map(|c| disp.node_value(node, c, pennate_mesh::ValueLabel::Value, 0))
+            .collect();
+        if u.len() == 3 {
+            s += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+            n += 1.0;
+        }
+    }
+    (n > 0.0).then(|| s / n)
+}
+
+/// (position along the reference long axis, fibre-axis E11) at element centres.
+fn strain_along(region: &pennate_mesh::Region) -> Vec<(f64, f64)> {
+    let (Some(reference), Some(strain)) = (region.field("reference_coordinates"), region.field("fibre_strain")) else {
+        return Vec::new();
+    };
+    let mut pts = Vec::new();
+    for e in 0..region.mesh.element_count() {
+        for xi1 in [0.25, 0.75] {
+            let xi = [xi1, 0.5, 0.5];
+            if let (Some(x), Some(s)) = (reference.evaluate(e, &xi, 0), strain.evaluate(e, &xi, 0)) {
+                pts.push((x.value[2], s.value[0]));
+            }
+        }
+    }
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // average points at the same height (around the axis)
+    let mut out: Vec<(f64, f64, f64)> = Vec::new();
+    for (z, e) in pts {
+        match out.last_mut() {
+            Some((z0, s, n)) if (z - *z0 / *n).abs() < 1.0 => {
+                *z0 += z;
+                *s += e;
+                *n += 1.0;
+            }
+            _ => out.push((z, e, 1.0)),
+        }
+    }
+    out.into_iter().map(|(z, s, n)| (z / n, s / n)).collect()
+}
+
+fn calibration_section(out: &Path, rep: &mut Report, outcome: &RunOutcome, truth: Option<&Truth>) -> Result<()> {
+    let c = &outcome.calibration;
+    let mut s = String::new();
+    let _ = writeln!(s, "| parameter | start | bounds | recovered |{} \n|---|---|---|---|{}", if truth.is_some() { " truth | error |" } else { "" }, if truth.is_some() { "---|---|" } else { "" });
+    if let Some(ps) = c["parameters"].as_object() {
+        for (name, p) in ps {
+            let rec = p["fitted"].as_f64();
+            let mut row = format!(
+                "| {name} | {} | [{}, {}] | {} |",
+                fmt_opt(p["start"].as_f64(), 5),
+                fmt_opt(p["lower"].as_f64(), 4),
+                fmt_opt(p["upper"].as_f64(), 4),
+                fmt_opt(rec, 5)
+            );
+            if let Some(t) = truth {
+                let tv = t.iter().find(|(n, _)| n == name).map(|(_, v)| *v);
+                let err = match (rec, tv) {
+                    (Some(r), Some(t)) => Some(100.0 * (r - t) / t),
+                    _ => None,
+                };
+                let _ = write!(row, " {} | {} % |", fmt_opt(tv, 5), fmt_opt(err, 2));
+            }
+            let _ = writeln!(s, "{row}");
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n{} evaluations of the objective in {:.1} s; stopped because: {}.\n",
+        c["evaluations"],
+        c["seconds"].as_f64().unwrap_or(0.0),
+        c["reason"].as_str().unwrap_or("")
+    );
+    if let Ok(table) = std::fs::read_to_string(out.join("calibration/positions.md")) {
+        let _ = writeln!(s, "Per position (surface distance from the measured points to the simulated surface):\n\n{table}");
+    }
+    rep.images.push(("Calibration convergence".into(), out.join("calibration/convergence.png")));
+    // force vs insertion displacement, fibre strain along the muscle
+    let forces = position_forces(out);
+    let mut fd = Vec::new();
+    let mut last_strain = Vec::new();
+    for (i, f) in forces.iter().enumerate() {
+        let p = out.join(format!("calibration/position_{}.exf", i + 1));
+        let Ok(region) = pennate_io::ex::read_file(&p) else {
+            continue;
+        };
+        if let (Some(f), Some(d)) = (f, mean_face_displacement(&region, "insertion")) {
+            fd.push((d, *f));
+        }
+        last_strain = strain_along(&region);
+        rep.links.push((format!("position {} deformed (ParaView)", i + 1), out.join(format!("calibration/position_{}.vtu", i + 1))));
+    }
+    if fd.len() > 1 {
+        let img = out.join("report/force_displacement.png");
+        line_chart(&img, "Tendon force vs insertion displacement (simulated, fitted parameters)", "mean insertion displacement (mm)", "tendon force (N)", &[Series { name: "simulated", points: fd }], false)?;
+        rep.images.push(("Force vs position".into(), img));
+    }
+    if !last_strain.is_empty() {
+        let img = out.join("report/strain_along.png");
+        line_chart(&img, "Fibre strain along the muscle (largest load)", "reference z (mm)", "fibre-axis Green strain E11", &[Series { name: "E11", points: last_strain }], false)?;
+        rep.images.push(("Strain along the muscle".into(), img));
+    }
+    rep.sections.push(("Calibration".into(), s));
+    Ok(())
+}
+
+fn sensitivity_section(out: &Path, rep: &mut Report) {
+    if let Ok(md) = std::fs::read_to_string(out.join("sensitivity/sensitivity.md")) {
+        rep.sections.push((
+            "Sensitivity".into(),
+            format!("Objective (the combined surface RMS, mm, for shape targets) when each parameter changes by the given fraction, with the others at their recovered values:\n\n{md}"),
+        ));
+    }
+}
+
+/// Gathers the report of a finished run; `truth` adds true-vs-recovered columns,
+/// `fibre_truth` the fitted-vs-true fibre angle statistics.
+pub fn build(outcome: &RunOutcome, truth: Option<(&Truth, &Value)>) -> Result<Report> {
+    let out = &outcome.out;
+    std::fs::create_dir_all(out.join("report"))?;
+    let mut rep = Report {
+        sections: Vec::new(),
+        images: Vec::new(),
+        links: Vec::new(),
+    };
+    dti_section(out, &mut rep)?;
+    surface_section(out, &mut rep);
+    fibre_section(out, &mut rep, truth.map(|t| t.1));
+    calibration_section(out, &mut rep, outcome, truth.map(|t| t.0))?;
+    sensitivity_section(out, &mut rep);
+    Ok(rep)
+}
+
+fn rel(out: &Path, p: &Path) -> String {
+    p.strip_prefix(out).unwrap_or(p).display().to_string()
+}
+
+fn markdown_to_html(md: &str) -> String {
+    // enough Markdown for our own tables and paragraphs
+    let mut h = String::new();
+    let mut in_table = false;
+    for line in md.lines() {
+        let l = line.trim();
+        if l.starts_with('|') {
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            if cells.iter().all(|c| c.chars().all(|x| x == '-' || x == ':') && !c.is_empty()) {
+                continue;
+            }
+            if !in_table {
+                h.push_str("<table>\n<tr>");
+                for c in &cells {
+                    let _ = write!(h, "<th>{}</th>", html_escape(c));
+                }
+                h.push_str("</tr>\n");
+                in_table = true;
+            } else {
+                h.push_str("<tr>");
+                for c in &cells {
+                    let _ = write!(h, "<td>{}</td>", html_escape(c));
+                }
+                h.push_str("</tr>\n");
+            }
+            continue;
+        }
+        if in_table {
+            h.push_str("</table>\n");
+            in_table = false;
+        }
+        if !l.is_empty() {
+            let _ = writeln!(h, "<p>{}</p>", html_escape(l).replace('`', ""));
+        }
+    }
+    if in_table {
+        h.push_str("</table>\n");
+    }
+    h
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// Writes `report.md` and `report.html` into `out`.
+pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result<()> {
+    let mut md = String::from("# pennate report\n\nUnits: mm, MPa, N.\n\n");
+    let mut stage_table = String::from("| stage | seconds | |\n|---|---|---|\n");
+    for (n, t, skipped) in stages {
+        let _ = writeln!(stage_table, "| {n} | {t:.2} | {} |", if *skipped { "up to date (skipped)" } else { "" });
+    }
+    let mut html = String::from(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>pennate report</title>\n<style>body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}th{background:#eee}img{max-width:100%;border:1px solid #ddd}</style></head><body>\n<h1>pennate report</h1>\n<p>Units: mm, MPa, N.</p>\n",
+    );
+    for (title, body) in &rep.sections {
+        let _ = writeln!(md, "## {title}\n\n{body}\n");
+        let _ = writeln!(html, "<h2>{}</h2>\n{}", html_escape(title), markdown_to_html(body));
+    }
+    let _ = writeln!(md, "## Plots\n");
+    let _ = writeln!(html, "<h2>Plots</h2>");
+    for (title, p) in &rep.images {
+        if p.exists() {
+            let r = rel(out, p);
+            let _ = writeln!(md, "![{title}]({r})\n");
+            let _ = writeln!(html, "<h3>{}</h3><img src=\"{r}\" alt=\"{}\">", html_escape(title), html_escape(title));
+        }
+    }
+    let _ = writeln!(md, "## Files\n");
+    let _ = writeln!(html, "<h2>Files (open VTU in ParaView, EX in CMGUI / Zinc)</h2><ul>");
+    for (title, p) in &rep.links {
+        if p.exists() {
+            let r = rel(out, p);
+            let _ = writeln!(md, "- [{title}]({r})");
+            let _ = writeln!(html, "<li><a href=\"{r}\">{}</a> — {}</li>", html_escape(title), html_escape(&r));
+        }
+    }
+    let _ = writeln!(html, "</ul>");
+    let _ = writeln!(md, "\n## Stage times\n\n{stage_table}");
+    let _ = writeln!(html, "<h2>Stage times</h2>\n{}", markdown_to_html(&stage_table));
+    html.push_str("</body></html>\n");
+    pennate_io::atomic::write_atomic_bytes(&out.join("report.md"), md.as_bytes()).context("writing report.md")?;
+    pennate_io::atomic::write_atomic_bytes(&out.join("report.html"), html.as_bytes()).context("writing report.html")?;
+    Ok(())
+}
