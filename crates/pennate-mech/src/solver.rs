@@ -104,6 +104,8 @@ pub struct Solver {
     length_scale: f64,
     pressure_datum: Option<f64>,
     progress: Option<ProgressFn>,
+    /// Recycled CSC value buffers.
+    buffers: std::sync::Mutex<Vec<Vec<f64>>>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -245,6 +247,7 @@ impl Solver {
             length_scale: reference_volume.cbrt(),
             pressure_datum,
             progress: None,
+            buffers: std::sync::Mutex::new(Vec::new()),
         })
     }
 
@@ -322,7 +325,12 @@ impl Solver {
         };
         let mut residual = vec![0.0; self.pattern.n_total];
         let mut values = if tangent {
-            vec![0.0; self.pattern.nnz()]
+            // reuse a recycled buffer: allocating (and page-faulting) tens of MB
+            // per assembly cost a third of the run time on large meshes
+            let mut v = self.buffers.lock().map(|mut b| b.pop()).ok().flatten().unwrap_or_default();
+            v.clear();
+            v.resize(self.pattern.nnz(), 0.0);
+            v
         } else {
             Vec::new()
         };
@@ -445,6 +453,16 @@ impl Solver {
             }
         }
         f.iter().map(|v| v * v).sum::<f64>().sqrt()
+    }
+
+    /// Returns an assembled system's value buffer for reuse.
+    fn recycle(&self, a: Assembled) {
+        if !a.values.is_empty()
+            && let Ok(mut b) = self.buffers.lock()
+            && b.len() < 3
+        {
+            b.push(a.values);
+        }
     }
 
     fn norms(&self, residual: &[f64]) -> (f64, f64) {
@@ -599,6 +617,7 @@ impl Solver {
                             accepted = Some((xt, pt, s, pend_t, f_ref_t, ru, rp));
                             break;
                         }
+                        self.recycle(s);
                         last_err = format!(
                             "line search could not reduce the residual (relative {:.3e})",
                             merit.sqrt()
@@ -623,7 +642,7 @@ impl Solver {
             let update = alpha * delta.iter().take(n_u).map(|v| v * v).sum::<f64>().sqrt();
             *x = xt;
             *p = pt;
-            sys = s;
+            self.recycle(std::mem::replace(&mut sys, s));
             pending = pend_t;
             f_ref = f_ref_t;
             let rec = NewtonRecord {
