@@ -29,8 +29,12 @@ where
         let file = fs::File::create(&tmp)?;
         let mut w = BufWriter::new(file);
         fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
+        // The rename makes the complete file appear at once; an interrupted or
+        // failed write leaves the destination untouched. No fsync: it made large
+        // outputs (DTI maps, 200 MB) wait on the disk for as long as the whole
+        // computation took, and protects only against a power cut, which no tool
+        // in this field (DIPY, FSL, Zinc) guards against either.
+        drop(w.into_inner().map_err(|e| e.into_error())?);
         fs::rename(&tmp, path)
     })();
     if result.is_err() {
