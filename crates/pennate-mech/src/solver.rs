@@ -327,7 +327,13 @@ impl Solver {
         let mut values = if tangent {
             // reuse a recycled buffer: allocating (and page-faulting) tens of MB
             // per assembly cost a third of the run time on large meshes
-            let mut v = self.buffers.lock().map(|mut b| b.pop()).ok().flatten().unwrap_or_default();
+            let mut v = self
+                .buffers
+                .lock()
+                .map(|mut b| b.pop())
+                .ok()
+                .flatten()
+                .unwrap_or_default();
             v.clear();
             v.resize(self.pattern.nnz(), 0.0);
             v

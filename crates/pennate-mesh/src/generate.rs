@@ -69,59 +69,8 @@ pub fn generate_box(size: [f64; 3], counts: [usize; 3], basis: BoxBasis) -> Gene
 }
 
 fn lagrange_box(size: [f64; 3], counts: [usize; 3], b1: Basis1D) -> Generated {
-    let order = b1.node_count() - 1;
-    let nn = [
-        counts[0] * order + 1,
-        counts[1] * order + 1,
-        counts[2] * order + 1,
-    ];
-    let mut mesh = Mesh::new(3);
-    let mut field = Field::coordinates(3);
-    let node_t = Arc::new(NodeFieldTemplate::uniform(3, &[ValueLabel::Value]));
-    for k in 0..nn[2] {
-        for j in 0..nn[1] {
-            for i in 0..nn[0] {
-                let idx = i + nn[0] * (j + nn[1] * k);
-                let n = mesh.add_node(idx as u32 + 1).expect("unique ids");
-                field.define_node(n, node_t.clone());
-                let x = [
-                    size[0] * i as f64 / (nn[0] - 1) as f64,
-                    size[1] * j as f64 / (nn[1] - 1) as f64,
-                    size[2] * k as f64 / (nn[2] - 1) as f64,
-                ];
-                for (c, xc) in x.iter().enumerate() {
-                    field.set_node_value(n, c, ValueLabel::Value, 0, *xc);
-                }
-            }
-        }
-    }
-    let basis = Arc::new(Basis::uniform(b1, 3));
-    let eft = Arc::new(ElementFieldTemplate::standard(basis));
-    let p = order + 1;
-    for ek in 0..counts[2] {
-        for ej in 0..counts[1] {
-            for ei in 0..counts[0] {
-                let mut nodes = Vec::with_capacity(p * p * p);
-                for c in 0..p {
-                    for b in 0..p {
-                        for a in 0..p {
-                            let (i, j, k) = (ei * order + a, ej * order + b, ek * order + c);
-                            nodes.push(i + nn[0] * (j + nn[1] * k));
-                        }
-                    }
-                }
-                let id = ei + counts[0] * (ej + counts[1] * ek) + 1;
-                let e = mesh.add_element(id as u32, nodes).expect("unique ids");
-                field
-                    .define_element(&mesh, e, ElementFieldDef::uniform(eft.clone(), 3))
-                    .expect("consistent template");
-            }
-        }
-    }
-    Generated {
-        mesh,
-        coordinates: field,
-    }
+    let ranges = [[0.0, size[0]], [0.0, size[1]], [0.0, size[2]]];
+    lagrange_from_map(counts, ranges, &|p| p, b1)
 }
 
 fn add_box_groups(g: &mut Generated, counts: [usize; 3]) {
@@ -176,6 +125,44 @@ pub fn nodes_of_faces(mesh: &Mesh, field: &Field, faces: &[FaceRef]) -> Vec<usiz
     out
 }
 
+/// Merges points that coincide (within 1e-9 of the largest coordinate) into nodes:
+/// returns the node of every point and the node positions, in first-seen order.
+fn merge_coincident(points: &[[f64; 3]]) -> (Vec<usize>, Vec<[f64; 3]>) {
+    let scale = points
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(1e-300);
+    let tol = 1e-9 * scale;
+    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    let mut node_pos: Vec<[f64; 3]> = Vec::new();
+    let mut node_of = Vec::with_capacity(points.len());
+    for x in points {
+        let key = x.map(|v| (v / (4.0 * tol)).floor() as i64);
+        let mut found = None;
+        'search: for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    if let Some(list) = cells.get(&[key[0] + dx, key[1] + dy, key[2] + dz]) {
+                        for &n in list {
+                            if (0..3).all(|c| (node_pos[n][c] - x[c]).abs() <= tol) {
+                                found = Some(n);
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        node_of.push(found.unwrap_or_else(|| {
+            node_pos.push(*x);
+            cells.entry(key).or_default().push(node_pos.len() - 1);
+            node_pos.len() - 1
+        }));
+    }
+    (node_of, node_pos)
+}
+
 /// Builds a tricubic Hermite mesh (unit scale factors, so nodal derivatives are
 /// ∂x/∂ξ) from a smooth map of a parameter box, with `counts` elements per
 /// direction over `ranges`.
@@ -214,42 +201,13 @@ pub fn hermite_from_map(
         }
     }
     // merge coincident grid points into nodes
-    let mut scale = 0.0f64;
-    for p in &params {
-        for c in p {
-            scale = scale.max(c[0].abs());
-        }
-    }
-    let tol = 1e-9 * scale.max(1e-300);
-    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    let mut node_of_grid = vec![usize::MAX; ngrid];
-    let mut node_pos: Vec<[f64; 3]> = Vec::new();
-    for g in 0..ngrid {
-        let x = [params[g][0][0], params[g][1][0], params[g][2][0]];
-        let key = x.map(|v| (v / (4.0 * tol)).floor() as i64);
-        let mut found = None;
-        'search: for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    if let Some(list) = cells.get(&[key[0] + dx, key[1] + dy, key[2] + dz]) {
-                        for &n in list {
-                            let q = node_pos[n];
-                            if (0..3).all(|c| (q[c] - x[c]).abs() <= tol) {
-                                found = Some(n);
-                                break 'search;
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        let n = found.unwrap_or_else(|| {
-            node_pos.push(x);
-            cells.entry(key).or_default().push(node_pos.len() - 1);
-            node_pos.len() - 1
-        });
-        node_of_grid[g] = n;
-    }
+    let positions: Vec<[f64; 3]> = params.iter().map(|p| [p[0][0], p[1][0], p[2][0]]).collect();
+    let (node_of_grid, node_pos) = merge_coincident(&positions);
+    let scale = positions
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(1e-300);
     // collapsed directions per grid point: a neighbour along that direction is the
     // same node
     let collapsed = |i: usize, j: usize, k: usize, dir: usize| -> bool {
@@ -526,38 +484,7 @@ pub fn lagrange_from_map(
             }
         }
     }
-    let scale = pos
-        .iter()
-        .flatten()
-        .fold(0.0f64, |m, v| m.max(v.abs()))
-        .max(1e-300);
-    let tol = 1e-9 * scale;
-    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    let mut node_pos: Vec<[f64; 3]> = Vec::new();
-    let mut node_of = vec![0usize; pos.len()];
-    for (g, x) in pos.iter().enumerate() {
-        let key = x.map(|v| (v / (4.0 * tol)).floor() as i64);
-        let mut found = None;
-        'search: for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    if let Some(list) = cells.get(&[key[0] + dx, key[1] + dy, key[2] + dz]) {
-                        for &n in list {
-                            if (0..3).all(|c| (node_pos[n][c] - x[c]).abs() <= tol) {
-                                found = Some(n);
-                                break 'search;
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        node_of[g] = found.unwrap_or_else(|| {
-            node_pos.push(*x);
-            cells.entry(key).or_default().push(node_pos.len() - 1);
-            node_pos.len() - 1
-        });
-    }
+    let (node_of, node_pos) = merge_coincident(&pos);
     let mut mesh = Mesh::new(3);
     let mut field = Field::coordinates(3);
     let nt = Arc::new(NodeFieldTemplate::uniform(3, &[ValueLabel::Value]));

@@ -13,8 +13,8 @@ use pennate_dti::synth::{Rng, THESIS_B, tensor_from_axes, thesis_table};
 use pennate_io::csv_points::{CsvPoints, write_csv_points};
 use pennate_io::nifti::{Samples, WriteOptions, write_volume};
 use pennate_mech::{
-    Constraint, FibreSource, Incompressibility, Load, Material, PoleZero, PoleZeroForm, Problem, Solver, SolverOptions,
-    Target,
+    Constraint, FibreSource, Incompressibility, Load, Material, PoleZero, PoleZeroForm, Problem,
+    Solver, SolverOptions, Target,
 };
 use pennate_mesh::generate::{Belly, BellyProfile, Generated};
 use pennate_mesh::{ElementLocator, FaceRef, Field, Region};
@@ -79,7 +79,15 @@ pub fn bipennate(belly: &Belly, x: [f64; 3]) -> ([f64; 3], [f64; 3]) {
 }
 
 fn faces_of(g: &Generated, groups: &[&str]) -> Vec<FaceRef> {
-    groups.iter().flat_map(|n| g.mesh.group(n).map(|gr| gr.faces.clone()).unwrap_or_default()).collect()
+    groups
+        .iter()
+        .flat_map(|n| {
+            g.mesh
+                .group(n)
+                .map(|gr| gr.faces.clone())
+                .unwrap_or_default()
+        })
+        .collect()
 }
 
 /// Jittered 4×4 samples per face, plus isotropic Gaussian noise σ (mm).
@@ -88,7 +96,10 @@ fn sample_faces(geometry: &Field, faces: &[FaceRef], sigma: f64, rng: &mut Rng) 
     for f in faces {
         for j in 0..4 {
             for i in 0..4 {
-                let st = [(i as f64 + 0.2 + 0.6 * rng.uniform()) / 4.0, (j as f64 + 0.2 + 0.6 * rng.uniform()) / 4.0];
+                let st = [
+                    (i as f64 + 0.2 + 0.6 * rng.uniform()) / 4.0,
+                    (j as f64 + 0.2 + 0.6 * rng.uniform()) / 4.0,
+                ];
                 if let Some(v) = geometry.evaluate(f.element, &f.xi(3, &st), 0) {
                     pts.push([
                         v.value[0] + sigma * rng.normal(),
@@ -103,7 +114,14 @@ fn sample_faces(geometry: &Field, faces: &[FaceRef], sigma: f64, rng: &mut Rng) 
 }
 
 fn write_points(path: &Path, points: Vec<[f64; 3]>) -> Result<()> {
-    write_csv_points(path, &CsvPoints { points, weights: None }).with_context(|| format!("writing {}", path.display()))
+    write_csv_points(
+        path,
+        &CsvPoints {
+            points,
+            weights: None,
+        },
+    )
+    .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Writes the synthetic subject into `dir` (DWI, gradient table, meshes, points,
@@ -126,7 +144,10 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
 
     // digitised rest shape: σ = 0.2 mm
     let all = faces_of(&truth, &["surface", "origin", "insertion"]);
-    write_points(&dir.join("surface_points.csv"), sample_faces(&truth.coordinates, &all, 0.2, &mut rng))?;
+    write_points(
+        &dir.join("surface_points.csv"),
+        sample_faces(&truth.coordinates, &all, 0.2, &mut rng),
+    )?;
 
     // positions: forward simulation with the true law and fibres; σ = 0.1 mm
     let fibre = {
@@ -158,7 +179,10 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
             ..Default::default()
         })?;
         let deformed = s.deformed_field(&sol);
-        write_points(&dir.join(format!("position{}.csv", k + 1)), sample_faces(&deformed, &measured, 0.1, &mut rng))?;
+        write_points(
+            &dir.join(format!("position{}.csv", k + 1)),
+            sample_faces(&deformed, &measured, 0.1, &mut rng),
+        )?;
     }
 
     write_dwi(dir, &belly, &truth, &mut rng)?;
@@ -170,7 +194,10 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
         "belly": {"length_mm": belly.length, "radii_mm": belly.radii, "bow_mm": belly.bow},
         "eigenvalues_mm2_per_s": EIGENVALUES,
     });
-    std::fs::write(dir.join("truth.json"), serde_json::to_string_pretty(&truth_json)?)?;
+    std::fs::write(
+        dir.join("truth.json"),
+        serde_json::to_string_pretty(&truth_json)?,
+    )?;
     Ok(truth_parameters())
 }
 
@@ -184,7 +211,8 @@ fn write_dwi(dir: &Path, belly: &Belly, truth: &Generated, rng: &mut Rng) -> Res
     let (lo, hi) = pennate_mesh::geometry::bounding_box(&truth.mesh, &truth.coordinates);
     let h = 2.0;
     let margin = 4.0;
-    let n: [usize; 3] = std::array::from_fn(|c| ((hi[c] - lo[c] + 2.0 * margin) / h).ceil() as usize + 1);
+    let n: [usize; 3] =
+        std::array::from_fn(|c| ((hi[c] - lo[c] + 2.0 * margin) / h).ceil() as usize + 1);
     // world x = x0 − h i, y = y0 + h j, z = z0 + h k
     let x0 = hi[0] + margin;
     let origin = [x0, lo[1] - margin, lo[2] - margin];
@@ -202,16 +230,27 @@ fn write_dwi(dir: &Path, belly: &Belly, truth: &Generated, rng: &mut Rng) -> Res
     for k in 0..n[2] {
         for j in 0..n[1] {
             for i in 0..n[0] {
-                let x = [origin[0] - h * i as f64, origin[1] + h * j as f64, origin[2] + h * k as f64];
+                let x = [
+                    origin[0] - h * i as f64,
+                    origin[1] + h * j as f64,
+                    origin[2] + h * k as f64,
+                ];
                 let inside = locator.locate(x).is_some();
                 let (s0, d) = if inside {
                     let (f, sh) = bipennate(belly, x);
-                    let q = pennate_mech::fibres::orthonormal_frame(f, sh).ok_or_else(|| anyhow!("degenerate fibre"))?;
+                    let q = pennate_mech::fibres::orthonormal_frame(f, sh)
+                        .ok_or_else(|| anyhow!("degenerate fibre"))?;
                     // the tensor in the voxel frame: x is flipped by the affine
                     let v = |c: usize| [-q[(0, c)], q[(1, c)], q[(2, c)]];
                     (500.0, tensor_from_axes(EIGENVALUES, [v(0), v(1), v(2)]))
                 } else {
-                    (20.0, tensor_from_axes([3e-3; 3], [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]))
+                    (
+                        20.0,
+                        tensor_from_axes(
+                            [3e-3; 3],
+                            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                        ),
+                    )
                 };
                 let sig = pennate_dti::synth::signal(&d, s0, &bvals, &bvecs);
                 let idx = i + n[0] * (j + n[1] * k);
@@ -225,7 +264,12 @@ fn write_dwi(dir: &Path, belly: &Belly, truth: &Generated, rng: &mut Rng) -> Res
     }
     let mut opt = WriteOptions::new(affine);
     opt.description = "pennate demo: synthetic bipennate muscle, b=500".into();
-    write_volume(&dir.join("dwi.nii.gz"), [n[0], n[1], n[2], nt], Samples::F32(&data), &opt)?;
+    write_volume(
+        &dir.join("dwi.nii.gz"),
+        [n[0], n[1], n[2], nt],
+        Samples::F32(&data),
+        &opt,
+    )?;
     pennate_io::gradients::write_fsl(&dir.join("dwi.bval"), &dir.join("dwi.bvec"), &bvals, &bvecs)?;
     Ok(())
 }

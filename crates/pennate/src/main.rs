@@ -73,7 +73,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
 /// typed on the command line; the whole-chain runner uses it so every stage goes
 /// through the same code and defaults as a user's call.
 pub(crate) fn run_command<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> anyhow::Result<()> {
-    let argv = std::iter::once(std::ffi::OsStr::new("pennate")).chain(args.iter().map(|a| a.as_ref()));
+    let argv =
+        std::iter::once(std::ffi::OsStr::new("pennate")).chain(args.iter().map(|a| a.as_ref()));
     let cli = Cli::try_parse_from(argv).map_err(|e| anyhow::anyhow!("{e}"))?;
     dispatch(cli)
 }

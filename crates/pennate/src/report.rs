@@ -45,7 +45,14 @@ fn dti_section(out: &Path, rep: &mut Report) -> Result<()> {
     let mut s = String::new();
     let fit = out.join("dti/fit");
     if let Some(qa) = read_json(&fit.join("qa.json")) {
-        let _ = writeln!(s, "Tensor fit: `{}` (method {}).\n", fit.display(), pick(&qa, &["method"]).and_then(|v| v.as_str()).unwrap_or("ols"));
+        let _ = writeln!(
+            s,
+            "Tensor fit: `{}` (method {}).\n",
+            fit.display(),
+            pick(&qa, &["method"])
+                .and_then(|v| v.as_str())
+                .unwrap_or("ols")
+        );
         if let Some(c) = pick(&qa, &["counts", "voxel_counts"]) {
             let _ = writeln!(s, "| count | voxels |\n|---|---|");
             if let Some(o) = c.as_object() {
@@ -58,12 +65,24 @@ fn dti_section(out: &Path, rep: &mut Report) -> Result<()> {
     }
     let csv = out.join("dti/fibres.csv");
     if let Ok(text) = std::fs::read_to_string(&csv) {
-        let n = text.lines().filter(|l| !l.starts_with('#') && !l.starts_with('x') && !l.trim().is_empty()).count();
-        let _ = writeln!(s, "Fibre samples handed to the mesh stage: {n} (`dti/fibres.csv`, world frame, mm).\n");
+        let n = text
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.starts_with('x') && !l.trim().is_empty())
+            .count();
+        let _ = writeln!(
+            s,
+            "Fibre samples handed to the mesh stage: {n} (`dti/fibres.csv`, world frame, mm).\n"
+        );
     }
     // FA histogram inside the fit mask
-    let fa_path = ["FA.nii.gz", "FA.nii"].iter().map(|f| fit.join(f)).find(|p| p.exists());
-    let mask_path = ["mask.nii.gz", "mask.nii"].iter().map(|f| fit.join(f)).find(|p| p.exists());
+    let fa_path = ["FA.nii.gz", "FA.nii"]
+        .iter()
+        .map(|f| fit.join(f))
+        .find(|p| p.exists());
+    let mask_path = ["mask.nii.gz", "mask.nii"]
+        .iter()
+        .map(|f| fit.join(f))
+        .find(|p| p.exists());
     if let Some(fa_path) = fa_path {
         let fa = pennate_io::nifti::read_volume(&fa_path)?;
         let mask = mask_path.and_then(|m| pennate_io::nifti::read_volume(&m).ok());
@@ -80,7 +99,10 @@ fn dti_section(out: &Path, rep: &mut Report) -> Result<()> {
             rep.images.push(("FA histogram".into(), img));
         }
     }
-    rep.links.push(("fibre samples (ParaView)".into(), out.join("dti/fibres.vtp")));
+    rep.links.push((
+        "fibre samples (ParaView)".into(),
+        out.join("dti/fibres.vtp"),
+    ));
     rep.sections.push(("Diffusion tensor imaging".into(), s));
     Ok(())
 }
@@ -93,30 +115,59 @@ fn surface_section(out: &Path, rep: &mut Report) {
             for (i, it) in its.iter().enumerate() {
                 let rms = pick(it, &["rms_mm", "rms"]).and_then(num);
                 let max = pick(it, &["max_mm", "max"]).and_then(num);
-                let _ = writeln!(s, "| {} | {} | {} |", i + 1, fmt_opt(rms, 4), fmt_opt(max, 4));
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} |",
+                    i + 1,
+                    fmt_opt(rms, 4),
+                    fmt_opt(max, 4)
+                );
             }
         }
-        if let Some(v) = pick(&f, &["final_volume_mm3", "volume_mm3", "final_volume"]).and_then(num) {
+        if let Some(v) = pick(&f, &["final_volume_mm3", "volume_mm3", "final_volume"]).and_then(num)
+        {
             let _ = writeln!(s, "\nFitted volume: {v:.1} mm³.");
         }
         if let Some(t) = pick(&f, &["seconds", "time_s"]).and_then(num) {
             let _ = writeln!(s, "Fit time: {t:.3} s.");
         }
     }
-    rep.links.push(("fitted rest mesh (EX)".into(), out.join("surface/muscle.exf")));
-    rep.links.push(("fitted rest mesh (ParaView)".into(), out.join("surface/muscle.vtu")));
-    rep.sections.push(("Surface fit of the rest shape".into(), s));
+    rep.links.push((
+        "fitted rest mesh (EX)".into(),
+        out.join("surface/muscle.exf"),
+    ));
+    rep.links.push((
+        "fitted rest mesh (ParaView)".into(),
+        out.join("surface/muscle.vtu"),
+    ));
+    rep.sections
+        .push(("Surface fit of the rest shape".into(), s));
 }
 
 fn fibre_section(out: &Path, rep: &mut Report, truth_angles: Option<&Value>) {
     let mut s = String::new();
     if let Some(f) = read_json(&out.join("fibres/fibres.json")) {
-        let used = pick(&f, &["used", "samples_used"]).cloned().unwrap_or(Value::Null);
-        let dropped = pick(&f, &["dropped", "samples_dropped", "outside"]).cloned().unwrap_or(Value::Null);
+        let used = pick(&f, &["used", "samples_used"])
+            .cloned()
+            .unwrap_or(Value::Null);
+        let dropped = pick(&f, &["dropped", "samples_dropped", "outside"])
+            .cloned()
+            .unwrap_or(Value::Null);
         let _ = writeln!(s, "Samples used: {used}, outside the mesh: {dropped}.\n");
-        let stats = pick(&f, &["angle_error_deg", "angle_error", "vector_error_deg", "errors_deg"]);
+        let stats = pick(
+            &f,
+            &[
+                "angle_error_deg",
+                "angle_error",
+                "vector_error_deg",
+                "errors_deg",
+            ],
+        );
         if let Some(st) = stats {
-            let _ = writeln!(s, "| angle between sample and fitted field | degrees |\n|---|---|");
+            let _ = writeln!(
+                s,
+                "| angle between sample and fitted field | degrees |\n|---|---|"
+            );
             for k in ["mean", "median", "p95", "max"] {
                 let _ = writeln!(s, "| {k} | {} |", fmt_opt(st[k].as_f64(), 2));
             }
@@ -124,14 +175,23 @@ fn fibre_section(out: &Path, rep: &mut Report, truth_angles: Option<&Value>) {
         }
     }
     if let Some(t) = truth_angles {
-        let _ = writeln!(s, "| angle between fitted field and the true bipennate field | degrees |\n|---|---|");
+        let _ = writeln!(
+            s,
+            "| angle between fitted field and the true bipennate field | degrees |\n|---|---|"
+        );
         for k in ["mean", "median", "p95", "max"] {
             let _ = writeln!(s, "| {k} | {} |", fmt_opt(t[k].as_f64(), 2));
         }
         s.push('\n');
     }
-    rep.links.push(("mesh with fibre field (EX)".into(), out.join("fibres/muscle.exf")));
-    rep.links.push(("mesh with fibre field (ParaView)".into(), out.join("fibres/muscle.vtu")));
+    rep.links.push((
+        "mesh with fibre field (EX)".into(),
+        out.join("fibres/muscle.exf"),
+    ));
+    rep.links.push((
+        "mesh with fibre field (ParaView)".into(),
+        out.join("fibres/muscle.vtu"),
+    ));
     rep.sections.push(("Fibre field".into(), s));
 }
 
@@ -171,14 +231,18 @@ fn mean_face_displacement(region: &pennate_mesh::Region, group: &str) -> Option<
 
 /// (position along the reference long axis, fibre-axis E11) at element centres.
 fn strain_along(region: &pennate_mesh::Region) -> Vec<(f64, f64)> {
-    let (Some(reference), Some(strain)) = (region.field("reference_coordinates"), region.field("fibre_strain")) else {
+    let (Some(reference), Some(strain)) = (
+        region.field("reference_coordinates"),
+        region.field("fibre_strain"),
+    ) else {
         return Vec::new();
     };
     let mut pts = Vec::new();
     for e in 0..region.mesh.element_count() {
         for xi1 in [0.25, 0.75] {
             let xi = [xi1, 0.5, 0.5];
-            if let (Some(x), Some(s)) = (reference.evaluate(e, &xi, 0), strain.evaluate(e, &xi, 0)) {
+            if let (Some(x), Some(s)) = (reference.evaluate(e, &xi, 0), strain.evaluate(e, &xi, 0))
+            {
                 pts.push((x.value[2], s.value[0]));
             }
         }
@@ -199,10 +263,24 @@ fn strain_along(region: &pennate_mesh::Region) -> Vec<(f64, f64)> {
     out.into_iter().map(|(z, s, n)| (z / n, s / n)).collect()
 }
 
-fn calibration_section(out: &Path, rep: &mut Report, outcome: &RunOutcome, truth: Option<&Truth>) -> Result<()> {
+fn calibration_section(
+    out: &Path,
+    rep: &mut Report,
+    outcome: &RunOutcome,
+    truth: Option<&Truth>,
+) -> Result<()> {
     let c = &outcome.calibration;
     let mut s = String::new();
-    let _ = writeln!(s, "| parameter | start | bounds | recovered |{} \n|---|---|---|---|{}", if truth.is_some() { " truth | error |" } else { "" }, if truth.is_some() { "---|---|" } else { "" });
+    let _ = writeln!(
+        s,
+        "| parameter | start | bounds | recovered |{} \n|---|---|---|---|{}",
+        if truth.is_some() {
+            " truth | error |"
+        } else {
+            ""
+        },
+        if truth.is_some() { "---|---|" } else { "" }
+    );
     if let Some(ps) = c["parameters"].as_object() {
         for (name, p) in ps {
             let rec = p["fitted"].as_f64();
@@ -232,9 +310,15 @@ fn calibration_section(out: &Path, rep: &mut Report, outcome: &RunOutcome, truth
         c["reason"].as_str().unwrap_or("")
     );
     if let Ok(table) = std::fs::read_to_string(out.join("calibration/positions.md")) {
-        let _ = writeln!(s, "Per position (surface distance from the measured points to the simulated surface):\n\n{table}");
+        let _ = writeln!(
+            s,
+            "Per position (surface distance from the measured points to the simulated surface):\n\n{table}"
+        );
     }
-    rep.images.push(("Calibration convergence".into(), out.join("calibration/convergence.png")));
+    rep.images.push((
+        "Calibration convergence".into(),
+        out.join("calibration/convergence.png"),
+    ));
     // force vs insertion displacement, fibre strain along the muscle
     let forces = position_forces(out);
     let mut fd = Vec::new();
@@ -248,16 +332,39 @@ fn calibration_section(out: &Path, rep: &mut Report, outcome: &RunOutcome, truth
             fd.push((d, *f));
         }
         last_strain = strain_along(&region);
-        rep.links.push((format!("position {} deformed (ParaView)", i + 1), out.join(format!("calibration/position_{}.vtu", i + 1))));
+        rep.links.push((
+            format!("position {} deformed (ParaView)", i + 1),
+            out.join(format!("calibration/position_{}.vtu", i + 1)),
+        ));
     }
     if fd.len() > 1 {
         let img = out.join("report/force_displacement.png");
-        line_chart(&img, "Tendon force vs insertion displacement (simulated, fitted parameters)", "mean insertion displacement (mm)", "tendon force (N)", &[Series { name: "simulated", points: fd }], false)?;
+        line_chart(
+            &img,
+            "Tendon force vs insertion displacement (simulated, fitted parameters)",
+            "mean insertion displacement (mm)",
+            "tendon force (N)",
+            &[Series {
+                name: "simulated",
+                points: fd,
+            }],
+            false,
+        )?;
         rep.images.push(("Force vs position".into(), img));
     }
     if !last_strain.is_empty() {
         let img = out.join("report/strain_along.png");
-        line_chart(&img, "Fibre strain along the muscle (largest load)", "reference z (mm)", "fibre-axis Green strain E11", &[Series { name: "E11", points: last_strain }], false)?;
+        line_chart(
+            &img,
+            "Fibre strain along the muscle (largest load)",
+            "reference z (mm)",
+            "fibre-axis Green strain E11",
+            &[Series {
+                name: "E11",
+                points: last_strain,
+            }],
+            false,
+        )?;
         rep.images.push(("Strain along the muscle".into(), img));
     }
     rep.sections.push(("Calibration".into(), s));
@@ -303,7 +410,10 @@ fn markdown_to_html(md: &str) -> String {
         let l = line.trim();
         if l.starts_with('|') {
             let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
-            if cells.iter().all(|c| c.chars().all(|x| x == '-' || x == ':') && !c.is_empty()) {
+            if cells
+                .iter()
+                .all(|c| c.chars().all(|x| x == '-' || x == ':') && !c.is_empty())
+            {
                 continue;
             }
             if !in_table {
@@ -337,7 +447,9 @@ fn markdown_to_html(md: &str) -> String {
 }
 
 fn html_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 /// Writes `report.md` and `report.html` into `out`.
@@ -345,14 +457,23 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
     let mut md = String::from("# pennate report\n\nUnits: mm, MPa, N.\n\n");
     let mut stage_table = String::from("| stage | seconds | |\n|---|---|---|\n");
     for (n, t, skipped) in stages {
-        let _ = writeln!(stage_table, "| {n} | {t:.2} | {} |", if *skipped { "up to date (skipped)" } else { "" });
+        let _ = writeln!(
+            stage_table,
+            "| {n} | {t:.2} | {} |",
+            if *skipped { "up to date (skipped)" } else { "" }
+        );
     }
     let mut html = String::from(
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>pennate report</title>\n<style>body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}th{background:#eee}img{max-width:100%;border:1px solid #ddd}</style></head><body>\n<h1>pennate report</h1>\n<p>Units: mm, MPa, N.</p>\n",
     );
     for (title, body) in &rep.sections {
         let _ = writeln!(md, "## {title}\n\n{body}\n");
-        let _ = writeln!(html, "<h2>{}</h2>\n{}", html_escape(title), markdown_to_html(body));
+        let _ = writeln!(
+            html,
+            "<h2>{}</h2>\n{}",
+            html_escape(title),
+            markdown_to_html(body)
+        );
     }
     let _ = writeln!(md, "## Plots\n");
     let _ = writeln!(html, "<h2>Plots</h2>");
@@ -360,23 +481,42 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
         if p.exists() {
             let r = rel(out, p);
             let _ = writeln!(md, "![{title}]({r})\n");
-            let _ = writeln!(html, "<h3>{}</h3><img src=\"{r}\" alt=\"{}\">", html_escape(title), html_escape(title));
+            let _ = writeln!(
+                html,
+                "<h3>{}</h3><img src=\"{r}\" alt=\"{}\">",
+                html_escape(title),
+                html_escape(title)
+            );
         }
     }
     let _ = writeln!(md, "## Files\n");
-    let _ = writeln!(html, "<h2>Files (open VTU in ParaView, EX in CMGUI / Zinc)</h2><ul>");
+    let _ = writeln!(
+        html,
+        "<h2>Files (open VTU in ParaView, EX in CMGUI / Zinc)</h2><ul>"
+    );
     for (title, p) in &rep.links {
         if p.exists() {
             let r = rel(out, p);
             let _ = writeln!(md, "- [{title}]({r})");
-            let _ = writeln!(html, "<li><a href=\"{r}\">{}</a> — {}</li>", html_escape(title), html_escape(&r));
+            let _ = writeln!(
+                html,
+                "<li><a href=\"{r}\">{}</a> — {}</li>",
+                html_escape(title),
+                html_escape(&r)
+            );
         }
     }
     let _ = writeln!(html, "</ul>");
     let _ = writeln!(md, "\n## Stage times\n\n{stage_table}");
-    let _ = writeln!(html, "<h2>Stage times</h2>\n{}", markdown_to_html(&stage_table));
+    let _ = writeln!(
+        html,
+        "<h2>Stage times</h2>\n{}",
+        markdown_to_html(&stage_table)
+    );
     html.push_str("</body></html>\n");
-    pennate_io::atomic::write_atomic_bytes(&out.join("report.md"), md.as_bytes()).context("writing report.md")?;
-    pennate_io::atomic::write_atomic_bytes(&out.join("report.html"), html.as_bytes()).context("writing report.html")?;
+    pennate_io::atomic::write_atomic_bytes(&out.join("report.md"), md.as_bytes())
+        .context("writing report.md")?;
+    pennate_io::atomic::write_atomic_bytes(&out.join("report.html"), html.as_bytes())
+        .context("writing report.html")?;
     Ok(())
 }

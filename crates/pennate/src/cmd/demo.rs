@@ -38,25 +38,41 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// Angle (degrees) between the fitted fibre field and the true bipennate field at
 /// 27 points of every element.
 fn fibre_truth_stats(out: &Path) -> Result<Value> {
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("fibres/fibres.json"))?)?;
-    let name = report["vector_field"].as_str().unwrap_or("fibre_direction").to_string();
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("fibres/fibres.json"))?)?;
+    let name = report["vector_field"]
+        .as_str()
+        .unwrap_or("fibre_direction")
+        .to_string();
     let region = pennate_io::ex::read_file(&out.join("fibres/muscle.exf"))?;
-    let geometry = region.coordinates().context("fitted mesh has no coordinates")?;
-    let field = region.field(&name).with_context(|| format!("no field `{name}` in fibres/muscle.exf"))?;
+    let geometry = region
+        .coordinates()
+        .context("fitted mesh has no coordinates")?;
+    let field = region
+        .field(&name)
+        .with_context(|| format!("no field `{name}` in fibres/muscle.exf"))?;
     let belly = truth_belly();
     let mut angles = Vec::new();
     for e in 0..region.mesh.element_count() {
         for k in 0..3 {
             for j in 0..3 {
                 for i in 0..3 {
-                    let xi = [0.2 + 0.3 * i as f64, 0.2 + 0.3 * j as f64, 0.2 + 0.3 * k as f64];
-                    let (Some(x), Some(v)) = (geometry.evaluate(e, &xi, 0), field.evaluate(e, &xi, 0)) else {
+                    let xi = [
+                        0.2 + 0.3 * i as f64,
+                        0.2 + 0.3 * j as f64,
+                        0.2 + 0.3 * k as f64,
+                    ];
+                    let (Some(x), Some(v)) =
+                        (geometry.evaluate(e, &xi, 0), field.evaluate(e, &xi, 0))
+                    else {
                         continue;
                     };
                     let (f, _) = bipennate(&belly, [x.value[0], x.value[1], x.value[2]]);
                     let n = (v.value[0].powi(2) + v.value[1].powi(2) + v.value[2].powi(2)).sqrt();
                     if n > 0.0 {
-                        let c = ((v.value[0] * f[0] + v.value[1] * f[1] + v.value[2] * f[2]) / n).abs().min(1.0);
+                        let c = ((v.value[0] * f[0] + v.value[1] * f[1] + v.value[2] * f[2]) / n)
+                            .abs()
+                            .min(1.0);
                         angles.push(c.acos().to_degrees());
                     }
                 }
@@ -80,7 +96,8 @@ pub fn run(args: DemoArgs) -> Result<()> {
     eprintln!("== synthetic subject → {}", subject.display());
     let truth = write_subject(&subject)?;
     let gen_s = t0.elapsed().as_secs_f64();
-    let outcome = crate::cmd::run::run_subject(&subject.join("subject.toml"), &args.out, args.force)?;
+    let outcome =
+        crate::cmd::run::run_subject(&subject.join("subject.toml"), &args.out, args.force)?;
     let tr = Instant::now();
     let fibre_truth = fibre_truth_stats(&outcome.out)?;
     let rep = crate::report::build(&outcome, Some((&truth, &fibre_truth)))?;
@@ -110,11 +127,20 @@ pub fn run(args: DemoArgs) -> Result<()> {
         "surface_rms_mm": outcome.calibration["evaluation"]["surface_rms_mm"],
         "total_seconds": t0.elapsed().as_secs_f64(),
     });
-    pennate_io::atomic::write_atomic_bytes(&outcome.out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    println!("\n{:<8} {:>10} {:>10} {:>8}", "param", "truth", "recovered", "error");
+    pennate_io::atomic::write_atomic_bytes(
+        &outcome.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    println!(
+        "\n{:<8} {:>10} {:>10} {:>8}",
+        "param", "truth", "recovered", "error"
+    );
     for (name, t) in &truth {
         if let Some(r) = outcome.calibration["parameters"][name]["fitted"].as_f64() {
-            println!("{name:<8} {t:>10.5} {r:>10.5} {:>7.2}%", 100.0 * (r - t) / t);
+            println!(
+                "{name:<8} {t:>10.5} {r:>10.5} {:>7.2}%",
+                100.0 * (r - t) / t
+            );
         }
     }
     println!(

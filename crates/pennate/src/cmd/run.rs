@@ -51,8 +51,14 @@ use clap::Args;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-use crate::calibration_file::{CalibrationFile, ObjectiveSpec, OptimizerSpec, OutputSpec as CalOutput, ParameterSpec, PositionSpec};
-use crate::problem_file::{ActiveSpec, BoundarySpec, FibreSpec, MaterialSpec, MeshSpec, OutputSpec, ProblemFile, SolverSpec};
+use crate::calibration_file::{
+    CalibrationFile, ObjectiveSpec, OptimizerSpec, OutputSpec as CalOutput, ParameterSpec,
+    PositionSpec,
+};
+use crate::problem_file::{
+    ActiveSpec, BoundarySpec, FibreSpec, MaterialSpec, MeshSpec, OutputSpec, ProblemFile,
+    SolverSpec,
+};
 
 /// Run the whole chain for one subject: DTI, surface fit, fibre fit, calibration,
 /// sensitivity, report. Stages whose inputs have not changed since the last run are
@@ -145,7 +151,8 @@ pub struct SensitivityStage {
 
 impl SubjectFile {
     pub fn read(path: &Path) -> Result<SubjectFile> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         toml::from_str(&text).map_err(|e| anyhow!("in subject file {}: {e}", path.display()))
     }
 }
@@ -192,11 +199,15 @@ impl Stage {
         let Ok(v) = serde_json::from_str::<Value>(&text) else {
             return false;
         };
-        v["inputs"].as_str() == Some(self.fingerprint.as_str()) && outputs.iter().all(|o| self.dir.join(o).exists())
+        v["inputs"].as_str() == Some(self.fingerprint.as_str())
+            && outputs.iter().all(|o| self.dir.join(o).exists())
     }
     fn done(&self, seconds: f64) -> Result<()> {
         let v = json!({"stage": self.name, "inputs": self.fingerprint, "seconds": seconds});
-        pennate_io::atomic::write_atomic_bytes(&self.dir.join("stage.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
+        pennate_io::atomic::write_atomic_bytes(
+            &self.dir.join("stage.json"),
+            serde_json::to_string_pretty(&v)?.as_bytes(),
+        )?;
         Ok(())
     }
     fn last_seconds(&self) -> f64 {
@@ -209,7 +220,11 @@ impl Stage {
 }
 
 fn abs(base: &Path, p: &Path) -> PathBuf {
-    if p.is_absolute() { p.to_path_buf() } else { base.join(p) }
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        base.join(p)
+    }
 }
 
 fn s(p: &Path) -> String {
@@ -258,123 +273,160 @@ fn stage(
 /// Runs the chain for `subject_path` into `out`.
 pub fn run_subject(subject_path: &Path, out: &Path, force: bool) -> Result<RunOutcome> {
     let subject = SubjectFile::read(subject_path)?;
-    let base = subject_path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let base = subject_path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let out = out.canonicalize()?;
     let mut log = Vec::new();
     if subject.position.is_empty() || subject.parameter.is_empty() {
-        bail!("{}: a subject needs [[position]] and [[parameter]] entries for the calibration", subject_path.display());
+        bail!(
+            "{}: a subject needs [[position]] and [[parameter]] entries for the calibration",
+            subject_path.display()
+        );
     }
 
     // 1. DTI → fibre samples
     let d = &subject.dti;
     let (dwi, bval, bvec) = (abs(&base, &d.dwi), abs(&base, &d.bval), abs(&base, &d.bvec));
     let mut fp = Fingerprint::new();
-    fp.file(&dwi)?.file(&bval)?.file(&bvec)?.bytes(toml::to_string(d)?.as_bytes());
+    fp.file(&dwi)?
+        .file(&bval)?
+        .file(&bvec)?
+        .bytes(toml::to_string(d)?.as_bytes());
     let dti_fp = fp.0;
-    stage(&out, "dti", fp, &["fibres.csv", "fit/qa.json"], force, &mut log, |dir| {
-        let fit = dir.join("fit");
-        crate::run_command(&[
-            "dti".to_string(),
-            "fit".into(),
-            "--dwi".into(),
-            s(&dwi),
-            "--bval".into(),
-            s(&bval),
-            "--bvec".into(),
-            s(&bvec),
-            "--method".into(),
-            d.method.clone().unwrap_or_else(|| "ols".into()),
-            "--skip".into(),
-            "voxels.csv".into(),
-            "--out".into(),
-            s(&fit),
-        ])?;
-        let mut a = vec![
-            "dti".to_string(),
-            "fibres".into(),
-            "--fit".into(),
-            s(&fit),
-            "--fa-threshold".into(),
-            d.fa_threshold.unwrap_or(0.3).to_string(),
-            "--out".into(),
-            s(&dir.join("fibres")),
-        ];
-        if let Some(t) = d.s0_threshold {
-            a.extend(["--s0-threshold".into(), t.to_string()]);
-        }
-        if let Some(t) = d.s0_threshold_frac {
-            a.extend(["--s0-threshold-frac".into(), t.to_string()]);
-        }
-        if let Some(v) = &d.average {
-            a.extend(["--average".into(), v.clone()]);
-        }
-        if let Some(v) = &d.orient {
-            a.extend(["--orient".into(), v.clone()]);
-        }
-        crate::run_command(&a)
-    })?;
+    stage(
+        &out,
+        "dti",
+        fp,
+        &["fibres.csv", "fit/qa.json"],
+        force,
+        &mut log,
+        |dir| {
+            let fit = dir.join("fit");
+            crate::run_command(&[
+                "dti".to_string(),
+                "fit".into(),
+                "--dwi".into(),
+                s(&dwi),
+                "--bval".into(),
+                s(&bval),
+                "--bvec".into(),
+                s(&bvec),
+                "--method".into(),
+                d.method.clone().unwrap_or_else(|| "ols".into()),
+                "--skip".into(),
+                "voxels.csv".into(),
+                "--out".into(),
+                s(&fit),
+            ])?;
+            let mut a = vec![
+                "dti".to_string(),
+                "fibres".into(),
+                "--fit".into(),
+                s(&fit),
+                "--fa-threshold".into(),
+                d.fa_threshold.unwrap_or(0.3).to_string(),
+                "--out".into(),
+                s(&dir.join("fibres")),
+            ];
+            if let Some(t) = d.s0_threshold {
+                a.extend(["--s0-threshold".into(), t.to_string()]);
+            }
+            if let Some(t) = d.s0_threshold_frac {
+                a.extend(["--s0-threshold-frac".into(), t.to_string()]);
+            }
+            if let Some(v) = &d.average {
+                a.extend(["--average".into(), v.clone()]);
+            }
+            if let Some(v) = &d.orient {
+                a.extend(["--orient".into(), v.clone()]);
+            }
+            crate::run_command(&a)
+        },
+    )?;
 
     // 2. surface fit of the rest shape
     let sf = &subject.surface;
     let (mesh0, points) = (abs(&base, &sf.mesh), abs(&base, &sf.points));
     let mut fp = Fingerprint::new();
-    fp.file(&mesh0)?.file(&points)?.bytes(toml::to_string(sf)?.as_bytes());
+    fp.file(&mesh0)?
+        .file(&points)?
+        .bytes(toml::to_string(sf)?.as_bytes());
     let surface_fp = fp.0;
-    stage(&out, "surface", fp, &["muscle.exf", "fit.json"], force, &mut log, |dir| {
-        let mut a = vec![
-            "fit".to_string(),
-            "surface".into(),
-            "--mesh".into(),
-            s(&mesh0),
-            "--points".into(),
-            s(&points),
-            "--iterations".into(),
-            sf.iterations.unwrap_or(4).to_string(),
-            "--out".into(),
-            s(&dir.join("muscle.exf")),
-            "--report".into(),
-            s(&dir.join("fit.json")),
-        ];
-        if let Some(f) = &sf.faces {
-            a.extend(["--faces".into(), f.clone()]);
-        }
-        if let Some(v) = &sf.smoothing {
-            a.extend(["--smoothing".into(), v.clone()]);
-        }
-        if let Some(v) = &sf.mode {
-            a.extend(["--mode".into(), v.clone()]);
-        }
-        crate::run_command(&a)
-    })?;
+    stage(
+        &out,
+        "surface",
+        fp,
+        &["muscle.exf", "fit.json"],
+        force,
+        &mut log,
+        |dir| {
+            let mut a = vec![
+                "fit".to_string(),
+                "surface".into(),
+                "--mesh".into(),
+                s(&mesh0),
+                "--points".into(),
+                s(&points),
+                "--iterations".into(),
+                sf.iterations.unwrap_or(4).to_string(),
+                "--out".into(),
+                s(&dir.join("muscle.exf")),
+                "--report".into(),
+                s(&dir.join("fit.json")),
+            ];
+            if let Some(f) = &sf.faces {
+                a.extend(["--faces".into(), f.clone()]);
+            }
+            if let Some(v) = &sf.smoothing {
+                a.extend(["--smoothing".into(), v.clone()]);
+            }
+            if let Some(v) = &sf.mode {
+                a.extend(["--mode".into(), v.clone()]);
+            }
+            crate::run_command(&a)
+        },
+    )?;
 
     // 3. fibre field on the fitted mesh
     let fs = &subject.fibres;
     let mut fp = Fingerprint::new();
-    fp.bytes(&dti_fp.to_le_bytes()).bytes(&surface_fp.to_le_bytes()).bytes(toml::to_string(fs)?.as_bytes());
+    fp.bytes(&dti_fp.to_le_bytes())
+        .bytes(&surface_fp.to_le_bytes())
+        .bytes(toml::to_string(fs)?.as_bytes());
     let fibre_fp = fp.0;
-    stage(&out, "fibres", fp, &["muscle.exf", "fibres.json"], force, &mut log, |dir| {
-        let mut a = vec![
-            "fit".to_string(),
-            "fibres".into(),
-            "--mesh".into(),
-            s(&out.join("surface/muscle.exf")),
-            "--samples".into(),
-            s(&out.join("dti/fibres.csv")),
-            "--basis".into(),
-            fs.basis.clone().unwrap_or_else(|| "linear".into()),
-            "--form".into(),
-            fs.form.clone().unwrap_or_else(|| "vector".into()),
-            "--out".into(),
-            s(&dir.join("muscle.exf")),
-            "--report".into(),
-            s(&dir.join("fibres.json")),
-        ];
-        if let Some(v) = &fs.smoothing {
-            a.extend(["--smoothing".into(), v.clone()]);
-        }
-        crate::run_command(&a)
-    })?;
+    stage(
+        &out,
+        "fibres",
+        fp,
+        &["muscle.exf", "fibres.json"],
+        force,
+        &mut log,
+        |dir| {
+            let mut a = vec![
+                "fit".to_string(),
+                "fibres".into(),
+                "--mesh".into(),
+                s(&out.join("surface/muscle.exf")),
+                "--samples".into(),
+                s(&out.join("dti/fibres.csv")),
+                "--basis".into(),
+                fs.basis.clone().unwrap_or_else(|| "linear".into()),
+                "--form".into(),
+                fs.form.clone().unwrap_or_else(|| "vector".into()),
+                "--out".into(),
+                s(&dir.join("muscle.exf")),
+                "--report".into(),
+                s(&dir.join("fibres.json")),
+            ];
+            if let Some(v) = &fs.smoothing {
+                a.extend(["--smoothing".into(), v.clone()]);
+            }
+            crate::run_command(&a)
+        },
+    )?;
 
     // 4. calibration on the fitted mesh with the fitted fibres
     let m = &subject.mechanics;
@@ -416,42 +468,73 @@ pub fn run_subject(subject_path: &Path, out: &Path, force: bool) -> Result<RunOu
         parameter: subject.parameter.clone(),
         objective: subject.objective.clone(),
         optimizer: subject.optimizer.clone(),
-        output: CalOutput { dir: Some(PathBuf::from(".")) },
+        output: CalOutput {
+            dir: Some(PathBuf::from(".")),
+        },
     };
     let problem_text = toml::to_string(&problem)?;
     let calib_text = toml::to_string(&calib)?;
     let mut fp = Fingerprint::new();
-    fp.bytes(&fibre_fp.to_le_bytes()).bytes(problem_text.as_bytes()).bytes(calib_text.as_bytes());
+    fp.bytes(&fibre_fp.to_le_bytes())
+        .bytes(problem_text.as_bytes())
+        .bytes(calib_text.as_bytes());
     for p in &calib.position {
         if let Some(pts) = &p.target.points {
             fp.file(pts)?;
         }
     }
     let calib_fp = fp.0;
-    stage(&out, "calibration", fp, &["calibration.json"], force, &mut log, |dir| {
-        pennate_io::atomic::write_atomic_bytes(&dir.join("base.toml"), problem_text.as_bytes())?;
-        pennate_io::atomic::write_atomic_bytes(&dir.join("calib.toml"), calib_text.as_bytes())?;
-        crate::run_command(&["calibrate".to_string(), s(&dir.join("calib.toml")), "--out".into(), s(dir)])
-    })?;
+    stage(
+        &out,
+        "calibration",
+        fp,
+        &["calibration.json"],
+        force,
+        &mut log,
+        |dir| {
+            pennate_io::atomic::write_atomic_bytes(
+                &dir.join("base.toml"),
+                problem_text.as_bytes(),
+            )?;
+            pennate_io::atomic::write_atomic_bytes(&dir.join("calib.toml"), calib_text.as_bytes())?;
+            crate::run_command(&[
+                "calibrate".to_string(),
+                s(&dir.join("calib.toml")),
+                "--out".into(),
+                s(dir),
+            ])
+        },
+    )?;
 
     // 5. sensitivity
     let delta = subject.sensitivity.delta.unwrap_or(0.1);
     let mut fp = Fingerprint::new();
-    fp.bytes(&calib_fp.to_le_bytes()).bytes(&delta.to_le_bytes());
-    stage(&out, "sensitivity", fp, &["sensitivity.json"], force, &mut log, |dir| {
-        crate::run_command(&[
-            "sensitivity".to_string(),
-            s(&out.join("calibration/calib.toml")),
-            "--values".into(),
-            s(&out.join("calibration/calibration.json")),
-            "--delta".into(),
-            delta.to_string(),
-            "--out".into(),
-            s(dir),
-        ])
-    })?;
+    fp.bytes(&calib_fp.to_le_bytes())
+        .bytes(&delta.to_le_bytes());
+    stage(
+        &out,
+        "sensitivity",
+        fp,
+        &["sensitivity.json"],
+        force,
+        &mut log,
+        |dir| {
+            crate::run_command(&[
+                "sensitivity".to_string(),
+                s(&out.join("calibration/calib.toml")),
+                "--values".into(),
+                s(&out.join("calibration/calibration.json")),
+                "--delta".into(),
+                delta.to_string(),
+                "--out".into(),
+                s(dir),
+            ])
+        },
+    )?;
 
-    let calibration: Value = serde_json::from_str(&std::fs::read_to_string(out.join("calibration/calibration.json"))?)?;
+    let calibration: Value = serde_json::from_str(&std::fs::read_to_string(
+        out.join("calibration/calibration.json"),
+    )?)?;
     Ok(RunOutcome {
         out,
         stages: log,
@@ -471,11 +554,20 @@ fn fibre_field_name(report: &Path) -> String {
 
 pub fn run(args: RunArgs) -> Result<()> {
     let subject = SubjectFile::read(&args.subject)?;
-    let base = args.subject.parent().map(Path::to_path_buf).unwrap_or_default();
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| base.join(subject.output.dir.clone().unwrap_or_else(|| PathBuf::from("run"))));
+    let base = args
+        .subject
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let out = args.out.clone().unwrap_or_else(|| {
+        base.join(
+            subject
+                .output
+                .dir
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("run")),
+        )
+    });
     let t = Instant::now();
     let outcome = run_subject(&args.subject, &out, args.force)?;
     let rt = Instant::now();
