@@ -277,6 +277,24 @@ impl FieldFitCore {
         observations: &[LocatedValue],
         ncomp: usize,
     ) -> Result<Vec<ElementTerm>, FitError> {
+        self.terms_sliding(mesh, field, observations, ncomp, None)
+    }
+
+    /// [`Self::terms`] with an anisotropic data weight: with `sliding = (normals,
+    /// s)`, an observation with a unit normal n contributes
+    /// `w (u − t)ᵀ (s I + (1 − s) n nᵀ) (u − t)` — the residual's component along
+    /// n at full weight, the tangential part at weight s (scaffoldfitter's
+    /// "sliding factor") — instead of `w |u − t|²`; observations with no normal
+    /// keep the isotropic weight. This couples the components (3-component
+    /// fields only).
+    pub(crate) fn terms_sliding(
+        &self,
+        mesh: &Mesh,
+        field: &Field,
+        observations: &[LocatedValue],
+        ncomp: usize,
+        sliding: Option<(&[Option<[f64; 3]>], f64)>,
+    ) -> Result<Vec<ElementTerm>, FitError> {
         let ne = mesh.element_count();
         let mut by_element: Vec<Vec<usize>> = vec![Vec::new(); ne];
         for (i, o) in observations.iter().enumerate() {
@@ -285,6 +303,12 @@ impl FieldFitCore {
         let involved: Vec<usize> = (0..ne)
             .filter(|&e| !by_element[e].is_empty() || self.smoothing_of[e].is_some())
             .collect();
+        let sliding = sliding.filter(|(_, s)| *s != 1.0);
+        if sliding.is_some() && ncomp != 3 {
+            return Err(FitError::Unsupported(
+                "a 3-component field for a sliding data term".into(),
+            ));
+        }
         involved
             .par_iter()
             .map(|&e| {
@@ -306,19 +330,46 @@ impl FieldFitCore {
                 }
                 let mut bv = BasisValues::default();
                 let mut nz: Vec<usize> = Vec::with_capacity(nf);
+                let ldc = 3 * nf;
                 for &i in &by_element[e] {
                     let o = &observations[i];
                     basis.evaluate_into(&o.xi, 0, &mut bv);
                     nz.clear();
                     nz.extend((0..nf).filter(|&f| bv.values[f] != 0.0));
+                    let normal = sliding.and_then(|(n, s)| n[i].map(|n| (n, s)));
+                    // isotropic part weight and the target W t
+                    let (iso, target) = match normal {
+                        None => (1.0, o.value),
+                        Some((n, s)) => {
+                            let nt = n[0] * o.value[0] + n[1] * o.value[1] + n[2] * o.value[2];
+                            (
+                                s,
+                                std::array::from_fn(|c| s * o.value[c] + (1.0 - s) * n[c] * nt),
+                            )
+                        }
+                    };
+                    if normal.is_some() && t.coupling.is_empty() {
+                        t.coupling = vec![0.0; ldc * ldc];
+                    }
                     for &f in &nz {
                         let wf = o.weight * bv.values[f];
                         let row = &mut t.matrix[f * nf..(f + 1) * nf];
                         for &g in &nz {
-                            row[g] += wf * bv.values[g];
+                            row[g] += iso * wf * bv.values[g];
                         }
                         for c in 0..ncomp {
-                            t.rhs[c][f] += wf * o.value[c];
+                            t.rhs[c][f] += wf * target[c];
+                        }
+                        if let Some((n, s)) = normal {
+                            for c in 0..3 {
+                                for c2 in 0..3 {
+                                    let k = (1.0 - s) * n[c] * n[c2] * wf;
+                                    let row = (c * nf + f) * ldc + c2 * nf;
+                                    for &g in &nz {
+                                        t.coupling[row + g] += k * bv.values[g];
+                                    }
+                                }
+                            }
                         }
                     }
                 }

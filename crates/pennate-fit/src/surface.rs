@@ -23,9 +23,26 @@
 //!    `max_iterations`, when the RMS improves by less than `min_improvement`
 //!    (relative), or when it increases (that iterate is discarded).
 //!
-//! Steps 1–2 never increase J (the projection minimises each data distance for
-//! the current U, the solve minimises J for the current ξ), so without scale-factor
-//! re-normalisation J is non-increasing; the RMS is checked, not assumed.
+//! With the point-to-point data term (`sliding = 1`) steps 1–2 never increase J
+//! (the projection minimises each data distance for the current U, the solve
+//! minimises J for the current ξ), so without scale-factor re-normalisation J is
+//! non-increasing; the RMS is checked, not assumed.
+//!
+//! That alternation converges slowly where the surface has to slide along itself
+//! under the points (a bowed or stretched shape: every iteration the points keep
+//! their old ξ, which pins the surface tangentially). The *sliding* data term
+//! (scaffoldfitter's sliding factor s; Gauss–Newton on the point-to-surface
+//! distance for s → 0) weighs each residual r_d = u(ξ_d) − z_d as
+//!
+//! ```text
+//! w_d r_dᵀ (s I + (1 − s) n_d n_dᵀ) r_d       (n_d the unit surface normal at ξ_d)
+//! ```
+//!
+//! At the current projection r_d ∥ n_d, so both terms have the same value and
+//! gradient there and the same fixed points; with s < 1 the solve lets the
+//! surface slide tangentially under the points and the loop needs several times
+//! fewer iterations (`tests/surface.rs::sliding_converges_faster_to_the_same_fit`).
+//! The normal couples the x, y, z components, so they are solved as one system.
 //!
 //! Only parameters that some term touches are unknowns: with face smoothing only,
 //! interior nodes and normal derivatives stay where they are; adding volume
@@ -79,6 +96,17 @@ pub struct SurfaceFitOptions {
     /// Points farther than this (mm) from the initial faces are an error. `None`:
     /// the diagonal of the geometry's bounding box.
     pub max_distance: Option<f64>,
+    /// Weight of the tangential part of each point's residual relative to its
+    /// normal part in the solve (scaffoldfitter's "sliding factor"), in [0, 1]:
+    /// 1 is the classic point-to-point term `|u(ξ_d) − z_d|²`; below 1 the
+    /// surface may slide along itself under the points, so the projection loop
+    /// converges in fewer iterations to the same fitted surface (the converged
+    /// residuals are normal to the surface either way). Below 1 the components
+    /// are solved as one coupled system (about twice the time per iteration), and
+    /// J is no longer guaranteed to decrease every iteration (an iterate that
+    /// raises the RMS is discarded as always). Default 0.1 (scaffoldfitter's
+    /// default; measured in `docs/notes/fit.md`).
+    pub sliding: f64,
 }
 
 impl Default for SurfaceFitOptions {
@@ -99,6 +127,7 @@ impl Default for SurfaceFitOptions {
             scale_factors: None,
             fixed: Vec::new(),
             max_distance: None,
+            sliding: 0.1,
         }
     }
 }
@@ -219,6 +248,13 @@ impl<'a> SurfaceFit<'a> {
                 reason: "must be > 0 mm",
             });
         }
+        if !(0.0..=1.0).contains(&options.sliding) {
+            return Err(FitError::BadOption {
+                name: "sliding",
+                value: options.sliding.to_string(),
+                reason: "must be in [0, 1] (1: point-to-point; 0: normal distance only)",
+            });
+        }
         let face_weights = resolve_face_weights(mesh, &faces, &options.face_smoothing)?;
         let volume_weights =
             resolve_volume_weights(mesh, geometry, options.volume_smoothing.as_ref())?;
@@ -298,7 +334,12 @@ impl<'a> SurfaceFit<'a> {
                     value: *z,
                 })
                 .collect();
-            let terms = core.terms(mesh, &geom, &obs, 3)?;
+            let terms = if self.options.sliding < 1.0 {
+                let normals = face_normals(&geom, &self.faces, &projections, points);
+                core.terms_sliding(mesh, &geom, &obs, 3, Some((&normals, self.options.sliding)))?
+            } else {
+                core.terms(mesh, &geom, &obs, 3)?
+            };
             let t_terms = ti.elapsed().as_secs_f64();
             let mut next = geom.clone();
             let solve = core.solve(mesh, &mut next, &terms, 3)?;
@@ -413,6 +454,51 @@ fn reproject(
             } else {
                 new
             }
+        })
+        .collect()
+}
+
+/// Unit surface normal at each projection (the cross product of the face's two
+/// tangents ∂x/∂s × ∂x/∂t), or — where the face is degenerate there (a collapsed
+/// edge or tip) — the direction from the surface point to the data point; `None`
+/// where neither is defined (the point lies on a degenerate spot), so that point
+/// keeps the isotropic weight.
+fn face_normals(
+    geometry: &Field,
+    faces: &[FaceRef],
+    projections: &[Projection],
+    points: &[[f64; 3]],
+) -> Vec<Option<[f64; 3]>> {
+    let mut poly_of = std::collections::HashMap::new();
+    let mut polys: Vec<Option<ElementPoly>> = Vec::new();
+    for f in faces {
+        poly_of.entry(f.element).or_insert_with(|| {
+            polys.push(ElementPoly::new(geometry, f.element));
+            polys.len() - 1
+        });
+    }
+    projections
+        .par_iter()
+        .zip(points)
+        .map(|(p, z)| {
+            let f = faces[p.face];
+            let poly = polys[poly_of[&f.element]].as_ref()?;
+            let ev = poly.eval::<3>(p.xi, 1);
+            let axes = f.free_axes(3);
+            let t1 = [ev.d1[0][axes[0]], ev.d1[1][axes[0]], ev.d1[2][axes[0]]];
+            let t2 = [ev.d1[0][axes[1]], ev.d1[1][axes[1]], ev.d1[2][axes[1]]];
+            let n = crate::synthetic::cross(&t1, &t2);
+            let (ln, l1, l2) = (
+                crate::synthetic::norm(&n),
+                crate::synthetic::norm(&t1),
+                crate::synthetic::norm(&t2),
+            );
+            if ln > 1e-6 * l1 * l2 {
+                return Some(n.map(|v| v / ln));
+            }
+            let r = [z[0] - ev.value[0], z[1] - ev.value[1], z[2] - ev.value[2]];
+            let lr = crate::synthetic::norm(&r);
+            (lr > 1e-9 * (l1 + l2)).then(|| r.map(|v| v / lr))
         })
         .collect()
 }

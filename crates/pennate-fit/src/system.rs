@@ -32,6 +32,16 @@ use rayon::prelude::*;
 use crate::error::FitError;
 
 /// One element's contribution in basis-function space.
+///
+/// The quadratic form in the element parameters `p = [p_0; …; p_{n−1}]` of the n
+/// fitted components (component-major) is
+///
+/// ```text
+/// pᵀ (I_n ⊗ M_e + C_e) p − 2 Σ_c r_{e,c}ᵀ p_c
+/// ```
+///
+/// with `C_e` the optional coupling between components (e.g. a data term that
+/// weighs the normal and tangential parts of a residual differently).
 #[derive(Clone, Debug)]
 pub struct ElementTerm {
     pub element: usize,
@@ -40,6 +50,9 @@ pub struct ElementTerm {
     /// `r_{e,c}` (nf values) per fitted component, in the order of the
     /// `components` given to [`NormalEquations::solve`].
     pub rhs: Vec<Vec<f64>>,
+    /// `C_e`, (n·nf) × (n·nf) row-major (row `c·nf + f`), symmetric; empty for
+    /// none. With any coupling in a solve all components form one system.
+    pub coupling: Vec<f64>,
 }
 
 impl ElementTerm {
@@ -48,6 +61,7 @@ impl ElementTerm {
             element,
             matrix: vec![0.0; function_count * function_count],
             rhs: vec![vec![0.0; function_count]; components],
+            coupling: Vec::new(),
         }
     }
     pub fn function_count(&self) -> usize {
@@ -92,11 +106,13 @@ struct BlockCache {
 /// Assembles and solves the normal equations; keeps the symbolic factorisation for
 /// the next solve with the same structure.
 ///
-/// Every term is per component (the same `M_e` for each component, no coupling),
-/// so K is block diagonal by component: each block is factorised on its own, and a
-/// block whose matrix equals an earlier block's (the usual case: the components
-/// share templates and fixed parameters) reuses that factorisation with its own
-/// right-hand side — one Cholesky factorisation instead of three for a geometry.
+/// Without coupling every term is per component (the same `M_e` for each
+/// component), so K is block diagonal by component: each block is factorised on
+/// its own, and a block whose matrix equals an earlier block's (the usual case:
+/// the components share templates and fixed parameters) reuses that factorisation
+/// with its own right-hand side — one Cholesky factorisation instead of three for
+/// a geometry. When some term couples the components, all of them are one block
+/// (about n times the unknowns, one factorisation).
 #[derive(Default)]
 pub struct NormalEquations {
     blocks: Vec<Option<BlockCache>>,
@@ -123,32 +139,62 @@ impl NormalEquations {
         let profile = std::env::var_os("PENNATE_PROFILE").is_some();
         let t0 = std::time::Instant::now();
         // 1. element systems in nodal-parameter space, in parallel; block k holds
-        //    the systems of component k
+        //    the systems of component k, or one block holds all components
         let f: &Field = field;
-        let locals: Vec<Vec<Local>> = (0..ncomp)
-            .into_par_iter()
-            .map(|k| {
+        let coupled = terms.iter().any(|t| !t.coupling.is_empty());
+        let map_of = |term: &ElementTerm, c: usize| {
+            let map = f
+                .element_map(term.element, c)
+                .ok_or_else(|| FitError::FieldUndefined {
+                    field: f.name.clone(),
+                    element: mesh.element(term.element).id,
+                })?;
+            if map.function_count != term.function_count() {
+                return Err(FitError::MixedBases {
+                    field: f.name.clone(),
+                    element: mesh.element(term.element).id,
+                });
+            }
+            Ok(map)
+        };
+        let locals: Vec<Vec<Local>> = if coupled {
+            vec![
                 terms
                     .par_iter()
                     .map(|term| {
-                        let map = f.element_map(term.element, components[k]).ok_or_else(|| {
-                            FitError::FieldUndefined {
-                                field: f.name.clone(),
-                                element: mesh.element(term.element).id,
-                            }
-                        })?;
+                        let maps = components
+                            .iter()
+                            .map(|&c| map_of(term, c))
+                            .collect::<Result<Vec<_>, _>>()?;
                         let nf = term.function_count();
-                        if map.function_count != nf {
-                            return Err(FitError::MixedBases {
-                                field: f.name.clone(),
-                                element: mesh.element(term.element).id,
-                            });
+                        if !term.coupling.is_empty() && term.coupling.len() != (ncomp * nf).pow(2) {
+                            return Err(FitError::Solver(format!(
+                                "coupling matrix of element {} has {} entries, expected {}",
+                                mesh.element(term.element).id,
+                                term.coupling.len(),
+                                (ncomp * nf).pow(2)
+                            )));
                         }
-                        Ok(local_system(map, &term.matrix, &term.rhs[k], nf))
+                        Ok(coupled_local_system(&maps, term, nf))
                     })
-                    .collect::<Result<Vec<_>, _>>()
-            })
-            .collect::<Result<_, _>>()?;
+                    .collect::<Result<Vec<_>, _>>()?,
+            ]
+        } else {
+            (0..ncomp)
+                .into_par_iter()
+                .map(|k| {
+                    terms
+                        .par_iter()
+                        .map(|term| {
+                            let map = map_of(term, components[k])?;
+                            let nf = term.function_count();
+                            Ok::<_, FitError>(local_system(map, &term.matrix, &term.rhs[k], nf))
+                        })
+                        .collect::<Result<Vec<_>, _>>()
+                })
+                .collect::<Result<_, _>>()?
+        };
+        let nblocks = locals.len();
         let t_local = t0.elapsed().as_secs_f64();
         // 2. which parameters are unknowns: not fixed, touched by some term
         let mut diag = vec![0.0f64; ndof];
@@ -167,7 +213,7 @@ impl NormalEquations {
         let is_free =
             |d: usize| !fixed.get(d).copied().unwrap_or(false) && diag[d] > 1e-13 * max_diag;
         // 3. per block: pattern and symbolic factorisation, reused when unchanged
-        self.blocks.resize_with(ncomp, || None);
+        self.blocks.resize_with(nblocks, || None);
         let mut reused = true;
         for (k, block) in locals.iter().enumerate() {
             let mut unknowns: Vec<usize> = block
@@ -231,9 +277,9 @@ impl NormalEquations {
         let t_scatter = t0.elapsed().as_secs_f64();
         // 5. factorise (sharing equal blocks) and solve
         let mut factors: Vec<(usize, Llt<usize, f64>)> = Vec::new();
-        let mut solutions: Vec<Vec<f64>> = Vec::with_capacity(ncomp);
+        let mut solutions: Vec<Vec<f64>> = Vec::with_capacity(nblocks);
         let mut factorisations = 0;
-        for k in 0..ncomp {
+        for k in 0..nblocks {
             let cache = self.blocks[k].as_ref().unwrap();
             let n = cache.unknowns.len();
             if n == 0 {
@@ -273,8 +319,7 @@ impl NormalEquations {
             solutions.push(x);
         }
         let n_free: usize = solutions.iter().map(|s| s.len()).sum();
-        let nnz: usize = self
-            .blocks
+        let nnz: usize = self.blocks[..nblocks]
             .iter()
             .map(|b| b.as_ref().map_or(0, |b| b.pattern.row_idx().len()))
             .sum();
@@ -381,6 +426,50 @@ fn local_system(map: &pennate_mesh::ElementMap, m: &[f64], r: &[f64], nf: usize)
         k,
         b,
     }
+}
+
+/// The local system of all components of one element at once: dofs are the
+/// concatenated (disjoint) dofs of the components' maps, and the basis-space
+/// matrix is `I ⊗ M + C`.
+fn coupled_local_system(
+    maps: &[&pennate_mesh::ElementMap],
+    term: &ElementTerm,
+    nf: usize,
+) -> Local {
+    let n = maps.len();
+    let mut offsets = Vec::with_capacity(n);
+    let mut dofs = Vec::new();
+    for m in maps {
+        offsets.push(dofs.len());
+        dofs.extend_from_slice(&m.dofs);
+    }
+    let nd = dofs.len();
+    let mut k = vec![0.0; nd * nd];
+    let mut b = vec![0.0; nd];
+    let ldc = n * nf;
+    for (c, mc) in maps.iter().enumerate() {
+        for ei in &mc.entries {
+            let (fi, ai) = (ei.function as usize, offsets[c] + ei.local_dof as usize);
+            b[ai] += ei.coef * term.rhs[c][fi];
+            for (c2, mc2) in maps.iter().enumerate() {
+                for ej in &mc2.entries {
+                    let fj = ej.function as usize;
+                    let mut v = if c == c2 {
+                        term.matrix[fi * nf + fj]
+                    } else {
+                        0.0
+                    };
+                    if !term.coupling.is_empty() {
+                        v += term.coupling[(c * nf + fi) * ldc + c2 * nf + fj];
+                    }
+                    if v != 0.0 {
+                        k[ai * nd + offsets[c2] + ej.local_dof as usize] += ei.coef * ej.coef * v;
+                    }
+                }
+            }
+        }
+    }
+    Local { dofs, k, b }
 }
 
 fn build_block(

@@ -210,9 +210,10 @@ fn points_on_a_collapsed_hermite_ellipsoid_are_approached_steadily() {
 }
 
 /// The noisy curved ellipsoid of the benchmark: 3000 points, σ = 0.3 mm, a 5 mm
-/// bow, fitted from the straight ellipsoid with the default options. RMS is
-/// non-increasing over the iterations, and the fitted surface is much closer to
-/// the noise-free surface than the noise.
+/// bow, fitted from the straight ellipsoid with the default smoothing and the
+/// point-to-point data term (sliding 1, for which J provably never increases).
+/// RMS is non-increasing over the iterations, and the fitted surface is much
+/// closer to the noise-free surface than the noise.
 #[test]
 fn noisy_curved_ellipsoid_is_fitted_well_below_the_noise() {
     let g = straight_ellipsoid();
@@ -228,6 +229,7 @@ fn noisy_curved_ellipsoid_is_fitted_well_below_the_noise() {
             max_iterations: 8,
             min_improvement: 0.0,
             scale_factors: sf,
+            sliding: 1.0,
             ..Default::default()
         };
         let r = SurfaceFit::new(&g.mesh, &g.coordinates, &group("surface"), opts)
@@ -794,6 +796,29 @@ fn bad_options_are_errors() {
     .err()
     .unwrap();
     assert_eq!(e, FitError::UnknownNode(999));
+    for sliding in [-0.1, 1.5, f64::NAN] {
+        let e = SurfaceFit::new(
+            &g.mesh,
+            &g.coordinates,
+            &sel,
+            SurfaceFitOptions {
+                sliding,
+                ..Default::default()
+            },
+        )
+        .err()
+        .unwrap();
+        assert!(
+            matches!(
+                e,
+                FitError::BadOption {
+                    name: "sliding",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
     // a Lagrange box has no derivative parameters
     let lg = generate_box([2.0, 2.0, 1.0], [2, 2, 1], BoxBasis::LinearLagrange);
     let e = SurfaceFit::new(
@@ -855,4 +880,53 @@ fn too_little_data_without_smoothing_is_a_clear_error() {
         "{}",
         r.report.final_stats.rms
     );
+}
+
+/// The sliding data term (tangential residual weighted by s < 1) converges to the
+/// same fitted surface as the point-to-point term in far fewer iterations: on the
+/// noisy bowed ellipsoid with the default smoothing, 6 sliding iterations reach
+/// the objective J that point-to-point reaches only after 60 (both minimise the
+/// same J; at a fixed point the residuals are normal to the surface either way).
+#[test]
+fn sliding_converges_faster_to_the_same_fit() {
+    let g = straight_ellipsoid();
+    let curved = CurvedEllipsoid {
+        length: 50.0,
+        radii: [8.0, 8.0],
+        bow: 5.0,
+    };
+    let (noisy, _) = curved.sample_noisy(3000, 0.3, 42);
+    let noisy_fit = |sliding: f64, iterations: usize| {
+        let opts = SurfaceFitOptions {
+            max_iterations: iterations,
+            min_improvement: 0.0,
+            sliding,
+            ..Default::default()
+        };
+        SurfaceFit::new(&g.mesh, &g.coordinates, &group("surface"), opts)
+            .unwrap()
+            .fit(&noisy, None)
+            .unwrap()
+            .report
+    };
+    let j = |r: &pennate_fit::FitReport| r.iterations.last().unwrap().objective;
+    let (p6, p60, s6) = (noisy_fit(1.0, 6), noisy_fit(1.0, 60), noisy_fit(0.1, 6));
+    eprintln!(
+        "noisy target: objective (mm²) point-to-point 6 it. {:.6e}, 60 it. {:.6e}; sliding 6 it. \
+         {:.6e}; RMS {:.5} / {:.5} / {:.5} mm",
+        j(&p6),
+        j(&p60),
+        j(&s6),
+        p6.final_stats.rms,
+        p60.final_stats.rms,
+        s6.final_stats.rms
+    );
+    assert!(j(&s6) < j(&p6));
+    assert!(
+        j(&s6) <= j(&p60) * (1.0 + 1e-3),
+        "{} vs {}",
+        j(&s6),
+        j(&p60)
+    );
+    assert!((s6.final_stats.rms - p60.final_stats.rms).abs() < 1e-3);
 }
