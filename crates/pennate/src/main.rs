@@ -34,6 +34,10 @@ enum Command {
     /// Diffusion tensor imaging: fit tensors, extract fibres, track, evaluate.
     #[command(subcommand)]
     Dti(cmd::dti::DtiCommand),
+    /// Fit a mesh's geometry to surface points, or a fibre field to DTI samples.
+    /// Lengths in mm, volumes in mm³, angles in degrees (reports).
+    #[command(subcommand)]
+    Fit(cmd::fit::FitCommand),
     /// Finite element meshes: inspect, convert (EX, VTU, CSV points), generate.
     /// Lengths in mm, volumes in mm³.
     #[command(subcommand)]
@@ -55,6 +59,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Dti(c) => cmd::dti::run(c),
+        Command::Fit(c) => cmd::fit::run(c),
         Command::Mesh(c) => cmd::mesh::run(c),
         Command::Solve(a) => cmd::solve::run(a),
         Command::Calibrate(a) => cmd::calibrate::run_calibrate(a),

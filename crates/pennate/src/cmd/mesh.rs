@@ -46,6 +46,29 @@ pub enum MeshCommand {
         #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
         resolution: u32,
     },
+    /// RMS, mean and maximum distance (mm) of points to the faces of a mesh
+    /// (orthogonal projection onto the closest face).
+    ///
+    /// With --json prints exactly `{"rms": …, "mean": …, "max": …, "points": n}`
+    /// (distances in mm).
+    Distance {
+        /// Mesh (EX .exf/.ex; a legacy pair as `a.exnode,a.exelem`), lengths in mm.
+        #[arg(long, value_name = "M.exf")]
+        mesh: PathBuf,
+        /// Points (mm): .csv (`x,y,z[,weight]`; weights are ignored) or EX data
+        /// points (.exdata, .exf).
+        #[arg(long, value_name = "P.csv")]
+        points: PathBuf,
+        /// Face group to measure to (e.g. `surface`); default: every external face.
+        #[arg(long, value_name = "GROUP")]
+        faces: Option<String>,
+        /// Geometric field (default: `coordinates`, else the first coordinate field).
+        #[arg(long, value_name = "NAME")]
+        field: Option<String>,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Generate a mesh (box or muscle spindle) and write it (.exf or .vtu).
     #[command(subcommand)]
     Generate(GenerateCommand),
@@ -110,6 +133,15 @@ pub fn run(cmd: MeshCommand) -> Result<()> {
         MeshCommand::Convert { paths, resolution } => {
             let (out, inputs) = paths.split_last().expect("clap requires two paths");
             convert(inputs, out, resolution as usize)
+        }
+        MeshCommand::Distance {
+            mesh,
+            points,
+            faces,
+            field,
+            json,
+        } => {
+            crate::cmd::fit::mesh_distance(&mesh, field.as_deref(), &points, faces.as_deref(), json)
         }
         MeshCommand::Generate(g) => generate(g),
     }

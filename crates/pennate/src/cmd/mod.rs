@@ -4,5 +4,6 @@ pub mod calibrate;
 pub mod compare;
 pub mod demo;
 pub mod dti;
+pub mod fit;
 pub mod mesh;
 pub mod solve;

@@ -1,0 +1,1171 @@
+//! `pennate fit …`: fit a mesh's geometry to surface points and a fibre field to
+//! DTI fibre samples (`pennate-fit`), reading and writing through `pennate-io`.
+//!
+//! Every output is rendered in memory first and only then written, each file
+//! atomically, so a failed fit or a bad option leaves no output behind; an output
+//! path that is one of the inputs is refused before anything is computed.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use pennate_fit::{
+    AngleStats, FaceSelection, FaceSmoothing, FibreBasis, FibreFit, FibreFitOptions, FibreSample,
+    GroupWeights, SmoothingForm, StopReason, SurfaceFit, SurfaceFitOptions, VolumeSmoothing,
+    WeightedPoints, points_from_point_set,
+};
+use pennate_io::csv_points::read_csv_points;
+use pennate_io::vtu::{VtuOptions, mesh_vtu_string};
+use pennate_mesh::{Field, Region};
+use serde_json::{Value, json};
+
+#[derive(Subcommand)]
+pub enum FitCommand {
+    /// Fit the geometry of a mesh to surface points (mm): project the points onto
+    /// the faces, solve the smoothed least-squares problem for the nodal
+    /// parameters, repeat.
+    ///
+    /// Points: CSV `x,y,z[,weight]` (mm; weights ≥ 0, dimensionless) or EX data
+    /// points (.exdata/.exf with a `coordinates` and optional `weight` field).
+    /// Writes OUT.exf (the mesh with the fitted geometry), OUT.vtu beside it
+    /// (ParaView) unless --no-vtu, and with --report a JSON report: RMS, mean and
+    /// maximum point-to-surface distance (mm) per iteration, volumes (mm³),
+    /// times (s). The smoothing weights are dimensionless (see docs/notes/fit.md).
+    Surface(SurfaceArgs),
+    /// Fit a continuous fibre field to DTI fibre samples (positions in mm, unit
+    /// directions) inside a mesh.
+    ///
+    /// Samples: CSV with the header `x,y,z,vx,vy,vz` and optional columns `fa`,
+    /// `md` (mm²/s), `weight` — as `pennate dti fibres` writes it; `#` comment lines
+    /// (the frame note) are skipped — or EX data points with a 3-component `fibre`
+    /// field. Samples outside the mesh are dropped and counted. Writes OUT.exf (mesh,
+    /// geometry and the fitted field(s): `fibre_direction`, Cartesian components,
+    /// and/or `fibres`, fibre/imbrication/sheet angles in radians), OUT.vtu unless
+    /// --no-vtu, and with --report a JSON report (used/dropped counts, angle errors
+    /// in degrees: mean, median, p95, max).
+    Fibres(FibresArgs),
+}
+
+/// Input mesh, output files: shared by both fits.
+#[derive(Args)]
+pub struct MeshOut {
+    /// Input mesh (EX .exf/.ex; a legacy pair as `a.exnode,a.exelem`), lengths in mm.
+    #[arg(long, value_name = "IN.exf")]
+    mesh: PathBuf,
+    /// Geometric field to use (default: `coordinates`, else the first coordinate
+    /// field).
+    #[arg(long, value_name = "NAME")]
+    field: Option<String>,
+    /// Output EX file (.exf or .ex); OUT.vtu is written beside it.
+    #[arg(long, value_name = "OUT.exf")]
+    out: PathBuf,
+    /// JSON report file.
+    #[arg(long, value_name = "REPORT.json")]
+    report: Option<PathBuf>,
+    /// Do not write OUT.vtu.
+    #[arg(long)]
+    no_vtu: bool,
+    /// Sub-cells per ξ direction when sampling curved elements into the VTU.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
+    resolution: u32,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Mode {
+    /// Penalise the derivatives of the fitted field itself (CMISS); shrinks
+    /// directions the data do not constrain.
+    Absolute,
+    /// Penalise the change from the initial mesh (default): unconstrained
+    /// directions keep their initial shape.
+    Deformation,
+}
+
+impl Mode {
+    fn form(self) -> SmoothingForm {
+        match self {
+            Mode::Absolute => SmoothingForm::Absolute,
+            Mode::Deformation => SmoothingForm::Deformation,
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct SurfaceArgs {
+    #[command(flatten)]
+    io: MeshOut,
+    /// Surface points (mm): .csv (`x,y,z[,weight]`) or EX data points (.exdata, .exf).
+    #[arg(long, value_name = "P.csv")]
+    points: PathBuf,
+    /// Face group to fit (e.g. `surface`, `shell`); default: every external face.
+    #[arg(long, value_name = "GROUP")]
+    faces: Option<String>,
+    /// Projection + solve iterations at most.
+    #[arg(long, default_value_t = 8, value_name = "N")]
+    iterations: usize,
+    /// Stop when the RMS distance improves by less than this fraction.
+    #[arg(long, default_value_t = 1e-3, value_name = "FRACTION")]
+    min_improvement: f64,
+    /// Face smoothing weights (dimensionless), `KEY=VALUE,…` with keys arc, arc1,
+    /// arc2 (|∂u/∂s|², |∂u/∂t|²), curvature, curvature1, curvature2 (second
+    /// derivatives), area (|∂²u/∂s∂t|²); unnamed keys keep their defaults
+    /// (arc 1e-4, curvature 1e-3, area 1e-3). `none`: no face smoothing.
+    #[arg(long, value_name = "arc=…,curvature=…,area=…")]
+    smoothing: Option<String>,
+    /// Volume smoothing weights (dimensionless), `KEY=VALUE,…` with keys arc,
+    /// curvature, area, volume (or arc1..3, curvature1..3, area12, area13, area23);
+    /// unnamed keys keep their default 1e-3. `none`: no volume smoothing (interior
+    /// nodes then keep their positions).
+    #[arg(long, value_name = "arc=…,curvature=…,area=…,volume=…")]
+    volume_smoothing: Option<String>,
+    /// Smoothing form for face and volume smoothing.
+    #[arg(long, value_enum, default_value = "deformation")]
+    mode: Mode,
+    /// Points farther than this from the initial faces are an error (mm; default:
+    /// the diagonal of the mesh's bounding box).
+    #[arg(long, value_name = "MM")]
+    max_distance: Option<f64>,
+    /// Weight of the tangential part of each point's residual relative to the
+    /// normal part, 0–1 (1: point-to-point; lower lets the surface slide under the
+    /// points and converge in fewer iterations). Default: the library's.
+    #[arg(long, value_name = "S")]
+    sliding: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BasisArg {
+    /// Trilinear on each element's corner nodes (the thesis's choice).
+    Linear,
+    /// The geometry's own interpolation (e.g. tricubic Hermite).
+    Geometry,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FormArg {
+    /// `fibre_direction`: Cartesian components of the fibre direction.
+    Vector,
+    /// `fibres`: fibre, imbrication and sheet angles (radians) to the ξ frame.
+    Angles,
+    /// Both fields.
+    Both,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum WeightArg {
+    /// Every sample counts the same.
+    None,
+    /// Weight each sample by its fractional anisotropy (column `fa`).
+    Fa,
+    /// Use the column `weight`.
+    Column,
+}
+
+#[derive(Args)]
+pub struct FibresArgs {
+    #[command(flatten)]
+    io: MeshOut,
+    /// Fibre samples: .csv (`x,y,z,vx,vy,vz[,fa,md]`, mm) or EX data points with a
+    /// `fibre` field (.exdata).
+    #[arg(long, value_name = "S.csv")]
+    samples: PathBuf,
+    /// Interpolation of the fibre field.
+    #[arg(long, value_enum, default_value = "linear")]
+    basis: BasisArg,
+    /// Which fitted field(s) to write.
+    #[arg(long, value_enum, default_value = "both")]
+    form: FormArg,
+    /// Volume smoothing weights of the fibre fields (dimensionless, absolute form),
+    /// `KEY=VALUE,…` with keys arc, curvature, area, volume (or arc1..3,
+    /// curvature1..3, area12, area13, area23); unnamed keys keep their defaults
+    /// (arc 1e-3, the others 1e-4). `none`: no smoothing.
+    #[arg(long, value_name = "arc=…,curvature=…,area=…,volume=…")]
+    smoothing: Option<String>,
+    /// Sample weights.
+    #[arg(long, value_enum, default_value = "none")]
+    weight: WeightArg,
+    /// Neighbour radius (mm) for aligning eigenvector signs; default twice the mean
+    /// sample spacing.
+    #[arg(long, value_name = "MM")]
+    neighbour_radius: Option<f64>,
+}
+
+pub fn run(cmd: FitCommand) -> Result<()> {
+    match cmd {
+        FitCommand::Surface(a) => surface(a),
+        FitCommand::Fibres(a) => fibres(a),
+    }
+}
+
+// ------------------------------------------------------------------ shared
+
+fn ext(p: &Path) -> String {
+    p.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+fn is_ex(p: &Path) -> bool {
+    matches!(
+        ext(p).as_str(),
+        "exf" | "ex" | "ex2" | "ex3" | "exfile" | "exnode" | "exelem" | "exdata"
+    )
+}
+
+/// The absolute form of a path that may not exist yet (its parent must).
+fn canonical(p: &Path) -> Option<PathBuf> {
+    if let Ok(c) = p.canonicalize() {
+        return Some(c);
+    }
+    let parent = p
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    Some(parent.canonicalize().ok()?.join(p.file_name()?))
+}
+
+/// The output files of a fit: EX, optional VTU and report, checked against the
+/// inputs and each other before anything is computed.
+struct Outputs {
+    ex: PathBuf,
+    vtu: Option<PathBuf>,
+    report: Option<PathBuf>,
+}
+
+impl Outputs {
+    fn plan(io: &MeshOut, inputs: &[&Path]) -> Result<Outputs> {
+        if !matches!(ext(&io.out).as_str(), "exf" | "ex") {
+            bail!(
+                "--out {}: the output must be an EX file ending in .exf or .ex (OUT.vtu is \
+                 written beside it)",
+                io.out.display()
+            );
+        }
+        if let Some(r) = &io.report
+            && ext(r) != "json"
+        {
+            bail!(
+                "--report {}: the report is JSON; name it REPORT.json",
+                r.display()
+            );
+        }
+        let out = Outputs {
+            ex: io.out.clone(),
+            vtu: (!io.no_vtu).then(|| io.out.with_extension("vtu")),
+            report: io.report.clone(),
+        };
+        let dir = out
+            .ex
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            bail!(
+                "--out {}: the folder {} does not exist; create it first",
+                out.ex.display(),
+                dir.display()
+            );
+        }
+        let mut seen = HashSet::new();
+        // a legacy pair `a.exnode,a.exelem` is two inputs
+        let inputs: Vec<PathBuf> = inputs
+            .iter()
+            .flat_map(|p| {
+                let s = p.to_string_lossy().to_string();
+                s.split(',')
+                    .map(|q| PathBuf::from(q.trim()))
+                    .collect::<Vec<_>>()
+            })
+            .filter_map(|p| canonical(&p))
+            .collect();
+        for o in out.all() {
+            let c =
+                canonical(o).ok_or_else(|| anyhow!("{}: not a valid output path", o.display()))?;
+            if inputs.contains(&c) {
+                bail!(
+                    "{}: this output is also an input and would be overwritten; choose another \
+                     --out/--report",
+                    o.display()
+                );
+            }
+            if !seen.insert(c) {
+                bail!(
+                    "{}: two outputs would go to the same file; choose another --out/--report",
+                    o.display()
+                );
+            }
+        }
+        Ok(out)
+    }
+
+    fn all(&self) -> Vec<&PathBuf> {
+        std::iter::once(&self.ex)
+            .chain(self.vtu.as_ref())
+            .chain(self.report.as_ref())
+            .collect()
+    }
+}
+
+/// Writes already rendered files, each atomically. If one fails, the files
+/// this call already wrote are removed again, so a run leaves all its outputs or
+/// none.
+fn write_all(files: &[(&Path, Vec<u8>)]) -> Result<()> {
+    for (k, (path, bytes)) in files.iter().enumerate() {
+        if let Err(e) = pennate_io::atomic::write_atomic_bytes(path, bytes) {
+            for (p, _) in &files[..k] {
+                let _ = std::fs::remove_file(p);
+            }
+            return Err(anyhow!("cannot write {}: {e}", path.display()));
+        }
+    }
+    Ok(())
+}
+
+/// Reads the mesh and picks the geometric field.
+fn read_geometry(io: &MeshOut) -> Result<(Region, usize)> {
+    let region = crate::io_bridge::read_mesh(&io.mesh)?;
+    let index = match &io.field {
+        Some(name) => region
+            .fields
+            .iter()
+            .position(|f| f.name == *name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = region.fields.iter().map(|f| f.name.as_str()).collect();
+                anyhow!(
+                    "{}: no field `{name}` (--field); the fields are: {}",
+                    io.mesh.display(),
+                    if names.is_empty() {
+                        "(none)".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                )
+            })?,
+        None => {
+            let g = region.coordinates().ok_or_else(|| {
+                anyhow!(
+                    "{}: the mesh has no coordinate field; name the geometric field with --field",
+                    io.mesh.display()
+                )
+            })?;
+            region
+                .fields
+                .iter()
+                .position(|f| f.name == g.name)
+                .expect("field of the region")
+        }
+    };
+    let g = &region.fields[index];
+    if region.mesh.dimension() != 3 || g.component_count() != 3 {
+        bail!(
+            "{}: fitting needs a 3-D mesh with a 3-component geometric field; `{}` has {} \
+             components on a {}-D mesh",
+            io.mesh.display(),
+            g.name,
+            g.component_count(),
+            region.mesh.dimension()
+        );
+    }
+    Ok((region, index))
+}
+
+/// Parses `KEY=VALUE,…` (or `none`) into values for the given keys; each key maps
+/// to the indices of the weights it sets.
+fn parse_weights(
+    text: &str,
+    option: &str,
+    keys: &[(&str, &[usize])],
+    weights: &mut [f64],
+) -> Result<()> {
+    let t = text.trim();
+    if t.eq_ignore_ascii_case("none") {
+        weights.iter_mut().for_each(|w| *w = 0.0);
+        return Ok(());
+    }
+    let names: Vec<&str> = keys.iter().map(|k| k.0).collect();
+    for item in t.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let (k, v) = item.split_once('=').ok_or_else(|| {
+            anyhow!(
+                "{option}: `{item}` is not KEY=VALUE (keys: {}; or `none`)",
+                names.join(", ")
+            )
+        })?;
+        let k = k.trim().to_ascii_lowercase();
+        let idx = keys
+            .iter()
+            .find(|(name, _)| *name == k)
+            .map(|(_, i)| *i)
+            .ok_or_else(|| {
+                anyhow!(
+                    "{option}: unknown key `{k}`; use {} (or `none`)",
+                    names.join(", ")
+                )
+            })?;
+        let x: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| anyhow!("{option}: {k}=`{}` is not a number", v.trim()))?;
+        if !(x.is_finite() && x >= 0.0) {
+            bail!("{option}: {k}={x}; smoothing weights must be finite and ≥ 0");
+        }
+        for &i in idx {
+            weights[i] = x;
+        }
+    }
+    Ok(())
+}
+
+fn face_smoothing(text: Option<&str>, default: FaceSmoothing) -> Result<FaceSmoothing> {
+    let mut a = default.alphas();
+    if let Some(t) = text {
+        parse_weights(
+            t,
+            "--smoothing",
+            &[
+                ("arc", &[0, 1]),
+                ("arc1", &[0]),
+                ("arc2", &[1]),
+                ("curvature", &[2, 3]),
+                ("curvature1", &[2]),
+                ("curvature2", &[3]),
+                ("area", &[4]),
+            ],
+            &mut a,
+        )?;
+    }
+    Ok(FaceSmoothing::from_alphas(a))
+}
+
+fn volume_alphas(v: &VolumeSmoothing) -> [f64; 10] {
+    [
+        v.arc_length[0],
+        v.arc_length[1],
+        v.arc_length[2],
+        v.curvature[0],
+        v.curvature[1],
+        v.curvature[2],
+        v.area[0],
+        v.area[1],
+        v.area[2],
+        v.volume,
+    ]
+}
+
+fn volume_smoothing(text: &str, option: &str, default: VolumeSmoothing) -> Result<VolumeSmoothing> {
+    let mut a = volume_alphas(&default);
+    parse_weights(
+        text,
+        option,
+        &[
+            ("arc", &[0, 1, 2]),
+            ("arc1", &[0]),
+            ("arc2", &[1]),
+            ("arc3", &[2]),
+            ("curvature", &[3, 4, 5]),
+            ("curvature1", &[3]),
+            ("curvature2", &[4]),
+            ("curvature3", &[5]),
+            ("area", &[6, 7, 8]),
+            ("area12", &[6]),
+            ("area13", &[7]),
+            ("area23", &[8]),
+            ("volume", &[9]),
+        ],
+        &mut a,
+    )?;
+    Ok(VolumeSmoothing::from_alphas(a))
+}
+
+fn stats_json(s: &AngleStats) -> Value {
+    json!({
+        "samples": s.samples,
+        "mean_deg": s.mean,
+        "median_deg": s.median,
+        "p95_deg": s.p95,
+        "max_deg": s.max,
+    })
+}
+
+/// The region to write: the input mesh with the given fields.
+fn output_region(region: &Region, fields: Vec<Field>) -> Region {
+    Region {
+        path: region.path.clone(),
+        mesh: region.mesh.clone(),
+        fields,
+        datapoints: None,
+    }
+}
+
+/// EX (and VTU) bytes of a region.
+fn render(region: &Region, out: &Outputs, resolution: u32) -> Result<Vec<(PathBuf, Vec<u8>)>> {
+    let text = pennate_io::ex::region_to_string(region)
+        .with_context(|| format!("cannot write {}", out.ex.display()))?;
+    let mut files = vec![(out.ex.clone(), text.into_bytes())];
+    if let Some(v) = &out.vtu {
+        let (xml, _) = mesh_vtu_string(
+            region,
+            &VtuOptions {
+                resolution: resolution as usize,
+            },
+        )
+        .with_context(|| format!("cannot write {}", v.display()))?;
+        files.push((v.clone(), xml.into_bytes()));
+    }
+    Ok(files)
+}
+
+fn finish(
+    mut files: Vec<(PathBuf, Vec<u8>)>,
+    out: &Outputs,
+    mut report: Value,
+    t0: Instant,
+) -> Result<Vec<PathBuf>> {
+    if let Some(r) = &out.report {
+        report["seconds_total"] = json!(t0.elapsed().as_secs_f64());
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        files.push((r.clone(), text.into_bytes()));
+    }
+    let refs: Vec<(&Path, Vec<u8>)> = files
+        .iter()
+        .map(|(p, b)| (p.as_path(), b.clone()))
+        .collect();
+    write_all(&refs)?;
+    Ok(files.into_iter().map(|(p, _)| p).collect())
+}
+
+fn names(paths: &[PathBuf]) -> String {
+    paths
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+// ----------------------------------------------------------------- surface
+
+/// Surface points (mm) with optional weights, from CSV or EX data points.
+pub fn read_points(path: &Path) -> Result<WeightedPoints> {
+    if ext(path) == "csv" {
+        let c = read_csv_points(path)?;
+        if c.is_empty() {
+            bail!(
+                "{}: the file has a header but no points; add one `x,y,z` row per point (mm)",
+                path.display()
+            );
+        }
+        return Ok(WeightedPoints {
+            points: c.points,
+            weights: c.weights,
+        });
+    }
+    if !is_ex(path) {
+        bail!(
+            "{}: unknown point file type (use .csv with `x,y,z[,weight]`, or EX data points \
+             .exdata/.exf)",
+            path.display()
+        );
+    }
+    let set = pennate_io::ex::read_datapoints(path)?;
+    if set.is_empty() {
+        bail!(
+            "{}: the file has no data points (`!#nodeset datapoints`)",
+            path.display()
+        );
+    }
+    let wp = points_from_point_set(&set).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    if let Some(i) = wp
+        .points
+        .iter()
+        .position(|p| p.iter().any(|v| !v.is_finite()))
+    {
+        bail!(
+            "{}: data point {} has a non-finite coordinate; remove or repair it",
+            path.display(),
+            set.ids[i]
+        );
+    }
+    if let Some(w) = &wp.weights
+        && let Some(i) = w.iter().position(|v| !(v.is_finite() && *v >= 0.0))
+    {
+        bail!(
+            "{}: data point {} has weight {}; weights must be finite and ≥ 0",
+            path.display(),
+            set.ids[i],
+            w[i]
+        );
+    }
+    Ok(wp)
+}
+
+fn faces_of(faces: Option<&str>) -> FaceSelection {
+    match faces {
+        None => FaceSelection::External,
+        Some(g) => FaceSelection::Group(g.to_string()),
+    }
+}
+
+fn surface(a: SurfaceArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let out = Outputs::plan(&a.io, &[&a.io.mesh, &a.points])?;
+    if a.iterations == 0 {
+        bail!("--iterations must be at least 1");
+    }
+    if !(a.min_improvement.is_finite() && a.min_improvement >= 0.0) {
+        bail!("--min-improvement must be a finite fraction ≥ 0");
+    }
+    if let Some(d) = a.max_distance
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--max-distance must be a positive length in mm, got {d}");
+    }
+    let defaults = SurfaceFitOptions::default();
+    let sliding = a.sliding.unwrap_or(defaults.sliding);
+    if !(0.0..=1.0).contains(&sliding) {
+        bail!("--sliding must be between 0 and 1, got {sliding}");
+    }
+    let face = face_smoothing(a.smoothing.as_deref(), defaults.face_smoothing.global)?;
+    let volume = match a.volume_smoothing.as_deref() {
+        Some(t) if t.trim().eq_ignore_ascii_case("none") => None,
+        Some(t) => Some(volume_smoothing(
+            t,
+            "--volume-smoothing",
+            VolumeSmoothing::uniform(1e-3, 1e-3, 1e-3, 1e-3),
+        )?),
+        None => defaults.volume_smoothing.as_ref().map(|g| g.global),
+    };
+    let (region, gi) = read_geometry(&a.io)?;
+    let t_read_mesh = t0.elapsed().as_secs_f64();
+    let points = read_points(&a.points)?;
+    let t_read = t0.elapsed().as_secs_f64();
+    let geometry = &region.fields[gi];
+    let options = SurfaceFitOptions {
+        max_iterations: a.iterations,
+        min_improvement: a.min_improvement,
+        face_smoothing: GroupWeights::global(face),
+        face_form: a.mode.form(),
+        volume_smoothing: volume.map(GroupWeights::global),
+        volume_form: a.mode.form(),
+        max_distance: a.max_distance,
+        sliding,
+        ..defaults
+    };
+    let selection = faces_of(a.faces.as_deref());
+    let fit = SurfaceFit::new(&region.mesh, geometry, &selection, options).map_err(|e| {
+        anyhow!(
+            "{}: {e}{}",
+            a.io.mesh.display(),
+            if a.faces.is_some() { " (--faces)" } else { "" }
+        )
+    })?;
+    let r = fit
+        .fit(&points.points, points.weights.as_deref())
+        .map_err(|e| {
+            anyhow!(
+                "fitting {} to {}: {e}",
+                a.io.mesh.display(),
+                a.points.display()
+            )
+        })?;
+    let t_fit = t0.elapsed().as_secs_f64();
+    let mut fields = region.fields.clone();
+    fields[gi] = r.geometry.clone();
+    let fitted = output_region(&region, fields);
+    let files = render(&fitted, &out, a.io.resolution)?;
+    let rep = &r.report;
+    let iterations: Vec<Value> = rep
+        .iterations
+        .iter()
+        .map(|i| {
+            json!({
+                "iteration": i.iteration,
+                "rms_mm": i.rms,
+                "mean_mm": i.mean,
+                "max_mm": i.max,
+                "data_term_mm2": i.data_term,
+                "smoothing_term_mm2": i.smoothing_term,
+                "objective_mm2": i.objective,
+                "free_parameters": i.free_parameters,
+                "accepted": i.accepted,
+                "seconds": i.seconds,
+            })
+        })
+        .collect();
+    let stop = match rep.stop {
+        StopReason::MaxIterations => "max_iterations",
+        StopReason::Converged => "converged",
+        StopReason::RmsIncreased => "rms_increased",
+    };
+    let report = json!({
+        "command": "fit surface",
+        "units": {"length": "mm", "volume": "mm^3", "time": "s", "smoothing weights": "dimensionless"},
+        "mesh": a.io.mesh.display().to_string(),
+        "geometry_field": geometry.name,
+        "points_file": a.points.display().to_string(),
+        "points": rep.points,
+        "weighted": points.weights.is_some(),
+        "faces": {
+            "selection": a.faces.clone().unwrap_or_else(|| "external".into()),
+            "count": rep.faces,
+        },
+        "options": {
+            "iterations": a.iterations,
+            "min_improvement": a.min_improvement,
+            "sliding": sliding,
+            "mode": match a.mode { Mode::Absolute => "absolute", Mode::Deformation => "deformation" },
+            "face_smoothing": {
+                "arc": face.arc_length, "curvature": face.curvature, "area": face.area,
+            },
+            "volume_smoothing": volume.map(|v| json!({
+                "arc": v.arc_length, "curvature": v.curvature, "area": v.area, "volume": v.volume,
+            })),
+        },
+        "initial": {"rms_mm": rep.initial.rms, "mean_mm": rep.initial.mean, "max_mm": rep.initial.max},
+        "iterations": iterations,
+        "final": {
+            "rms_mm": rep.final_stats.rms,
+            "mean_mm": rep.final_stats.mean,
+            "max_mm": rep.final_stats.max,
+            "farthest_point": rep.final_stats.max_index + 1,
+        },
+        "stop": stop,
+        "initial_volume_mm3": rep.initial_volume,
+        "final_volume_mm3": rep.final_volume,
+        "seconds": {
+            "read": t_read,
+            "read_mesh": t_read_mesh,
+            "fit": rep.seconds,
+            "read_and_fit": t_fit,
+        },
+        "outputs": out.all().iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+    });
+    let written = finish(files, &out, report, t0)?;
+    if !a.io.quiet {
+        let per: Vec<String> = rep
+            .iterations
+            .iter()
+            .map(|i| format!("{:.4}", i.rms))
+            .collect();
+        println!(
+            "fitted {} points to {} faces: RMS {:.4} → {:.4} mm (iterations: {}), max {:.4} mm; \
+             volume {:.1} → {:.1} mm³; stop: {stop}; fit {:.3} s",
+            rep.points,
+            rep.faces,
+            rep.initial.rms,
+            rep.final_stats.rms,
+            per.join(", "),
+            rep.final_stats.max,
+            rep.initial_volume,
+            rep.final_volume,
+            rep.seconds
+        );
+        println!("wrote {}", names(&written));
+    }
+    Ok(())
+}
+
+// ------------------------------------------------------------------ fibres
+
+/// Fibre samples read from a file, with the frame note of a `pennate dti fibres`
+/// CSV.
+#[derive(Debug)]
+pub struct SampleFile {
+    pub samples: Vec<FibreSample>,
+    pub fa: Option<Vec<f64>>,
+    pub weight: Option<Vec<f64>>,
+    /// `#` comment lines (without the `#`).
+    pub comments: Vec<String>,
+}
+
+/// Parses a fibre-sample CSV: optional `#` lines, a header naming at least x, y, z,
+/// vx, vy, vz (any order; extra columns fa, md, weight), one sample per row.
+pub fn parse_sample_csv(name: &str, text: &str) -> Result<SampleFile> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut comments = Vec::new();
+    let mut cols: Option<Vec<String>> = None;
+    let mut idx = [0usize; 6];
+    let (mut fa_col, mut w_col) = (None, None);
+    let mut out = SampleFile {
+        samples: Vec::new(),
+        fa: None,
+        weight: None,
+        comments: Vec::new(),
+    };
+    let need = ["x", "y", "z", "vx", "vy", "vz"];
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let row = raw.trim();
+        if row.is_empty() {
+            continue;
+        }
+        if let Some(c) = row.strip_prefix('#') {
+            comments.push(c.trim().to_string());
+            continue;
+        }
+        let cells: Vec<&str> = row.split(',').map(str::trim).collect();
+        let Some(names) = &cols else {
+            let names: Vec<String> = cells.iter().map(|c| c.to_ascii_lowercase()).collect();
+            for (k, n) in need.iter().enumerate() {
+                idx[k] = names.iter().position(|c| c == n).ok_or_else(|| {
+                    let hint = if cells.iter().all(|c| c.parse::<f64>().is_ok()) {
+                        " (the first line after the # comments must be the header)"
+                    } else {
+                        ""
+                    };
+                    anyhow!(
+                        "{name}:{line}: the header `{row}` has no column `{n}`; fibre samples need \
+                         the header `x,y,z,vx,vy,vz` (optionally `,fa,md`){hint}"
+                    )
+                })?;
+            }
+            fa_col = names.iter().position(|c| c == "fa");
+            w_col = names.iter().position(|c| c == "weight");
+            if fa_col.is_some() {
+                out.fa = Some(Vec::new());
+            }
+            if w_col.is_some() {
+                out.weight = Some(Vec::new());
+            }
+            cols = Some(names);
+            continue;
+        };
+        if cells.len() != names.len() {
+            bail!(
+                "{name}:{line}: {} columns, expected {} ({})",
+                cells.len(),
+                names.len(),
+                names.join(",")
+            );
+        }
+        let mut v = Vec::with_capacity(cells.len());
+        for (k, cell) in cells.iter().enumerate() {
+            let x: f64 = cell.parse().map_err(|_| {
+                anyhow!(
+                    "{name}:{line}: column {} ({}): `{cell}` is not a number",
+                    k + 1,
+                    names[k]
+                )
+            })?;
+            if !x.is_finite() {
+                bail!(
+                    "{name}:{line}: column {} ({}): `{cell}` — NaN and infinite values are not \
+                     allowed; remove or repair the row",
+                    k + 1,
+                    names[k]
+                );
+            }
+            v.push(x);
+        }
+        let d = [v[idx[3]], v[idx[4]], v[idx[5]]];
+        if d.iter().all(|c| *c == 0.0) {
+            bail!("{name}:{line}: the direction (vx, vy, vz) is zero; remove the row");
+        }
+        out.samples
+            .push(FibreSample::new([v[idx[0]], v[idx[1]], v[idx[2]]], d));
+        if let (Some(c), Some(f)) = (fa_col, out.fa.as_mut()) {
+            f.push(v[c]);
+        }
+        if let (Some(c), Some(w)) = (w_col, out.weight.as_mut()) {
+            if v[c] < 0.0 {
+                bail!(
+                    "{name}:{line}: weight {} is negative; weights must be ≥ 0",
+                    v[c]
+                );
+            }
+            w.push(v[c]);
+        }
+    }
+    if cols.is_none() {
+        bail!(
+            "{name}: empty file: expected the header `x,y,z,vx,vy,vz[,fa,md]` and one sample per \
+             line"
+        );
+    }
+    if out.samples.is_empty() {
+        bail!("{name}: the file has a header but no samples");
+    }
+    out.comments = comments;
+    Ok(out)
+}
+
+/// Fibre samples from CSV or EX data points (field `fibre`, optional `fa`,
+/// `weight`).
+pub fn read_samples(path: &Path) -> Result<SampleFile> {
+    let name = path.display().to_string();
+    if ext(path) == "csv" {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow!("{name}: {e}"))?;
+        return parse_sample_csv(&name, &text);
+    }
+    if !is_ex(path) {
+        bail!(
+            "{name}: unknown sample file type (use .csv with `x,y,z,vx,vy,vz[,fa,md]`, or EX data \
+             points .exdata with a `fibre` field)"
+        );
+    }
+    let set = pennate_io::ex::read_datapoints(path)?;
+    if set.is_empty() {
+        bail!("{name}: the file has no data points (`!#nodeset datapoints`)");
+    }
+    let xyz = set
+        .coordinates()
+        .ok_or_else(|| anyhow!("{name}: the data points have no `coordinates` field"))?;
+    let fibre = set
+        .field("fibre")
+        .filter(|f| f.component_count() == 3)
+        .ok_or_else(|| {
+            anyhow!("{name}: the data points have no 3-component `fibre` field (the direction)")
+        })?;
+    let scalar = |n: &str| {
+        set.field(n)
+            .filter(|f| f.component_count() == 1)
+            .map(|f| f.values.clone())
+    };
+    let mut samples = Vec::with_capacity(set.len());
+    for (i, p) in xyz.iter().enumerate() {
+        let d = fibre.point(i);
+        let d = [d[0], d[1], d[2]];
+        if p.iter().chain(&d).any(|v| !v.is_finite()) || d.iter().all(|c| *c == 0.0) {
+            bail!(
+                "{name}: data point {} has a non-finite position or a zero/non-finite direction; \
+                 remove or repair it",
+                set.ids[i]
+            );
+        }
+        samples.push(FibreSample::new(*p, d));
+    }
+    Ok(SampleFile {
+        samples,
+        fa: scalar("fa"),
+        weight: scalar("weight"),
+        comments: Vec::new(),
+    })
+}
+
+fn fibres(a: FibresArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let out = Outputs::plan(&a.io, &[&a.io.mesh, &a.samples])?;
+    if let Some(r) = a.neighbour_radius
+        && !(r.is_finite() && r > 0.0)
+    {
+        bail!("--neighbour-radius must be a positive length in mm, got {r}");
+    }
+    let defaults = FibreFitOptions::default();
+    let smoothing = match a.smoothing.as_deref() {
+        Some(t) => volume_smoothing(t, "--smoothing", defaults.smoothing.global)?,
+        None => defaults.smoothing.global,
+    };
+    let (region, gi) = read_geometry(&a.io)?;
+    let mut file = read_samples(&a.samples)?;
+    let t_read = t0.elapsed().as_secs_f64();
+    match a.weight {
+        WeightArg::None => {}
+        WeightArg::Fa => {
+            let fa = file.fa.as_ref().ok_or_else(|| {
+                anyhow!(
+                    "{}: --weight fa needs an `fa` column (or field)",
+                    a.samples.display()
+                )
+            })?;
+            for (s, w) in file.samples.iter_mut().zip(fa) {
+                s.weight = w.clamp(0.0, 1.0);
+            }
+        }
+        WeightArg::Column => {
+            let w = file.weight.as_ref().ok_or_else(|| {
+                anyhow!(
+                    "{}: --weight column needs a `weight` column (or field)",
+                    a.samples.display()
+                )
+            })?;
+            for (s, w) in file.samples.iter_mut().zip(w) {
+                s.weight = *w;
+            }
+        }
+    }
+    let geometry = &region.fields[gi];
+    let options = FibreFitOptions {
+        basis: match a.basis {
+            BasisArg::Linear => FibreBasis::Trilinear,
+            BasisArg::Geometry => FibreBasis::Geometry,
+        },
+        smoothing: GroupWeights::global(smoothing),
+        neighbour_radius: a.neighbour_radius,
+        ..defaults
+    };
+    let fit = FibreFit::new(&region.mesh, geometry, options)
+        .map_err(|e| anyhow!("{}: {e}", a.io.mesh.display()))?;
+    let r = fit.fit(&file.samples).map_err(|e| {
+        anyhow!(
+            "fitting fibres in {} to {}: {e}",
+            a.io.mesh.display(),
+            a.samples.display()
+        )
+    })?;
+    let mut fields = region.fields.clone();
+    fields
+        .retain(|f| f.name == geometry.name || (f.name != "fibre_direction" && f.name != "fibres"));
+    if matches!(a.form, FormArg::Vector | FormArg::Both) {
+        fields.push(r.vector_field.clone());
+    }
+    if matches!(a.form, FormArg::Angles | FormArg::Both) {
+        fields.push(r.angle_field.clone());
+    }
+    let fitted = output_region(&region, fields);
+    let files = render(&fitted, &out, a.io.resolution)?;
+    let rep = &r.report;
+    let report = json!({
+        "command": "fit fibres",
+        "units": {"length": "mm", "angles": "degrees (report), radians (field `fibres`)", "time": "s"},
+        "mesh": a.io.mesh.display().to_string(),
+        "geometry_field": geometry.name,
+        "samples_file": a.samples.display().to_string(),
+        "samples_frame": file.comments,
+        "samples": rep.samples,
+        "used": rep.inside,
+        "dropped": rep.dropped,
+        "options": {
+            "basis": match a.basis { BasisArg::Linear => "linear", BasisArg::Geometry => "geometry" },
+            "form": match a.form { FormArg::Vector => "vector", FormArg::Angles => "angles", FormArg::Both => "both" },
+            "weight": match a.weight { WeightArg::None => "none", WeightArg::Fa => "fa", WeightArg::Column => "column" },
+            "smoothing": {
+                "arc": smoothing.arc_length, "curvature": smoothing.curvature,
+                "area": smoothing.area, "volume": smoothing.volume,
+            },
+        },
+        "vector_error": stats_json(&rep.vector_error),
+        "angle_error": stats_json(&rep.angle_error),
+        "vector_angle_agreement": stats_json(&rep.agreement),
+        "realigned": rep.realigned,
+        "vector_fits": rep.vector_fits,
+        "seconds": {"read": t_read, "fit": rep.seconds},
+        "outputs": out.all().iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+    });
+    let written = finish(files, &out, report, t0)?;
+    if !a.io.quiet {
+        println!(
+            "fitted {} of {} samples ({} outside the mesh, dropped): axial angle error vector form \
+             median {:.2}° (mean {:.2}°, p95 {:.2}°, max {:.2}°), angle form median {:.2}° (p95 \
+             {:.2}°); fit {:.3} s",
+            rep.inside,
+            rep.samples,
+            rep.dropped,
+            rep.vector_error.median,
+            rep.vector_error.mean,
+            rep.vector_error.p95,
+            rep.vector_error.max,
+            rep.angle_error.median,
+            rep.angle_error.p95,
+            rep.seconds
+        );
+        println!("wrote {}", names(&written));
+    }
+    Ok(())
+}
+
+// -------------------------------------------------------- mesh distance
+
+/// `pennate mesh distance`: RMS, mean and maximum distance (mm) of points to the
+/// faces of a mesh.
+pub fn mesh_distance(
+    mesh: &Path,
+    field: Option<&str>,
+    points: &Path,
+    faces: Option<&str>,
+    as_json: bool,
+) -> Result<()> {
+    let io = MeshOut {
+        mesh: mesh.to_path_buf(),
+        field: field.map(str::to_string),
+        out: PathBuf::new(),
+        report: None,
+        no_vtu: true,
+        resolution: 1,
+        quiet: true,
+    };
+    let (region, gi) = read_geometry(&io)?;
+    let p = read_points(points)?;
+    let selection = faces_of(faces);
+    let s = pennate_fit::distance(&region.mesh, &region.fields[gi], &selection, &p.points)
+        .map_err(|e| {
+            anyhow!(
+                "{} with {}: {e}{}",
+                mesh.display(),
+                points.display(),
+                if faces.is_some() { " (--faces)" } else { "" }
+            )
+        })?;
+    if as_json {
+        // exactly `{"rms": …, "mean": …, "max": …, "points": n}` (serde_json's
+        // shortest round-trip numbers)
+        println!(
+            "{{\"rms\": {}, \"mean\": {}, \"max\": {}, \"points\": {}}}",
+            json!(s.rms),
+            json!(s.mean),
+            json!(s.max),
+            s.points
+        );
+    } else {
+        println!(
+            "{} points to {} of {}: RMS {:.6} mm, mean {:.6} mm, max {:.6} mm (point {})",
+            s.points,
+            faces.map_or("the external faces".to_string(), |g| format!("group `{g}`")),
+            mesh.display(),
+            s.rms,
+            s.mean,
+            s.max,
+            s.max_index + 1
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smoothing_keys_override_defaults_and_errors_name_the_key() {
+        let d = FaceSmoothing::uniform(1e-4, 1e-3, 1e-3);
+        let f = face_smoothing(Some("arc=0.5, curvature2=2"), d).unwrap();
+        assert_eq!(f.alphas(), [0.5, 0.5, 1e-3, 2.0, 1e-3]);
+        assert!(face_smoothing(Some("none"), d).unwrap().is_zero());
+        let e = face_smoothing(Some("bend=1"), d).unwrap_err().to_string();
+        assert!(e.contains("`bend`") && e.contains("arc"), "{e}");
+        let e = face_smoothing(Some("arc=x"), d).unwrap_err().to_string();
+        assert!(e.contains("arc=`x`"), "{e}");
+        let e = face_smoothing(Some("area=-1"), d).unwrap_err().to_string();
+        assert!(e.contains("≥ 0"), "{e}");
+        let v = volume_smoothing("volume=3,area13=2", "--s", VolumeSmoothing::NONE).unwrap();
+        assert_eq!(
+            volume_alphas(&v),
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 3.0]
+        );
+    }
+
+    #[test]
+    fn sample_csv_with_frame_comment_is_read_and_bad_rows_name_the_line() {
+        let text = "# world frame (mm)\nx,y,z,vx,vy,vz,fa,md\n1,2,3,1,0,0,0.5,1e-3\n";
+        let s = parse_sample_csv("s.csv", text).unwrap();
+        assert_eq!(s.samples.len(), 1);
+        assert_eq!(s.samples[0].position, [1.0, 2.0, 3.0]);
+        assert_eq!(s.fa.as_deref(), Some(&[0.5][..]));
+        assert_eq!(s.comments, vec!["world frame (mm)".to_string()]);
+        let e = parse_sample_csv("s.csv", "x,y,z,vx,vy,vz\n1,2,3,nan,0,0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("s.csv:2") && e.contains("vx"), "{e}");
+        let e = parse_sample_csv("s.csv", "x,y,z\n1,2,3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`vx`"), "{e}");
+        let e = parse_sample_csv("s.csv", "").unwrap_err().to_string();
+        assert!(e.contains("empty"), "{e}");
+        let e = parse_sample_csv("s.csv", "x,y,z,vx,vy,vz\n1,2,3,0,0,0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("zero"), "{e}");
+    }
+}
