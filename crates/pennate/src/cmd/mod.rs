@@ -4,6 +4,7 @@ pub mod calibrate;
 pub mod compare;
 pub mod demo;
 pub mod dti;
+pub mod fit;
 pub mod mesh;
 pub mod run;
 pub mod solve;
