@@ -219,35 +219,57 @@ fn force_targets_recover_the_parameters_to_one_percent() {
     }
 }
 
+/// A fibre pole a11 below the fibre strain every position imposes (stretch
+/// 1.10 already gives E11 = 0.105 > 0.08) makes all positions unsolvable by
+/// physics, not by luck: the pole-zero energy is unbounded there. (Local
+/// descent survives starts where only some positions fail — those are
+/// penalised — but with none solved it cannot begin.) The multi-start screen
+/// discards such points and recovers the truth.
 #[test]
-fn a_start_where_local_descent_stalls_is_rescued_by_multistart() {
-    // too soft with a pole too close: every position passes the pole
-    let mut bad = truth();
-    bad.set_parameter("k11", 0.012);
-    bad.set_parameter("a11", 0.06);
-    let p = vec![
-        Parameter::new("k11", 0.01, 1.0, 0.012),
-        Parameter::new("a11", 0.05, 1.5, 0.06),
+fn a_start_where_positions_pass_the_pole_is_rescued_by_multistart() {
+    let g = mesh();
+    let x1 = g.mesh.group("x1").unwrap().faces.clone();
+    let mut start = truth();
+    start.set_parameter("k11", 0.05);
+    start.set_parameter("a11", 0.08);
+    let params = vec![
+        Parameter::new("k11", 0.01, 1.0, 0.05),
+        Parameter::new("a11", 0.05, 1.5, 0.08),
     ];
-    let mut local = shape_calibration(bad.clone(), p.clone());
-    match local.run(&CalibrationOptions::default()) {
-        Err(_) => {}
-        Ok(r) => {
-            // it may stop without an error, but far from the truth: around this
-            // start most trial points pass the pole, so descent stalls
-            let off = ((r.values[0] - 0.1) / 0.1)
-                .abs()
-                .max(((r.values[1] - 0.3) / 0.3).abs());
-            eprintln!("local descent stopped at {:?}: {}", r.values, r.reason);
-            assert!(
-                off > 0.1,
-                "local descent unexpectedly succeeded: {:?}",
-                r.values
-            );
+    let make = || -> Calibration {
+        let positions = [1.10, 1.12, 1.14, 1.16]
+            .iter()
+            .map(|&l| {
+                let mut s = solver(&g, &truth(), &End::Stretch(l));
+                let sol = s.solve(&opts()).unwrap();
+                let measured = s.reaction(&sol, &x1)[0];
+                Position {
+                    name: format!("stretch {l}"),
+                    solver: solver(&g, &start, &End::Stretch(l)),
+                    targets: vec![Target::Force {
+                        faces: x1.clone(),
+                        direction: [1.0, 0.0, 0.0],
+                        measured,
+                    }],
+                    options: opts(),
+                    last: None,
+                }
+            })
+            .collect();
+        Calibration {
+            base_material: start.clone(),
+            parameters: params.clone(),
+            positions,
+            on_iteration: None,
         }
-    }
-    let mut global = shape_calibration(bad, p);
-    let res = global
+    };
+    let local = make().run(&CalibrationOptions::default());
+    assert!(
+        local.is_err(),
+        "local descent from a start past the pole must fail: {:?}",
+        local.map(|r| r.values)
+    );
+    let res = make()
         .run(&CalibrationOptions {
             global: GlobalStrategy::MultiStart {
                 starts: 8,
@@ -258,8 +280,13 @@ fn a_start_where_local_descent_stalls_is_rescued_by_multistart() {
         })
         .unwrap();
     assert!(
-        ((res.values[0] - 0.1) / 0.1).abs() < 0.01 && ((res.values[1] - 0.3) / 0.3).abs() < 0.01,
-        "{:?}",
+        ((res.values[0] - 0.1) / 0.1).abs() < 0.01,
+        "k11 {:?}",
+        res.values
+    );
+    assert!(
+        ((res.values[1] - 0.3) / 0.3).abs() < 0.01,
+        "a11 {:?}",
         res.values
     );
 }

@@ -5,7 +5,6 @@
 //! tendon forces (noise added).
 
 use std::path::Path;
-use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow};
 use nalgebra::Matrix4;
@@ -17,12 +16,12 @@ use pennate_mech::{
     Solver, SolverOptions, Target,
 };
 use pennate_mesh::generate::{Belly, BellyProfile, Generated};
-use pennate_mesh::{ElementLocator, FaceRef, Field, Region};
+use pennate_mesh::{ElementLocator, FaceRef, Field, Region, ValueLabel};
 
 /// Pennation angle of the two fibre families (degrees from the central plane y = 0).
 pub const PENNATION_DEG: f64 = 20.0;
 /// Tendon forces of the four positions (N).
-pub const FORCES: [f64; 4] = [0.5, 1.0, 1.5, 2.0];
+pub const FORCES: [f64; 4] = [1.5, 3.0, 4.5, 6.0];
 /// Eigenvalues of muscle tissue (mm²/s): FA ≈ 0.37.
 pub const EIGENVALUES: [f64; 3] = [2.1e-3, 1.3e-3, 1.0e-3];
 
@@ -50,7 +49,7 @@ pub fn initial_belly() -> Belly {
 pub fn truth_material() -> Material {
     Material::PoleZero(PoleZero {
         k: [0.05, 0.1, 0.1, 0.1, 0.1, 0.1],
-        a: [0.35, 0.5, 0.5, 0.8, 0.8, 0.8],
+        a: [0.25, 0.5, 0.5, 0.8, 0.8, 0.8],
         b: [1.0; 6],
         form: PoleZeroForm::Standard,
     })
@@ -58,12 +57,12 @@ pub fn truth_material() -> Material {
 
 /// The parameters the demo estimates, with their true values.
 pub fn truth_parameters() -> Vec<(String, f64)> {
-    vec![("k11".into(), 0.05), ("a11".into(), 0.35)]
+    vec![("k11".into(), 0.05), ("a11".into(), 0.25)]
 }
 
-/// The true bipennate fibre direction at a reference point: the centre line's
-/// tangent tilted by ±20° towards ±y on either side of the plane y = 0; the sheet is
-/// the in-plane normal x.
+/// The bipennate fibre direction at a reference point: the centre line's tangent
+/// tilted by ±20° towards ±y on either side of the central plane y = 0 (in the
+/// plane itself, along the tangent); the sheet is the in-plane normal x.
 pub fn bipennate(belly: &Belly, x: [f64; 3]) -> ([f64; 3], [f64; 3]) {
     let (l, bow) = (belly.length, belly.bow);
     let pi = std::f64::consts::PI;
@@ -72,10 +71,54 @@ pub fn bipennate(belly: &Belly, x: [f64; 3]) -> ([f64; 3], [f64; 3]) {
         let n = (dx * dx + 1.0).sqrt();
         [dx / n, 0.0, 1.0 / n]
     };
-    let side = if x[1] >= 0.0 { 1.0 } else { -1.0 };
+    let side = if x[1] > 1e-9 {
+        1.0
+    } else if x[1] < -1e-9 {
+        -1.0
+    } else {
+        0.0
+    };
     let a = PENNATION_DEG.to_radians();
     let f = [a.cos() * t[0], side * a.sin(), a.cos() * t[2]];
     (f, [1.0, 0.0, 0.0])
+}
+
+/// The subject's true fibre field: a trilinear vector field on the corner nodes of
+/// the true mesh holding the bipennate directions there (so the two families meet
+/// smoothly across the central plane, as a field on a mesh can), normalised where
+/// evaluated — what the DWI is made from and what the forward simulation uses.
+pub fn truth_fibre_field(belly: &Belly, truth: &Generated) -> Result<Field> {
+    let mut f = pennate_mech::space::corner_trilinear_field(
+        &truth.mesh,
+        &truth.coordinates,
+        "fibre_direction",
+        &["x", "y", "z"],
+    )?;
+    for n in 0..truth.mesh.node_count() {
+        if !f.is_defined_at_node(n) {
+            continue;
+        }
+        let x: Vec<f64> = (0..3)
+            .map(|c| {
+                truth
+                    .coordinates
+                    .node_value(n, c, ValueLabel::Value, 0)
+                    .unwrap_or(0.0)
+            })
+            .collect();
+        let (d, _) = bipennate(belly, [x[0], x[1], x[2]]);
+        for (c, v) in d.iter().enumerate() {
+            f.set_node_value(n, c, ValueLabel::Value, 0, *v);
+        }
+    }
+    Ok(f)
+}
+
+/// The normalised true fibre direction at (element, ξ).
+pub fn fibre_at(field: &Field, element: usize, xi: &[f64; 3]) -> Option<[f64; 3]> {
+    let v = field.evaluate(element, xi, 0)?.value;
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    (n > 0.0).then(|| [v[0] / n, v[1] / n, v[2] / n])
 }
 
 fn faces_of(g: &Generated, groups: &[&str]) -> Vec<FaceRef> {
@@ -90,15 +133,22 @@ fn faces_of(g: &Generated, groups: &[&str]) -> Vec<FaceRef> {
         .collect()
 }
 
-/// Jittered 4×4 samples per face, plus isotropic Gaussian noise σ (mm).
-fn sample_faces(geometry: &Field, faces: &[FaceRef], sigma: f64, rng: &mut Rng) -> Vec<[f64; 3]> {
+/// Jittered m×m samples per face, plus isotropic Gaussian noise σ (mm).
+fn sample_faces(
+    geometry: &Field,
+    faces: &[FaceRef],
+    m: usize,
+    sigma: f64,
+    rng: &mut Rng,
+) -> Vec<[f64; 3]> {
     let mut pts = Vec::new();
+    let mf = m as f64;
     for f in faces {
-        for j in 0..4 {
-            for i in 0..4 {
+        for j in 0..m {
+            for i in 0..m {
                 let st = [
-                    (i as f64 + 0.2 + 0.6 * rng.uniform()) / 4.0,
-                    (j as f64 + 0.2 + 0.6 * rng.uniform()) / 4.0,
+                    (i as f64 + 0.2 + 0.6 * rng.uniform()) / mf,
+                    (j as f64 + 0.2 + 0.6 * rng.uniform()) / mf,
                 ];
                 if let Some(v) = geometry.evaluate(f.element, &f.xi(3, &st), 0) {
                     pts.push([
@@ -142,25 +192,31 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
     };
     pennate_io::ex::write_region(&dir.join("initial_mesh.exf"), &region)?;
 
-    // digitised rest shape: σ = 0.2 mm
+    // digitised rest shape: σ = 0.2 mm; and noise-free points of the true surface
+    // (to measure the fitted surface against; never fitted to)
     let all = faces_of(&truth, &["surface", "origin", "insertion"]);
     write_points(
         &dir.join("surface_points.csv"),
-        sample_faces(&truth.coordinates, &all, 0.2, &mut rng),
+        sample_faces(&truth.coordinates, &all, 8, 0.2, &mut rng),
+    )?;
+    let mut clean_rng = Rng::new(7);
+    write_points(
+        &dir.join("truth_surface_points.csv"),
+        sample_faces(&truth.coordinates, &all, 6, 0.0, &mut clean_rng),
     )?;
 
     // positions: forward simulation with the true law and fibres; σ = 0.1 mm
-    let fibre = {
-        let b = belly;
-        Arc::new(move |x: [f64; 3]| bipennate(&b, x))
-    };
+    let fibres = truth_fibre_field(&belly, &truth)?;
     let measured = faces_of(&truth, &["surface", "insertion"]);
     for (k, f) in FORCES.iter().enumerate() {
         let mut s = Solver::new(Problem {
             mesh: truth.mesh.clone(),
             reference: truth.coordinates.clone(),
             material: truth_material(),
-            fibres: FibreSource::Function(fibre.clone()),
+            fibres: FibreSource::VectorField {
+                field: Box::new(fibres.clone()),
+                sheet: [1.0, 0.0, 0.0],
+            },
             active: None,
             incompressibility: Incompressibility::TrilinearPressure,
             constraints: vec![Constraint {
@@ -181,11 +237,19 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
         let deformed = s.deformed_field(&sol);
         write_points(
             &dir.join(format!("position{}.csv", k + 1)),
-            sample_faces(&deformed, &measured, 0.1, &mut rng),
+            sample_faces(&deformed, &measured, 4, 0.1, &mut rng),
         )?;
     }
 
-    write_dwi(dir, &belly, &truth, &mut rng)?;
+    write_dwi(dir, &truth, &fibres, &mut rng)?;
+    // the truth, to compare with in ParaView or CMGUI (not read by the pipeline)
+    let truth_region = Region {
+        path: "/".into(),
+        mesh: truth.mesh.clone(),
+        fields: vec![truth.coordinates.clone(), fibres.clone()],
+        datapoints: None,
+    };
+    pennate_io::ex::write_region(&dir.join("truth_muscle.exf"), &truth_region)?;
     std::fs::write(dir.join("subject.toml"), subject_toml()).context("writing subject.toml")?;
     let truth_json = serde_json::json!({
         "parameters": truth_parameters().into_iter().collect::<std::collections::BTreeMap<_, _>>(),
@@ -205,9 +269,9 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
 /// FSL-convention vectors need no x-flip): S = S0 exp(−b gᵀDg) with muscle
 /// tensors along the true fibres inside, a weak isotropic background outside,
 /// Rician noise.
-fn write_dwi(dir: &Path, belly: &Belly, truth: &Generated, rng: &mut Rng) -> Result<()> {
+fn write_dwi(dir: &Path, truth: &Generated, fibres: &Field, rng: &mut Rng) -> Result<()> {
     let (bvals, bvecs) = thesis_table();
-    debug_assert!(bvals.iter().any(|b| *b == THESIS_B));
+    debug_assert!(bvals.contains(&THESIS_B));
     let (lo, hi) = pennate_mesh::geometry::bounding_box(&truth.mesh, &truth.coordinates);
     let h = 2.0;
     let margin = 4.0;
@@ -235,10 +299,11 @@ fn write_dwi(dir: &Path, belly: &Belly, truth: &Generated, rng: &mut Rng) -> Res
                     origin[1] + h * j as f64,
                     origin[2] + h * k as f64,
                 ];
-                let inside = locator.locate(x).is_some();
-                let (s0, d) = if inside {
-                    let (f, sh) = bipennate(belly, x);
-                    let q = pennate_mech::fibres::orthonormal_frame(f, sh)
+                let fibre = locator
+                    .locate(x)
+                    .and_then(|l| fibre_at(fibres, l.element, &l.xi));
+                let (s0, d) = if let Some(f) = fibre {
+                    let q = pennate_mech::fibres::orthonormal_frame(f, [1.0, 0.0, 0.0])
                         .ok_or_else(|| anyhow!("degenerate fibre"))?;
                     // the tensor in the voxel frame: x is flipped by the affine
                     let v = |c: usize| [-q[(0, c)], q[(1, c)], q[(2, c)]];
@@ -284,25 +349,26 @@ bvec = "dwi.bvec"
 method = "ols"
 fa_threshold = 0.25
 s0_threshold_frac = 0.3
-average = "cube:1"
 orient = "0,0,1"
 
 [surface]
 mesh = "initial_mesh.exf"
 points = "surface_points.csv"
-faces = "surface,origin,insertion"
 iterations = 4
 
 [fibres]
 basis = "linear"
 form = "vector"
+# light smoothing: the default (arc 1e-3) flattens the ±20° pennation enough to
+# bias the calibrated k11 by about 10 % (docs/notes/calib.md)
+smoothing = "arc=1e-4,curvature=1e-5,area=1e-5,volume=1e-5"
 
 [mechanics]
 sheet = [1.0, 0.0, 0.0]
 [mechanics.material]
 law = "pole-zero"
 k = [0.075, 0.1, 0.1, 0.1, 0.1, 0.1]
-a = [0.525, 0.5, 0.5, 0.8, 0.8, 0.8]
+a = [0.375, 0.5, 0.5, 0.8, 0.8, 0.8]
 b = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
 [mechanics.solver]
 load_steps = 2
@@ -317,7 +383,7 @@ fix = ["x", "y", "z"]
             k + 1
         ));
     }
-    // start 50 % off the truth (k11 0.05 → 0.075, a11 0.35 → 0.525)
+    // start 50 % off the truth (k11 0.05 → 0.075, a11 0.25 → 0.375)
     s.push_str(
         r#"
 [[parameter]]
@@ -330,7 +396,7 @@ start = 0.075
 name = "a11"
 lower = 0.15
 upper = 1.5
-start = 0.525
+start = 0.375
 
 [optimizer]
 max_iterations = 30

@@ -128,7 +128,7 @@ fn surface_section(out: &Path, rep: &mut Report) {
         {
             let _ = writeln!(s, "\nFitted volume: {v:.1} mm³.");
         }
-        if let Some(t) = pick(&f, &["seconds", "time_s"]).and_then(num) {
+        if let Some(t) = pick(&f, &["seconds_total"]).and_then(num) {
             let _ = writeln!(s, "Fit time: {t:.3} s.");
         }
     }
@@ -154,22 +154,24 @@ fn fibre_section(out: &Path, rep: &mut Report, truth_angles: Option<&Value>) {
             .cloned()
             .unwrap_or(Value::Null);
         let _ = writeln!(s, "Samples used: {used}, outside the mesh: {dropped}.\n");
-        let stats = pick(
-            &f,
-            &[
-                "angle_error_deg",
-                "angle_error",
-                "vector_error_deg",
-                "errors_deg",
-            ],
-        );
-        if let Some(st) = stats {
+        for (key, what) in [
+            ("vector_error", "vector form"),
+            ("angle_error", "angle form"),
+        ] {
+            let st = &f[key];
+            if st.is_null() {
+                continue;
+            }
             let _ = writeln!(
                 s,
-                "| angle between sample and fitted field | degrees |\n|---|---|"
+                "| angle between sample and fitted field ({what}) | degrees |\n|---|---|"
             );
             for k in ["mean", "median", "p95", "max"] {
-                let _ = writeln!(s, "| {k} | {} |", fmt_opt(st[k].as_f64(), 2));
+                let _ = writeln!(
+                    s,
+                    "| {k} | {} |",
+                    fmt_opt(st[format!("{k}_deg")].as_f64(), 2)
+                );
             }
             s.push('\n');
         }
@@ -321,7 +323,7 @@ fn calibration_section(
     ));
     // force vs insertion displacement, fibre strain along the muscle
     let forces = position_forces(out);
-    let mut fd = Vec::new();
+    let mut fd = vec![(0.0, 0.0)];
     let mut last_strain = Vec::new();
     for (i, f) in forces.iter().enumerate() {
         let p = out.join(format!("calibration/position_{}.exf", i + 1));

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{Value, json};
 
-use crate::demo_data::{bipennate, truth_belly, write_subject};
+use crate::demo_data::{fibre_at, truth_belly, truth_fibre_field, write_subject};
 
 /// Run pennate end to end on a built-in synthetic muscle (no external data).
 ///
@@ -52,6 +52,9 @@ fn fibre_truth_stats(out: &Path) -> Result<Value> {
         .field(&name)
         .with_context(|| format!("no field `{name}` in fibres/muscle.exf"))?;
     let belly = truth_belly();
+    let truth = belly.generate();
+    let truth_field = truth_fibre_field(&belly, &truth)?;
+    let locator = pennate_mesh::ElementLocator::new(&truth.mesh, &truth.coordinates);
     let mut angles = Vec::new();
     for e in 0..region.mesh.element_count() {
         for k in 0..3 {
@@ -67,7 +70,13 @@ fn fibre_truth_stats(out: &Path) -> Result<Value> {
                     else {
                         continue;
                     };
-                    let (f, _) = bipennate(&belly, [x.value[0], x.value[1], x.value[2]]);
+                    let p = [x.value[0], x.value[1], x.value[2]];
+                    let Some(f) = locator
+                        .locate(p)
+                        .and_then(|l| fibre_at(&truth_field, l.element, &l.xi))
+                    else {
+                        continue;
+                    };
                     let n = (v.value[0].powi(2) + v.value[1].powi(2) + v.value[2].powi(2)).sqrt();
                     if n > 0.0 {
                         let c = ((v.value[0] * f[0] + v.value[1] * f[1] + v.value[2] * f[2]) / n)
