@@ -298,31 +298,13 @@ pub fn axial_angle_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     c.acos().to_degrees()
 }
 
-/// Local nodes (indices into the element's node list) at the element corners, from
-/// the first component template of `field` (corner bit i = ξ_{i+1}).
 fn corner_local_nodes(mesh: &Mesh, field: &Field, e: usize) -> Result<Vec<usize>, FitError> {
-    let undefined = || FitError::FieldUndefined {
-        field: field.name.clone(),
-        element: mesh.element(e).id,
-    };
-    let def = field.element_def(e).ok_or_else(undefined)?;
-    let t = &def.templates[0];
-    t.basis
-        .corner_nodes()
-        .into_iter()
-        .map(|bn| {
-            let f = t
-                .basis
-                .functions()
-                .iter()
-                .position(|f| f.node == bn && f.label == ValueLabel::Value)
-                .ok_or_else(undefined)?;
-            t.functions[f]
-                .first()
-                .map(|term| term.local_node)
-                .ok_or_else(undefined)
+    field
+        .corner_local_nodes(e)
+        .ok_or_else(|| FitError::FieldUndefined {
+            field: field.name.clone(),
+            element: mesh.element(e).id,
         })
-        .collect()
 }
 
 /// A 3-component field on the mesh interpolated as `basis` asks, all parameters

@@ -115,23 +115,6 @@ fn same_structure(field: &Field, element: usize) -> bool {
     })
 }
 
-/// Local node at each element corner, from the geometry's value terms.
-fn corner_local_nodes(field: &Field, element: usize) -> Option<Vec<usize>> {
-    let t = &field.element_def(element)?.templates[0];
-    t.basis
-        .corner_nodes()
-        .into_iter()
-        .map(|bn| {
-            let f = t
-                .basis
-                .functions()
-                .iter()
-                .position(|f| f.node == bn && f.label == ValueLabel::Value)?;
-            t.functions[f].first().map(|term| term.local_node)
-        })
-        .collect()
-}
-
 /// A continuous trilinear field on the element corner nodes (pressure, or any
 /// post-processed nodal quantity), with `components` components.
 pub fn corner_trilinear_field(
@@ -153,7 +136,7 @@ pub fn corner_trilinear_field(
     ));
     let mut corners = Vec::new();
     for e in 0..mesh.element_count() {
-        let c = corner_local_nodes(geometry, e).ok_or_else(|| {
+        let c = geometry.corner_local_nodes(e).ok_or_else(|| {
             MechError::Setup(format!(
                 "element {}: cannot find the corner nodes of the geometry",
                 mesh.element(e).id

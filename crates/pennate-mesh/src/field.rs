@@ -481,6 +481,27 @@ impl Field {
         self.element_def.get(element).is_some_and(|d| d.is_some())
     }
 
+    /// The element-local node indices carrying this field's value at the
+    /// element's corners (in the basis's corner order), taken from the first
+    /// component's template; `None` when the field is not defined on the
+    /// element or a corner has no value parameter. Used to build trilinear
+    /// fields (pressure, fibres) on the corners of any geometry basis.
+    pub fn corner_local_nodes(&self, element: usize) -> Option<Vec<usize>> {
+        let t = &self.element_def(element)?.templates[0];
+        t.basis
+            .corner_nodes()
+            .into_iter()
+            .map(|bn| {
+                let f = t
+                    .basis
+                    .functions()
+                    .iter()
+                    .position(|f| f.node == bn && f.label == ValueLabel::Value)?;
+                t.functions[f].first().map(|term| term.local_node)
+            })
+            .collect()
+    }
+
     pub fn element_def(&self, element: usize) -> Option<&ElementFieldDef> {
         self.element_def.get(element).and_then(|d| d.as_ref())
     }

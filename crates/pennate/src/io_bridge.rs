@@ -124,3 +124,18 @@ pub fn write_solution(
     let region = solution_region(solver, sol)?;
     write_region_pair(&region, dir, "deformed", resolution)
 }
+
+/// The lower-case extension of a path ("" when it has none).
+pub(crate) fn ext(p: &Path) -> String {
+    p.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+/// Whether a path names a Zinc/CMGUI EX file (any of the extensions in use).
+pub(crate) fn is_ex(p: &Path) -> bool {
+    matches!(
+        ext(p).as_str(),
+        "exf" | "ex" | "ex2" | "ex3" | "exfile" | "exnode" | "exelem" | "exdata"
+    )
+}

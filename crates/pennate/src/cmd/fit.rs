@@ -202,18 +202,7 @@ pub fn run(cmd: FitCommand) -> Result<()> {
 
 // ------------------------------------------------------------------ shared
 
-fn ext(p: &Path) -> String {
-    p.extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default()
-}
-
-fn is_ex(p: &Path) -> bool {
-    matches!(
-        ext(p).as_str(),
-        "exf" | "ex" | "ex2" | "ex3" | "exfile" | "exnode" | "exelem" | "exdata"
-    )
-}
+use crate::io_bridge::{ext, is_ex};
 
 /// The absolute form of a path that may not exist yet (its parent must).
 fn canonical(p: &Path) -> Option<PathBuf> {

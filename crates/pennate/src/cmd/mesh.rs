@@ -147,18 +147,7 @@ pub fn run(cmd: MeshCommand) -> Result<()> {
     }
 }
 
-fn ext(p: &Path) -> String {
-    p.extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default()
-}
-
-fn is_ex(p: &Path) -> bool {
-    matches!(
-        ext(p).as_str(),
-        "exf" | "ex" | "ex2" | "ex3" | "exfile" | "exnode" | "exelem" | "exdata"
-    )
-}
+use crate::io_bridge::{ext, is_ex};
 
 fn read_model(files: &[PathBuf]) -> Result<Region> {
     if let Some(bad) = files.iter().find(|p| !is_ex(p)) {
