@@ -73,6 +73,49 @@ pub struct CalibrationResult {
     pub jacobian: Option<nalgebra::DMatrix<f64>>,
 }
 
+/// Asymptotic uncertainty of the fitted parameters.
+#[derive(Clone, Debug)]
+pub struct Uncertainty {
+    /// Standard error of each parameter, in its own units.
+    pub standard_errors: Vec<f64>,
+    /// Correlation matrix of the parameters.
+    pub correlation: nalgebra::DMatrix<f64>,
+    /// Residual variance s² = cost / (m − p) the errors are scaled by.
+    pub residual_variance: f64,
+}
+
+impl CalibrationResult {
+    /// Standard errors and correlations from the Gauss–Newton covariance
+    /// `s² (JᵀJ)⁻¹` with `s² = cost / (m − p)` (the linearised least-squares
+    /// result, e.g. Seber & Wild 1989, *Nonlinear Regression*, §2.1). Meaningful
+    /// when the residuals are comparable measurements (one kind of target, or
+    /// weights that make them so) and no parameter sits on a bound; `None` when
+    /// there is no Jacobian, no redundancy (m ≤ p) or JᵀJ is singular (a
+    /// parameter the data do not determine).
+    pub fn uncertainty(&self) -> Option<Uncertainty> {
+        let j = self.jacobian.as_ref()?;
+        let (m, p) = (j.nrows(), j.ncols());
+        if m <= p {
+            return None;
+        }
+        let jtj = j.transpose() * j;
+        let inv = jtj.try_inverse()?;
+        let s2 = self.evaluation.cost / (m - p) as f64;
+        let se: Vec<f64> = (0..p).map(|k| (s2 * inv[(k, k)]).sqrt()).collect();
+        if se.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let corr = nalgebra::DMatrix::from_fn(p, p, |a, b| {
+            inv[(a, b)] / (inv[(a, a)] * inv[(b, b)]).sqrt()
+        });
+        Some(Uncertainty {
+            standard_errors: se,
+            correlation: corr,
+            residual_variance: s2,
+        })
+    }
+}
+
 /// Called after every accepted iteration.
 pub type IterationCallback = Box<dyn FnMut(&IterationRecord) + Send>;
 

@@ -16,6 +16,7 @@ pub mod sensitivity;
 
 pub use calibration::{
     Calibration, CalibrationOptions, CalibrationResult, GlobalStrategy, IterationRecord,
+    Uncertainty,
 };
 pub use error::CalibError;
 pub use lm::{LmOptions, LmOutcome, levenberg_marquardt};

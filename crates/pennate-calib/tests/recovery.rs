@@ -6,138 +6,9 @@ use pennate_calib::objective::Weights;
 use pennate_calib::{
     Calibration, CalibrationOptions, GlobalStrategy, Parameter, Position, Target, sensitivity,
 };
-use pennate_mech::{
-    Constraint, FibreSource, Incompressibility, Load, Material, PoleZero, Problem, Solver,
-    SolverOptions, Target as Where,
-};
-use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
-use pennate_mesh::{FaceRef, Field};
 
-fn truth() -> Material {
-    let mut pz = PoleZero::human(1);
-    pz.a[0] = 0.3;
-    Material::PoleZero(pz)
-}
-
-fn mesh() -> Generated {
-    generate_box([10.0, 4.0, 4.0], [3, 1, 1], BoxBasis::QuadraticLagrange)
-}
-
-enum End {
-    Force(f64),
-    Stretch(f64),
-}
-
-fn solver(g: &Generated, m: &Material, end: &End) -> Solver {
-    let f = |n: &str| g.mesh.group(n).unwrap().faces.clone();
-    let mut constraints = vec![Constraint {
-        target: Where::Faces(f("x0")),
-        displacement: [Some(0.0); 3],
-    }];
-    let mut loads = vec![];
-    match end {
-        // the tendon pulls along the fibres and a little sideways (bending)
-        End::Force(n) => loads.push(Load::FaceForce {
-            faces: f("x1"),
-            force: [*n, 0.0, 0.05 * n],
-        }),
-        End::Stretch(l) => constraints.push(Constraint {
-            target: Where::Faces(f("x1")),
-            displacement: [Some((l - 1.0) * 10.0), Some(0.0), Some(0.0)],
-        }),
-    }
-    Solver::new(Problem {
-        mesh: g.mesh.clone(),
-        reference: g.coordinates.clone(),
-        material: m.clone(),
-        fibres: FibreSource::Uniform {
-            fibre: [1.0, 0.0, 0.0],
-            sheet: [0.0, 1.0, 0.0],
-        },
-        active: None,
-        incompressibility: Incompressibility::TrilinearPressure,
-        constraints,
-        loads,
-        quadrature: None,
-        pressure_datum: None,
-    })
-    .unwrap()
-}
-
-fn surface_faces(g: &Generated) -> Vec<FaceRef> {
-    ["y0", "y1", "z0", "z1", "x1"]
-        .iter()
-        .flat_map(|n| g.mesh.group(n).unwrap().faces.clone())
-        .collect()
-}
-
-/// Points on the deformed surface: a 5×5 grid on every surface face.
-fn sample_surface(deformed: &Field, faces: &[FaceRef]) -> Vec<[f64; 3]> {
-    let mut pts = Vec::new();
-    for f in faces {
-        for j in 0..5 {
-            for i in 0..5 {
-                let st = [0.1 + 0.2 * i as f64, 0.1 + 0.2 * j as f64];
-                let v = deformed
-                    .evaluate(f.element, &f.xi(3, &st), 0)
-                    .unwrap()
-                    .value;
-                pts.push([v[0], v[1], v[2]]);
-            }
-        }
-    }
-    pts
-}
-
-fn opts() -> SolverOptions {
-    SolverOptions {
-        load_steps: 2,
-        ..Default::default()
-    }
-}
-
-fn shape_calibration(start: Material, params: Vec<Parameter>) -> Calibration {
-    let g = mesh();
-    let faces = surface_faces(&g);
-    let positions = [1.0, 2.0, 3.5, 5.0]
-        .iter()
-        .map(|&n| {
-            let mut s = solver(&g, &truth(), &End::Force(n));
-            let sol = s.solve(&opts()).unwrap();
-            let points = sample_surface(&s.deformed_field(&sol), &faces);
-            Position {
-                name: format!("force {n} N"),
-                solver: solver(&g, &start, &End::Force(n)),
-                targets: vec![Target::Surface {
-                    points,
-                    faces: faces.clone(),
-                }],
-                options: opts(),
-                last: None,
-            }
-        })
-        .collect();
-    Calibration {
-        base_material: start,
-        parameters: params,
-        positions,
-        on_iteration: None,
-    }
-}
-
-fn start_material() -> Material {
-    let mut m = truth();
-    m.set_parameter("k11", 0.15); // truth 0.1
-    m.set_parameter("a11", 0.45); // truth 0.3
-    m
-}
-
-fn params() -> Vec<Parameter> {
-    vec![
-        Parameter::new("k11", 0.01, 1.0, 0.15),
-        Parameter::new("a11", 0.05, 1.5, 0.45),
-    ]
-}
+mod common;
+use common::*;
 
 #[test]
 fn shape_targets_recover_the_parameters_to_one_percent() {
@@ -165,6 +36,45 @@ fn shape_targets_recover_the_parameters_to_one_percent() {
     let rows = sensitivity(&mut cal, &res.values, 0.1, &Weights::default());
     for r in &rows {
         assert!(r.minus > r.base && r.plus > r.base, "{r:?}");
+    }
+}
+
+/// With noise the truth is not recoverable exactly; the test reports the error
+/// and checks it against the standard errors the calibration itself reports
+/// (Gauss–Newton covariance), for several noise draws. 0.1 mm is the digitising
+/// noise of a good surface scan; the tendon end moves 2–9 mm here. The residual
+/// RMS at the optimum must match the noise's normal component (≈ σ: tangential
+/// noise is projected away).
+#[test]
+fn with_noisy_shape_targets_the_recovered_error_is_reported_and_within_its_standard_error() {
+    let sigma = 0.1;
+    for seed in [11, 12, 13] {
+        let mut cal = noisy_shape_calibration(start_material(), params(), sigma, seed);
+        let res = cal.run(&CalibrationOptions::default()).unwrap();
+        let u = res.uncertainty().expect("standard errors");
+        let rms = res.evaluation.surface_rms().unwrap();
+        let truth = [0.1, 0.3];
+        for k in 0..2 {
+            let z = (res.values[k] - truth[k]) / u.standard_errors[k];
+            eprintln!(
+                "σ = {sigma} mm, seed {seed}: {} = {:.5} ({:+.2} % off truth, SE {:.5}, z = {z:+.2}), RMS {rms:.4} mm, corr {:.3}",
+                res.names[k],
+                res.values[k],
+                100.0 * (res.values[k] - truth[k]) / truth[k],
+                u.standard_errors[k],
+                u.correlation[(0, 1)]
+            );
+            assert!(z.abs() < 4.0, "error beyond 4 standard errors");
+            assert!(
+                ((res.values[k] - truth[k]) / truth[k]).abs() < 0.2,
+                "{:?}",
+                res.values
+            );
+        }
+        assert!(
+            rms > 0.7 * sigma && rms < 1.3 * sigma,
+            "RMS {rms} against noise {sigma}"
+        );
     }
 }
 

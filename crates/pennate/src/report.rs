@@ -275,7 +275,7 @@ fn calibration_section(
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| parameter | start | bounds | recovered |{} \n|---|---|---|---|{}",
+        "| parameter | start | bounds | recovered | standard error |{} \n|---|---|---|---|---|{}",
         if truth.is_some() {
             " truth | error |"
         } else {
@@ -287,11 +287,17 @@ fn calibration_section(
         for (name, p) in ps {
             let rec = p["fitted"].as_f64();
             let mut row = format!(
-                "| {name} | {} | [{}, {}] | {} |",
+                "| {name} | {} | [{}, {}] | {}{} | {} |",
                 fmt_opt(p["start"].as_f64(), 5),
                 fmt_opt(p["lower"].as_f64(), 4),
                 fmt_opt(p["upper"].as_f64(), 4),
-                fmt_opt(rec, 5)
+                fmt_opt(rec, 5),
+                if p["at_bound"].as_bool() == Some(true) {
+                    " (at a bound)"
+                } else {
+                    ""
+                },
+                fmt_opt(p["standard_error"].as_f64(), 5)
             );
             if let Some(t) = truth {
                 let tv = t.iter().find(|(n, _)| n == name).map(|(_, v)| *v);
@@ -302,6 +308,28 @@ fn calibration_section(
                 let _ = write!(row, " {} | {} % |", fmt_opt(tv, 5), fmt_opt(err, 2));
             }
             let _ = writeln!(s, "{row}");
+        }
+    }
+    if let Some(rho) = c["correlation"].as_array() {
+        let names: Vec<&String> = c["parameters"]
+            .as_object()
+            .map(|m| m.keys().collect())
+            .unwrap_or_default();
+        if names.len() == 2
+            && rho.len() == 2
+            && let Some(r) = rho[0].get(1).and_then(|v| v.as_f64())
+        {
+            let _ = writeln!(
+                s,
+                "\nStandard errors are the linearised s²(JᵀJ)⁻¹ at the optimum: they measure the scatter the measurement noise causes, not the bias that errors in the fitted geometry or fibre field cause. The correlation of {} and {} is {r:.3}{}.",
+                names[0],
+                names[1],
+                if r.abs() > 0.95 {
+                    " — the measurements constrain mainly a combination of the two"
+                } else {
+                    ""
+                }
+            );
         }
     }
     let _ = writeln!(

@@ -133,6 +133,15 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
         ((k - 0.1) / 0.1).abs() < 0.01 && ((a - 0.3) / 0.3).abs() < 0.01,
         "k11 {k} a11 {a}"
     );
+    // noise-free measurements: the reported standard errors exist and are tiny
+    for (n, v) in [("k11", k), ("a11", a)] {
+        let se = r["parameters"][n]["standard_error"].as_f64().unwrap();
+        assert!(se >= 0.0 && se < 1e-3 * v, "{n}: standard error {se}");
+        assert_eq!(r["parameters"][n]["at_bound"].as_bool(), Some(false));
+    }
+    let rho = r["correlation"].as_array().unwrap();
+    assert!((rho[0][0].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    assert!(rho[0][1].as_f64().unwrap().abs() <= 1.0);
     for f in [
         "positions.md",
         "convergence.png",

@@ -248,12 +248,28 @@ pub fn calibrate(
         .iter()
         .map(|h| json!({"run": h.run, "iteration": h.iteration, "values": h.values, "objective": h.cost.sqrt(), "rms_mm": h.rms_mm, "seconds": h.seconds}))
         .collect();
+    // linearised standard errors (s²(JᵀJ)⁻¹); absent when the data do not
+    // determine the parameters or there is no redundancy
+    let unc = res.uncertainty();
     let mut params = serde_json::Map::new();
-    for (p, v) in cal.parameters.iter().zip(&res.values) {
-        params.insert(p.name.clone(), json!({"fitted": v, "start": p.start, "lower": p.lower, "upper": p.upper, "tied": p.tied}));
+    for (k, (p, v)) in cal.parameters.iter().zip(&res.values).enumerate() {
+        let se = unc.as_ref().map(|u| u.standard_errors[k]);
+        let at_bound = (v - p.lower).abs() <= 1e-9 * (p.upper - p.lower)
+            || (p.upper - v).abs() <= 1e-9 * (p.upper - p.lower);
+        params.insert(p.name.clone(), json!({"fitted": v, "standard_error": se, "at_bound": at_bound, "start": p.start, "lower": p.lower, "upper": p.upper, "tied": p.tied}));
     }
+    let correlation: Option<Vec<Vec<f64>>> = unc.as_ref().map(|u| {
+        (0..u.correlation.nrows())
+            .map(|a| {
+                (0..u.correlation.ncols())
+                    .map(|b| u.correlation[(a, b)])
+                    .collect()
+            })
+            .collect()
+    });
     let result = json!({
         "parameters": params,
+        "correlation": correlation,
         "evaluation": evaluation_json(&res.evaluation),
         "history": history,
         "evaluations": res.evaluations,
@@ -300,8 +316,15 @@ pub fn run_calibrate(args: CalibrateArgs) -> Result<()> {
     let out = file.output_dir(&args.file, args.out.as_deref());
     let res = calibrate(&mut cal, &file, &out, args.resume, args.quiet)?;
     if !args.quiet {
-        for (n, v) in res.names.iter().zip(&res.values) {
-            println!("{n} = {v:.6}");
+        let unc = res.uncertainty();
+        for (k, (n, v)) in res.names.iter().zip(&res.values).enumerate() {
+            match &unc {
+                Some(u) => println!(
+                    "{n} = {v:.6} ± {:.6} (standard error)",
+                    u.standard_errors[k]
+                ),
+                None => println!("{n} = {v:.6}"),
+            }
         }
         print!("{}", positions_markdown(&res.evaluation));
         println!(
