@@ -6,7 +6,8 @@
 //! headers) and gradient tables, and the DTI stage's own files — the voxel table
 //! ([`voxels_csv`]), fibre samples ([`fibre_samples`]), the folder `pennate dti
 //! fit` writes with its QA report ([`dti_fit_dir`]) and the tensor element order
-//! ([`tensor_order`]) — each reader next to its writer, each user-facing format
+//! ([`tensor_order`]), and the memory the machine has ([`machine`], read
+//! from `/proc`) — each reader next to its writer, each user-facing format
 //! documented (columns, keys, units, an example) in its module. This crate
 //! turns bytes into the types of `pennate-mesh` (and plain image/array types)
 //! and back. It must not contain algorithms — no fitting, no mechanics, no
@@ -25,6 +26,7 @@ pub mod fibre_samples;
 pub mod format_error;
 pub mod g9;
 pub mod gradients;
+pub mod machine;
 pub mod nifti;
 pub mod paths;
 pub mod points;

@@ -105,4 +105,32 @@ pub enum MeshError {
     #[error("{0}")]
     /// Any other inconsistency of the mesh.
     Invalid(String),
+    #[error(
+        "{what}: {elements} elements would need about {} of memory and {} are \
+         available; use fewer elements",
+        gib(*needed_bytes),
+        gib(*available_bytes)
+    )]
+    /// A requested mesh that would not fit in the machine's memory (refused
+    /// before anything is allocated).
+    TooLarge {
+        /// What was requested (e.g. `box 1000×1000×200 quadratic-lagrange`).
+        what: String,
+        /// Elements it would have.
+        elements: u64,
+        /// Estimated memory (bytes).
+        needed_bytes: u64,
+        /// Memory available (bytes).
+        available_bytes: u64,
+    },
+}
+
+/// Bytes as GiB (or MiB below 1 GiB), for messages.
+fn gib(bytes: u64) -> String {
+    let g = bytes as f64 / (1u64 << 30) as f64;
+    if g >= 1.0 {
+        format!("{g:.1} GiB")
+    } else {
+        format!("{:.0} MiB", bytes as f64 / (1u64 << 20) as f64)
+    }
 }

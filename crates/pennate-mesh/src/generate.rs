@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use crate::basis::{Basis, Basis1D};
+use crate::error::MeshError;
 use crate::faces::FaceRef;
 use crate::field::{Field, NodeFieldTemplate};
 use crate::hyperdual::HyperDual3;
@@ -55,6 +56,95 @@ impl BoxBasis {
             BoxBasis::CubicHermite => None,
         }
     }
+}
+
+/// The size of a mesh a generator would build, known before it is built, so
+/// that a request too large for the machine is refused with a number instead
+/// of aborting on a failed allocation (issue 16 §3).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GeneratedSize {
+    /// What is requested, for messages (`box 10×1×1 quadratic-lagrange`).
+    pub what: String,
+    /// Elements.
+    pub elements: u64,
+    /// Estimated memory (bytes) of the mesh and its coordinate field.
+    pub bytes: u64,
+}
+
+impl GeneratedSize {
+    /// Refuses a mesh whose estimated memory exceeds `available_bytes`.
+    pub fn check_fits(&self, available_bytes: u64) -> Result<(), MeshError> {
+        if self.bytes > available_bytes {
+            return Err(MeshError::TooLarge {
+                what: self.what.clone(),
+                elements: self.elements,
+                needed_bytes: self.bytes,
+                available_bytes,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl BoxBasis {
+    /// Resident memory (bytes) one generated element costs with its share of
+    /// the nodes and the coordinate field: measured from the resident set of
+    /// boxes of 20³ and 40³ elements (1.3, 4.0, 8.8 and 7.4 kB for linear,
+    /// quadratic, cubic Lagrange and cubic Hermite), rounded up by about 15 %.
+    fn bytes_per_element(self) -> u64 {
+        match self {
+            BoxBasis::LinearLagrange => 1_500,
+            BoxBasis::QuadraticLagrange => 4_600,
+            BoxBasis::CubicLagrange => 10_000,
+            BoxBasis::CubicHermite => 8_500,
+        }
+    }
+
+    /// The name `parse` reads.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoxBasis::LinearLagrange => "linear-lagrange",
+            BoxBasis::QuadraticLagrange => "quadratic-lagrange",
+            BoxBasis::CubicLagrange => "cubic-lagrange",
+            BoxBasis::CubicHermite => "cubic-hermite",
+        }
+    }
+}
+
+/// The size of a generated grid of `counts` elements of `basis`; counts whose
+/// product overflows or exceeds the 32-bit element identifiers of EX files are
+/// refused here.
+pub fn grid_size(
+    kind: &str,
+    counts: [usize; 3],
+    basis: BoxBasis,
+) -> Result<GeneratedSize, MeshError> {
+    let what = format!(
+        "{kind} {}×{}×{} {}",
+        counts[0],
+        counts[1],
+        counts[2],
+        basis.name()
+    );
+    if counts.contains(&0) {
+        return Err(MeshError::Invalid(format!(
+            "{what}: element counts must be ≥ 1"
+        )));
+    }
+    let elements = counts
+        .iter()
+        .try_fold(1u64, |a, &c| a.checked_mul(c as u64))
+        .filter(|&e| e <= u32::MAX as u64)
+        .ok_or_else(|| {
+            MeshError::Invalid(format!(
+                "{what}: more elements than EX identifiers can number (2³² − 1)"
+            ))
+        })?;
+    Ok(GeneratedSize {
+        what,
+        elements,
+        bytes: elements.saturating_mul(basis.bytes_per_element()),
+    })
 }
 
 /// Names of the six box faces as groups: x0 (x = 0), x1 (x = size), y0, y1, z0, z1.
@@ -404,6 +494,11 @@ impl Belly {
         }
     }
 
+    /// The size of the mesh [`Belly::generate`] builds (cubic Hermite).
+    pub fn size(&self) -> Result<GeneratedSize, MeshError> {
+        grid_size("spindle", self.elements, BoxBasis::CubicHermite)
+    }
+
     /// Whether the ends are collapsed to points.
     pub fn collapsed_ends(&self) -> bool {
         match self.profile {
@@ -633,4 +728,42 @@ fn acos_hd(q: HyperDual3) -> HyperDual3 {
     let d2 = -x / (s * s.sqrt());
     let d3 = -(1.0 + 2.0 * x * x) / (s * s * s.sqrt());
     q.apply_public([x.acos(), d1, d2, d3])
+}
+
+#[cfg(test)]
+mod size_tests {
+    use super::*;
+
+    #[test]
+    fn grid_sizes_are_known_before_building() {
+        let s = grid_size("box", [3, 2, 1], BoxBasis::QuadraticLagrange).unwrap();
+        assert_eq!(s.elements, 6);
+        assert_eq!(s.what, "box 3×2×1 quadratic-lagrange");
+        let g = generate_box([1.0; 3], [3, 2, 1], BoxBasis::QuadraticLagrange);
+        assert_eq!(g.mesh.element_count() as u64, s.elements);
+        assert!(s.check_fits(1 << 30).is_ok());
+    }
+
+    #[test]
+    fn too_large_or_overflowing_grids_are_refused() {
+        // issue 16 §3: these aborted with a failed allocation
+        let s = grid_size("box", [1000, 1000, 200], BoxBasis::QuadraticLagrange).unwrap();
+        let e = s.check_fits(24 << 30).unwrap_err().to_string();
+        assert!(
+            e.contains("200000000 elements") && e.contains("GiB") && e.contains("24.0 GiB"),
+            "{e}"
+        );
+        let e = grid_size("box", [100_000; 3], BoxBasis::LinearLagrange).unwrap_err();
+        assert!(e.to_string().contains("2³² − 1"), "{e}");
+        assert!(grid_size("box", [usize::MAX, 2, 2], BoxBasis::CubicHermite).is_err());
+        assert!(grid_size("box", [0, 2, 2], BoxBasis::CubicHermite).is_err());
+        let belly = Belly {
+            length: 50.0,
+            radii: [5.0, 5.0],
+            bow: 0.0,
+            elements: [500, 500, 500],
+            profile: BellyProfile::Ellipsoid,
+        };
+        assert!(belly.size().unwrap().check_fits(24 << 30).is_err());
+    }
 }

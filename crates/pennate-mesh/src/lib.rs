@@ -47,7 +47,9 @@ pub use basis::{Basis, Basis1D, BasisFactor, BasisValues};
 pub use error::MeshError;
 pub use faces::{FaceRef, external_faces};
 pub use field::{CoordinateSystem, ElementMap, Field, FieldEval, FieldKind, NodeFieldTemplate};
-pub use generate::{Belly, BellyProfile, BoxBasis, Generated, generate_box};
+pub use generate::{
+    Belly, BellyProfile, BoxBasis, Generated, GeneratedSize, generate_box, grid_size,
+};
 pub use labels::ValueLabel;
 pub use locate::{ElementLocator, FaceProjector, Location, Projection};
 pub use mesh::{Element, Group, LowerMesh, Mesh};

@@ -42,7 +42,7 @@ use pennate_mech::{
     ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Load,
     MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
 };
-use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box};
+use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box, grid_size};
 use pennate_mesh::{FaceRef, Field, Mesh};
 use serde::{Deserialize, Serialize};
 
@@ -380,6 +380,15 @@ impl MeshSpec {
         if counts.contains(&0) {
             bail!("mesh.elements: every count must be at least 1");
         }
+        // refused before anything is allocated (issue 16 §3)
+        let kind = if generator == "spindle" {
+            "spindle"
+        } else {
+            "box"
+        };
+        grid_size(kind, counts, basis)
+            .and_then(|size| size.check_fits(pennate_io::machine::memory_budget_bytes()))
+            .map_err(|e| anyhow!("mesh.elements: {e}"))?;
         match generator {
             "box" => {
                 let size = need(
@@ -419,10 +428,18 @@ impl MeshSpec {
                         "mesh.ends `{s}`: expected `collapsed`, `ellipsoid` or `flat:FRACTION`"
                     ),
                 };
+                let radii = need(self.radii, "mesh.radii", "two semi-axes in mm")?;
+                for (i, r) in radii.iter().enumerate() {
+                    positive(*r, &format!("mesh.radii[{i}]"))?;
+                }
+                let bow = self.bow.unwrap_or(0.0);
+                if !bow.is_finite() {
+                    bail!("mesh.bow = {bow}: expected a finite offset in mm");
+                }
                 let belly = Belly {
                     length: positive(need(self.length, "mesh.length", "mm")?, "mesh.length")?,
-                    radii: need(self.radii, "mesh.radii", "two semi-axes in mm")?,
-                    bow: self.bow.unwrap_or(0.0),
+                    radii,
+                    bow,
                     elements: counts,
                     profile,
                 };
@@ -529,6 +546,29 @@ fn checked_sheet(sheet: Option<[f64; 3]>, fibre: Option<[f64; 3]>) -> Result<[f6
     Ok(s)
 }
 
+/// Most initial load increments a problem file may ask for: each is at least
+/// one linear solve, so more would run for days on a real muscle mesh; the
+/// solver halves failed steps by itself (issue 16 §3).
+pub const MAX_LOAD_STEPS: usize = 10_000;
+/// Most Newton iterations per increment.
+pub const MAX_NEWTON_ITERATIONS: usize = 1_000;
+/// Most VTU sub-cells per element direction (the CLI's `--resolution` cap):
+/// 64³ cells per element is already finer than any screen.
+pub const MAX_RESOLUTION: usize = 64;
+
+impl OutputSpec {
+    /// `resolution` checked: 1 to [`MAX_RESOLUTION`], default 4.
+    pub fn resolution(&self) -> Result<usize> {
+        match self.resolution {
+            None => Ok(4),
+            Some(r) if (1..=MAX_RESOLUTION).contains(&r) => Ok(r),
+            Some(r) => bail!(
+                "output.resolution = {r}: expected 1 to {MAX_RESOLUTION} VTU sub-cells per element direction"
+            ),
+        }
+    }
+}
+
 impl SolverSpec {
     /// Ranges of the numeric solver keys.
     fn check(&self) -> Result<()> {
@@ -537,8 +577,18 @@ impl SolverSpec {
         {
             bail!("solver.quadrature = {q}: expected Gauss points per direction, 1 to 10");
         }
-        if self.max_iterations == Some(0) {
-            bail!("solver.max_iterations = 0: expected at least 1");
+        if let Some(n) = self.load_steps
+            && !(1..=MAX_LOAD_STEPS).contains(&n)
+        {
+            bail!(
+                "solver.load_steps = {n}: expected 1 to {MAX_LOAD_STEPS} initial increments \
+                 (failed steps are halved automatically)"
+            );
+        }
+        if let Some(n) = self.max_iterations
+            && !(1..=MAX_NEWTON_ITERATIONS).contains(&n)
+        {
+            bail!("solver.max_iterations = {n}: expected 1 to {MAX_NEWTON_ITERATIONS}");
         }
         if let Some(t) = self.tolerance
             && !(t.is_finite() && t > 0.0)
@@ -564,6 +614,7 @@ impl ProblemFile {
     /// every key checked.
     pub fn build(&self, base_dir: &Path) -> Result<(BuiltProblem, MeshBuild)> {
         self.solver.check()?;
+        self.output.resolution()?;
         let mb = self.mesh.build(base_dir)?;
         let law = self.material.to_law()?;
         let fibres = self.fibre_source(base_dir, &mb)?;
@@ -594,7 +645,7 @@ impl ProblemFile {
         let faces = self.probe_faces(&mb.mesh)?;
         let d = SolverOptions::default();
         let options = SolverOptions {
-            load_steps: self.solver.load_steps.unwrap_or(1).max(1),
+            load_steps: self.solver.load_steps.unwrap_or(1),
             max_iterations: self.solver.max_iterations.unwrap_or(d.max_iterations),
             tolerance: self.solver.tolerance.unwrap_or(d.tolerance),
             ..d

@@ -254,6 +254,48 @@ fn convert_never_overwrites_an_input() {
     assert!(e.contains("unknown output format `.obj`"), "{e}");
 }
 
+/// Meshes too large for the machine are refused before anything is
+/// allocated, with the memory they would need (issue 16 §3: these aborted
+/// with "memory allocation failed").
+#[test]
+fn huge_generated_meshes_are_refused_with_the_memory_they_need() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("big.exf");
+    let e = fails(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "1,1,1",
+        "--elements",
+        "1000,1000,200",
+        "--out",
+        s(&out),
+    ]);
+    assert!(
+        e.contains("--elements") && e.contains("would need about"),
+        "{e}"
+    );
+    let e = fails(&[
+        "mesh",
+        "generate",
+        "spindle",
+        "--length",
+        "50",
+        "--radii",
+        "5,5",
+        "--elements",
+        "500,500,500",
+        "--out",
+        s(&out),
+    ]);
+    assert!(
+        e.contains("--elements") && e.contains("would need about"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
 /// `mesh generate` and `mesh convert` create the output's folder, but not for
 /// an input or output they refuse.
 #[test]

@@ -125,6 +125,50 @@ fn bad_problem_files_name_the_key_and_the_expected_form() {
     assert!(e.contains("fibres.sheet") && e.contains("parallel"), "{e}");
 }
 
+/// Requests too large for the machine, or counts that would run without end,
+/// are refused before anything is allocated, naming the key and (for meshes)
+/// the memory they would need (issue 16 §3); zero counts are refused rather
+/// than silently taken as 1 (§4).
+#[test]
+fn sizes_and_counts_are_bounded_before_allocating() {
+    for (from, to, key) in [
+        (
+            "elements = [10, 1, 1]",
+            "elements = [100000, 100000, 100000]",
+            "mesh.elements",
+        ),
+        (
+            "elements = [10, 1, 1]",
+            "elements = [2000, 1000, 100]",
+            "mesh.elements",
+        ),
+        ("load_steps = 4", "load_steps = 0", "solver.load_steps"),
+        (
+            "load_steps = 4",
+            "load_steps = 9223372036854775807",
+            "solver.load_steps",
+        ),
+        (
+            "load_steps = 4",
+            "load_steps = 4\nmax_iterations = 100000000",
+            "solver.max_iterations",
+        ),
+        (
+            "[output]",
+            "[output]\nresolution = 100000",
+            "output.resolution",
+        ),
+        ("[output]", "[output]\nresolution = 0", "output.resolution"),
+    ] {
+        assert!(LAND.contains(from), "{from}");
+        let e = solve_error(&LAND.replacen(from, to, 1));
+        assert!(e.contains(key), "{to}: {e}");
+        if to.contains("2000") {
+            assert!(e.contains("would need about") && e.contains("GiB"), "{e}");
+        }
+    }
+}
+
 /// `isochoric = true` wraps the law in its decoupled form: the beam still
 /// lands in the benchmark band, close to the plain form (the two differ only
 /// where J = 1 holds weakly), and result.json says which law ran.

@@ -11,8 +11,9 @@ use clap::{Args, Subcommand};
 use pennate_fit::FaceSelection;
 use pennate_io::csv_points::{CsvPoints, read_csv_points, write_csv_points};
 use pennate_io::ex;
+use pennate_io::machine::memory_budget_bytes;
 use pennate_io::vtu::{self, VtuOptions};
-use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, Generated, generate_box};
+use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, Generated, generate_box, grid_size};
 use pennate_mesh::geometry::{mesh_volume, nonpositive_jacobians};
 use pennate_mesh::{PointSet, Region};
 use serde_json::json;
@@ -713,6 +714,10 @@ fn generate(cmd: GenerateCommand) -> Result<()> {
             out,
         } => {
             let belly = spindle(length, &radii, bow, &elements, &ends)?;
+            belly
+                .size()
+                .and_then(|s| s.check_fits(memory_budget_bytes()))
+                .map_err(|e| anyhow!("--elements: {e}"))?;
             let what = format!(
                 "spindle L={length} mm, radii {}×{} mm, {ends} ends (analytic volume {:.6} mm³)",
                 belly.radii[0],
@@ -739,6 +744,9 @@ fn generate_box_mesh(size: &str, elements: &str, basis: &str, out: &OutArgs) -> 
              or cubic-hermite"
         )
     })?;
+    grid_size("box", counts, b)
+        .and_then(|s| s.check_fits(memory_budget_bytes()))
+        .map_err(|e| anyhow!("--elements: {e}"))?;
     let what = format!("{}×{}×{} mm box, {basis}", size[0], size[1], size[2]);
     write_generated(generate_box(size, counts, b), out, &what)
 }

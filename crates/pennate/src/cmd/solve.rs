@@ -132,12 +132,8 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let v = solver.deformed_volume(&sol);
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
-    let mesh_files = crate::io_bridge::write_solution(
-        &solver,
-        &sol,
-        &out_dir,
-        file.output.resolution.unwrap_or(4),
-    )?;
+    let mesh_files =
+        crate::io_bridge::write_solution(&solver, &sol, &out_dir, file.output.resolution()?)?;
     let output_s = t2.elapsed().as_secs_f64();
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
     result["timings_s"] = json!({"setup": setup, "solve": solve_s, "output": output_s, "total": t0.elapsed().as_secs_f64()});
