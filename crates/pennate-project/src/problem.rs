@@ -268,9 +268,54 @@ fn positive(v: f64, key: &str) -> Result<f64> {
 }
 
 impl MaterialSpec {
+    /// The keys given beside `law` (and `isochoric`), by their file names.
+    fn given_keys(&self) -> Vec<&'static str> {
+        let keys = [
+            ("C", self.c_upper.is_some()),
+            ("c1", self.c1.is_some()),
+            ("c2", self.c2.is_some()),
+            ("bf", self.bf.is_some()),
+            ("bt", self.bt.is_some()),
+            ("bfs", self.bfs.is_some()),
+            ("k", self.k.is_some()),
+            ("a", self.a.is_some()),
+            ("b", self.b.is_some()),
+            ("preset", self.preset.is_some()),
+            ("form", self.form.is_some()),
+        ];
+        keys.iter().filter(|(_, on)| *on).map(|(k, _)| *k).collect()
+    }
+
+    /// Refuses keys the chosen law does not read (`bf` on neo-Hookean, `C` on
+    /// pole-zero): a key that silently does nothing is a typo or a
+    /// misunderstanding the user should hear about (issue 16 §4).
+    fn check_keys_belong_to_law(&self) -> Result<()> {
+        let used: &[&str] = match self.law.as_str() {
+            "neo-hookean" => &["C", "c1"],
+            "mooney-rivlin" => &["c1", "c2"],
+            "guccione" => &["C", "bf", "bt", "bfs"],
+            "pole-zero" => &["k", "a", "b", "preset", "form"],
+            _ => return Ok(()), // the unknown law is reported by to_law
+        };
+        if let Some(k) = self.given_keys().into_iter().find(|k| !used.contains(k)) {
+            bail!(
+                "material.{k} is not a parameter of the {} law (its keys: {}): remove it or change material.law",
+                self.law,
+                used.join(", ")
+            );
+        }
+        if self.law == "neo-hookean" && self.c1.is_some() && self.c_upper.is_some() {
+            bail!(
+                "material: give neo-Hookean's stiffness once, as c1 (C is accepted as its alias)"
+            );
+        }
+        Ok(())
+    }
+
     /// The law the `[material]` table describes, its parameters checked by the
     /// law's own rules ([`Law::validate`]; the error names the key).
     pub fn to_law(&self) -> Result<Arc<dyn Law>> {
+        self.check_keys_belong_to_law()?;
         let law: Box<dyn Law> = match self.law.as_str() {
             "neo-hookean" => Box::new(NeoHookean {
                 c1: need(
@@ -799,6 +844,12 @@ impl SolverSpec {
     /// `incompressibility`: "mixed" (element pressure on linear meshes,
     /// trilinear pressure otherwise), "element-pressure" or "penalty".
     fn incompressibility(&self, basis: BoxBasis) -> Result<Incompressibility> {
+        if self.bulk_modulus.is_some() && self.incompressibility.as_deref() != Some("penalty") {
+            bail!(
+                "solver.bulk_modulus is used only by incompressibility = \"penalty\": remove it, \
+                 or set solver.incompressibility = \"penalty\""
+            );
+        }
         Ok(match self.incompressibility.as_deref() {
             None | Some("mixed") => {
                 if basis == BoxBasis::LinearLagrange {

@@ -169,6 +169,25 @@ fn sizes_and_counts_are_bounded_before_allocating() {
     }
 }
 
+/// Keys that the chosen law or solver form does not read are refused rather
+/// than silently ignored (issue 16 §4), each named with what to do.
+#[test]
+fn keys_that_would_do_nothing_are_refused() {
+    let e = solve_error(&LAND.replace("law = \"guccione\"", "law = \"neo-hookean\""));
+    assert!(
+        e.contains("material.bf") && e.contains("neo-hookean") && e.contains("its keys"),
+        "{e}"
+    );
+    let pole_zero = "law = \"pole-zero\"\npreset = \"rabbit\"";
+    let e = solve_error(&LAND.replace("law = \"guccione\"", pole_zero));
+    assert!(e.contains("material.C") && e.contains("pole-zero"), "{e}");
+    let e = solve_error(&LAND.replace("load_steps = 4", "load_steps = 4\nbulk_modulus = 10.0"));
+    assert!(
+        e.contains("solver.bulk_modulus") && e.contains("penalty"),
+        "{e}"
+    );
+}
+
 /// `isochoric = true` wraps the law in its decoupled form: the beam still
 /// lands in the benchmark band, close to the plain form (the two differ only
 /// where J = 1 holds weakly), and result.json says which law ran.
