@@ -36,6 +36,7 @@ pub mod tensor_order;
 pub mod voxels_csv;
 pub mod vtk_poly;
 pub mod vtu;
+pub mod xi_locations;
 
 pub use format_error::FormatError;
 

@@ -147,6 +147,29 @@ pub fn grid_size(
     })
 }
 
+/// Shortest element edge a generator accepts (mm): one nanometre. Below it
+/// the Jacobian determinant (∝ h³) loses its digits, and at 1e-320 mm it is a
+/// subnormal zero and every element looks inverted (issue 16 §4).
+pub const MIN_ELEMENT_EDGE_MM: f64 = 1e-6;
+/// Longest box edge a generator accepts (mm): ten kilometres.
+pub const MAX_EDGE_MM: f64 = 1e7;
+
+/// Refuses box edge lengths that are not finite, not positive, longer than
+/// [`MAX_EDGE_MM`], or whose elements would be shorter than
+/// [`MIN_ELEMENT_EDGE_MM`].
+pub fn check_box_edges(size: [f64; 3], counts: [usize; 3]) -> Result<(), MeshError> {
+    for (axis, (&s, &n)) in size.iter().zip(&counts).enumerate() {
+        let h = s / n.max(1) as f64;
+        if !(s.is_finite() && s > 0.0 && s <= MAX_EDGE_MM && h >= MIN_ELEMENT_EDGE_MM) {
+            return Err(MeshError::Invalid(format!(
+                "size[{axis}] = {s} mm with {n} elements: edges must be at most {MAX_EDGE_MM:e} mm \
+                 and elements at least {MIN_ELEMENT_EDGE_MM:e} mm long (lengths are in mm)"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Names of the six box faces as groups: x0 (x = 0), x1 (x = size), y0, y1, z0, z1.
 pub const BOX_FACE_GROUPS: [&str; 6] = ["x0", "x1", "y0", "y1", "z0", "z1"];
 
@@ -765,5 +788,20 @@ mod size_tests {
             profile: BellyProfile::Ellipsoid,
         };
         assert!(belly.size().unwrap().check_fits(24 << 30).is_err());
+    }
+
+    #[test]
+    fn box_edges_are_bounded() {
+        assert!(check_box_edges([10.0, 1.0, 1.0], [10, 1, 1]).is_ok());
+        for size in [
+            [1e-320, 2.0, 2.0],
+            [-1.0, 2.0, 2.0],
+            [f64::NAN, 1.0, 1.0],
+            [1e9, 1.0, 1.0],
+        ] {
+            let e = check_box_edges(size, [1, 1, 1]).unwrap_err().to_string();
+            assert!(e.contains("size[0]"), "{e}");
+        }
+        assert!(check_box_edges([1e-5, 1.0, 1.0], [100, 1, 1]).is_err());
     }
 }

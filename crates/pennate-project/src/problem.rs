@@ -42,7 +42,9 @@ use pennate_mech::{
     ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Load,
     MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
 };
-use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box, grid_size};
+use pennate_mesh::generate::{
+    Belly, BellyProfile, BoxBasis, check_box_edges, generate_box, grid_size,
+};
 use pennate_mesh::{FaceRef, Field, Mesh};
 use serde::{Deserialize, Serialize};
 
@@ -441,9 +443,7 @@ impl MeshSpec {
                     "mesh.size",
                     "three lengths in mm, e.g. [10.0, 1.0, 1.0]",
                 )?;
-                for (i, s) in size.iter().enumerate() {
-                    positive(*s, &format!("mesh.size[{i}]"))?;
-                }
+                check_box_edges(size, counts).map_err(|e| anyhow!("mesh.{e}"))?;
                 let g = generate_box(size, counts, basis);
                 Ok(MeshBuild {
                     mesh: g.mesh,

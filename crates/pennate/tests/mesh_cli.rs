@@ -296,6 +296,91 @@ fn huge_generated_meshes_are_refused_with_the_memory_they_need() {
     assert!(!out.exists());
 }
 
+/// `mesh info --xi` evaluates the geometry at element + ξ locations, and
+/// refuses ξ outside [0, 1] and elements the mesh lacks, naming the line
+/// (issue 16 §4: these printed "not found" and exited 0); a degenerate size
+/// is refused before generating.
+#[test]
+fn xi_locations_are_checked_and_evaluated() {
+    let dir = tempfile::tempdir().unwrap();
+    let exf = dir.path().join("box.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "2,1,1",
+        "--elements",
+        "2,1,1",
+        "--out",
+        s(&exf),
+    ]);
+    let xi = dir.path().join("xi.csv");
+    std::fs::write(&xi, "element,xi1,xi2,xi3\n2,0.5,0.5,1\n").unwrap();
+    let text = ok(&["mesh", "info", s(&exf), "--xi", s(&xi)]);
+    let line = text
+        .lines()
+        .find(|l| l.contains("->") && l.trim_start().starts_with('2'))
+        .unwrap_or_else(|| panic!("{text}"));
+    let x: Vec<f64> = line
+        .split("->")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        (x[0] - 1.5).abs() < 1e-12 && (x[1] - 0.5).abs() < 1e-12 && (x[2] - 1.0).abs() < 1e-12,
+        "{line}"
+    );
+    std::fs::write(&xi, "element,xi1,xi2,xi3\n1,0.5,0.5,0.5\n9,0.5,0.5,0.5\n").unwrap();
+    let e = fails(&["mesh", "info", s(&exf), "--xi", s(&xi)]);
+    assert!(
+        e.contains("xi.csv:3") && e.contains("element 9 is not in the mesh"),
+        "{e}"
+    );
+    std::fs::write(&xi, "1,0.5,1.5,0.5\n").unwrap();
+    let e = fails(&["mesh", "info", s(&exf), "--xi", s(&xi)]);
+    assert!(e.contains("xi.csv:1") && e.contains("[0, 1]"), "{e}");
+    let e = fails(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "1e-320,2,2",
+        "--elements",
+        "1,1,1",
+        "--out",
+        s(&dir.path().join("tiny.exf")),
+    ]);
+    assert!(e.contains("--size") && e.contains("size[0]"), "{e}");
+}
+
+/// An empty EX file or a header-only CSV is refused, not converted into an
+/// empty output (issue 16 §4).
+#[test]
+fn empty_inputs_are_refused_not_converted() {
+    let dir = tempfile::tempdir().unwrap();
+    let exf = dir.path().join("empty.exf");
+    std::fs::write(&exf, "").unwrap();
+    let csv = dir.path().join("header.csv");
+    std::fs::write(&csv, "x,y,z\n").unwrap();
+    for (input, out) in [
+        (&exf, "a.vtu"),
+        (&exf, "a.exf"),
+        (&csv, "b.exdata"),
+        (&csv, "b.vtu"),
+    ] {
+        let out = dir.path().join(out);
+        let e = fails(&["mesh", "convert", s(input), s(&out)]);
+        assert!(
+            e.contains("nothing to convert") || e.contains("empty"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+}
+
 /// `mesh generate` and `mesh convert` create the output's folder, but not for
 /// an input or output they refuse.
 #[test]

@@ -13,7 +13,9 @@ use pennate_io::csv_points::{CsvPoints, read_csv_points, write_csv_points};
 use pennate_io::ex;
 use pennate_io::machine::memory_budget_bytes;
 use pennate_io::vtu::{self, VtuOptions};
-use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, Generated, generate_box, grid_size};
+use pennate_mesh::generate::{
+    Belly, BellyProfile, BoxBasis, Generated, check_box_edges, generate_box, grid_size,
+};
 use pennate_mesh::geometry::{mesh_volume, nonpositive_jacobians};
 use pennate_mesh::{PointSet, Region};
 use serde_json::json;
@@ -168,51 +170,6 @@ fn model_name(files: &[PathBuf]) -> String {
         .join(" + ")
 }
 
-/// `element_id,xi1[,xi2[,xi3]]` rows; a first line that does not start with a
-/// number is a header.
-fn read_xi_points(path: &Path) -> Result<Vec<(u32, Vec<f64>)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let row = line.trim();
-        if row.is_empty() || row.starts_with('#') {
-            continue;
-        }
-        let cells: Vec<&str> = row.split(',').map(str::trim).collect();
-        let Ok(id) = cells[0].parse::<u32>() else {
-            if i == 0 {
-                continue; // header
-            }
-            bail!(
-                "{}:{}: `{}` is not an element identifier",
-                path.display(),
-                i + 1,
-                cells[0]
-            );
-        };
-        let mut xi = Vec::new();
-        for c in &cells[1..] {
-            match c.parse::<f64>() {
-                Ok(v) if v.is_finite() => xi.push(v),
-                _ => bail!(
-                    "{}:{}: `{c}` is not a finite ξ value",
-                    path.display(),
-                    i + 1
-                ),
-            }
-        }
-        if xi.is_empty() || xi.len() > 3 {
-            bail!(
-                "{}:{}: expected element_id and 1–3 ξ values",
-                path.display(),
-                i + 1
-            );
-        }
-        out.push((id, xi));
-    }
-    Ok(out)
-}
-
 fn info(files: &[PathBuf], xi_points: Option<&Path>) -> Result<()> {
     let region = read_model(files)?;
     println!("model: {}", model_name(files));
@@ -364,17 +321,23 @@ fn print_evaluations(
     path: &Path,
 ) -> Result<()> {
     let dim = mesh.dimension();
-    let points = read_xi_points(path)?;
+    let points = pennate_io::xi_locations::read_xi_locations(path)?;
     println!("evaluations: element xi -> {} (mm)", geometry.name);
-    for (id, xi) in points {
+    for loc in points {
+        let (id, xi) = (loc.element, loc.xi);
         let Some(e) = mesh.element_index(id) else {
-            println!("  element {id} not found");
-            continue;
+            bail!(
+                "{}:{}: element {id} is not in the mesh (its elements: {})",
+                path.display(),
+                loc.line,
+                element_range(mesh)
+            );
         };
         if xi.len() != dim {
             bail!(
-                "{}: element {id} needs {dim} ξ values, got {}",
+                "{}:{}: element {id} needs {dim} ξ values, got {}",
                 path.display(),
+                loc.line,
                 xi.len()
             );
         }
@@ -388,6 +351,15 @@ fn print_evaluations(
         }
     }
     Ok(())
+}
+
+/// The mesh's element identifiers as `first–last (n elements)`, for messages.
+fn element_range(mesh: &pennate_mesh::Mesh) -> String {
+    let ids: Vec<u32> = mesh.elements().iter().map(|e| e.id).collect();
+    match (ids.iter().min(), ids.iter().max()) {
+        (Some(a), Some(b)) => format!("{a}–{b}, {} in all", ids.len()),
+        _ => "none".into(),
+    }
 }
 
 /// Refuses an output path that is one of the inputs (`pennate_io::paths`).
@@ -437,10 +409,23 @@ fn read_convert_inputs(inputs: &[PathBuf]) -> Result<(Option<Region>, PointSet)>
         if inputs.len() != 1 {
             bail!("convert one CSV point file at a time");
         }
-        return Ok((None, read_csv_points(&inputs[0])?.to_point_set()));
+        let points = read_csv_points(&inputs[0])?;
+        if points.is_empty() {
+            bail!(
+                "{}: no points (only a header?): nothing to convert",
+                inputs[0].display()
+            );
+        }
+        return Ok((None, points.to_point_set()));
     }
     let r = read_model(inputs)?;
     let p = r.datapoints.clone().unwrap_or_default();
+    if r.mesh.node_count() == 0 && r.mesh.element_count() == 0 && p.is_empty() {
+        bail!(
+            "{}: no nodes, elements or data points: nothing to convert",
+            model_name(inputs)
+        );
+    }
     Ok((Some(r), p))
 }
 
@@ -732,9 +717,7 @@ fn generate(cmd: GenerateCommand) -> Result<()> {
 fn generate_box_mesh(size: &str, elements: &str, basis: &str, out: &OutArgs) -> Result<()> {
     let size: [f64; 3] = parse_list(size, "size")?;
     let counts: [usize; 3] = parse_list(elements, "elements")?;
-    if size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-        bail!("--size: edge lengths must be positive mm, got {size:?}");
-    }
+    check_box_edges(size, counts).map_err(|e| anyhow!("--size: {e}"))?;
     if counts.iter().any(|&c| c == 0 || c > 1000) {
         bail!("--elements: counts must be 1–1000, got {counts:?}");
     }
