@@ -228,6 +228,18 @@ pub struct OutputSpec {
 }
 
 impl ProblemFile {
+    /// Every file a run of the problem file at `path` reads: the file itself,
+    /// `mesh.file` and `fibres.field` (relative to the file's folder), for the
+    /// guard that no output overwrites an input (issue 16 §1).
+    pub fn input_files(&self, path: &Path) -> Vec<PathBuf> {
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut files = vec![path.to_path_buf()];
+        files.extend(self.mesh.file.iter().map(|f| base.join(f)));
+        let fibre_field = self.fibres.as_ref().and_then(|f| f.field.as_ref());
+        files.extend(fibre_field.map(|f| base.join(f)));
+        files
+    }
+
     /// The output folder of a command run on the problem file at `path`:
     /// `over` (its `--out`), else `[output].dir` relative to the file, else
     /// `default` beside it.

@@ -6,6 +6,14 @@ use anyhow::{Context, Result};
 use pennate_io::vtu::{VtuOptions, write_mesh_vtu};
 use pennate_mesh::Region;
 
+/// The two files [`write_region_pair`] writes, for the output-is-input guard.
+pub fn region_pair_files(dir: &Path, stem: &str) -> [std::path::PathBuf; 2] {
+    [
+        dir.join(format!("{stem}.exf")),
+        dir.join(format!("{stem}.vtu")),
+    ]
+}
+
 /// Writes a region as EX and VTU side by side; returns the file names.
 pub fn write_region_pair(
     region: &Region,

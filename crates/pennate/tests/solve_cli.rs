@@ -188,6 +188,50 @@ fn keys_that_would_do_nothing_are_refused() {
     );
 }
 
+/// A problem whose mesh file is named like an output in its own output folder
+/// is refused before anything runs, and the mesh is untouched (issue 16 §1:
+/// it was replaced by the deformed mesh).
+#[test]
+fn solve_never_overwrites_its_input_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("deformed.exf");
+    let made = pennate()
+        .args([
+            "mesh",
+            "generate",
+            "box",
+            "--size",
+            "10,1,1",
+            "--elements",
+            "10,1,1",
+        ])
+        .args(["--basis", "quadratic-lagrange", "--out"])
+        .arg(&mesh)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let before = std::fs::read(&mesh).unwrap();
+    let text = LAND
+        .replacen(
+            "generator = \"box\"\nsize = [10.0, 1.0, 1.0]\nelements = [10, 1, 1]\nbasis = \"quadratic-lagrange\"",
+            "file = \"deformed.exf\"",
+            1,
+        )
+        .replace("dir = \"out\"", "dir = \".\"");
+    assert!(text.contains("file = \"deformed.exf\""));
+    let p = dir.path().join("problem.toml");
+    std::fs::write(&p, text).unwrap();
+    let out = pennate().arg("solve").arg(&p).arg("-q").output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("deformed.exf"), "{e}");
+    assert_eq!(std::fs::read(&mesh).unwrap(), before);
+    assert!(!dir.path().join("result.json").exists());
+}
+
 /// `isochoric = true` wraps the law in its decoupled form: the beam still
 /// lands in the benchmark band, close to the plain form (the two differ only
 /// where J = 1 holds weakly), and result.json says which law ran.

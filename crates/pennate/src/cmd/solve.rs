@@ -100,6 +100,12 @@ pub fn run(args: SolveArgs) -> Result<()> {
         .map(|p| p.to_path_buf())
         .unwrap_or_default();
     let out_dir = file.output_dir(&args.problem, args.out.as_deref(), "out");
+    // no output may be an input (through links or relative paths): before any work
+    let [exf, vtu] = crate::io_bridge::region_pair_files(&out_dir, "deformed");
+    pennate_io::paths::check_outputs(
+        &file.input_files(&args.problem),
+        &[exf, vtu, out_dir.join("result.json")],
+    )?;
     let (built, _mesh) = file
         .build(&base)
         .with_context(|| format!("in problem file {}", args.problem.display()))?;
