@@ -286,6 +286,20 @@ impl Calibration {
         ParameterMap::new(self.base_law.as_ref(), &self.parameters)
     }
 
+    /// Checks values given by a user (predict, sensitivity) as the law's rules
+    /// would check them in a problem file, so that values the law refuses are
+    /// an error naming the parameter rather than positions that silently fail
+    /// to solve (issue 16 §4).
+    pub fn check_values(&self, values: &[f64]) -> Result<(), CalibError> {
+        self.map()?
+            .apply(self.base_law.as_ref(), values)
+            .map_err(|e| CalibError::Parameter {
+                name: e.parameter.clone(),
+                message: format!("{} = {}: {}", e.law, e.value, e.rule),
+            })?;
+        Ok(())
+    }
+
     /// The names of the estimated parameters, in order.
     pub fn names(&self) -> Vec<String> {
         self.parameters.iter().map(|p| p.name.clone()).collect()

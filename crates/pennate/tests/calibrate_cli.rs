@@ -187,6 +187,27 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
     )
     .unwrap();
     assert!(p["evaluation"]["surface_rms_mm"].as_f64().unwrap() < 1e-6);
+    // values that are not numbers, or that the law refuses, are named, not run
+    // (issue 16 §4: NaN results were printed as valid, k11 = -1 "solved")
+    for (set, words) in [
+        ("k11=nan", ["k11", "finite"]),
+        ("k11=inf", ["k11", "finite"]),
+        ("k11=-1", ["k11", "negative"]),
+    ] {
+        for cmd in ["predict", "sensitivity"] {
+            let out = pennate()
+                .arg(cmd)
+                .arg(&calib)
+                .args(["--set", set])
+                .output()
+                .unwrap();
+            let e = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                !out.status.success() && words.iter().all(|w| e.contains(w)),
+                "{cmd} --set {set}: {e}"
+            );
+        }
+    }
 
     // resume continues from the checkpoint and ends at the same place
     let out = pennate()

@@ -141,6 +141,19 @@ pub fn parameter_values(
             .parse()
             .map_err(|_| anyhow!("--set `{s}`: `{v}` is not a number"))?;
     }
+    // NaN or ∞ would run and print NaN results as if valid (issue 16 §4)
+    if let Some((p, x)) = cal
+        .parameters
+        .iter()
+        .zip(&out)
+        .find(|(_, x)| !x.is_finite())
+    {
+        bail!(
+            "parameter `{}` = {x}: expected a finite number (from --set or --values)",
+            p.name
+        );
+    }
+    cal.check_values(&out)?;
     Ok(out)
 }
 
