@@ -41,6 +41,33 @@ pub enum FitError {
     /// Every weight is zero.
     #[error("every data weight is zero: at least one point must count")]
     ZeroWeights,
+    /// Too few points to say anything about a surface (issue 16 §4: one point
+    /// gave "RMS 0.0000, converged").
+    #[error(
+        "{points} data point(s) cannot determine a surface: a surface fit needs at least \
+         {needed} points (digitise more of the muscle's surface)"
+    )]
+    TooFewPoints {
+        /// Points given.
+        points: usize,
+        /// The fewest accepted.
+        needed: usize,
+    },
+    /// The start geometry has elements with zero or negative volume (a fit
+    /// from it would write inverted elements).
+    #[error(
+        "the start mesh has {count} element(s) with a Jacobian determinant ≤ 0 (the first is \
+         element {element}, det = {det:e}): the mesh is flat or inverted; check its \
+         coordinates or generate a start mesh around the points"
+    )]
+    InvertedStart {
+        /// Identifier of the first such element.
+        element: u32,
+        /// Its smallest determinant at the checked points.
+        det: f64,
+        /// Elements affected.
+        count: usize,
+    },
     /// Points farther from the faces than the limit (wrong units or frame).
     #[error(
         "{count} data point(s) lie farther than {limit:.3} mm from the fitted faces; the \

@@ -220,6 +220,11 @@ pub struct SurfaceFitResult {
     pub projections: Vec<Projection>,
 }
 
+/// Fewest data points a surface fit accepts: four points not in one plane are
+/// the least that locate a patch of surface in 3-D; fewer leave the shape to
+/// the smoothing alone while the report says "converged" at RMS 0.
+pub const MIN_SURFACE_POINTS: usize = 4;
+
 /// A prepared geometry fit: mesh, initial geometry, faces and options.
 pub struct SurfaceFit<'a> {
     mesh: &'a Mesh,
@@ -270,6 +275,14 @@ impl<'a> SurfaceFit<'a> {
                 reason: "must be in [0, 1] (1: point-to-point; 0: normal distance only)",
             });
         }
+        let bad = pennate_mesh::geometry::nonpositive_jacobians(mesh, geometry, 3);
+        if let Some(&(e, det)) = bad.first() {
+            return Err(FitError::InvertedStart {
+                element: mesh.element(e).id,
+                det,
+                count: bad.len(),
+            });
+        }
         let face_weights = resolve_face_weights(mesh, &faces, &options.face_smoothing)?;
         let volume_weights =
             resolve_volume_weights(mesh, geometry, options.volume_smoothing.as_ref())?;
@@ -298,6 +311,12 @@ impl<'a> SurfaceFit<'a> {
     ) -> Result<SurfaceFitResult, FitError> {
         let t0 = Instant::now();
         let w = check_points(points, weights)?;
+        if points.len() < MIN_SURFACE_POINTS {
+            return Err(FitError::TooFewPoints {
+                points: points.len(),
+                needed: MIN_SURFACE_POINTS,
+            });
+        }
         let wsum: f64 = w.iter().sum();
         let wn: Vec<f64> = w.iter().map(|v| v / wsum).collect();
         let mesh = self.mesh;

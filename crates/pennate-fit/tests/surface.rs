@@ -636,6 +636,35 @@ fn empty_and_non_finite_points_are_errors() {
     assert!(e.to_string().contains("point 1"));
     let e = fit_err(&[[0.5, 0.5, f64::INFINITY]], None);
     assert!(matches!(e, FitError::NonFinitePoint { index: 0, .. }));
+    // one point used to give "RMS 0, converged"
+    let e = fit_err(&[[0.5, 0.5, 1.0]], None);
+    assert_eq!(
+        e,
+        FitError::TooFewPoints {
+            points: 1,
+            needed: 4
+        }
+    );
+}
+
+/// A flat (zero-volume) start mesh is refused before fitting: the fit would
+/// write inverted elements (issue 16 §4).
+#[test]
+fn a_flat_start_mesh_is_refused() {
+    let g = generate_box([2.0, 2.0, 1.0], [2, 2, 1], BoxBasis::LinearLagrange);
+    let mut flat = g.coordinates.clone();
+    for n in 0..g.mesh.node_count() {
+        for (dof, c, _, _) in flat.node_parameters(n) {
+            if c == 2 {
+                flat.values_mut()[dof] = 0.0;
+            }
+        }
+    }
+    let e = SurfaceFit::new(&g.mesh, &flat, &FaceSelection::External, Default::default())
+        .err()
+        .expect("refused");
+    assert!(matches!(e, FitError::InvertedStart { count: 4, .. }), "{e}");
+    assert!(e.to_string().contains("flat or inverted"), "{e}");
 }
 
 #[test]
@@ -662,7 +691,7 @@ fn bad_weights_are_errors() {
 #[test]
 fn points_far_outside_are_an_error() {
     let e = fit_err(
-        &[[0.5, 0.5, 1.0], [1000.0, 0.0, 0.0], [0.0, 2000.0, 0.0]],
+        &[[0.5, 0.5, 1.0], [1000.0, 0.0, 0.0], [0.0, 2000.0, 0.0], [1.5, 0.5, 1.0]],
         None,
     );
     match &e {
