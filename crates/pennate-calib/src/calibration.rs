@@ -238,6 +238,7 @@ impl Calibration {
         for p in &self.parameters {
             p.validate(self.base_law.as_ref())?;
         }
+        self.check_each_law_parameter_set_once()?;
         self.check_bounds_obey_the_law()?;
         if self.positions.is_empty() {
             return Err(CalibError::Position {
@@ -284,6 +285,27 @@ impl Calibration {
     /// The parameters' names resolved in the law, once per run or evaluation.
     fn map(&self) -> Result<ParameterMap, CalibError> {
         ParameterMap::new(self.base_law.as_ref(), &self.parameters)
+    }
+
+    /// A law parameter named by two `[[parameter]]` entries (or by one and a
+    /// tie of another) is refused: the second would silently win (issue 16 §4).
+    fn check_each_law_parameter_set_once(&self) -> Result<(), CalibError> {
+        let mut seen: Vec<(&str, &str)> = Vec::new();
+        for p in &self.parameters {
+            for n in std::iter::once(&p.name).chain(&p.tied) {
+                if let Some((_, first)) = seen.iter().find(|(m, _)| *m == n.as_str()) {
+                    return Err(CalibError::Parameter {
+                        name: n.clone(),
+                        message: format!(
+                            "set twice (by parameter `{first}` and by parameter `{}`): name each law parameter once",
+                            p.name
+                        ),
+                    });
+                }
+                seen.push((n.as_str(), p.name.as_str()));
+            }
+        }
+        Ok(())
     }
 
     /// Checks values given by a user (predict, sensitivity) as the law's rules

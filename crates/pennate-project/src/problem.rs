@@ -628,7 +628,7 @@ impl OutputSpec {
 
 impl SolverSpec {
     /// Ranges of the numeric solver keys.
-    fn check(&self) -> Result<()> {
+    pub(crate) fn check(&self) -> Result<()> {
         if let Some(q) = self.quadrature
             && !(1..=10).contains(&q)
         {

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::calibration::{
@@ -146,6 +146,151 @@ impl SubjectFile {
     pub fn read(path: &Path) -> Result<SubjectFile> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read {}", path.display()))?;
-        toml::from_str(&text).map_err(|e| anyhow!("in subject file {}: {e}", path.display()))
+        let file: SubjectFile = toml::from_str(&text)
+            .map_err(|e| anyhow!("in subject file {}: {e}", path.display()))?;
+        file.check()
+            .map_err(|e| anyhow!("in subject file {}: {e}", path.display()))?;
+        Ok(file)
+    }
+
+    /// Checks every number and option that can be checked without running a
+    /// stage, so that a bad value late in the file (`sensitivity.delta = nan`)
+    /// is refused before the first stage rather than after the calibration
+    /// (issue 16 §4). The stages check the rest (files, meshes) as they start.
+    pub fn check(&self) -> Result<()> {
+        let d = &self.dti;
+        in_range(
+            d.fa_threshold,
+            "dti.fa_threshold",
+            0.0,
+            1.0,
+            "an FA in [0, 1]",
+        )?;
+        in_range(
+            d.s0_threshold_frac,
+            "dti.s0_threshold_frac",
+            0.0,
+            1.0,
+            "a fraction of the largest S0 in [0, 1]",
+        )?;
+        in_range(
+            d.s0_threshold,
+            "dti.s0_threshold",
+            0.0,
+            f64::MAX,
+            "a non-negative signal level",
+        )?;
+        if let Some(n) = self.surface.iterations
+            && !(1..=1000).contains(&n)
+        {
+            bail!("surface.iterations = {n}: expected 1 to 1000 projection–fit iterations");
+        }
+        self.mechanics
+            .solver
+            .check()
+            .map_err(|e| anyhow!("mechanics.{e}"))?;
+        self.mechanics
+            .material
+            .to_law()
+            .map_err(|e| anyhow!("mechanics.{e}"))?;
+        if let Some(delta) = self.sensitivity.delta
+            && !(delta > 0.0 && delta < 1.0)
+        {
+            bail!("sensitivity.delta = {delta}: expected a fraction between 0 and 1 (e.g. 0.1)");
+        }
+        for p in &self.parameter {
+            let ok = [p.lower, p.upper, p.start].iter().all(|v| v.is_finite())
+                && p.lower < p.upper
+                && (p.lower..=p.upper).contains(&p.start);
+            if !ok {
+                bail!(
+                    "parameter `{}`: expected finite lower < upper with start between them, got lower {}, upper {}, start {}",
+                    p.name,
+                    p.lower,
+                    p.upper,
+                    p.start
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// An optional number that must be finite and within [lo, hi].
+fn in_range(v: Option<f64>, key: &str, lo: f64, hi: f64, what: &str) -> Result<()> {
+    match v {
+        Some(x) if !(x.is_finite() && x >= lo && x <= hi) => {
+            bail!("{key} = {x}: expected {what}")
+        }
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SUBJECT: &str = r#"
+[dti]
+dwi = "dwi.nii.gz"
+bval = "dwi.bval"
+bvec = "dwi.bvec"
+[surface]
+mesh = "start.exf"
+points = "surface.csv"
+[mechanics.material]
+law = "pole-zero"
+preset = "rabbit"
+[[parameter]]
+name = "k11"
+lower = 0.01
+upper = 1.0
+start = 0.1
+[sensitivity]
+delta = 0.1
+"#;
+
+    fn check(text: &str) -> Result<()> {
+        let f: SubjectFile = toml::from_str(text).unwrap();
+        f.check()
+    }
+
+    /// Every value the file can be checked for is checked before a stage
+    /// runs, and the error names the key (issue 16 §4).
+    #[test]
+    fn bad_values_are_refused_before_any_stage() {
+        check(SUBJECT).unwrap();
+        for (from, to, key) in [
+            ("delta = 0.1", "delta = nan", "sensitivity.delta"),
+            ("delta = 0.1", "delta = 1.5", "sensitivity.delta"),
+            ("start = 0.1", "start = 2.0", "parameter `k11`"),
+            ("lower = 0.01", "lower = inf", "parameter `k11`"),
+            (
+                "bvec = \"dwi.bvec\"",
+                "bvec = \"dwi.bvec\"\nfa_threshold = -0.2",
+                "dti.fa_threshold",
+            ),
+            (
+                "points = \"surface.csv\"",
+                "points = \"surface.csv\"\niterations = 0",
+                "surface.iterations",
+            ),
+            (
+                "preset = \"rabbit\"",
+                "preset = \"rabbit\"\nk = [-1.0, 0.1, 0.1, 0.1, 0.1, 0.1]",
+                "mechanics.material",
+            ),
+            (
+                "[sensitivity]",
+                "[mechanics.solver]\nload_steps = 0\n[sensitivity]",
+                "mechanics.solver.load_steps",
+            ),
+        ] {
+            assert!(SUBJECT.contains(from), "{from}");
+            let e = check(&SUBJECT.replacen(from, to, 1))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{to}: {e}");
+        }
     }
 }
