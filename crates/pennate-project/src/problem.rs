@@ -826,6 +826,9 @@ impl BoundarySpec {
             used = true;
         }
         if let Some(p) = self.pressure {
+            if !p.is_finite() {
+                bail!("{key}.pressure = {p}: expected a finite pressure in MPa");
+            }
             let Target::Faces(faces) = &target else {
                 bail!("{key}.pressure needs `face`, not `nodes`");
             };
@@ -836,6 +839,9 @@ impl BoundarySpec {
             used = true;
         }
         if let Some(f) = self.force {
+            if f.iter().any(|v| !v.is_finite()) {
+                bail!("{key}.force = {f:?}: expected three finite components in N");
+            }
             let Target::Faces(faces) = &target else {
                 bail!("{key}.force needs `face`, not `nodes`");
             };

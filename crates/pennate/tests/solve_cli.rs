@@ -159,6 +159,16 @@ fn sizes_and_counts_are_bounded_before_allocating() {
             "output.resolution",
         ),
         ("[output]", "[output]\nresolution = 0", "output.resolution"),
+        (
+            "pressure = 4.0e-6",
+            "pressure = nan",
+            "boundary[1].pressure",
+        ),
+        (
+            "pressure = 4.0e-6",
+            "pressure = inf",
+            "boundary[1].pressure",
+        ),
     ] {
         assert!(LAND.contains(from), "{from}");
         let e = solve_error(&LAND.replacen(from, to, 1));
