@@ -8,7 +8,7 @@ use pennate_mech::Law;
 
 use crate::error::CalibError;
 use crate::lm::{EvalKind, LmOptions, levenberg_marquardt};
-use crate::objective::{Evaluation, Position, Weights, evaluate, refused};
+use crate::objective::{Evaluation, Position, Target, Weights, evaluate, refused};
 use crate::parameters::{Parameter, ParameterMap};
 
 /// Strategy for a poor initial guess.
@@ -287,6 +287,30 @@ impl Calibration {
         ParameterMap::new(self.base_law.as_ref(), &self.parameters)
     }
 
+    /// Refuses weights under which no residual counts (`force_weight = 0`
+    /// with only force targets): the optimiser would return the start as the
+    /// result (issue 16 §4).
+    fn check_something_is_weighted(&self, weights: &Weights) -> Result<(), CalibError> {
+        let (mut surface, mut force) = (false, false);
+        for t in self.positions.iter().flat_map(|p| &p.targets) {
+            match t {
+                Target::Surface { .. } => surface = true,
+                Target::Force { .. } => force = true,
+            }
+        }
+        if (surface && weights.surface > 0.0) || (force && weights.force > 0.0) {
+            return Ok(());
+        }
+        let what = match (surface, force) {
+            (true, true) => "both surface_weight and force_weight are 0",
+            (true, false) => "the targets are surfaces and surface_weight is 0",
+            _ => "the targets are forces and force_weight is 0",
+        };
+        Err(CalibError::NothingToFit(format!(
+            "{what}; give the targets' weight a positive value ([objective])"
+        )))
+    }
+
     /// A law parameter named by two `[[parameter]]` entries (or by one and a
     /// tie of another) is refused: the second would silently win (issue 16 §4).
     fn check_each_law_parameter_set_once(&self) -> Result<(), CalibError> {
@@ -458,6 +482,7 @@ impl Calibration {
     /// Runs the calibration.
     pub fn run(&mut self, options: &CalibrationOptions) -> Result<CalibrationResult, CalibError> {
         self.validate()?;
+        self.check_something_is_weighted(&options.weights)?;
         let t0 = Instant::now();
         let n = self.parameters.len();
         let start_values: Vec<f64> = options

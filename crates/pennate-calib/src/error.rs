@@ -21,6 +21,9 @@ pub enum CalibError {
         /// What is wrong.
         message: String,
     },
+    /// The weights leave no residual that counts.
+    #[error("nothing to fit: {0}")]
+    NothingToFit(String),
     /// No start point could be evaluated.
     #[error("the objective could not be evaluated at the start: {0}")]
     StartFailed(String),
