@@ -364,6 +364,39 @@ fn check_magic(path: &Path) -> Result<()> {
             "not a single-file NIfTI-1 image (magic is not \"n+1\"); .hdr/.img pairs are not supported",
         ));
     }
+    check_dims(path, &head, sizeof_le == 348)
+}
+
+/// The header's `dim` read in the byte order `sizeof_hdr` gives (the NIfTI-1
+/// rule; the `nifti` crate guesses the order from `dim[0]`, so `dim[0] = 9`
+/// came out byte-swapped as 2304 and `dim[1] = 0` was blamed on `dim[0]`):
+/// `dim[0]` must be 1–7 and each used size at least 1 (issue 16 §4).
+fn check_dims(path: &Path, head: &[u8; 348], little: bool) -> Result<()> {
+    let dim: Vec<i16> = (0..8)
+        .map(|k| {
+            let b = [head[40 + 2 * k], head[41 + 2 * k]];
+            if little {
+                i16::from_le_bytes(b)
+            } else {
+                i16::from_be_bytes(b)
+            }
+        })
+        .collect();
+    let bad = |m: String| Err(FormatError::content(path, None, m));
+    if !(1..=7).contains(&dim[0]) {
+        return bad(format!(
+            "header dim[0] = {}: the number of dimensions must be 1 to 7 (dim = {:?})",
+            dim[0], dim
+        ));
+    }
+    for k in 1..=dim[0] as usize {
+        if dim[k] < 1 {
+            return bad(format!(
+                "header dim[{k}] = {}: every image size must be at least 1 (dim = {:?}); the header is corrupt",
+                dim[k], dim
+            ));
+        }
+    }
     Ok(())
 }
 
@@ -746,4 +779,41 @@ fn header_bytes(dims: [usize; 4], t: StoredType, opt: &WriteOptions) -> Vec<u8> 
     b[344..348].copy_from_slice(b"n+1\0");
     // bytes 348..352: extension flag, all zero = no extensions.
     b
+}
+
+#[cfg(test)]
+mod header_dim_tests {
+    use super::*;
+
+    /// A written 3D image whose header dims are then corrupted: each is
+    /// named as it is, not byte-swapped or blamed on another field.
+    #[test]
+    fn corrupt_dims_are_named_as_they_are() {
+        let dir = std::env::temp_dir().join(format!("pennate-dims-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.nii");
+        let data = vec![1.0f64; 2 * 3 * 4];
+        write_volume(
+            &path,
+            [2, 3, 4, 1],
+            Samples::F64(&data),
+            &WriteOptions::new(Matrix4::identity()),
+        )
+        .unwrap();
+        let good = std::fs::read(&path).unwrap();
+        assert!(read_volume(&path).is_ok());
+        for (offset, value, words) in [
+            (40, 9i16, "dim[0] = 9"),
+            (42, 0, "dim[1] = 0"),
+            (44, -3, "dim[2] = -3"),
+            (40, 0, "dim[0] = 0"),
+        ] {
+            let mut b = good.clone();
+            b[offset..offset + 2].copy_from_slice(&value.to_le_bytes());
+            std::fs::write(&path, &b).unwrap();
+            let e = read_volume(&path).unwrap_err().to_string();
+            assert!(e.contains(words) && e.contains("a.nii"), "{words}: {e}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
