@@ -197,6 +197,41 @@ pub enum FitError {
         /// Samples given.
         count: usize,
     },
+    /// A host-mesh landmark or point outside the host mesh.
+    #[error(
+        "{what} {index} at ({:.3}, {:.3}, {:.3}) mm lies outside the host mesh: enlarge the \
+         host (a larger box or pad) or check the point's frame and units",
+        point[0], point[1], point[2]
+    )]
+    OutsideHost {
+        /// Which kind of point (`landmark`, `fibre point`).
+        what: &'static str,
+        /// Its index (0-based).
+        index: usize,
+        /// Its coordinates, mm.
+        point: [f64; 3],
+    },
+    /// Not one target per landmark.
+    #[error(
+        "{targets} targets were given for {landmarks} landmarks: give one target per landmark, in the same order"
+    )]
+    TargetCount {
+        /// Landmarks embedded.
+        landmarks: usize,
+        /// Targets given.
+        targets: usize,
+    },
+    /// The volume constraint did not converge.
+    #[error(
+        "the host's volume could not be kept: after {iterations} iterations the volume \
+         still differs by {change:.3e} of the rest volume; increase smoothing or check the targets"
+    )]
+    VolumeNotKept {
+        /// Iterations done.
+        iterations: usize,
+        /// Remaining relative volume change.
+        change: f64,
+    },
     /// An error of the mesh library.
     #[error(transparent)]
     Mesh(#[from] MeshError),

@@ -3,8 +3,9 @@
 //! Least-squares fitting of finite element fields with Sobolev smoothing, as CMISS
 //! did (thesis ch. 2): the geometry of a mesh to digitised surface points
 //! (orthogonal projection onto faces, linear least squares for the nodal
-//! parameters, iterate), and a continuous fibre field (vector components or the
-//! three fibre angles) to DTI fibre samples. It owns the fitting numerics — data
+//! parameters, iterate), a continuous fibre field (vector components or the
+//! three fibre angles) to DTI fibre samples, and a host mesh deformed so that
+//! embedded landmarks reach their targets ([`host`], thesis ch. 6). It owns the fitting numerics — data
 //! projection loop, Sobolev penalty matrices, sparse normal equations (faer sparse
 //! Cholesky, assembled in parallel with rayon) — and the fit reports. It must not
 //! read or write files (that is `pennate-io`; this crate takes `pennate_mesh`
@@ -23,6 +24,7 @@ pub mod error;
 pub mod fibre;
 pub mod field_compare;
 pub mod field_fit;
+pub mod host;
 pub mod input;
 pub mod jacobian;
 pub mod smoothing;
@@ -36,6 +38,10 @@ pub use fibre::{
     FibreBasis, FibreFit, FibreFitOptions, FibreFitReport, FibreFitResult, FibreSample,
 };
 pub use field_fit::{FieldFitOptions, FieldFitResult, LocatedValue, fit_field};
+pub use host::{
+    FibreGeometry, HostMeshFit, HostMeshOptions, HostStage, THESIS_SMOOTHING, box_host,
+    evaluate_at, fibre_geometry, host_volume, padded_bounds,
+};
 pub use input::{FaceSelection, FixedParameter, WeightedPoints, points_from_point_set};
 pub use smoothing::{FaceSmoothing, GroupWeights, SmoothingForm, VolumeSmoothing};
 pub use surface::{

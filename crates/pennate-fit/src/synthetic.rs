@@ -191,3 +191,140 @@ pub fn grid_samples(
     }
     out
 }
+
+/// A thesis-like ultrasound muscle primitive (thesis ch. 6): a bipennate block
+/// along x with its central tendon on the line y = 0, fibres running from the
+/// outer aponeuroses (|y| = `half_width`) to the tendon at `pennation_deg`, and a
+/// known isochoric passive stretch — x' = λx, y' = (y + b f sin(πx/L))/√λ,
+/// z' = (z + b f (x/L)²)/√λ with λ = 1 + `stretch`·f at stretch fraction f
+/// (det = 1: the volume is kept exactly, as in incompressible muscle).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PennatePrimitive {
+    /// Length along x, mm.
+    pub length: f64,
+    /// Distance of the outer aponeuroses from the tendon, mm.
+    pub half_width: f64,
+    /// Half the depth the fibres spread over in z, mm.
+    pub half_depth: f64,
+    /// Pennation angle at rest, degrees.
+    pub pennation_deg: f64,
+    /// Stretch λ − 1 at 100 %.
+    pub stretch: f64,
+    /// Bending amplitude b at 100 %, mm.
+    pub bend: f64,
+    /// Fibres digitised (alternating sides of the tendon).
+    pub fibres: usize,
+}
+
+/// Landmarks, interior fibre points and targets of a [`PennatePrimitive`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PrimitiveCase {
+    /// Fibre number (1-based) of each landmark.
+    pub fibre: Vec<u32>,
+    /// 0 for the origin, 1 for the insertion of each landmark.
+    pub end: Vec<u8>,
+    /// Landmarks at rest, mm.
+    pub landmarks: Vec<[f64; 3]>,
+    /// Interior fibre points at rest: (fibre, position mm), three per fibre.
+    pub interior: Vec<(u32, [f64; 3])>,
+    /// Stretch fractions of the stages.
+    pub fractions: Vec<f64>,
+    /// Noisy targets per stage, mm.
+    pub targets: Vec<Vec<[f64; 3]>>,
+    /// Noise-free targets per stage, mm.
+    pub truth: Vec<Vec<[f64; 3]>>,
+    /// Noise-free interior points per stage, mm.
+    pub interior_truth: Vec<Vec<[f64; 3]>>,
+}
+
+impl PennatePrimitive {
+    /// 60 mm long, aponeuroses 10 mm from the tendon, fibres over ±4 mm depth,
+    /// 20° pennation, 8 % stretch and 1.5 mm bend at 100 %, 9 fibres.
+    pub fn thesis_like() -> PennatePrimitive {
+        PennatePrimitive {
+            length: 60.0,
+            half_width: 10.0,
+            half_depth: 4.0,
+            pennation_deg: 20.0,
+            stretch: 0.08,
+            bend: 1.5,
+            fibres: 9,
+        }
+    }
+
+    /// The deformed position of rest point `p` at stretch fraction `f`.
+    pub fn deform(&self, f: f64, p: [f64; 3]) -> [f64; 3] {
+        let l = self.length;
+        let lambda = 1.0 + self.stretch * f;
+        let s = lambda.sqrt();
+        [
+            lambda * p[0],
+            (p[1] + self.bend * f * (std::f64::consts::PI * p[0] / l).sin()) / s,
+            (p[2] + self.bend * f * (p[0] / l).powi(2)) / s,
+        ]
+    }
+
+    /// Origin and insertion of fibre `i` (0-based), mm.
+    fn fibre_ends(&self, i: usize) -> ([f64; 3], [f64; 3]) {
+        let side = if i.is_multiple_of(2) { 1.0 } else { -1.0 };
+        let t = self.pennation_deg.to_radians();
+        let run = (self.half_width - 0.5) / t.tan();
+        let n = self.fibres.max(2) as f64;
+        let u = i as f64 / (n - 1.0);
+        let x_ins = run + 0.05 * self.length + u * (0.9 * self.length - run);
+        let z = self.half_depth * (2.0 * ((i * 7) % self.fibres.max(1)) as f64 / (n - 1.0) - 1.0);
+        let insertion = [x_ins, side * 0.5, z];
+        let origin = [x_ins - run, side * self.half_width, z];
+        (origin, insertion)
+    }
+
+    /// Landmarks (origin and insertion of each fibre), three interior points
+    /// per fibre, and targets at `fractions` with Gaussian noise of `sigma` mm
+    /// per coordinate on the targets.
+    pub fn case(&self, fractions: &[f64], sigma: f64, seed: u64) -> PrimitiveCase {
+        let mut rng = Lcg(seed);
+        let (mut fibre, mut end, mut landmarks, mut interior) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for i in 0..self.fibres {
+            let (o, ins) = self.fibre_ends(i);
+            for (k, p) in [o, ins].into_iter().enumerate() {
+                fibre.push(i as u32 + 1);
+                end.push(k as u8);
+                landmarks.push(p);
+            }
+            for t in [0.25, 0.5, 0.75] {
+                interior.push((
+                    i as u32 + 1,
+                    std::array::from_fn(|c| o[c] + t * (ins[c] - o[c])),
+                ));
+            }
+        }
+        let truth: Vec<Vec<[f64; 3]>> = fractions
+            .iter()
+            .map(|f| landmarks.iter().map(|p| self.deform(*f, *p)).collect())
+            .collect();
+        let targets = truth
+            .iter()
+            .map(|stage| {
+                stage
+                    .iter()
+                    .map(|p| std::array::from_fn(|c| p[c] + sigma * rng.normal()))
+                    .collect()
+            })
+            .collect();
+        let interior_truth = fractions
+            .iter()
+            .map(|f| interior.iter().map(|(_, p)| self.deform(*f, *p)).collect())
+            .collect();
+        PrimitiveCase {
+            fibre,
+            end,
+            landmarks,
+            interior,
+            fractions: fractions.to_vec(),
+            targets,
+            truth,
+            interior_truth,
+        }
+    }
+}

@@ -76,19 +76,51 @@ fn write_numbers(w: &mut dyn Write, v: impl Iterator<Item = f64>) -> std::io::Re
 /// empty, otherwise polylines.
 pub fn write_vtp(path: &Path, pd: &PolyData) -> Result<()> {
     check(path, pd)?;
+    write_atomic(path, |w| render(w, pd)).map_err(|e| FormatError::os(path, e))
+}
+
+/// The `.vtp` bytes [`write_vtp`] writes, rendered in memory (for outputs
+/// written together with `atomic::write_all_or_none`); `path` names the file in
+/// errors.
+pub fn vtp_bytes(path: &Path, pd: &PolyData) -> Result<Vec<u8>> {
+    check(path, pd)?;
+    let mut out = Vec::new();
+    render(&mut out, pd).map_err(|e| FormatError::os(path, e))?;
+    Ok(out)
+}
+
+fn render(w: &mut dyn Write, pd: &PolyData) -> std::io::Result<()> {
     let n = pd.points.len();
-    write_atomic(path, |w| {
+    {
         writeln!(w, "<?xml version=\"1.0\"?>")?;
         if !pd.comment.is_empty() {
             writeln!(w, "<!-- {} -->", pd.comment.replace("--", "- -"))?;
         }
-        writeln!(w, "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">")?;
+        writeln!(
+            w,
+            "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
+        )?;
         writeln!(w, "<PolyData>")?;
-        let (nv, nl) = if pd.lines.is_empty() { (n, 0) } else { (0, pd.lines.len()) };
-        writeln!(w, "<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{nv}\" NumberOfLines=\"{nl}\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">")?;
+        let (nv, nl) = if pd.lines.is_empty() {
+            (n, 0)
+        } else {
+            (0, pd.lines.len())
+        };
+        writeln!(
+            w,
+            "<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{nv}\" NumberOfLines=\"{nl}\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">"
+        )?;
         if !pd.point_data.is_empty() {
-            let vec = pd.point_data.iter().find(|a| a.components == 3).map(|a| a.name.clone());
-            let sc = pd.point_data.iter().find(|a| a.components == 1).map(|a| a.name.clone());
+            let vec = pd
+                .point_data
+                .iter()
+                .find(|a| a.components == 3)
+                .map(|a| a.name.clone());
+            let sc = pd
+                .point_data
+                .iter()
+                .find(|a| a.components == 1)
+                .map(|a| a.name.clone());
             write!(w, "<PointData")?;
             if let Some(v) = vec {
                 write!(w, " Vectors=\"{v}\"")?;
@@ -98,22 +130,39 @@ pub fn write_vtp(path: &Path, pd: &PolyData) -> Result<()> {
             }
             writeln!(w, ">")?;
             for a in &pd.point_data {
-                writeln!(w, "<DataArray type=\"Float64\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"ascii\">", a.name, a.components)?;
+                writeln!(
+                    w,
+                    "<DataArray type=\"Float64\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"ascii\">",
+                    a.name, a.components
+                )?;
                 write_numbers(w, a.values.iter().copied())?;
                 writeln!(w, "</DataArray>")?;
             }
             writeln!(w, "</PointData>")?;
         }
-        writeln!(w, "<Points>\n<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" format=\"ascii\">")?;
+        writeln!(
+            w,
+            "<Points>\n<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" format=\"ascii\">"
+        )?;
         write_numbers(w, pd.points.iter().flatten().copied())?;
         writeln!(w, "</DataArray>\n</Points>")?;
-        let cells = |w: &mut dyn Write, tag: &str, conn: &mut dyn Iterator<Item = usize>, offs: &mut dyn Iterator<Item = usize>| -> std::io::Result<()> {
+        let cells = |w: &mut dyn Write,
+                     tag: &str,
+                     conn: &mut dyn Iterator<Item = usize>,
+                     offs: &mut dyn Iterator<Item = usize>|
+         -> std::io::Result<()> {
             writeln!(w, "<{tag}>")?;
-            writeln!(w, "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">")?;
+            writeln!(
+                w,
+                "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
+            )?;
             for c in conn {
                 write!(w, "{c} ")?;
             }
-            writeln!(w, "\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">")?;
+            writeln!(
+                w,
+                "\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
+            )?;
             for o in offs {
                 write!(w, "{o} ")?;
             }
@@ -123,13 +172,21 @@ pub fn write_vtp(path: &Path, pd: &PolyData) -> Result<()> {
             cells(w, "Verts", &mut (0..n), &mut (1..=n))?;
         } else {
             let mut acc = 0;
-            let offs: Vec<usize> = pd.lines.iter().map(|l| {
-                acc += l.len();
-                acc
-            }).collect();
-            cells(w, "Lines", &mut pd.lines.iter().flatten().copied(), &mut offs.into_iter())?;
+            let offs: Vec<usize> = pd
+                .lines
+                .iter()
+                .map(|l| {
+                    acc += l.len();
+                    acc
+                })
+                .collect();
+            cells(
+                w,
+                "Lines",
+                &mut pd.lines.iter().flatten().copied(),
+                &mut offs.into_iter(),
+            )?;
         }
         writeln!(w, "</Piece>\n</PolyData>\n</VTKFile>")
-    })
-    .map_err(|e| FormatError::os(path, e))
+    }
 }

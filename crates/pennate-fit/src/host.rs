@@ -1,0 +1,623 @@
+//! Host-mesh fitting (free-form deformation; Fernandez et al. 2004, *Biomech.
+//! Model. Mechanobiol.* 2:139; thesis ch. 6): points embedded in a coarse host
+//! mesh move with it, and the host is deformed so that the embedded landmarks
+//! reach their targets.
+//!
+//! The landmarks z_d are located once in the rest host (element e_d, ξ_d); the
+//! host's nodal parameters U then minimise
+//!
+//! ```text
+//! J(U) = (1/W) Σ_d w_d |x(e_d, ξ_d; U) − t_d|²  +  (1/E) Σ_e F_vol(x − X; α1..α10)
+//! ```
+//!
+//! with X the rest host and F_vol the ten-weight Sobolev penalty of
+//! [`crate::smoothing`] on the host's *deformation* x − X (deformation form): a
+//! penalty on the absolute geometry pulls arc lengths towards zero and shrinks the
+//! host (a GIAS3-style fit lost 8 % of its volume on the thesis-like case), the
+//! deformation form leaves an undeformed host unpenalised. J is quadratic in U:
+//! one sparse linear solve ([`crate::system`]).
+//!
+//! Muscle is incompressible, so the host's volume can be kept exactly: with
+//! `keep_volume` the fit solves min J subject to V(U) = V_rest, V the volume
+//! ∫ det ∂x/∂ξ dξ (Gauss–Legendre, exact for the polynomial integrand). The KKT
+//! conditions `K U − b + μ ∇V(U) = 0`, `V(U) = V_rest` are solved by the
+//! fixed-point iteration `U = U* − μ K⁻¹∇V(U_k)`, μ from the linearised
+//! constraint (U* the unconstrained minimiser; each step one solve with the
+//! factorisation's structure reused), until the volume is kept to
+//! `volume_tolerance` and the step is at round-off.
+//!
+//! The weights are dimensionless ratios (data term per unit weight in mm², the
+//! penalty per element in mm² of ξ-derivative), as in every fit of this crate;
+//! [`HostMeshOptions::thesis`] holds the thesis's values.
+
+use std::time::Instant;
+
+use pennate_math::vec3::{norm, sub};
+use pennate_mesh::basis::BasisValues;
+use pennate_mesh::field::Field;
+use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
+use pennate_mesh::labels::ValueLabel;
+use pennate_mesh::locate::{ElementLocator, Location};
+use pennate_mesh::mesh::Mesh;
+use pennate_mesh::quadrature::gauss_legendre;
+
+use crate::error::FitError;
+use crate::field_fit::{FieldFitCore, LocatedValue, SmoothingSetup, element_basis};
+use crate::jacobian::JacobianGuard;
+use crate::smoothing::{SmoothingForm, VolumeSmoothing};
+use crate::system::ElementTerm;
+
+/// The thesis's host-mesh weights: arc length 0.001 along ξ1 (the muscle's long
+/// axis), 0.01 across (ξ2, ξ3), volume (α10) 0.01, no curvature or face-area
+/// terms.
+pub const THESIS_SMOOTHING: VolumeSmoothing = VolumeSmoothing {
+    arc_length: [0.001, 0.01, 0.01],
+    curvature: [0.0; 3],
+    area: [0.0; 3],
+    volume: 0.01,
+};
+
+/// Options of a host-mesh fit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostMeshOptions {
+    /// The ten Sobolev weights on the deformation x − X (dimensionless).
+    pub smoothing: VolumeSmoothing,
+    /// Keep the host's volume at its rest value (a constraint, exact to
+    /// `volume_tolerance`). Default true.
+    pub keep_volume: bool,
+    /// Iterations of the volume constraint at most. Default 50.
+    pub max_volume_iterations: usize,
+    /// Relative volume change accepted as kept. Default 1e-12.
+    pub volume_tolerance: f64,
+}
+
+impl Default for HostMeshOptions {
+    /// The thesis preset with the volume kept.
+    fn default() -> Self {
+        HostMeshOptions::thesis()
+    }
+}
+
+impl HostMeshOptions {
+    /// The names [`HostMeshOptions::preset`] knows.
+    pub const PRESETS: [&'static str; 1] = ["thesis"];
+
+    /// The thesis's weights ([`THESIS_SMOOTHING`]), volume kept.
+    pub fn thesis() -> HostMeshOptions {
+        HostMeshOptions {
+            smoothing: THESIS_SMOOTHING,
+            keep_volume: true,
+            max_volume_iterations: 50,
+            volume_tolerance: 1e-12,
+        }
+    }
+
+    /// A named preset (`thesis`).
+    pub fn preset(name: &str) -> Option<HostMeshOptions> {
+        (name == "thesis").then(HostMeshOptions::thesis)
+    }
+}
+
+/// One fitted stage.
+#[derive(Clone, Debug)]
+pub struct HostStage {
+    /// The deformed host (the rest host's templates, new parameters), mm.
+    pub geometry: Field,
+    /// |x(e_d, ξ_d) − t_d| per landmark, mm.
+    pub distances: Vec<f64>,
+    /// RMS of the distances, mm.
+    pub rms_mm: f64,
+    /// Largest distance, mm.
+    pub max_mm: f64,
+    /// Host volume, mm³.
+    pub volume_mm3: f64,
+    /// V / V_rest − 1.
+    pub volume_change: f64,
+    /// Iterations of the volume constraint (0 when the volume is free).
+    pub volume_iterations: usize,
+    /// (1/W) Σ w_d |x − t|², mm².
+    pub data_term: f64,
+    /// The smoothing part of J, mm².
+    pub smoothing_term: f64,
+    /// Wall time of the stage, s.
+    pub seconds: f64,
+}
+
+/// A host mesh with its landmarks embedded, ready to fit stage after stage.
+pub struct HostMeshFit {
+    mesh: Mesh,
+    rest: Field,
+    locator: ElementLocator,
+    landmarks: Vec<Location>,
+    /// Normalised weights (sum 1).
+    weights: Vec<f64>,
+    core: FieldFitCore,
+    guard: JacobianGuard,
+    rest_volume: f64,
+    options: HostMeshOptions,
+}
+
+fn check_points(what: &'static str, points: &[[f64; 3]]) -> Result<(), FitError> {
+    for (index, p) in points.iter().enumerate() {
+        if p.iter().any(|v| !v.is_finite()) {
+            return Err(FitError::NonFinitePoint { index, point: *p });
+        }
+    }
+    if points.is_empty() && what == "landmark" {
+        return Err(FitError::NoPoints);
+    }
+    Ok(())
+}
+
+fn normalised_weights(n: usize, weights: Option<&[f64]>) -> Result<Vec<f64>, FitError> {
+    let w: Vec<f64> = match weights {
+        None => vec![1.0; n],
+        Some(w) if w.len() != n => {
+            return Err(FitError::WeightCount {
+                points: n,
+                weights: w.len(),
+            });
+        }
+        Some(w) => w.to_vec(),
+    };
+    for (index, v) in w.iter().enumerate() {
+        if !(v.is_finite() && *v >= 0.0) {
+            return Err(FitError::BadWeight { index, value: *v });
+        }
+    }
+    let sum: f64 = w.iter().sum();
+    if !(sum > 0.0) {
+        return Err(FitError::ZeroWeights);
+    }
+    Ok(w.iter().map(|v| v / sum).collect())
+}
+
+impl HostMeshFit {
+    /// Embeds `landmarks` (mm) in the rest host `rest` on `mesh`, with optional
+    /// per-landmark weights (≥ 0, any scale). A landmark outside the host, a
+    /// non-finite coordinate or a bad weight is an error naming its index.
+    pub fn new(
+        mesh: &Mesh,
+        rest: &Field,
+        landmarks: &[[f64; 3]],
+        weights: Option<&[f64]>,
+        options: HostMeshOptions,
+    ) -> Result<HostMeshFit, FitError> {
+        if mesh.dimension() != 3 || rest.component_count() != 3 {
+            return Err(FitError::Unsupported(
+                "a 3-D host mesh with a 3-component geometry".into(),
+            ));
+        }
+        options.smoothing.validate("host-mesh smoothing")?;
+        if !(options.volume_tolerance.is_finite() && options.volume_tolerance > 0.0) {
+            return Err(FitError::BadOption {
+                name: "volume_tolerance",
+                value: options.volume_tolerance.to_string(),
+                reason: "must be a positive fraction",
+            });
+        }
+        check_points("landmark", landmarks)?;
+        let weights = normalised_weights(landmarks.len(), weights)?;
+        let locator = ElementLocator::new(mesh, rest);
+        let located = embed_with(&locator, "landmark", landmarks)?;
+        let volume_weights = (0..mesh.element_count())
+            .map(|e| rest.is_defined_on_element(e).then_some(options.smoothing))
+            .collect();
+        let setup = SmoothingSetup {
+            faces: &[],
+            face_weights: Vec::new(),
+            face_form: SmoothingForm::Deformation,
+            volume_weights,
+            volume_form: SmoothingForm::Deformation,
+        };
+        let core = FieldFitCore::new(mesh, rest, &setup, vec![false; rest.dof_count()])?;
+        let rest_volume = host_volume(mesh, rest)?;
+        Ok(HostMeshFit {
+            mesh: mesh.clone(),
+            rest: rest.clone(),
+            locator,
+            landmarks: located,
+            weights,
+            core,
+            guard: JacobianGuard::new(mesh, rest),
+            rest_volume,
+            options,
+        })
+    }
+
+    /// The rest host's volume, mm³.
+    pub fn rest_volume(&self) -> f64 {
+        self.rest_volume
+    }
+
+    /// Where each landmark sits in the rest host.
+    pub fn landmark_locations(&self) -> &[Location] {
+        &self.landmarks
+    }
+
+    /// The rest host.
+    pub fn rest(&self) -> &Field {
+        &self.rest
+    }
+
+    /// Embeds further points (interior fibre points) in the rest host so that they
+    /// can be carried along ([`evaluate_at`]); `what` names them in errors.
+    pub fn embed(
+        &self,
+        what: &'static str,
+        points: &[[f64; 3]],
+    ) -> Result<Vec<Location>, FitError> {
+        check_points(what, points)?;
+        embed_with(&self.locator, what, points)
+    }
+
+    /// Fits one stage: the host that carries the landmarks closest to `targets`
+    /// (one per landmark, in order). `start` (a previous stage) starts the volume
+    /// iteration; the result does not depend on it.
+    pub fn fit(
+        &mut self,
+        targets: &[[f64; 3]],
+        start: Option<&Field>,
+    ) -> Result<HostStage, FitError> {
+        let t0 = Instant::now();
+        if targets.len() != self.landmarks.len() {
+            return Err(FitError::TargetCount {
+                landmarks: self.landmarks.len(),
+                targets: targets.len(),
+            });
+        }
+        check_points("target", targets)?;
+        let observations: Vec<LocatedValue> = self
+            .landmarks
+            .iter()
+            .zip(targets)
+            .zip(&self.weights)
+            .map(|((l, t), w)| LocatedValue {
+                element: l.element,
+                xi: l.xi,
+                weight: *w,
+                value: *t,
+            })
+            .collect();
+        let mut terms = self.core.terms(&self.mesh, &self.rest, &observations, 3)?;
+        self.add_missing_elements(&mut terms)?;
+        let mut unconstrained = self.rest.clone();
+        self.core.solve(&self.mesh, &mut unconstrained, &terms, 3)?;
+        let (geometry, volume_iterations) = if self.options.keep_volume {
+            self.keep_volume(&unconstrained, &terms, start)?
+        } else {
+            (unconstrained, 0)
+        };
+        self.guard.check(&self.mesh, &geometry, 1)?;
+        let moved = evaluate_at(&geometry, &self.landmarks);
+        let distances: Vec<f64> = moved
+            .iter()
+            .zip(targets)
+            .map(|(x, t)| norm(sub(*x, *t)))
+            .collect();
+        let n = distances.len() as f64;
+        let rms_mm = (distances.iter().map(|d| d * d).sum::<f64>() / n).sqrt();
+        let max_mm = distances.iter().fold(0.0f64, |m, d| m.max(*d));
+        let data_term = distances
+            .iter()
+            .zip(&self.weights)
+            .map(|(d, w)| w * d * d)
+            .sum();
+        let volume_mm3 = host_volume(&self.mesh, &geometry)?;
+        Ok(HostStage {
+            smoothing_term: self.core.smoothing_energy(&geometry, 3),
+            geometry,
+            distances,
+            rms_mm,
+            max_mm,
+            volume_mm3,
+            volume_change: volume_mm3 / self.rest_volume - 1.0,
+            volume_iterations,
+            data_term,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Fits the stages in order, each starting from the one before.
+    pub fn fit_sequence(&mut self, stages: &[Vec<[f64; 3]>]) -> Result<Vec<HostStage>, FitError> {
+        let mut out: Vec<HostStage> = Vec::with_capacity(stages.len());
+        for targets in stages {
+            let start = out.last().map(|s| s.geometry.clone());
+            out.push(self.fit(targets, start.as_ref())?);
+        }
+        Ok(out)
+    }
+
+    /// Elements without data or smoothing still carry volume: give them a zero
+    /// term so the volume gradient reaches their parameters.
+    fn add_missing_elements(&self, terms: &mut Vec<ElementTerm>) -> Result<(), FitError> {
+        if !self.options.keep_volume {
+            return Ok(());
+        }
+        let mut has = vec![false; self.mesh.element_count()];
+        for t in terms.iter() {
+            has[t.element] = true;
+        }
+        for (e, h) in has.iter().enumerate() {
+            if !h && self.rest.is_defined_on_element(e) {
+                let nf = element_basis(&self.mesh, &self.rest, e)?.function_count();
+                terms.push(ElementTerm::zeros(e, nf, 3));
+            }
+        }
+        Ok(())
+    }
+
+    /// The fixed-point iteration of the module documentation.
+    fn keep_volume(
+        &mut self,
+        unconstrained: &Field,
+        terms: &[ElementTerm],
+        start: Option<&Field>,
+    ) -> Result<(Field, usize), FitError> {
+        let mut u = match start {
+            Some(s) if s.dof_count() == unconstrained.dof_count() => s.clone(),
+            _ => unconstrained.clone(),
+        };
+        let target = self.rest_volume;
+        let scale = self.rest_volume.abs().cbrt();
+        let mut gradient_terms = terms.to_vec();
+        let max = self.options.max_volume_iterations.max(1);
+        for it in 1..=max {
+            let (v, grads) = volume_and_gradient(&self.mesh, &u)?;
+            let change = v / target - 1.0;
+            for t in &mut gradient_terms {
+                let nf = t.function_count();
+                t.rhs = grads[t.element]
+                    .clone()
+                    .unwrap_or_else(|| vec![vec![0.0; nf]; 3]);
+            }
+            let mut z = u.clone();
+            z.values_mut().fill(0.0);
+            self.core.solve(&self.mesh, &mut z, &gradient_terms, 3)?;
+            let g_dot = |a: &Field, b: Option<&Field>| -> f64 {
+                let mut s = 0.0;
+                for (e, g) in grads.iter().enumerate() {
+                    let Some(g) = g else { continue };
+                    for (c, gc) in g.iter().enumerate() {
+                        let map = a.element_map(e, c).unwrap();
+                        let pa = map.parameters(a.values());
+                        let pb = b.map(|b| map.parameters(b.values()));
+                        for (f, gf) in gc.iter().enumerate() {
+                            s += gf * (pa[f] - pb.as_ref().map_or(0.0, |p| p[f]));
+                        }
+                    }
+                }
+                s
+            };
+            let gz = g_dot(&z, None);
+            if !(gz.abs() > 0.0 && gz.is_finite()) {
+                return Err(FitError::Singular(
+                    "the volume gradient is orthogonal to every admissible change".into(),
+                ));
+            }
+            let mu = (v - target + g_dot(unconstrained, Some(&u))) / gz;
+            let mut step = 0.0f64;
+            for ((x, us), zv) in u
+                .values_mut()
+                .iter_mut()
+                .zip(unconstrained.values())
+                .zip(z.values())
+            {
+                let next = us - mu * zv;
+                step = step.max((next - *x).abs());
+                *x = next;
+            }
+            if change.abs() <= self.options.volume_tolerance && step <= 1e-11 * scale {
+                return Ok((u, it));
+            }
+        }
+        let (v, _) = volume_and_gradient(&self.mesh, &u)?;
+        let last = v / target - 1.0;
+        if last.abs() <= 1e3 * self.options.volume_tolerance {
+            return Ok((u, max));
+        }
+        Err(FitError::VolumeNotKept {
+            iterations: max,
+            change: last,
+        })
+    }
+}
+
+fn embed_with(
+    locator: &ElementLocator,
+    what: &'static str,
+    points: &[[f64; 3]],
+) -> Result<Vec<Location>, FitError> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(index, p)| {
+            locator.locate(*p).ok_or(FitError::OutsideHost {
+                what,
+                index,
+                point: *p,
+            })
+        })
+        .collect()
+}
+
+/// The positions of embedded points in a (deformed) host, mm.
+pub fn evaluate_at(geometry: &Field, locations: &[Location]) -> Vec<[f64; 3]> {
+    locations
+        .iter()
+        .map(|l| {
+            let v = geometry
+                .evaluate(l.element, &l.xi, 0)
+                .map(|e| e.value)
+                .unwrap_or_else(|| vec![f64::NAN; 3]);
+            [v[0], v[1], v[2]]
+        })
+        .collect()
+}
+
+/// Gauss points per direction that integrate det ∂x/∂ξ exactly: the
+/// determinant has degree ≤ 3p − 1 per direction for degree-p geometry.
+fn volume_rule(degree: usize) -> (Vec<f64>, Vec<f64>) {
+    gauss_legendre((3 * degree.max(1)).div_ceil(2).clamp(1, 10))
+}
+
+/// The cofactor matrix of F (∂ det F / ∂F).
+fn cofactor(f: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            let (i1, i2, j1, j2) = ((i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3);
+            f[i1][j1] * f[i2][j2] - f[i1][j2] * f[i2][j1]
+        })
+    })
+}
+
+/// Signed volume ∫ det ∂x/∂ξ dξ (mm³) and, per element where the geometry is
+/// defined, its gradient with respect to the element parameters of each
+/// component (`[c][f]`).
+#[allow(clippy::type_complexity)]
+pub fn volume_and_gradient(
+    mesh: &Mesh,
+    geometry: &Field,
+) -> Result<(f64, Vec<Option<Vec<Vec<f64>>>>), FitError> {
+    let mut total = 0.0;
+    let mut grads = vec![None; mesh.element_count()];
+    let mut bv = BasisValues::default();
+    for (e, slot) in grads.iter_mut().enumerate() {
+        if !geometry.is_defined_on_element(e) {
+            continue;
+        }
+        let basis = element_basis(mesh, geometry, e)?;
+        let deg = basis.degrees().into_iter().max().unwrap_or(1);
+        let (g, w) = volume_rule(deg);
+        let nf = basis.function_count();
+        let p = geometry.element_parameters(e).unwrap();
+        let mut grad = vec![vec![0.0; nf]; 3];
+        for (z, wz) in g.iter().zip(&w) {
+            for (y, wy) in g.iter().zip(&w) {
+                for (x, wx) in g.iter().zip(&w) {
+                    basis.evaluate_into(&[*x, *y, *z], 1, &mut bv);
+                    let mut jac = [[0.0; 3]; 3];
+                    for c in 0..3 {
+                        for f in 0..nf {
+                            for i in 0..3 {
+                                jac[c][i] += p[c][f] * bv.d1[f][i];
+                            }
+                        }
+                    }
+                    let cof = cofactor(&jac);
+                    let wt = wx * wy * wz;
+                    total += wt * (0..3).map(|i| jac[0][i] * cof[0][i]).sum::<f64>();
+                    for c in 0..3 {
+                        for f in 0..nf {
+                            grad[c][f] += wt * (0..3).map(|i| cof[c][i] * bv.d1[f][i]).sum::<f64>();
+                        }
+                    }
+                }
+            }
+        }
+        *slot = Some(grad);
+    }
+    Ok((total, grads))
+}
+
+/// Signed volume of the host, mm³ (exact Gauss–Legendre integration).
+pub fn host_volume(mesh: &Mesh, geometry: &Field) -> Result<f64, FitError> {
+    Ok(volume_and_gradient(mesh, geometry)?.0)
+}
+
+/// A box host [lo, hi] (mm) with `counts` elements per direction: ξ1 along x,
+/// ξ2 along y, ξ3 along z; face groups `x0` … `z1` as [`generate_box`] names them.
+pub fn box_host(
+    lo: [f64; 3],
+    hi: [f64; 3],
+    counts: [usize; 3],
+    basis: BoxBasis,
+) -> Result<Generated, FitError> {
+    for i in 0..3 {
+        if !(lo[i].is_finite() && hi[i].is_finite() && hi[i] > lo[i]) {
+            return Err(FitError::BadOption {
+                name: "host box",
+                value: format!("{lo:?} to {hi:?}"),
+                reason: "each upper bound must exceed its lower bound (mm)",
+            });
+        }
+        if counts[i] == 0 {
+            return Err(FitError::BadOption {
+                name: "host elements",
+                value: format!("{counts:?}"),
+                reason: "at least one element per direction",
+            });
+        }
+    }
+    let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+    let mut g = generate_box(size, counts, basis);
+    for n in 0..g.mesh.node_count() {
+        for c in 0..3 {
+            if let Some(v) = g.coordinates.node_value(n, c, ValueLabel::Value, 0) {
+                g.coordinates
+                    .set_node_value(n, c, ValueLabel::Value, 0, v + lo[c]);
+            }
+        }
+    }
+    Ok(g)
+}
+
+/// The smallest box around `points` padded by `pad` mm on every side.
+pub fn padded_bounds(points: &[[f64; 3]], pad: f64) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    (lo.map(|v| v - pad), hi.map(|v| v + pad))
+}
+
+/// Length and pennation of one fibre polyline.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FibreGeometry {
+    /// Polyline length, mm.
+    pub length_mm: f64,
+    /// Angle between the fibre (the polyline segment at half its length) and the
+    /// host's ξ1 direction ∂x/∂ξ1 there, degrees in [0, 90].
+    pub pennation_deg: f64,
+}
+
+/// Length and pennation of a fibre given as a polyline (mm) in a host whose
+/// geometry is `geometry`; `None` for fewer than two distinct points or a
+/// midpoint outside the host.
+pub fn fibre_geometry(
+    mesh: &Mesh,
+    geometry: &Field,
+    polyline: &[[f64; 3]],
+) -> Option<FibreGeometry> {
+    let lengths: Vec<f64> = polyline.windows(2).map(|w| norm(sub(w[1], w[0]))).collect();
+    let total: f64 = lengths.iter().sum();
+    if !(total > 0.0) {
+        return None;
+    }
+    let half = 0.5 * total;
+    let mut acc = 0.0;
+    let (mut k, mut frac) = (0, 0.0);
+    for (i, l) in lengths.iter().enumerate() {
+        if acc + l >= half && *l > 0.0 {
+            k = i;
+            frac = (half - acc) / l;
+            break;
+        }
+        acc += l;
+    }
+    let (a, b) = (polyline[k], polyline[k + 1]);
+    let mid: [f64; 3] = std::array::from_fn(|i| a[i] + frac * (b[i] - a[i]));
+    let dir = sub(b, a);
+    let loc = ElementLocator::new(mesh, geometry).locate(mid)?;
+    let ev = geometry.evaluate(loc.element, &loc.xi, 1)?;
+    let g1 = [ev.dxi[0][0], ev.dxi[1][0], ev.dxi[2][0]];
+    let cos = (pennate_math::vec3::dot(dir, g1) / (norm(dir) * norm(g1))).abs();
+    Some(FibreGeometry {
+        length_mm: total,
+        pennation_deg: cos.clamp(0.0, 1.0).acos().to_degrees(),
+    })
+}
