@@ -8,7 +8,11 @@
 //! that runs the whole chain on them (`docs/subject-file.md`).
 //!
 //! It writes the files a lab would have for a real subject and nothing else: it
-//! runs no stage of the chain on them and prints nothing.
+//! runs no stage of the chain on them and prints nothing. [`primitive`] holds
+//! the ultrasound primitive subjects (fibre landmarks through a stretch, forces
+//! with a known a11 per subject).
+
+pub mod primitive;
 
 use std::path::Path;
 

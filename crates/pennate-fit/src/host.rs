@@ -225,6 +225,11 @@ impl HostMeshFit {
         })
     }
 
+    /// The options the fit was made with.
+    pub fn options(&self) -> &HostMeshOptions {
+        &self.options
+    }
+
     /// The rest host's volume, mm³.
     pub fn rest_volume(&self) -> f64 {
         self.rest_volume
@@ -620,4 +625,85 @@ pub fn fibre_geometry(
         length_mm: total,
         pennation_deg: cos.clamp(0.0, 1.0).acos().to_degrees(),
     })
+}
+
+/// A digitised fibre in a host-mesh fit: the indices of its origin and
+/// insertion among the landmarks and of its interior points among the points
+/// given to [`HostMeshFit::embed_fibres`] (in any order).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FibreSpec {
+    /// Landmark index of the origin.
+    pub origin: usize,
+    /// Landmark index of the insertion.
+    pub insertion: usize,
+    /// Indices of the interior points.
+    pub interior: Vec<usize>,
+}
+
+impl HostMeshFit {
+    /// The rest locations of each fibre's polyline: its origin landmark, its
+    /// interior points ordered from origin to insertion ([`order_along`]), its
+    /// insertion landmark. An interior point outside the host is an error naming
+    /// its index in `interior_points`.
+    pub fn embed_fibres(
+        &self,
+        fibres: &[FibreSpec],
+        interior_points: &[[f64; 3]],
+    ) -> Result<Vec<Vec<Location>>, FitError> {
+        let inner = self.embed("fibre point", interior_points)?;
+        let rest = evaluate_at(&self.rest, &self.landmarks);
+        let mut out = Vec::with_capacity(fibres.len());
+        for f in fibres {
+            for &i in [f.origin, f.insertion].iter() {
+                if i >= self.landmarks.len() {
+                    return Err(FitError::BadOption {
+                        name: "fibre landmark",
+                        value: i.to_string(),
+                        reason: "is not a landmark index",
+                    });
+                }
+            }
+            if let Some(&k) = f.interior.iter().find(|k| **k >= inner.len()) {
+                return Err(FitError::BadOption {
+                    name: "fibre point",
+                    value: k.to_string(),
+                    reason: "is not an interior point index",
+                });
+            }
+            let pts: Vec<[f64; 3]> = f.interior.iter().map(|k| interior_points[*k]).collect();
+            let order = order_along(rest[f.origin], rest[f.insertion], &pts);
+            let mut line = vec![self.landmarks[f.origin]];
+            line.extend(order.iter().map(|k| inner[f.interior[*k]]));
+            line.push(self.landmarks[f.insertion]);
+            out.push(line);
+        }
+        Ok(out)
+    }
+}
+
+/// The fibres' polylines (mm) in a (deformed) host: [`evaluate_at`] per fibre.
+pub fn fibre_polylines(geometry: &Field, fibres: &[Vec<Location>]) -> Vec<Vec<[f64; 3]>> {
+    fibres.iter().map(|l| evaluate_at(geometry, l)).collect()
+}
+
+/// Length and pennation of each fibre in a (deformed) host ([`fibre_geometry`]).
+pub fn fibre_geometries(
+    mesh: &Mesh,
+    geometry: &Field,
+    fibres: &[Vec<Location>],
+) -> Vec<Option<FibreGeometry>> {
+    fibre_polylines(geometry, fibres)
+        .iter()
+        .map(|line| fibre_geometry(mesh, geometry, line))
+        .collect()
+}
+
+/// The order of a fibre's interior points from origin to insertion: by their
+/// projection on the rest chord (indices into `points`).
+pub fn order_along(origin: [f64; 3], insertion: [f64; 3], points: &[[f64; 3]]) -> Vec<usize> {
+    let chord = sub(insertion, origin);
+    let t = |p: &[f64; 3]| pennate_math::vec3::dot(sub(*p, origin), chord);
+    let mut idx: Vec<usize> = (0..points.len()).collect();
+    idx.sort_by(|a, b| t(&points[*a]).total_cmp(&t(&points[*b])));
+    idx
 }

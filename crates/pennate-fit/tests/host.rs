@@ -4,8 +4,8 @@
 
 use pennate_fit::synthetic::{PennatePrimitive, PrimitiveCase};
 use pennate_fit::{
-    FitError, HostMeshFit, HostMeshOptions, THESIS_SMOOTHING, VolumeSmoothing, box_host,
-    evaluate_at, padded_bounds,
+    FibreSpec, FitError, HostMeshFit, HostMeshOptions, THESIS_SMOOTHING, VolumeSmoothing, box_host,
+    evaluate_at, fibre_geometries, fibre_polylines, padded_bounds,
 };
 use pennate_mesh::generate::{BoxBasis, Generated};
 
@@ -276,4 +276,44 @@ fn the_thesis_like_primitive_meets_the_goal() {
             );
         }
     }
+}
+
+#[test]
+fn fibres_are_embedded_in_order_and_carried_with_the_host() {
+    let c = case(0.0);
+    let g = host_around(&c, BoxBasis::LinearLagrange);
+    let opts = free_volume(VolumeSmoothing::uniform(0.0, 0.0, 1e-3, 1e-3));
+    let mut fit = HostMeshFit::new(&g.mesh, &g.coordinates, &c.landmarks, None, opts).unwrap();
+    // fibre 1's interior points given in reverse order come out origin → insertion
+    let inner: Vec<[f64; 3]> = c.interior.iter().map(|(_, p)| *p).collect();
+    let spec = FibreSpec {
+        origin: 0,
+        insertion: 1,
+        interior: vec![2, 1, 0],
+    };
+    let locs = fit
+        .embed_fibres(std::slice::from_ref(&spec), &inner)
+        .unwrap();
+    let line = &fibre_polylines(&g.coordinates, &locs)[0];
+    let want = [c.landmarks[0], inner[0], inner[1], inner[2], c.landmarks[1]];
+    assert!(rms(line, &want) < 1e-9, "{line:?}");
+    // at rest: the phantom's 20° to ξ1 (= x) and its chord length
+    let geo = fibre_geometries(&g.mesh, &g.coordinates, &locs)[0].unwrap();
+    let chord = rms(&[c.landmarks[0]], &[c.landmarks[1]]);
+    assert!((geo.pennation_deg - 20.0).abs() < 1e-6, "{geo:?}");
+    assert!((geo.length_mm - chord).abs() < 1e-9);
+    // an affine host motion carries the fibre along exactly
+    let targets: Vec<[f64; 3]> = c.landmarks.iter().map(|p| affine(*p)).collect();
+    let stage = fit.fit(&targets, None).unwrap();
+    let moved = &fibre_polylines(&stage.geometry, &locs)[0];
+    let want: Vec<[f64; 3]> = want.iter().map(|p| affine(*p)).collect();
+    assert!(rms(moved, &want) < 1e-9, "{moved:?}");
+    // bad indices and points outside are refused naming the index
+    let bad = FibreSpec {
+        interior: vec![7],
+        ..spec
+    };
+    assert!(fit.embed_fibres(&[bad], &inner[..3]).is_err());
+    let e = fit.embed_fibres(&[], &[[1e3, 0.0, 0.0]]).unwrap_err();
+    assert!(matches!(e, FitError::OutsideHost { index: 0, .. }), "{e}");
 }

@@ -184,6 +184,93 @@ pub fn check_matching(landmarks: &Landmarks, targets: &Landmarks) -> Result<()> 
     Ok(())
 }
 
+/// The rows of one fibre: indices of its origin and insertion in the landmark
+/// file and of its interior points (file order) in the fibre-point file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FibreRows {
+    /// The `fibre` label.
+    pub label: String,
+    /// Row index of the origin landmark.
+    pub origin: usize,
+    /// Row index of the insertion landmark.
+    pub insertion: usize,
+    /// Row indices of the interior points.
+    pub interior: Vec<usize>,
+}
+
+/// Groups the landmark rows by fibre (in order of first appearance; each fibre
+/// needs exactly one origin and one insertion) and the interior points by fibre
+/// (each must name a fibre of the landmarks). Errors name the file and line.
+pub fn fibres(landmarks: &Landmarks, points: Option<&FibrePoints>) -> Result<Vec<FibreRows>> {
+    let mut out: Vec<(FibreRows, [bool; 2])> = Vec::new();
+    for (i, r) in landmarks.rows.iter().enumerate() {
+        let k = match out.iter().position(|(f, _)| f.label == r.fibre) {
+            Some(k) => k,
+            None => {
+                let f = FibreRows {
+                    label: r.fibre.clone(),
+                    origin: i,
+                    insertion: i,
+                    interior: Vec::new(),
+                };
+                out.push((f, [false; 2]));
+                out.len() - 1
+            }
+        };
+        let (f, seen) = &mut out[k];
+        let end = (r.end == FibreEnd::Insertion) as usize;
+        if seen[end] {
+            let first = if end == 0 { f.origin } else { f.insertion };
+            return Err(FormatError::syntax(
+                &landmarks.file,
+                r.line,
+                format!(
+                    "fibre {} has a second {} (the first is on line {}): one origin and one \
+                     insertion row per fibre",
+                    r.fibre,
+                    r.end.name(),
+                    landmarks.rows[first].line
+                ),
+            ));
+        }
+        seen[end] = true;
+        if end == 0 {
+            f.origin = i;
+        } else {
+            f.insertion = i;
+        }
+    }
+    if let Some((f, seen)) = out.iter().find(|(_, s)| !(s[0] && s[1])) {
+        let missing = if seen[0] { "insertion" } else { "origin" };
+        let line = landmarks.rows[f.origin.max(f.insertion)].line;
+        return Err(FormatError::syntax(
+            &landmarks.file,
+            line,
+            format!(
+                "fibre {} has no {missing} row: one origin and one insertion per fibre",
+                f.label
+            ),
+        ));
+    }
+    let mut out: Vec<FibreRows> = out.into_iter().map(|(f, _)| f).collect();
+    if let Some(p) = points {
+        for (i, r) in p.rows.iter().enumerate() {
+            let Some(f) = out.iter_mut().find(|f| f.label == r.fibre) else {
+                return Err(FormatError::syntax(
+                    &p.file,
+                    r.line,
+                    format!(
+                        "fibre {} is not in the landmarks {}",
+                        r.fibre, landmarks.file
+                    ),
+                ));
+            };
+            f.interior.push(i);
+        }
+    }
+    Ok(out)
+}
+
 /// Reads an interior fibre-point file (`id,fibre,x,y,z`).
 pub fn read_fibre_points(path: &Path) -> Result<FibrePoints> {
     fibre_points_from_table(&Table::read(path)?)
@@ -277,6 +364,47 @@ mod tests {
         assert_eq!(l.rows[1].line, 3);
         let again = parse_landmarks("l.csv", &landmarks_csv(&l.rows).unwrap()).unwrap();
         assert_eq!(again.rows, l.rows);
+    }
+
+    #[test]
+    fn rows_are_grouped_by_fibre_and_bad_groups_refused() {
+        let l = parse_landmarks(
+            "l.csv",
+            "id,fibre,end,x,y,z\n1,a,insertion,1,0,0\n2,b,origin,0,1,0\n3,a,origin,0,0,0\n\
+             4,b,1,1,1,0\n",
+        )
+        .unwrap();
+        let p = parse_fibre_points("p.csv", "id,fibre,x,y,z\n1,b,0.5,1,0\n2,a,0.5,0,0\n").unwrap();
+        let f = fibres(&l, Some(&p)).unwrap();
+        assert_eq!(f.len(), 2);
+        assert_eq!(
+            (f[0].label.as_str(), f[0].origin, f[0].insertion),
+            ("a", 2, 0)
+        );
+        assert_eq!(
+            (f[1].origin, f[1].insertion, f[1].interior.clone()),
+            (1, 3, vec![0])
+        );
+        assert_eq!(f[0].interior, vec![1]);
+        let twice = parse_landmarks(
+            "l.csv",
+            "id,fibre,end,x,y,z\n1,a,origin,0,0,0\n2,a,origin,1,0,0\n3,a,insertion,1,0,0\n",
+        )
+        .unwrap();
+        let e = fibres(&twice, None).unwrap_err().to_string();
+        assert!(
+            e.starts_with("l.csv:3:") && e.contains("second origin"),
+            "{e}"
+        );
+        let lone = parse_landmarks("l.csv", "id,fibre,end,x,y,z\n1,a,origin,0,0,0\n").unwrap();
+        let e = fibres(&lone, None).unwrap_err().to_string();
+        assert!(
+            e.starts_with("l.csv:2:") && e.contains("no insertion"),
+            "{e}"
+        );
+        let stray = parse_fibre_points("p.csv", "id,fibre,x,y,z\n1,c,0,0,0\n").unwrap();
+        let e = fibres(&l, Some(&stray)).unwrap_err().to_string();
+        assert!(e.starts_with("p.csv:2:") && e.contains("fibre c"), "{e}");
     }
 
     #[test]

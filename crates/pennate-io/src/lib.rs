@@ -25,6 +25,7 @@ pub mod fibre_samples;
 pub mod format_error;
 pub mod g9;
 pub mod gradients;
+pub mod hostmesh_dir;
 pub mod landmarks;
 pub mod nifti;
 pub mod paths;

@@ -302,7 +302,16 @@ fn mesh_grid(region: &Region, options: &VtuOptions, file: &str) -> Result<Grid> 
 
 /// The VTU text of a region and its sizes.
 pub fn mesh_vtu_string(region: &Region, options: &VtuOptions) -> Result<(String, VtuSummary)> {
-    let g = mesh_grid(region, options, "<output>")?;
+    mesh_vtu_named(region, options, "<output>")
+}
+
+/// [`mesh_vtu_string`] with `file` named in errors.
+pub(crate) fn mesh_vtu_named(
+    region: &Region,
+    options: &VtuOptions,
+    file: &str,
+) -> Result<(String, VtuSummary)> {
+    let g = mesh_grid(region, options, file)?;
     let s = VtuSummary {
         points: g.points.len() / 3,
         cells: g.types.len(),

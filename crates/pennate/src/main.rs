@@ -37,6 +37,11 @@ enum Command {
     /// Lengths in mm, volumes in mm³, angles in degrees (reports).
     #[command(subcommand)]
     Fit(cmd::fit::FitCommand),
+    /// Host-mesh fitting of fibre landmarks (free-form deformation of a muscle
+    /// primitive through stretch stages). Lengths in mm, angles in degrees; see
+    /// docs/hostmesh.md.
+    #[command(subcommand)]
+    Hostmesh(cmd::hostmesh::HostmeshCommand),
     /// Finite element meshes: inspect, convert (EX, VTU, CSV points), generate.
     /// Lengths in mm, volumes in mm³.
     #[command(subcommand)]
@@ -65,6 +70,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Run(a) => cmd::run::run(a),
         Command::Dti(c) => cmd::dti::run(c),
         Command::Fit(c) => cmd::fit::run(c),
+        Command::Hostmesh(c) => cmd::hostmesh::run(c),
         Command::Mesh(c) => cmd::mesh::run(c),
         Command::Solve(a) => cmd::solve::run(a),
         Command::Calibrate(a) => cmd::calibrate::run_calibrate(a),

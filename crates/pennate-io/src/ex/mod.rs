@@ -33,6 +33,7 @@ use pennate_mesh::{PointSet, Region};
 
 use crate::format_error::FormatError;
 
+pub(crate) use write::{datapoints_text, region_text};
 pub use write::{datapoints_to_string, region_to_string, write_datapoints, write_region};
 
 /// Reads EX files one after another into one region (Zinc's `Region.readFile`

@@ -43,7 +43,7 @@ pub fn datapoints_to_string(points: &PointSet) -> Result<String> {
     datapoints_text(points, "<output>")
 }
 
-fn datapoints_text(points: &PointSet, file: &str) -> Result<String> {
+pub(crate) fn datapoints_text(points: &PointSet, file: &str) -> Result<String> {
     let mut w = Writer::new(file);
     w.out.push_str("EX Version: 3\nRegion: /\n");
     w.datapoints(points)?;
@@ -682,7 +682,7 @@ impl Writer {
     }
 }
 
-fn region_text(region: &Region, file: &str) -> Result<String> {
+pub(crate) fn region_text(region: &Region, file: &str) -> Result<String> {
     let mut w = Writer::new(file);
     let mesh = &region.mesh;
     let dim = mesh.dimension();

@@ -365,7 +365,11 @@ fn face_smoothing(text: Option<&str>, default: FaceSmoothing) -> Result<FaceSmoo
     Ok(FaceSmoothing::from_alphas(a))
 }
 
-fn volume_smoothing(text: &str, option: &str, default: VolumeSmoothing) -> Result<VolumeSmoothing> {
+pub(crate) fn volume_smoothing(
+    text: &str,
+    option: &str,
+    default: VolumeSmoothing,
+) -> Result<VolumeSmoothing> {
     let mut a = default.alphas();
     parse_weights(
         text,

@@ -6,6 +6,7 @@ pub mod compare;
 pub mod demo;
 pub mod dti;
 pub mod fit;
+pub mod hostmesh;
 pub mod mesh;
 pub mod run;
 pub mod solve;
