@@ -14,6 +14,8 @@
 
 pub mod primitive;
 
+#![warn(missing_docs)]
+
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow};

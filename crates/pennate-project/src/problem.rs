@@ -42,7 +42,7 @@ use pennate_mech::{
     ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Load,
     MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
 };
-use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box};
+use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box, grid_size};
 use pennate_mesh::{FaceRef, Field, Mesh};
 use serde::{Deserialize, Serialize};
 
@@ -226,6 +226,22 @@ pub struct OutputSpec {
 }
 
 impl ProblemFile {
+    /// The output folder of a command run on the problem file at `path`:
+    /// `over` (its `--out`), else `[output].dir` relative to the file, else
+    /// `default` beside it.
+    pub fn output_dir(&self, path: &Path, over: Option<&Path>, default: &str) -> PathBuf {
+        if let Some(o) = over {
+            return o.to_path_buf();
+        }
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        base.join(
+            self.output
+                .dir
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(default)),
+        )
+    }
+
     /// Reads and parses a problem file (errors name the file and the key).
     pub fn read(path: &Path) -> Result<ProblemFile> {
         let text = std::fs::read_to_string(path)
@@ -252,9 +268,54 @@ fn positive(v: f64, key: &str) -> Result<f64> {
 }
 
 impl MaterialSpec {
+    /// The keys given beside `law` (and `isochoric`), by their file names.
+    fn given_keys(&self) -> Vec<&'static str> {
+        let keys = [
+            ("C", self.c_upper.is_some()),
+            ("c1", self.c1.is_some()),
+            ("c2", self.c2.is_some()),
+            ("bf", self.bf.is_some()),
+            ("bt", self.bt.is_some()),
+            ("bfs", self.bfs.is_some()),
+            ("k", self.k.is_some()),
+            ("a", self.a.is_some()),
+            ("b", self.b.is_some()),
+            ("preset", self.preset.is_some()),
+            ("form", self.form.is_some()),
+        ];
+        keys.iter().filter(|(_, on)| *on).map(|(k, _)| *k).collect()
+    }
+
+    /// Refuses keys the chosen law does not read (`bf` on neo-Hookean, `C` on
+    /// pole-zero): a key that silently does nothing is a typo or a
+    /// misunderstanding the user should hear about (issue 16 §4).
+    fn check_keys_belong_to_law(&self) -> Result<()> {
+        let used: &[&str] = match self.law.as_str() {
+            "neo-hookean" => &["C", "c1"],
+            "mooney-rivlin" => &["c1", "c2"],
+            "guccione" => &["C", "bf", "bt", "bfs"],
+            "pole-zero" => &["k", "a", "b", "preset", "form"],
+            _ => return Ok(()), // the unknown law is reported by to_law
+        };
+        if let Some(k) = self.given_keys().into_iter().find(|k| !used.contains(k)) {
+            bail!(
+                "material.{k} is not a parameter of the {} law (its keys: {}): remove it or change material.law",
+                self.law,
+                used.join(", ")
+            );
+        }
+        if self.law == "neo-hookean" && self.c1.is_some() && self.c_upper.is_some() {
+            bail!(
+                "material: give neo-Hookean's stiffness once, as c1 (C is accepted as its alias)"
+            );
+        }
+        Ok(())
+    }
+
     /// The law the `[material]` table describes, its parameters checked by the
     /// law's own rules ([`Law::validate`]; the error names the key).
     pub fn to_law(&self) -> Result<Arc<dyn Law>> {
+        self.check_keys_belong_to_law()?;
         let law: Box<dyn Law> = match self.law.as_str() {
             "neo-hookean" => Box::new(NeoHookean {
                 c1: need(
@@ -364,6 +425,15 @@ impl MeshSpec {
         if counts.contains(&0) {
             bail!("mesh.elements: every count must be at least 1");
         }
+        // refused before anything is allocated (issue 16 §3)
+        let kind = if generator == "spindle" {
+            "spindle"
+        } else {
+            "box"
+        };
+        grid_size(kind, counts, basis)
+            .and_then(|size| size.check_fits(pennate_io::machine::memory_budget_bytes()))
+            .map_err(|e| anyhow!("mesh.elements: {e}"))?;
         match generator {
             "box" => {
                 let size = need(
@@ -403,10 +473,18 @@ impl MeshSpec {
                         "mesh.ends `{s}`: expected `collapsed`, `ellipsoid` or `flat:FRACTION`"
                     ),
                 };
+                let radii = need(self.radii, "mesh.radii", "two semi-axes in mm")?;
+                for (i, r) in radii.iter().enumerate() {
+                    positive(*r, &format!("mesh.radii[{i}]"))?;
+                }
+                let bow = self.bow.unwrap_or(0.0);
+                if !bow.is_finite() {
+                    bail!("mesh.bow = {bow}: expected a finite offset in mm");
+                }
                 let belly = Belly {
                     length: positive(need(self.length, "mesh.length", "mm")?, "mesh.length")?,
-                    radii: need(self.radii, "mesh.radii", "two semi-axes in mm")?,
-                    bow: self.bow.unwrap_or(0.0),
+                    radii,
+                    bow,
                     elements: counts,
                     profile,
                 };
@@ -513,6 +591,29 @@ fn checked_sheet(sheet: Option<[f64; 3]>, fibre: Option<[f64; 3]>) -> Result<[f6
     Ok(s)
 }
 
+/// Most initial load increments a problem file may ask for: each is at least
+/// one linear solve, so more would run for days on a real muscle mesh; the
+/// solver halves failed steps by itself (issue 16 §3).
+pub const MAX_LOAD_STEPS: usize = 10_000;
+/// Most Newton iterations per increment.
+pub const MAX_NEWTON_ITERATIONS: usize = 1_000;
+/// Most VTU sub-cells per element direction (the CLI's `--resolution` cap):
+/// 64³ cells per element is already finer than any screen.
+pub const MAX_RESOLUTION: usize = 64;
+
+impl OutputSpec {
+    /// `resolution` checked: 1 to [`MAX_RESOLUTION`], default 4.
+    pub fn resolution(&self) -> Result<usize> {
+        match self.resolution {
+            None => Ok(4),
+            Some(r) if (1..=MAX_RESOLUTION).contains(&r) => Ok(r),
+            Some(r) => bail!(
+                "output.resolution = {r}: expected 1 to {MAX_RESOLUTION} VTU sub-cells per element direction"
+            ),
+        }
+    }
+}
+
 impl SolverSpec {
     /// Ranges of the numeric solver keys.
     fn check(&self) -> Result<()> {
@@ -521,8 +622,18 @@ impl SolverSpec {
         {
             bail!("solver.quadrature = {q}: expected Gauss points per direction, 1 to 10");
         }
-        if self.max_iterations == Some(0) {
-            bail!("solver.max_iterations = 0: expected at least 1");
+        if let Some(n) = self.load_steps
+            && !(1..=MAX_LOAD_STEPS).contains(&n)
+        {
+            bail!(
+                "solver.load_steps = {n}: expected 1 to {MAX_LOAD_STEPS} initial increments \
+                 (failed steps are halved automatically)"
+            );
+        }
+        if let Some(n) = self.max_iterations
+            && !(1..=MAX_NEWTON_ITERATIONS).contains(&n)
+        {
+            bail!("solver.max_iterations = {n}: expected 1 to {MAX_NEWTON_ITERATIONS}");
         }
         if let Some(t) = self.tolerance
             && !(t.is_finite() && t > 0.0)
@@ -548,6 +659,7 @@ impl ProblemFile {
     /// every key checked.
     pub fn build(&self, base_dir: &Path) -> Result<(BuiltProblem, MeshBuild)> {
         self.solver.check()?;
+        self.output.resolution()?;
         let mb = self.mesh.build(base_dir)?;
         let law = self.material.to_law()?;
         let fibres = self.fibre_source(base_dir, &mb)?;
@@ -578,7 +690,7 @@ impl ProblemFile {
         let faces = self.probe_faces(&mb.mesh)?;
         let d = SolverOptions::default();
         let options = SolverOptions {
-            load_steps: self.solver.load_steps.unwrap_or(1).max(1),
+            load_steps: self.solver.load_steps.unwrap_or(1),
             max_iterations: self.solver.max_iterations.unwrap_or(d.max_iterations),
             tolerance: self.solver.tolerance.unwrap_or(d.tolerance),
             ..d
@@ -732,6 +844,12 @@ impl SolverSpec {
     /// `incompressibility`: "mixed" (element pressure on linear meshes,
     /// trilinear pressure otherwise), "element-pressure" or "penalty".
     fn incompressibility(&self, basis: BoxBasis) -> Result<Incompressibility> {
+        if self.bulk_modulus.is_some() && self.incompressibility.as_deref() != Some("penalty") {
+            bail!(
+                "solver.bulk_modulus is used only by incompressibility = \"penalty\": remove it, \
+                 or set solver.incompressibility = \"penalty\""
+            );
+        }
         Ok(match self.incompressibility.as_deref() {
             None | Some("mixed") => {
                 if basis == BoxBasis::LinearLagrange {
