@@ -15,6 +15,14 @@ import sys
 import time
 
 import numpy as np
+import scipy
+
+# GIAS3 3.0 calls numpy functions through the scipy namespace (scipy.dot, …),
+# which scipy ≥ 1.12 no longer re-exports: put them back before importing it.
+for _name in dir(np):
+    if not _name.startswith("_") and not hasattr(scipy, _name):
+        setattr(scipy, _name, getattr(np, _name))
+
 from gias3.fieldwork.field import geometric_field_fitter as GFF
 from gias3.fieldwork.field.tools import fitting_tools
 

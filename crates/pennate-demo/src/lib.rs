@@ -9,12 +9,12 @@
 //!
 //! It writes the files a lab would have for a real subject and nothing else: it
 //! runs no stage of the chain on them and prints nothing. [`primitive`] holds
-//! the ultrasound primitive subjects (fibre landmarks through a stretch, forces
-//! with a known a11 per subject).
-
-pub mod primitive;
+//! the ultrasound primitive's files (fibre landmarks at rest and through a
+//! stretch made from a known deformation, with noise).
 
 #![warn(missing_docs)]
+
+pub mod primitive;
 
 use std::path::Path;
 

@@ -681,6 +681,27 @@ impl HostMeshFit {
     }
 }
 
+/// The displacement x − X (mm) of a deformed host at points `rest_points`
+/// given in the rest host `rest` on `mesh`: each point is located once in the
+/// rest host (element, ξ) and evaluated in `deformed` (issue 13 §2: the host
+/// drives the primitive's boundary). A point outside the rest host is an error
+/// naming its index.
+pub fn host_displacements(
+    mesh: &Mesh,
+    rest: &Field,
+    deformed: &Field,
+    rest_points: &[[f64; 3]],
+) -> Result<Vec<[f64; 3]>, FitError> {
+    check_points("point", rest_points)?;
+    let locator = ElementLocator::new(mesh, rest);
+    let located = embed_with(&locator, "point", rest_points)?;
+    Ok(evaluate_at(deformed, &located)
+        .into_iter()
+        .zip(rest_points)
+        .map(|(x, p)| sub(x, *p))
+        .collect())
+}
+
 /// The fibres' polylines (mm) in a (deformed) host: [`evaluate_at`] per fibre.
 pub fn fibre_polylines(geometry: &Field, fibres: &[Vec<Location>]) -> Vec<Vec<[f64; 3]>> {
     fibres.iter().map(|l| evaluate_at(geometry, l)).collect()

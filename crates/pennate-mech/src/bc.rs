@@ -203,3 +203,93 @@ pub fn free_rigid_motions(
     }
     free
 }
+
+/// The nodes whose value parameters shape `faces` (sorted, each once).
+pub fn face_nodes(mesh: &Mesh, geometry: &Field, faces: &[FaceRef]) -> Vec<usize> {
+    let mut nodes = Vec::new();
+    for face in faces {
+        let Some(def) = geometry.element_def(face.element) else {
+            continue;
+        };
+        let t = &def.templates[0];
+        let el = mesh.element(face.element);
+        for (f, bf) in t.basis.functions().iter().enumerate() {
+            let nxi = t.basis.node_xi(bf.node);
+            if (nxi[face.axis()] - face.side() as f64).abs() > 1e-12 {
+                continue;
+            }
+            for term in &t.functions[f] {
+                if term.label == ValueLabel::Value {
+                    nodes.push(el.nodes[term.local_node]);
+                }
+            }
+        }
+    }
+    nodes.sort_unstable();
+    nodes.dedup();
+    nodes
+}
+
+/// Displacements given by a field (issue 13 §2: the deformed host of a
+/// host-mesh fit, any EX field, point-wise values): one [`Constraint`] per node
+/// of `nodes`, its value parameters moved by `displacement(X)` (mm, at full
+/// load), X the node's reference position. Derivative parameters are left free,
+/// so the prescription interpolates the field at the nodes: exact for a field
+/// the mesh's Lagrange basis reproduces (an affine field on any Lagrange mesh).
+/// A node without a coordinate value, or a non-finite displacement, is an error
+/// naming the node.
+pub fn field_displacement(
+    mesh: &Mesh,
+    nodes: &[usize],
+    displacement: &[[f64; 3]],
+) -> Result<Vec<Constraint>, MechError> {
+    if nodes.len() != displacement.len() {
+        return Err(MechError::Setup(format!(
+            "{} displacements for {} nodes",
+            displacement.len(),
+            nodes.len()
+        )));
+    }
+    nodes
+        .iter()
+        .zip(displacement)
+        .map(|(&n, u)| {
+            if u.iter().any(|v| !v.is_finite()) {
+                return Err(MechError::Setup(format!(
+                    "node {}: the displacement field is not finite there ({u:?})",
+                    mesh.node_id(n)
+                )));
+            }
+            Ok(Constraint {
+                target: Target::Nodes(vec![n]),
+                displacement: u.map(Some),
+            })
+        })
+        .collect()
+}
+
+/// Reference positions (mm) of the value parameters of `nodes`; a node without
+/// a coordinate value is an error naming it.
+pub fn node_positions(
+    mesh: &Mesh,
+    reference: &Field,
+    nodes: &[usize],
+) -> Result<Vec<[f64; 3]>, MechError> {
+    nodes
+        .iter()
+        .map(|&n| {
+            let mut x = [0.0; 3];
+            for (c, v) in x.iter_mut().enumerate() {
+                *v = reference
+                    .node_value(n, c, ValueLabel::Value, 0)
+                    .ok_or_else(|| {
+                        MechError::Setup(format!(
+                            "node {} has no coordinate value",
+                            mesh.node_id(n)
+                        ))
+                    })?;
+            }
+            Ok(x)
+        })
+        .collect()
+}

@@ -108,7 +108,8 @@ fn bad_inputs_are_refused_naming_file_and_line_and_nothing_is_written() {
     a.extend(["--host-box", "0,40,-12,12,-6,6"]);
     let e = fails(&a);
     assert!(
-        e.contains("rest.csv:") && e.contains("outside the host"),
+        e.contains("rest.csv:11: landmark 10 (fibre 5 insertion)")
+            && e.contains("outside the host"),
         "{e}"
     );
     assert!(!out.exists(), "a refused fit wrote {}", out.display());

@@ -177,22 +177,29 @@ fn options(a: &FitArgs) -> Result<HostMeshOptions> {
     Ok(o)
 }
 
-/// A fit error with the row it concerns named by file and line.
+/// A fit error with the row it concerns named by file, line and label (the
+/// library's message counts rows from 0).
 fn located_error(e: FitError, rows: &Landmarks, what: &str) -> anyhow::Error {
+    let row = |index: usize| {
+        let r = &rows.rows[index];
+        format!(
+            "{}:{}: {what} {} (fibre {} {}) at ({:.3}, {:.3}, {:.3}) mm",
+            rows.file,
+            r.line,
+            r.id,
+            r.fibre,
+            r.end.name(),
+            r.point[0],
+            r.point[1],
+            r.point[2]
+        )
+    };
     match e {
-        FitError::OutsideHost { index, .. } | FitError::NonFinitePoint { index, .. }
-            if index < rows.rows.len() =>
-        {
-            let r = &rows.rows[index];
-            anyhow!(
-                "{}:{}: {what} {} (fibre {} {}): {e}",
-                rows.file,
-                r.line,
-                r.id,
-                r.fibre,
-                r.end.name()
-            )
-        }
+        FitError::OutsideHost { index, .. } if index < rows.rows.len() => anyhow!(
+            "{} lies outside the host mesh: enlarge the host (--host-box, --pad) or check the \
+             point's frame and units (mm)",
+            row(index)
+        ),
         e => anyhow!("{}: {e}", rows.file),
     }
 }
