@@ -114,3 +114,35 @@ fn bad_inputs_are_refused_naming_file_and_line_and_nothing_is_written() {
     );
     assert!(!out.exists(), "a refused fit wrote {}", out.display());
 }
+
+#[test]
+fn a_host_read_from_an_ex_file_fits_as_the_generated_box_it_was_written_from() {
+    let d = tempfile::tempdir().unwrap();
+    let (rest, targets, _) = write_case(d.path());
+    let first = d.path().join("box");
+    ok(&args(&rest, &targets, &first));
+    let host = first.join("host.exf");
+    let again = d.path().join("ex");
+    let mut a = args(&rest, &targets, &again);
+    a.extend(["--host", s(&host)]);
+    ok(&a);
+    let (j1, j2) = (
+        read_json(&first.join("hostmesh.json")),
+        read_json(&again.join("hostmesh.json")),
+    );
+    assert_eq!(j2["host"]["file"].as_str(), Some(s(&host)));
+    for (a, b) in j1["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(j2["stages"].as_array().unwrap())
+    {
+        let (ra, rb) = (a["rms_mm"].as_f64().unwrap(), b["rms_mm"].as_f64().unwrap());
+        assert!((ra - rb).abs() < 1e-9, "{ra} vs {rb}");
+    }
+    // the folder's own outputs are not overwritten by a rerun into it with its host
+    let mut a = args(&rest, &targets, &first);
+    a.extend(["--host", s(&host)]);
+    let e = fails(&a);
+    assert!(e.contains("host.exf"), "{e}");
+}
