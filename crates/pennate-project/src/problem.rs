@@ -179,6 +179,12 @@ pub struct BoundarySpec {
     pub fix: Vec<String>,
     /// `displacement`: prescribed displacement per component at full load (mm).
     pub displacement: Option<BTreeMap<String, f64>>,
+    /// `displacement_field`: an EX file (relative to the problem file) with the
+    /// fields `coordinates` (deformed) and `reference_coordinates` (rest), as
+    /// `pennate hostmesh fit` writes `stage-K.exf`: every node of the group is
+    /// moved by that field's displacement at the node (all three components).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub displacement_field: Option<PathBuf>,
     /// `pressure`: follower pressure at full load (MPa, positive pushes in).
     pub pressure: Option<f64>,
     /// `force`: total force at full load (N), a dead traction over the faces.
@@ -676,12 +682,9 @@ impl ProblemFile {
         let mut constraints = Vec::new();
         let mut loads = Vec::new();
         for (i, b) in self.boundary.iter().enumerate() {
-            b.apply(
-                &format!("boundary[{i}]"),
-                &mb.mesh,
-                &mut constraints,
-                &mut loads,
-            )?;
+            let key = format!("boundary[{i}]");
+            b.apply(&key, &mb.mesh, &mut constraints, &mut loads)?;
+            b.apply_field(&key, base_dir, &mb, &mut constraints)?;
         }
         if let Some(bf) = self.solver.body_force {
             loads.push(Load::BodyForce(bf));
@@ -833,9 +836,62 @@ impl BoundarySpec {
             });
             used = true;
         }
-        if !used {
-            bail!("{key}: nothing to apply — give `fix`, `displacement`, `pressure` or `force`");
+        if !used && self.displacement_field.is_none() {
+            bail!(
+                "{key}: nothing to apply — give `fix`, `displacement`, `displacement_field`, \
+                 `pressure` or `force`"
+            );
         }
+        if used
+            && self.displacement_field.is_some()
+            && (!self.fix.is_empty() || self.displacement.is_some())
+        {
+            bail!("{key}: give either `fix` / `displacement` or `displacement_field`, not both");
+        }
+        Ok(())
+    }
+
+    /// `displacement_field` (issue 13 §2): the field's displacement x − X at
+    /// every node of the group, one nodal constraint per node.
+    fn apply_field(
+        &self,
+        key: &str,
+        base_dir: &Path,
+        mb: &MeshBuild,
+        constraints: &mut Vec<Constraint>,
+    ) -> Result<()> {
+        let Some(file) = &self.displacement_field else {
+            return Ok(());
+        };
+        let nodes = match (&self.face, &self.nodes) {
+            (Some(f), None) => {
+                let faces = face_group(&mb.mesh, f, &format!("{key}.face"))?;
+                pennate_mech::bc::face_nodes(&mb.mesh, &mb.geometry, &faces)
+            }
+            (None, Some(n)) => mb
+                .mesh
+                .group(n)
+                .map(|g| g.nodes.clone())
+                .unwrap_or_default(),
+            _ => bail!("{key}: give exactly one of `face = \"NAME\"` or `nodes = \"NAME\"`"),
+        };
+        let path = base_dir.join(file);
+        let what = format!("{key}.displacement_field {}", path.display());
+        let region = pennate_io::ex::read_file(&path).with_context(|| what.clone())?;
+        let field = |name: &str| {
+            region.field(name).ok_or_else(|| {
+                anyhow!(
+                    "{what}: no field `{name}` (the file needs `coordinates` and \
+                     `reference_coordinates`, as `pennate hostmesh fit` writes stage-K.exf)"
+                )
+            })
+        };
+        let (deformed, rest) = (field("coordinates")?, field("reference_coordinates")?);
+        let x = pennate_mech::bc::node_positions(&mb.mesh, &mb.geometry, &nodes)?;
+        let u = pennate_fit::host_displacements(&region.mesh, rest, deformed, &x).map_err(|e| {
+            anyhow!("{what}: {e} (every node of the group must lie inside the field's rest mesh)")
+        })?;
+        constraints.extend(pennate_mech::bc::field_displacement(&mb.mesh, &nodes, &u)?);
         Ok(())
     }
 }

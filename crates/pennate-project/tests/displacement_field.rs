@@ -1,0 +1,140 @@
+//! `[[boundary]] displacement_field`: a host-mesh stage file (`coordinates`
+//! deformed, `reference_coordinates` at rest) moves a problem's boundary nodes.
+//! Independent truth: an affine isochoric host motion on every face gives the
+//! homogeneous solution x = A X + b at every node.
+
+use pennate_fit::box_host;
+use pennate_io::hostmesh_dir::host_files;
+use pennate_mech::Solver;
+use pennate_mesh::ValueLabel;
+use pennate_mesh::generate::BoxBasis;
+use pennate_project::problem::ProblemFile;
+
+const A: [[f64; 3]; 3] = [[1.05, 0.0, 0.02], [0.01, 1.0 / 1.05, 0.0], [0.0, 0.0, 1.0]];
+const B: [f64; 3] = [0.3, -0.2, 0.1];
+
+fn affine(p: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|i| (0..3).map(|j| A[i][j] * p[j]).sum::<f64>() + B[i])
+}
+
+/// A trilinear host around [0,40]×[0,10]×[0,6] moved by x = A X + b, written
+/// as `pennate hostmesh fit` writes a stage.
+fn write_host(dir: &std::path::Path) {
+    let host = box_host(
+        [-1.0, -1.0, -1.0],
+        [41.0, 11.0, 7.0],
+        [2, 1, 1],
+        BoxBasis::LinearLagrange,
+    )
+    .unwrap();
+    let mut moved = host.coordinates.clone();
+    for n in 0..host.mesh.node_count() {
+        let x: [f64; 3] = std::array::from_fn(|c| {
+            host.coordinates
+                .node_value(n, c, ValueLabel::Value, 0)
+                .unwrap()
+        });
+        for (c, v) in affine(x).into_iter().enumerate() {
+            moved.set_node_value(n, c, ValueLabel::Value, 0, v);
+        }
+    }
+    for (path, bytes) in host_files(
+        dir,
+        "stage-1",
+        &host.mesh,
+        &moved,
+        Some(&host.coordinates),
+        1,
+    )
+    .unwrap()
+    {
+        std::fs::write(path, bytes).unwrap();
+    }
+}
+
+const PROBLEM: &str = r#"
+[mesh]
+size = [40.0, 10.0, 6.0]
+elements = [2, 2, 2]
+basis = "quadratic-lagrange"
+
+[material]
+law = "neo-hookean"
+c1 = 0.01
+
+[[boundary]]
+face = "x0,x1,y0,y1,z0,z1"
+displacement_field = "stage-1.exf"
+"#;
+
+#[test]
+fn a_host_stage_on_every_face_gives_the_homogeneous_solution() {
+    let d = tempfile::tempdir().unwrap();
+    write_host(d.path());
+    let pf = ProblemFile::parse(PROBLEM).unwrap();
+    let (mut built, mb) = pf.build(d.path()).unwrap();
+    // every boundary node is prescribed: the pressure needs a datum
+    built.problem.pressure_datum = Some(0.0);
+    let sol = Solver::new(built.problem)
+        .unwrap()
+        .solve(&built.options)
+        .unwrap();
+    let mut worst = 0.0f64;
+    for n in 0..mb.mesh.node_count() {
+        let x: [f64; 3] =
+            std::array::from_fn(|c| mb.geometry.node_value(n, c, ValueLabel::Value, 0).unwrap());
+        for (c, w) in affine(x).iter().enumerate() {
+            let dof = mb.geometry.dof(n, c, ValueLabel::Value, 0).unwrap();
+            worst = worst.max((sol.x[dof] - w).abs());
+        }
+    }
+    assert!(worst < 1e-9, "largest nodal error {worst:e} mm");
+}
+
+/// The error of building `pf` in `dir` (`{:#}`: with its causes).
+fn build_error(pf: &ProblemFile, dir: &std::path::Path) -> String {
+    match pf.build(dir) {
+        Ok(_) => panic!("the problem was accepted"),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+#[test]
+fn a_bad_displacement_field_is_refused_naming_the_key_and_file() {
+    let d = tempfile::tempdir().unwrap();
+    let pf = ProblemFile::parse(PROBLEM).unwrap();
+    let e = build_error(&pf, d.path());
+    assert!(
+        e.contains("boundary[0].displacement_field") && e.contains("stage-1.exf"),
+        "{e}"
+    );
+    // a host that does not cover the mesh
+    let host = box_host(
+        [0.0; 3],
+        [5.0, 5.0, 5.0],
+        [1, 1, 1],
+        BoxBasis::LinearLagrange,
+    )
+    .unwrap();
+    for (path, bytes) in host_files(
+        d.path(),
+        "stage-1",
+        &host.mesh,
+        &host.coordinates,
+        Some(&host.coordinates),
+        1,
+    )
+    .unwrap()
+    {
+        std::fs::write(path, bytes).unwrap();
+    }
+    let e = build_error(&pf, d.path());
+    assert!(
+        e.contains("boundary[0].displacement_field") && e.contains("outside"),
+        "{e}"
+    );
+    // both a uniform displacement and a field
+    let both = PROBLEM.replace("displacement_field", "fix = [\"x\"]\ndisplacement_field");
+    let e = build_error(&ProblemFile::parse(&both).unwrap(), d.path());
+    assert!(e.contains("not both"), "{e}");
+}
