@@ -6,7 +6,9 @@
 //! headers) and gradient tables, and the DTI stage's own files — the voxel table
 //! ([`voxels_csv`]), fibre samples ([`fibre_samples`]), the folder `pennate dti
 //! fit` writes with its QA report ([`dti_fit_dir`]) and the tensor element order
-//! ([`tensor_order`]), and the memory the machine has ([`machine`], read
+//! ([`tensor_order`]), the fibre landmarks of host-mesh fitting
+//! ([`landmarks`]) and the folder `pennate hostmesh fit` writes
+//! ([`hostmesh_dir`]), and the memory the machine has ([`machine`], read
 //! from `/proc`) — each reader next to its writer, each user-facing format
 //! documented (columns, keys, units, an example) in its module. This crate
 //! turns bytes into the types of `pennate-mesh` (and plain image/array types)
@@ -26,6 +28,8 @@ pub mod fibre_samples;
 pub mod format_error;
 pub mod g9;
 pub mod gradients;
+pub mod hostmesh_dir;
+pub mod landmarks;
 pub mod machine;
 pub mod nifti;
 pub mod paths;
