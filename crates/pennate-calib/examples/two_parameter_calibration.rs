@@ -115,6 +115,7 @@ fn main() {
                 solver: solver(&g, law(k_start, a_start), force),
                 targets: vec![Target::Surface {
                     points,
+                    weights: None,
                     faces: surface.clone(),
                 }],
                 options: options.clone(),
@@ -145,6 +146,7 @@ fn main() {
                 r.cost.sqrt()
             )
         })),
+        on_progress: None,
     };
     println!("start: k11 = {k_start} MPa, a11 = {a_start}");
     let res = cal

@@ -1,15 +1,18 @@
 //! A calibration: positions, parameters, weights; local (LM) and global
 //! (multi-start) estimation; iteration records for progress and checkpoints.
 
+use std::cell::{Cell, RefCell};
 use std::sync::Arc;
-use std::time::Instant;
 
+use nalgebra::DMatrix;
 use pennate_mech::Law;
 
 use crate::error::CalibError;
-use crate::lm::{EvalKind, LmOptions, levenberg_marquardt};
-use crate::objective::{Evaluation, Position, Weights, evaluate, refused};
+use crate::identifiability::{Identifiability, identifiability};
+use crate::lm::{EvalKind, LmOptions, central_jacobian, levenberg_marquardt};
+use crate::objective::{Evaluation, Position, Target, Weights, evaluate, refused};
 use crate::parameters::{Parameter, ParameterMap};
+use crate::progress::{Phase, ProgressCallback, Tracker};
 
 /// Strategy for a poor initial guess.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,6 +42,8 @@ pub struct CalibrationOptions {
     pub weights: Weights,
     /// Resume from these parameter values (a checkpoint) instead of the starts.
     pub resume: Option<Vec<f64>>,
+    /// The measurement noise, where the user states it (the lack-of-fit check).
+    pub noise: Noise,
 }
 
 impl Default for CalibrationOptions {
@@ -48,8 +53,57 @@ impl Default for CalibrationOptions {
             global: GlobalStrategy::None,
             weights: Weights::default(),
             resume: None,
+            noise: Noise::default(),
         }
     }
+}
+
+/// The stated standard deviation of the measurements, for the lack-of-fit
+/// check ([`lack_of_fit`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Noise {
+    /// Of a surface point along the surface normal (mm): for isotropic noise,
+    /// the σ of each coordinate.
+    pub surface_mm: Option<f64>,
+    /// Of a measured force (N).
+    pub force_n: Option<f64>,
+}
+
+/// The residual RMS is "far above" the noise when it exceeds σ by this factor
+/// and by the 99.9 % point of noise alone (√(χ²₀.₉₉₉(ν)/ν), which matters for
+/// a handful of forces).
+pub const LACK_OF_FIT_RATIO: f64 = 1.5;
+
+/// Warnings when the residual RMS is far above the stated noise (see
+/// [`LACK_OF_FIT_RATIO`]): the residuals are then systematic — the model, the
+/// geometry or the fibres cannot reproduce the measurements — and intervals
+/// computed as if they were noise understate the error of the values.
+pub fn lack_of_fit(ev: &Evaluation, noise: &Noise, parameters: usize) -> Vec<String> {
+    let mut w = Vec::new();
+    let points: usize = ev.positions.iter().map(|p| p.points).sum();
+    let forces: usize = ev.positions.iter().map(|p| p.force_errors.len()).sum();
+    let checks = [
+        ("surface", "mm", noise.surface_mm, ev.surface_rms(), points),
+        ("force", "N", noise.force_n, ev.force_rms(), forces),
+    ];
+    for (what, unit, sigma, rms, n) in checks {
+        let (Some(sigma), Some(rms)) = (sigma, rms) else {
+            continue;
+        };
+        let nu = (n.saturating_sub(parameters)).max(1) as f64;
+        let bound =
+            LACK_OF_FIT_RATIO.max((crate::stats::chi_square_quantile(0.999, nu) / nu).sqrt());
+        if rms > bound * sigma {
+            w.push(format!(
+                "the {what} residual RMS {rms:.4} {unit} is {:.1} × the stated measurement noise \
+                 {sigma} {unit} (noise alone stays below {bound:.2} ×): the residuals are \
+                 systematic, not noise — the model, geometry or fibres cannot reproduce the \
+                 measurements — and the intervals understate the error of the values",
+                rms / sigma
+            ));
+        }
+    }
+    w
 }
 
 /// One accepted LM step (or a multi-start probe).
@@ -94,6 +148,12 @@ pub struct CalibrationResult {
     /// Residual Jacobian at the solution with respect to the parameters (not unit
     /// coordinates): rows residuals, columns parameters.
     pub jacobian: Option<nalgebra::DMatrix<f64>>,
+    /// Residuals that take part in the fit (forces, and surface points of
+    /// non-zero weight): the m of s² = cost / (m − p).
+    pub observations: usize,
+    /// Which parameters the data determine, at the fitted values (from
+    /// `jacobian`).
+    pub identifiability: Option<Identifiability>,
 }
 
 /// Asymptotic uncertainty of the fitted parameters.
@@ -117,7 +177,7 @@ impl CalibrationResult {
     /// parameter the data do not determine).
     pub fn uncertainty(&self) -> Option<Uncertainty> {
         let j = self.jacobian.as_ref()?;
-        let (m, p) = (j.nrows(), j.ncols());
+        let (m, p) = (self.observations.min(j.nrows()), j.ncols());
         if m <= p {
             return None;
         }
@@ -139,8 +199,54 @@ impl CalibrationResult {
     }
 }
 
+/// Step (in unit-box coordinates: a fraction of each parameter's range) of the
+/// central differences of the Jacobian for standard errors, intervals and
+/// identifiability. LM's forward step (1e-5) is fine for descent but not here:
+/// on the demo's fitted belly the objective carries noise of ~1e-7 of its
+/// residuals (Newton and projection tolerances), and JᵀJ from steps of 1e-5
+/// and 1e-6 came out 1.8× and 13× too large on the diagonal, with the
+/// correlation 0.09 and −0.85 instead of 0.99 — standard errors 8× too small.
+/// Steps 1e-4 and 1e-3 agree to 0.5 % (docs/notes/calib.md).
+pub const UNCERTAINTY_FD_STEP: f64 = 1e-3;
+
 /// Called after every accepted iteration.
 pub type IterationCallback = Box<dyn FnMut(&IterationRecord) + Send>;
+
+/// The residual function of LM over `u` (unit-box coordinates of the free
+/// parameters): `values` maps it to the full parameter vector. Every evaluation
+/// is counted and reported by `tracker`; an accepted or trial point's combined
+/// surface RMS is left in `last_rms`.
+pub(crate) fn residual_fn<'a>(
+    positions: &'a mut [Position],
+    map: &'a ParameterMap,
+    base: &'a Arc<dyn Law>,
+    weights: Weights,
+    tracker: &'a RefCell<Tracker>,
+    last_rms: &'a Cell<Option<f64>>,
+    values: impl Fn(&[f64]) -> Vec<f64> + 'a,
+) -> impl FnMut(&[f64], EvalKind) -> Option<Vec<f64>> + 'a {
+    move |u: &[f64], kind: EvalKind| {
+        let ev = evaluate_values(
+            positions,
+            map,
+            base,
+            &values(u),
+            &weights,
+            kind == EvalKind::Point,
+        );
+        let usable = ev.failures < ev.positions.len();
+        tracker.borrow_mut().evaluated(if ev.failures == 0 {
+            ev.cost
+        } else {
+            f64::INFINITY
+        });
+        if kind == EvalKind::Point {
+            last_rms.set(ev.surface_rms());
+        }
+        // every failed position is penalised; a point where all fail is unusable
+        usable.then_some(ev.residuals)
+    }
+}
 
 /// A calibration problem: the law to start from, the parameters to estimate and
 /// the positions whose measurements they must explain.
@@ -151,8 +257,11 @@ pub struct Calibration {
     pub parameters: Vec<Parameter>,
     /// The experimental positions.
     pub positions: Vec<Position>,
-    /// Called after every accepted iteration (progress bars, checkpoints).
+    /// Called after every accepted iteration (checkpoints).
     pub on_iteration: Option<IterationCallback>,
+    /// Called after every objective evaluation (progress displays): the count,
+    /// the objective, the best so far, the time and an estimate of what is left.
+    pub on_progress: Option<ProgressCallback>,
 }
 
 /// The objective at `values`: every position solved with the law they make, or
@@ -231,9 +340,61 @@ fn latin_hypercube(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// Checks a surface target's weights: one per point, finite and ≥ 0, not all 0.
+fn check_weights(position: &Position) -> Result<(), CalibError> {
+    for t in &position.targets {
+        let Target::Surface {
+            points,
+            weights: Some(w),
+            ..
+        } = t
+        else {
+            continue;
+        };
+        let bad = |message: String| CalibError::Position {
+            position: position.name.clone(),
+            message,
+        };
+        if w.len() != points.len() {
+            return Err(bad(format!(
+                "{} weights for {} surface points",
+                w.len(),
+                points.len()
+            )));
+        }
+        if let Some(i) = w.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(bad(format!(
+                "point {} has weight {}; weights must be finite and ≥ 0",
+                i + 1,
+                w[i]
+            )));
+        }
+        if !w.iter().any(|v| *v > 0.0) {
+            return Err(bad("every surface point has weight 0".into()));
+        }
+    }
+    Ok(())
+}
+
 impl Calibration {
+    /// A calibration without callbacks.
+    pub fn new(
+        base_law: Arc<dyn Law>,
+        parameters: Vec<Parameter>,
+        positions: Vec<Position>,
+    ) -> Calibration {
+        Calibration {
+            base_law,
+            parameters,
+            positions,
+            on_iteration: None,
+            on_progress: None,
+        }
+    }
+
     /// Checks the parameters (bounds, names, and the law's rules at the start
-    /// values and at each bound) and that every position has a target.
+    /// values and at each bound) and that every position has a target (with
+    /// one finite weight ≥ 0 per surface point, where weights are given).
     pub fn validate(&self) -> Result<(), CalibError> {
         for p in &self.parameters {
             p.validate(self.base_law.as_ref())?;
@@ -252,6 +413,7 @@ impl Calibration {
                     message: "it has no target (surface points or a force)".into(),
                 });
             }
+            check_weights(pos)?;
         }
         Ok(())
     }
@@ -282,7 +444,7 @@ impl Calibration {
     }
 
     /// The parameters' names resolved in the law, once per run or evaluation.
-    fn map(&self) -> Result<ParameterMap, CalibError> {
+    pub(crate) fn map(&self) -> Result<ParameterMap, CalibError> {
         ParameterMap::new(self.base_law.as_ref(), &self.parameters)
     }
 
@@ -291,12 +453,27 @@ impl Calibration {
         self.parameters.iter().map(|p| p.name.clone()).collect()
     }
 
-    fn values_of(&self, u: &[f64]) -> Vec<f64> {
+    pub(crate) fn values_of(&self, u: &[f64]) -> Vec<f64> {
         self.parameters
             .iter()
             .zip(u)
             .map(|(p, x)| p.from_unit(*x))
             .collect()
+    }
+
+    /// Residuals that take part in the fit (see [`CalibrationResult::observations`]).
+    pub fn observations(&self) -> usize {
+        self.positions
+            .iter()
+            .map(|p| p.fitted_residual_count())
+            .sum()
+    }
+
+    /// Whether any position has a force target (for advice).
+    fn has_force_target(&self) -> bool {
+        self.positions
+            .iter()
+            .any(|p| p.targets.iter().any(|t| matches!(t, Target::Force { .. })))
     }
 
     /// Evaluates the objective at parameter values (warm starts move on). Values
@@ -315,58 +492,135 @@ impl Calibration {
         }
     }
 
+    /// The residual Jacobian at `values` (rows residuals, columns parameters in
+    /// their own units) by central differences of [`UNCERTAINTY_FD_STEP`] of
+    /// each parameter's range (one-sided at a bound); the warm starts are left
+    /// at `values`. `None` when the objective cannot be evaluated there.
+    pub(crate) fn jacobian_with(
+        &mut self,
+        values: &[f64],
+        options: &CalibrationOptions,
+        tracker: &RefCell<Tracker>,
+    ) -> Option<DMatrix<f64>> {
+        let map = self.map().ok()?;
+        let params = self.parameters.clone();
+        let u: Vec<f64> = params
+            .iter()
+            .zip(values)
+            .map(|(p, v)| p.to_unit(*v))
+            .collect();
+        let last_rms = Cell::new(None);
+        let p2 = params.clone();
+        let mut residual = residual_fn(
+            &mut self.positions,
+            &map,
+            &self.base_law,
+            options.weights,
+            tracker,
+            &last_rms,
+            move |u: &[f64]| p2.iter().zip(u).map(|(p, x)| p.from_unit(*x)).collect(),
+        );
+        let r = residual(&u, EvalKind::Point)?;
+        let mut j = central_jacobian(&mut residual, &u, &r, UNCERTAINTY_FD_STEP)?;
+        for (k, p) in params.iter().enumerate() {
+            j.column_mut(k).scale_mut(1.0 / (p.upper - p.lower));
+        }
+        Some(j)
+    }
+
+    /// The residual Jacobian at `values` (rows residuals, columns parameters in
+    /// their own units) by central differences of [`UNCERTAINTY_FD_STEP`] of
+    /// each parameter's range; `None` when the objective cannot be evaluated
+    /// there.
+    pub fn jacobian(
+        &mut self,
+        values: &[f64],
+        options: &CalibrationOptions,
+    ) -> Option<DMatrix<f64>> {
+        let tracker = RefCell::new(Tracker::new(self.on_progress.take()));
+        tracker.borrow_mut().phase(Phase::Jacobian);
+        let j = self.jacobian_with(values, options, &tracker);
+        self.on_progress = tracker.into_inner().into_callback();
+        j
+    }
+
+    /// Which parameters the measurements determine at `values` (the start of
+    /// `pennate calibrate --check`), without fitting: one evaluation and one
+    /// finite-difference column per parameter. `None` when the objective cannot
+    /// be evaluated there.
+    pub fn identifiability_at(
+        &mut self,
+        values: &[f64],
+        options: &CalibrationOptions,
+    ) -> Result<Option<Identifiability>, CalibError> {
+        self.validate()?;
+        let tracker = RefCell::new(Tracker::new(self.on_progress.take()));
+        tracker.borrow_mut().phase(Phase::Jacobian);
+        let j = self.jacobian_with(values, options, &tracker);
+        self.on_progress = tracker.into_inner().into_callback();
+        let force = self.has_force_target();
+        Ok(j.map(|j| identifiability(&self.parameters, values, &j, force)))
+    }
+
     fn run_lm(
         &mut self,
         u0: &[f64],
         options: &CalibrationOptions,
-        run: usize,
-        t0: Instant,
+        run: (usize, usize),
+        tracker: &RefCell<Tracker>,
         history: &mut Vec<IterationRecord>,
     ) -> crate::lm::LmOutcome {
-        let base = self.base_law.clone();
         let params = self.parameters.clone();
         let map = self.map().expect("validated before the run");
-        let weights = options.weights;
-        let positions = &mut self.positions;
         let on_it = &mut self.on_iteration;
-        let mut last_rms: Option<f64> = None;
-        let mut residual = |u: &[f64], kind: EvalKind| -> Option<Vec<f64>> {
-            let values: Vec<f64> = params.iter().zip(u).map(|(p, x)| p.from_unit(*x)).collect();
-            let ev = evaluate_values(
-                positions,
-                &map,
-                &base,
-                &values,
-                &weights,
-                kind == EvalKind::Point,
-            );
-            if kind == EvalKind::Point {
-                last_rms = ev.surface_rms();
-            }
-            // every failed position is penalised; a point where all fail is unusable
-            (ev.failures < ev.positions.len()).then_some(ev.residuals)
-        };
+        let last_rms = Cell::new(None);
+        let p2 = params.clone();
+        let mut residual = residual_fn(
+            &mut self.positions,
+            &map,
+            &self.base_law,
+            options.weights,
+            tracker,
+            &last_rms,
+            move |u: &[f64]| p2.iter().zip(u).map(|(p, x)| p.from_unit(*x)).collect(),
+        );
+        tracker.borrow_mut().phase(Phase::Fitting {
+            run: run.0,
+            runs: run.1,
+        });
+        let mut previous = u0.to_vec();
         let mut record = |it: usize, u: &[f64], cost: f64| {
+            let step = u
+                .iter()
+                .zip(&previous)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            previous = u.to_vec();
+            let mut t = tracker.borrow_mut();
+            t.lm_step(
+                step,
+                it,
+                options.lm.max_iterations,
+                options.lm.step_tolerance,
+                run.1 - run.0,
+            );
             let values: Vec<f64> = params.iter().zip(u).map(|(p, x)| p.from_unit(*x)).collect();
+            // the accepted point was the last one evaluated
             let rec = IterationRecord {
-                run,
+                run: run.0,
                 iteration: it,
                 values,
                 cost,
-                rms_mm: None,
-                seconds: t0.elapsed().as_secs_f64(),
+                rms_mm: last_rms.get(),
+                seconds: t.elapsed(),
             };
+            drop(t);
             if let Some(cb) = on_it.as_mut() {
                 cb(&rec);
             }
             history.push(rec);
         };
-        let out = levenberg_marquardt(&mut residual, u0, &options.lm, &mut record);
-        // attach the RMS of the accepted point to the last record of this run
-        if let Some(last) = history.iter_mut().rev().find(|r| r.run == run) {
-            last.rms_mm = last_rms;
-        }
-        out
+        levenberg_marquardt(&mut residual, u0, &options.lm, &mut record)
     }
 
     /// Multi-start: screens the Latin-hypercube `candidates` and the start by
@@ -378,11 +632,13 @@ impl Calibration {
         u_start: Vec<f64>,
         keep: usize,
         options: &CalibrationOptions,
-        t0: Instant,
+        tracker: &RefCell<Tracker>,
         history: &mut Vec<IterationRecord>,
     ) -> Result<Vec<Vec<f64>>, CalibError> {
         let mut scored: Vec<(f64, Vec<f64>)> = Vec::new();
         candidates.push(u_start);
+        let total = candidates.len();
+        tracker.borrow_mut().phase(Phase::Screening);
         for (i, u) in candidates.into_iter().enumerate() {
             for p in self.positions.iter_mut() {
                 p.last = None;
@@ -394,13 +650,17 @@ impl Calibration {
             } else {
                 f64::INFINITY
             };
+            let mut t = tracker.borrow_mut();
+            let per = t.elapsed() / (i + 1) as f64;
+            t.set_left(Some(per * (total - i - 1) as f64));
+            t.evaluated(cost);
             history.push(IterationRecord {
                 run: 0,
                 iteration: i,
                 values,
                 cost,
                 rms_mm: ev.surface_rms(),
-                seconds: t0.elapsed().as_secs_f64(),
+                seconds: t.elapsed(),
             });
             scored.push((cost, u));
         }
@@ -419,11 +679,14 @@ impl Calibration {
         Ok(starts)
     }
 
-    /// Runs the calibration.
-    pub fn run(&mut self, options: &CalibrationOptions) -> Result<CalibrationResult, CalibError> {
-        self.validate()?;
-        let t0 = Instant::now();
-        let n = self.parameters.len();
+    /// The start points of the LM runs in unit coordinates (the start values or
+    /// the resumed ones, or the multi-start screen's best).
+    fn starts(
+        &mut self,
+        options: &CalibrationOptions,
+        tracker: &RefCell<Tracker>,
+        history: &mut Vec<IterationRecord>,
+    ) -> Result<Vec<Vec<f64>>, CalibError> {
         let start_values: Vec<f64> = options
             .resume
             .clone()
@@ -434,32 +697,49 @@ impl Calibration {
             .zip(&start_values)
             .map(|(p, v)| p.to_unit(*v))
             .collect();
-        let mut history = Vec::new();
-        let mut evaluations = 0usize;
-        let starts = match options.global {
-            GlobalStrategy::None => vec![u_start],
+        match options.global {
+            GlobalStrategy::None => Ok(vec![u_start]),
             GlobalStrategy::MultiStart {
                 starts: k,
                 keep,
                 seed,
             } => {
-                let candidates = latin_hypercube(k.max(1), n, seed);
-                self.screen(candidates, u_start, keep, options, t0, &mut history)?
+                let candidates = latin_hypercube(k.max(1), self.parameters.len(), seed);
+                self.screen(candidates, u_start, keep, options, tracker, history)
             }
-        };
-        evaluations += history.len();
-        let mut best: Option<(crate::lm::LmOutcome, usize)> = None;
+        }
+    }
+
+    /// Runs the calibration: LM from each start, the best kept; at its values
+    /// the Jacobian (recomputed when LM's last one was taken before its last
+    /// step), the identifiability, and the warnings (not converged, on a
+    /// bound, not determined, lack of fit).
+    pub fn run(&mut self, options: &CalibrationOptions) -> Result<CalibrationResult, CalibError> {
+        self.validate()?;
+        let tracker = RefCell::new(Tracker::new(self.on_progress.take()));
+        let out = self.run_tracked(options, &tracker);
+        self.on_progress = tracker.into_inner().into_callback();
+        out
+    }
+
+    fn run_tracked(
+        &mut self,
+        options: &CalibrationOptions,
+        tracker: &RefCell<Tracker>,
+    ) -> Result<CalibrationResult, CalibError> {
+        let mut history = Vec::new();
+        let starts = self.starts(options, tracker, &mut history)?;
+        let mut best: Option<crate::lm::LmOutcome> = None;
         for (run, u0) in starts.iter().enumerate() {
             for p in self.positions.iter_mut() {
                 p.last = None;
             }
-            let out = self.run_lm(u0, options, run + 1, t0, &mut history);
-            evaluations += out.evaluations;
-            if best.as_ref().is_none_or(|(b, _)| out.cost < b.cost) {
-                best = Some((out, run + 1));
+            let out = self.run_lm(u0, options, (run + 1, starts.len()), tracker, &mut history);
+            if best.as_ref().is_none_or(|b| out.cost < b.cost) {
+                best = Some(out);
             }
         }
-        let (out, _) = best.expect("at least one start");
+        let out = best.expect("at least one start");
         if !out.cost.is_finite() {
             return Err(CalibError::StartFailed(out.reason));
         }
@@ -467,30 +747,40 @@ impl Calibration {
         for p in self.positions.iter_mut() {
             p.last = None;
         }
+        tracker.borrow_mut().phase(Phase::Jacobian);
+        // not LM's last forward-difference Jacobian: its step is too small for
+        // standard errors (see UNCERTAINTY_FD_STEP)
+        let jacobian = self.jacobian_with(&values, options, tracker);
+        // the evaluation (and the warm starts, for the meshes) at the values
         let evaluation = self.evaluate(&values, &options.weights);
-        evaluations += 1;
-        let warnings = warnings(&self.parameters, &values, &out, &options.lm);
-        // Jacobian in parameter units: ∂r/∂θ = ∂r/∂u / (upper − lower)
-        let jacobian = out.jacobian.map(|mut j| {
-            for (k, p) in self.parameters.iter().enumerate() {
-                let w = p.upper - p.lower;
-                for i in 0..j.nrows() {
-                    j[(i, k)] /= w;
-                }
-            }
-            j
-        });
+        tracker.borrow_mut().evaluated(evaluation.cost);
+        let mut warnings = warnings(&self.parameters, &values, &out, &options.lm);
+        let force = self.has_force_target();
+        let identifiability = jacobian
+            .as_ref()
+            .map(|j| identifiability(&self.parameters, &values, j, force));
+        if let Some(id) = &identifiability {
+            warnings.extend(id.unidentified.iter().map(|u| u.note.clone()));
+        }
+        warnings.extend(lack_of_fit(
+            &evaluation,
+            &options.noise,
+            self.parameters.len(),
+        ));
+        let t = tracker.borrow();
         Ok(CalibrationResult {
             names: self.names(),
             values,
             evaluation,
             history,
-            evaluations,
+            evaluations: t.evaluations,
             warnings,
             converged: out.converged,
             reason: out.reason,
-            seconds: t0.elapsed().as_secs_f64(),
+            seconds: t.elapsed(),
             jacobian,
+            observations: self.observations(),
+            identifiability,
         })
     }
 }

@@ -6,9 +6,14 @@
 //! Jacobians, a multi-start global option for poor initial guesses, and ±δ
 //! sensitivity tables. It drives `pennate-mech` solvers and measures their results
 //! with `pennate-mesh` projections; it knows nothing of files or the command line
-//! and prints nothing (progress through [`Calibration::on_iteration`]; what a
-//! user must be told is in [`CalibrationResult::warnings`] and
-//! [`SensitivityTable::warnings`]). Trial parameter values obey the law's own
+//! and prints nothing (progress through [`Calibration::on_progress`] after every
+//! evaluation and [`Calibration::on_iteration`] after every accepted step;
+//! what a user must be told is in [`CalibrationResult::warnings`] and
+//! [`SensitivityTable::warnings`]). Beside the values it says how far to trust
+//! them: which parameter combinations the data determine
+//! ([`identifiability`]), linearised and profile-likelihood confidence
+//! intervals ([`Calibration::intervals`]), and whether the residuals exceed
+//! the stated measurement noise ([`lack_of_fit`]). Trial parameter values obey the law's own
 //! rules ([`pennate_mech::Law::validate`]) like the values of a problem file.
 //!
 //! `examples/two_parameter_calibration.rs` recovers k11 and a11 from synthetic
@@ -18,19 +23,26 @@
 
 pub mod calibration;
 pub mod error;
+pub mod identifiability;
 pub mod lm;
 pub mod objective;
 pub mod parameters;
+pub mod profile;
+pub mod progress;
 pub mod sensitivity;
+pub mod stats;
 
 pub use calibration::{
     Calibration, CalibrationOptions, CalibrationResult, GlobalStrategy, IterationRecord,
-    Uncertainty,
+    LACK_OF_FIT_RATIO, Noise, UNCERTAINTY_FD_STEP, Uncertainty, lack_of_fit,
 };
 pub use error::CalibError;
+pub use identifiability::{Identifiability, Scaling, Unidentified, identifiability};
 pub use lm::{LmOptions, LmOutcome, levenberg_marquardt};
 pub use objective::{Evaluation, Position, PositionResult, Target};
 pub use parameters::{Parameter, ParameterMap};
+pub use profile::{Interval, IntervalOptions};
+pub use progress::{Phase, Progress, ProgressCallback};
 pub use sensitivity::{
     ABSOLUTE_BELOW, ChangeScale, SensitivityRow, SensitivityTable, sensitivity, sensitivity_table,
 };

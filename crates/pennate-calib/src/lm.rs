@@ -18,7 +18,9 @@ pub struct LmOptions {
     pub cost_tolerance: f64,
     /// Stop when the step (in unit-box coordinates) is below this.
     pub step_tolerance: f64,
-    /// Forward-difference step in unit-box coordinates.
+    /// Forward-difference step in unit-box coordinates (default 1e-4: at 1e-5
+    /// the objective's own noise, ~1e-7 of the residuals on a fitted belly,
+    /// corrupted the demo's gradient along its k11–a11 valley).
     pub fd_step: f64,
 }
 
@@ -28,7 +30,7 @@ impl Default for LmOptions {
             max_iterations: 40,
             cost_tolerance: 1e-12,
             step_tolerance: 1e-10,
-            fd_step: 1e-5,
+            fd_step: 1e-4,
         }
     }
 }
@@ -48,7 +50,8 @@ pub struct LmOutcome {
     pub converged: bool,
     /// Why it stopped.
     pub reason: String,
-    /// Jacobian of the residuals at the final point (unit-box columns).
+    /// Jacobian of the residuals (unit-box columns) at the start of the last
+    /// iteration.
     pub jacobian: Option<DMatrix<f64>>,
 }
 
@@ -107,6 +110,41 @@ fn fd_jacobian(
         }
     }
     jac
+}
+
+/// Central-difference Jacobian of the residuals at `u` (residuals `r`) with
+/// step `h` in unit-box coordinates, one-sided where the box ends within `h`:
+/// truncation error O(h²), and the objective's own noise (Newton and
+/// projection tolerances, ~1e-7 of the residuals) divided by h rather than by
+/// LM's small forward step. `None` when a column cannot be evaluated on either
+/// side.
+pub(crate) fn central_jacobian(
+    residual: &mut ResidualFn<'_>,
+    u: &[f64],
+    r: &[f64],
+    h: f64,
+) -> Option<DMatrix<f64>> {
+    let (n, m) = (u.len(), r.len());
+    let mut jac = DMatrix::<f64>::zeros(m, n);
+    let at = |k: usize, d: f64, residual: &mut ResidualFn<'_>| {
+        let mut uk = u.to_vec();
+        uk[k] += d;
+        residual(&uk, EvalKind::Difference).filter(|rk| rk.len() == m)
+    };
+    for k in 0..n {
+        let up = (u[k] + h <= 1.0).then(|| at(k, h, residual)).flatten();
+        let down = (u[k] - h >= 0.0).then(|| at(k, -h, residual)).flatten();
+        let column: Vec<f64> = match (up, down) {
+            (Some(a), Some(b)) => (0..m).map(|i| (a[i] - b[i]) / (2.0 * h)).collect(),
+            (Some(a), None) => (0..m).map(|i| (a[i] - r[i]) / h).collect(),
+            (None, Some(b)) => (0..m).map(|i| (r[i] - b[i]) / h).collect(),
+            (None, None) => return None,
+        };
+        for (i, c) in column.into_iter().enumerate() {
+            jac[(i, k)] = c;
+        }
+    }
+    Some(jac)
 }
 
 /// Nielsen's damping state: μ (negative until the first Jacobian sets it) and

@@ -16,6 +16,10 @@ pub enum Target {
     Surface {
         /// Measured points (mm).
         points: Vec<[f64; 3]>,
+        /// One weight (finite, ≥ 0) per point, or `None` for weight 1 each. A
+        /// weight multiplies the point's squared distance in the objective, so
+        /// the RMS is √(Σ w d² / Σ w); a point of weight 0 is not fitted.
+        weights: Option<Vec<f64>>,
         /// The faces they lie on.
         faces: Vec<FaceRef>,
     },
@@ -53,7 +57,11 @@ pub struct PositionResult {
     pub name: String,
     /// Surface points.
     pub points: usize,
-    /// RMS distance of the points to the simulated surface (mm).
+    /// Sum of the surface points' weights (the number of points when they
+    /// carry none).
+    pub weight_sum: f64,
+    /// RMS distance of the points to the simulated surface (mm), weighted:
+    /// √(Σ w d² / Σ w).
     pub rms_mm: Option<f64>,
     /// Largest distance (mm).
     pub max_mm: Option<f64>,
@@ -61,6 +69,8 @@ pub struct PositionResult {
     pub force_simulated: Option<f64>,
     /// Measured force (N).
     pub force_measured: Option<f64>,
+    /// Simulated minus measured force (N) of every force target.
+    pub force_errors: Vec<f64>,
     /// Whether the solve converged (a failed solve is penalised).
     pub converged: bool,
     /// Why it failed, when it did.
@@ -70,8 +80,9 @@ pub struct PositionResult {
 /// Residuals and per-position results at one parameter vector.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Evaluation {
-    /// Residual vector: surface distances scaled by 1/√N (so Σr² = RMS²), force
-    /// errors scaled by the force weight and measured magnitude.
+    /// Residual vector: surface distances scaled by √(w / Σw) (so Σr² = RMS²,
+    /// weighted by the points' weights w), force errors scaled by the force
+    /// weight and measured magnitude.
     pub residuals: Vec<f64>,
     /// Σ r².
     pub cost: f64,
@@ -82,16 +93,30 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    /// Combined surface RMS (mm) over all positions' points.
+    /// Combined surface RMS (mm) over all positions' points, weighted by the
+    /// points' weights: √(Σ w d² / Σ w).
     pub fn surface_rms(&self) -> Option<f64> {
-        let (mut s, mut n) = (0.0, 0usize);
+        let (mut s, mut n, mut w) = (0.0, 0usize, 0.0);
         for p in &self.positions {
             if let Some(r) = p.rms_mm {
-                s += r * r * p.points as f64;
+                s += r * r * p.weight_sum;
                 n += p.points;
+                w += p.weight_sum;
             }
         }
-        (n > 0).then(|| (s / n as f64).sqrt())
+        (n > 0 && w > 0.0).then(|| (s / w).sqrt())
+    }
+
+    /// RMS of the force errors F − F_meas (N) over every force target, where
+    /// there are any.
+    pub fn force_rms(&self) -> Option<f64> {
+        let errors: Vec<f64> = self
+            .positions
+            .iter()
+            .flat_map(|p| p.force_errors.iter().copied())
+            .collect();
+        (!errors.is_empty())
+            .then(|| (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt())
     }
 }
 
@@ -173,6 +198,7 @@ impl Position {
         let result = PositionResult {
             name: self.name.clone(),
             points: self.surface_points(),
+            weight_sum: self.surface_weight_sum(),
             message: Some(message.to_string()),
             ..Default::default()
         };
@@ -194,6 +220,35 @@ impl Position {
             .map(|t| match t {
                 Target::Surface { points, .. } => points.len(),
                 _ => 0,
+            })
+            .sum()
+    }
+
+    /// Σ w over the surface points (their number when unweighted).
+    pub fn surface_weight_sum(&self) -> f64 {
+        self.targets
+            .iter()
+            .map(|t| match t {
+                Target::Surface {
+                    weights: Some(w), ..
+                } => w.iter().sum(),
+                Target::Surface { points, .. } => points.len() as f64,
+                _ => 0.0,
+            })
+            .sum()
+    }
+
+    /// Residuals that take part in the fit: every force, and every surface
+    /// point of non-zero weight (the observations of the standard errors).
+    pub fn fitted_residual_count(&self) -> usize {
+        self.targets
+            .iter()
+            .map(|t| match t {
+                Target::Surface {
+                    weights: Some(w), ..
+                } => w.iter().filter(|w| **w > 0.0).count(),
+                Target::Surface { points, .. } => points.len(),
+                Target::Force { .. } => 1,
             })
             .sum()
     }
@@ -224,6 +279,7 @@ impl Position {
         let mut result = PositionResult {
             name: self.name.clone(),
             points: self.surface_points(),
+            weight_sum: self.surface_weight_sum(),
             ..Default::default()
         };
         result.converged = true;
@@ -231,11 +287,26 @@ impl Position {
         let mut r = Vec::new();
         for t in &self.targets {
             match t {
-                Target::Surface { points, faces } => {
+                Target::Surface {
+                    points,
+                    weights: w,
+                    faces,
+                } => {
                     let d = signed_distances(&deformed, faces, points);
-                    let n = d.len().max(1) as f64;
-                    let rms = (d.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
-                    let max = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    let (sum, wsum) = match w {
+                        Some(w) => d
+                            .iter()
+                            .zip(w)
+                            .fold((0.0, 0.0), |(s, n), (d, w)| (s + w * d * d, n + w)),
+                        None => (d.iter().map(|v| v * v).sum::<f64>(), d.len() as f64),
+                    };
+                    let rms = if wsum > 0.0 { (sum / wsum).sqrt() } else { 0.0 };
+                    // the largest distance of a fitted point (weight > 0)
+                    let max = d
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| w.as_ref().is_none_or(|w| w[*i] > 0.0))
+                        .fold(0.0f64, |m, (_, v)| m.max(v.abs()));
                     result.rms_mm = Some(rms);
                     result.max_mm = Some(max);
                     r.extend(d);
@@ -250,6 +321,7 @@ impl Position {
                     result.force_simulated = Some(along);
                     result.force_measured = Some(*measured);
                     let e = along - measured;
+                    result.force_errors.push(e);
                     r.push(if weights.relative_force {
                         e / measured.abs().max(1e-300)
                     } else {
@@ -302,8 +374,10 @@ pub fn refused(positions: &[Position], message: &str, weights: &Weights) -> Eval
     gather(outs)
 }
 
-/// Residual scales by kind: surface distances by weight/√N (so Σr² is the
-/// combined RMS² for unit weight), forces by their weight.
+/// Residual scales by kind: surface distances by `surface_weight` · √(w / Σw)
+/// with w the point's weight (1 without weights) and Σw over every position's
+/// points, so Σr² is the combined weighted RMS² for `surface_weight` 1;
+/// forces by their weight.
 struct Scales {
     surface: f64,
     force: f64,
@@ -311,9 +385,10 @@ struct Scales {
 
 impl Scales {
     fn new(positions: &[Position], weights: &Weights) -> Scales {
-        let total_points: usize = positions.iter().map(|p| p.surface_points()).sum();
+        let total: f64 = positions.iter().map(|p| p.surface_weight_sum()).sum();
+        let total = if total > 0.0 { total } else { 1.0 };
         Scales {
-            surface: weights.surface / (total_points.max(1) as f64).sqrt(),
+            surface: weights.surface / total.sqrt(),
             force: weights.force,
         }
     }
@@ -323,9 +398,12 @@ impl Scales {
         let mut k = 0;
         for t in &p.targets {
             match t {
-                Target::Surface { points, .. } => {
-                    for _ in 0..points.len() {
-                        scaled.push(r[k] * self.surface);
+                Target::Surface {
+                    points, weights, ..
+                } => {
+                    for i in 0..points.len() {
+                        let w = weights.as_ref().map_or(1.0, |w| w[i].sqrt());
+                        scaled.push(r[k] * self.surface * w);
                         k += 1;
                     }
                 }

@@ -107,6 +107,7 @@ fn force_targets_recover_the_parameters_to_one_percent() {
         parameters: params(),
         positions,
         on_iteration: None,
+        on_progress: None,
     };
     let res = cal.run(&CalibrationOptions::default()).unwrap();
     eprintln!(
@@ -173,6 +174,7 @@ fn a_start_where_positions_pass_the_pole_is_rescued_by_multistart() {
             parameters: params.clone(),
             positions,
             on_iteration: None,
+            on_progress: None,
         }
     };
     let local = make().run(&CalibrationOptions::default());

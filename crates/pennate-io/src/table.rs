@@ -7,7 +7,10 @@
 //! the header, one name per column; then one row per line with as many cells.
 //! Cells are separated by commas and trimmed; a cell wrapped in double quotes
 //! has them removed (quoted commas are not supported: these files never need
-//! them). Names are matched case-insensitively. A unit may be part of a column
+//! them). A name is matched exactly, else case-insensitively when only one
+//! column matches that way: `X` and `x` may both be columns (a reference and a
+//! deformed coordinate, as motion-capture and DIC exports write them), and then
+//! `x` means the column written `x`. A unit may be part of a column
 //! name (`length_mm`): [`Table::unit_column`] finds a column by its stem among
 //! the accepted units.
 //!
@@ -106,7 +109,7 @@ impl Table {
                     ));
                 }
                 for (k, c) in cells.iter().enumerate() {
-                    if let Some(j) = cells[..k].iter().position(|d| d.eq_ignore_ascii_case(c)) {
+                    if let Some(j) = cells[..k].iter().position(|d| d == c) {
                         return Err(FormatError::syntax(
                             name,
                             line,
@@ -149,11 +152,22 @@ impl Table {
         })
     }
 
-    /// The index of the column `name` (case-insensitive), if there is one.
+    /// The index of the column `name`: the one written exactly so, else the
+    /// only one equal to it ignoring case; `None` when there is none, or
+    /// several that differ from `name` only in case ([`Table::require`] says so).
     pub fn column(&self, name: &str) -> Option<usize> {
-        self.columns
+        if let Some(k) = self.columns.iter().position(|c| c == name) {
+            return Some(k);
+        }
+        let mut matches = self
+            .columns
             .iter()
-            .position(|c| c.eq_ignore_ascii_case(name))
+            .enumerate()
+            .filter(|(_, c)| c.eq_ignore_ascii_case(name));
+        match (matches.next(), matches.next()) {
+            (Some((k, _)), None) => Some(k),
+            _ => None,
+        }
     }
 
     /// The indices of the columns `names`; an error at the header line naming
@@ -163,15 +177,25 @@ impl Table {
             .iter()
             .map(|n| {
                 self.column(n).ok_or_else(|| {
-                    FormatError::syntax(
-                        &self.file,
-                        self.header_line,
+                    let alike: Vec<&str> = self
+                        .columns
+                        .iter()
+                        .filter(|c| c.eq_ignore_ascii_case(n))
+                        .map(String::as_str)
+                        .collect();
+                    let message = if alike.len() > 1 {
+                        format!(
+                            "header: `{n}` could be any of the columns {}; name one exactly as written",
+                            alike.join(", ")
+                        )
+                    } else {
                         format!(
                             "header: no column `{n}` (the header has: {}; the file needs: {})",
                             self.columns.join(","),
                             names.join(",")
-                        ),
-                    )
+                        )
+                    };
+                    FormatError::syntax(&self.file, self.header_line, message)
                 })
             })
             .collect()
@@ -354,15 +378,38 @@ mod tests {
                 .starts_with("f.csv:1: header: column 2 has no name"),
             "{e}"
         );
-        let e = Table::parse("f.csv", "a,A\n").unwrap_err();
+        let e = Table::parse("f.csv", "a,b,a\n").unwrap_err();
         assert!(
-            e.to_string().contains("columns 1 and 2 are both named `A`"),
+            e.to_string().contains("columns 1 and 3 are both named `a`"),
             "{e}"
         );
         let e = Table::parse("f.csv", "# only a comment\n\n").unwrap_err();
         assert!(e.to_string().starts_with("f.csv: empty file"), "{e}");
         let e = Table::parse("f.csv", "a,b\n1,2,3\n").unwrap_err();
         assert_eq!(e.line(), Some(2));
+    }
+
+    #[test]
+    fn names_differing_in_case_are_matched_exactly_first() {
+        // reference X,Y,Z and deformed x,y,z coordinates side by side
+        let t = Table::parse("f.csv", "id,X,Y,Z,x,y,z\n1,0,0,0,1,2,3\n").unwrap();
+        assert_eq!(t.require(&["x", "y", "z"]).unwrap(), [4, 5, 6]);
+        assert_eq!(t.require(&["X", "Y", "Z"]).unwrap(), [1, 2, 3]);
+        assert_eq!(t.column("ID"), Some(0));
+        let e = t.require(&["id", "Z"]).unwrap();
+        assert_eq!(e, [0, 3]);
+        let t = Table::parse("f.csv", "X,x\n").unwrap();
+        let e = t.require(&["x", "Y"]).unwrap_err();
+        assert!(e.to_string().contains("no column `Y`"), "{e}");
+        let e = t.require(&["x"]).unwrap();
+        assert_eq!(e, [1]);
+        let t = Table::parse("f.csv", "Force,FORCE\n").unwrap();
+        let e = t.require(&["force"]).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`force` could be any of the columns Force, FORCE"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -9,7 +9,9 @@
 //! face = "insertion"
 //! force = [0.0, 0.0, 2.0]          # N
 //! [position.target]
-//! points = "position1.csv"         # measured deformed surface (CSV x,y,z or EX data points), mm
+//! points = "position1.csv"         # measured deformed surface (CSV or EX data points), mm
+//! columns = ["x", "y", "z"]        # the CSV columns of the coordinates (default x, y, z)
+//! weight_column = "weight"         # per-point weights (default: a column named weight, if any)
 //! faces = "surface"                # the face group those points lie on
 //! # or a force target: force = 1.23 (N), reaction = "insertion", direction = [0, 0, 1]
 //!
@@ -24,6 +26,12 @@
 //! surface_weight = 1.0
 //! force_weight = 1.0
 //! relative_force = true            # force residuals as fractions of the measured force
+//! surface_noise_mm = 0.1           # stated measurement noise: the lack-of-fit check
+//! force_noise_N = 0.05
+//!
+//! [uncertainty]
+//! level = 0.95                     # confidence level of the intervals
+//! profile = true                   # profile-likelihood intervals beside the linearised ones
 //!
 //! [optimizer]
 //! max_iterations = 40
@@ -41,8 +49,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow, bail};
 use pennate_calib::objective::Weights;
 use pennate_calib::{
-    Calibration, CalibrationOptions, GlobalStrategy, LmOptions, Parameter, Position, Target,
+    Calibration, CalibrationOptions, GlobalStrategy, IntervalOptions, LmOptions, Noise, Parameter,
+    Position, Target,
 };
+use pennate_io::csv_points::CsvPoints;
+use pennate_io::points::PointColumns;
 use pennate_mech::Solver;
 use serde::{Deserialize, Serialize};
 
@@ -68,6 +79,9 @@ pub struct CalibrationFile {
     /// `[optimizer]` controls.
     #[serde(default)]
     pub optimizer: OptimizerSpec,
+    /// `[uncertainty]`: the confidence intervals.
+    #[serde(default, skip_serializing_if = "UncertaintySpec::is_default")]
+    pub uncertainty: UncertaintySpec,
     /// `[output]`.
     #[serde(default)]
     pub output: OutputSpec,
@@ -91,8 +105,15 @@ pub struct PositionSpec {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TargetSpec {
-    /// `points`: measured deformed surface (CSV x,y,z or EX data points, mm).
+    /// `points`: measured deformed surface (CSV table or EX data points, mm).
     pub points: Option<PathBuf>,
+    /// `columns`: the CSV columns holding x, y, z (default `["x", "y", "z"]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub columns: Option<Vec<String>>,
+    /// `weight_column`: the CSV column of per-point weights (default: the
+    /// column named `weight`, if there is one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weight_column: Option<String>,
     /// `faces`: the face group(s) those points lie on (`a,b` joins groups).
     pub faces: Option<String>,
     /// `force`: the measured force (N) along `direction`.
@@ -131,6 +152,34 @@ pub struct ObjectiveSpec {
     /// `relative_force`: force residuals as fractions of the measured force
     /// (default true; false: in N).
     pub relative_force: Option<bool>,
+    /// `surface_noise_mm`: the stated noise of a surface point along the
+    /// normal (mm; default none), for the lack-of-fit check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_noise_mm: Option<f64>,
+    /// `force_noise_N`: the stated noise of a measured force (N; default none).
+    #[serde(
+        default,
+        rename = "force_noise_N",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub force_noise_n: Option<f64>,
+}
+
+/// `[uncertainty]`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintySpec {
+    /// `level`: confidence level of the intervals (default 0.95).
+    pub level: Option<f64>,
+    /// `profile`: profile-likelihood intervals beside the linearised ones
+    /// (default true).
+    pub profile: Option<bool>,
+}
+
+impl UncertaintySpec {
+    fn is_default(&self) -> bool {
+        *self == UncertaintySpec::default()
+    }
 }
 
 /// `[optimizer]`.
@@ -157,24 +206,33 @@ pub struct OutputSpec {
     pub dir: Option<PathBuf>,
 }
 
-/// Reads measured points from CSV (`x,y,z`) or EX data points, with the
-/// surface fit's reader (same checks and messages). A weight column or field
-/// is accepted only when every weight is 1: the calibration objective weighs
-/// surface points uniformly (`objective.surface_weight` scales them all), and
-/// silently dropping other weights would change the fit.
-pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>> {
-    let wp = pennate_io::points::read_surface_points(path)?;
-    if let Some(w) = &wp.weights
-        && let Some(i) = w.iter().position(|&w| w != 1.0)
+/// Reads measured points with their weights: a CSV table whose header names
+/// its columns (the coordinates from `columns` of `[position.target]`, default
+/// x, y, z; other columns ignored; the weights from `weight_column`, default a
+/// column named `weight`), or EX data points (`coordinates`, optional
+/// `weight`). `key` names the target in messages.
+pub fn read_points(path: &Path, target: &TargetSpec, key: &str) -> Result<CsvPoints> {
+    let mut columns = PointColumns::default();
+    if let Some(c) = &target.columns {
+        let [x, y, z] = c.as_slice() else {
+            bail!(
+                "{key}.columns: give the three coordinate columns, e.g. [\"x\", \"y\", \"z\"] (got {} names)",
+                c.len()
+            );
+        };
+        columns.coordinates = [x.clone(), y.clone(), z.clone()];
+    }
+    columns.weight = target.weight_column.clone();
+    let points = pennate_io::points::read_point_columns(path, &columns)?;
+    if let Some(w) = &points.weights
+        && !w.iter().any(|v| *v > 0.0)
     {
         bail!(
-            "{}: point {} has weight {}; per-point weights are not used by the calibration (remove the column, or scale all points with objective.surface_weight)",
-            path.display(),
-            i + 1,
-            w[i]
+            "{}: every point has weight 0, so none would be fitted",
+            path.display()
         );
     }
-    Ok(wp.points)
+    Ok(points)
 }
 
 impl CalibrationFile {
@@ -194,6 +252,38 @@ impl CalibrationFile {
             relative_force: self.objective.relative_force.unwrap_or(d.relative_force),
             penalty_mm: d.penalty_mm,
         }
+    }
+
+    /// The stated measurement noise of `[objective]`, checked positive.
+    pub fn noise(&self) -> Result<Noise> {
+        let o = &self.objective;
+        for (key, v) in [
+            ("surface_noise_mm", o.surface_noise_mm),
+            ("force_noise_N", o.force_noise_n),
+        ] {
+            if let Some(v) = v
+                && !(v > 0.0 && v.is_finite())
+            {
+                bail!("objective.{key} = {v}: the measurement noise must be a positive number");
+            }
+        }
+        Ok(Noise {
+            surface_mm: o.surface_noise_mm,
+            force_n: o.force_noise_n,
+        })
+    }
+
+    /// The interval options of `[uncertainty]`, checked.
+    pub fn interval_options(&self) -> Result<IntervalOptions> {
+        let mut o = IntervalOptions::default();
+        if let Some(level) = self.uncertainty.level {
+            if !(level > 0.0 && level < 1.0) {
+                bail!("uncertainty.level = {level}: a confidence level between 0 and 1, e.g. 0.95");
+            }
+            o.level = level;
+        }
+        o.profile = self.uncertainty.profile.unwrap_or(true);
+        Ok(o)
     }
 
     /// The optimiser options of `[optimizer]` and `[objective]`.
@@ -216,6 +306,7 @@ impl CalibrationFile {
             global,
             weights: self.weights(),
             resume: None,
+            noise: self.noise()?,
         })
     }
 
@@ -276,8 +367,12 @@ impl CalibrationFile {
                     .as_deref()
                     .ok_or_else(|| anyhow!("{key}.target: `points` needs `faces = \"GROUP\"`"))?;
                 let faces = face_group(&mb.mesh, faces_name, &format!("{key}.target.faces"))?;
-                let points = read_points(&base_dir.join(pts))?;
-                targets.push(Target::Surface { points, faces });
+                let read = read_points(&base_dir.join(pts), t, &format!("{key}.target"))?;
+                targets.push(Target::Surface {
+                    points: read.points,
+                    weights: read.weights,
+                    faces,
+                });
             }
             if let Some(f) = t.force {
                 let r = t
@@ -324,6 +419,7 @@ impl CalibrationFile {
             parameters,
             positions,
             on_iteration: None,
+            on_progress: None,
         };
         cal.validate()?;
         Ok(cal)

@@ -343,6 +343,72 @@ fn strain_along(region: &pennate_mesh::Region) -> Vec<(f64, f64)> {
     out.into_iter().map(|(z, s, n)| (z / n, s / n)).collect()
 }
 
+/// The confidence intervals (linearised and profile likelihood, with their
+/// level) and the identifiability (eigenvalues of the scaled JᵀJ, the
+/// collinearity index) of a calibration.json; the combinations not determined
+/// are among its warnings, shown above the table.
+fn intervals_and_identifiability(c: &Value, s: &mut String) {
+    if let Some(iv) = c["intervals"].as_object().filter(|m| !m.is_empty()) {
+        let level = iv
+            .values()
+            .next()
+            .and_then(|v| v["level"].as_f64())
+            .unwrap_or(0.95);
+        let _ = writeln!(
+            s,
+            "\n| parameter | {p:.0} % interval, linearised (θ ± t·SE) | {p:.0} % interval, profile likelihood |\n|---|---|---|",
+            p = 100.0 * level
+        );
+        let pair = |v: &Value, open: [&str; 2]| match v.as_array() {
+            Some(a) if a.len() == 2 => format!(
+                "[{}, {}]",
+                a[0].as_f64()
+                    .map_or(open[0].to_string(), |x| format!("{x:.5}")),
+                a[1].as_f64()
+                    .map_or(open[1].to_string(), |x| format!("{x:.5}"))
+            ),
+            _ => "–".into(),
+        };
+        for (name, v) in iv {
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {} |",
+                pair(&v["linearised"], ["–", "–"]),
+                pair(
+                    &v["profile"],
+                    ["below the lower bound", "beyond the upper bound"]
+                )
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nThe profile interval re-optimises the other parameters along each one; where it differs from the linearised one the objective is far from quadratic (a curved valley), and the profile is the one to trust. Both measure scatter from noise only."
+        );
+    }
+    let id = &c["identifiability"];
+    if let Some(ev) = id["eigenvalues"].as_array() {
+        let values: Vec<String> = ev
+            .iter()
+            .filter_map(|v| v.as_f64())
+            .map(|v| format!("{v:.3e}"))
+            .collect();
+        let gamma = id["collinearity_index"]
+            .as_f64()
+            .map_or("∞".to_string(), |g| format!("{g:.1}"));
+        let unidentified = id["unidentified"].as_array().map_or(0, |u| u.len());
+        let _ = writeln!(
+            s,
+            "\nIdentifiability at the optimum: eigenvalues of the scaled JᵀJ {} (collinearity index {gamma}; a combination with an eigenvalue below 0.01, index above 10, is not determined by the data). {}",
+            values.join(", "),
+            if unidentified == 0 {
+                "Every parameter is determined.".to_string()
+            } else {
+                format!("{unidentified} combination(s) not determined: see the warnings above.")
+            }
+        );
+    }
+}
+
 fn calibration_section(
     out: &Path,
     rep: &mut Report,
@@ -413,6 +479,7 @@ fn calibration_section(
             );
         }
     }
+    intervals_and_identifiability(c, &mut s);
     let _ = writeln!(
         s,
         "\n{} evaluations of the objective in {:.1} s; stopped because: {}.\n",

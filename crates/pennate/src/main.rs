@@ -88,7 +88,22 @@ fn init_tracing() {
     }
 }
 
+/// Restores the default action of SIGPIPE, which the Rust runtime ignores:
+/// every `println!` to a pipe whose reader has gone (`pennate mesh info F |
+/// head`) would otherwise panic with "failed printing to stdout". With the
+/// default the process ends quietly at the first such write, as `cat` or `ls`
+/// do. Output files are written atomically, so none is left half-written.
+fn reset_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first in main, before any other thread exists; SIG_DFL is
+    // a valid disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    reset_sigpipe();
     init_tracing();
     match dispatch(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,

@@ -85,11 +85,20 @@ fn measured_points(force: f64) -> Vec<[f64; 3]> {
 }
 
 fn write_subject(dir: &Path) {
+    write_subject_as(dir, false)
+}
+
+/// The subject; with `lab`, the point files as a lab exports them: an id, the
+/// reference coordinates X, Y, Z and the measured x, y, z.
+fn write_subject_as(dir: &Path, lab: bool) {
     std::fs::write(dir.join("base.toml"), BASE).unwrap();
     let mut calib = String::from("problem = \"base.toml\"\n");
     for (i, f) in FORCES.iter().enumerate() {
-        let mut csv = String::from("x,y,z\n");
-        for p in measured_points(*f) {
+        let mut csv = String::from(if lab { "id,X,Y,Z,x,y,z\n" } else { "x,y,z\n" });
+        for (k, p) in measured_points(*f).into_iter().enumerate() {
+            if lab {
+                csv.push_str(&format!("m{k},-1,-2,-3,"));
+            }
             csv.push_str(&format!("{:.17e},{:.17e},{:.17e}\n", p[0], p[1], p[2]));
         }
         std::fs::write(dir.join(format!("position{}.csv", i + 1)), csv).unwrap();
@@ -155,6 +164,38 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
     }
     let table = std::fs::read_to_string(dir.path().join("out/positions.md")).unwrap();
     assert!(table.contains("| 5 N |"), "{table}");
+    // a noise-free fit's RMS keeps its digits (it used to read 0.000)
+    assert!(
+        !table.contains("| 0.000 |") && table.contains("e-"),
+        "{table}"
+    );
+    // every accepted iteration carries its RMS
+    for h in r["history"].as_array().unwrap() {
+        assert!(h["rms_mm"].as_f64().is_some(), "{h}");
+    }
+    // intervals: linearised and profile, at the stated level, around the value
+    for (n, v) in [("k11", k), ("a11", a)] {
+        let iv = &r["intervals"][n];
+        assert_eq!(iv["level"].as_f64(), Some(0.95), "{iv}");
+        for kind in ["linearised", "profile"] {
+            let lo = iv[kind][0].as_f64().unwrap();
+            let hi = iv[kind][1].as_f64().unwrap();
+            assert!(lo <= v && v <= hi && hi - lo < 1e-3 * v, "{n} {kind}: {iv}");
+        }
+    }
+    // identifiability: two eigenvalues of the cosine matrix (summing to 2),
+    // the correlation, nothing undetermined on this problem
+    let id = &r["identifiability"];
+    let ev: Vec<f64> = id["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(ev.len() == 2 && (ev[0] + ev[1] - 2.0).abs() < 1e-9, "{id}");
+    assert_eq!(id["eigenvectors"].as_array().unwrap().len(), 2);
+    assert!(id["correlation"][0][1].as_f64().unwrap().abs() > 0.5);
+    assert_eq!(id["unidentified"].as_array().unwrap().len(), 0, "{id}");
 
     let out = pennate()
         .arg("sensitivity")
@@ -226,20 +267,85 @@ fn bad_calibration_files_are_explained() {
     let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && e.contains("missing.csv"), "{e}");
-    // per-point weights other than 1 are refused rather than silently dropped
+    // a negative per-point weight is refused with its line and column
     std::fs::write(
         dir.path().join("weighted.csv"),
-        "x,y,z,weight\n1.0,2.0,3.0,1.0\n1.0,2.0,4.0,2.5\n",
+        "x,y,z,weight\n1.0,2.0,3.0,1.0\n1.0,2.0,4.0,-2.5\n",
     )
     .unwrap();
-    std::fs::write(&calib, "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[position.target]\npoints = \"weighted.csv\"\nfaces = \"y0\"\n[[parameter]]\nname = \"k11\"\nlower = 0.0\nupper = 1.0\nstart = 0.5\n").unwrap();
+    let target = "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[position.target]\npoints = \"weighted.csv\"\nfaces = \"y0\"\n";
+    let k11 = "[[parameter]]\nname = \"k11\"\nlower = 0.01\nupper = 1.0\nstart = 0.5\n";
+    std::fs::write(&calib, format!("{target}{k11}")).unwrap();
     let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(
-        !out.status.success()
-            && e.contains("weighted.csv")
-            && e.contains("point 2")
-            && e.contains("weight"),
+        !out.status.success() && e.contains("weighted.csv:3: column weight: -2.5 is negative"),
         "{e}"
     );
+    // columns the file does not have, and a columns list of the wrong length
+    std::fs::write(
+        &calib,
+        format!("{target}columns = [\"px\", \"py\", \"pz\"]\n{k11}"),
+    )
+    .unwrap();
+    let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("weighted.csv:1: header: no column `px`"),
+        "{e}"
+    );
+    std::fs::write(&calib, format!("{target}columns = [\"x\", \"y\"]\n{k11}")).unwrap();
+    let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("columns: give the three coordinate columns"),
+        "{e}"
+    );
+    // a measurement noise that is not positive
+    std::fs::write(
+        &calib,
+        format!("{}[objective]\nsurface_noise_mm = -0.1\n", BAD_NOISE_BASE),
+    )
+    .unwrap();
+    let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("objective.surface_noise_mm = -0.1"),
+        "{e}"
+    );
+}
+
+const BAD_NOISE_BASE: &str = "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[position.target]\nforce = 1.0\nreaction = \"x1\"\n[[parameter]]\nname = \"k11\"\nlower = 0.01\nupper = 1.0\nstart = 0.5\n";
+
+/// `--check` at the start values, on point files as labs write them (other
+/// columns beside x, y, z, including X, Y, Z): identifiability.json is
+/// written, nothing is fitted.
+#[test]
+fn check_reports_identifiability_at_the_start_on_lab_shaped_files() {
+    let dir = tempfile::tempdir().unwrap();
+    write_subject_as(dir.path(), true);
+    let calib = dir.path().join("calib.toml");
+    let out = pennate()
+        .arg("calibrate")
+        .arg(&calib)
+        .arg("--check")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("collinearity index"), "{stdout}");
+    let id: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/identifiability.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(id["at"], "start");
+    assert_eq!(id["values"][0].as_f64(), Some(0.15));
+    assert_eq!(id["eigenvalues"].as_array().unwrap().len(), 2);
+    assert!(id["correlation"][0][1].as_f64().is_some());
+    assert!(id["thresholds"]["collinearity_index"].as_f64() == Some(10.0));
+    assert!(!dir.path().join("out/calibration.json").exists());
 }

@@ -290,3 +290,51 @@ fn outputs_go_into_new_folders_and_refusals_leave_none() {
     fails(&["mesh", "convert", s(&exf), s(&dir.path().join("y/box.csv"))]);
     assert!(!dir.path().join("x").exists() && !dir.path().join("y").exists());
 }
+
+/// `pennate mesh info FILE | head`: a reader that has gone before the output
+/// comes (the pipe's read end closed before pennate starts) ends the command
+/// quietly — the default SIGPIPE action, as `cat` — with no panic message.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_command_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("box.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "2,1,1",
+        "--elements",
+        "2,1,1",
+        "--out",
+        s(&mesh),
+    ]);
+    for args in [vec!["mesh", "info", s(&mesh)], vec!["--help"]] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = pennate()
+            .args(&args)
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !err.contains("panicked") && !err.contains("Broken pipe") && err.is_empty(),
+            "{args:?}: {err}"
+        );
+        assert!(
+            out.status.success() || out.status.signal() == Some(libc_sigpipe()),
+            "{args:?}: {:?}",
+            out.status
+        );
+    }
+}
+
+/// SIGPIPE's number on every Unix pennate builds on.
+#[cfg(unix)]
+fn libc_sigpipe() -> i32 {
+    13
+}

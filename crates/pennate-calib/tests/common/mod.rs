@@ -140,6 +140,7 @@ pub fn noisy_shape_calibration(
                 solver: solver(&g, &start, &End::Force(n)),
                 targets: vec![Target::Surface {
                     points,
+                    weights: None,
                     faces: faces.clone(),
                 }],
                 options: opts(),
@@ -152,6 +153,7 @@ pub fn noisy_shape_calibration(
         parameters: params,
         positions,
         on_iteration: None,
+        on_progress: None,
     }
 }
 

@@ -205,6 +205,8 @@ fn targets_toml(t: &TargetArgs, what: &str, forces: &[(String, f64)]) -> Result<
             boundary: Vec::new(),
             target: TargetSpec {
                 points: None,
+                columns: None,
+                weight_column: None,
                 faces: None,
                 force: Some(*f),
                 reaction: t.reaction.clone(),

@@ -7,7 +7,8 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pennate_calib::{
-    Calibration, CalibrationResult, ChangeScale, Evaluation, SensitivityTable, sensitivity_table,
+    Calibration, CalibrationResult, ChangeScale, Evaluation, Identifiability, Interval, Phase,
+    SensitivityTable, sensitivity_table,
 };
 use serde_json::{Value, json};
 
@@ -23,10 +24,15 @@ use pennate_report::plots::{Series, line_chart};
 /// per-position errors, history, warnings), OUT/positions.md (the per-position
 /// table), OUT/convergence.png, the deformed meshes of every position (EX and
 /// VTU), and OUT/checkpoint.json after every iteration (`--resume` continues
-/// from it). A run stopped by its iteration limit is reported as a warning.
+/// from it). A run stopped by its iteration limit is reported as a warning, as
+/// is a parameter combination the data do not determine (identifiability:
+/// eigenvalues of the scaled JᵀJ, correlations) and residuals far above the
+/// stated measurement noise. Each parameter gets linearised and
+/// profile-likelihood confidence intervals. `--check` reports the
+/// identifiability at the start values without fitting.
 #[derive(Args, Debug)]
 #[command(
-    after_help = "Writes OUT/calibration.json (with `converged` and, when there is anything to warn about, `warnings`), positions.md, convergence.png, checkpoint.json and the deformed mesh of every position. The calibration file: docs/calibration-file.md (every key, unit and default, with a complete example); the problem file it names: docs/problem-file.md."
+    after_help = "Writes OUT/calibration.json (fitted values, standard errors, `intervals` (linearised and profile likelihood, with their level), `identifiability` (eigenvalues and eigenvectors of the scaled JᵀJ, correlation, combinations not determined), `converged` and, when there is anything to warn about, `warnings`), positions.md, convergence.png, checkpoint.json and the deformed mesh of every position; with --check only OUT/identifiability.json. Progress is shown on a terminal. The calibration file: docs/calibration-file.md (every key, unit and default, with a complete example; the thresholds of the identifiability check); the problem file it names: docs/problem-file.md."
 )]
 pub struct CalibrateArgs {
     /// Calibration file (TOML; see docs/calibration-file.md).
@@ -43,6 +49,10 @@ pub struct CalibrateArgs {
     /// Print nothing but warnings and errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Only check identifiability at the start values (one evaluation and one
+    /// per parameter): write OUT/identifiability.json and print it; no fit.
+    #[arg(long, conflicts_with = "resume")]
+    pub check: bool,
 }
 
 /// Perturb each parameter by ±DELTA and report the change of the objective.
@@ -150,6 +160,7 @@ pub fn positions_markdown(ev: &Evaluation) -> String {
         "| position | points | RMS (mm) | max (mm) | force simulated (N) | force measured (N) | force error (%) | solved |\n|---|---|---|---|---|---|---|---|\n",
     );
     let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "–".into());
+    let g = |v: Option<f64>| v.map(significant).unwrap_or_else(|| "–".into());
     for p in &ev.positions {
         let err = match (p.force_simulated, p.force_measured) {
             (Some(a), Some(b)) => Some(100.0 * (a - b) / b),
@@ -159,8 +170,8 @@ pub fn positions_markdown(ev: &Evaluation) -> String {
             "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
             p.name,
             p.points,
-            f(p.rms_mm, 3),
-            f(p.max_mm, 3),
+            g(p.rms_mm),
+            g(p.max_mm),
             f(p.force_simulated, 4),
             f(p.force_measured, 4),
             f(err, 2),
@@ -168,9 +179,24 @@ pub fn positions_markdown(ev: &Evaluation) -> String {
         ));
     }
     if let Some(r) = ev.surface_rms() {
-        s.push_str(&format!("\nCombined surface RMS: {r:.3} mm\n"));
+        s.push_str(&format!("\nCombined surface RMS: {} mm\n", significant(r)));
     }
     s
+}
+
+/// Four significant digits: fixed notation from 0.001 to 99999, else
+/// scientific (a good fit's RMS of 2.3e-7 mm must not read 0.000).
+pub fn significant(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if (1e-3..1e5).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.3e}")
+    }
 }
 
 pub fn evaluation_json(ev: &Evaluation) -> Value {
@@ -216,7 +242,7 @@ pub fn calibrate(
     out: &Path,
     resume: bool,
     quiet: bool,
-) -> Result<CalibrationResult> {
+) -> Result<Calibrated> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut options = file.options()?;
     let checkpoint = out.join("checkpoint.json");
@@ -225,12 +251,141 @@ pub fn calibrate(
     }
     let (bar, last_err) = show_progress(cal, &checkpoint, quiet);
     let res = cal.run(&options)?;
+    let intervals = cal.intervals(&res, &options, &file.interval_options()?);
     bar.finish_and_clear();
     if let Some(e) = last_err.lock().unwrap().take() {
         eprintln!("warning: checkpoint not written: {e}");
     }
-    write_calibration(cal, &res, out)?;
-    Ok(res)
+    write_calibration(cal, &res, &intervals, out)?;
+    Ok(Calibrated {
+        result: res,
+        intervals,
+    })
+}
+
+/// A finished calibration with its confidence intervals.
+pub struct Calibrated {
+    /// The fit.
+    pub result: CalibrationResult,
+    /// Per parameter, its linearised and profile intervals.
+    pub intervals: Vec<Interval>,
+}
+
+/// `pennate calibrate --check`: the identifiability at the start values,
+/// written to OUT/identifiability.json and printed; nothing is fitted.
+pub fn check(cal: &mut Calibration, file: &CalibrationFile, out: &Path, quiet: bool) -> Result<()> {
+    let options = file.options()?;
+    let start: Vec<f64> = cal.parameters.iter().map(|p| p.start).collect();
+    let bar = progress_bar(quiet);
+    attach_progress(cal, &bar);
+    let id = cal.identifiability_at(&start, &options)?;
+    bar.finish_and_clear();
+    let id = id.ok_or_else(|| {
+        anyhow!("the positions cannot be solved at the start values; move the starts (or use --global multistart)")
+    })?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let path = out.join("identifiability.json");
+    let mut v = identifiability_json(&id);
+    v["at"] = json!("start");
+    write_json(&path, &v)?;
+    for u in &id.unidentified {
+        eprintln!("warning: {}", u.note);
+    }
+    if !quiet {
+        print!("{}", identifiability_text(&id));
+        if id.unidentified.is_empty() {
+            println!("every parameter is determined at the start values");
+        }
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// The identifiability as calibration.json and identifiability.json hold it.
+pub fn identifiability_json(id: &Identifiability) -> Value {
+    let matrix = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|a| (0..m.ncols()).map(|b| m[(a, b)]).collect())
+            .collect()
+    };
+    let sensitivity: serde_json::Map<String, Value> = id
+        .names
+        .iter()
+        .zip(&id.sensitivity)
+        .map(|(n, s)| (n.clone(), json!(s)))
+        .collect();
+    json!({
+        "parameters": id.names,
+        "values": id.values,
+        "scaling": match id.scaling {
+            pennate_calib::Scaling::Log => "columns ∂r/∂ln θ, each divided by its length",
+            pennate_calib::Scaling::Range => "columns ∂r/∂(θ/(upper − lower)), each divided by its length",
+        },
+        "eigenvalues": id.eigenvalues,
+        "eigenvectors": id.eigenvectors,
+        "collinearity_index": if id.collinearity_index.is_finite() { json!(id.collinearity_index) } else { Value::Null },
+        "correlation": id.correlation.as_ref().map(matrix),
+        "sensitivity": sensitivity,
+        "unidentified": id.unidentified.iter().map(|u| json!({"parameters": u.parameters, "note": u.note})).collect::<Vec<_>>(),
+        "thresholds": {
+            "collinearity_index": pennate_calib::identifiability::COLLINEARITY_LIMIT,
+            "member_component": pennate_calib::identifiability::MEMBER_ABOVE,
+            "insensitive_fraction": pennate_calib::identifiability::INSENSITIVE_BELOW,
+        },
+    })
+}
+
+/// The intervals of calibration.json: per parameter its linearised and
+/// profile interval (an end `null` where the profile does not reach the level
+/// inside the bounds) and the level.
+pub fn intervals_json(intervals: &[Interval]) -> Value {
+    let mut m = serde_json::Map::new();
+    for i in intervals {
+        let mut v = json!({
+            "linearised": i.linearised,
+            "profile": i.profile,
+            "level": i.level,
+        });
+        if !i.notes.is_empty() {
+            v["notes"] = json!(i.notes);
+        }
+        m.insert(i.name.clone(), v);
+    }
+    Value::Object(m)
+}
+
+/// The identifiability for the terminal: eigenvalues with their eigenvectors,
+/// the collinearity index and the correlations.
+pub fn identifiability_text(id: &Identifiability) -> String {
+    let mut s = String::from(
+        "identifiability (eigenvalues of the scaled JᵀJ, weakest first; a combination is not determined below 0.01, collinearity index above 10):\n",
+    );
+    for (l, v) in id.eigenvalues.iter().zip(&id.eigenvectors) {
+        let parts: Vec<String> = id
+            .names
+            .iter()
+            .zip(v)
+            .map(|(n, c)| format!("{c:+.3} {n}"))
+            .collect();
+        s.push_str(&format!("  {:.4e}  along {}\n", l, parts.join(" ")));
+    }
+    s.push_str(&format!(
+        "  collinearity index {}\n",
+        significant(id.collinearity_index)
+    ));
+    if let Some(c) = &id.correlation {
+        for a in 0..c.nrows() {
+            for b in a + 1..c.ncols() {
+                s.push_str(&format!(
+                    "  correlation {}–{}: {:.5}\n",
+                    id.names[a],
+                    id.names[b],
+                    c[(a, b)]
+                ));
+            }
+        }
+    }
+    s
 }
 
 /// The parameter values of a checkpoint (`--resume`), checked against the
@@ -255,14 +410,10 @@ fn checkpoint_values(cal: &Calibration, checkpoint: &Path) -> Result<Vec<f64>> {
     Ok(values)
 }
 
-/// A spinner showing each accepted iteration, and the checkpoint written after
-/// it; the second value holds the last checkpoint write error.
-fn show_progress(
-    cal: &mut Calibration,
-    checkpoint: &Path,
-    quiet: bool,
-) -> (ProgressBar, Arc<Mutex<Option<String>>>) {
-    let bar = if quiet {
+/// A spinner on a terminal (stderr), hidden with `quiet` or in a pipe.
+fn progress_bar(quiet: bool) -> ProgressBar {
+    use std::io::IsTerminal;
+    let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
     } else {
         ProgressBar::new_spinner()
@@ -270,24 +421,58 @@ fn show_progress(
     bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap());
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     bar.set_message("evaluating the start point");
+    bar
+}
+
+/// The progress line of one evaluation: what is being done, the evaluation
+/// count, this objective, the best, and the estimate of what is left.
+fn progress_message(p: &pennate_calib::Progress) -> String {
+    let what = match &p.phase {
+        Phase::Screening => "multi-start screen".to_string(),
+        Phase::Fitting { run, runs } if *runs > 1 => format!("fit (start {run} of {runs})"),
+        Phase::Fitting { .. } => "fit".to_string(),
+        Phase::Jacobian => "Jacobian at the optimum".to_string(),
+        Phase::Profile { parameter } => format!("profile interval of {parameter}"),
+    };
+    let left = p
+        .left_s
+        .map(|s| {
+            format!(
+                ", about {} s left",
+                significant(s.max(0.0).round().max(1.0))
+            )
+        })
+        .unwrap_or_default();
+    format!(
+        "{what}: {} evaluations, objective {}, best {}, {:.0} s elapsed{left}",
+        p.evaluations,
+        significant(p.objective),
+        significant(p.best),
+        p.elapsed_s
+    )
+}
+
+/// Shows every evaluation on `bar`.
+fn attach_progress(cal: &mut Calibration, bar: &ProgressBar) {
+    let bar = bar.clone();
+    cal.on_progress = Some(Box::new(move |p| bar.set_message(progress_message(p))));
+}
+
+/// The spinner, fed after every evaluation, and the checkpoint written after
+/// every accepted iteration; the second value holds the last checkpoint write
+/// error.
+fn show_progress(
+    cal: &mut Calibration,
+    checkpoint: &Path,
+    quiet: bool,
+) -> (ProgressBar, Arc<Mutex<Option<String>>>) {
+    let bar = progress_bar(quiet);
+    attach_progress(cal, &bar);
     let names = cal.names();
-    let bar2 = bar.clone();
     let ck = checkpoint.to_path_buf();
     let last_err: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let le = last_err.clone();
     cal.on_iteration = Some(Box::new(move |r| {
-        let vals: Vec<String> = names
-            .iter()
-            .zip(&r.values)
-            .map(|(n, v)| format!("{n}={v:.5}"))
-            .collect();
-        bar2.set_message(format!(
-            "run {} iteration {}: objective {:.4e}  {}",
-            r.run,
-            r.iteration,
-            r.cost.sqrt(),
-            vals.join(" ")
-        ));
         let v = json!({"run": r.run, "iteration": r.iteration, "values": r.values, "names": names, "objective": r.cost.sqrt()});
         if let Err(e) = write_json(&ck, &v) {
             *le.lock().unwrap() = Some(e.to_string());
@@ -297,7 +482,12 @@ fn show_progress(
 }
 
 /// calibration.json, positions.md, convergence.png and the position meshes.
-fn write_calibration(cal: &Calibration, res: &CalibrationResult, out: &Path) -> Result<()> {
+fn write_calibration(
+    cal: &Calibration,
+    res: &CalibrationResult,
+    intervals: &[Interval],
+    out: &Path,
+) -> Result<()> {
     // outputs
     let meshes = write_position_meshes(cal, out)?;
     let history: Vec<Value> = res
@@ -335,6 +525,8 @@ fn write_calibration(cal: &Calibration, res: &CalibrationResult, out: &Path) -> 
         "seconds": res.seconds,
         "files": meshes,
         "units": {"length": "mm", "force": "N", "stress": "MPa"},
+        "intervals": intervals_json(intervals),
+        "identifiability": res.identifiability.as_ref().map(identifiability_json),
     });
     // only when there is something to say: a converged run's file is unchanged
     if !res.warnings.is_empty() {
@@ -375,6 +567,9 @@ pub fn run_calibrate(args: CalibrateArgs) -> Result<()> {
     }
     let mut cal = file.build(&args.file)?;
     let out = file.output_dir(&args.file, args.out.as_deref());
+    if args.check {
+        return check(&mut cal, &file, &out, args.quiet);
+    }
     let res = calibrate(&mut cal, &file, &out, args.resume, args.quiet)?;
     print_result(&res, &out, args.quiet);
     Ok(())
@@ -383,7 +578,8 @@ pub fn run_calibrate(args: CalibrateArgs) -> Result<()> {
 /// The terminal summary of a calibration: warnings always (these values must
 /// not be taken for an optimum, whatever --quiet says), the values with their
 /// standard errors and the per-position table unless `quiet`.
-pub fn print_result(res: &CalibrationResult, out: &Path, quiet: bool) {
+pub fn print_result(calibrated: &Calibrated, out: &Path, quiet: bool) {
+    let res = &calibrated.result;
     for w in &res.warnings {
         eprintln!("warning: {w}");
     }
@@ -400,6 +596,10 @@ pub fn print_result(res: &CalibrationResult, out: &Path, quiet: bool) {
             None => println!("{n} = {v:.6}"),
         }
     }
+    print!("{}", intervals_text(&calibrated.intervals));
+    if let Some(id) = &res.identifiability {
+        print!("{}", identifiability_text(id));
+    }
     print!("{}", positions_markdown(&res.evaluation));
     println!(
         "{} evaluations in {:.1} s ({}); results in {}",
@@ -408,6 +608,36 @@ pub fn print_result(res: &CalibrationResult, out: &Path, quiet: bool) {
         res.reason,
         out.display()
     );
+}
+
+/// The intervals for the terminal, with their level.
+pub fn intervals_text(intervals: &[Interval]) -> String {
+    let Some(first) = intervals.first() else {
+        return String::new();
+    };
+    let mut s = format!(
+        "{:.0} % confidence intervals (linearised θ ± t·SE; profile likelihood, the others re-optimised):\n",
+        100.0 * first.level
+    );
+    let end = |v: Option<f64>, side: &str| {
+        v.map(significant)
+            .unwrap_or_else(|| format!("beyond the {side} bound"))
+    };
+    for i in intervals {
+        let lin = i
+            .linearised
+            .map(|[a, b]| format!("[{}, {}]", significant(a), significant(b)))
+            .unwrap_or_else(|| "–".into());
+        let prof = i
+            .profile
+            .map(|[a, b]| format!("[{}, {}]", end(a, "lower"), end(b, "upper")))
+            .unwrap_or_else(|| "–".into());
+        s.push_str(&format!("  {}: linearised {lin}, profile {prof}\n", i.name));
+        for n in &i.notes {
+            s.push_str(&format!("    ({n})\n"));
+        }
+    }
+    s
 }
 
 /// The sensitivity table as Markdown: relative changes (%) as the thesis's

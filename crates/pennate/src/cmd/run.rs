@@ -420,6 +420,7 @@ fn calibration_file(subject: &SubjectFile, base: &Path) -> CalibrationFile {
         parameter: subject.parameter.clone(),
         objective: subject.objective.clone(),
         optimizer: subject.optimizer.clone(),
+        uncertainty: Default::default(),
         output: CalOutput {
             dir: Some(PathBuf::from(".")),
         },
