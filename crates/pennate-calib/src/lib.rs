@@ -41,7 +41,7 @@ pub use identifiability::{Identifiability, Scaling, Unidentified, identifiabilit
 pub use lm::{LmOptions, LmOutcome, levenberg_marquardt};
 pub use objective::{Evaluation, Position, PositionResult, Target};
 pub use parameters::{Parameter, ParameterMap};
-pub use profile::{Interval, IntervalOptions};
+pub use profile::{Interval, IntervalOptions, least_squares_intervals};
 pub use progress::{Phase, Progress, ProgressCallback};
 pub use sensitivity::{
     ABSOLUTE_BELOW, ChangeScale, SensitivityRow, SensitivityTable, sensitivity, sensitivity_table,
