@@ -708,3 +708,50 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
         .context("writing report.html")?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The report's interval table and identifiability line from a
+    /// calibration.json fragment: the level in the header, an open profile
+    /// end said in words, the eigenvalues and the count of undetermined
+    /// combinations.
+    #[test]
+    fn intervals_and_identifiability_are_reported_with_their_level() {
+        let c: Value = serde_json::json!({
+            "intervals": {
+                "k11": {"linearised": [0.04, 0.06], "profile": [0.045, null], "level": 0.9},
+                "a11": {"linearised": [0.2, 0.3], "profile": [0.21, 0.31], "level": 0.9}
+            },
+            "identifiability": {
+                "eigenvalues": [2.5e-5, 1.99997],
+                "collinearity_index": 200.0,
+                "unidentified": [{"parameters": ["k11", "a11"], "note": "…"}]
+            }
+        });
+        let mut s = String::new();
+        intervals_and_identifiability(&c, &mut s);
+        assert!(
+            s.contains("| parameter | 90 % interval, linearised (θ ± t·SE) | 90 % interval, profile likelihood |"),
+            "{s}"
+        );
+        assert!(
+            s.contains("| k11 | [0.04000, 0.06000] | [0.04500, beyond the upper bound] |"),
+            "{s}"
+        );
+        assert!(
+            s.contains("| a11 | [0.20000, 0.30000] | [0.21000, 0.31000] |"),
+            "{s}"
+        );
+        assert!(
+            s.contains("eigenvalues of the scaled JᵀJ 2.500e-5, 2.000e0 (collinearity index 200.0"),
+            "{s}"
+        );
+        assert!(s.contains("1 combination(s) not determined"), "{s}");
+        // a calibration.json without them (an older run) adds nothing
+        let mut s = String::new();
+        intervals_and_identifiability(&serde_json::json!({}), &mut s);
+        assert!(s.is_empty(), "{s}");
+    }
+}
