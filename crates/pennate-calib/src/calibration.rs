@@ -784,3 +784,46 @@ impl Calibration {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objective::PositionResult;
+
+    /// Four force positions with errors of about `error` N.
+    fn forces(error: f64) -> Evaluation {
+        Evaluation {
+            positions: [1.0, -1.2, 0.9, -0.8]
+                .iter()
+                .map(|s| PositionResult {
+                    force_errors: vec![s * error],
+                    ..Default::default()
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    /// The force branch: errors at the stated σ pass (ν = 2: noise alone may
+    /// reach √(χ²₀.₉₉₉(2)/2) ≈ 2.6 σ); errors ten times σ are systematic.
+    #[test]
+    fn force_errors_far_above_the_stated_noise_are_called_systematic() {
+        let noise = Noise {
+            surface_mm: None,
+            force_n: Some(0.05),
+        };
+        assert!(lack_of_fit(&forces(0.05), &noise, 2).is_empty());
+        assert!(lack_of_fit(&forces(0.12), &noise, 2).is_empty());
+        let w = lack_of_fit(&forces(0.5), &noise, 2);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].starts_with(
+                "the force residual RMS 0.4931 N is 9.9 × the stated measurement noise 0.05 N"
+            ) && w[0].contains("systematic"),
+            "{}",
+            w[0]
+        );
+        // no stated noise, no check
+        assert!(lack_of_fit(&forces(0.5), &Noise::default(), 2).is_empty());
+    }
+}

@@ -156,3 +156,60 @@ impl Tracker {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::{Arc, Mutex};
+
+    #[test]
+    fn every_evaluation_is_reported_with_the_best_so_far_and_an_estimate() {
+        let seen: Arc<Mutex<Vec<Progress>>> = Arc::default();
+        let s = seen.clone();
+        let mut t = Tracker::new(Some(Box::new(move |p| s.lock().unwrap().push(p.clone()))));
+        t.phase(Phase::Fitting { run: 1, runs: 1 });
+        for cost in [4.0, 1.0, f64::INFINITY, 0.25] {
+            t.evaluated(cost);
+        }
+        // one step: nothing to estimate from; two shrinking ones: an estimate
+        t.lm_step(0.1, 1, 40, 1e-10, 0);
+        assert_eq!(t.left_s, None);
+        t.lm_step(0.01, 2, 40, 1e-10, 0);
+        let left = t.left_s.expect("an estimate after two shrinking steps");
+        assert!(left.is_finite() && left >= 0.0, "{left}");
+        // a growing step: no estimate
+        t.lm_step(0.05, 3, 40, 1e-10, 0);
+        assert_eq!(t.left_s, None);
+        t.evaluated(1.0);
+        let seen = seen.lock().unwrap();
+        let best: Vec<f64> = seen.iter().map(|p| p.best).collect();
+        assert_eq!(best, [2.0, 1.0, 1.0, 0.5, 0.5]);
+        assert_eq!(seen[2].objective, f64::INFINITY);
+        assert_eq!(seen.last().unwrap().evaluations, 5);
+        assert!(
+            seen.iter()
+                .all(|p| p.phase == Phase::Fitting { run: 1, runs: 1 })
+        );
+    }
+
+    /// ln(tolerance/step)/ln(ratio) iterations at the run's pace: steps
+    /// 0.1 → 0.01 with tolerance 1e-10 leave 8 iterations, capped by the
+    /// iteration limit.
+    #[test]
+    fn the_estimate_counts_the_iterations_a_geometric_decay_needs() {
+        let mut t = Tracker::new(None);
+        t.phase(Phase::Fitting { run: 1, runs: 1 });
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        t.lm_step(0.1, 1, 40, 1e-10, 0);
+        t.lm_step(0.01, 2, 40, 1e-10, 0);
+        let per_iteration = (t.elapsed() - t.run_t0) / 2.0;
+        let left = t.left_s.unwrap();
+        assert!(
+            (left / per_iteration - 8.0).abs() < 0.1,
+            "{left} vs {per_iteration}"
+        );
+        t.lm_step(0.001, 3, 4, 1e-10, 0);
+        let per_iteration = (t.elapsed() - t.run_t0) / 3.0;
+        assert!((t.left_s.unwrap() / per_iteration - 1.0).abs() < 0.1);
+    }
+}
