@@ -137,6 +137,169 @@ fn pair_combination(names: [&str; 2], values: [f64; 2], u: [f64; 2], scaling: Sc
     }
 }
 
+/// The columns' scaling, their lengths and the matrix of cosines between them
+/// (the scaled, normalised JᵀJ).
+fn scaled_gram(
+    params: &[Parameter],
+    values: &[f64],
+    jacobian: &DMatrix<f64>,
+) -> (Scaling, Vec<f64>, DMatrix<f64>) {
+    let scaling = if values.iter().all(|v| *v > 0.0) {
+        Scaling::Log
+    } else {
+        Scaling::Range
+    };
+    let mut s = jacobian.clone();
+    for (k, (q, v)) in params.iter().zip(values).enumerate() {
+        let c = match scaling {
+            Scaling::Log => *v,
+            Scaling::Range => q.upper - q.lower,
+        };
+        s.column_mut(k).scale_mut(c);
+    }
+    let norms: Vec<f64> = (0..params.len()).map(|k| s.column(k).norm()).collect();
+    for (k, n) in norms.iter().enumerate() {
+        if *n > 0.0 {
+            s.column_mut(k).scale_mut(1.0 / n);
+        }
+    }
+    (scaling, norms, s.transpose() * &s)
+}
+
+/// Eigenvalues ascending (clamped at 0) with their eigenvectors, each with its
+/// largest component positive.
+fn sorted_eigen(gram: &DMatrix<f64>) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let p = gram.nrows();
+    let eig = gram.clone().symmetric_eigen();
+    let mut order: Vec<usize> = (0..p).collect();
+    order.sort_by(|a, b| eig.eigenvalues[*a].total_cmp(&eig.eigenvalues[*b]));
+    let eigenvalues = order.iter().map(|&i| eig.eigenvalues[i].max(0.0)).collect();
+    let eigenvectors = order
+        .iter()
+        .map(|&i| {
+            let v = eig.eigenvectors.column(i);
+            let big = (0..p).max_by(|a, b| v[*a].abs().total_cmp(&v[*b].abs()));
+            let sign = big.map_or(1.0, |k| v[k].signum());
+            (0..p).map(|k| sign * v[k]).collect()
+        })
+        .collect();
+    (eigenvalues, eigenvectors)
+}
+
+/// The sentence for a weak eigenvector `v` (eigenvalue `lambda`) over
+/// `members`; `u` is the direction in the scaled coordinates.
+#[allow(clippy::too_many_arguments)]
+fn weak_note(
+    names: &[String],
+    values: &[f64],
+    members: &[usize],
+    u: &[f64],
+    lambda: f64,
+    scaling: Scaling,
+    has_force_target: bool,
+) -> String {
+    let gamma = if lambda > 0.0 {
+        sig(1.0 / lambda.sqrt())
+    } else {
+        "∞".into()
+    };
+    if let [a, b] = members {
+        return format!(
+            "{} and {} are determined only as {} (collinearity index {gamma} > {COLLINEARITY_LIMIT}); {}",
+            names[*a],
+            names[*b],
+            pair_combination(
+                [&names[*a], &names[*b]],
+                [values[*a], values[*b]],
+                [u[*a], u[*b]],
+                scaling
+            ),
+            remedy(has_force_target, "one")
+        );
+    }
+    let big = members
+        .iter()
+        .map(|k| u[*k].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let axis = match scaling {
+        Scaling::Log => "ln ",
+        Scaling::Range => "",
+    };
+    let dir: Vec<String> = members
+        .iter()
+        .map(|k| format!("{:.2}", u[*k] / big))
+        .collect();
+    let member_names: Vec<&str> = members.iter().map(|k| names[*k].as_str()).collect();
+    let lhs: Vec<String> = member_names.iter().map(|n| format!("{axis}{n}")).collect();
+    format!(
+        "{} are not determined separately: moving along {} = {} hardly changes the fit \
+         (collinearity index {gamma} > {COLLINEARITY_LIMIT}); {}",
+        member_names.join(", "),
+        lhs.join(" : "),
+        dir.join(" : "),
+        remedy(has_force_target, "all but one of them")
+    )
+}
+
+/// The combinations not determined: parameters that barely change the fit,
+/// then the members of each weak eigenvector.
+fn undetermined(
+    id: &Identifiability,
+    norms: &[f64],
+    residuals: usize,
+    has_force_target: bool,
+) -> Vec<Unidentified> {
+    let (names, p) = (&id.names, id.names.len());
+    let largest = norms.iter().cloned().fold(0.0, f64::max);
+    let insensitive: Vec<bool> = norms
+        .iter()
+        .map(|n| !(*n > INSENSITIVE_BELOW * largest))
+        .collect();
+    let what = match id.scaling {
+        Scaling::Log => "a 100 % change",
+        Scaling::Range => "a change by its whole range",
+    };
+    let mut out: Vec<Unidentified> = (0..p)
+        .filter(|k| insensitive[*k])
+        .map(|k| Unidentified {
+            parameters: vec![names[k].clone()],
+            note: format!(
+                "{} barely changes the fit at these values ({what} moves the residuals by {} RMS, \
+                 under {INSENSITIVE_BELOW} of the most influential parameter): the data do not \
+                 determine it; {}",
+                names[k],
+                sig(norms[k] / (residuals as f64).sqrt()),
+                remedy(has_force_target, "it")
+            ),
+        })
+        .collect();
+    let weak = 1.0 / (COLLINEARITY_LIMIT * COLLINEARITY_LIMIT);
+    for (lambda, v) in id.eigenvalues.iter().zip(&id.eigenvectors) {
+        let members: Vec<usize> = (0..p)
+            .filter(|k| v[*k].abs() >= MEMBER_ABOVE && !insensitive[*k])
+            .collect();
+        if *lambda >= weak || members.is_empty() {
+            continue;
+        }
+        // the weak direction in the scaled coordinates (ln θ or θ/range)
+        let u: Vec<f64> = (0..p).map(|k| v[k] / norms[k].max(1e-300)).collect();
+        out.push(Unidentified {
+            parameters: members.iter().map(|k| names[*k].clone()).collect(),
+            note: weak_note(
+                names,
+                &id.values,
+                &members,
+                &u,
+                *lambda,
+                id.scaling,
+                has_force_target,
+            ),
+        });
+    }
+    out
+}
+
 /// The identifiability at `values` from the residual Jacobian in parameter
 /// units (rows residuals, columns parameters). `has_force_target` tailors the
 /// advice.
@@ -148,47 +311,8 @@ pub fn identifiability(
 ) -> Identifiability {
     let p = params.len();
     let m = jacobian.nrows().max(1);
-    let names: Vec<String> = params.iter().map(|q| q.name.clone()).collect();
-    let scaling = if values.iter().all(|v| *v > 0.0) {
-        Scaling::Log
-    } else {
-        Scaling::Range
-    };
-    let scale: Vec<f64> = params
-        .iter()
-        .zip(values)
-        .map(|(q, v)| match scaling {
-            Scaling::Log => *v,
-            Scaling::Range => q.upper - q.lower,
-        })
-        .collect();
-    let mut s = jacobian.clone();
-    for (k, c) in scale.iter().enumerate() {
-        s.column_mut(k).scale_mut(*c);
-    }
-    let norms: Vec<f64> = (0..p).map(|k| s.column(k).norm()).collect();
-    let largest = norms.iter().cloned().fold(0.0, f64::max);
-    let mut normalised = s.clone();
-    for (k, n) in norms.iter().enumerate() {
-        if *n > 0.0 {
-            normalised.column_mut(k).scale_mut(1.0 / n);
-        }
-    }
-    let gram = normalised.transpose() * &normalised;
-    let eig = gram.clone().symmetric_eigen();
-    let mut order: Vec<usize> = (0..p).collect();
-    order.sort_by(|a, b| eig.eigenvalues[*a].total_cmp(&eig.eigenvalues[*b]));
-    let eigenvalues: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].max(0.0)).collect();
-    let eigenvectors: Vec<Vec<f64>> = order
-        .iter()
-        .map(|&i| {
-            let v = eig.eigenvectors.column(i);
-            // sign convention: the largest component positive
-            let big = (0..p).max_by(|a, b| v[*a].abs().total_cmp(&v[*b].abs()));
-            let sign = big.map_or(1.0, |k| v[k].signum());
-            (0..p).map(|k| sign * v[k]).collect()
-        })
-        .collect();
+    let (scaling, norms, gram) = scaled_gram(params, values, jacobian);
+    let (eigenvalues, eigenvectors) = sorted_eigen(&gram);
     let lambda_min = eigenvalues.first().copied().unwrap_or(0.0);
     let lambda_max = eigenvalues.last().copied().unwrap_or(0.0);
     let collinearity_index = if lambda_min > 0.0 {
@@ -204,93 +328,8 @@ pub fn identifiability(
                 inv[(a, b)] / (inv[(a, a)] * inv[(b, b)]).sqrt()
             })
         });
-
-    let insensitive: Vec<bool> = norms
-        .iter()
-        .map(|n| !(*n > INSENSITIVE_BELOW * largest))
-        .collect();
-    let mut unidentified = Vec::new();
-    for k in (0..p).filter(|k| insensitive[*k]) {
-        let what = match scaling {
-            Scaling::Log => "a 100 % change",
-            Scaling::Range => "a change by its whole range",
-        };
-        unidentified.push(Unidentified {
-            parameters: vec![names[k].clone()],
-            note: format!(
-                "{} barely changes the fit at these values ({what} moves the residuals by {} RMS, \
-                 under {INSENSITIVE_BELOW} of the most influential parameter): the data do not \
-                 determine it; {}",
-                names[k],
-                sig(norms[k] / (m as f64).sqrt()),
-                remedy(has_force_target, "it")
-            ),
-        });
-    }
-    let weak = 1.0 / (COLLINEARITY_LIMIT * COLLINEARITY_LIMIT);
-    for (lambda, v) in eigenvalues.iter().zip(&eigenvectors) {
-        if *lambda >= weak {
-            continue;
-        }
-        let members: Vec<usize> = (0..p)
-            .filter(|k| v[*k].abs() >= MEMBER_ABOVE && !insensitive[*k])
-            .collect();
-        if members.is_empty() {
-            continue;
-        }
-        let gamma = if *lambda > 0.0 {
-            sig(1.0 / lambda.sqrt())
-        } else {
-            "∞".into()
-        };
-        // the weak direction in the scaled coordinates (ln θ or θ/range)
-        let u: Vec<f64> = (0..p).map(|k| v[k] / norms[k].max(1e-300)).collect();
-        let member_names: Vec<String> = members.iter().map(|k| names[*k].clone()).collect();
-        let note = match members.as_slice() {
-            [a, b] => format!(
-                "{} and {} are determined only as {} (collinearity index {gamma} > {COLLINEARITY_LIMIT}); {}",
-                names[*a],
-                names[*b],
-                pair_combination(
-                    [&names[*a], &names[*b]],
-                    [values[*a], values[*b]],
-                    [u[*a], u[*b]],
-                    scaling
-                ),
-                remedy(has_force_target, "one")
-            ),
-            _ => {
-                let big = members
-                    .iter()
-                    .map(|k| u[*k].abs())
-                    .fold(0.0, f64::max)
-                    .max(1e-300);
-                let axis = match scaling {
-                    Scaling::Log => "ln ",
-                    Scaling::Range => "",
-                };
-                let dir: Vec<String> = members
-                    .iter()
-                    .map(|k| format!("{:.2}", u[*k] / big))
-                    .collect();
-                let lhs: Vec<String> = member_names.iter().map(|n| format!("{axis}{n}")).collect();
-                format!(
-                    "{} are not determined separately: moving along {} = {} hardly changes the fit \
-                     (collinearity index {gamma} > {COLLINEARITY_LIMIT}); {}",
-                    member_names.join(", "),
-                    lhs.join(" : "),
-                    dir.join(" : "),
-                    remedy(has_force_target, "all but one of them")
-                )
-            }
-        };
-        unidentified.push(Unidentified {
-            parameters: member_names,
-            note,
-        });
-    }
-    Identifiability {
-        names,
+    let mut id = Identifiability {
+        names: params.iter().map(|q| q.name.clone()).collect(),
         values: values.to_vec(),
         scaling,
         sensitivity: norms.iter().map(|n| n / (m as f64).sqrt()).collect(),
@@ -298,8 +337,10 @@ pub fn identifiability(
         eigenvectors,
         collinearity_index,
         correlation,
-        unidentified,
-    }
+        unidentified: Vec::new(),
+    };
+    id.unidentified = undetermined(&id, &norms, m, has_force_target);
+    id
 }
 
 #[cfg(test)]
