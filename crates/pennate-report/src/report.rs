@@ -343,6 +343,72 @@ fn strain_along(region: &pennate_mesh::Region) -> Vec<(f64, f64)> {
     out.into_iter().map(|(z, s, n)| (z / n, s / n)).collect()
 }
 
+/// The confidence intervals (linearised and profile likelihood, with their
+/// level) and the identifiability (eigenvalues of the scaled JᵀJ, the
+/// collinearity index) of a calibration.json; the combinations not determined
+/// are among its warnings, shown above the table.
+fn intervals_and_identifiability(c: &Value, s: &mut String) {
+    if let Some(iv) = c["intervals"].as_object().filter(|m| !m.is_empty()) {
+        let level = iv
+            .values()
+            .next()
+            .and_then(|v| v["level"].as_f64())
+            .unwrap_or(0.95);
+        let _ = writeln!(
+            s,
+            "\n| parameter | {p:.0} % interval, linearised (θ ± t·SE) | {p:.0} % interval, profile likelihood |\n|---|---|---|",
+            p = 100.0 * level
+        );
+        let pair = |v: &Value, open: [&str; 2]| match v.as_array() {
+            Some(a) if a.len() == 2 => format!(
+                "[{}, {}]",
+                a[0].as_f64()
+                    .map_or(open[0].to_string(), |x| format!("{x:.5}")),
+                a[1].as_f64()
+                    .map_or(open[1].to_string(), |x| format!("{x:.5}"))
+            ),
+            _ => "–".into(),
+        };
+        for (name, v) in iv {
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {} |",
+                pair(&v["linearised"], ["–", "–"]),
+                pair(
+                    &v["profile"],
+                    ["below the lower bound", "beyond the upper bound"]
+                )
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nThe profile interval re-optimises the other parameters along each one; where it differs from the linearised one the objective is far from quadratic (a curved valley), and the profile is the one to trust. Both measure scatter from noise only."
+        );
+    }
+    let id = &c["identifiability"];
+    if let Some(ev) = id["eigenvalues"].as_array() {
+        let values: Vec<String> = ev
+            .iter()
+            .filter_map(|v| v.as_f64())
+            .map(|v| format!("{v:.3e}"))
+            .collect();
+        let gamma = id["collinearity_index"]
+            .as_f64()
+            .map_or("∞".to_string(), |g| format!("{g:.1}"));
+        let unidentified = id["unidentified"].as_array().map_or(0, |u| u.len());
+        let _ = writeln!(
+            s,
+            "\nIdentifiability at the optimum: eigenvalues of the scaled JᵀJ {} (collinearity index {gamma}; a combination with an eigenvalue below 0.01, index above 10, is not determined by the data). {}",
+            values.join(", "),
+            if unidentified == 0 {
+                "Every parameter is determined.".to_string()
+            } else {
+                format!("{unidentified} combination(s) not determined: see the warnings above.")
+            }
+        );
+    }
+}
+
 fn calibration_section(
     out: &Path,
     rep: &mut Report,
@@ -413,6 +479,7 @@ fn calibration_section(
             );
         }
     }
+    intervals_and_identifiability(c, &mut s);
     let _ = writeln!(
         s,
         "\n{} evaluations of the objective in {:.1} s; stopped because: {}.\n",
@@ -640,4 +707,51 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
     pennate_io::atomic::write_atomic_bytes(&out.join("report.html"), html.as_bytes())
         .context("writing report.html")?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The report's interval table and identifiability line from a
+    /// calibration.json fragment: the level in the header, an open profile
+    /// end said in words, the eigenvalues and the count of undetermined
+    /// combinations.
+    #[test]
+    fn intervals_and_identifiability_are_reported_with_their_level() {
+        let c: Value = serde_json::json!({
+            "intervals": {
+                "k11": {"linearised": [0.04, 0.06], "profile": [0.045, null], "level": 0.9},
+                "a11": {"linearised": [0.2, 0.3], "profile": [0.21, 0.31], "level": 0.9}
+            },
+            "identifiability": {
+                "eigenvalues": [2.5e-5, 1.99997],
+                "collinearity_index": 200.0,
+                "unidentified": [{"parameters": ["k11", "a11"], "note": "…"}]
+            }
+        });
+        let mut s = String::new();
+        intervals_and_identifiability(&c, &mut s);
+        assert!(
+            s.contains("| parameter | 90 % interval, linearised (θ ± t·SE) | 90 % interval, profile likelihood |"),
+            "{s}"
+        );
+        assert!(
+            s.contains("| k11 | [0.04000, 0.06000] | [0.04500, beyond the upper bound] |"),
+            "{s}"
+        );
+        assert!(
+            s.contains("| a11 | [0.20000, 0.30000] | [0.21000, 0.31000] |"),
+            "{s}"
+        );
+        assert!(
+            s.contains("eigenvalues of the scaled JᵀJ 2.500e-5, 2.000e0 (collinearity index 200.0"),
+            "{s}"
+        );
+        assert!(s.contains("1 combination(s) not determined"), "{s}");
+        // a calibration.json without them (an older run) adds nothing
+        let mut s = String::new();
+        intervals_and_identifiability(&serde_json::json!({}), &mut s);
+        assert!(s.is_empty(), "{s}");
+    }
 }
