@@ -6,7 +6,12 @@
 //! - `wls`: weights = the OLS-predicted signal, one reweighting,
 //!   `β = pinv(W X) W ln S` (DIPY's WLS, Chung et al. 2006);
 //! - `thesis`: `ln(S_n / S̄0) = −b_n g_nᵀ D g_n` over the diffusion-weighted
-//!   volumes only, `S̄0` the mean of the b0 volumes, six unknowns.
+//!   volumes only, `S̄0` the mean of the b0 volumes, six unknowns;
+//! - `nlls`: least squares on the signal, `Σ (S_n − exp(X_n β))²`, from the OLS
+//!   β (DIPY's `nlls`); `nlls-pd`: the same with `D = L Lᵀ` where the NLLS
+//!   tensor is not positive definite (Cholesky parametrisation, Koay et al.
+//!   2006); `restore`: DIPY's RESTORE outlier rejection (Chang et al. 2005) —
+//!   all three in [`crate::nonlinear`], per voxel after the block's OLS.
 //!
 //! Every sample is clamped to `min_signal` (DIPY: 1e-4) before the log. The
 //! eigenvalues then go through the chosen [`EigenRule`].
@@ -50,14 +55,24 @@ pub enum FitMethod {
     Wls,
     /// ln(S / mean b0) over the diffusion-weighted volumes, six unknowns (the thesis).
     Thesis,
+    /// Nonlinear least squares on the signal from the OLS start (DIPY's `nlls`).
+    Nlls,
+    /// NLLS constrained to positive (semi-)definite tensors, `D = L Lᵀ`.
+    NllsPd,
+    /// RESTORE: NLLS with Geman–McClure reweighting and outlier exclusion
+    /// (DIPY's `restore`, Chang et al. 2005).
+    Restore,
 }
 
 impl FitMethod {
     /// The one table of method names.
-    pub const ALL: [(&'static str, FitMethod); 3] = [
+    pub const ALL: [(&'static str, FitMethod); 6] = [
         ("ols", FitMethod::Ols),
         ("wls", FitMethod::Wls),
         ("thesis", FitMethod::Thesis),
+        ("nlls", FitMethod::Nlls),
+        ("nlls-pd", FitMethod::NllsPd),
+        ("restore", FitMethod::Restore),
     ];
 
     /// The method of a name of [`FitMethod::ALL`] (any case).
@@ -66,9 +81,17 @@ impl FitMethod {
         Self::ALL.iter().find(|(n, _)| *n == s).map(|(_, m)| *m)
     }
 
-    /// The method's name (`ols`, `wls`, `thesis`).
+    /// The method's name (`ols`, `wls`, `thesis`, `nlls`, `nlls-pd`, `restore`).
     pub fn name(self) -> &'static str {
         Self::ALL.iter().find(|(_, m)| *m == self).unwrap().0
+    }
+
+    /// `true` for the methods fitted on the signal ([`crate::nonlinear`]).
+    pub fn is_nonlinear(self) -> bool {
+        matches!(
+            self,
+            FitMethod::Nlls | FitMethod::NllsPd | FitMethod::Restore
+        )
     }
 }
 
@@ -79,6 +102,9 @@ pub struct FitOptions {
     pub min_signal: f64,
     /// What to do with eigenvalues that are not positive.
     pub eigen_rule: EigenRule,
+    /// RESTORE's noise level σ (signal units); `None`: per voxel from the MAD
+    /// of the NLLS residuals (DIPY's default). Unused by the other methods.
+    pub restore_sigma: Option<f64>,
 }
 
 impl Default for FitOptions {
@@ -86,6 +112,7 @@ impl Default for FitOptions {
         FitOptions {
             min_signal: DEFAULT_MIN_SIGNAL,
             eigen_rule: EigenRule::Dipy,
+            restore_sigma: None,
         }
     }
 }
@@ -123,7 +150,11 @@ pub struct VoxelTensor {
     pub raw_min_eval: f64,
     /// Samples raised to `min_signal`.
     pub clamped: u16,
-    /// [`VoxelTensor::FITTED`] | [`VoxelTensor::REGULARISED`] | [`VoxelTensor::WLS_FALLBACK`].
+    /// RESTORE: samples excluded as outliers (0 for the other methods).
+    pub excluded: u16,
+    /// [`VoxelTensor::FITTED`] | [`VoxelTensor::REGULARISED`] |
+    /// [`VoxelTensor::WLS_FALLBACK`] | [`VoxelTensor::NOT_CONVERGED`] |
+    /// [`VoxelTensor::CONSTRAINED`].
     pub flags: u8,
 }
 
@@ -134,6 +165,12 @@ impl VoxelTensor {
     pub const REGULARISED: u8 = 2;
     /// The weighted normal equations were singular; the OLS result was kept.
     pub const WLS_FALLBACK: u8 = 4;
+    /// Nonlinear methods: the minimisation stopped at its iteration limit (or
+    /// RESTORE could not refit); its last iterate was kept.
+    pub const NOT_CONVERGED: u8 = 8;
+    /// `nlls-pd`: the NLLS tensor was not positive definite and was refitted
+    /// as `L Lᵀ`.
+    pub const CONSTRAINED: u8 = 16;
 
     /// `true` for a fitted voxel.
     pub fn fitted(&self) -> bool {
@@ -150,6 +187,10 @@ struct Kernel {
     floor: f64,
     rule: EigenRule,
     min_diffusivity: f64,
+    /// RESTORE's σ (None: per voxel).
+    restore_sigma: Option<f64>,
+    /// Design rows (OLS design), for the nonlinear methods.
+    rows: Vec<[f64; 7]>,
     /// `pinv[c * n + v]`: OLS pseudo-inverse (7 × N) or, for the thesis
     /// method, the 6 × M pseudo-inverse spread over the N volumes (zero on b0s).
     pinv: Vec<f64>,
@@ -210,8 +251,25 @@ impl TensorModel {
         let mut pinv = vec![0.0; 7 * n];
         let mut x = vec![0.0; 7 * n];
         let mut rowsum = [0.0; 6];
+        if let Some(s) = options.restore_sigma
+            && !(s > 0.0 && s.is_finite())
+        {
+            return Err(DtiError::Input(format!(
+                "RESTORE's sigma must be a positive number of signal units (got {s})"
+            )));
+        }
+        if method.is_nonlinear() && n < 8 {
+            return Err(DtiError::Input(format!(
+                "the {} fit needs at least 8 volumes (7 unknowns and a residual); the table has {n}",
+                method.name()
+            )));
+        }
         let min_diffusivity = match method {
-            FitMethod::Ols | FitMethod::Wls => {
+            FitMethod::Ols
+            | FitMethod::Wls
+            | FitMethod::Nlls
+            | FitMethod::NllsPd
+            | FitMethod::Restore => {
                 for c in 0..7 {
                     for v in 0..n {
                         pinv[c * n + v] = design.pinv[c][v];
@@ -267,6 +325,8 @@ impl TensorModel {
             floor: options.min_signal,
             rule: options.eigen_rule,
             min_diffusivity,
+            restore_sigma: options.restore_sigma,
+            rows: design.x.clone(),
             pinv,
             rowsum,
             x,
@@ -308,6 +368,20 @@ impl TensorModel {
         mask: &[bool],
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Result<TensorFit> {
+        self.fit_with_slices(dwi, mask, &|d: SliceDone<'_>| progress(d.done, d.slices))
+    }
+
+    /// As [`TensorModel::fit`], handing every slice's results to `on_slice` as
+    /// soon as it is fitted (from worker threads, in no particular order), so a
+    /// caller can write them while the rest is fitted. A slice holding a
+    /// non-finite sample inside the mask is handed over too; the fit then
+    /// returns the error (the caller discards what it wrote).
+    pub fn fit_with_slices(
+        &self,
+        dwi: &DwiSamples<'_>,
+        mask: &[bool],
+        on_slice: &(dyn Fn(SliceDone<'_>) + Sync),
+    ) -> Result<TensorFit> {
         let [nx, ny, nz, nt] = dwi.dims;
         let nvox = nx * ny * nz;
         if nt != self.gtab.len() {
@@ -341,7 +415,14 @@ impl TensorModel {
                 let base = z * slice;
                 let bad = fit_slice(k, dwi.data, nvox, base, &mask[base..base + out.len()], out);
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                progress(d, nz);
+                on_slice(SliceDone {
+                    z,
+                    first_voxel: base,
+                    voxels: out,
+                    mask: &mask[base..base + out.len()],
+                    done: d,
+                    slices: nz,
+                });
                 bad
             })
             .min();
@@ -368,6 +449,23 @@ impl TensorModel {
         };
         Ok(self.fit(&dwi, &[true])?.voxels[0])
     }
+}
+
+/// One fitted slice, as [`TensorModel::fit_with_slices`] hands it over.
+#[derive(Debug, Clone, Copy)]
+pub struct SliceDone<'a> {
+    /// Slice index (third voxel index k).
+    pub z: usize,
+    /// Index of the slice's first voxel in the volume (`z · nx · ny`).
+    pub first_voxel: usize,
+    /// The slice's results, NIfTI order (unfitted voxels all zero).
+    pub voxels: &'a [VoxelTensor],
+    /// The slice's mask.
+    pub mask: &'a [bool],
+    /// Slices finished so far, this one included.
+    pub done: usize,
+    /// Slices in the volume.
+    pub slices: usize,
 }
 
 /// NaN/inf samples inside the mask are an error naming the first voxel.
@@ -474,6 +572,12 @@ struct Scratch {
     w2: Vec<f64>,
     a: Vec<[f64; BLOCK]>,
     rhs: [[f64; BLOCK]; 7],
+    /// Nonlinear methods: the clamped samples `raw[v * BLOCK + l]`, one
+    /// voxel's samples, and per lane the flags and RESTORE's exclusions.
+    raw: Vec<f64>,
+    lane: Vec<f64>,
+    lane_flags: [u8; BLOCK],
+    excluded: [u16; BLOCK],
 }
 
 /// Fits the masked voxels of one slice; returns the first voxel with a
@@ -507,6 +611,14 @@ fn fit_slice_impl(
             Vec::new()
         },
         rhs: [[0.0; BLOCK]; 7],
+        raw: if k.method.is_nonlinear() {
+            vec![1.0; n * BLOCK]
+        } else {
+            Vec::new()
+        },
+        lane: vec![0.0; n],
+        lane_flags: [0; BLOCK],
+        excluded: [0; BLOCK],
     };
     let mut idx = [0usize; BLOCK];
     let mut len = 0;
@@ -575,8 +687,15 @@ fn fit_block(
     //    exactly for NaN/inf samples.
     let mut nclamp = [0.0; BLOCK];
     let mut nonfinite = [0.0; BLOCK];
+    let keep_raw = k.method.is_nonlinear();
     for v in 0..n {
         let row = &mut s.y[v * BLOCK..(v + 1) * BLOCK];
+        if keep_raw {
+            let raw = &mut s.raw[v * BLOCK..(v + 1) * BLOCK];
+            for l in 0..BLOCK {
+                raw[l] = if row[l] < floor { floor } else { row[l] };
+            }
+        }
         for l in 0..BLOCK {
             let x = row[l];
             let low = x < floor;
@@ -610,6 +729,11 @@ fn fit_block(
                 s.beta[c][l] -= r * s.ln_s0[l];
             }
         }
+    }
+    // 3b. nonlinear methods: per voxel from the OLS β.
+    if keep_raw {
+        let bad: [bool; BLOCK] = std::array::from_fn(|l| nonfinite[l].is_nan());
+        nonlinear_block(k, s, len, &bad);
     }
     // 4. residual sum of squares ‖y − Xβ‖², computed directly (the identity
     //    ‖y‖² − βᵀXᵀXβ is cheaper but cancels to ~1e-7 in the RMS).
@@ -683,6 +807,7 @@ fn fit_block(
         if s.fallback[l] {
             flags |= VoxelTensor::WLS_FALLBACK;
         }
+        flags |= s.lane_flags[l];
         out[idx[l] - base] = VoxelTensor {
             evals,
             evecs,
@@ -690,8 +815,59 @@ fn fit_block(
             residual: (s.ss[l].abs() / nres).sqrt(),
             raw_min_eval: raw_min,
             clamped: s.clamped[l],
+            excluded: s.excluded[l],
             flags,
         };
+    }
+}
+
+/// The nonlinear fit of every lane of the block, from the OLS β in `s.beta`
+/// ([`crate::nonlinear`]); lanes with non-finite samples are left alone (the
+/// fit is refused afterwards).
+fn nonlinear_block(k: &Kernel, s: &mut Scratch, len: usize, bad: &[bool; BLOCK]) {
+    use crate::nonlinear::{self, Parametrisation, VoxelProblem};
+    let floor = if k.min_diffusivity > 0.0 {
+        k.min_diffusivity
+    } else {
+        1e-12
+    };
+    for l in 0..len {
+        s.lane_flags[l] = 0;
+        s.excluded[l] = 0;
+        if bad[l] {
+            continue;
+        }
+        for v in 0..k.n {
+            s.lane[v] = s.raw[v * BLOCK + l];
+        }
+        let problem = VoxelProblem {
+            rows: &k.rows,
+            signal: &s.lane,
+            weights: None,
+        };
+        let ols: [f64; 7] = std::array::from_fn(|c| s.beta[c][l]);
+        let mut fit = nonlinear::minimise(&problem, ols, Parametrisation::Linear);
+        match k.method {
+            FitMethod::NllsPd => {
+                let (pd, refitted) = nonlinear::positive_definite(&problem, fit, floor);
+                fit = pd;
+                if refitted {
+                    s.lane_flags[l] |= VoxelTensor::CONSTRAINED;
+                }
+            }
+            FitMethod::Restore => {
+                let r = nonlinear::restore(&problem, ols, fit, k.restore_sigma);
+                fit = r.fit;
+                s.excluded[l] = r.excluded.len() as u16;
+            }
+            _ => {}
+        }
+        if !fit.converged {
+            s.lane_flags[l] |= VoxelTensor::NOT_CONVERGED;
+        }
+        for c in 0..7 {
+            s.beta[c][l] = fit.beta[c];
+        }
     }
 }
 
@@ -875,6 +1051,14 @@ pub struct FitCounts {
     pub regularised: usize,
     /// WLS voxels where the weighted system was singular (OLS result kept).
     pub wls_fallback: usize,
+    /// Nonlinear methods: voxels whose minimisation hit its iteration limit.
+    pub not_converged: usize,
+    /// `nlls-pd`: voxels refitted as `L Lᵀ`.
+    pub constrained: usize,
+    /// RESTORE: voxels with excluded samples, and the samples.
+    pub outlier_voxels: usize,
+    /// RESTORE: samples excluded, over all voxels.
+    pub outlier_samples: usize,
 }
 
 /// The fitted tensors of a volume, with derived maps computed on demand.
@@ -973,6 +1157,16 @@ impl TensorFit {
             }
             if v.flags & VoxelTensor::WLS_FALLBACK != 0 {
                 c.wls_fallback += 1;
+            }
+            if v.flags & VoxelTensor::NOT_CONVERGED != 0 {
+                c.not_converged += 1;
+            }
+            if v.flags & VoxelTensor::CONSTRAINED != 0 {
+                c.constrained += 1;
+            }
+            if v.excluded > 0 {
+                c.outlier_voxels += 1;
+                c.outlier_samples += v.excluded as usize;
             }
         }
         c

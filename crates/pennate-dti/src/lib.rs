@@ -27,6 +27,7 @@ pub mod gradient_table;
 pub mod maps;
 pub mod mask;
 pub mod metrics;
+pub mod nonlinear;
 pub mod qa;
 pub mod regularise;
 pub mod sign;
@@ -37,7 +38,7 @@ pub mod track;
 pub mod world;
 
 pub use error::{DtiError, Result};
-pub use fit::{DwiSamples, FitMethod, FitOptions, TensorFit, TensorModel, VoxelTensor};
+pub use fit::{DwiSamples, FitMethod, FitOptions, SliceDone, TensorFit, TensorModel, VoxelTensor};
 pub use gradient_table::GradientTable;
 pub use maps::TensorMaps;
 pub use mask::FitMask;

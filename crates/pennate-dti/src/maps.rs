@@ -114,7 +114,19 @@ impl TensorFit {
     /// Computes the wanted maps (by [`MAP_NAMES`]) in one parallel pass; the
     /// tensor's elements in `order`.
     pub fn maps(&self, order: TensorOrder, wanted: &dyn Fn(&str) -> bool) -> TensorMaps {
-        let n = self.voxels.len();
+        TensorMaps::of_voxels(&self.voxels, order, wanted)
+    }
+}
+
+impl TensorMaps {
+    /// The wanted maps of any run of voxels (a whole fit, or one slice of it
+    /// as [`crate::TensorModel::fit_with_slices`] hands it over).
+    pub fn of_voxels(
+        voxels: &[VoxelTensor],
+        order: TensorOrder,
+        wanted: &dyn Fn(&str) -> bool,
+    ) -> TensorMaps {
+        let n = voxels.len();
         let (layout, planes) = plan(wanted);
         let slot = |name: &str| layout.iter().find(|l| l.0 == name).map(|l| l.1);
         let slots = Slots {
@@ -141,7 +153,7 @@ impl TensorFit {
             .zip(rgb_chunks)
             .enumerate()
             .for_each(|(c, (mut out, rgb))| {
-                let voxels = &self.voxels[c * CHUNK..((c + 1) * CHUNK).min(n)];
+                let voxels = &voxels[c * CHUNK..((c + 1) * CHUNK).min(n)];
                 for (i, t) in voxels.iter().enumerate().filter(|(_, t)| t.fitted()) {
                     store_voxel(t, i, order, &slots, &mut out, rgb);
                 }
@@ -153,7 +165,9 @@ impl TensorFit {
             n,
         }
     }
+}
 
+impl TensorFit {
     /// The `voxels.csv` row of voxel `v` (NIfTI order): FA, MD, eigenvalues and
     /// e1 with its largest component positive; `None` outside the mask.
     pub fn voxel_row(&self, v: usize) -> Option<VoxelRow> {

@@ -689,6 +689,99 @@ pub fn write_volume(
     .map_err(|e| FormatError::os(path, e))
 }
 
+/// An uncompressed NIfTI-1 image written slab by slab while its samples are
+/// computed (`pennate dti fit` writes each slice as soon as it is fitted):
+/// the header first, then [`SlabWriter::write`] puts runs of voxels of one
+/// component at their place, from any thread. The bytes are those
+/// [`write_volume`] writes for the same samples (parts never written read
+/// as zero); the file appears at [`crate::atomic::commit_all`].
+#[derive(Debug)]
+pub struct SlabWriter {
+    file: crate::atomic::PositionalFile,
+    voxels: usize,
+    components: usize,
+    stored: StoredType,
+}
+
+/// The stored types a [`SlabWriter`] writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SlabType {
+    /// float32.
+    F32,
+    /// uint8.
+    U8,
+    /// RGB24 (3 bytes per voxel).
+    Rgb24,
+}
+
+impl SlabWriter {
+    /// Creates `path` (which must end in `.nii`) for a `dims` image.
+    pub fn create(
+        path: &Path,
+        dims: [usize; 4],
+        stored: SlabType,
+        opt: &WriteOptions,
+    ) -> Result<SlabWriter> {
+        let stored = match stored {
+            SlabType::F32 => StoredType::F32,
+            SlabType::U8 => StoredType::U8,
+            SlabType::Rgb24 => StoredType::Rgb24,
+        };
+        if path.to_string_lossy().ends_with(".gz")
+            || dims.iter().any(|&d| d == 0 || d > i16::MAX as usize)
+        {
+            return Err(FormatError::content(
+                path,
+                None,
+                format!(
+                    "internal: a slab writer needs an uncompressed .nii of 1..=32767 per axis (dims {dims:?})"
+                ),
+            ));
+        }
+        let n: usize = dims.iter().product();
+        let header = header_bytes(dims, stored, opt);
+        let len = (header.len() + n * stored.size()) as u64;
+        let file = crate::atomic::PositionalFile::create(path, len)
+            .map_err(|e| FormatError::os(path, e))?;
+        file.write_at(0, &header)
+            .map_err(|e| FormatError::os(path, e))?;
+        Ok(SlabWriter {
+            file,
+            voxels: dims[0] * dims[1] * dims[2],
+            components: dims[3],
+            stored,
+        })
+    }
+
+    /// Writes `bytes` (little-endian samples of the stored type) of component
+    /// `component` starting at voxel `first_voxel`.
+    pub fn write(&self, component: usize, first_voxel: usize, bytes: &[u8]) -> Result<()> {
+        let size = self.stored.size();
+        if component >= self.components
+            || !bytes.len().is_multiple_of(size)
+            || first_voxel + bytes.len() / size > self.voxels
+        {
+            return Err(FormatError::content(
+                self.file.path(),
+                None,
+                format!(
+                    "internal: slab of {} bytes at component {component}, voxel {first_voxel}",
+                    bytes.len()
+                ),
+            ));
+        }
+        let offset = 352 + ((component * self.voxels + first_voxel) * size) as u64;
+        self.file
+            .write_at(offset, bytes)
+            .map_err(|e| FormatError::os(self.file.path(), e))
+    }
+
+    /// The temporary file, for [`crate::atomic::commit_all`].
+    pub fn into_file(self) -> crate::atomic::PositionalFile {
+        self.file
+    }
+}
+
 /// The 348-byte header plus the 4-byte "no extension" flag (`vox_offset` 352).
 fn header_bytes(dims: [usize; 4], t: StoredType, opt: &WriteOptions) -> Vec<u8> {
     let mut h = nifti::NiftiHeader::default();

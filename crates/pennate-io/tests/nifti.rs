@@ -337,3 +337,64 @@ fn big_endian_file_reads_like_little_endian() {
     assert!(v.data == a.data, "samples differ");
     assert!((v.affine - a.affine).abs().max() < 1e-12, "{}", v.affine);
 }
+
+/// A file written slab by slab (any order, as `dti fit`'s workers do) is byte
+/// for byte the file `write_volume` writes for the same samples, for every
+/// type the slab writer knows; unwritten parts read as zero; a bad slab is
+/// refused and nothing appears without the commit.
+#[test]
+fn slab_written_files_equal_write_volume_files() {
+    use pennate_io::atomic::commit_all;
+    use pennate_io::nifti::{SlabType, SlabWriter};
+    let dir = tempfile::tempdir().unwrap();
+    let dims3 = [5usize, 4, 3];
+    let n = 60;
+    let mut o = WriteOptions::new(oblique());
+    o.description = "slab test".into();
+    o.intent_code = 1005;
+    let f32s: Vec<f32> = (0..2 * n).map(|i| i as f32 * 0.37 - 3.0).collect();
+    let u8s: Vec<u8> = (0..n).map(|i| (i % 7) as u8).collect();
+    let rgb: Vec<u8> = (0..3 * n).map(|i| (i * 5 % 251) as u8).collect();
+    for (kind, comps, bytes, samples) in [
+        (
+            SlabType::F32,
+            2,
+            f32s.iter()
+                .flat_map(|x| x.to_le_bytes())
+                .collect::<Vec<u8>>(),
+            Samples::F32(&f32s),
+        ),
+        (SlabType::U8, 1, u8s.clone(), Samples::U8(&u8s)),
+        (SlabType::Rgb24, 1, rgb.clone(), Samples::Rgb24(&rgb)),
+    ] {
+        let dims = [dims3[0], dims3[1], dims3[2], comps];
+        let whole = dir.path().join(format!("whole{comps}{kind:?}.nii"));
+        write_volume(&whole, dims, samples, &o).unwrap();
+        let slab = dir.path().join(format!("slab{comps}{kind:?}.nii"));
+        let w = SlabWriter::create(&slab, dims, kind, &o).unwrap();
+        let size = bytes.len() / (n * comps);
+        let slice = 20; // voxels per slice
+        for z in [2usize, 0, 1] {
+            for c in 0..comps {
+                let at = (c * n + z * slice) * size;
+                w.write(c, z * slice, &bytes[at..at + slice * size])
+                    .unwrap();
+            }
+        }
+        assert!(
+            w.write(comps, 0, &bytes[..size]).is_err(),
+            "component out of range"
+        );
+        assert!(
+            w.write(0, n - 1, &bytes[..2 * size]).is_err(),
+            "past the end"
+        );
+        assert!(!slab.exists(), "nothing before the commit");
+        commit_all(vec![w.into_file()]).unwrap();
+        assert_eq!(
+            std::fs::read(&slab).unwrap(),
+            std::fs::read(&whole).unwrap(),
+            "{kind:?}"
+        );
+    }
+}

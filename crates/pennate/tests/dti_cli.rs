@@ -111,7 +111,9 @@ fn must_fail(c: &Case, extra: &[&str], expect: &[&str]) {
 fn fit_writes_every_output_with_the_input_affine() {
     let c = write_case(|_, _, _| {});
     let out = c.dir.path().join("out");
-    let (ok, _, err) = outcome(&fit_args(&c, &out));
+    let mut a = fit_args(&c, &out);
+    a.extend_from_slice(&["--with", "all"]);
+    let (ok, _, err) = outcome(&a);
     assert!(ok, "{err}");
     for n in [
         "FA", "MD", "AD", "RD", "L1", "L2", "L3", "V1", "V2", "V3", "colorFA", "tensor", "S0",
@@ -573,6 +575,8 @@ fn small_64d_voxels_csv_matches_dipy_through_the_cli() {
             s(&d.join("small_64D.bvec")),
             "--method",
             method,
+            "--with",
+            "voxels.csv",
             "--out",
             s(&out),
         ]);
@@ -686,8 +690,8 @@ fn every_map_and_row_holds_its_voxel_and_threads_agree() {
     };
     let one = dir.path().join("one");
     let three = dir.path().join("three");
-    run(&one, &["--threads", "1"]);
-    run(&three, &["--threads", "3"]);
+    run(&one, &["--threads", "1", "--with", "all"]);
+    run(&three, &["--threads", "3", "--with", "all"]);
     let names = [
         "FA", "MD", "AD", "RD", "L1", "L2", "L3", "V1", "V2", "V3", "colorFA", "tensor", "S0",
         "residual", "mask",
@@ -788,7 +792,7 @@ fn every_map_and_row_holds_its_voxel_and_threads_agree() {
 
     // skipping outputs changes nothing in the others
     let some = dir.path().join("some");
-    run(&some, &["--skip", "FA,V2,voxels.csv"]);
+    run(&some, &["--with", "all", "--skip", "FA,V2,voxels.csv"]);
     for f in &files {
         let skipped = ["FA.nii", "V2.nii", "voxels.csv"].contains(&f.as_str());
         assert_eq!(some.join(f).exists(), !skipped, "{f}");
@@ -799,6 +803,107 @@ fn every_map_and_row_holds_its_voxel_and_threads_agree() {
             );
         }
     }
+}
+
+/// The default outputs are dtifit's per-subject set (FA, MD, L1–3, V1–3, S0,
+/// tensor) with the mask and the QA report, the same bytes as with
+/// `--with all`; `--outputs` picks exactly; `.nii.gz` maps (written after the
+/// fit) hold the same samples as the streamed `.nii` ones; bad names are
+/// refused before anything is written.
+#[test]
+fn default_outputs_are_dtifits_set_and_streamed_maps_equal_the_others() {
+    let c = write_case(|_, _, _| {});
+    let run = |name: &str, extra: &[&str]| {
+        let out = c.dir.path().join(name);
+        let mut a = fit_args(&c, &out);
+        a.extend_from_slice(extra);
+        let (ok, _, err) = outcome(&a);
+        assert!(ok, "{err}");
+        out
+    };
+    let def = run("default", &[]);
+    let all = run("all", &["--with", "all"]);
+    let mut names: Vec<String> = std::fs::read_dir(&def)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    let expect = [
+        "FA.nii",
+        "L1.nii",
+        "L2.nii",
+        "L3.nii",
+        "MD.nii",
+        "S0.nii",
+        "V1.nii",
+        "V2.nii",
+        "V3.nii",
+        "mask.nii",
+        "qa.json",
+        "qa.txt",
+        "tensor.nii",
+    ];
+    assert_eq!(names, expect);
+    for f in expect.iter().filter(|f| f.ends_with(".nii")) {
+        assert!(
+            std::fs::read(def.join(f)).unwrap() == std::fs::read(all.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let gz = run("gz", &["--with", "all", "--compress"]);
+    for m in ["FA", "V1", "tensor", "mask", "residual"] {
+        let a = read_volume(&all.join(format!("{m}.nii"))).unwrap();
+        let b = read_volume(&gz.join(format!("{m}.nii.gz"))).unwrap();
+        assert_eq!(a.data, b.data, "{m}");
+    }
+    let picked = run("picked", &["--outputs", "FA,V1", "--with", "voxels.csv"]);
+    let mut got: Vec<String> = std::fs::read_dir(&picked)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    got.sort();
+    assert_eq!(got, ["FA.nii", "V1.nii", "qa.json", "qa.txt", "voxels.csv"]);
+    must_fail(&c, &["--with", "FX"], &["--with FX: not an output"]);
+    must_fail(
+        &c,
+        &["--outputs", "voxels"],
+        &["--outputs voxels: not an output"],
+    );
+}
+
+/// The nonlinear methods through the command: noise-free tensors recovered,
+/// their settings and counts in qa.json, a bad --sigma refused.
+#[test]
+fn nonlinear_methods_through_the_command() {
+    let c = write_case(|_, _, _| {});
+    for method in ["nlls", "nlls-pd", "restore"] {
+        let out = c.dir.path().join(method);
+        let mut a = fit_args(&c, &out);
+        a.extend_from_slice(&["--method", method]);
+        // the samples are float32: with the per-voxel MAD σ RESTORE would
+        // take the b0s' rounding (larger than the weighted volumes') for
+        // outliers, as DIPY's does; a noise level in signal units it is not
+        if method == "restore" {
+            a.extend_from_slice(&["--sigma", "1"]);
+        }
+        let (ok, _, err) = outcome(&a);
+        assert!(ok, "{method}: {err}");
+        let fa = read_volume(&out.join("FA.nii")).unwrap();
+        let expect = pennate_dti::metrics::fa(&[2.2e-3, 1.2e-3, 1.0e-3]);
+        assert!(
+            fa.data.iter().all(|&f| (f - expect).abs() < 1e-6),
+            "{method}"
+        );
+        let qa: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("qa.json")).unwrap()).unwrap();
+        assert_eq!(qa["nonlinear"]["not_converged"], 0, "{method}");
+        assert_eq!(qa["nonlinear"]["restore_excluded_samples"], 0, "{method}");
+    }
+    must_fail(
+        &c,
+        &["--method", "restore", "--sigma", "0"],
+        &["sigma must be a positive number"],
+    );
 }
 
 /// A mask of the right size on another grid (different affine) is applied,

@@ -29,19 +29,23 @@ use pennate_dti::synth::synthetic_muscle;
 use pennate_dti::track::{TensorField, TrackOptions, seeds_in_mask, seeds_on_grid};
 use pennate_dti::world::Frame;
 use pennate_dti::{
-    DwiSamples, EigenRule, FitMethod, FitOptions, TensorFit, TensorModel, TensorOrder,
+    DwiSamples, EigenRule, FitMethod, FitOptions, SliceDone, TensorFit, TensorModel, TensorOrder,
 };
+use pennate_io::atomic::commit_all;
 use pennate_io::atomic::write_atomic_bytes;
 use pennate_io::dti_fit_dir::{FitDir, read_fit_dir, vectors, write_qa};
 use pennate_io::fibre_samples::{write_fibre_csv, write_fibre_exdata, write_fibre_vtp};
 use pennate_io::gradients::{GradientFile, VectorConvention, read_fsl, read_mrtrix};
-use pennate_io::nifti::{Samples, Volume, WriteOptions, read_volume, write_volume};
+use pennate_io::nifti::{
+    Samples, SlabType, SlabWriter, Volume, WriteOptions, read_volume, write_volume,
+};
 use pennate_io::voxels_csv::write_voxels_csv;
 use pennate_math::vec3::normalised;
 
 #[derive(Subcommand)]
 pub enum DtiCommand {
-    /// Fit diffusion tensors to a DWI volume and write maps, voxels.csv and a QA report.
+    /// Fit diffusion tensors to a DWI volume and write maps (FA, MD, L1–3,
+    /// V1–3, S0, tensor, mask by default; more with --with) and a QA report.
     Fit(FitArgs),
     /// Turn a fit into fibre samples for the mesh stage (world mm, CSV + EX + VTP).
     Fibres(FibreArgs),
@@ -77,6 +81,14 @@ pub enum MethodArg {
     Wls,
     /// Signal normalised by the mean b0, six unknowns (the thesis).
     Thesis,
+    /// Nonlinear least squares on the signal from the OLS start (DIPY's NLLS).
+    Nlls,
+    /// NLLS constrained to positive-definite tensors (D = L Lᵀ, Cholesky
+    /// parametrisation) where the NLLS tensor is not positive definite.
+    NllsPd,
+    /// RESTORE outlier rejection (Chang et al. 2005, as DIPY runs it); --sigma
+    /// sets the noise level.
+    Restore,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
@@ -121,9 +133,15 @@ pub struct FitArgs {
     /// Mask image on the DWI grid (non-zero = fit); combined with mean(b0) > 0.
     #[arg(long)]
     pub mask: Option<PathBuf>,
-    /// Fit method (DIPY's names; `thesis` normalises by the mean b0).
+    /// Fit method (DIPY's names; `thesis` normalises by the mean b0; `nlls`,
+    /// `nlls-pd` and `restore` fit the signal itself: see docs/notes/dti.md).
     #[arg(long, value_enum, default_value = "ols")]
     pub method: MethodArg,
+    /// RESTORE's noise standard deviation σ (signal units) for the 3σ outlier
+    /// test; default: per voxel, 1.4826 √(N/(N−7)) × MAD of the NLLS residuals
+    /// (DIPY's default).
+    #[arg(long)]
+    pub sigma: Option<f64>,
     /// Volumes with b <= this are b0s (s/mm²).
     #[arg(long, default_value_t = 50.0)]
     pub b0_threshold: f64,
@@ -153,7 +171,18 @@ pub struct FitArgs {
     /// Write .nii.gz instead of .nii (slower).
     #[arg(long)]
     pub compress: bool,
-    /// Outputs not to write, comma separated (e.g. `voxels.csv,V2,V3`); qa.json and qa.txt are always written.
+    /// Exactly these outputs instead of the defaults (FA, MD, L1, L2, L3, V1,
+    /// V2, V3, S0, tensor, mask — what FSL's dtifit writes per subject, and the
+    /// mask), comma separated, e.g. `FA,MD,V1`; qa.json and qa.txt are always
+    /// written.
+    #[arg(long, value_delimiter = ',')]
+    pub outputs: Vec<String>,
+    /// Outputs to write besides the defaults, comma separated: AD, RD,
+    /// colorFA, residual, voxels.csv (the per-voxel table, ~100 bytes a
+    /// voxel), or `all`.
+    #[arg(long, value_delimiter = ',')]
+    pub with: Vec<String>,
+    /// Outputs not to write, comma separated (e.g. `V2,V3`).
     #[arg(long, value_delimiter = ',')]
     pub skip: Vec<String>,
     /// Worker threads (default: all cores).
@@ -205,6 +234,7 @@ impl FitArgs {
             grad: None,
             mask: None,
             method: MethodArg::Ols,
+            sigma: None,
             b0_threshold: 50.0,
             s0_threshold: None,
             s0_threshold_frac: None,
@@ -214,6 +244,8 @@ impl FitArgs {
             tensor_order: OrderArg::Fsl,
             unit_tolerance: 1e-3,
             compress: false,
+            outputs: Vec::new(),
+            with: Vec::new(),
             skip: Vec::new(),
             threads: None,
             out,
@@ -559,6 +591,9 @@ fn fit_options(a: &FitArgs) -> (FitMethod, FitOptions, TensorOrder) {
         MethodArg::Ols => FitMethod::Ols,
         MethodArg::Wls => FitMethod::Wls,
         MethodArg::Thesis => FitMethod::Thesis,
+        MethodArg::Nlls => FitMethod::Nlls,
+        MethodArg::NllsPd => FitMethod::NllsPd,
+        MethodArg::Restore => FitMethod::Restore,
     };
     let eigen_rule = match a.eigen_rule {
         EigenRuleArg::Dipy => EigenRule::Dipy,
@@ -575,6 +610,7 @@ fn fit_options(a: &FitArgs) -> (FitMethod, FitOptions, TensorOrder) {
     let options = FitOptions {
         min_signal: a.min_signal,
         eigen_rule,
+        restore_sigma: a.sigma,
     };
     (method, options, order)
 }
@@ -598,44 +634,61 @@ pub fn fit(a: FitArgs) -> Result<()> {
     }
     let (method, options, order) = fit_options(&a);
     let model = TensorModel::with_options(inp.gtab.clone(), method, options)?;
-    let t1 = Instant::now();
-    let progress = LazyProgress::new("fitting");
-    let tfit = model.fit_with_progress(&DwiSamples::from(&inp.dwi), &inp.mask.mask, &|d, n| {
-        progress.tick(d, n)
-    })?;
-    progress.finish();
-    let fit_s = t1.elapsed().as_secs_f64();
-
-    // ---- outputs (all inputs are valid and the fit succeeded)
-    let outputs = fit_outputs(&a)?;
-    let all: Vec<PathBuf> = outputs.iter().map(|(_, p)| p.clone()).collect();
+    let selected = selected_outputs(&a)?;
+    let all: Vec<PathBuf> = fit_outputs(&a).into_iter().map(|(_, p)| p).collect();
     guard_outputs(&inp.files, &all)?;
+    // Inputs are checked; the folder is made now because the maps are written
+    // while the fit runs. A fit that fails after all (NaN samples) leaves no
+    // file, and no folder if it made it.
+    let made = !a.out.exists();
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
-    let t2 = Instant::now();
-    let stats = write_fit_files(&a, &inp, &tfit, order)?;
+    let t1 = Instant::now();
+    let done = fit_and_write(&a, &inp, &model, order, &selected);
+    let (tfit, stats, fit_s) = match done {
+        Ok(r) => r,
+        Err(e) => {
+            if made {
+                let _ = std::fs::remove_dir(&a.out);
+            }
+            return Err(e);
+        }
+    };
     let t = Timings {
         start,
         read,
         fit: fit_s,
-        write: t2.elapsed().as_secs_f64(),
+        write: t1.elapsed().as_secs_f64() - fit_s,
     };
     let qa = qa_json(&a, &inp, &model, &tfit, &stats, &t);
     write_qa(&a.out, &qa)?;
+    report_fit(&a, &tfit, fit_s, &selected);
+    Ok(())
+}
+
+/// The terminal summary of `dti fit`.
+fn report_fit(a: &FitArgs, tfit: &TensorFit, fit_s: f64, selected: &[&str]) {
     let counts = tfit.counts();
     eprintln!(
         "fitted {} voxels ({}) in {:.3} s ({:.2} M voxels/s), {} regularised; outputs in {}",
         counts.fitted,
-        method.name(),
+        tfit.method.name(),
         fit_s,
         counts.fitted as f64 / fit_s.max(1e-9) / 1e6,
         counts.regularised,
         a.out.display()
     );
-    let written: Vec<String> = outputs
+    let ext = map_extension(a);
+    let written: Vec<String> = selected
         .iter()
-        .filter(|(name, _)| !a.skip.iter().any(|s| s == name))
-        .filter_map(|(_, p)| p.file_name().map(|f| f.to_string_lossy().to_string()))
+        .map(|n| {
+            if *n == "voxels.csv" {
+                n.to_string()
+            } else {
+                format!("{n}.{ext}")
+            }
+        })
+        .chain(["qa.json".to_string(), "qa.txt".to_string()])
         .collect();
     eprintln!(
         "wrote {} files in {}: {}",
@@ -643,45 +696,130 @@ pub fn fit(a: FitArgs) -> Result<()> {
         a.out.display(),
         written.join(", ")
     );
-    Ok(())
 }
 
-/// Every file `dti fit` may write, by the name --skip knows it and as a path
-/// (skipped ones too: none may be an input), after checking --skip.
-fn fit_outputs(a: &FitArgs) -> Result<Vec<(String, PathBuf)>> {
-    for sk in &a.skip {
-        if !MAP_NAMES.contains(&sk.as_str()) && sk != "voxels.csv" {
-            bail!(
-                "--skip {sk}: not an output (choose from {}, voxels.csv)",
-                MAP_NAMES.join(", ")
-            );
+/// What `dti fit` writes unless told otherwise: the maps FSL's `dtifit`
+/// writes per subject (with the tensor), S0, and the mask the later commands
+/// read.
+pub const DEFAULT_OUTPUTS: [&str; 11] = [
+    "FA", "MD", "L1", "L2", "L3", "V1", "V2", "V3", "S0", "tensor", "mask",
+];
+
+/// Every output name --outputs, --with and --skip know.
+fn known_outputs() -> Vec<&'static str> {
+    MAP_NAMES.iter().copied().chain(["voxels.csv"]).collect()
+}
+
+/// The outputs to write (besides qa.json and qa.txt), in [`MAP_NAMES`] order
+/// with voxels.csv last: --outputs (or the defaults), plus --with, minus
+/// --skip; every name checked.
+fn selected_outputs(a: &FitArgs) -> Result<Vec<&'static str>> {
+    let known = known_outputs();
+    for (option, names) in [
+        ("--outputs", &a.outputs),
+        ("--with", &a.with),
+        ("--skip", &a.skip),
+    ] {
+        for n in names {
+            let all = option == "--with" && n == "all";
+            if !(all || known.contains(&n.as_str())) {
+                bail!(
+                    "{option} {n}: not an output (choose from {}{})",
+                    known.join(", "),
+                    if option == "--with" { ", all" } else { "" }
+                );
+            }
         }
     }
+    let base: Vec<&str> = if a.outputs.is_empty() {
+        DEFAULT_OUTPUTS.to_vec()
+    } else {
+        a.outputs.iter().map(String::as_str).collect()
+    };
+    let all_extra = a.with.iter().any(|n| n == "all");
+    Ok(known
+        .into_iter()
+        .filter(|n| base.contains(n) || all_extra || a.with.iter().any(|w| w == n))
+        .filter(|n| !a.skip.iter().any(|s| s == n))
+        .collect())
+}
+
+/// Every file `dti fit` may write, by its output name and as a path (those
+/// not selected too: none may be an input).
+fn fit_outputs(a: &FitArgs) -> Vec<(String, PathBuf)> {
     let ext = map_extension(a);
     let maps = MAP_NAMES
         .iter()
         .map(|n| (n.to_string(), format!("{n}.{ext}")));
     let others = ["voxels.csv", "qa.json", "qa.txt"].map(|n| (n.to_string(), n.to_string()));
-    Ok(maps
-        .chain(others)
+    maps.chain(others)
         .map(|(name, file)| (name, a.out.join(file)))
-        .collect())
+        .collect()
 }
 
 fn map_extension(a: &FitArgs) -> &'static str {
     if a.compress { "nii.gz" } else { "nii" }
 }
 
-/// Writes voxels.csv and the maps, with the QA statistics computed beside
-/// them. voxels.csv (the longest job: ~10 M numbers formatted) runs beside
-/// everything else: all maps in one parallel pass, then one job per file.
-fn write_fit_files(
+/// Fits and writes the selected outputs: uncompressed maps slice by slice
+/// while the fit runs (each worker writes the slice it has just fitted),
+/// `.nii.gz` maps after it; then voxels.csv (on request) beside the QA
+/// statistics. Every map appears at once at the end, or none. Returns the
+/// fit, its statistics and the seconds the fit (with the streamed writes)
+/// took.
+fn fit_and_write(
     a: &FitArgs,
     inp: &Inputs,
-    tfit: &TensorFit,
+    model: &TensorModel,
     order: TensorOrder,
-) -> Result<QaStatistics> {
-    let wanted = |n: &str| !a.skip.iter().any(|s| s == n);
+    selected: &[&str],
+) -> Result<(TensorFit, QaStatistics, f64)> {
+    let wanted = |n: &str| selected.contains(&n);
+    let note = format!(
+        "pennate {} {}; vectors in gradient-table frame ({})",
+        model.method.name(),
+        env!("CARGO_PKG_VERSION"),
+        inp.gtab.convention.name()
+    );
+    let files: Vec<MapFile> = map_files(order, &note)
+        .into_iter()
+        .filter(|f| wanted(f.name))
+        .collect();
+    let dims3 = [inp.dwi.dims[0], inp.dwi.dims[1], inp.dwi.dims[2]];
+    let t0 = Instant::now();
+    let progress = LazyProgress::new("fitting");
+    let dwi = DwiSamples::from(&inp.dwi);
+    let (tfit, writers) = if a.compress {
+        let tfit = model.fit_with_progress(&dwi, &inp.mask.mask, &|d, n| progress.tick(d, n))?;
+        (tfit, Vec::new())
+    } else {
+        let writers = files
+            .iter()
+            .map(|f| {
+                let path = a.out.join(format!("{}.nii", f.name));
+                let kind = match f.name {
+                    "colorFA" => SlabType::Rgb24,
+                    "mask" => SlabType::U8,
+                    _ => SlabType::F32,
+                };
+                let dims = [dims3[0], dims3[1], dims3[2], f.components];
+                Ok(SlabWriter::create(&path, dims, kind, &map_options(inp, f))?)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let failed: std::sync::Mutex<Option<anyhow::Error>> = Default::default();
+        let tfit = model.fit_with_slices(&dwi, &inp.mask.mask, &|d: SliceDone<'_>| {
+            progress.tick(d.done, d.slices);
+            if let Err(e) = write_slice(&files, &writers, order, &d) {
+                failed.lock().unwrap().get_or_insert(e);
+            }
+        })?;
+        if let Some(e) = failed.into_inner().unwrap() {
+            return Err(e);
+        }
+        (tfit, writers)
+    };
+    progress.finish();
+    let fit_s = t0.elapsed().as_secs_f64();
     let csv_path = a.out.join("voxels.csv");
     let (csv, (maps, stats)) = rayon::join(
         || {
@@ -693,14 +831,57 @@ fn write_fit_files(
         },
         || {
             rayon::join(
-                || write_maps(a, inp, tfit, order, &wanted),
+                || {
+                    if a.compress {
+                        write_maps(a, inp, &tfit, order, &files, &wanted)
+                    } else {
+                        Ok(())
+                    }
+                },
                 || tfit.qa_statistics(),
             )
         },
     );
     csv?;
     maps?;
-    Ok(stats)
+    if let Err(e) = commit_all(writers.into_iter().map(SlabWriter::into_file).collect()) {
+        let _ = std::fs::remove_file(&csv_path);
+        return Err(e.into());
+    }
+    Ok((tfit, stats, fit_s))
+}
+
+/// Writes the maps of one fitted slice into their files.
+fn write_slice(
+    files: &[MapFile],
+    writers: &[SlabWriter],
+    order: TensorOrder,
+    d: &SliceDone<'_>,
+) -> Result<()> {
+    let wanted = |n: &str| files.iter().any(|f| f.name == n);
+    let maps = TensorMaps::of_voxels(d.voxels, order, &wanted);
+    let n = d.voxels.len();
+    let mut bytes = Vec::with_capacity(4 * n);
+    for (f, w) in files.iter().zip(writers) {
+        match f.name {
+            "colorFA" => w.write(0, d.first_voxel, maps.color_fa())?,
+            "mask" => {
+                bytes.clear();
+                bytes.extend(d.mask.iter().map(|&m| m as u8));
+                w.write(0, d.first_voxel, &bytes)?;
+            }
+            name => {
+                for (c, plane) in maps.plane(name).chunks(n.max(1)).enumerate() {
+                    bytes.clear();
+                    for x in plane {
+                        bytes.extend_from_slice(&x.to_le_bytes());
+                    }
+                    w.write(c, d.first_voxel, &bytes)?;
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One NIfTI file of `dti fit`.
@@ -744,28 +925,37 @@ fn map_files(order: TensorOrder, note: &str) -> Vec<MapFile> {
 }
 
 /// Computes the wanted maps in one pass and writes one file per map, in
-/// parallel.
+/// parallel (the `.nii.gz` path: gzip needs the whole map).
 fn write_maps(
     a: &FitArgs,
     inp: &Inputs,
     tfit: &TensorFit,
     order: TensorOrder,
+    files: &[MapFile],
     wanted: &(dyn Fn(&str) -> bool + Sync),
 ) -> Result<()> {
     let maps = tfit.maps(order, wanted);
-    let note = format!(
-        "pennate {} {}; vectors in gradient-table frame ({})",
-        tfit.method.name(),
-        env!("CARGO_PKG_VERSION"),
-        inp.gtab.convention.name()
-    );
-    let files = map_files(order, &note);
     files
         .par_iter()
-        .filter(|f| wanted(f.name))
         .map(|f| write_map(a, inp, tfit, &maps, f))
         .collect::<Result<Vec<()>>>()?;
     Ok(())
+}
+
+/// The header fields of a map file: the DWI's affine and codes, the file's
+/// intent and description.
+fn map_options(inp: &Inputs, f: &MapFile) -> WriteOptions {
+    let h = &inp.dwi.header;
+    WriteOptions {
+        affine: inp.dwi.affine,
+        qform_code: h.qform_code.max(1),
+        sform_code: h.sform_code.max(1),
+        description: f.description.clone(),
+        scl_slope: 1.0,
+        scl_inter: 0.0,
+        intent_code: f.intent_code,
+        intent_name: String::new(),
+    }
 }
 
 fn write_map(
@@ -775,17 +965,7 @@ fn write_map(
     maps: &TensorMaps,
     f: &MapFile,
 ) -> Result<()> {
-    let h = &inp.dwi.header;
-    let o = WriteOptions {
-        affine: inp.dwi.affine,
-        qform_code: h.qform_code.max(1),
-        sform_code: h.sform_code.max(1),
-        description: f.description.clone(),
-        scl_slope: 1.0,
-        scl_inter: 0.0,
-        intent_code: f.intent_code,
-        intent_name: String::new(),
-    };
+    let o = map_options(inp, f);
     let [nx, ny, nz] = tfit.dims;
     let dims = [nx, ny, nz, f.components];
     let path = a.out.join(format!("{}.{}", f.name, map_extension(a)));
@@ -820,7 +1000,7 @@ fn qa_json(
                 .collect::<serde_json::Map<_, _>>()
         })
     };
-    json!({
+    let mut qa = json!({
         "software": format!("pennate {}", env!("CARGO_PKG_VERSION")),
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "input": input_json(a, &inp.dwi),
@@ -841,6 +1021,30 @@ fn qa_json(
         "residual_rms_median": stats.residual_median,
         "timings_s": {"read": t.read, "fit": t.fit, "write": t.write, "total": t.start.elapsed().as_secs_f64()},
         "threads": rayon::current_num_threads(),
+    });
+    if tfit.method.is_nonlinear() {
+        qa["nonlinear"] = nonlinear_json(a, tfit);
+    }
+    qa
+}
+
+/// The nonlinear fits' settings and counts.
+fn nonlinear_json(a: &FitArgs, tfit: &TensorFit) -> Value {
+    let c = tfit.counts();
+    json!({
+        "objective": "sum over volumes of (S - exp(X beta))^2 (RESTORE: Geman-McClure weights, then without outliers)",
+        "start": "OLS",
+        "restore_sigma": if tfit.method == FitMethod::Restore {
+            a.sigma.map_or(json!("per voxel: 1.4826 sqrt(N/(N-7)) MAD of the NLLS residuals"), |s| json!(s))
+        } else {
+            Value::Null
+        },
+        "not_converged": c.not_converged,
+        "refitted_positive_definite": c.constrained,
+        "restore_voxels_with_outliers": c.outlier_voxels,
+        "restore_excluded_samples": c.outlier_samples,
+        "step_tolerance": pennate_dti::nonlinear::STEP_TOL,
+        "max_iterations": pennate_dti::nonlinear::MAX_ITERATIONS,
     })
 }
 
