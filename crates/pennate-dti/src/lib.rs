@@ -3,12 +3,14 @@
 //! The DTI stage: from diffusion-weighted samples and a gradient table to tensors,
 //! scalar maps and fibre directions the mesh stage can trust. It owns the
 //! gradient-table model and its checks, the log-linear design matrix, the OLS /
-//! WLS / thesis fits (DIPY's Model/Fit pattern: `TensorModel::new(gtab,
+//! WLS / thesis fits and the nonlinear ones on the signal (NLLS, positive
+//! definite, RESTORE: [`nonlinear`]) (DIPY's Model/Fit pattern: `TensorModel::new(gtab,
 //! method).fit(&dwi, &mask) -> TensorFit`, and the fit owns its maps —
 //! [`TensorFit::maps`], [`TensorFit::qa_statistics`]), metrics as pure functions
 //! of the eigenvalues, the fit mask and thresholds, sign consistency,
 //! neighbourhood averaging, the voxel → world frame rule, deterministic
-//! tractography and angle-error evaluation. It must not read or write files (that is `pennate-io`; only its
+//! tractography, muscle architecture of tracts (fascicle length, pennation,
+//! curvature: [`architecture`]) and angle-error evaluation. It must not read or write files (that is `pennate-io`; only its
 //! plain types are used here), print, or know about meshes or mechanics.
 //!
 //! Units: b-values s/mm², diffusivities mm²/s, lengths mm, angles degrees at the
@@ -17,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod angle;
+pub mod architecture;
 pub mod design;
 pub mod eig3;
 pub mod error;

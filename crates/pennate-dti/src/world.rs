@@ -60,6 +60,14 @@ impl Frame {
         [p[0], p[1], p[2]]
     }
 
+    /// World mm → voxel (continuous index): the inverse of
+    /// [`Frame::point_world`]; `None` when the affine is singular.
+    pub fn point_voxel(&self, xyz: [f64; 3]) -> Option<[f64; 3]> {
+        let inv = self.affine.try_inverse()?;
+        let p = inv * Vector4::new(xyz[0], xyz[1], xyz[2], 1.0);
+        Some([p[0], p[1], p[2]])
+    }
+
     /// Table-frame vector → voxel-axis frame (in mm units along i, j, k).
     pub fn vector_voxel(&self, v: [f64; 3]) -> [f64; 3] {
         match self.convention {

@@ -33,6 +33,7 @@ pub mod points;
 pub mod table;
 pub mod tck;
 pub mod tensor_order;
+pub mod tracts_csv;
 pub mod voxels_csv;
 pub mod vtk_poly;
 pub mod vtu;

@@ -58,6 +58,10 @@ pub enum DtiCommand {
     /// Convert a DICOM diffusion series to NIfTI with FSL bval/bvec beside it (as
     /// dcm2niix does): X.nii.gz, X.bval, X.bvec.
     Convert(ConvertArgs),
+    /// Fascicle length, pennation angle against an aponeurosis and curvature
+    /// of tracts (MuscleDTI_Toolbox's measures): tracts.csv, architecture.json,
+    /// tracts.vtp, histograms; see docs/dti-architecture.md.
+    Architecture(super::architecture::ArchitectureArgs),
 }
 
 #[derive(Args)]
@@ -360,6 +364,7 @@ pub fn run(cmd: DtiCommand) -> Result<()> {
         DtiCommand::AngleError(a) => angle_error(a),
         DtiCommand::Bench(a) => bench(a),
         DtiCommand::Convert(a) => convert(a),
+        DtiCommand::Architecture(a) => super::architecture::run(a),
     }
 }
 

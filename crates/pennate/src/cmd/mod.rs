@@ -1,6 +1,7 @@
 //! One module per subcommand group; each exposes a clap type and a `run` function.
 
 pub mod analyse;
+pub mod architecture;
 pub mod calibrate;
 pub mod compare;
 pub mod demo;

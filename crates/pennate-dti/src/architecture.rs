@@ -1,0 +1,451 @@
+//! Muscle architecture from tracts: fascicle length, pennation angle against
+//! an aponeurosis, curvature — the quantities the MuscleDTI_Toolbox (Damon
+//! lab; Damon et al. 2012, *Magn. Reson. Med.* 67:1134; Sinha et al.) reports
+//! per fibre tract.
+//!
+//! **Smoothing** (the toolbox's `fiber_smoother`): each coordinate of a tract
+//! is fitted by least squares with a polynomial of order `p` in the tract's
+//! arc length (`s` of the raw points, mapped onto `u ∈ [−1, 1]` for
+//! conditioning); the smoothed tract is the polynomial curve `r(u)`.
+//!
+//! **Per tract**, on the smoothed curve:
+//! - *origin*: the end nearer the aponeurosis (the tract is reversed when its
+//!   last point is nearer); the *initial direction* `t₀ = r′/|r′|` there;
+//! - *fascicle length* (mm): `∫ |r′(u)| du` over the tract (Gauss–Legendre,
+//!   exact to rounding for these polynomials; the toolbox sums the distances of
+//!   its smoothed points, which differs by `O(h²κ²)` relative);
+//! - *pennation angle* (degrees): the angle between `t₀` and the aponeurosis
+//!   tangent plane at the origin, `θ = asin |t₀ · n|`, `n` the plane's unit
+//!   normal (0° = fibre in the plane, 90° = along the normal);
+//! - *curvature* (1/m): `κ = |r′ × r″| / |r′|³` (Frenet–Serret, independent of
+//!   the parametrisation), at every smoothed point, and its mean over arc
+//!   length.
+//!
+//! **Rejection** (the toolbox's "fiber_goodness" idea, with the reason
+//! counted): too few points for the polynomial, shorter than a minimum length,
+//! mean curvature above a maximum, pennation above a maximum, or a fit whose
+//! RMS distance from the raw points exceeds a maximum (the tract is not a
+//! smooth curve).
+//!
+//! Written by hand: a 3-column polynomial least-squares fit and its derivatives
+//! are a few lines on nalgebra's SVD; no crate computes fibre architecture.
+
+use nalgebra::{DMatrix, DVector};
+use pennate_math::vec3::{Vec3, cross, dot, norm, normalised, sub};
+
+use crate::error::{DtiError, Result};
+
+/// The aponeurosis a tract's pennation is measured against.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Aponeurosis {
+    /// One plane (a point on it and its normal, any length ≠ 0), world mm.
+    Plane {
+        /// A point of the plane, mm.
+        point: Vec3,
+        /// Its unit normal.
+        normal: Vec3,
+    },
+    /// Points sampled on the aponeurosis surface (world mm); its tangent plane
+    /// at a tract's origin is the least-squares plane (principal axes) of the
+    /// `neighbours` points nearest the origin.
+    Points {
+        /// Surface points, mm.
+        points: Vec<Vec3>,
+        /// How many nearest points define the local plane (≥ 3).
+        neighbours: usize,
+    },
+}
+
+impl Aponeurosis {
+    /// A plane through `point` with normal `normal` (normalised here).
+    pub fn plane(point: Vec3, normal: Vec3) -> Result<Aponeurosis> {
+        let normal = normalised(normal).ok_or_else(|| {
+            DtiError::Input("the aponeurosis plane's normal is the zero vector".into())
+        })?;
+        if !point.iter().all(|x| x.is_finite()) {
+            return Err(DtiError::Input(format!(
+                "the aponeurosis plane's point {point:?} is not finite"
+            )));
+        }
+        Ok(Aponeurosis::Plane { point, normal })
+    }
+
+    /// A surface given by points; its local planes use `neighbours` points.
+    pub fn points(points: Vec<Vec3>, neighbours: usize) -> Result<Aponeurosis> {
+        if neighbours < 3 || points.len() < neighbours {
+            return Err(DtiError::Input(format!(
+                "the aponeurosis needs at least {} points for local planes of {neighbours} neighbours (≥ 3); it has {}",
+                neighbours.max(3),
+                points.len()
+            )));
+        }
+        if let Some(i) = points.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
+            return Err(DtiError::Input(format!(
+                "aponeurosis point {i} is not finite: {:?}",
+                points[i]
+            )));
+        }
+        Ok(Aponeurosis::Points { points, neighbours })
+    }
+
+    /// Distance from `p` to the aponeurosis (mm): to the plane, or to the
+    /// nearest surface point.
+    pub fn distance(&self, p: Vec3) -> f64 {
+        match self {
+            Aponeurosis::Plane { point, normal } => dot(sub(p, *point), *normal).abs(),
+            Aponeurosis::Points { points, .. } => points
+                .iter()
+                .map(|q| norm(sub(p, *q)))
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+
+    /// The unit normal of the tangent plane nearest `p`.
+    pub fn normal_near(&self, p: Vec3) -> Vec3 {
+        match self {
+            Aponeurosis::Plane { normal, .. } => *normal,
+            Aponeurosis::Points { points, neighbours } => local_normal(points, *neighbours, p),
+        }
+    }
+}
+
+/// The normal of the least-squares plane of the `k` points nearest `p`: the
+/// eigenvector of their scatter matrix with the smallest eigenvalue.
+fn local_normal(points: &[Vec3], k: usize, p: Vec3) -> Vec3 {
+    let mut by_distance: Vec<(f64, usize)> = points
+        .iter()
+        .enumerate()
+        .map(|(i, q)| (norm(sub(*q, p)), i))
+        .collect();
+    by_distance.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+    let near: Vec<Vec3> = by_distance[..k].iter().map(|&(_, i)| points[i]).collect();
+    let mut c = [0.0; 3];
+    for q in &near {
+        for a in 0..3 {
+            c[a] += q[a] / k as f64;
+        }
+    }
+    let mut s = [0.0; 6]; // lower triangle xx, xy, yy, xz, yz, zz
+    for q in &near {
+        let d = sub(*q, c);
+        s[0] += d[0] * d[0];
+        s[1] += d[0] * d[1];
+        s[2] += d[1] * d[1];
+        s[3] += d[0] * d[2];
+        s[4] += d[1] * d[2];
+        s[5] += d[2] * d[2];
+    }
+    crate::eig3::eig_sym3(&s).vectors[2]
+}
+
+/// Smoothing and plausibility settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArchitectureOptions {
+    /// Order of the polynomial per coordinate (the toolbox's `p`; 1..=8).
+    pub polynomial_order: usize,
+    /// Tracts shorter than this (mm, after smoothing) are rejected.
+    pub min_length_mm: f64,
+    /// Tracts whose mean curvature exceeds this (1/m) are rejected.
+    pub max_mean_curvature_per_m: f64,
+    /// Tracts whose pennation exceeds this (degrees) are rejected.
+    pub max_pennation_deg: f64,
+    /// Tracts whose raw points lie farther than this RMS (mm) from the
+    /// polynomial are rejected.
+    pub max_fit_rms_mm: f64,
+}
+
+impl Default for ArchitectureOptions {
+    fn default() -> Self {
+        ArchitectureOptions {
+            polynomial_order: 3,
+            min_length_mm: 10.0,
+            max_mean_curvature_per_m: 50.0,
+            max_pennation_deg: 60.0,
+            max_fit_rms_mm: 1.0,
+        }
+    }
+}
+
+/// Why a tract was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Rejection {
+    /// Fewer points than the polynomial has coefficients (or repeated points).
+    TooFewPoints,
+    /// Shorter than `min_length_mm`.
+    TooShort,
+    /// Mean curvature above `max_mean_curvature_per_m`.
+    TooCurved,
+    /// Pennation above `max_pennation_deg`.
+    PennationTooLarge,
+    /// Raw points farther than `max_fit_rms_mm` (RMS) from the polynomial.
+    NotSmooth,
+}
+
+impl Rejection {
+    /// Every reason, in report order.
+    pub const ALL: [Rejection; 5] = [
+        Rejection::TooFewPoints,
+        Rejection::TooShort,
+        Rejection::TooCurved,
+        Rejection::PennationTooLarge,
+        Rejection::NotSmooth,
+    ];
+
+    /// The reason's name in reports (`too_few_points`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Rejection::TooFewPoints => "too_few_points",
+            Rejection::TooShort => "too_short",
+            Rejection::TooCurved => "too_curved",
+            Rejection::PennationTooLarge => "pennation_too_large",
+            Rejection::NotSmooth => "not_smooth",
+        }
+    }
+}
+
+/// The architecture of one tract.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TractArchitecture {
+    /// The smoothed tract at the raw points' parameters, origin first, mm.
+    pub points: Vec<Vec3>,
+    /// `true` when the raw tract was reversed (its last point was nearer the
+    /// aponeurosis).
+    pub reversed: bool,
+    /// Fascicle length, mm.
+    pub length_mm: f64,
+    /// Pennation angle, degrees (see the module documentation).
+    pub pennation_deg: f64,
+    /// Unit initial direction at the origin.
+    pub initial_direction: Vec3,
+    /// Unit aponeurosis normal used.
+    pub aponeurosis_normal: Vec3,
+    /// Curvature at each smoothed point, 1/m.
+    pub curvature_per_m: Vec<f64>,
+    /// Mean curvature over arc length, 1/m.
+    pub mean_curvature_per_m: f64,
+    /// RMS distance of the raw points from the polynomial, mm.
+    pub fit_rms_mm: f64,
+}
+
+/// A polynomial curve `r(u) = Σ c_k u^k`, `u ∈ [−1, 1]`.
+#[derive(Debug, Clone)]
+struct Curve {
+    coefficients: Vec<Vec3>,
+}
+
+impl Curve {
+    /// `(r, r′, r″)` at `u`.
+    fn eval(&self, u: f64) -> (Vec3, Vec3, Vec3) {
+        let mut r = [0.0; 3];
+        let mut d1 = [0.0; 3];
+        let mut d2 = [0.0; 3];
+        let (mut p, mut p1, mut p2) = (1.0, 0.0, 0.0); // u^k, k u^(k−1), k(k−1) u^(k−2)
+        for (k, c) in self.coefficients.iter().enumerate() {
+            for a in 0..3 {
+                r[a] += c[a] * p;
+                d1[a] += c[a] * p1;
+                d2[a] += c[a] * p2;
+            }
+            let kf = (k + 1) as f64;
+            p2 = kf * p1;
+            p1 = kf * p;
+            p *= u;
+            // p1, p2 now hold (k+1) u^k and (k+1) k u^(k−1)
+        }
+        (r, d1, d2)
+    }
+}
+
+/// Arc length of the raw points, mapped onto `[−1, 1]`; `None` when the
+/// tract has no length.
+fn parameters(raw: &[Vec3]) -> Option<Vec<f64>> {
+    let mut s = vec![0.0; raw.len()];
+    for i in 1..raw.len() {
+        s[i] = s[i - 1] + norm(sub(raw[i], raw[i - 1]));
+    }
+    let total = *s.last()?;
+    (total > 0.0 && total.is_finite()).then(|| s.iter().map(|x| 2.0 * x / total - 1.0).collect())
+}
+
+/// Least-squares polynomial of `order` through `raw` at parameters `u`.
+fn fit_curve(raw: &[Vec3], u: &[f64], order: usize) -> Option<Curve> {
+    let m = order + 1;
+    let v = DMatrix::from_fn(raw.len(), m, |i, k| u[i].powi(k as i32));
+    let svd = v.svd(true, true);
+    let mut coefficients = vec![[0.0; 3]; m];
+    for a in 0..3 {
+        let b = DVector::from_iterator(raw.len(), raw.iter().map(|p| p[a]));
+        let c = svd.solve(&b, 1e-12).ok()?;
+        for k in 0..m {
+            coefficients[k][a] = c[k];
+        }
+    }
+    Some(Curve { coefficients })
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1], 5 points.
+const GAUSS5: [(f64, f64); 5] = [
+    (0.0, 0.568_888_888_888_888_9),
+    (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (-0.906_179_845_938_664, 0.236_926_885_056_189_1),
+    (0.906_179_845_938_664, 0.236_926_885_056_189_1),
+];
+
+/// `(∫|r′| du, ∫ κ |r′| du)` over [−1, 1] by 5-point Gauss–Legendre on 32
+/// panels (the integrands are smooth: exact to ~1e-12 relative here).
+fn length_and_curvature_integral(c: &Curve) -> (f64, f64) {
+    const PANELS: usize = 32;
+    let h = 2.0 / PANELS as f64;
+    let (mut len, mut kint) = (0.0, 0.0);
+    for p in 0..PANELS {
+        let mid = -1.0 + (p as f64 + 0.5) * h;
+        for (x, w) in GAUSS5 {
+            let (_, d1, d2) = c.eval(mid + 0.5 * h * x);
+            let speed = norm(d1);
+            len += 0.5 * h * w * speed;
+            kint += 0.5 * h * w * curvature(d1, d2) * speed;
+        }
+    }
+    (len, kint)
+}
+
+/// `|r′ × r″| / |r′|³` (1/mm).
+fn curvature(d1: Vec3, d2: Vec3) -> f64 {
+    let s = norm(d1);
+    if s == 0.0 {
+        return 0.0;
+    }
+    norm(cross(d1, d2)) / (s * s * s)
+}
+
+/// The architecture of one tract (world mm), or why it is rejected.
+pub fn tract_architecture(
+    raw: &[Vec3],
+    aponeurosis: &Aponeurosis,
+    o: &ArchitectureOptions,
+) -> std::result::Result<TractArchitecture, Rejection> {
+    let order = o.polynomial_order;
+    if raw.len() < order + 2 {
+        return Err(Rejection::TooFewPoints);
+    }
+    let reversed = aponeurosis.distance(raw[raw.len() - 1]) < aponeurosis.distance(raw[0]);
+    let raw: Vec<Vec3> = if reversed {
+        raw.iter().rev().copied().collect()
+    } else {
+        raw.to_vec()
+    };
+    let u = parameters(&raw).ok_or(Rejection::TooFewPoints)?;
+    let curve = fit_curve(&raw, &u, order).ok_or(Rejection::TooFewPoints)?;
+    let mut points = Vec::with_capacity(raw.len());
+    let mut curvature_per_m = Vec::with_capacity(raw.len());
+    let mut sq = 0.0;
+    for (p, &ui) in raw.iter().zip(&u) {
+        let (r, d1, d2) = curve.eval(ui);
+        let d = norm(sub(r, *p));
+        sq += d * d;
+        points.push(r);
+        curvature_per_m.push(1000.0 * curvature(d1, d2));
+    }
+    let fit_rms_mm = (sq / raw.len() as f64).sqrt();
+    let (length_mm, kint) = length_and_curvature_integral(&curve);
+    let mean_curvature_per_m = 1000.0 * kint / length_mm;
+    let (origin, d1, _) = curve.eval(-1.0);
+    let initial_direction = normalised(d1).ok_or(Rejection::TooFewPoints)?;
+    let aponeurosis_normal = aponeurosis.normal_near(origin);
+    let pennation_deg = dot(initial_direction, aponeurosis_normal)
+        .abs()
+        .min(1.0)
+        .asin()
+        .to_degrees();
+    let t = TractArchitecture {
+        points,
+        reversed,
+        length_mm,
+        pennation_deg,
+        initial_direction,
+        aponeurosis_normal,
+        curvature_per_m,
+        mean_curvature_per_m,
+        fit_rms_mm,
+    };
+    if !(t.length_mm >= o.min_length_mm) {
+        Err(Rejection::TooShort)
+    } else if !(t.fit_rms_mm <= o.max_fit_rms_mm) {
+        Err(Rejection::NotSmooth)
+    } else if !(t.mean_curvature_per_m <= o.max_mean_curvature_per_m) {
+        Err(Rejection::TooCurved)
+    } else if !(t.pennation_deg <= o.max_pennation_deg) {
+        Err(Rejection::PennationTooLarge)
+    } else {
+        Ok(t)
+    }
+}
+
+/// The architecture of many tracts: the accepted ones (with their index in
+/// `tracts`) and the count of each rejection reason (in [`Rejection::ALL`]
+/// order).
+#[derive(Debug, Clone)]
+pub struct Architecture {
+    /// `(index of the tract, its architecture)` for every accepted tract.
+    pub accepted: Vec<(usize, TractArchitecture)>,
+    /// `(reason, count)` for every reason in [`Rejection::ALL`].
+    pub rejected: Vec<(Rejection, usize)>,
+}
+
+/// [`tract_architecture`] of every tract; errors on options out of range.
+pub fn architecture(
+    tracts: &[Vec<Vec3>],
+    aponeurosis: &Aponeurosis,
+    o: &ArchitectureOptions,
+) -> Result<Architecture> {
+    use rayon::prelude::*;
+    if !(1..=8).contains(&o.polynomial_order) {
+        return Err(DtiError::Input(format!(
+            "polynomial order {} is outside 1..=8",
+            o.polynomial_order
+        )));
+    }
+    let results: Vec<_> = tracts
+        .par_iter()
+        .map(|t| tract_architecture(t, aponeurosis, o))
+        .collect();
+    let mut accepted = Vec::new();
+    let mut rejected: Vec<(Rejection, usize)> = Rejection::ALL.iter().map(|&r| (r, 0)).collect();
+    for (i, r) in results.into_iter().enumerate() {
+        match r {
+            Ok(t) => accepted.push((i, t)),
+            Err(why) => {
+                if let Some(c) = rejected.iter_mut().find(|c| c.0 == why) {
+                    c.1 += 1;
+                }
+            }
+        }
+    }
+    Ok(Architecture { accepted, rejected })
+}
+
+/// Seeds on a regular grid over a rectangle of the plane through `origin`
+/// spanned by the unit vectors `a` and `b` (world mm): `origin + i·spacing·a
+/// + j·spacing·b` for `0 ≤ i·spacing ≤ extent_a`, `0 ≤ j·spacing ≤ extent_b`.
+pub fn seeds_on_rectangle(
+    origin: Vec3,
+    a: Vec3,
+    b: Vec3,
+    extent_mm: [f64; 2],
+    spacing_mm: f64,
+) -> Vec<Vec3> {
+    if !(spacing_mm > 0.0) {
+        return Vec::new();
+    }
+    let na = (extent_mm[0] / spacing_mm + 1e-9).floor() as usize + 1;
+    let nb = (extent_mm[1] / spacing_mm + 1e-9).floor() as usize + 1;
+    let mut out = Vec::with_capacity(na * nb);
+    for j in 0..nb {
+        for i in 0..na {
+            let (x, y) = (i as f64 * spacing_mm, j as f64 * spacing_mm);
+            out.push(std::array::from_fn(|c| origin[c] + x * a[c] + y * b[c]));
+        }
+    }
+    out
+}

@@ -1,0 +1,424 @@
+//! Fascicle length, pennation and curvature against closed forms: straight
+//! tracts at known angles to a plane, a bipennate ±20° pair, circular arcs and
+//! a helix of known curvature (noise-free and with noise on the points), an
+//! aponeurosis given as points (a plane and a cylinder), the rejection
+//! reasons, and whole phantoms tracked through tensors fitted to noisy DWI.
+
+use pennate_dti::architecture::{
+    Aponeurosis, ArchitectureOptions, Rejection, architecture, seeds_on_rectangle,
+    tract_architecture,
+};
+use pennate_dti::eig3::compose_sym3;
+use pennate_dti::synth::{Rng, signal, thesis_table};
+use pennate_dti::track::{TensorField, TrackOptions};
+use pennate_dti::{DwiSamples, FitMethod, GradientTable, TensorModel};
+use pennate_io::gradients::VectorConvention;
+use pennate_math::vec3::{Vec3, cross, normalised};
+
+fn deg(x: f64) -> f64 {
+    x.to_radians()
+}
+
+/// Points along `start + s t`, `s = 0, h, …, length`.
+fn straight(start: Vec3, t: Vec3, length: f64, h: f64) -> Vec<Vec3> {
+    let n = (length / h).round() as usize;
+    (0..=n)
+        .map(|i| {
+            let s = length * i as f64 / n as f64;
+            std::array::from_fn(|c| start[c] + s * t[c])
+        })
+        .collect()
+}
+
+fn xy_plane() -> Aponeurosis {
+    Aponeurosis::plane([0.0, 0.0, 0.0], [0.0, 0.0, 2.0]).unwrap()
+}
+
+#[test]
+fn straight_tracts_recover_length_and_pennation_to_rounding() {
+    let o = ArchitectureOptions::default();
+    for theta in [0.0, 5.0, 20.0, 35.0, 55.0] {
+        for phi in [0.0, 40.0, 130.0] {
+            let t = [
+                deg(theta).cos() * deg(phi).cos(),
+                deg(theta).cos() * deg(phi).sin(),
+                deg(theta).sin(),
+            ];
+            let raw = straight([3.0, -2.0, 0.0], t, 40.0, 0.5);
+            let a = tract_architecture(&raw, &xy_plane(), &o).unwrap();
+            assert!(
+                (a.length_mm - 40.0).abs() < 1e-9,
+                "{theta}: {}",
+                a.length_mm
+            );
+            assert!(
+                (a.pennation_deg - theta).abs() < 1e-8,
+                "{theta}: {}",
+                a.pennation_deg
+            );
+            assert!(a.mean_curvature_per_m < 1e-6, "{}", a.mean_curvature_per_m);
+            assert!(a.curvature_per_m.iter().all(|k| *k < 1e-6));
+            assert!(!a.reversed && a.fit_rms_mm < 1e-10);
+            // the same tract stored from its far end: reversed (unless it lies
+            // in the plane), same numbers
+            let back: Vec<Vec3> = raw.iter().rev().copied().collect();
+            let b = tract_architecture(&back, &xy_plane(), &o).unwrap();
+            assert_eq!(b.reversed, theta > 0.0);
+            assert!((b.pennation_deg - theta).abs() < 1e-8);
+            assert!((b.length_mm - 40.0).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn bipennate_plus_minus_20_degrees_with_noise_on_the_points() {
+    // central aponeurosis x = 0; fibres leave it at +20° into x > 0 and at
+    // −20° into x < 0, running along +z
+    let apo = Aponeurosis::plane([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]).unwrap();
+    let o = ArchitectureOptions::default();
+    let mut rng = Rng::new(5);
+    let sigma = 0.1; // mm, on every point
+    let mut angles = Vec::new();
+    for side in [1.0, -1.0] {
+        for k in 0..20 {
+            let t = [side * deg(20.0).sin(), 0.0, deg(20.0).cos()];
+            let mut raw = straight([0.0, k as f64, 2.0 * k as f64], t, 50.0, 0.5);
+            for p in raw.iter_mut() {
+                for c in p.iter_mut() {
+                    *c += sigma * rng.normal();
+                }
+            }
+            let a = tract_architecture(&raw, &apo, &o).unwrap();
+            // the noisy end points shorten or lengthen the fit by ~σ
+            assert!((a.length_mm - 50.0).abs() < 0.5, "length {}", a.length_mm);
+            assert!((a.pennation_deg - 20.0).abs() < 1.0, "{}", a.pennation_deg);
+            assert!(a.initial_direction[0] * side > 0.0, "leaves on its side");
+            angles.push(a.pennation_deg);
+        }
+    }
+    let mean = angles.iter().sum::<f64>() / angles.len() as f64;
+    assert!((mean - 20.0).abs() < 0.3, "mean pennation {mean}");
+}
+
+/// Points on a circle of radius `r` in the plane spanned by `a` and `b`,
+/// centred at `c`, over `angle` radians, at arc spacing `h`.
+fn arc(c: Vec3, a: Vec3, b: Vec3, r: f64, angle: f64, h: f64) -> Vec<Vec3> {
+    let n = (r * angle / h).round() as usize;
+    (0..=n)
+        .map(|i| {
+            let t = angle * i as f64 / n as f64;
+            std::array::from_fn(|k| c[k] + r * (t.cos() * a[k] + t.sin() * b[k]))
+        })
+        .collect()
+}
+
+#[test]
+fn circular_arcs_recover_curvature_and_converge_with_the_order() {
+    let apo = Aponeurosis::plane([0.0, 0.0, -100.0], [0.0, 0.0, 1.0]).unwrap();
+    let a = normalised([1.0, 0.2, 0.0]).unwrap();
+    let b = normalised(cross([0.1, 0.3, 1.0], a)).unwrap();
+    for r in [25.0, 50.0, 100.0] {
+        let raw = arc([0.0, 0.0, 0.0], a, b, r, deg(60.0), 0.5);
+        let kappa = 1000.0 / r;
+        let length = r * deg(60.0);
+        let mut last = f64::INFINITY;
+        for order in [3, 4, 5, 6] {
+            let o = ArchitectureOptions {
+                polynomial_order: order,
+                ..Default::default()
+            };
+            let t = tract_architecture(&raw, &apo, &o).unwrap();
+            let mean_err = (t.mean_curvature_per_m - kappa).abs() / kappa;
+            let max_err = t
+                .curvature_per_m
+                .iter()
+                .map(|k| (k - kappa).abs() / kappa)
+                .fold(0.0, f64::max);
+            let len_err = (t.length_mm - length).abs() / length;
+            eprintln!(
+                "r {r} mm, order {order}: mean κ error {mean_err:.2e}, max pointwise {max_err:.2e}, length {len_err:.2e}"
+            );
+            // a 60° arc (the errors do not depend on r: same shape): order 3
+            // within 3 % (mean) and 10 % (pointwise, at the ends)
+            assert!(
+                mean_err < 3e-2 && max_err < 0.1 && len_err < 1e-3,
+                "order {order}"
+            );
+            if order >= 5 {
+                // ~10× per order: order 5 gives 1.2e-4 (mean), 1.2e-3 (max)
+                assert!(
+                    mean_err < 2e-4 && max_err < 2e-3 && len_err < 2e-6,
+                    "order {order}"
+                );
+            }
+            assert!(max_err < last, "error falls with the order");
+            last = max_err;
+        }
+    }
+}
+
+#[test]
+fn helix_curvature_is_a_over_a2_plus_c2() {
+    // r(t) = (a cos t, a sin t, c t): κ = a / (a² + c²), length √(a² + c²) T
+    let (ra, c) = (30.0, 10.0);
+    let tmax = 1.2;
+    let n = 200;
+    let raw: Vec<Vec3> = (0..=n)
+        .map(|i| {
+            let t = tmax * i as f64 / n as f64;
+            [ra * t.cos(), ra * t.sin(), c * t]
+        })
+        .collect();
+    let kappa = 1000.0 * ra / (ra * ra + c * c);
+    let length = (ra * ra + c * c).sqrt() * tmax;
+    let apo = Aponeurosis::plane([0.0, 0.0, -1.0], [0.0, 0.0, 1.0]).unwrap();
+    let o = ArchitectureOptions {
+        polynomial_order: 6,
+        ..Default::default()
+    };
+    let t = tract_architecture(&raw, &apo, &o).unwrap();
+    assert!(
+        (t.mean_curvature_per_m - kappa).abs() < 1e-4 * kappa,
+        "{}",
+        t.mean_curvature_per_m
+    );
+    assert!((t.length_mm - length).abs() < 1e-6 * length);
+    // initial direction (0, a, c)/√(a²+c²): pennation asin(c/√(a²+c²))
+    let pen = (c / (ra * ra + c * c).sqrt()).asin().to_degrees();
+    assert!(
+        (t.pennation_deg - pen).abs() < 1e-3,
+        "{} vs {pen}",
+        t.pennation_deg
+    );
+}
+
+#[test]
+fn noisy_arc_curvature_within_five_percent() {
+    let apo = Aponeurosis::plane([0.0, 0.0, -100.0], [0.0, 0.0, 1.0]).unwrap();
+    let mut rng = Rng::new(9);
+    let r = 40.0;
+    let mut raw = arc(
+        [0.0; 3],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        r,
+        deg(70.0),
+        0.5,
+    );
+    for p in raw.iter_mut() {
+        for c in p.iter_mut() {
+            *c += 0.05 * rng.normal();
+        }
+    }
+    let t = tract_architecture(&raw, &apo, &ArchitectureOptions::default()).unwrap();
+    let kappa = 1000.0 / r;
+    assert!(
+        (t.mean_curvature_per_m - kappa).abs() < 0.05 * kappa,
+        "{} vs {kappa}",
+        t.mean_curvature_per_m
+    );
+}
+
+#[test]
+fn aponeurosis_as_points_plane_and_cylinder() {
+    let o = ArchitectureOptions::default();
+    // points on the plane z = 0 give the plane's answer
+    let pts: Vec<Vec3> = (0..21)
+        .flat_map(|i| (0..21).map(move |j| [i as f64 - 10.0, j as f64 - 10.0, 0.0]))
+        .collect();
+    let apo = Aponeurosis::points(pts, 12).unwrap();
+    let t = [deg(25.0).cos(), 0.0, deg(25.0).sin()];
+    let raw = straight([0.3, 0.2, 0.0], t, 30.0, 0.5);
+    let a = tract_architecture(&raw, &apo, &o).unwrap();
+    assert!((a.pennation_deg - 25.0).abs() < 1e-8, "{}", a.pennation_deg);
+    // a cylinder of radius 40 mm about z: at (40, 0, z) the normal is x; a
+    // fibre leaving at 30° to the surface, in the x–z plane
+    let cyl: Vec<Vec3> = (0..72)
+        .flat_map(|i| {
+            let p = deg(5.0 * i as f64);
+            (0..11).map(move |k| [40.0 * p.cos(), 40.0 * p.sin(), k as f64 * 2.0 - 10.0])
+        })
+        .collect();
+    let apo = Aponeurosis::points(cyl, 11).unwrap();
+    let t = [deg(30.0).sin(), 0.0, deg(30.0).cos()];
+    let raw = straight([40.0, 0.0, 0.0], t, 30.0, 0.5);
+    let a = tract_architecture(&raw, &apo, &o).unwrap();
+    // the 11 nearest points (z = 0, ±2, ±4 at 0°; z = 0, ±2 at ±5°) are
+    // symmetric about the radius: their plane's normal is radial
+    assert!((a.pennation_deg - 30.0).abs() < 1e-6, "{}", a.pennation_deg);
+    assert!(Aponeurosis::points(vec![[0.0; 3]; 2], 3).is_err());
+    assert!(Aponeurosis::plane([0.0; 3], [0.0; 3]).is_err());
+}
+
+#[test]
+fn implausible_tracts_are_rejected_with_the_reason_counted() {
+    let o = ArchitectureOptions::default();
+    let t = [deg(20.0).cos(), 0.0, deg(20.0).sin()];
+    let mut zigzag = straight([0.0; 3], t, 30.0, 0.5);
+    for (i, p) in zigzag.iter_mut().enumerate() {
+        p[1] += if i % 2 == 0 { 2.0 } else { -2.0 };
+    }
+    let steep = [deg(75.0).cos(), 0.0, deg(75.0).sin()];
+    let tracts = vec![
+        straight([0.0; 3], t, 30.0, 0.5),                 // kept
+        vec![[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], // too few
+        straight([0.0; 3], t, 5.0, 0.5),                  // too short
+        arc([0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 10.0, 2.0, 0.5), // 100 1/m
+        straight([0.0; 3], steep, 30.0, 0.5),             // 75°
+        zigzag,                                           // not smooth
+        vec![[1.0; 3]; 10],                               // no length
+    ];
+    let r = architecture(&tracts, &xy_plane(), &o).unwrap();
+    assert_eq!(r.accepted.len(), 1);
+    assert_eq!(r.accepted[0].0, 0);
+    let count = |why: Rejection| r.rejected.iter().find(|c| c.0 == why).unwrap().1;
+    assert_eq!(count(Rejection::TooFewPoints), 2);
+    assert_eq!(count(Rejection::TooShort), 1);
+    assert_eq!(count(Rejection::TooCurved), 1);
+    assert_eq!(count(Rejection::PennationTooLarge), 1);
+    assert_eq!(count(Rejection::NotSmooth), 1);
+    let bad = ArchitectureOptions {
+        polynomial_order: 0,
+        ..o
+    };
+    assert!(architecture(&tracts, &xy_plane(), &bad).is_err());
+}
+
+/// Tensors fitted (OLS) to noisy DWI of the field `e1(voxel)`, on a 1 mm grid
+/// (world = voxel coordinates, the table in the voxel frame).
+fn fitted_field(dims: [usize; 3], e1: impl Fn(Vec3) -> Vec3, sigma: f64) -> TensorField {
+    let (bvals, bvecs) = thesis_table();
+    let gtab = GradientTable::new(
+        &bvals,
+        &bvecs,
+        50.0,
+        1e-3,
+        VectorConvention::FslImage,
+        "thesis table",
+    )
+    .unwrap();
+    let n: usize = dims.iter().product();
+    let nt = bvals.len();
+    let mut data = vec![0.0; n * nt];
+    let mut rng = Rng::new(3);
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let v = i + dims[0] * (j + dims[1] * k);
+                let a = e1([i as f64, j as f64, k as f64]);
+                let t = if a[2].abs() < 0.9 {
+                    [0.0, 0.0, 1.0]
+                } else {
+                    [1.0, 0.0, 0.0]
+                };
+                let b = normalised(cross(a, t)).unwrap();
+                let d = compose_sym3(&[2.1e-3, 1.1e-3, 0.9e-3], &[a, b, cross(a, b)]);
+                for (vol, s) in signal(&d, 1000.0, &bvals, &bvecs).into_iter().enumerate() {
+                    data[v + n * vol] = s + sigma * rng.normal();
+                }
+            }
+        }
+    }
+    let fit = TensorModel::new(gtab, FitMethod::Ols)
+        .unwrap()
+        .fit(
+            &DwiSamples {
+                dims: [dims[0], dims[1], dims[2], nt],
+                data: &data,
+            },
+            &vec![true; n],
+        )
+        .unwrap();
+    TensorField {
+        dims,
+        voxel_size: [1.0; 3],
+        tensors: fit
+            .voxels
+            .iter()
+            .map(|t| compose_sym3(&t.evals, &t.evecs))
+            .collect(),
+        mask: vec![true; n],
+    }
+}
+
+#[test]
+fn tracked_phantom_at_30_degrees_recovers_pennation_and_length() {
+    // fibres at 30° to the plane z = −0.5 (the volume's lower face), 20 mm thick
+    let dims = [48, 12, 20];
+    let t = [deg(30.0).cos(), 0.0, deg(30.0).sin()];
+    let apo = Aponeurosis::plane([0.0, 0.0, -0.5], [0.0, 0.0, 1.0]).unwrap();
+    for sigma in [0.0, 10.0] {
+        let field = fitted_field(dims, |_| t, sigma);
+        let seeds = seeds_on_rectangle(
+            [2.0, 3.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [6.0, 5.0],
+            1.0,
+        );
+        let o = TrackOptions {
+            step_mm: 0.25,
+            ..Default::default()
+        };
+        let tracts = field.track(&seeds, &o);
+        assert_eq!(tracts.len(), seeds.len());
+        let r = architecture(&tracts, &apo, &ArchitectureOptions::default()).unwrap();
+        assert_eq!(r.accepted.len(), seeds.len(), "{:?}", r.rejected);
+        for (_, a) in &r.accepted {
+            // from face to face: 20 mm / sin 30° = 40 mm, less up to a step at
+            // each end (noise makes the tract wander: up to 1 % longer)
+            assert!(
+                a.length_mm > 39.0 && a.length_mm <= if sigma == 0.0 { 40.0 + 1e-9 } else { 40.4 },
+                "σ {sigma}: {}",
+                a.length_mm
+            );
+            let tol = if sigma == 0.0 { 1e-6 } else { 1.5 };
+            assert!(
+                (a.pennation_deg - 30.0).abs() < tol,
+                "σ {sigma}: {}",
+                a.pennation_deg
+            );
+            assert!(a.mean_curvature_per_m < if sigma == 0.0 { 1e-3 } else { 5.0 });
+        }
+    }
+}
+
+#[test]
+fn tracked_circular_field_recovers_curvature() {
+    // e1 tangent to circles about the line (x, y) = (−10, −10): tracts are
+    // circular arcs of radius = the seed's distance from it
+    let dims = [44, 44, 4];
+    let c = [-10.0, -10.0];
+    let tangent = move |p: Vec3| normalised([-(p[1] - c[1]), p[0] - c[0], 0.0]).unwrap();
+    let apo = Aponeurosis::plane([0.0, -0.5, 0.0], [0.0, 1.0, 0.0]).unwrap();
+    for sigma in [0.0, 10.0] {
+        let field = fitted_field(dims, tangent, sigma);
+        let seeds: Vec<Vec3> = [30.0, 35.0, 40.0]
+            .iter()
+            .map(|r| [c[0] + r * deg(45.0).cos(), c[1] + r * deg(45.0).sin(), 1.5])
+            .collect();
+        let o = TrackOptions {
+            step_mm: 0.25,
+            ..Default::default()
+        };
+        let tracts = field.track(&seeds, &o);
+        // circular fibres meet the plane steeply (~70°): no pennation limit
+        let ao = ArchitectureOptions {
+            polynomial_order: 4,
+            max_pennation_deg: 90.0,
+            ..Default::default()
+        };
+        let r = architecture(&tracts, &apo, &ao).unwrap();
+        assert_eq!(r.accepted.len(), 3, "{:?}", r.rejected);
+        for ((_, a), radius) in r.accepted.iter().zip([30.0, 35.0, 40.0]) {
+            let kappa = 1000.0 / radius;
+            eprintln!(
+                "σ {sigma}, r {radius}: κ {:.3} 1/m (truth {kappa:.3}), length {:.2} mm",
+                a.mean_curvature_per_m, a.length_mm
+            );
+            // measured: 0.1 % noise-free, 0.7 % with σ = 10
+            let tol = if sigma == 0.0 { 0.005 } else { 0.02 };
+            assert!((a.mean_curvature_per_m - kappa).abs() < tol * kappa);
+        }
+    }
+}

@@ -1,0 +1,293 @@
+//! `pennate dti architecture`: fascicle length, pennation and curvature of
+//! tracts against an aponeurosis (computed by `pennate_dti::architecture`;
+//! files by `pennate_io`). Documented in `docs/dti-architecture.md`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde_json::{Value, json};
+
+use pennate_dti::architecture::{
+    Aponeurosis, Architecture, ArchitectureOptions, TractArchitecture, architecture,
+};
+use pennate_dti::track::{TensorField, TrackOptions};
+use pennate_dti::world::Frame;
+use pennate_io::dti_fit_dir::read_fit_dir;
+use pennate_io::tracts_csv::{TractRow, write_tracts_csv};
+use pennate_io::vtk_poly::{PointArray, PolyData, write_vtp};
+use pennate_math::Summary;
+
+/// Arguments of `pennate dti architecture` (see docs/dti-architecture.md).
+#[derive(Args)]
+pub struct ArchitectureArgs {
+    /// Tracts to measure (.tck in scanner mm, as `pennate dti track` writes).
+    #[arg(long, required_unless_present = "fit", conflicts_with = "fit")]
+    pub tracks: Option<PathBuf>,
+    /// Or: a `pennate dti fit` folder to track through, seeded at every
+    /// --aponeurosis-points point (a regular grid over the aponeurosis).
+    #[arg(long, requires = "aponeurosis_points")]
+    pub fit: Option<PathBuf>,
+    /// The aponeurosis as a plane `px,py,pz,nx,ny,nz` (a point on it and its
+    /// normal, scanner mm).
+    #[arg(
+        long,
+        required_unless_present = "aponeurosis_points",
+        conflicts_with = "aponeurosis_points",
+        allow_hyphen_values = true
+    )]
+    pub aponeurosis_plane: Option<String>,
+    /// The aponeurosis as surface points (CSV `x,y,z` or EX data points, scanner
+    /// mm); its tangent plane at a tract's origin is the least-squares plane of
+    /// the --neighbours nearest points.
+    #[arg(long)]
+    pub aponeurosis_points: Option<PathBuf>,
+    /// Points per local tangent plane of --aponeurosis-points.
+    #[arg(long, default_value_t = 12)]
+    pub neighbours: usize,
+    /// Order of the smoothing polynomial per coordinate against arc length
+    /// (MuscleDTI_Toolbox's fiber_smoother), 1..=8.
+    #[arg(long, default_value_t = 3)]
+    pub order: usize,
+    /// Reject tracts shorter than this (mm).
+    #[arg(long, default_value_t = 10.0)]
+    pub min_length: f64,
+    /// Reject tracts whose mean curvature exceeds this (1/m).
+    #[arg(long, default_value_t = 50.0)]
+    pub max_curvature: f64,
+    /// Reject tracts whose pennation exceeds this (degrees).
+    #[arg(long, default_value_t = 60.0)]
+    pub max_pennation: f64,
+    /// Reject tracts farther than this (RMS, mm) from their polynomial.
+    #[arg(long, default_value_t = 1.0)]
+    pub max_fit_rms: f64,
+    /// With --fit: RK4 step (mm).
+    #[arg(long, default_value_t = 0.5)]
+    pub step: f64,
+    /// With --fit: stop where FA falls below this.
+    #[arg(long, default_value_t = 0.2)]
+    pub fa_stop: f64,
+    /// With --fit: stop on a turn sharper than this per step (degrees).
+    #[arg(long, default_value_t = 45.0)]
+    pub max_angle: f64,
+    /// Output folder (created): tracts.csv, architecture.json, tracts.vtp,
+    /// length.png, pennation.png, curvature.png.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `pennate dti architecture`.
+pub fn run(a: ArchitectureArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let (apo, mut inputs) = aponeurosis(&a)?;
+    let options = ArchitectureOptions {
+        polynomial_order: a.order,
+        min_length_mm: a.min_length,
+        max_mean_curvature_per_m: a.max_curvature,
+        max_pennation_deg: a.max_pennation,
+        max_fit_rms_mm: a.max_fit_rms,
+    };
+    let tracts = match (&a.tracks, &a.fit) {
+        (Some(p), _) => {
+            inputs.push(p.clone());
+            pennate_io::tck::read_tck(p)?.streamlines
+        }
+        (None, Some(dir)) => track_from_aponeurosis(&a, dir, &apo, &mut inputs)?,
+        (None, None) => bail!("give --tracks FILE.tck or --fit DIR"),
+    };
+    let arch = architecture(&tracts, &apo, &options)?;
+    let names = [
+        "tracts.csv",
+        "architecture.json",
+        "tracts.vtp",
+        "length.png",
+        "pennation.png",
+        "curvature.png",
+    ];
+    let paths: Vec<PathBuf> = names.iter().map(|n| a.out.join(n)).collect();
+    pennate_io::paths::check_outputs(&inputs, &paths)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    write_outputs(&a, &arch, tracts.len(), &paths)?;
+    let rejected: usize = arch.rejected.iter().map(|r| r.1).sum();
+    eprintln!(
+        "{} of {} tracts measured ({rejected} rejected) in {:.2} s",
+        arch.accepted.len(),
+        tracts.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    let shown: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    eprintln!("wrote {}", shown.join(", "));
+    Ok(())
+}
+
+/// The aponeurosis of the arguments, and the files it read.
+fn aponeurosis(a: &ArchitectureArgs) -> Result<(Aponeurosis, Vec<PathBuf>)> {
+    if let Some(p) = &a.aponeurosis_points {
+        let pts = pennate_io::points::read_surface_points(p)?;
+        let apo = Aponeurosis::points(pts.points, a.neighbours)
+            .with_context(|| format!("--aponeurosis-points {}", p.display()))?;
+        return Ok((apo, vec![p.clone()]));
+    }
+    let Some(s) = &a.aponeurosis_plane else {
+        bail!("give --aponeurosis-plane px,py,pz,nx,ny,nz or --aponeurosis-points FILE");
+    };
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--aponeurosis-plane {s}: six numbers px,py,pz,nx,ny,nz (mm)"))?;
+    if v.len() != 6 {
+        bail!(
+            "--aponeurosis-plane {s}: six numbers px,py,pz,nx,ny,nz (mm), got {}",
+            v.len()
+        );
+    }
+    let apo = Aponeurosis::plane([v[0], v[1], v[2]], [v[3], v[4], v[5]])
+        .with_context(|| format!("--aponeurosis-plane {s}"))?;
+    Ok((apo, Vec::new()))
+}
+
+/// Tracks through the fit's tensor field from every aponeurosis point (world
+/// mm), returning world-mm tracts.
+fn track_from_aponeurosis(
+    a: &ArchitectureArgs,
+    dir: &Path,
+    apo: &Aponeurosis,
+    inputs: &mut Vec<PathBuf>,
+) -> Result<Vec<Vec<[f64; 3]>>> {
+    let Aponeurosis::Points { points, .. } = apo else {
+        bail!("--fit seeds on --aponeurosis-points; a plane has no seed grid");
+    };
+    if !(a.step > 0.0) {
+        bail!("--step must be positive (mm)");
+    }
+    let mut f = read_fit_dir(dir)?;
+    inputs.extend(f.files.iter().cloned());
+    let planes = f.read_tensor()?;
+    let frame = Frame::new(f.affine, f.convention);
+    let field = TensorField::from_planes(&planes, f.tensor_order, f.dims, &frame, f.mask.clone())?;
+    let seeds: Vec<[f64; 3]> = points
+        .iter()
+        .map(|p| frame.point_voxel(*p))
+        .collect::<Option<_>>()
+        .with_context(|| format!("{}: the fit's affine is singular", dir.display()))?;
+    let opts = TrackOptions {
+        step_mm: a.step,
+        fa_stop: a.fa_stop,
+        max_angle_deg: a.max_angle,
+        min_length_mm: 0.0,
+        ..Default::default()
+    };
+    Ok(field
+        .track(&seeds, &opts)
+        .iter()
+        .map(|l| l.iter().map(|p| frame.point_world(*p)).collect())
+        .collect())
+}
+
+fn row(index: usize, t: &TractArchitecture) -> TractRow {
+    TractRow {
+        tract: index,
+        length_mm: t.length_mm,
+        pennation_deg: t.pennation_deg,
+        mean_curvature_per_m: t.mean_curvature_per_m,
+        max_curvature_per_m: t.curvature_per_m.iter().copied().fold(0.0, f64::max),
+        fit_rms_mm: t.fit_rms_mm,
+        reversed: t.reversed,
+        origin: t.points[0],
+        direction: t.initial_direction,
+    }
+}
+
+/// The smoothed tracts with curvature per point and the tract's length and
+/// pennation on each of its points.
+fn poly_data(arch: &Architecture) -> PolyData {
+    let mut pd = PolyData {
+        comment: "pennate dti architecture: smoothed tracts (mm), origin first".into(),
+        ..Default::default()
+    };
+    let mut arrays = [
+        ("curvature_per_m", Vec::new()),
+        ("length_mm", Vec::new()),
+        ("pennation_deg", Vec::new()),
+        ("tract", Vec::new()),
+    ];
+    for (i, t) in &arch.accepted {
+        let start = pd.points.len();
+        pd.points.extend_from_slice(&t.points);
+        pd.lines.push((start..pd.points.len()).collect());
+        arrays[0].1.extend_from_slice(&t.curvature_per_m);
+        for (k, v) in [(1, t.length_mm), (2, t.pennation_deg), (3, *i as f64)] {
+            arrays[k].1.extend(std::iter::repeat_n(v, t.points.len()));
+        }
+    }
+    pd.point_data = arrays
+        .into_iter()
+        .map(|(name, values)| PointArray {
+            name: name.into(),
+            components: 1,
+            values,
+        })
+        .collect();
+    pd
+}
+
+fn summary_json(values: &[f64]) -> Value {
+    match Summary::of(values) {
+        Some(s) => {
+            json!({"count": s.count, "mean": s.mean, "median": s.median, "p95": s.p95, "max": s.max})
+        }
+        None => json!({"count": 0}),
+    }
+}
+
+/// Writes every output (paths in the order of `run`'s names).
+fn write_outputs(
+    a: &ArchitectureArgs,
+    arch: &Architecture,
+    n: usize,
+    paths: &[PathBuf],
+) -> Result<()> {
+    let rows: Vec<TractRow> = arch.accepted.iter().map(|(i, t)| row(*i, t)).collect();
+    write_tracts_csv(&paths[0], &rows)?;
+    let pick = |f: fn(&TractRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+    let (len, pen, kap) = (
+        pick(|r| r.length_mm),
+        pick(|r| r.pennation_deg),
+        pick(|r| r.mean_curvature_per_m),
+    );
+    let summary = json!({
+        "software": format!("pennate {}", env!("CARGO_PKG_VERSION")),
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "tracts": n,
+        "accepted": rows.len(),
+        "rejected": arch.rejected.iter().map(|(r, c)| (r.name().to_string(), json!(c))).collect::<serde_json::Map<_, _>>(),
+        "length_mm": summary_json(&len),
+        "pennation_deg": summary_json(&pen),
+        "mean_curvature_per_m": summary_json(&kap),
+        "options": {"polynomial_order": a.order, "min_length_mm": a.min_length, "max_mean_curvature_per_m": a.max_curvature,
+                    "max_pennation_deg": a.max_pennation, "max_fit_rms_mm": a.max_fit_rms},
+        "definitions": {
+            "length_mm": "integral of |r'(u)| over the smoothed tract",
+            "pennation_deg": "asin(|t0 . n|): angle between the initial direction t0 at the end nearer the aponeurosis and the aponeurosis tangent plane (normal n)",
+            "curvature_per_m": "|r' x r''| / |r'|^3 of the smoothing polynomial, times 1000; mean over arc length",
+        },
+    });
+    let text = serde_json::to_string_pretty(&summary)? + "\n";
+    pennate_io::atomic::write_atomic_bytes(&paths[1], text.as_bytes())
+        .with_context(|| format!("cannot write {}", paths[1].display()))?;
+    write_vtp(&paths[2], &poly_data(arch))?;
+    use pennate_report::plots::histogram;
+    histogram(&paths[3], "Fascicle length", "length (mm)", &len, 30)?;
+    histogram(
+        &paths[4],
+        "Pennation angle",
+        "pennation (degrees)",
+        &pen,
+        30,
+    )?;
+    histogram(&paths[5], "Mean curvature", "curvature (1/m)", &kap, 30)?;
+    Ok(())
+}

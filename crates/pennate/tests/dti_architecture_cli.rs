@@ -1,0 +1,208 @@
+//! `pennate dti architecture` end to end: tracts from a .tck against a plane
+//! (numbers in tracts.csv and architecture.json, files listed), tracts seeded
+//! on aponeurosis points and grown through a `dti fit` of a phantom at a known
+//! pennation, and bad input refused with nothing written.
+
+use std::path::Path;
+
+use nalgebra::Matrix4;
+use pennate_dti::eig3::compose_sym3;
+use pennate_dti::synth::{signal, thesis_table};
+use pennate_io::gradients::write_fsl;
+use pennate_io::nifti::{Samples, WriteOptions, write_volume};
+use pennate_io::tck::{Tracks, write_tck};
+
+mod common;
+use common::*;
+
+fn straight(start: [f64; 3], deg: f64, length: f64) -> Vec<[f64; 3]> {
+    let t = [deg.to_radians().cos(), 0.0, deg.to_radians().sin()];
+    (0..=(length * 2.0) as usize)
+        .map(|i| std::array::from_fn(|c| start[c] + 0.5 * i as f64 * t[c]))
+        .collect()
+}
+
+fn csv_rows(p: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn tracts_from_a_tck_against_a_plane() {
+    let dir = tempfile::tempdir().unwrap();
+    let tck = dir.path().join("t.tck");
+    let mut lines: Vec<Vec<[f64; 3]>> = [10.0, 20.0, 30.0]
+        .iter()
+        .map(|&a| straight([0.0, 0.0, -5.0], a, 40.0))
+        .collect();
+    lines.push(straight([0.0, 0.0, -5.0], 20.0, 4.0)); // too short
+    write_tck(
+        &tck,
+        &Tracks {
+            streamlines: lines,
+            properties: Vec::new(),
+        },
+    )
+    .unwrap();
+    let out = dir.path().join("arch");
+    let (done, _, err) = outcome(&[
+        "dti",
+        "architecture",
+        "--tracks",
+        s(&tck),
+        "--aponeurosis-plane",
+        "0,0,-5,0,0,3",
+        "--out",
+        s(&out),
+    ]);
+    assert!(done, "{err}");
+    assert!(err.contains("3 of 4 tracts measured (1 rejected)"), "{err}");
+    for f in [
+        "tracts.csv",
+        "architecture.json",
+        "tracts.vtp",
+        "length.png",
+        "pennation.png",
+        "curvature.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+        assert!(err.contains(f), "{f} not listed: {err}");
+    }
+    let rows = csv_rows(&out.join("tracts.csv"));
+    assert_eq!(rows.len(), 3);
+    // .tck stores float32 points: ~1e-7 relative
+    for (r, angle) in rows.iter().zip([10.0, 20.0, 30.0]) {
+        assert!((r[1] - 40.0).abs() < 1e-5, "length {}", r[1]);
+        assert!((r[2] - angle).abs() < 1e-4, "pennation {}", r[2]);
+        assert!(r[3].abs() < 1e-3, "curvature {}", r[3]);
+    }
+    let j = read_json(&out.join("architecture.json"));
+    assert_eq!(j["tracts"], 4);
+    assert_eq!(j["accepted"], 3);
+    assert_eq!(j["rejected"]["too_short"], 1);
+    assert!((j["pennation_deg"]["mean"].as_f64().unwrap() - 20.0).abs() < 1e-4);
+
+    // bad input: nothing written
+    for (extra, expect) in [
+        (vec!["--aponeurosis-plane", "0,0,1"], "six numbers"),
+        (vec!["--aponeurosis-plane", "0,0,0,0,0,0"], "zero vector"),
+        (
+            vec!["--aponeurosis-plane", "0,0,0,0,0,1", "--order", "0"],
+            "polynomial order 0",
+        ),
+    ] {
+        let bad = dir.path().join("bad");
+        let mut a = vec!["dti", "architecture", "--tracks", s(&tck), "--out", s(&bad)];
+        a.extend(extra);
+        let e = fails(&a);
+        assert!(e.contains(expect), "{e}");
+        assert!(!bad.exists());
+    }
+    // an output may not overwrite an input
+    let clash = dir.path().join("clash");
+    std::fs::create_dir(&clash).unwrap();
+    let apo = clash.join("tracts.csv");
+    std::fs::write(&apo, "x,y,z\n0,0,-5\n1,0,-5\n0,1,-5\n1,1,-5\n").unwrap();
+    let before = std::fs::read(&apo).unwrap();
+    let e = fails(&[
+        "dti",
+        "architecture",
+        "--tracks",
+        s(&tck),
+        "--aponeurosis-points",
+        s(&apo),
+        "--neighbours",
+        "3",
+        "--out",
+        s(&clash),
+    ]);
+    assert!(e.contains("also an input"), "{e}");
+    assert_eq!(std::fs::read(&apo).unwrap(), before);
+    assert_eq!(listing(&clash), ["tracts.csv"]);
+}
+
+#[test]
+fn seeded_on_aponeurosis_points_through_a_fit() {
+    // 1 mm voxels, identity affine; fibres at 25° to the plane z = 0 in the
+    // x–z plane (FSL bvecs with det(A) > 0: the table's x is flipped, which
+    // pennation, |t · n| with n = z, does not see)
+    let dims = [48usize, 8, 16];
+    let n: usize = dims.iter().product();
+    let dir = tempfile::tempdir().unwrap();
+    let (b, g) = thesis_table();
+    let a = 25f64.to_radians();
+    let e1 = [-a.cos(), 0.0, a.sin()];
+    let e2 = [0.0, 1.0, 0.0];
+    let e3 = [a.sin(), 0.0, a.cos()];
+    let sig = signal(
+        &compose_sym3(&[2.1e-3, 1.1e-3, 0.9e-3], &[e1, e2, e3]),
+        1000.0,
+        &b,
+        &g,
+    );
+    let mut data = vec![0.0f32; n * b.len()];
+    for t in 0..b.len() {
+        for v in 0..n {
+            data[v + n * t] = sig[t] as f32;
+        }
+    }
+    let dwi = dir.path().join("dwi.nii");
+    let dims4 = [dims[0], dims[1], dims[2], b.len()];
+    write_volume(
+        &dwi,
+        dims4,
+        Samples::F32(&data),
+        &WriteOptions::new(Matrix4::identity()),
+    )
+    .unwrap();
+    let (bval, bvec) = (dir.path().join("dwi.bval"), dir.path().join("dwi.bvec"));
+    write_fsl(&bval, &bvec, &b, &g).unwrap();
+    let fit = dir.path().join("fit");
+    ok(&[
+        "dti",
+        "fit",
+        "--dwi",
+        s(&dwi),
+        "--bval",
+        s(&bval),
+        "--bvec",
+        s(&bvec),
+        "--out",
+        s(&fit),
+    ]);
+    // a 3 × 3 grid of seeds on the lower face z = 0
+    let apo = dir.path().join("apo.csv");
+    let mut text = String::from("x,y,z\n");
+    for i in 0..3 {
+        for j in 0..3 {
+            text += &format!("{},{},0\n", 4 + 2 * i, 2 + 2 * j);
+        }
+    }
+    std::fs::write(&apo, text).unwrap();
+    let out = dir.path().join("arch");
+    ok(&[
+        "dti",
+        "architecture",
+        "--fit",
+        s(&fit),
+        "--aponeurosis-points",
+        s(&apo),
+        "--neighbours",
+        "4",
+        "--step",
+        "0.25",
+        "--out",
+        s(&out),
+    ]);
+    let rows = csv_rows(&out.join("tracts.csv"));
+    assert_eq!(rows.len(), 9);
+    for r in &rows {
+        // from z = −0.5 to 15.5: 16 mm / sin 25° = 37.9 mm, less up to a step at each end
+        assert!((r[2] - 25.0).abs() < 1e-4, "pennation {}", r[2]);
+        assert!(r[1] > 37.3 && r[1] < 37.9, "length {}", r[1]);
+    }
+}
