@@ -206,3 +206,88 @@ fn seeded_on_aponeurosis_points_through_a_fit() {
         assert!(r[1] > 37.3 && r[1] < 37.9, "length {}", r[1]);
     }
 }
+
+/// The real small_64D data (brain, 10 × 10 × 10 voxels of 2 mm) through
+/// fit → track → architecture twice: identical files, and every number in
+/// its plausible range (lengths within the 20 mm cube's reach, angles and
+/// curvatures within the limits, counts adding up). Opt-in: the DWI is in
+/// ../shared.
+#[cfg(feature = "shared-tests")]
+#[test]
+fn brain_data_run_is_deterministic_and_plausible() {
+    let sh = std::env::var_os("PENNATE_SHARED")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared")
+        });
+    let d = sh.join("data/dti");
+    assert!(
+        d.join("small_64D.nii").exists(),
+        "shared-tests: {} missing (set PENNATE_SHARED)",
+        d.display()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let fit = dir.path().join("fit");
+    ok(&[
+        "dti",
+        "fit",
+        "--dwi",
+        s(&d.join("small_64D.nii")),
+        "--bval",
+        s(&d.join("small_64D.bval")),
+        "--bvec",
+        s(&d.join("small_64D.bvec")),
+        "--out",
+        s(&fit),
+    ]);
+    let mut outs = Vec::new();
+    for run in ["a", "b"] {
+        let tck = dir.path().join(run).join("all.tck");
+        ok(&[
+            "dti",
+            "track",
+            "--fit",
+            s(&fit),
+            "--seeds-per-axis",
+            "2",
+            "--out",
+            s(&tck),
+        ]);
+        let out = dir.path().join(run).join("arch");
+        ok(&[
+            "dti",
+            "architecture",
+            "--tracks",
+            s(&tck),
+            "--aponeurosis-plane",
+            "0,0,0,0,0,1",
+            "--out",
+            s(&out),
+        ]);
+        outs.push(out);
+    }
+    for f in ["tracts.csv", "tracts.vtp"] {
+        assert!(
+            std::fs::read(outs[0].join(f)).unwrap() == std::fs::read(outs[1].join(f)).unwrap(),
+            "{f} differs between runs"
+        );
+    }
+    let j = read_json(&outs[0].join("architecture.json"));
+    let rejected: u64 = j["rejected"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        j["accepted"].as_u64().unwrap() + rejected,
+        j["tracts"].as_u64().unwrap()
+    );
+    // measured 2026-12-17: 781 of 3551 accepted (brain tracts bend: 2672 over 50 1/m)
+    assert!(j["accepted"].as_u64().unwrap() > 500, "{j}");
+    for r in csv_rows(&outs[0].join("tracts.csv")) {
+        assert!(r[1] >= 10.0 && r[1] < 60.0, "length {}", r[1]);
+        assert!((0.0..=60.0).contains(&r[2]), "pennation {}", r[2]);
+        assert!(r[3] >= 0.0 && r[3] <= 50.0, "curvature {}", r[3]);
+    }
+}
