@@ -449,3 +449,86 @@ pub fn seeds_on_rectangle(
     }
     out
 }
+
+/// A label image (regions of a muscle: compartments, heads) on its own grid:
+/// a tract belongs to the region of the voxel nearest its origin.
+#[derive(Debug, Clone)]
+pub struct RegionLabels {
+    /// `[nx, ny, nz]`.
+    pub dims: [usize; 3],
+    /// Label per voxel (NIfTI order); 0 = no region.
+    pub labels: Vec<i64>,
+    /// World mm → voxel index.
+    pub world_to_voxel: nalgebra::Matrix4<f64>,
+}
+
+impl RegionLabels {
+    /// Labels from an image's samples (rounded to integers) and its affine
+    /// (voxel → world mm); errors when the affine is singular, a sample is not
+    /// an integer (to 1e-6) or the sizes disagree.
+    pub fn new(dims: [usize; 3], samples: &[f64], affine: nalgebra::Matrix4<f64>) -> Result<Self> {
+        let n: usize = dims.iter().product();
+        if samples.len() < n {
+            return Err(DtiError::Input(format!(
+                "a label image of {dims:?} needs {n} samples, got {}",
+                samples.len()
+            )));
+        }
+        let world_to_voxel = affine
+            .try_inverse()
+            .ok_or_else(|| DtiError::Input("the label image's affine is singular".into()))?;
+        let mut labels = Vec::with_capacity(n);
+        for (v, &x) in samples[..n].iter().enumerate() {
+            if !x.is_finite() || (x - x.round()).abs() > 1e-6 {
+                return Err(DtiError::Input(format!(
+                    "label image voxel {v} holds {x}, not an integer label"
+                )));
+            }
+            labels.push(x.round() as i64);
+        }
+        Ok(RegionLabels {
+            dims,
+            labels,
+            world_to_voxel,
+        })
+    }
+
+    /// The label of the voxel nearest `p` (world mm); 0 outside the image.
+    pub fn label_at(&self, p: Vec3) -> i64 {
+        let q = self.world_to_voxel * nalgebra::Vector4::new(p[0], p[1], p[2], 1.0);
+        let mut idx = [0usize; 3];
+        for a in 0..3 {
+            let r = q[a].round();
+            if !(r >= 0.0 && r < self.dims[a] as f64) {
+                return 0;
+            }
+            idx[a] = r as usize;
+        }
+        self.labels[idx[0] + self.dims[0] * (idx[1] + self.dims[1] * idx[2])]
+    }
+}
+
+/// The accepted tracts of one region.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegionSummary {
+    /// The label (0: origin outside every region).
+    pub label: i64,
+    /// Positions in [`Architecture::accepted`] of its tracts.
+    pub tracts: Vec<usize>,
+}
+
+/// The accepted tracts grouped by the region of their origin, in increasing
+/// label order.
+pub fn group_by_region(arch: &Architecture, regions: &RegionLabels) -> Vec<RegionSummary> {
+    let mut groups: std::collections::BTreeMap<i64, Vec<usize>> = Default::default();
+    for (k, (_, t)) in arch.accepted.iter().enumerate() {
+        groups
+            .entry(regions.label_at(t.points[0]))
+            .or_default()
+            .push(k);
+    }
+    groups
+        .into_iter()
+        .map(|(label, tracts)| RegionSummary { label, tracts })
+        .collect()
+}

@@ -422,3 +422,33 @@ fn tracked_circular_field_recovers_curvature() {
         }
     }
 }
+
+#[test]
+fn tracts_are_grouped_by_the_region_of_their_origin() {
+    use pennate_dti::architecture::{RegionLabels, group_by_region};
+    // 2 mm voxels, shifted by (−10, 0, 0): label 1 for x < 0 mm, 2 for x ≥ 0
+    let dims = [10usize, 4, 4];
+    let mut affine = nalgebra::Matrix4::<f64>::identity() * 2.0;
+    affine[(3, 3)] = 1.0;
+    affine[(0, 3)] = -9.0;
+    let samples: Vec<f64> = (0..160)
+        .map(|v| if v % 10 < 5 { 1.0 } else { 2.0 })
+        .collect();
+    let regions = RegionLabels::new(dims, &samples, affine).unwrap();
+    assert_eq!(regions.label_at([-5.0, 2.0, 2.0]), 1);
+    assert_eq!(regions.label_at([5.0, 2.0, 2.0]), 2);
+    assert_eq!(regions.label_at([50.0, 2.0, 2.0]), 0, "outside");
+    let t = [deg(20.0).cos(), 0.0, deg(20.0).sin()];
+    let tracts = vec![
+        straight([-6.0, 2.0, 0.0], t, 30.0, 0.5),
+        straight([4.0, 2.0, 0.0], t, 30.0, 0.5),
+        straight([-4.0, 2.0, 0.0], t, 30.0, 0.5),
+        straight([60.0, 2.0, 0.0], t, 30.0, 0.5),
+    ];
+    let arch = architecture(&tracts, &xy_plane(), &ArchitectureOptions::default()).unwrap();
+    let g = group_by_region(&arch, &regions);
+    let got: Vec<(i64, Vec<usize>)> = g.into_iter().map(|r| (r.label, r.tracts)).collect();
+    assert_eq!(got, vec![(0, vec![3]), (1, vec![0, 2]), (2, vec![1])]);
+    assert!(RegionLabels::new(dims, &vec![0.5; 160], affine).is_err());
+    assert!(RegionLabels::new(dims, &samples[..10], affine).is_err());
+}

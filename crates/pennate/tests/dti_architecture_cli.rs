@@ -86,6 +86,35 @@ fn tracts_from_a_tck_against_a_plane() {
     assert_eq!(j["rejected"]["too_short"], 1);
     assert!((j["pennation_deg"]["mean"].as_f64().unwrap() - 20.0).abs() < 1e-4);
 
+    // per region: a label image (label 3 around the common origin)
+    let labels = dir.path().join("labels.nii");
+    let mut affine = Matrix4::identity();
+    affine[(2, 3)] = -6.0; // voxel (i, j, k) at (i, j, k − 6) mm
+    write_volume(
+        &labels,
+        [4, 4, 4, 1],
+        Samples::U8(&[3u8; 64]),
+        &WriteOptions::new(affine),
+    )
+    .unwrap();
+    let by_region = dir.path().join("regions");
+    ok(&[
+        "dti",
+        "architecture",
+        "--tracks",
+        s(&tck),
+        "--aponeurosis-plane",
+        "0,0,-5,0,0,3",
+        "--regions",
+        s(&labels),
+        "--out",
+        s(&by_region),
+    ]);
+    let j = read_json(&by_region.join("architecture.json"));
+    assert_eq!(j["regions"][0]["label"], 3, "{j}");
+    assert_eq!(j["regions"][0]["tracts"], 3);
+    assert!((j["regions"][0]["pennation_deg"]["mean"].as_f64().unwrap() - 20.0).abs() < 1e-4);
+
     // bad input: nothing written
     for (extra, expect) in [
         (vec!["--aponeurosis-plane", "0,0,1"], "six numbers"),

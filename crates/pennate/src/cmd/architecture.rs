@@ -10,7 +10,8 @@ use clap::Args;
 use serde_json::{Value, json};
 
 use pennate_dti::architecture::{
-    Aponeurosis, Architecture, ArchitectureOptions, TractArchitecture, architecture,
+    Aponeurosis, Architecture, ArchitectureOptions, RegionLabels, TractArchitecture, architecture,
+    group_by_region,
 };
 use pennate_dti::track::{TensorField, TrackOptions};
 use pennate_dti::world::Frame;
@@ -43,6 +44,11 @@ pub struct ArchitectureArgs {
     /// the --neighbours nearest points.
     #[arg(long)]
     pub aponeurosis_points: Option<PathBuf>,
+    /// Label image (NIfTI, integer labels, 0 = none; any grid with its
+    /// affine): summaries per region, a tract's region being the label at its
+    /// origin.
+    #[arg(long)]
+    pub regions: Option<PathBuf>,
     /// Points per local tangent plane of --aponeurosis-points.
     #[arg(long, default_value_t = 12)]
     pub neighbours: usize,
@@ -96,6 +102,18 @@ pub fn run(a: ArchitectureArgs) -> Result<()> {
         (None, Some(dir)) => track_from_aponeurosis(&a, dir, &apo, &mut inputs)?,
         (None, None) => bail!("give --tracks FILE.tck or --fit DIR"),
     };
+    let regions = match &a.regions {
+        Some(p) => {
+            inputs.push(p.clone());
+            let v = pennate_io::nifti::read_volume(p)?;
+            let dims = [v.dims[0], v.dims[1], v.dims[2]];
+            Some(
+                RegionLabels::new(dims, &v.data, v.affine)
+                    .with_context(|| format!("--regions {}", p.display()))?,
+            )
+        }
+        None => None,
+    };
     let arch = architecture(&tracts, &apo, &options)?;
     let names = [
         "tracts.csv",
@@ -109,7 +127,7 @@ pub fn run(a: ArchitectureArgs) -> Result<()> {
     pennate_io::paths::check_outputs(&inputs, &paths)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
-    write_outputs(&a, &arch, tracts.len(), &paths)?;
+    write_outputs(&a, &arch, regions.as_ref(), tracts.len(), &paths)?;
     let rejected: usize = arch.rejected.iter().map(|r| r.1).sum();
     eprintln!(
         "{} of {} tracts measured ({rejected} rejected) in {:.2} s",
@@ -247,6 +265,7 @@ fn summary_json(values: &[f64]) -> Value {
 fn write_outputs(
     a: &ArchitectureArgs,
     arch: &Architecture,
+    regions: Option<&RegionLabels>,
     n: usize,
     paths: &[PathBuf],
 ) -> Result<()> {
@@ -258,7 +277,7 @@ fn write_outputs(
         pick(|r| r.pennation_deg),
         pick(|r| r.mean_curvature_per_m),
     );
-    let summary = json!({
+    let mut summary = json!({
         "software": format!("pennate {}", env!("CARGO_PKG_VERSION")),
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "tracts": n,
@@ -275,6 +294,9 @@ fn write_outputs(
             "curvature_per_m": "|r' x r''| / |r'|^3 of the smoothing polynomial, times 1000; mean over arc length",
         },
     });
+    if let Some(r) = regions {
+        summary["regions"] = regions_json(&rows, &group_by_region(arch, r));
+    }
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     pennate_io::atomic::write_atomic_bytes(&paths[1], text.as_bytes())
         .with_context(|| format!("cannot write {}", paths[1].display()))?;
@@ -290,4 +312,24 @@ fn write_outputs(
     )?;
     histogram(&paths[5], "Mean curvature", "curvature (1/m)", &kap, 30)?;
     Ok(())
+}
+
+/// Per region (label 0: origins outside every region): the tracts and the
+/// summaries of their length, pennation and mean curvature.
+fn regions_json(rows: &[TractRow], groups: &[pennate_dti::architecture::RegionSummary]) -> Value {
+    let per = |g: &pennate_dti::architecture::RegionSummary, f: fn(&TractRow) -> f64| {
+        summary_json(&g.tracts.iter().map(|&k| f(&rows[k])).collect::<Vec<_>>())
+    };
+    groups
+        .iter()
+        .map(|g| {
+            json!({
+                "label": g.label,
+                "tracts": g.tracts.len(),
+                "length_mm": per(g, |r| r.length_mm),
+                "pennation_deg": per(g, |r| r.pennation_deg),
+                "mean_curvature_per_m": per(g, |r| r.mean_curvature_per_m),
+            })
+        })
+        .collect()
 }
