@@ -117,6 +117,7 @@ fn a11_is_recovered_from_forces_made_with_it_through_the_host_stages() {
         parameters: vec![Parameter::new("a11", 0.01, 5.0, 1.5)],
         positions,
         on_iteration: None,
+        on_progress: None,
     };
     let res = cal.run(&CalibrationOptions::default()).unwrap();
     eprintln!(
