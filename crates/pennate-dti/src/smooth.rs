@@ -14,6 +14,35 @@ pub enum Neighbourhood {
 }
 
 impl Neighbourhood {
+    /// Refuses a neighbourhood wider than the image (it would add nothing
+    /// but work: `cube:100000` tried to list 8·10¹⁵ offsets and aborted) or a
+    /// radius that is not a positive number (issue 16 §3).
+    pub fn check(&self, dims: [usize; 3], voxel_size: [f64; 3]) -> crate::error::Result<()> {
+        let widest = *dims.iter().max().unwrap_or(&1);
+        let half: Vec<f64> = match *self {
+            Neighbourhood::Cube(r) => vec![r as f64; 3],
+            Neighbourhood::Radius(d) if d.is_finite() && d > 0.0 => {
+                voxel_size.iter().map(|v| (d / v).floor()).collect()
+            }
+            Neighbourhood::Radius(d) => {
+                return Err(crate::error::DtiError::Input(format!(
+                    "--average radius:{d}: expected a positive radius in mm"
+                )));
+            }
+        };
+        if half.iter().any(|&h| !(h <= widest as f64)) {
+            return Err(crate::error::DtiError::Input(format!(
+                "--average {}: wider than the image ({}×{}×{} voxels); a neighbourhood of at \
+                 most cube:{widest} already covers it",
+                self.describe(),
+                dims[0],
+                dims[1],
+                dims[2]
+            )));
+        }
+        Ok(())
+    }
+
     /// The neighbourhood in words (`3x3x3 voxels`, `radius 3 mm`).
     pub fn describe(&self) -> String {
         match self {

@@ -60,6 +60,74 @@ impl Default for TrackOptions {
     }
 }
 
+/// Most seeds one tracking run accepts: each seed is a streamline of up to
+/// `2 max_length / step` points, so more would exhaust memory long before
+/// finishing (issue 16 §3: `--seeds-per-axis 100000` aborted).
+pub const MAX_SEEDS: u128 = 20_000_000;
+/// Most RK4 steps per direction from a seed (`max_length / step`).
+pub const MAX_STEPS_PER_DIRECTION: f64 = 1e6;
+
+impl TrackOptions {
+    /// Refuses options that make no sense or would run without end, naming
+    /// the option as the command line spells it.
+    pub fn check(&self) -> Result<()> {
+        let bad = |m: String| Err(DtiError::Input(m));
+        if !(self.step_mm.is_finite() && self.step_mm > 0.0) {
+            return bad(format!(
+                "--step {}: expected a positive step in mm",
+                self.step_mm
+            ));
+        }
+        if !(self.max_length_mm.is_finite() && self.max_length_mm > 0.0) {
+            return bad(format!(
+                "--max-length {}: expected a positive length in mm",
+                self.max_length_mm
+            ));
+        }
+        let steps = self.max_length_mm / self.step_mm;
+        if steps > MAX_STEPS_PER_DIRECTION {
+            return bad(format!(
+                "--max-length {} mm / --step {} mm = {steps:.3e} steps per direction; at most \
+                 {MAX_STEPS_PER_DIRECTION:e}: use a longer step or a shorter maximum length",
+                self.max_length_mm, self.step_mm
+            ));
+        }
+        if !(self.max_angle_deg > 0.0 && self.max_angle_deg <= 180.0) {
+            return bad(format!(
+                "--max-angle {}: expected a turn per step in (0, 180] degrees",
+                self.max_angle_deg
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.fa_stop) {
+            return bad(format!(
+                "--fa-stop {}: expected an FA in [0, 1]",
+                self.fa_stop
+            ));
+        }
+        if !(self.min_length_mm.is_finite() && self.min_length_mm >= 0.0) {
+            return bad(format!(
+                "--min-length {}: expected a length ≥ 0 mm",
+                self.min_length_mm
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How many seeds [`seeds_in_mask`] would give, refused above [`MAX_SEEDS`]
+/// before any is made.
+pub fn check_seed_count(mask: &[bool], per_axis: usize) -> Result<u128> {
+    let voxels = mask.iter().filter(|m| **m).count() as u128;
+    let n = voxels * (per_axis.max(1) as u128).pow(3);
+    if n > MAX_SEEDS {
+        return Err(DtiError::Input(format!(
+            "--seeds-per-axis {per_axis} in {voxels} seed voxels is {n} seeds; at most \
+             {MAX_SEEDS}: use fewer seeds per axis or a smaller seed mask"
+        )));
+    }
+    Ok(n)
+}
+
 /// Seeds in continuous voxel coordinates: `per_axis³` evenly spaced points in
 /// every voxel of `mask`.
 pub fn seeds_in_mask(mask: &[bool], dims: [usize; 3], per_axis: usize) -> Vec<[f64; 3]> {
@@ -294,5 +362,67 @@ impl TensorField {
                 (len >= o.min_length_mm && line.len() >= 2).then_some(line)
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod option_tests {
+    use super::*;
+
+    #[test]
+    fn options_that_never_end_or_mean_nothing_are_refused() {
+        assert!(TrackOptions::default().check().is_ok());
+        for (o, word) in [
+            (
+                TrackOptions {
+                    step_mm: 1e-300,
+                    max_length_mm: 1e300,
+                    ..Default::default()
+                },
+                "--max-length",
+            ),
+            (
+                TrackOptions {
+                    step_mm: 0.0,
+                    ..Default::default()
+                },
+                "--step",
+            ),
+            (
+                TrackOptions {
+                    max_angle_deg: 360.0,
+                    ..Default::default()
+                },
+                "--max-angle",
+            ),
+            (
+                TrackOptions {
+                    max_angle_deg: -10.0,
+                    ..Default::default()
+                },
+                "--max-angle",
+            ),
+            (
+                TrackOptions {
+                    fa_stop: 1.5,
+                    ..Default::default()
+                },
+                "--fa-stop",
+            ),
+            (
+                TrackOptions {
+                    min_length_mm: f64::NAN,
+                    ..Default::default()
+                },
+                "--min-length",
+            ),
+        ] {
+            let e = o.check().unwrap_err().to_string();
+            assert!(e.contains(word), "{e}");
+        }
+        let mask = vec![true; 1000];
+        assert_eq!(check_seed_count(&mask, 2).unwrap(), 8000);
+        let e = check_seed_count(&mask, 100_000).unwrap_err().to_string();
+        assert!(e.contains("--seeds-per-axis 100000"), "{e}");
     }
 }

@@ -994,6 +994,47 @@ fn later_commands_never_overwrite_what_they_read() {
     assert_eq!(listing(&ang), vec!["angle_error.nii".to_string()]);
 }
 
+/// Requests that would exhaust memory or never end, or that mean nothing,
+/// are refused before any work, naming the option (issue 16 §3, §4).
+#[test]
+fn tracking_and_averaging_requests_are_bounded() {
+    let c = write_case(|_, _, _| {});
+    let fit = c.dir.path().join("fit");
+    assert!(outcome(&fit_args(&c, &fit)).0);
+    let out = c.dir.path().join("t.tck");
+    for (extra, word) in [
+        (
+            vec!["--seeds-per-axis", "100000"],
+            "--seeds-per-axis 100000",
+        ),
+        (
+            vec!["--step", "1e-300", "--max-length", "1e300"],
+            "steps per direction",
+        ),
+        (vec!["--max-angle", "360"], "--max-angle"),
+        (vec!["--max-angle=-10"], "--max-angle"),
+    ] {
+        let mut args = vec!["dti", "track", "--fit", s(&fit), "--out", s(&out)];
+        args.extend(extra.iter().copied());
+        let e = fails(&args);
+        assert!(e.contains(word), "{extra:?}: {e}");
+        assert!(!out.exists());
+    }
+    let dir = c.dir.path().join("samples");
+    let e = fails(&[
+        "dti",
+        "fibres",
+        "--fit",
+        s(&fit),
+        "--average",
+        "cube:100000",
+        "--out",
+        s(&dir),
+    ]);
+    assert!(e.contains("wider than the image"), "{e}");
+    assert!(!dir.with_extension("csv").exists());
+}
+
 /// `dti convert` on the two real Siemens mosaics writes NIfTI + FSL tables with
 /// nibabel's numbers (48 slices; direction (0.00507649, 0.9999745, −0.00502361)
 /// in nibabel's voxel order, which is (0.9999745, −0.00507649, −0.00502361) in

@@ -1154,6 +1154,9 @@ fn fibre_options(a: &FibreArgs, f: &FitDir, inputs: &mut Vec<PathBuf>) -> Result
         None => None,
     };
     let average = parse_average(a.average.as_deref())?;
+    if let Some(nb) = &average {
+        nb.check(f.dims, Frame::new(f.affine, f.convention).voxel_size)?;
+    }
     let orientation = match a.orient.as_deref() {
         None => Orientation::None,
         Some("auto") => Orientation::Dominant,
@@ -1218,18 +1221,15 @@ pub fn fibres(a: FibreArgs) -> Result<()> {
 // ---------------------------------------------------------------- track
 
 fn track_options(a: &TrackArgs) -> Result<TrackOptions> {
-    for (v, what) in [(a.step, "--step"), (a.max_length, "--max-length")] {
-        if v.is_nan() || v <= 0.0 {
-            bail!("{what} must be positive");
-        }
-    }
-    Ok(TrackOptions {
+    let o = TrackOptions {
         step_mm: a.step,
         fa_stop: a.fa_stop,
         max_angle_deg: a.max_angle,
         min_length_mm: a.min_length,
         max_length_mm: a.max_length,
-    })
+    };
+    o.check()?;
+    Ok(o)
 }
 
 /// Seeds in continuous voxel indices: in --seed-mask (or the fit mask with
@@ -1252,7 +1252,10 @@ fn seeds(
     let seeds = match a.seed_grid {
         Some(s) if s > 0.0 => seeds_on_grid(&seed_mask, f.dims, frame.voxel_size, s),
         Some(_) => bail!("--seed-grid must be positive (mm)"),
-        None => seeds_in_mask(&seed_mask, f.dims, a.seeds_per_axis),
+        None => {
+            pennate_dti::track::check_seed_count(&seed_mask, a.seeds_per_axis)?;
+            seeds_in_mask(&seed_mask, f.dims, a.seeds_per_axis)
+        }
     };
     if seeds.is_empty() {
         bail!(
