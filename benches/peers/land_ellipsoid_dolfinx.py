@@ -154,33 +154,46 @@ def build_mesh(nth, nnu, nt, geom_degree):
 # fibres
 
 
-def wall_coords(x):
-    """(t, nu, theta) of points x (shape (3, N)) in the wall, t by bisection."""
+def transmural(x):
+    """t of points x (shape (3, N)): the root of rho^2/rs(t)^2 + z^2/rl(t)^2 = 1."""
     rho = np.hypot(x[0], x[1])
     z = x[2]
-    lo = np.full(rho.shape, -0.2)
-    hi = np.full(rho.shape, 1.2)
+    lo = np.full(rho.shape, -0.5)
+    hi = np.full(rho.shape, 1.5)
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         rs, rl = radii(mid)
         g = (rho / rs) ** 2 + (z / rl) ** 2 - 1.0  # decreasing in t
         lo = np.where(g > 0, mid, lo)
         hi = np.where(g > 0, hi, mid)
-    t = np.clip(0.5 * (lo + hi), 0.0, 1.0)
-    rs, rl = radii(t)
-    nu = -np.abs(np.arctan2(rho / rs, z / rl))
-    th = np.arctan2(x[1], x[0])
-    return t, nu, th
+    return 0.5 * (lo + hi)
 
 
 def fibre_field(x):
-    t, nu, th = wall_coords(x)
+    """Land et al. 2015 problem 3: f = cos(a) e_c + sin(a) e_l, a = 90 - 180 t deg.
+
+    The frame is taken at the point itself (issue 11): e_c = (-y, x, 0)/rho
+    circumferential, e_l the apex-to-base tangent of the meridian of the
+    surface of constant t through the point, proportional to
+    -(rs z / rl) e_rho + (rl rho / rs) e_z, which is orthogonal to the wall
+    normal (rho/rs^2) e_rho + (z/rl^2) e_z. (The earlier version took
+    d/dnu of the parametrisation at the point's own azimuth; with nu < 0 that
+    is the tangent of the opposite point, leaning out of the wall.)
+    """
+    t = transmural(x)
     rs, rl = radii(t)
-    e_th = np.stack([-np.sin(th), np.cos(th), np.zeros_like(th)])
-    e_nu = np.stack([rs * np.cos(nu) * np.cos(th), rs * np.cos(nu) * np.sin(th), -rl * np.sin(nu)])
-    e_nu /= np.linalg.norm(e_nu, axis=0)
-    alpha = np.pi / 2 - np.pi * t
-    f = np.cos(alpha) * e_th + np.sin(alpha) * e_nu
+    rho = np.hypot(x[0], x[1])
+    safe = np.maximum(rho, 1e-12)
+    e_rho = np.stack([x[0] / safe, x[1] / safe, np.zeros_like(rho)])
+    e_c = np.stack([-x[1] / safe, x[0] / safe, np.zeros_like(rho)])
+    e_z = np.stack([np.zeros_like(rho), np.zeros_like(rho), np.ones_like(rho)])
+    e_l = -(rs * x[2] / rl) * e_rho + (rl * rho / rs) * e_z
+    e_l /= np.maximum(np.linalg.norm(e_l, axis=0), 1e-300)
+    alpha = np.pi / 2 - np.pi * np.clip(t, 0.0, 1.0)
+    f = np.cos(alpha) * e_c + np.sin(alpha) * e_l
+    # on the axis (the apex) the frame is undefined: any tangent direction
+    axis = rho < 1e-12
+    f[:, axis] = np.array([[0.0], [1.0], [0.0]])
     return f / np.linalg.norm(f, axis=0)
 
 
@@ -207,6 +220,8 @@ def main():
     ap.add_argument("--max-cuts", type=int, default=8, help="step halvings allowed per step")
     ap.add_argument("--min-step", type=float, default=1e-4, help="give up below this load step")
     ap.add_argument("--linesearch", default="none", help="SNES line search (none, bt, ...)")
+    ap.add_argument("--active-from-start", action="store_true",
+                    help="full active tension from the first load step (default: ramped with the pressure)")
     args = ap.parse_args()
 
     nth, nnu, nt = (int(v) for v in args.mesh.lower().split("x"))
@@ -291,7 +306,8 @@ def main():
         Efs2 = ufl.dot(Ef, Ef) - E11 ** 2  # E12^2 + E13^2
         Ecross = ufl.inner(E, E) - 2 * ufl.dot(Ef, Ef) + E11 ** 2  # E22^2+E33^2+2E23^2
         Q = bf * E11 ** 2 + bt * Ecross + 2 * bfs * Efs2
-        active = load * Ta * ufl.dot(f0, E_act * f0)  # d/dE -> Ta f0 (x) f0
+        ramp = 1.0 if args.active_from_start else load
+        active = ramp * Ta * ufl.dot(f0, E_act * f0)  # d/dE -> Ta f0 (x) f0
 
     psi = 0.5 * Cmat * (ufl.exp(Q) - 1) - p * (J - 1) + active
     N = ufl.FacetNormal(domain)

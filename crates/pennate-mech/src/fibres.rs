@@ -3,6 +3,9 @@
 use nalgebra::{Matrix3, Vector3};
 use pennate_mesh::Field;
 
+pub mod helix;
+pub use helix::{TruncatedEllipsoid, WallFrame, land_helix};
+
 /// A user function from reference position to (fibre, sheet) directions.
 pub type FibreFunction = std::sync::Arc<dyn Fn([f64; 3]) -> ([f64; 3], [f64; 3]) + Send + Sync>;
 

@@ -1,95 +1,64 @@
-//! Land et al. 2015 problem 3 (inflation with active contraction) on the truncated
-//! ellipsoid. The benchmark has no closed form; the test checks that volume is
-//! conserved and compares the apex z with an independent FEniCSx solution of
-//! the same definition.
+//! Land et al. 2015 problems 2 (passive inflation) and 3 (inflation with active
+//! contraction) on the truncated ellipsoid, against the published solutions.
 //!
-//! Problem 2 (passive inflation, isotropic Guccione C = 10 kPa, 10 kPa) uses the
-//! same `run(false)` set-up with the law in its decoupled (isochoric) form: with
-//! W(E) the load-controlled Newton stalls at a third of the pressure, in pennate
-//! and in FEniCSx alike (docs/notes/mech.md).
+//! The benchmark has no closed form; its consensus numbers are those of the
+//! benchmark code of S. Pezzuto, a co-author of the paper (`finsberg/mechbench`,
+//! `summary_results.txt`; Taylor–Hood P2/P1, axisymmetric and full 3-D):
+//!
+//! | problem | mesh | endocardial apex z | epicardial apex z | cavity volume |
+//! |---|---|---|---|---|
+//! | 2 | converged (axisymmetric) | −26.612 | −28.279 | 10 734.3 mm³ |
+//! | 3 | converged (axisymmetric) | −12.347 | −15.452 | 1 795.9 mm³ |
+//! | 3 | finest full 3-D | −12.330 | −15.457 | |
+//! | 3 | coarsest full 3-D (14 401 dofs) | −11.849 | −15.406 | |
+//!
+//! Problem 3's fibres are the transmural helix rule of
+//! [`pennate_mech::fibres::helix`]; problem 2 needs the law in its decoupled
+//! (isochoric) form: with W(E) the load-controlled Newton stalls at a third of
+//! the pressure, in pennate and in FEniCSx alike (docs/notes/mech.md).
 
 use std::sync::Arc;
 
+use pennate_mech::fibres::{TruncatedEllipsoid, land_helix};
 use pennate_mech::{
     ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Load,
-    Problem, Solver, SolverOptions, Target,
+    Problem, Solution, Solver, SolverOptions, Target,
 };
-use pennate_mesh::generate::{BoxBasis, land_ellipsoid};
+use pennate_mesh::generate::{BoxBasis, Generated, land_ellipsoid};
+use pennate_mesh::{Field, Quadrature};
 
-/// Transmural coordinate t ∈ [0, 1], meridian angle ν and azimuth θ of a point of
-/// the ellipsoidal wall (r_s = 7 + 3t, r_l = 17 + 3t), by bisection on t.
-fn wall_coordinates(x: [f64; 3]) -> (f64, f64, f64) {
-    let rho = (x[0] * x[0] + x[1] * x[1]).sqrt();
-    let g = |t: f64| {
-        let (rs, rl) = (7.0 + 3.0 * t, 17.0 + 3.0 * t);
-        (rho / rs).powi(2) + (x[2] / rl).powi(2) - 1.0
-    };
-    let (mut lo, mut hi) = (-0.1f64, 1.1f64);
-    for _ in 0..80 {
-        let mid = 0.5 * (lo + hi);
-        if g(mid) > 0.0 { lo = mid } else { hi = mid }
-    }
-    let t = 0.5 * (lo + hi);
-    let (rs, rl) = (7.0 + 3.0 * t, 17.0 + 3.0 * t);
-    let nu = -(rho / rs).atan2(x[2] / rl).abs();
-    (t, nu, x[1].atan2(x[0]))
-}
+/// Published apex z (mm) of problem 2, converged.
+const P2: [f64; 2] = [-26.612, -28.279];
+/// Published apex z (mm) of problem 3, converged.
+const P3: [f64; 2] = [-12.347, -15.452];
 
-fn helix_fibres() -> FibreSource {
-    FibreSource::Function(Arc::new(|x: [f64; 3]| {
-        let (t, nu, th) = wall_coordinates(x);
-        let (rs, rl) = (7.0 + 3.0 * t, 17.0 + 3.0 * t);
-        let alpha = (90.0 - 180.0 * t.clamp(0.0, 1.0)).to_radians();
-        let e_th = [-th.sin(), th.cos(), 0.0];
-        // ∂X/∂ν, apex → base
-        let mut e_nu = [
-            rs * nu.cos() * th.cos(),
-            rs * nu.cos() * th.sin(),
-            -rl * nu.sin(),
-        ];
-        let n = (e_nu[0] * e_nu[0] + e_nu[1] * e_nu[1] + e_nu[2] * e_nu[2]).sqrt();
-        e_nu.iter_mut().for_each(|v| *v /= n);
-        let f = std::array::from_fn(|i| alpha.cos() * e_th[i] + alpha.sin() * e_nu[i]);
-        // sheet: transmural (outward normal of the ellipsoid)
-        let s = [x[0] / (rs * rs), x[1] / (rs * rs), x[2] / (rl * rl)];
-        (f, s)
-    }))
-}
-
-fn run(problem3: bool, counts: [usize; 3]) -> (f64, f64, f64) {
-    let g = land_ellipsoid(counts, BoxBasis::QuadraticLagrange);
+/// Problem 2 or 3 on `counts` Q2/Q1 elements, with `fibres` (problem 3).
+fn problem(problem3: bool, g: &Generated, fibres: FibreSource) -> Problem {
     let faces = |n: &str| g.mesh.group(n).unwrap().faces.clone();
     let (material, pressure, fibres, active) = if problem3 {
-        (
-            law(Guccione {
-                c: 0.002,
-                bf: 8.0,
-                bt: 2.0,
-                bfs: 4.0,
-            }),
-            0.015,
-            helix_fibres(),
-            Some(ActiveTension::constant(0.06)),
-        )
+        let l = law(Guccione {
+            c: 0.002,
+            bf: 8.0,
+            bt: 2.0,
+            bfs: 4.0,
+        });
+        (l, 0.015, fibres, Some(ActiveTension::constant(0.06).into()))
     } else {
-        (
-            // decoupled (isochoric) form: with W(E) the discrete problem
-            // softens and stalls at a third of the load (see the notes)
-            law(Isochoric::new(Box::new(Guccione {
-                c: 0.01,
-                bf: 1.0,
-                bt: 1.0,
-                bfs: 1.0,
-            }))),
-            0.010,
-            FibreSource::Uniform {
-                fibre: [1.0, 0.0, 0.0],
-                sheet: [0.0, 1.0, 0.0],
-            },
-            None,
-        )
+        // decoupled (isochoric) form: with W(E) the discrete problem
+        // softens and stalls at a third of the load (see the notes)
+        let l = law(Isochoric::new(Box::new(Guccione {
+            c: 0.01,
+            bf: 1.0,
+            bt: 1.0,
+            bfs: 1.0,
+        })));
+        let uniform = FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        };
+        (l, 0.010, uniform, None)
     };
-    let problem = Problem {
+    Problem {
         mesh: g.mesh.clone(),
         reference: g.coordinates.clone(),
         law: material,
@@ -106,14 +75,31 @@ fn run(problem3: bool, counts: [usize; 3]) -> (f64, f64, f64) {
         }],
         quadrature: None,
         pressure_datum: None,
-    };
-    let mut s = Solver::new(problem).unwrap();
+    }
+}
+
+/// Apex z at the endocardium and epicardium (mm), ΔV/V of the wall and the
+/// deformed cavity volume (mm³).
+struct Outcome {
+    endo: f64,
+    epi: f64,
+    dv: f64,
+    cavity: f64,
+}
+
+fn run_with(problem3: bool, counts: [usize; 3], fibres: FibreSource) -> Outcome {
+    let g = land_ellipsoid(counts, BoxBasis::QuadraticLagrange);
+    let mut s = Solver::new(problem(problem3, &g, fibres)).unwrap();
     let sol = s
         .solve(&SolverOptions {
             load_steps: 8,
             ..Default::default()
         })
         .unwrap();
+    outcome(&s, &sol, &g)
+}
+
+fn outcome(s: &Solver, sol: &Solution, g: &Generated) -> Outcome {
     let z = |grp: &str| {
         let n = g.mesh.group(grp).unwrap().nodes[0];
         sol.x[g
@@ -121,70 +107,143 @@ fn run(problem3: bool, counts: [usize; 3]) -> (f64, f64, f64) {
             .dof(n, 2, pennate_mesh::ValueLabel::Value, 0)
             .unwrap()]
     };
-    let dv = (s.deformed_volume(&sol) - s.reference_volume()) / s.reference_volume();
-    (z("apex_endocardium"), z("apex_epicardium"), dv)
+    let dv = (s.deformed_volume(sol) - s.reference_volume()) / s.reference_volume();
+    let cavity = cavity_volume(&s.deformed_field(sol), g);
+    Outcome {
+        endo: z("apex_endocardium"),
+        epi: z("apex_epicardium"),
+        dv,
+        cavity,
+    }
+}
+
+fn run(problem3: bool, counts: [usize; 3]) -> Outcome {
+    run_with(problem3, counts, land_helix())
+}
+
+/// The cavity volume (mm³) enclosed by the deformed endocardium and the base
+/// plane z = 5 mm: V = |⅓ ∮ (x − c)·n dA| over the endocardium with c on the
+/// base plane, where the cap contributes nothing ((x − c)·n = 0 on it).
+fn cavity_volume(x: &Field, g: &Generated) -> f64 {
+    let q = Quadrature::gauss_uniform(2, 4);
+    let mut v = 0.0;
+    for f in &g.mesh.group("endocardium").unwrap().faces {
+        let free = f.free_axes(3);
+        for (p, w) in q.points.iter().zip(&q.weights) {
+            let mut xi = [0.0; 3];
+            xi[f.axis()] = f.side() as f64;
+            xi[free[0]] = p[0];
+            xi[free[1]] = p[1];
+            let ev = x.evaluate(f.element, &xi, 1).unwrap();
+            let ts: [f64; 3] = std::array::from_fn(|c| ev.dxi[c][free[0]]);
+            let tt: [f64; 3] = std::array::from_fn(|c| ev.dxi[c][free[1]]);
+            let n = [
+                ts[1] * tt[2] - ts[2] * tt[1],
+                ts[2] * tt[0] - ts[0] * tt[2],
+                ts[0] * tt[1] - ts[1] * tt[0],
+            ];
+            let r = [ev.value[0], ev.value[1], ev.value[2] - 5.0];
+            v += w * (r[0] * n[0] + r[1] * n[1] + r[2] * n[2]) / 3.0;
+        }
+    }
+    v.abs()
+}
+
+fn report(what: &str, o: &Outcome) {
+    eprintln!(
+        "{what}: apex z endocardium {:.3} mm, epicardium {:.3} mm, cavity {:.1} mm³, ΔV/V {:.1e}",
+        o.endo, o.epi, o.cavity, o.dv
+    );
 }
 
 #[test]
-fn land_problem_3_active_contraction_runs() {
-    let (endo, epi, dv) = run(true, [8, 6, 2]);
-    eprintln!(
-        "Land problem 3 (Q2/Q1 8×6×2): apex z endocardium {endo:.3} mm, epicardium {epi:.3} mm, ΔV/V {dv:.1e}"
+fn land_problem_3_active_contraction() {
+    let o = run(true, [8, 6, 2]);
+    report("Land problem 3 (Q2/Q1 8×6×2)", &o);
+    assert!(o.dv.abs() < 1e-8);
+    // The ventricle shortens: the apex rises from −17 / −20 mm. Coarse meshes
+    // lie above the converged endocardial apex — mechbench's coarsest 3-D mesh
+    // by 0.50 mm, its coarsest axisymmetric one by 0.42 mm — and near the
+    // converged epicardial one (0.05 mm). This 8×6×2 mesh gives −11.913 /
+    // −15.440 mm: within 0.5 / 0.05 mm of the converged values, and within
+    // 0.07 / 0.04 mm of the coarsest mechbench mesh (−11.849 / −15.406).
+    assert!((o.endo - P3[0]).abs() < 0.5, "endocardial apex {}", o.endo);
+    assert!((o.epi - P3[1]).abs() < 0.05, "epicardial apex {}", o.epi);
+    assert!(
+        (o.cavity - 1795.9).abs() < 0.01 * 1795.9,
+        "cavity {}",
+        o.cavity
     );
-    assert!(dv.abs() < 1e-8);
-    // An independent FEniCSx implementation of the same definition
-    // (benches/peers/land_ellipsoid_dolfinx.py, P2/P1 tetrahedra of the same
-    // parametrisation, 69 526 dofs) gives endocardium −20.831, epicardium
-    // −24.096 mm. This coarse mesh lies within 0.15 / 0.4 mm of it.
-    assert!((endo - -20.831).abs() < 0.15, "endocardial apex {endo}");
-    assert!((epi - -24.096).abs() < 0.4, "epicardial apex {epi}");
 }
 
-/// Refined meshes, for the notes' convergence figures. Ignored in the quick
-/// suite because it takes ≈ 1 + 4 min; `.ci/run` runs it:
-/// `cargo test -p pennate-mech --test land_ellipsoid -- --ignored --nocapture`.
+/// The mirrored helix (f = cos α e_c − sin α e_l, as mechbench's code rotates
+/// its frame) is the image of the field in the plane y = 0, which maps the
+/// mesh onto itself: the apex, on the mirror plane, moves the same.
+#[test]
+fn land_problem_3_mirrored_helix_moves_the_apex_alike() {
+    let e = TruncatedEllipsoid::land_2015();
+    let mirrored = FibreSource::Function(Arc::new(move |x| {
+        let w = e.frame(x);
+        let a = (90.0 - 180.0 * w.t.clamp(0.0, 1.0)).to_radians();
+        let f =
+            std::array::from_fn(|i| a.cos() * w.circumferential[i] - a.sin() * w.longitudinal[i]);
+        (f, w.normal)
+    }));
+    let (a, b) = (run(true, [8, 6, 2]), run_with(true, [8, 6, 2], mirrored));
+    assert!((a.endo - b.endo).abs() < 1e-7, "{} vs {}", a.endo, b.endo);
+    assert!((a.epi - b.epi).abs() < 1e-7, "{} vs {}", a.epi, b.epi);
+}
+
+/// Refined meshes (≈ 1 + 4 min; ignored in the quick suite, `.ci/run` runs it:
+/// `cargo test -p pennate-mech --test land_ellipsoid -- --ignored --nocapture`).
 #[test]
 #[ignore = "≈ 5 min; .ci/run runs it with --ignored"]
 fn land_problem_3_refined() {
     for counts in [[12, 9, 3], [16, 12, 4]] {
         let t = std::time::Instant::now();
-        let (endo, epi, dv) = run(true, counts);
-        eprintln!(
-            "Land problem 3 (Q2/Q1 {counts:?}): apex z endocardium {endo:.3} mm, epicardium {epi:.3} mm, ΔV/V {dv:.1e}, {:.1} s",
-            t.elapsed().as_secs_f64()
+        let o = run(true, counts);
+        report(&format!("Land problem 3 (Q2/Q1 {counts:?})"), &o);
+        eprintln!("  {:.1} s", t.elapsed().as_secs_f64());
+        assert!((o.endo - P3[0]).abs() < 0.3, "endocardial apex {}", o.endo);
+        assert!((o.epi - P3[1]).abs() < 0.3, "epicardial apex {}", o.epi);
+        assert!(
+            (o.cavity - 1795.9).abs() < 0.005 * 1795.9,
+            "cavity {}",
+            o.cavity
         );
-        // measured: 12×9×3 −20.798 / −24.149, 16×12×4 −20.798 / −24.076
-        assert!((endo - -20.831).abs() < 0.06, "endocardial apex {endo}");
-        assert!((epi - -24.096).abs() < 0.08, "epicardial apex {epi}");
     }
 }
 
 #[test]
 fn land_problem_2_passive_inflation() {
-    let (endo, epi, dv) = run(false, [8, 6, 2]);
-    eprintln!(
-        "Land problem 2 (Q2/Q1 8×6×2, isochoric Guccione): apex z endocardium {endo:.3} mm, epicardium {epi:.3} mm, ΔV/V {dv:.1e}"
+    let o = run(false, [8, 6, 2]);
+    report("Land problem 2 (Q2/Q1 8×6×2, isochoric Guccione)", &o);
+    assert!(o.dv.abs() < 1e-8);
+    // this coarse mesh: −26.718 / −28.372 mm, 0.11 / 0.09 mm below the
+    // published converged values
+    assert!((o.endo - P2[0]).abs() < 0.15, "endocardial apex {}", o.endo);
+    assert!((o.epi - P2[1]).abs() < 0.15, "epicardial apex {}", o.epi);
+    assert!(
+        (o.cavity - 10734.3).abs() < 0.01 * 10734.3,
+        "cavity {}",
+        o.cavity
     );
-    assert!(dv.abs() < 1e-8);
-    // FEniCSx, same definition and decoupled form, P2/P1 tetrahedra with
-    // curved geometry: −26.659 / −28.274 (8×6×2), −26.626 / −28.281
-    // (16×12×4), −26.620 / −28.283 mm (24×18×6, 69 526 dofs)
-    assert!((endo - -26.620).abs() < 0.15, "endocardial apex {endo}");
-    assert!((epi - -28.283).abs() < 0.15, "epicardial apex {epi}");
 }
 
-/// Refined meshes (≈ 40 s; ignored in the quick suite, run by `.ci/run`);
-/// measured 12×9×3 −26.672 / −28.335, 16×12×4 −26.634 / −28.299 mm.
+/// Refined meshes (≈ 40 s; ignored in the quick suite, run by `.ci/run`).
 #[test]
 #[ignore = "≈ 40 s; .ci/run runs it with --ignored"]
 fn land_problem_2_refined() {
     for counts in [[12, 9, 3], [16, 12, 4]] {
-        let (endo, epi, dv) = run(false, counts);
-        eprintln!(
-            "Land problem 2 (Q2/Q1 {counts:?}): apex z endocardium {endo:.3} mm, epicardium {epi:.3} mm, ΔV/V {dv:.1e}"
+        let o = run(false, counts);
+        report(&format!("Land problem 2 (Q2/Q1 {counts:?})"), &o);
+        assert!((o.endo - P2[0]).abs() < 0.1, "endocardial apex {}", o.endo);
+        assert!((o.epi - P2[1]).abs() < 0.1, "epicardial apex {}", o.epi);
+        assert!(
+            (o.cavity - 10734.3).abs() < 0.005 * 10734.3,
+            "cavity {}",
+            o.cavity
         );
-        assert!((endo - -26.620).abs() < 0.06, "endocardial apex {endo}");
-        assert!((epi - -28.283).abs() < 0.06, "epicardial apex {epi}");
     }
 }
 
