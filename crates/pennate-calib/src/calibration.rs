@@ -4,7 +4,7 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use pennate_mech::Law;
+use pennate_mech::{ActiveModel, Law, ParameterError};
 
 use crate::error::CalibError;
 use crate::lm::{EvalKind, LmOptions, levenberg_marquardt};
@@ -165,10 +165,31 @@ fn evaluate_values(
     weights: &Weights,
     update_warm: bool,
 ) -> Evaluation {
-    match map.apply(base.as_ref(), values) {
+    let applied = map
+        .apply(base.as_ref(), values)
+        .and_then(|law| apply_active(positions, map, values).map(|()| law));
+    match applied {
         Ok(law) => evaluate(positions, &law, weights, update_warm),
         Err(e) => refused(positions, &e.to_string(), weights),
     }
+}
+
+/// Sets the active-model values on every position's solver (each keeps its
+/// own model's other parameters), checked by the model's rules.
+fn apply_active(
+    positions: &mut [Position],
+    map: &ParameterMap,
+    values: &[f64],
+) -> Result<(), ParameterError> {
+    if !map.has_active() {
+        return Ok(());
+    }
+    for p in positions.iter_mut() {
+        if let Some(base) = p.solver.active().copied() {
+            p.solver.set_active(map.apply_active(&base, values)?)?;
+        }
+    }
+    Ok(())
 }
 
 /// Warnings on a finished run: not converged (the iteration limit, or no step
@@ -236,7 +257,7 @@ impl Calibration {
     /// values and at each bound) and that every position has a target.
     pub fn validate(&self) -> Result<(), CalibError> {
         for p in &self.parameters {
-            p.validate(self.base_law.as_ref())?;
+            p.validate_with(self.base_law.as_ref(), self.active_model().as_ref())?;
         }
         self.check_bounds_obey_the_law()?;
         if self.positions.is_empty() {
@@ -270,7 +291,15 @@ impl Calibration {
             ] {
                 let mut values = starts.clone();
                 values[k] = v;
-                if let Err(e) = map.apply(self.base_law.as_ref(), &values) {
+                let active = self.active_model();
+                let checked = map
+                    .apply(self.base_law.as_ref(), &values)
+                    .map(|_| ())
+                    .and_then(|()| match (&active, map.has_active()) {
+                        (Some(a), true) => map.apply_active(a, &values).map(|_| ()),
+                        _ => Ok(()),
+                    });
+                if let Err(e) = checked {
                     return Err(CalibError::Parameter {
                         name: p.name.clone(),
                         message: format!("{what} {v} breaks the law's rules: {e}"),
@@ -281,9 +310,19 @@ impl Calibration {
         Ok(())
     }
 
-    /// The parameters' names resolved in the law, once per run or evaluation.
+    /// The parameters' names resolved in the law (or the active model), once
+    /// per run or evaluation.
     fn map(&self) -> Result<ParameterMap, CalibError> {
-        ParameterMap::new(self.base_law.as_ref(), &self.parameters)
+        let active = self.active_model();
+        ParameterMap::with_active(self.base_law.as_ref(), active.as_ref(), &self.parameters)
+    }
+
+    /// The positions' active model (the first position that has one), whose
+    /// parameters may be calibrated like the law's.
+    fn active_model(&self) -> Option<ActiveModel> {
+        self.positions
+            .iter()
+            .find_map(|p| p.solver.active().copied())
     }
 
     /// The names of the estimated parameters, in order.

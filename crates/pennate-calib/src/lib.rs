@@ -30,7 +30,7 @@ pub use calibration::{
 pub use error::CalibError;
 pub use lm::{LmOptions, LmOutcome, levenberg_marquardt};
 pub use objective::{Evaluation, Position, PositionResult, Target};
-pub use parameters::{Parameter, ParameterMap};
+pub use parameters::{Parameter, ParameterMap, Slot};
 pub use sensitivity::{
     ABSOLUTE_BELOW, ChangeScale, SensitivityRow, SensitivityTable, sensitivity, sensitivity_table,
 };

@@ -1,9 +1,12 @@
-//! Parameters to estimate: a named law parameter, its bounds and start value, and
-//! the other law parameters tied to it (`a33 = a22`).
+//! Parameters to estimate: a named law parameter — or a parameter of the
+//! active tension model (`t_ref`, `beta`, `c50`, `sigma_max`,
+//! `optimal_stretch`, …, [`pennate_mech::ActiveModel::parameter_names`]) —
+//! its bounds and start value, and the other parameters tied to it
+//! (`a33 = a22`).
 
 use std::sync::Arc;
 
-use pennate_mech::{Law, ParameterError, ParameterId};
+use pennate_mech::{ActiveModel, Law, ParameterError, ParameterId};
 
 use crate::error::CalibError;
 
@@ -42,6 +45,16 @@ impl Parameter {
 
     /// Checks bounds and that the law has the parameter (and its ties).
     pub fn validate(&self, law: &dyn Law) -> Result<(), CalibError> {
+        self.validate_with(law, None)
+    }
+
+    /// Checks bounds and that the law or the active model has the parameter
+    /// (and its ties).
+    pub fn validate_with(
+        &self,
+        law: &dyn Law,
+        active: Option<&ActiveModel>,
+    ) -> Result<(), CalibError> {
         if !(self.lower.is_finite() && self.upper.is_finite() && self.lower < self.upper) {
             return Err(self.error(format!(
                 "bounds must be finite with lower < upper, got [{}, {}]",
@@ -54,7 +67,42 @@ impl Parameter {
                 self.start, self.lower, self.upper
             )));
         }
-        self.ids(law).map(|_| ())
+        self.slots(law, active).map(|_| ())
+    }
+
+    /// Where this parameter and its ties go: law parameters by id, else the
+    /// active model's parameters by name (the law's names come first).
+    pub fn slots(
+        &self,
+        law: &dyn Law,
+        active: Option<&ActiveModel>,
+    ) -> Result<Vec<Slot>, CalibError> {
+        std::iter::once(&self.name)
+            .chain(&self.tied)
+            .map(|n| {
+                if let Some(id) = law.parameter_id(n) {
+                    return Ok(Slot::Law(id));
+                }
+                if let Some(c) = active.and_then(|a| a.canonical_name(n)) {
+                    return Ok(Slot::Active(c));
+                }
+                let act = match active {
+                    Some(a) => format!(
+                        "; its {} active model has {}",
+                        a.name(),
+                        a.parameter_names().join(", ")
+                    ),
+                    None => {
+                        "; active parameters (t_ref, sigma_max, …) need an [active] model".into()
+                    }
+                };
+                Err(self.error(format!(
+                    "the {} law has no parameter `{n}` (it has {}{act})",
+                    law.name(),
+                    law.parameter_names().join(", ")
+                )))
+            })
+            .collect()
     }
 
     /// The law parameters this one sets (itself and its ties), parsed once.
@@ -91,21 +139,66 @@ impl Parameter {
     }
 }
 
+/// Where one calibrated value goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Slot {
+    /// A parameter of the strain-energy law.
+    Law(ParameterId),
+    /// A parameter of the active tension model, by its name.
+    Active(&'static str),
+}
+
 /// Where each calibrated value goes in the law: the ids of every parameter and
 /// its ties, resolved from their names once per calibration run.
 #[derive(Clone, Debug)]
 pub struct ParameterMap {
-    targets: Vec<Vec<ParameterId>>,
+    targets: Vec<Vec<Slot>>,
 }
 
 impl ParameterMap {
     /// Resolves the names of `params` in `law` (an error names an unknown one).
     pub fn new(law: &dyn Law, params: &[Parameter]) -> Result<ParameterMap, CalibError> {
+        ParameterMap::with_active(law, None, params)
+    }
+
+    /// Resolves the names of `params` in `law`, else in the `active` model.
+    pub fn with_active(
+        law: &dyn Law,
+        active: Option<&ActiveModel>,
+        params: &[Parameter],
+    ) -> Result<ParameterMap, CalibError> {
         let targets = params
             .iter()
-            .map(|p| p.ids(law))
+            .map(|p| p.slots(law, active))
             .collect::<Result<_, _>>()?;
         Ok(ParameterMap { targets })
+    }
+
+    /// Whether any value goes to the active model.
+    pub fn has_active(&self) -> bool {
+        self.targets
+            .iter()
+            .flatten()
+            .any(|s| matches!(s, Slot::Active(_)))
+    }
+
+    /// A copy of the active model `base` with the values of its parameters
+    /// applied, checked by the model's rules.
+    pub fn apply_active(
+        &self,
+        base: &ActiveModel,
+        values: &[f64],
+    ) -> Result<ActiveModel, ParameterError> {
+        let mut m = *base;
+        for (slots, v) in self.targets.iter().zip(values) {
+            for s in slots {
+                if let Slot::Active(name) = s {
+                    m.set_parameter(name, *v);
+                }
+            }
+        }
+        m.validate()?;
+        Ok(m)
     }
 
     /// A copy of `base` with the values applied (ties included), checked by the
@@ -113,9 +206,11 @@ impl ParameterMap {
     /// values of a problem file.
     pub fn apply(&self, base: &dyn Law, values: &[f64]) -> Result<Arc<dyn Law>, ParameterError> {
         let mut law = base.clone_law();
-        for (ids, v) in self.targets.iter().zip(values) {
-            for id in ids {
-                law.set_parameter(*id, *v);
+        for (slots, v) in self.targets.iter().zip(values) {
+            for s in slots {
+                if let Slot::Law(id) = s {
+                    law.set_parameter(*id, *v);
+                }
             }
         }
         law.validate()?;

@@ -28,6 +28,7 @@ pub mod gradients;
 pub mod nifti;
 pub mod paths;
 pub mod points;
+pub mod series;
 pub mod table;
 pub mod tck;
 pub mod tensor_order;

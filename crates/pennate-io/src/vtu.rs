@@ -106,6 +106,9 @@ struct Grid {
     point_ids: Option<Vec<i64>>,
     cell_data_i64: Vec<(String, Vec<i64>)>,
     cell_data_u8: Vec<(String, Vec<u8>)>,
+    /// The time (s) of a state of a series, written as the `TimeValue`
+    /// field data ParaView reads.
+    time: Option<f64>,
 }
 
 impl Grid {
@@ -118,6 +121,13 @@ impl Grid {
             "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
         );
         out.push_str("  <UnstructuredGrid>\n");
+        if let Some(t) = self.time {
+            // ASCII, so the time is readable in the file as well
+            let _ = writeln!(
+                out,
+                "    <FieldData>\n      <DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{t}</DataArray>\n    </FieldData>"
+            );
+        }
         let _ = writeln!(
             out,
             "    <Piece NumberOfPoints=\"{np}\" NumberOfCells=\"{nc}\">"
@@ -206,6 +216,7 @@ fn mesh_grid(region: &Region, options: &VtuOptions, file: &str) -> Result<Grid> 
         point_ids: None,
         cell_data_i64: vec![("element_id".into(), Vec::new())],
         cell_data_u8: Vec::new(),
+        time: None,
     };
     let element_groups: Vec<_> = mesh
         .groups
@@ -312,8 +323,29 @@ pub fn mesh_vtu_string(region: &Region, options: &VtuOptions) -> Result<(String,
 
 /// Writes a region as a VTU file (atomically).
 pub fn write_mesh_vtu(path: &Path, region: &Region, options: &VtuOptions) -> Result<VtuSummary> {
+    write_vtu(path, region, options, None)
+}
+
+/// Writes a region as a VTU file holding the state at `time` (s), as the
+/// `TimeValue` field data ParaView shows for a file of a series (atomically).
+pub fn write_mesh_vtu_at_time(
+    path: &Path,
+    region: &Region,
+    options: &VtuOptions,
+    time: f64,
+) -> Result<VtuSummary> {
+    write_vtu(path, region, options, Some(time))
+}
+
+fn write_vtu(
+    path: &Path,
+    region: &Region,
+    options: &VtuOptions,
+    time: Option<f64>,
+) -> Result<VtuSummary> {
     let file = path.display().to_string();
-    let g = mesh_grid(region, options, &file)?;
+    let mut g = mesh_grid(region, options, &file)?;
+    g.time = time;
     let s = VtuSummary {
         points: g.points.len() / 3,
         cells: g.types.len(),
@@ -337,6 +369,7 @@ fn points_grid(points: &PointSet, file: &str) -> Result<Grid> {
         point_ids: Some(points.ids.iter().map(|&i| i as i64).collect()),
         cell_data_i64: Vec::new(),
         cell_data_u8: Vec::new(),
+        time: None,
     };
     for (i, p) in xyz.iter().enumerate() {
         if p.iter().any(|v| !v.is_finite()) {

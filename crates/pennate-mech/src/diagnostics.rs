@@ -13,7 +13,7 @@ impl Solver {
         let x = self.reference.values().to_vec();
         let p = vec![0.0; self.spaces.n_p];
         let a = self
-            .assemble(&x, &p, 1.0, true, true, None)
+            .assemble(&x, &p, self.ramp_level(1.0), true, true, None)
             .expect("admissible reference");
         let is_p = pressure_flags(&self.pattern, self.spaces.n_u);
         (self.pattern.symbolic.clone(), a.values, is_p)
@@ -24,7 +24,7 @@ impl Solver {
     /// |K| entry of those columns (central differences of step `h`).
     pub fn tangent_error(&self, x: &[f64], p: &[f64], load: f64, columns: &[usize], h: f64) -> f64 {
         let a = self
-            .assemble(x, p, load, true, true, None)
+            .assemble(x, p, self.ramp_level(load), true, true, None)
             .expect("admissible state");
         let cp = self.pattern.symbolic.col_ptr();
         let ri = self.pattern.symbolic.row_idx();
@@ -56,7 +56,7 @@ impl Solver {
             } else {
                 pp[u - n_u] += sign * h;
             }
-            self.assemble(&xx, &pp, load, false, true, None)
+            self.assemble(&xx, &pp, self.ramp_level(load), false, true, None)
                 .expect("admissible")
                 .residual
         };

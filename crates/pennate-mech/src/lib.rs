@@ -32,16 +32,18 @@ pub mod bc;
 pub mod diagnostics;
 pub mod error;
 pub mod fibres;
+pub mod history;
 pub mod law;
 pub mod linear;
 pub mod loads;
 pub mod newton;
 pub mod post;
 pub mod problem;
+pub mod sequence;
 pub mod solver;
 pub mod space;
 
-pub use active::ActiveTension;
+pub use active::{ActiveModel, ActiveTension, HillMuscle};
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;
 pub use law::{
@@ -49,4 +51,5 @@ pub use law::{
     PoleZeroForm, StrainEnergy,
 };
 pub use problem::{Constraint, Incompressibility, Load, Problem, Target};
-pub use solver::{NewtonRecord, Solution, Solver, SolverOptions};
+pub use sequence::Sequence;
+pub use solver::{Level, NewtonRecord, Solution, Solver, SolverOptions};

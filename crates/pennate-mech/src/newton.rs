@@ -13,7 +13,7 @@ use std::time::Instant;
 use crate::assembly::CONSTRAINED;
 use crate::assembly::global::Assembled;
 use crate::error::{MechError, Rejection};
-use crate::solver::{NewtonRecord, Solution, Solver, SolverOptions};
+use crate::solver::{Level, NewtonRecord, Solution, Solver, SolverOptions};
 
 /// The outcome of one load increment.
 enum Attempt {
@@ -48,15 +48,83 @@ fn any_pending(pending: &[f64]) -> bool {
     pending.iter().any(|v| *v != 0.0)
 }
 
+/// How the load and the activation move along one continuation, s ∈ [0, 1].
+#[derive(Clone, Copy, Debug)]
+enum Path {
+    /// A static ramp from the reference state: load s, and the activation the
+    /// active model reaches at s ([`crate::ActiveModel::static_activation`]).
+    Ramp,
+    /// A straight line from one level to another.
+    Line(Level, Level),
+}
+
+impl Path {
+    fn at(&self, solver: &Solver, s: f64) -> Level {
+        match *self {
+            Path::Ramp => solver.ramp_level(s),
+            Path::Line(_, b) if s >= 1.0 => b,
+            Path::Line(a, b) => Level {
+                load: a.load + s * (b.load - a.load),
+                activation: a.activation + s * (b.activation - a.activation),
+            },
+        }
+    }
+}
+
 impl Solver {
-    /// Solves from the reference configuration, ramping all loads from 0 to 1.
+    /// Solves from the reference configuration, ramping all loads from 0 to 1
+    /// (and the activation with them, [`crate::ActiveModel::static_activation`]).
     pub fn solve(&mut self, opts: &SolverOptions) -> Result<Solution, MechError> {
+        let (x0, p0) = self.reference_state();
+        self.continuation(x0, p0, Path::Ramp, opts.load_steps, opts)
+    }
+
+    /// Solves from the reference configuration (load 0, no activation) to
+    /// `target`, load and activation moving together in `opts.load_steps`
+    /// equal increments (halved on failure).
+    pub fn solve_to(&mut self, target: Level, opts: &SolverOptions) -> Result<Solution, MechError> {
+        let (x0, p0) = self.reference_state();
+        let path = Path::Line(Level::default(), target);
+        self.continuation(x0, p0, path, opts.load_steps, opts)
+    }
+
+    /// Solves the state at `target` from the converged state `previous` (a
+    /// warm start, the next state of a quasi-static sequence): load and
+    /// activation move linearly from `previous.level` to `target` in one
+    /// increment, halved on failure.
+    pub fn solve_next(
+        &mut self,
+        previous: &Solution,
+        target: Level,
+        opts: &SolverOptions,
+    ) -> Result<Solution, MechError> {
+        let path = Path::Line(previous.level, target);
+        self.continuation(previous.x.clone(), previous.p.clone(), path, 1, opts)
+    }
+
+    /// The state (x, p) at `level` as a solution, with its internal forces
+    /// (reactions) — a state read back from a file to restart from. Its
+    /// residual is not checked.
+    pub fn state_at(&self, x: Vec<f64>, p: Vec<f64>, level: Level) -> Result<Solution, MechError> {
+        if x.len() != self.reference.values().len() || p.len() != self.spaces.n_p {
+            return Err(MechError::Setup(format!(
+                "the state has {} geometry and {} pressure unknowns; this problem has {} and {}",
+                x.len(),
+                p.len(),
+                self.reference.values().len(),
+                self.spaces.n_p
+            )));
+        }
+        self.finish(x, p, level, Vec::new(), Vec::new(), Instant::now())
+    }
+
+    fn reference_state(&self) -> (Vec<f64>, Vec<f64>) {
         let x0 = self.reference.values().to_vec();
         let mut p0 = vec![0.0; self.spaces.n_p];
         if let Some(v) = self.pressure_datum {
             p0[0] = v;
         }
-        self.solve_from(x0, p0, 0.0, opts)
+        (x0, p0)
     }
 
     /// Solves at full load starting from a previous solution (warm start, e.g. in a
@@ -70,25 +138,27 @@ impl Solver {
         let t0 = Instant::now();
         let mut x = previous.x.clone();
         let mut p = previous.p.clone();
-        if let Attempt::Converged(history) = self.increment(&mut x, &mut p, 1.0, 1, opts)? {
-            return self.finish(x, p, history, Vec::new(), t0);
+        let level = self.ramp_level(1.0);
+        if let Attempt::Converged(history) = self.increment(&mut x, &mut p, 1.0, level, 1, opts)? {
+            return self.finish(x, p, level, history, Vec::new(), t0);
         }
         self.solve(opts)
     }
 
-    /// Load stepping from `start` to 1: an increment that fails is retried at
-    /// half the size, a converged one lets the step grow back to its base size.
-    fn solve_from(
+    /// Continuation along `path` from s = 0 to 1, starting with `steps` equal
+    /// increments: an increment that fails is retried at half the size, a
+    /// converged one lets the step grow back to its base size.
+    fn continuation(
         &mut self,
         mut x: Vec<f64>,
         mut p: Vec<f64>,
-        start: f64,
+        path: Path,
+        steps: usize,
         opts: &SolverOptions,
     ) -> Result<Solution, MechError> {
         let t0 = Instant::now();
-        let mut load = start;
-        let full = (1.0 - start).max(1e-15);
-        let base = full / opts.load_steps.max(1) as f64;
+        let mut load = 0.0;
+        let base = 1.0 / steps.max(1) as f64;
         let mut step = base;
         let mut history = Vec::new();
         let mut cut_reasons = Vec::new();
@@ -97,7 +167,8 @@ impl Solver {
             let target = (load + step).min(1.0);
             number += 1;
             let (xs, ps) = (x.clone(), p.clone());
-            match self.increment(&mut x, &mut p, target, number, opts)? {
+            let level = path.at(self, target);
+            match self.increment(&mut x, &mut p, target, level, number, opts)? {
                 Attempt::Converged(rec) => {
                     history.extend(rec);
                     load = target;
@@ -108,7 +179,7 @@ impl Solver {
                     x = xs;
                     p = ps;
                     step *= 0.5;
-                    if step < opts.min_step * full {
+                    if step < opts.min_step {
                         return Err(MechError::StepFailed {
                             load,
                             step,
@@ -120,20 +191,22 @@ impl Solver {
                 }
             }
         }
-        self.finish(x, p, history, cut_reasons, t0)
+        let level = path.at(self, 1.0);
+        self.finish(x, p, level, history, cut_reasons, t0)
     }
 
-    /// The solution at (x, p), with its internal forces (reactions).
+    /// The solution at (x, p) and `level`, with its internal forces (reactions).
     fn finish(
         &self,
         x: Vec<f64>,
         p: Vec<f64>,
+        level: Level,
         history: Vec<NewtonRecord>,
         cut_reasons: Vec<Rejection>,
         t0: Instant,
     ) -> Result<Solution, MechError> {
         let internal = self
-            .assemble(&x, &p, 1.0, false, false, None)
+            .assemble(&x, &p, level, false, false, None)
             .map_err(|e| MechError::Setup(format!("final state not admissible: {e:#}")))?;
         Ok(Solution {
             internal_force: internal.residual[..self.spaces.n_u].to_vec(),
@@ -143,30 +216,33 @@ impl Solver {
             cuts: cut_reasons.len(),
             cut_reasons,
             seconds: t0.elapsed().as_secs_f64(),
+            level,
         })
     }
 
-    /// Newton iterations for one load increment, from (x, p) at the previous load.
+    /// Newton iterations for one increment, from (x, p) at the previous
+    /// level to `level` (at fraction `load` of the continuation).
     fn increment(
         &mut self,
         x: &mut Vec<f64>,
         p: &mut Vec<f64>,
         load: f64,
+        level: Level,
         number: usize,
         opts: &SolverOptions,
     ) -> Result<Attempt, MechError> {
         let mut records = Vec::new();
-        let targets = self.prescribed_values(load);
+        let targets = self.prescribed_values(level.load);
         let mut pending = vec![0.0; self.pattern.n_total];
         for (d, v) in &targets {
             pending[*d] = v - x[*d];
         }
-        let mut sys = match self.assemble(x, p, load, true, true, Some(&pending)) {
+        let mut sys = match self.assemble(x, p, level, true, true, Some(&pending)) {
             Ok(s) => s,
             Err(e) => return Ok(Attempt::Failed(e.into(), records)),
         };
         // reference force: external loads (and, below, the largest reaction seen)
-        let ext = self.external_force_norm(x, load);
+        let ext = self.external_force_norm(x, level.load);
         let mut f_ref = ext.max(self.force_floor(&sys)).max(1e-300);
         let v_ref = self.reference_volume;
         let mut growth = 0usize;
@@ -182,7 +258,7 @@ impl Solver {
                 force_scale: f_ref,
             };
             let mut rejected = Vec::new();
-            let trial = match self.line_search(&from, load, opts, &mut growth, &mut rejected) {
+            let trial = match self.line_search(&from, level, opts, &mut growth, &mut rejected) {
                 Ok(t) => t,
                 Err(why) => return Ok(Attempt::Failed(why, records)),
             };
@@ -272,7 +348,7 @@ impl Solver {
     fn line_search(
         &self,
         from: &Iterate,
-        load: f64,
+        level: Level,
         opts: &SolverOptions,
         growth: &mut usize,
         rejected: &mut Vec<Rejection>,
@@ -287,7 +363,7 @@ impl Solver {
         for _ in 0..=opts.line_search_steps {
             let (xt, pt, pend_t) = self.trial_state(from, alpha);
             let increment = any_pending(&pend_t).then_some(pend_t.as_slice());
-            match self.assemble(&xt, &pt, load, true, true, increment) {
+            match self.assemble(&xt, &pt, level, true, true, increment) {
                 Ok(s) => {
                     // reactions enter the force scale
                     let f_ref_t = from.force_scale.max(self.reaction_norm(&s.residual));

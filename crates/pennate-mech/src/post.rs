@@ -85,6 +85,14 @@ impl Solver {
         })
     }
 
+    /// A field `time` holding `time` (s) at every corner node: the time of a
+    /// state of a sequence, carried by its mesh file (EX has no time of its own).
+    pub fn time_field(&self, time: f64) -> Result<Field, MechError> {
+        let mut f = corner_trilinear_field(&self.mesh, &self.reference, "time", &["t"])?;
+        f.values_mut().iter_mut().for_each(|v| *v = time);
+        Ok(f)
+    }
+
     /// The volume-weighted mean fibre direction (unit vector, reference
     /// configuration) over the Gauss points. Fibres are axes, not arrows: each
     /// is counted with the sign that agrees with the running sum.
@@ -153,13 +161,13 @@ impl Solver {
         v
     }
 
-    /// Strains and stresses at (element, ξ).
+    /// Strains and stresses at (element, ξ), with the active tension of the
+    /// solution's level.
     pub fn tensors_at(
         &self,
         sol: &Solution,
         element: usize,
         xi: &[f64; 3],
-        load: f64,
     ) -> Result<PointTensors, MechError> {
         let el = &self.spaces.elements[element];
         let (dndx, q) = self.fibre_frame_gradients(element, xi)?;
@@ -172,7 +180,7 @@ impl Solver {
             }
             None => el.p_dofs.iter().map(|&d| sol.p[d]).sum(),
         };
-        let act = self.active.as_ref().map(|a| (a, a.activation(load)));
+        let act = self.active.as_ref().map(|a| (a, sol.level.activation));
         let law = Constitutive {
             law: self.law(),
             active: act,
@@ -303,7 +311,7 @@ impl Solver {
                 ];
                 // evaluate just inside the corner so collapsed corners stay admissible
                 let xi_in = xi.map(|v| v.clamp(1e-6, 1.0 - 1e-6));
-                let Ok(t) = self.tensors_at(sol, e, &xi_in, 1.0) else {
+                let Ok(t) = self.tensors_at(sol, e, &xi_in) else {
                     continue;
                 };
                 let values = corner_values(&t);

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use pennate_mesh::{FaceRef, Field, Mesh};
 
-use crate::active::ActiveTension;
+use crate::active::ActiveModel;
 use crate::fibres::FibreSource;
 use crate::law::Law;
 
@@ -82,8 +82,9 @@ pub struct Problem {
     pub law: Arc<dyn Law>,
     /// The fibre, sheet and normal axes.
     pub fibres: FibreSource,
-    /// Active fibre tension, if any.
-    pub active: Option<ActiveTension>,
+    /// Active fibre tension, if any (an [`crate::ActiveTension`] or a
+    /// [`crate::active::HillMuscle`], `.into()`).
+    pub active: Option<ActiveModel>,
     /// How incompressibility is imposed.
     pub incompressibility: Incompressibility,
     /// Dirichlet conditions.

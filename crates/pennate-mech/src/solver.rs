@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use pennate_mesh::{Field, Mesh};
 
-use crate::active::ActiveTension;
+use crate::active::ActiveModel;
 use crate::assembly::global::{Assembled, Forms};
 use crate::assembly::{CONSTRAINED, Constitutive, Pattern};
 use crate::bc::{Prescribed, prescribed_dofs};
@@ -70,6 +70,16 @@ pub struct NewtonRecord {
     pub rejected: Vec<Rejection>,
 }
 
+/// Where a state is solved: the fraction of the boundary loads and prescribed
+/// displacements, and the activation factor of the active model (0 without one).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Level {
+    /// Load fraction (1 = the problem's loads and displacements in full).
+    pub load: f64,
+    /// Activation factor (Hunter Ca^h/(Ca^h + C50^h), Hill a), in [0, 1].
+    pub activation: f64,
+}
+
 /// A progress callback, called after every Newton iteration.
 pub type ProgressFn = Box<dyn FnMut(&NewtonRecord) + Send + Sync>;
 
@@ -90,6 +100,8 @@ pub struct Solution {
     pub cut_reasons: Vec<Rejection>,
     /// Wall time of the solve (s).
     pub seconds: f64,
+    /// The load fraction and activation the state was solved at.
+    pub level: Level,
 }
 
 /// A discretised problem ready to solve repeatedly (the structures are reused when
@@ -98,7 +110,7 @@ pub struct Solver {
     pub(crate) mesh: Mesh,
     pub(crate) reference: Field,
     pub(crate) law: Arc<dyn Law>,
-    pub(crate) active: Option<ActiveTension>,
+    pub(crate) active: Option<ActiveModel>,
     pub(crate) spaces: Spaces,
     pub(crate) prescribed: Vec<Prescribed>,
     pub(crate) pattern: Pattern,
@@ -131,6 +143,9 @@ impl Solver {
             pressure_datum,
         } = problem;
         law.validate()?;
+        if let Some(a) = &active {
+            a.validate()?;
+        }
         let t0 = Instant::now();
         let spaces = Spaces::new(&mesh, &reference, &fibres, incompressibility, quadrature)?;
         tracing::debug!(ms = t0.elapsed().as_secs_f64() * 1e3, "spaces built");
@@ -201,8 +216,38 @@ impl Solver {
     }
 
     /// The active tension model, if any.
-    pub fn active(&self) -> Option<&ActiveTension> {
+    pub fn active(&self) -> Option<&ActiveModel> {
         self.active.as_ref()
+    }
+
+    /// Replaces the active model's parameters (a calibration's trial values),
+    /// after checking them ([`ActiveModel::validate`]); the discretisation is
+    /// kept. A problem without an active model cannot be given one here.
+    pub fn set_active(&mut self, active: ActiveModel) -> Result<(), ParameterError> {
+        active.validate()?;
+        if self.active.is_none() {
+            return Err(ParameterError::new(
+                active.name(),
+                "model",
+                f64::NAN,
+                "the problem has no active model to replace",
+            ));
+        }
+        self.active = Some(active);
+        Ok(())
+    }
+
+    /// The level of a static ramp at load fraction `load`: the loads at
+    /// `load`, the activation the model reaches there
+    /// ([`ActiveModel::static_activation`]).
+    pub fn ramp_level(&self, load: f64) -> Level {
+        Level {
+            load,
+            activation: self
+                .active
+                .as_ref()
+                .map_or(0.0, |a| a.static_activation(load)),
+        }
     }
 
     /// The function spaces and their Gauss-point data.
@@ -248,22 +293,22 @@ impl Solver {
             .collect()
     }
 
-    /// The law and active tension at load fraction `load`.
-    pub(crate) fn constitutive(&self, load: f64) -> Constitutive<'_> {
+    /// The law and active tension at `level`.
+    pub(crate) fn constitutive(&self, level: Level) -> Constitutive<'_> {
         Constitutive {
             law: self.law.as_ref(),
-            active: self.active.as_ref().map(|a| (a, a.activation(load))),
+            active: self.active.as_ref().map(|a| (a, level.activation)),
             penalty: self.penalty,
         }
     }
 
-    /// Assembles the residual (and tangent) at (x, p) and load fraction `load`;
-    /// see [`Forms::assemble`].
+    /// Assembles the residual (and tangent) at (x, p) and `level`; see
+    /// [`Forms::assemble`].
     pub(crate) fn assemble(
         &self,
         x: &[f64],
         p: &[f64],
-        load: f64,
+        level: Level,
         tangent: bool,
         external: bool,
         increment: Option<&[f64]>,
@@ -274,8 +319,8 @@ impl Solver {
             spaces: &self.spaces,
             pattern: &self.pattern,
             loads: &self.loads,
-            constitutive: self.constitutive(load),
-            load,
+            constitutive: self.constitutive(level),
+            load: level.load,
         };
         // reuse a recycled buffer: allocating (and page-faulting) tens of MB
         // per assembly cost a third of the run time on large meshes

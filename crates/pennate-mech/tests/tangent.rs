@@ -5,8 +5,8 @@
 use std::sync::Arc;
 
 use pennate_mech::{
-    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Law, Load, MooneyRivlin,
-    PoleZero, Problem, Solver, Target,
+    ActiveModel, ActiveTension, Constraint, FibreSource, Guccione, HillMuscle, Incompressibility,
+    Law, Load, MooneyRivlin, NeoHookean, PoleZero, Problem, Solver, Target,
 };
 use pennate_mesh::generate::{BoxBasis, generate_box, land_ellipsoid};
 
@@ -33,7 +33,7 @@ fn check(problem: Problem, amp: f64) {
     assert!(err < 1e-6, "relative tangent error {err:.3e}");
 }
 
-fn box_problem(basis: BoxBasis, material: Arc<dyn Law>, active: bool) -> Problem {
+fn box_problem(basis: BoxBasis, material: Arc<dyn Law>, active: Option<ActiveModel>) -> Problem {
     let g = generate_box([2.0, 1.0, 1.0], [2, 1, 1], basis);
     let f = |n: &str| g.mesh.group(n).unwrap().faces.clone();
     Problem {
@@ -44,7 +44,7 @@ fn box_problem(basis: BoxBasis, material: Arc<dyn Law>, active: bool) -> Problem
             fibre: [1.0, 0.3, 0.1],
             sheet: [0.0, 1.0, 0.0],
         },
-        active: active.then(ActiveTension::default),
+        active,
         incompressibility: if basis == BoxBasis::LinearLagrange {
             Incompressibility::ElementPressure
         } else {
@@ -90,7 +90,29 @@ fn tangent_matches_finite_differences_on_boxes() {
         BoxBasis::CubicHermite,
     ] {
         for m in &laws {
-            check(box_problem(basis, m.clone(), true), 0.02);
+            check(
+                box_problem(basis, m.clone(), Some(ActiveTension::default().into())),
+                0.02,
+            );
+        }
+    }
+}
+
+/// The Hill-type muscle's tension depends on the stretch through the
+/// force–length curve (here on its descending and ascending limbs: λ_opt
+/// below and above the states' stretches), which enters the tangent as
+/// dT/dλ; at the check's load 0.7 the activation is 0.7.
+#[test]
+fn tangent_with_the_hill_muscle_matches_finite_differences() {
+    for optimal_stretch in [0.9, 1.1] {
+        let hill = HillMuscle {
+            sigma_max: 0.3,
+            optimal_stretch,
+            ..Default::default()
+        };
+        for basis in [BoxBasis::QuadraticLagrange, BoxBasis::CubicHermite] {
+            let m = law(NeoHookean { c1: 0.01 });
+            check(box_problem(basis, m, Some(hill.into())), 0.02);
         }
     }
 }

@@ -16,6 +16,7 @@
 
 #![warn(missing_docs)]
 
+pub mod active;
 pub mod calibration;
 pub mod problem;
 pub mod subject;

@@ -37,12 +37,14 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+pub use crate::active::{ActivationSpec, ActiveSpec, SequencePlan};
 use anyhow::{Context, Result, anyhow, bail};
+use pennate_mech::fibres::TruncatedEllipsoid;
 use pennate_mech::{
-    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Load,
-    MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
+    Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Load, MooneyRivlin,
+    NeoHookean, PoleZero, PoleZeroForm, Problem, SolverOptions, Target,
 };
-use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box};
+use pennate_mesh::generate::{Belly, BellyProfile, BoxBasis, generate_box, land_ellipsoid};
 use pennate_mesh::{FaceRef, Field, Mesh};
 use serde::{Deserialize, Serialize};
 
@@ -61,6 +63,10 @@ pub struct ProblemFile {
     /// `[active]` fibre tension (default: none).
     #[serde(default)]
     pub active: Option<ActiveSpec>,
+    /// `[activation]`: activation over time — a quasi-static sequence
+    /// (default: one static solve).
+    #[serde(default)]
+    pub activation: Option<ActivationSpec>,
     /// `[[boundary]]`: constraints and loads, in order.
     #[serde(default)]
     pub boundary: Vec<BoundarySpec>,
@@ -79,13 +85,15 @@ pub struct ProblemFile {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshSpec {
-    /// `generator`: "box" (default) or "spindle", unless `file` is given.
+    /// `generator`: "box" (default), "spindle" or "land-ellipsoid", unless
+    /// `file` is given.
     pub generator: Option<String>,
     /// `file`: an EX mesh file, relative to the problem file.
     pub file: Option<PathBuf>,
     /// `size`: box lengths along x, y, z (mm).
     pub size: Option<[f64; 3]>,
-    /// `elements`: box: per axis; spindle: along, radial, around (≥ 3).
+    /// `elements`: box: per axis; spindle: along, radial, around (≥ 3);
+    /// land-ellipsoid: around (≥ 3), apex to base, through the wall.
     pub elements: Option<[usize; 3]>,
     /// `basis`: "linear-lagrange", "quadratic-lagrange" (box default),
     /// "cubic-lagrange" or "cubic-hermite" (spindle, the only choice there).
@@ -147,22 +155,15 @@ pub struct FibreSpec {
     pub field: Option<PathBuf>,
     /// `field_name`: the field's name in that file (default: the only vector field).
     pub field_name: Option<String>,
-}
-
-/// `[active]`: `T_a = t_ref (1 + beta (λ − 1)) Ca^h / (Ca^h + c50^h)`.
-#[derive(Clone, Debug, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct ActiveSpec {
-    /// `t_ref`: tension at full activation and rest length (MPa).
-    pub t_ref: f64,
-    /// `beta`: length dependence (default 1.45).
-    pub beta: Option<f64>,
-    /// `hill`: Hill coefficient h (default 3).
-    pub hill: Option<f64>,
-    /// `c50`: calcium for half activation (default 0.5).
-    pub c50: Option<f64>,
-    /// `ca`: activation reached at full load (default 1).
-    pub ca: Option<f64>,
+    /// `rule`: a fibre rule — "land-helix", the transmural helix of Land et
+    /// al. 2015 problem 3 on the `land-ellipsoid` mesh.
+    pub rule: Option<String>,
+    /// `helix_endo`: the rule's fibre angle at the endocardium (degrees,
+    /// default +90).
+    pub helix_endo: Option<f64>,
+    /// `helix_epi`: the rule's fibre angle at the epicardium (degrees,
+    /// default −90).
+    pub helix_epi: Option<f64>,
 }
 
 /// `[[boundary]]`: one face or node group and what acts on it.
@@ -436,7 +437,20 @@ impl MeshSpec {
                     basis,
                 })
             }
-            g => bail!("mesh.generator `{g}`: expected `box` or `spindle` (or give mesh.file)"),
+            "land-ellipsoid" => {
+                if counts[0] < 3 {
+                    bail!("mesh.elements[0] (elements around) must be at least 3");
+                }
+                let g = land_ellipsoid(counts, basis);
+                Ok(MeshBuild {
+                    mesh: g.mesh,
+                    geometry: g.coordinates,
+                    basis,
+                })
+            }
+            g => bail!(
+                "mesh.generator `{g}`: expected `box`, `spindle` or `land-ellipsoid` (or give mesh.file)"
+            ),
         }
     }
 }
@@ -479,6 +493,8 @@ pub struct BuiltProblem {
     pub options: SolverOptions,
     /// Named face groups used by probes.
     pub faces: BTreeMap<String, Vec<FaceRef>>,
+    /// The quasi-static sequence of `[activation]`, if any.
+    pub sequence: Option<SequencePlan>,
 }
 
 /// Faces of one group, or of several groups given as `a,b,c`.
@@ -567,16 +583,18 @@ impl ProblemFile {
         let mb = self.mesh.build(base_dir)?;
         let law = self.material.to_law()?;
         let fibres = self.fibre_source(base_dir, &mb)?;
-        let active = self.active.as_ref().map(|a| {
-            let d = ActiveTension::default();
-            ActiveTension {
-                t_ref: a.t_ref,
-                beta: a.beta.unwrap_or(d.beta),
-                hill: a.hill.unwrap_or(d.hill),
-                c50: a.c50.unwrap_or(d.c50),
-                ca: a.ca.unwrap_or(d.ca),
-            }
-        });
+        let active = self
+            .active
+            .as_ref()
+            .map(|a| a.to_model(self.activation.is_some()))
+            .transpose()?;
+        let sequence = match (&self.activation, &active) {
+            (None, _) => None,
+            (Some(h), Some(model)) => Some(h.plan(model)?),
+            (Some(_), None) => bail!(
+                "[activation] drives an active model: add an [active] table (see docs/problem-file.md)"
+            ),
+        };
         let mut constraints = Vec::new();
         let mut loads = Vec::new();
         for (i, b) in self.boundary.iter().enumerate() {
@@ -616,6 +634,7 @@ impl ProblemFile {
                 problem,
                 options,
                 faces,
+                sequence,
             },
             mb,
         ))
@@ -627,6 +646,7 @@ impl ProblemFile {
                 fibre: [1.0, 0.0, 0.0],
                 sheet: [0.0, 1.0, 0.0],
             },
+            Some(f) if f.rule.is_some() => self.fibre_rule(f)?,
             Some(f) => {
                 if let Some(file) = &f.field {
                     let path = base_dir.join(file);
@@ -651,6 +671,38 @@ impl ProblemFile {
                 }
             }
         })
+    }
+
+    /// A `fibres.rule` (the only other `[fibres]` keys allowed beside it are
+    /// the rule's own).
+    fn fibre_rule(&self, f: &FibreSpec) -> Result<FibreSource> {
+        if f.direction.is_some() || f.field.is_some() || f.field_name.is_some() || f.sheet.is_some()
+        {
+            bail!(
+                "fibres.rule gives the fibres and sheets itself: remove fibres.direction, sheet, field and field_name"
+            );
+        }
+        match f.rule.as_deref() {
+            Some("land-helix") => {
+                if self.mesh.file.is_some()
+                    || self.mesh.generator.as_deref() != Some("land-ellipsoid")
+                {
+                    bail!(
+                        "fibres.rule `land-helix` is defined on the Land ellipsoid: use mesh.generator = \"land-ellipsoid\""
+                    );
+                }
+                let endo = f.helix_endo.unwrap_or(90.0);
+                let epi = f.helix_epi.unwrap_or(-90.0);
+                for (k, v) in [("helix_endo", endo), ("helix_epi", epi)] {
+                    if !(v.is_finite() && v.abs() <= 180.0) {
+                        bail!("fibres.{k} = {v}: expected an angle in degrees within ±180");
+                    }
+                }
+                Ok(TruncatedEllipsoid::land_2015().helix_fibres(endo, epi))
+            }
+            Some(r) => bail!("fibres.rule `{r}`: expected `land-helix`"),
+            None => unreachable!("called with a rule"),
+        }
     }
 
     /// The face groups the `[[probe]]` reactions name (each probe has exactly

@@ -16,7 +16,7 @@
 //! a function of the six independent components e, S = w ⊙ ∂W/∂e and
 //! D = diag(w) ∂²W/∂e² diag(w), w = (1, 1, 1, ½, ½, ½).
 
-use crate::active::ActiveTension;
+use crate::active::ActiveModel;
 use crate::error::{GaussPointError, GaussPointLocation, PointFailure};
 use crate::law::Law;
 use crate::space::ElementSpace;
@@ -31,7 +31,7 @@ pub struct Constitutive<'a> {
     /// The strain-energy law.
     pub law: &'a dyn Law,
     /// Active tension model and its current activation factor.
-    pub active: Option<(&'a ActiveTension, f64)>,
+    pub active: Option<(&'a ActiveModel, f64)>,
     /// `Some(κ)` for the penalty form (no pressure unknowns).
     pub penalty: Option<f64>,
 }

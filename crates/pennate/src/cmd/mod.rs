@@ -8,6 +8,7 @@ pub mod dti;
 pub mod fit;
 pub mod mesh;
 pub mod run;
+pub mod series;
 pub mod solve;
 
 /// Parses one command's arguments as clap would (tests of the typed stage

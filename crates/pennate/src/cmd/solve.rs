@@ -10,6 +10,8 @@ use serde_json::json;
 
 use pennate_project::ProblemFile;
 
+use crate::cmd::series::{SeriesRun, probe_values, probes_json};
+
 /// Solve a large-deformation incompressible problem described by a TOML file.
 ///
 /// Units: lengths mm, stresses and pressures MPa, forces N. Writes
@@ -17,7 +19,7 @@ use pennate_project::ProblemFile;
 /// deformed mesh with displacement, pressure, strains and stresses.
 #[derive(Args, Debug)]
 #[command(
-    after_help = "The problem file: docs/problem-file.md (every key, unit and default, with a complete example). Writes OUT/result.json and OUT/deformed.exf, OUT/deformed.vtu."
+    after_help = "The problem file: docs/problem-file.md (every key, unit and default, with a complete example). Writes OUT/result.json and OUT/deformed.exf, OUT/deformed.vtu; with an [activation] history, one OUT/state_NNNN.exf/.vtu/.state per time, OUT/series.pvd (ParaView), OUT/probes.csv and OUT/result.json."
 )]
 pub struct SolveArgs {
     /// Problem file (TOML).
@@ -28,6 +30,12 @@ pub struct SolveArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Continue a sequence ([activation]) after this state file
+    /// (OUT/state_NNNN.state of an earlier run) instead of starting at t = 0;
+    /// the continuation (that state and the later ones) goes to --out, which
+    /// must be another folder.
+    #[arg(long, value_name = "STATE")]
+    pub restart: Option<PathBuf>,
 }
 
 fn record_json(r: &NewtonRecord) -> serde_json::Value {
@@ -41,28 +49,6 @@ fn record_json(r: &NewtonRecord) -> serde_json::Value {
         "step_length": r.step_length,
         "rejected_trials": r.rejected.iter().map(ToString::to_string).collect::<Vec<_>>(),
     })
-}
-
-/// The `[[probe]]` results: deformed positions and reactions, in file order.
-fn probes_json(
-    file: &ProblemFile,
-    solver: &Solver,
-    sol: &Solution,
-    faces: &std::collections::BTreeMap<String, Vec<pennate_mesh::FaceRef>>,
-) -> Result<Vec<serde_json::Value>> {
-    let mut probes = Vec::new();
-    for (i, p) in file.probe.iter().enumerate() {
-        if let Some(pt) = p.point {
-            let d = solver.deformed_position(sol, pt).with_context(|| {
-                format!("probe[{i}]: point {pt:?} is outside the reference mesh")
-            })?;
-            probes.push(json!({"point": pt, "deformed": d}));
-        } else if let Some(r) = &p.reaction {
-            let f = solver.reaction(sol, &faces[r]);
-            probes.push(json!({"reaction": r, "force": f}));
-        }
-    }
-    Ok(probes)
 }
 
 /// result.json without its timings.
@@ -123,11 +109,30 @@ pub fn run(args: SolveArgs) -> Result<()> {
             );
         }
     }));
+    if let Some(plan) = &built.sequence {
+        let run = SeriesRun {
+            file: &file,
+            faces: &built.faces,
+            plan,
+            options: &built.options,
+            out: &out_dir,
+            resolution: file.output.resolution.unwrap_or(4),
+            restart: args.restart.as_deref(),
+            quiet: args.quiet,
+        };
+        return run_series(&mut solver, &run, setup, t0);
+    }
+    if let Some(r) = &args.restart {
+        anyhow::bail!(
+            "--restart {}: the problem has no [activation] history, so there is no sequence to continue",
+            r.display()
+        );
+    }
     let t1 = Instant::now();
     let sol = solver.solve(&built.options)?;
     let solve_s = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
-    let probes = probes_json(&file, &solver, &sol, &built.faces)?;
+    let probes = probes_json(&probe_values(&file, &solver, &sol, &built.faces)?);
     let v0 = solver.reference_volume();
     let v = solver.deformed_volume(&sol);
     std::fs::create_dir_all(&out_dir)
@@ -154,6 +159,43 @@ pub fn run(args: SolveArgs) -> Result<()> {
         eprintln!(
             "  volume change {:.2e}; wrote {} ({:.2} s)",
             (v - v0) / v0,
+            path.display(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+/// The sequence of an [activation] history: solved and written by
+/// [`crate::cmd::series::run`], then result.json (also when a state failed).
+fn run_series(solver: &mut Solver, run: &SeriesRun, setup: f64, t0: Instant) -> Result<()> {
+    if !run.quiet {
+        eprintln!(
+            "  {} states, t = {} … {} s",
+            run.plan.times.len(),
+            run.plan.times[0],
+            run.plan.times[run.plan.times.len() - 1]
+        );
+    }
+    let (mut result, failure) = crate::cmd::series::run(solver, run)?;
+    result["timings_s"]["setup"] = json!(setup);
+    result["timings_s"]["total"] = json!(t0.elapsed().as_secs_f64());
+    let path = run.out.join("result.json");
+    pennate_io::atomic::write_atomic_bytes(
+        &path,
+        serde_json::to_string_pretty(&result)?.as_bytes(),
+    )
+    .with_context(|| format!("cannot write {}", path.display()))?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    if !run.quiet {
+        eprintln!(
+            "  wrote {} states as {}/state_NNNN.exf, .vtu, .state; {}, {}, {} ({:.2} s)",
+            result["sequence"]["solved"],
+            run.out.display(),
+            run.out.join("series.pvd").display(),
+            run.out.join("probes.csv").display(),
             path.display(),
             t0.elapsed().as_secs_f64()
         );

@@ -1,0 +1,97 @@
+//! Quasi-static sequences: the equilibrium states of a problem at a list of
+//! levels (load fraction and activation, e.g. from an
+//! [`crate::history::ActivationHistory`] at the solve times), each
+//! warm-started from the one before.
+//!
+//! The first state is ramped from the reference configuration
+//! ([`Solver::solve_to`], `load_steps` increments); every later one moves
+//! linearly from the previous level ([`Solver::solve_next`], one increment,
+//! halved on failure). Inertia and rate effects are left out: each state is
+//! the static equilibrium at its level. Starting from a stored state (a
+//! restart) continues the series with exactly the arithmetic of an unbroken
+//! run, so the states agree to the last bit.
+//!
+//! ```no_run
+//! # fn demo(mut solver: pennate_mech::Solver, levels: Vec<pennate_mech::Level>) -> Result<(), pennate_mech::MechError> {
+//! let opts = pennate_mech::SolverOptions::default();
+//! let mut seq = solver.sequence(levels, None, &opts);
+//! while let Some(state) = seq.next() {
+//!     let (k, sol) = state?;
+//!     let volume = seq.solver().deformed_volume(&sol);
+//!     println!("state {k}: activation {}, volume {volume} mm³", sol.level.activation);
+//! }
+//! # Ok(()) }
+//! ```
+
+use crate::error::MechError;
+use crate::solver::{Level, Solution, Solver, SolverOptions};
+
+/// An iterator over the states of a sequence: `(index, solution)`, stopping
+/// after the first failure.
+pub struct Sequence<'s> {
+    solver: &'s mut Solver,
+    levels: Vec<Level>,
+    next: usize,
+    last: Option<Solution>,
+    options: SolverOptions,
+    failed: bool,
+}
+
+impl Solver {
+    /// The states at `levels`, in order. With `start = Some((k, state))` the
+    /// sequence continues after state k (already solved, e.g. read back from
+    /// a file) with state k + 1.
+    pub fn sequence(
+        &mut self,
+        levels: Vec<Level>,
+        start: Option<(usize, Solution)>,
+        options: &SolverOptions,
+    ) -> Sequence<'_> {
+        let (next, last) = match start {
+            Some((k, s)) => (k + 1, Some(s)),
+            None => (0, None),
+        };
+        Sequence {
+            solver: self,
+            levels,
+            next,
+            last,
+            options: options.clone(),
+            failed: false,
+        }
+    }
+}
+
+impl Sequence<'_> {
+    /// The solver (between states: to post-process the last one).
+    pub fn solver(&self) -> &Solver {
+        self.solver
+    }
+}
+
+impl Iterator for Sequence<'_> {
+    type Item = Result<(usize, Solution), MechError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed || self.next >= self.levels.len() {
+            return None;
+        }
+        let k = self.next;
+        let target = self.levels[k];
+        let solved = match &self.last {
+            None => self.solver.solve_to(target, &self.options),
+            Some(prev) => self.solver.solve_next(prev, target, &self.options),
+        };
+        self.next += 1;
+        match solved {
+            Ok(sol) => {
+                self.last = Some(sol.clone());
+                Some(Ok((k, sol)))
+            }
+            Err(e) => {
+                self.failed = true;
+                Some(Err(e))
+            }
+        }
+    }
+}

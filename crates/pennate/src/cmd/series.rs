@@ -1,0 +1,386 @@
+//! `pennate solve` of a problem with an `[activation]` history: the
+//! quasi-static sequence, one state per time, with progress per state; every
+//! state written as it is solved (EX, VTU, restart state), then the ParaView
+//! series, the probe table and result.json.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use pennate_io::series::StateFile;
+use pennate_mech::{Level, Solution, Solver, SolverOptions};
+use pennate_mesh::FaceRef;
+use pennate_project::ProblemFile;
+use pennate_project::problem::SequencePlan;
+use serde_json::{Value, json};
+
+/// One probe's value at one state.
+pub enum ProbeValue {
+    /// A reference point and its deformed position (mm).
+    Point([f64; 3], [f64; 3]),
+    /// A face group and its total reaction force (N).
+    Reaction(String, [f64; 3]),
+}
+
+/// The `[[probe]]` values at a state, in file order.
+pub fn probe_values(
+    file: &ProblemFile,
+    solver: &Solver,
+    sol: &Solution,
+    faces: &BTreeMap<String, Vec<FaceRef>>,
+) -> Result<Vec<ProbeValue>> {
+    let mut out = Vec::new();
+    for (i, p) in file.probe.iter().enumerate() {
+        if let Some(pt) = p.point {
+            let d = solver.deformed_position(sol, pt).with_context(|| {
+                format!("probe[{i}]: point {pt:?} is outside the reference mesh")
+            })?;
+            out.push(ProbeValue::Point(pt, d));
+        } else if let Some(r) = &p.reaction {
+            out.push(ProbeValue::Reaction(
+                r.clone(),
+                solver.reaction(sol, &faces[r]),
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// The probes as result.json writes them.
+pub fn probes_json(values: &[ProbeValue]) -> Vec<Value> {
+    values
+        .iter()
+        .map(|v| match v {
+            ProbeValue::Point(p, d) => json!({"point": p, "deformed": d}),
+            ProbeValue::Reaction(r, f) => json!({"reaction": r, "force": f}),
+        })
+        .collect()
+}
+
+/// Column names of probes.csv: `step,time_s,load,activation`, then per
+/// probe `probeN_x_mm…` (deformed position) or `probeN_fx_N…` (reaction).
+fn csv_columns(file: &ProblemFile) -> Vec<String> {
+    let mut c: Vec<String> = ["step", "time_s", "load", "activation"]
+        .map(String::from)
+        .to_vec();
+    for (i, p) in file.probe.iter().enumerate() {
+        let n = i + 1;
+        if p.point.is_some() {
+            c.extend(["x", "y", "z"].map(|a| format!("probe{n}_{a}_mm")));
+        } else {
+            c.extend(["fx", "fy", "fz"].map(|a| format!("probe{n}_{a}_N")));
+        }
+    }
+    c
+}
+
+fn csv_row(k: usize, time: f64, level: Level, values: &[ProbeValue]) -> Vec<String> {
+    let mut row = vec![
+        k.to_string(),
+        time.to_string(),
+        level.load.to_string(),
+        level.activation.to_string(),
+    ];
+    for v in values {
+        let x = match v {
+            ProbeValue::Point(_, d) => d,
+            ProbeValue::Reaction(_, f) => f,
+        };
+        row.extend(x.iter().map(|c| format!("{c:.9e}")));
+    }
+    row
+}
+
+/// State `k`'s file stem.
+fn stem(k: usize) -> String {
+    format!("state_{k:04}")
+}
+
+/// Removes the state files of an earlier series in `dir` whose index lies
+/// outside `range` (they would mix with this run's); returns their names.
+fn remove_stale(dir: &Path, range: std::ops::RangeInclusive<usize>) -> Result<Vec<String>> {
+    let mut removed = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(removed);
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(rest) = name.strip_prefix("state_") else {
+            continue;
+        };
+        let Some((digits, ext)) = rest.split_once('.') else {
+            continue;
+        };
+        let ours = ["exf", "vtu", "state"].contains(&ext)
+            && digits.len() >= 4
+            && digits.bytes().all(|b| b.is_ascii_digit());
+        if ours
+            && let Ok(k) = digits.parse::<usize>()
+            && !range.contains(&k)
+        {
+            std::fs::remove_file(e.path())
+                .with_context(|| format!("cannot remove {}", e.path().display()))?;
+            removed.push(name);
+        }
+    }
+    removed.sort();
+    Ok(removed)
+}
+
+/// The restart state `path` checked against the plan: its index, time and
+/// level must be the plan's, its unknowns the problem's.
+fn restart_state(path: &Path, plan: &SequencePlan, solver: &Solver) -> Result<(usize, Solution)> {
+    let st = StateFile::read(path)?;
+    let k = st.index;
+    if k >= plan.times.len() {
+        bail!(
+            "{}: state {k} is past the problem's last state ({})",
+            path.display(),
+            plan.times.len() - 1
+        );
+    }
+    let level = Level {
+        load: st.load,
+        activation: st.activation,
+    };
+    if st.time != plan.times[k] || level != plan.levels[k] {
+        bail!(
+            "{}: state {k} is at t = {} s, load {}, activation {}; the problem's state {k} is at t = {} s, load {}, activation {}: not a state of this problem's series",
+            path.display(),
+            st.time,
+            st.load,
+            st.activation,
+            plan.times[k],
+            plan.levels[k].load,
+            plan.levels[k].activation
+        );
+    }
+    let sol = solver
+        .state_at(st.x, st.p, level)
+        .with_context(|| format!("restarting from {}", path.display()))?;
+    Ok((k, sol))
+}
+
+/// What the sequence needs besides the solver.
+pub struct SeriesRun<'a> {
+    /// The problem file (probes).
+    pub file: &'a ProblemFile,
+    /// The face groups of the reaction probes.
+    pub faces: &'a BTreeMap<String, Vec<FaceRef>>,
+    /// The times and levels.
+    pub plan: &'a SequencePlan,
+    /// Newton controls.
+    pub options: &'a SolverOptions,
+    /// The output folder.
+    pub out: &'a Path,
+    /// VTU sub-cells per element direction.
+    pub resolution: usize,
+    /// A state file to continue after.
+    pub restart: Option<&'a Path>,
+    /// Print nothing but errors.
+    pub quiet: bool,
+}
+
+/// Solves and writes the sequence; returns result.json's content (without
+/// the setup time) and, when a state failed, the error to report after
+/// result.json is written.
+pub fn run(solver: &mut Solver, r: &SeriesRun) -> Result<(Value, Option<anyhow::Error>)> {
+    let start = match r.restart {
+        Some(p) => {
+            check_restart_folder(p, r.out)?;
+            Some(restart_state(p, r.plan, solver)?)
+        }
+        None => None,
+    };
+    let first = start.as_ref().map_or(0, |(k, _)| *k);
+    let last = r.plan.times.len() - 1;
+    std::fs::create_dir_all(r.out).with_context(|| format!("cannot create {}", r.out.display()))?;
+    let removed = remove_stale(r.out, first..=last)?;
+    let mut w = Writer {
+        r,
+        last,
+        states: Vec::new(),
+        rows: Vec::new(),
+        pvd: Vec::new(),
+        output_s: 0.0,
+    };
+    let t_solve = Instant::now();
+    if let Some((k, sol)) = &start {
+        w.record(*k, sol, solver)?;
+    }
+    let mut failure = None;
+    let mut seq = solver.sequence(r.plan.levels.clone(), start, r.options);
+    while let Some(state) = seq.next() {
+        match state {
+            // each state is written as soon as it is solved (a later failure keeps it)
+            Ok((k, sol)) => w.record(k, &sol, seq.solver())?,
+            Err(e) => {
+                failure = Some(format!("{e:#}"));
+                break;
+            }
+        }
+    }
+    let solve_s = t_solve.elapsed().as_secs_f64() - w.output_s;
+    let result = w.finish(seq.solver(), removed, failure.as_deref(), solve_s)?;
+    let error = failure.map(|f| {
+        anyhow::anyhow!(
+            "the sequence stopped at state {} of {last}: {f} (the states before it are written in {}; continue from the last one with --restart)",
+            w_next(&result),
+            r.out.display()
+        )
+    });
+    Ok((result, error))
+}
+
+/// The index of the first state not solved, from result.json's states.
+fn w_next(result: &Value) -> usize {
+    result["states"]
+        .as_array()
+        .and_then(|s| s.last())
+        .and_then(|s| s["index"].as_u64())
+        .map_or(0, |k| k as usize + 1)
+}
+
+/// A restart must not overwrite its own state file: the continuation goes to
+/// another folder.
+fn check_restart_folder(state: &Path, out: &Path) -> Result<()> {
+    let dir = state.parent().unwrap_or(Path::new("."));
+    let same = match (dir.canonicalize(), out.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        bail!(
+            "--restart {} would be overwritten by the continuation written to {}: give another folder with --out",
+            state.display(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// The per-state outputs, collected as the states are written.
+struct Writer<'a> {
+    r: &'a SeriesRun<'a>,
+    last: usize,
+    states: Vec<Value>,
+    rows: Vec<Vec<String>>,
+    pvd: Vec<(f64, String)>,
+    output_s: f64,
+}
+
+impl Writer<'_> {
+    /// Writes state `k` (EX, VTU, restart state) and notes its probes.
+    fn record(&mut self, k: usize, sol: &Solution, solver: &Solver) -> Result<()> {
+        let t = Instant::now();
+        let r = self.r;
+        let time = r.plan.times[k];
+        let values = probe_values(r.file, solver, sol, r.faces)?;
+        let files =
+            crate::io_bridge::write_state(solver, sol, r.out, &stem(k), k, time, r.resolution)?;
+        if !r.quiet {
+            progress(k, self.last, time, sol, &values);
+        }
+        self.rows.push(csv_row(k, time, sol.level, &values));
+        self.pvd.push((time, format!("{}.vtu", stem(k))));
+        self.states
+            .push(state_json(k, time, solver, sol, &values, files));
+        self.output_s += t.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Writes series.pvd and probes.csv; returns result.json's content.
+    fn finish(
+        &self,
+        solver: &Solver,
+        removed: Vec<String>,
+        failure: Option<&str>,
+        solve_s: f64,
+    ) -> Result<Value> {
+        let r = self.r;
+        let pvd = r.out.join("series.pvd");
+        pennate_io::series::write_pvd(&pvd, &self.pvd)?;
+        let columns = csv_columns(r.file);
+        let cols: Vec<&str> = columns.iter().map(String::as_str).collect();
+        let text = pennate_io::table::csv_text(&cols, &self.rows).map_err(anyhow::Error::msg)?;
+        let csv = r.out.join("probes.csv");
+        pennate_io::atomic::write_atomic_bytes(&csv, text.as_bytes())
+            .with_context(|| format!("cannot write {}", csv.display()))?;
+        let active = solver.active().map(|a| {
+            let p: BTreeMap<&str, f64> = a
+                .parameter_names()
+                .iter()
+                .map(|n| (*n, a.parameter(n).unwrap_or(f64::NAN)))
+                .collect();
+            json!({"model": a.name(), "parameters": p})
+        });
+        let n = self.states.len().max(1) as f64;
+        Ok(json!({
+            "sequence": {
+                "states": r.plan.times.len(),
+                "solved": self.states.len(),
+                "times_s": r.plan.times,
+                "restarted_from": r.restart.map(|p| p.display().to_string()),
+                "failed": failure,
+                "removed_stale_files": removed,
+            },
+            "states": self.states,
+            "unknowns": solver.unknowns(),
+            "material": {
+                "law": solver.law().name(),
+                "isochoric": solver.law().is_isochoric(),
+                "parameters": solver.law().parameters().into_iter().collect::<BTreeMap<_, _>>(),
+            },
+            "active": active,
+            "files": [pvd.display().to_string(), csv.display().to_string()],
+            "units": {"length": "mm", "stress": "MPa", "force": "N", "time": "s"},
+            "timings_s": {"solve": solve_s, "output": self.output_s, "solve_per_state": solve_s / n},
+        }))
+    }
+}
+
+/// One state's line of progress.
+fn progress(k: usize, last: usize, time: f64, sol: &Solution, values: &[ProbeValue]) {
+    let its = sol.history.len();
+    let mut line = format!(
+        "  state {k}/{last}  t = {time:.4} s  activation {:.4}  load {:.4}: {its} Newton iteration(s), {} cut(s), {:.2} s",
+        sol.level.activation, sol.level.load, sol.cuts, sol.seconds
+    );
+    for v in values {
+        match v {
+            ProbeValue::Point(_, d) => {
+                line.push_str(&format!("  [{:.4}, {:.4}, {:.4}] mm", d[0], d[1], d[2]))
+            }
+            ProbeValue::Reaction(f, r) => {
+                line.push_str(&format!("  {f}: [{:.4}, {:.4}, {:.4}] N", r[0], r[1], r[2]))
+            }
+        }
+    }
+    eprintln!("{line}");
+}
+
+/// A state's entry in result.json.
+fn state_json(
+    k: usize,
+    time: f64,
+    solver: &Solver,
+    sol: &Solution,
+    values: &[ProbeValue],
+    files: Vec<String>,
+) -> Value {
+    let v0 = solver.reference_volume();
+    let v = solver.deformed_volume(sol);
+    json!({
+        "index": k,
+        "time_s": time,
+        "load": sol.level.load,
+        "activation": sol.level.activation,
+        "probes": probes_json(values),
+        "volume_relative_change": (v - v0) / v0,
+        "newton_iterations": sol.history.len(),
+        "load_step_cuts": sol.cuts,
+        "load_step_cut_reasons": sol.cut_reasons.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        "files": files,
+    })
+}
