@@ -21,8 +21,8 @@ use std::sync::Arc;
 
 use pennate_mech::fibres::{TruncatedEllipsoid, land_helix};
 use pennate_mech::{
-    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Load,
-    Problem, Solution, Solver, SolverOptions, Target,
+    ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Level,
+    Load, Problem, Solution, Solver, SolverOptions, Target,
 };
 use pennate_mesh::generate::{BoxBasis, Generated, land_ellipsoid};
 use pennate_mesh::{Field, Quadrature};
@@ -192,6 +192,33 @@ fn land_problem_3_mirrored_helix_moves_the_apex_alike() {
     let (a, b) = (run(true, [8, 6, 2]), run_with(true, [8, 6, 2], mirrored));
     assert!((a.endo - b.endo).abs() < 1e-7, "{} vs {}", a.endo, b.endo);
     assert!((a.epi - b.epi).abs() < 1e-7, "{} vs {}", a.epi, b.epi);
+}
+
+/// The activation ramp does not matter: the tension on in full from the first
+/// load step (as the benchmark is run here) and the tension ramped linearly
+/// with the pressure (`solve_to`, as the FEniCSx peer script ramps by
+/// default) reach the same equilibrium.
+#[test]
+fn land_problem_3_does_not_depend_on_the_activation_ramp() {
+    let g = land_ellipsoid([8, 6, 2], BoxBasis::QuadraticLagrange);
+    let opts = SolverOptions {
+        load_steps: 8,
+        ..Default::default()
+    };
+    let mut s = Solver::new(problem(true, &g, land_helix())).unwrap();
+    let from_start = s.solve(&opts).unwrap();
+    let full = Level {
+        load: 1.0,
+        activation: 1.0,
+    };
+    let ramped = s.solve_to(full, &opts).unwrap();
+    let (a, b) = (outcome(&s, &from_start, &g), outcome(&s, &ramped, &g));
+    eprintln!(
+        "from the start {:.6} / {:.6} mm, ramped {:.6} / {:.6} mm",
+        a.endo, a.epi, b.endo, b.epi
+    );
+    assert!((a.endo - b.endo).abs() < 1e-6, "{} vs {}", a.endo, b.endo);
+    assert!((a.epi - b.epi).abs() < 1e-6, "{} vs {}", a.epi, b.epi);
 }
 
 /// Refined meshes (≈ 1 + 4 min; ignored in the quick suite, `.ci/run` runs it:
