@@ -125,6 +125,113 @@ fn bad_problem_files_name_the_key_and_the_expected_form() {
     assert!(e.contains("fibres.sheet") && e.contains("parallel"), "{e}");
 }
 
+/// Requests too large for the machine, or counts that would run without end,
+/// are refused before anything is allocated, naming the key and (for meshes)
+/// the memory they would need (issue 16 §3); zero counts are refused rather
+/// than silently taken as 1 (§4).
+#[test]
+fn sizes_and_counts_are_bounded_before_allocating() {
+    for (from, to, key) in [
+        (
+            "elements = [10, 1, 1]",
+            "elements = [100000, 100000, 100000]",
+            "mesh.elements",
+        ),
+        (
+            "elements = [10, 1, 1]",
+            "elements = [2000, 1000, 100]",
+            "mesh.elements",
+        ),
+        ("load_steps = 4", "load_steps = 0", "solver.load_steps"),
+        (
+            "load_steps = 4",
+            "load_steps = 9223372036854775807",
+            "solver.load_steps",
+        ),
+        (
+            "load_steps = 4",
+            "load_steps = 4\nmax_iterations = 100000000",
+            "solver.max_iterations",
+        ),
+        (
+            "[output]",
+            "[output]\nresolution = 100000",
+            "output.resolution",
+        ),
+        ("[output]", "[output]\nresolution = 0", "output.resolution"),
+    ] {
+        assert!(LAND.contains(from), "{from}");
+        let e = solve_error(&LAND.replacen(from, to, 1));
+        assert!(e.contains(key), "{to}: {e}");
+        if to.contains("2000") {
+            assert!(e.contains("would need about") && e.contains("GiB"), "{e}");
+        }
+    }
+}
+
+/// Keys that the chosen law or solver form does not read are refused rather
+/// than silently ignored (issue 16 §4), each named with what to do.
+#[test]
+fn keys_that_would_do_nothing_are_refused() {
+    let e = solve_error(&LAND.replace("law = \"guccione\"", "law = \"neo-hookean\""));
+    assert!(
+        e.contains("material.bf") && e.contains("neo-hookean") && e.contains("its keys"),
+        "{e}"
+    );
+    let pole_zero = "law = \"pole-zero\"\npreset = \"rabbit\"";
+    let e = solve_error(&LAND.replace("law = \"guccione\"", pole_zero));
+    assert!(e.contains("material.C") && e.contains("pole-zero"), "{e}");
+    let e = solve_error(&LAND.replace("load_steps = 4", "load_steps = 4\nbulk_modulus = 10.0"));
+    assert!(
+        e.contains("solver.bulk_modulus") && e.contains("penalty"),
+        "{e}"
+    );
+}
+
+/// A problem whose mesh file is named like an output in its own output folder
+/// is refused before anything runs, and the mesh is untouched (issue 16 §1:
+/// it was replaced by the deformed mesh).
+#[test]
+fn solve_never_overwrites_its_input_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("deformed.exf");
+    let made = pennate()
+        .args([
+            "mesh",
+            "generate",
+            "box",
+            "--size",
+            "10,1,1",
+            "--elements",
+            "10,1,1",
+        ])
+        .args(["--basis", "quadratic-lagrange", "--out"])
+        .arg(&mesh)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let before = std::fs::read(&mesh).unwrap();
+    let text = LAND
+        .replacen(
+            "generator = \"box\"\nsize = [10.0, 1.0, 1.0]\nelements = [10, 1, 1]\nbasis = \"quadratic-lagrange\"",
+            "file = \"deformed.exf\"",
+            1,
+        )
+        .replace("dir = \"out\"", "dir = \".\"");
+    assert!(text.contains("file = \"deformed.exf\""));
+    let p = dir.path().join("problem.toml");
+    std::fs::write(&p, text).unwrap();
+    let out = pennate().arg("solve").arg(&p).arg("-q").output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("deformed.exf"), "{e}");
+    assert_eq!(std::fs::read(&mesh).unwrap(), before);
+    assert!(!dir.path().join("result.json").exists());
+}
+
 /// `isochoric = true` wraps the law in its decoupled form: the beam still
 /// lands in the benchmark band, close to the plain form (the two differ only
 /// where J = 1 holds weakly), and result.json says which law ran.
