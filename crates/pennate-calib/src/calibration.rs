@@ -5,7 +5,7 @@ use std::cell::{Cell, RefCell};
 use std::sync::Arc;
 
 use nalgebra::DMatrix;
-use pennate_mech::Law;
+use pennate_mech::{ActiveModel, Law, ParameterError};
 
 use crate::error::CalibError;
 use crate::identifiability::{Identifiability, identifiability};
@@ -274,10 +274,31 @@ fn evaluate_values(
     weights: &Weights,
     update_warm: bool,
 ) -> Evaluation {
-    match map.apply(base.as_ref(), values) {
+    let applied = map
+        .apply(base.as_ref(), values)
+        .and_then(|law| apply_active(positions, map, values).map(|()| law));
+    match applied {
         Ok(law) => evaluate(positions, &law, weights, update_warm),
         Err(e) => refused(positions, &e.to_string(), weights),
     }
+}
+
+/// Sets the active-model values on every position's solver (each keeps its
+/// own model's other parameters), checked by the model's rules.
+fn apply_active(
+    positions: &mut [Position],
+    map: &ParameterMap,
+    values: &[f64],
+) -> Result<(), ParameterError> {
+    if !map.has_active() {
+        return Ok(());
+    }
+    for p in positions.iter_mut() {
+        if let Some(base) = p.solver.active().copied() {
+            p.solver.set_active(map.apply_active(&base, values)?)?;
+        }
+    }
+    Ok(())
 }
 
 /// Warnings on a finished run: not converged (the iteration limit, or no step
@@ -397,7 +418,7 @@ impl Calibration {
     /// one finite weight ≥ 0 per surface point, where weights are given).
     pub fn validate(&self) -> Result<(), CalibError> {
         for p in &self.parameters {
-            p.validate(self.base_law.as_ref())?;
+            p.validate_with(self.base_law.as_ref(), self.active_model().as_ref())?;
         }
         self.check_each_law_parameter_set_once()?;
         self.check_bounds_obey_the_law()?;
@@ -433,7 +454,15 @@ impl Calibration {
             ] {
                 let mut values = starts.clone();
                 values[k] = v;
-                if let Err(e) = map.apply(self.base_law.as_ref(), &values) {
+                let active = self.active_model();
+                let checked = map
+                    .apply(self.base_law.as_ref(), &values)
+                    .map(|_| ())
+                    .and_then(|()| match (&active, map.has_active()) {
+                        (Some(a), true) => map.apply_active(a, &values).map(|_| ()),
+                        _ => Ok(()),
+                    });
+                if let Err(e) = checked {
                     return Err(CalibError::Parameter {
                         name: p.name.clone(),
                         message: format!("{what} {v} breaks the law's rules: {e}"),
@@ -444,9 +473,19 @@ impl Calibration {
         Ok(())
     }
 
-    /// The parameters' names resolved in the law, once per run or evaluation.
+    /// The parameters' names resolved in the law (or the active model), once
+    /// per run or evaluation.
     pub(crate) fn map(&self) -> Result<ParameterMap, CalibError> {
-        ParameterMap::new(self.base_law.as_ref(), &self.parameters)
+        let active = self.active_model();
+        ParameterMap::with_active(self.base_law.as_ref(), active.as_ref(), &self.parameters)
+    }
+
+    /// The positions' active model (the first position that has one), whose
+    /// parameters may be calibrated like the law's.
+    fn active_model(&self) -> Option<ActiveModel> {
+        self.positions
+            .iter()
+            .find_map(|p| p.solver.active().copied())
     }
 
     /// Refuses weights under which no residual counts (`force_weight = 0`
@@ -499,12 +538,15 @@ impl Calibration {
     /// an error naming the parameter rather than positions that silently fail
     /// to solve (issue 16 §4).
     pub fn check_values(&self, values: &[f64]) -> Result<(), CalibError> {
-        self.map()?
-            .apply(self.base_law.as_ref(), values)
-            .map_err(|e| CalibError::Parameter {
-                name: e.parameter.clone(),
-                message: format!("{} = {}: {}", e.law, e.value, e.rule),
-            })?;
+        let refused = |e: ParameterError| CalibError::Parameter {
+            name: e.parameter.clone(),
+            message: format!("{} = {}: {}", e.law, e.value, e.rule),
+        };
+        let map = self.map()?;
+        map.apply(self.base_law.as_ref(), values).map_err(refused)?;
+        if let Some(active) = self.active_model() {
+            map.apply_active(&active, values).map_err(refused)?;
+        }
         Ok(())
     }
 

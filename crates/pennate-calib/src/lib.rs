@@ -40,7 +40,7 @@ pub use error::CalibError;
 pub use identifiability::{Identifiability, Scaling, Unidentified, identifiability};
 pub use lm::{LmOptions, LmOutcome, levenberg_marquardt};
 pub use objective::{Evaluation, Position, PositionResult, Target};
-pub use parameters::{Parameter, ParameterMap};
+pub use parameters::{Parameter, ParameterMap, Slot};
 pub use profile::{Interval, IntervalOptions, least_squares_intervals};
 pub use progress::{Phase, Progress, ProgressCallback};
 pub use sensitivity::{

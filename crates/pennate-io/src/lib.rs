@@ -34,6 +34,7 @@ pub mod machine;
 pub mod nifti;
 pub mod paths;
 pub mod points;
+pub mod series;
 pub mod table;
 pub mod tck;
 pub mod tensor_order;

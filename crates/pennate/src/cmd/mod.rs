@@ -10,6 +10,7 @@ pub mod fit;
 pub mod hostmesh;
 pub mod mesh;
 pub mod run;
+pub mod series;
 pub mod solve;
 
 /// Parses one command's arguments as clap would (tests of the typed stage
