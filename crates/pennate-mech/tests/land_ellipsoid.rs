@@ -231,19 +231,19 @@ fn land_problem_3_does_not_depend_on_the_activation_ramp() {
 #[test]
 #[ignore = "≈ 1 min; .ci/run runs it with --ignored"]
 fn land_problem_3_refined() {
-    for counts in [[12, 9, 3]] {
-        let t = std::time::Instant::now();
-        let o = run(true, counts);
-        report(&format!("Land problem 3 (Q2/Q1 {counts:?})"), &o);
-        eprintln!("  {:.1} s", t.elapsed().as_secs_f64());
-        assert!((o.endo - P3[0]).abs() < 0.3, "endocardial apex {}", o.endo);
-        assert!((o.epi - P3[1]).abs() < 0.3, "epicardial apex {}", o.epi);
-        assert!(
-            (o.cavity - 1795.9).abs() < 0.005 * 1795.9,
-            "cavity {}",
-            o.cavity
-        );
-    }
+    let counts = [12, 9, 3];
+    let t = std::time::Instant::now();
+    let o = run(true, counts);
+    report(&format!("Land problem 3 (Q2/Q1 {counts:?})"), &o);
+    eprintln!("  {:.1} s", t.elapsed().as_secs_f64());
+    // measured −12.324 / −15.505 mm: 0.023 / 0.053 mm from the converged values
+    assert!((o.endo - P3[0]).abs() < 0.1, "endocardial apex {}", o.endo);
+    assert!((o.epi - P3[1]).abs() < 0.1, "epicardial apex {}", o.epi);
+    assert!(
+        (o.cavity - 1795.9).abs() < 0.005 * 1795.9,
+        "cavity {}",
+        o.cavity
+    );
 }
 
 #[test]
