@@ -310,6 +310,25 @@ impl CalibrationFile {
         })
     }
 
+    /// Every file a run of the calibration file at `calib_path` reads: the
+    /// file, its problem file and what that reads, and each position's target
+    /// points — for the guard that no output overwrites an input (issue 16 §1).
+    pub fn input_files(&self, calib_path: &Path) -> Result<Vec<PathBuf>> {
+        let base_dir = calib_path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        let problem_path = base_dir.join(&self.problem);
+        let mut files = vec![calib_path.to_path_buf()];
+        files.extend(ProblemFile::read(&problem_path)?.input_files(&problem_path));
+        let points = self
+            .position
+            .iter()
+            .filter_map(|p| p.target.points.as_ref());
+        files.extend(points.map(|f| base_dir.join(f)));
+        Ok(files)
+    }
+
     /// Builds the calibration: one solver per position, the targets, the parameters.
     /// The problem file is read from `problem` relative to the calibration file.
     pub fn build(&self, calib_path: &Path) -> Result<Calibration> {

@@ -272,6 +272,60 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
     }
 }
 
+/// A problem mesh named like a per-position output in the calibration's own
+/// output folder is refused before anything runs, and left as it was (issue
+/// 16 §1: it was overwritten, and the next run fitted the wrong geometry).
+#[test]
+fn calibration_outputs_never_overwrite_an_input_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("out/position_1.exf");
+    let made = pennate()
+        .args([
+            "mesh",
+            "generate",
+            "box",
+            "--size",
+            "10,4,4",
+            "--elements",
+            "3,1,1",
+        ])
+        .args(["--basis", "quadratic-lagrange", "--out"])
+        .arg(&mesh)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let before = std::fs::read(&mesh).unwrap();
+    let problem = BASE.replacen(
+        "generator = \"box\"\nsize = [10.0, 4.0, 4.0]\nelements = [3, 1, 1]\nbasis = \"quadratic-lagrange\"",
+        "file = \"out/position_1.exf\"",
+        1,
+    );
+    assert!(problem.contains("out/position_1.exf"));
+    std::fs::write(dir.path().join("base.toml"), problem).unwrap();
+    let calib = dir.path().join("c.toml");
+    std::fs::write(&calib, "problem = \"base.toml\"\n[[position]]\nname = \"p\"\n[[position.boundary]]\nface = \"x1\"\nforce = [1.0, 0.0, 0.0]\n[position.target]\nforce = 1.0\nreaction = \"x0\"\n[[parameter]]\nname = \"k11\"\nlower = 0.01\nupper = 1.0\nstart = 0.5\n[output]\ndir = \"out\"\n").unwrap();
+    let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("position_1.exf") && e.contains("input"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&mesh).unwrap(), before);
+    assert!(!dir.path().join("out/calibration.json").exists());
+    // predict writes its meshes into out/prediction: no clash, mesh untouched
+    let out = pennate().arg("predict").arg(&calib).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(std::fs::read(&mesh).unwrap(), before);
+}
+
 #[test]
 fn bad_calibration_files_are_explained() {
     let dir = tempfile::tempdir().unwrap();

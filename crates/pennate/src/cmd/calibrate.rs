@@ -578,6 +578,28 @@ fn write_calibration(
     Ok(())
 }
 
+/// Refuses a run whose outputs in `out` (the per-position meshes and `names`)
+/// would overwrite one of its inputs: a mesh named `position_1.exf` in the
+/// output folder was replaced, and the next run silently fitted the wrong
+/// geometry (issue 16 §1).
+fn check_outputs(
+    file: &CalibrationFile,
+    path: &Path,
+    out: &Path,
+    names: &[&str],
+    position_meshes: bool,
+) -> Result<()> {
+    let mut outputs: Vec<PathBuf> = names.iter().map(|n| out.join(n)).collect();
+    for i in (1..=file.position.len()).filter(|_| position_meshes) {
+        outputs.extend(crate::io_bridge::region_pair_files(
+            out,
+            &format!("position_{i}"),
+        ));
+    }
+    pennate_io::paths::check_outputs(&file.input_files(path)?, &outputs)?;
+    Ok(())
+}
+
 pub fn run_calibrate(args: CalibrateArgs) -> Result<()> {
     let mut file = CalibrationFile::read(&args.file)?;
     if let Some(g) = &args.global {
@@ -585,6 +607,19 @@ pub fn run_calibrate(args: CalibrateArgs) -> Result<()> {
     }
     let mut cal = file.build(&args.file)?;
     let out = file.output_dir(&args.file, args.out.as_deref());
+    check_outputs(
+        &file,
+        &args.file,
+        &out,
+        &[
+            "calibration.json",
+            "positions.md",
+            "convergence.png",
+            "checkpoint.json",
+            "identifiability.json",
+        ],
+        true,
+    )?;
     if args.check {
         return check(&mut cal, &file, &out, args.quiet);
     }
@@ -738,6 +773,13 @@ pub fn run_sensitivity(args: SensitivityArgs) -> Result<()> {
         );
     }
     let out = file.output_dir(&args.file, args.out.as_deref());
+    check_outputs(
+        &file,
+        &args.file,
+        &out,
+        &["sensitivity.md", "sensitivity.json"],
+        false,
+    )?;
     sensitivity(&mut cal, &file, &values, args.delta, &out)
 }
 
@@ -774,12 +816,19 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     let file = CalibrationFile::read(&args.file)?;
     let mut cal = file.build(&args.file)?;
     let values = parameter_values(&cal, args.values.as_deref(), &args.set)?;
-    let ev = cal.evaluate(&values, &file.weights());
-    let md = positions_markdown(&ev);
-    print!("{md}");
     let out = file
         .output_dir(&args.file, args.out.as_deref())
         .join("prediction");
+    check_outputs(
+        &file,
+        &args.file,
+        &out,
+        &["positions.md", "prediction.json"],
+        true,
+    )?;
+    let ev = cal.evaluate(&values, &file.weights());
+    let md = positions_markdown(&ev);
+    print!("{md}");
     std::fs::create_dir_all(&out)?;
     let meshes = write_position_meshes(&cal, &out)?;
     pennate_io::atomic::write_atomic_bytes(&out.join("positions.md"), md.as_bytes())?;
