@@ -36,9 +36,9 @@
 //! [optimizer]
 //! max_iterations = 40
 //! global = "none"                  # or "multistart"
-//! starts = 8
-//! keep = 2
-//! seed = 1
+//! # starts = 8                     # multistart only (refused with "none")
+//! # keep = 2
+//! # seed = 1
 //!
 //! [output]
 //! dir = "calibration"
@@ -290,12 +290,31 @@ impl CalibrationFile {
     pub fn options(&self) -> Result<CalibrationOptions> {
         let o = &self.optimizer;
         let global = match o.global.as_deref() {
-            None | Some("none") => GlobalStrategy::None,
-            Some("multistart") => GlobalStrategy::MultiStart {
-                starts: o.starts.unwrap_or(8),
-                keep: o.keep.unwrap_or(2),
-                seed: o.seed.unwrap_or(1),
-            },
+            None | Some("none") => {
+                // keys of the multi-start that would silently do nothing (issue 16 §4)
+                let given = [
+                    ("starts", o.starts.is_some()),
+                    ("keep", o.keep.is_some()),
+                    ("seed", o.seed.is_some()),
+                ];
+                if let Some((k, _)) = given.iter().find(|(_, on)| *on) {
+                    bail!(
+                        "optimizer.{k} is used only by optimizer.global = \"multistart\": set that, or remove {k}"
+                    );
+                }
+                GlobalStrategy::None
+            }
+            Some("multistart") => {
+                let (starts, keep) = (o.starts.unwrap_or(8), o.keep.unwrap_or(2));
+                if starts == 0 || keep == 0 || keep > starts {
+                    bail!("optimizer.starts = {starts}, keep = {keep}: expected 1 ≤ keep ≤ starts");
+                }
+                GlobalStrategy::MultiStart {
+                    starts,
+                    keep,
+                    seed: o.seed.unwrap_or(1),
+                }
+            }
             Some(g) => bail!("optimizer.global `{g}`: expected `none` or `multistart`"),
         };
         Ok(CalibrationOptions {

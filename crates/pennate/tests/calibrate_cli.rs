@@ -338,6 +338,14 @@ fn bad_calibration_files_are_explained() {
         !out.status.success() && e.contains("k99") && e.contains("pole-zero"),
         "{e}"
     );
+    // multi-start keys without the multi-start would do nothing
+    std::fs::write(&calib, "problem = \"base.toml\"\n[optimizer]\nstarts = 16\n[[position]]\nname = \"p\"\n[position.target]\nforce = 1.0\nreaction = \"x1\"\n[[parameter]]\nname = \"k11\"\nlower = 0.01\nupper = 1.0\nstart = 0.5\n").unwrap();
+    let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("optimizer.starts") && e.contains("multistart"),
+        "{e}"
+    );
     // weights under which nothing counts: the start was reported as the result
     std::fs::write(&calib, "problem = \"base.toml\"\n[objective]\nforce_weight = 0.0\n[[position]]\nname = \"p\"\n[position.target]\nforce = 1.0\nreaction = \"x1\"\n[[parameter]]\nname = \"k11\"\nlower = 0.01\nupper = 1.0\nstart = 0.5\n").unwrap();
     let out = pennate().arg("calibrate").arg(&calib).output().unwrap();
