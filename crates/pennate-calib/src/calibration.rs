@@ -639,11 +639,22 @@ impl Calibration {
         values: &[f64],
         options: &CalibrationOptions,
     ) -> Option<DMatrix<f64>> {
+        self.with_tracker(|cal, tracker| {
+            tracker.borrow_mut().phase(Phase::Jacobian);
+            cal.jacobian_with(values, options, tracker)
+        })
+    }
+
+    /// Runs `f` with a progress tracker that owns the user's callback for the
+    /// duration, and gives the callback back afterwards.
+    pub(crate) fn with_tracker<R>(
+        &mut self,
+        f: impl FnOnce(&mut Self, &RefCell<Tracker>) -> R,
+    ) -> R {
         let tracker = RefCell::new(Tracker::new(self.on_progress.take()));
-        tracker.borrow_mut().phase(Phase::Jacobian);
-        let j = self.jacobian_with(values, options, &tracker);
+        let out = f(self, &tracker);
         self.on_progress = tracker.into_inner().into_callback();
-        j
+        out
     }
 
     /// Which parameters the measurements determine at `values` (the start of
@@ -656,10 +667,7 @@ impl Calibration {
         options: &CalibrationOptions,
     ) -> Result<Option<Identifiability>, CalibError> {
         self.validate()?;
-        let tracker = RefCell::new(Tracker::new(self.on_progress.take()));
-        tracker.borrow_mut().phase(Phase::Jacobian);
-        let j = self.jacobian_with(values, options, &tracker);
-        self.on_progress = tracker.into_inner().into_callback();
+        let j = self.jacobian(values, options);
         let force = self.has_force_target();
         Ok(j.map(|j| identifiability(&self.parameters, values, &j, force)))
     }
@@ -819,10 +827,7 @@ impl Calibration {
     pub fn run(&mut self, options: &CalibrationOptions) -> Result<CalibrationResult, CalibError> {
         self.validate()?;
         self.check_something_is_weighted(&options.weights)?;
-        let tracker = RefCell::new(Tracker::new(self.on_progress.take()));
-        let out = self.run_tracked(options, &tracker);
-        self.on_progress = tracker.into_inner().into_callback();
-        out
+        self.with_tracker(|cal, tracker| cal.run_tracked(options, tracker))
     }
 
     fn run_tracked(

@@ -55,6 +55,13 @@ impl Parameter {
         law: &dyn Law,
         active: Option<&ActiveModel>,
     ) -> Result<(), CalibError> {
+        self.check_bounds()?;
+        self.slots(law, active).map(|_| ())
+    }
+
+    /// Checks the bounds and the start alone (no law needed): finite bounds
+    /// with lower < upper and the start between them.
+    pub fn check_bounds(&self) -> Result<(), CalibError> {
         if !(self.lower.is_finite() && self.upper.is_finite() && self.lower < self.upper) {
             return Err(self.error(format!(
                 "bounds must be finite with lower < upper, got [{}, {}]",
@@ -67,7 +74,7 @@ impl Parameter {
                 self.start, self.lower, self.upper
             )));
         }
-        self.slots(law, active).map(|_| ())
+        Ok(())
     }
 
     /// Where this parameter and its ties go: law parameters by id, else the

@@ -199,18 +199,7 @@ impl SubjectFile {
             bail!("sensitivity.delta = {delta}: expected a fraction between 0 and 1 (e.g. 0.1)");
         }
         for p in &self.parameter {
-            let ok = [p.lower, p.upper, p.start].iter().all(|v| v.is_finite())
-                && p.lower < p.upper
-                && (p.lower..=p.upper).contains(&p.start);
-            if !ok {
-                bail!(
-                    "parameter `{}`: expected finite lower < upper with start between them, got lower {}, upper {}, start {}",
-                    p.name,
-                    p.lower,
-                    p.upper,
-                    p.start
-                );
-            }
+            pennate_calib::Parameter::new(&p.name, p.lower, p.upper, p.start).check_bounds()?;
         }
         Ok(())
     }

@@ -279,25 +279,19 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
 fn calibration_outputs_never_overwrite_an_input_mesh() {
     let dir = tempfile::tempdir().unwrap();
     let mesh = dir.path().join("out/position_1.exf");
-    let made = pennate()
-        .args([
-            "mesh",
-            "generate",
-            "box",
-            "--size",
-            "10,4,4",
-            "--elements",
-            "3,1,1",
-        ])
-        .args(["--basis", "quadratic-lagrange", "--out"])
-        .arg(&mesh)
-        .output()
-        .unwrap();
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "10,4,4",
+        "--elements",
+        "3,1,1",
+        "--basis",
+        "quadratic-lagrange",
+        "--out",
+        s(&mesh),
+    ]);
     let before = std::fs::read(&mesh).unwrap();
     let problem = BASE.replacen(
         "generator = \"box\"\nsize = [10.0, 4.0, 4.0]\nelements = [3, 1, 1]\nbasis = \"quadratic-lagrange\"",

@@ -205,25 +205,19 @@ fn keys_that_would_do_nothing_are_refused() {
 fn solve_never_overwrites_its_input_mesh() {
     let dir = tempfile::tempdir().unwrap();
     let mesh = dir.path().join("deformed.exf");
-    let made = pennate()
-        .args([
-            "mesh",
-            "generate",
-            "box",
-            "--size",
-            "10,1,1",
-            "--elements",
-            "10,1,1",
-        ])
-        .args(["--basis", "quadratic-lagrange", "--out"])
-        .arg(&mesh)
-        .output()
-        .unwrap();
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "10,1,1",
+        "--elements",
+        "10,1,1",
+        "--basis",
+        "quadratic-lagrange",
+        "--out",
+        s(&mesh),
+    ]);
     let before = std::fs::read(&mesh).unwrap();
     let text = LAND
         .replacen(
