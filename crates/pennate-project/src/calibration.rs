@@ -180,6 +180,19 @@ impl UncertaintySpec {
     fn is_default(&self) -> bool {
         *self == UncertaintySpec::default()
     }
+
+    /// The interval options, checked (the level strictly between 0 and 1).
+    pub fn options(&self) -> Result<IntervalOptions> {
+        let mut o = IntervalOptions::default();
+        if let Some(level) = self.level {
+            if !(level > 0.0 && level < 1.0) {
+                bail!("uncertainty.level = {level}: a confidence level between 0 and 1, e.g. 0.95");
+            }
+            o.level = level;
+        }
+        o.profile = self.profile.unwrap_or(true);
+        Ok(o)
+    }
 }
 
 /// `[optimizer]`.
@@ -275,15 +288,7 @@ impl CalibrationFile {
 
     /// The interval options of `[uncertainty]`, checked.
     pub fn interval_options(&self) -> Result<IntervalOptions> {
-        let mut o = IntervalOptions::default();
-        if let Some(level) = self.uncertainty.level {
-            if !(level > 0.0 && level < 1.0) {
-                bail!("uncertainty.level = {level}: a confidence level between 0 and 1, e.g. 0.95");
-            }
-            o.level = level;
-        }
-        o.profile = self.uncertainty.profile.unwrap_or(true);
-        Ok(o)
+        self.uncertainty.options()
     }
 
     /// The optimiser options of `[optimizer]` and `[objective]`.

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::calibration::{
     ObjectiveSpec, OptimizerSpec, OutputSpec as CalOutput, ParameterSpec, PositionSpec,
+    UncertaintySpec,
 };
 use crate::problem::{ActiveSpec, BoundarySpec, MaterialSpec, SolverSpec};
 
@@ -37,6 +38,10 @@ pub struct SubjectFile {
     /// `[optimizer]`: as in a calibration file.
     #[serde(default)]
     pub optimizer: OptimizerSpec,
+    /// `[uncertainty]`: as in a calibration file (`profile = false` skips the
+    /// profile-likelihood intervals, the calibration stage's largest cost).
+    #[serde(default)]
+    pub uncertainty: UncertaintySpec,
     /// `[sensitivity]`.
     #[serde(default)]
     pub sensitivity: SensitivityStage,
@@ -198,6 +203,7 @@ impl SubjectFile {
         {
             bail!("sensitivity.delta = {delta}: expected a fraction between 0 and 1 (e.g. 0.1)");
         }
+        self.uncertainty.options()?;
         for p in &self.parameter {
             pennate_calib::Parameter::new(&p.name, p.lower, p.upper, p.start).check_bounds()?;
         }
@@ -273,6 +279,11 @@ delta = 0.1
                 "[sensitivity]",
                 "[mechanics.solver]\nload_steps = 0\n[sensitivity]",
                 "mechanics.solver.load_steps",
+            ),
+            (
+                "[sensitivity]",
+                "[uncertainty]\nlevel = 1.5\n[sensitivity]",
+                "uncertainty.level",
             ),
         ] {
             assert!(SUBJECT.contains(from), "{from}");

@@ -449,7 +449,7 @@ fn calibration_file(subject: &SubjectFile, base: &Path) -> CalibrationFile {
         parameter: subject.parameter.clone(),
         objective: subject.objective.clone(),
         optimizer: subject.optimizer.clone(),
-        uncertainty: Default::default(),
+        uncertainty: subject.uncertainty.clone(),
         output: CalOutput {
             dir: Some(PathBuf::from(".")),
         },
@@ -541,4 +541,37 @@ pub fn run(args: RunArgs) -> Result<()> {
         r.outcome.out.join("report.html").display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SUBJECT: &str = r#"
+[dti]
+dwi = "dwi.nii.gz"
+bval = "dwi.bval"
+bvec = "dwi.bvec"
+[surface]
+mesh = "start.exf"
+points = "surface.csv"
+[mechanics.material]
+law = "pole-zero"
+preset = "rabbit"
+"#;
+
+    /// The subject file's `[uncertainty]` reaches the calibration stage, so a
+    /// run can skip the profile intervals (issue 18: they were always on).
+    #[test]
+    fn the_subject_files_uncertainty_reaches_the_calibration_stage() {
+        let base = Path::new("/subject");
+        let default: SubjectFile = toml::from_str(SUBJECT).unwrap();
+        let o = calibration_file(&default, base).interval_options().unwrap();
+        assert!(o.profile);
+        let text = format!("{SUBJECT}[uncertainty]\nprofile = false\nlevel = 0.9\n");
+        let off: SubjectFile = toml::from_str(&text).unwrap();
+        let o = calibration_file(&off, base).interval_options().unwrap();
+        assert!(!o.profile);
+        assert_eq!(o.level, 0.9);
+    }
 }
