@@ -449,12 +449,8 @@ fn progress_message(p: &pennate_calib::Progress) -> String {
     };
     let left = p
         .left_s
-        .map(|s| {
-            format!(
-                ", about {} s left",
-                significant(s.max(0.0).round().max(1.0))
-            )
-        })
+        // whole seconds: "about 42.00 s" claimed digits an estimate does not have
+        .map(|s| format!(", about {:.0} s left", s.max(0.0).round().max(1.0)))
         .unwrap_or_default();
     format!(
         "{what}: {} evaluations, objective {}, best {}, {:.0} s elapsed{left}",
@@ -846,4 +842,40 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
         out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The terminal's progress line names the phase, the counts and the
+    /// estimate with four significant digits (issue 18 §4; the spinner itself
+    /// needs a terminal and is not driven here).
+    #[test]
+    fn the_progress_line_names_phase_counts_objective_best_and_time_left() {
+        let p = pennate_calib::Progress {
+            phase: Phase::Profile {
+                parameter: "a11".into(),
+            },
+            evaluations: 37,
+            objective: 0.111_634,
+            best: 0.111_598,
+            elapsed_s: 12.4,
+            left_s: Some(41.7),
+        };
+        assert_eq!(
+            progress_message(&p),
+            "profile interval of a11: 37 evaluations, objective 0.1116, best 0.1116, 12 s elapsed, about 42 s left"
+        );
+        let first = pennate_calib::Progress {
+            phase: Phase::Fitting { run: 2, runs: 3 },
+            left_s: None,
+            objective: f64::INFINITY,
+            ..p
+        };
+        assert_eq!(
+            progress_message(&first),
+            "fit (start 2 of 3): 37 evaluations, objective inf, best 0.1116, 12 s elapsed"
+        );
+    }
 }
