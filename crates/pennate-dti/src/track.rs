@@ -7,9 +7,13 @@
 //! stage evaluates the aligned direction at the stage point; positions are kept
 //! in continuous voxel indices (a step of `h` mm along unit `d` moves
 //! `h d_i / voxel_size_i` voxels). A streamline stops when it leaves the volume
-//! or the mask, when the interpolated FA falls below `fa_stop`, when one step
-//! turns by more than `max_angle_deg`, or at `max_length_mm`; it is grown both
-//! ways from its seed and kept when at least `min_length_mm` long.
+//! or the mask, when the interpolated FA falls below `fa_stop` or rises above
+//! `fa_max` (in muscle an FA that high marks aponeurosis, tendon or noise; the
+//! MuscleDTI_Toolbox stops outside an FA range for that reason), when one step
+//! turns by more than `max_angle_deg`, at `max_length_mm`, or — with
+//! [`TensorField::track_within`] — where a caller's region ends (a fitted
+//! mesh); it is grown both ways from its seed and kept when at least
+//! `min_length_mm` long.
 //! Corners outside the mask get no weight in the interpolation.
 
 use rayon::prelude::*;
@@ -19,6 +23,10 @@ use crate::error::{DtiError, Result};
 use crate::metrics;
 use crate::tensor_order::TensorOrder;
 use crate::world::Frame;
+
+/// A region tracking stays in: true at the continuous voxel coordinates
+/// inside it.
+pub type Region<'a> = dyn Fn([f64; 3]) -> bool + Sync + 'a;
 
 /// Tensor field on the voxel grid, in the voxel-axis frame.
 #[derive(Debug, Clone)]
@@ -40,6 +48,8 @@ pub struct TrackOptions {
     pub step_mm: f64,
     /// Stop where the interpolated FA falls below this.
     pub fa_stop: f64,
+    /// Stop where the interpolated FA rises above this (1: no upper stop).
+    pub fa_max: f64,
     /// Largest turn per step, degrees.
     pub max_angle_deg: f64,
     /// Streamlines shorter than this (mm) are dropped.
@@ -53,6 +63,7 @@ impl Default for TrackOptions {
         TrackOptions {
             step_mm: 0.5,
             fa_stop: 0.2,
+            fa_max: 1.0,
             max_angle_deg: 45.0,
             min_length_mm: 10.0,
             max_length_mm: 500.0,
@@ -102,6 +113,12 @@ impl TrackOptions {
             return bad(format!(
                 "--fa-stop {}: expected an FA in [0, 1]",
                 self.fa_stop
+            ));
+        }
+        if !(self.fa_max > self.fa_stop && self.fa_max <= 1.0) {
+            return bad(format!(
+                "--fa-max {}: expected an FA above --fa-stop {} and at most 1",
+                self.fa_max, self.fa_stop
             ));
         }
         if !(self.min_length_mm.is_finite() && self.min_length_mm >= 0.0) {
@@ -293,7 +310,13 @@ impl TensorField {
     }
 
     /// One direction from a seed: points after the seed, voxel coordinates.
-    fn grow(&self, seed: [f64; 3], d0: [f64; 3], o: &TrackOptions) -> Vec<[f64; 3]> {
+    fn grow(
+        &self,
+        seed: [f64; 3],
+        d0: [f64; 3],
+        o: &TrackOptions,
+        inside: &Region<'_>,
+    ) -> Vec<[f64; 3]> {
         let h = o.step_mm;
         let cos_max = o.max_angle_deg.to_radians().cos();
         let max_steps = (o.max_length_mm / h).floor() as usize;
@@ -325,11 +348,11 @@ impl TensorField {
                 break;
             }
             let np = self.advance(p, nd, h);
-            if !self.nearest_in_mask(np) {
+            if !self.nearest_in_mask(np) || !inside(np) {
                 break;
             }
             match self.direction(np, nd) {
-                Some((_, fa)) if fa >= o.fa_stop => {}
+                Some((_, fa)) if fa >= o.fa_stop && fa <= o.fa_max => {}
                 _ => break,
             }
             pts.push(np);
@@ -341,20 +364,34 @@ impl TensorField {
 
     /// Tracks from every seed; returns streamlines in continuous voxel coordinates.
     pub fn track(&self, seeds: &[[f64; 3]], o: &TrackOptions) -> Vec<Vec<[f64; 3]>> {
+        self.track_within(seeds, o, &|_| true)
+    }
+
+    /// As [`TensorField::track`], and each streamline also stops before the
+    /// first point where `inside` (continuous voxel coordinates) is false —
+    /// e.g. outside a fitted mesh, so that tracts end at the muscle's surface
+    /// rather than at the edge of a loose mask. Seeds outside are skipped.
+    pub fn track_within(
+        &self,
+        seeds: &[[f64; 3]],
+        o: &TrackOptions,
+        inside: &Region<'_>,
+    ) -> Vec<Vec<[f64; 3]>> {
         seeds
             .par_iter()
             .filter_map(|&s| {
-                if !self.nearest_in_mask(s) {
+                if !self.nearest_in_mask(s) || !inside(s) {
                     return None;
                 }
                 let d = self.tensor_at(s)?;
                 let e = eig_sym3(&d);
-                if metrics::fa(&e.values) < o.fa_stop {
+                let fa = metrics::fa(&e.values);
+                if fa < o.fa_stop || fa > o.fa_max {
                     return None;
                 }
                 let d0 = e.vectors[0];
-                let fwd = self.grow(s, d0, o);
-                let bwd = self.grow(s, [-d0[0], -d0[1], -d0[2]], o);
+                let fwd = self.grow(s, d0, o, inside);
+                let bwd = self.grow(s, [-d0[0], -d0[1], -d0[2]], o, inside);
                 let mut line: Vec<[f64; 3]> = bwd.into_iter().rev().collect();
                 line.push(s);
                 line.extend(fwd);
@@ -408,6 +445,13 @@ mod option_tests {
                     ..Default::default()
                 },
                 "--fa-stop",
+            ),
+            (
+                TrackOptions {
+                    fa_max: 0.1,
+                    ..Default::default()
+                },
+                "--fa-max",
             ),
             (
                 TrackOptions {

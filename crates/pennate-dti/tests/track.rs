@@ -129,3 +129,65 @@ fn stops_on_fa_mask_and_angle() {
     };
     assert!(iso.track(&[[2.0, 2.0, 2.0]], &o).is_empty());
 }
+
+/// Along z with FA 0.35 below k = 10 and 0.74 from k = 10 (tensors built
+/// from their eigenvalues): an upper FA stop of 0.5 ends the line where the
+/// interpolated FA crosses it, between the two voxel planes, and a seed above
+/// it is not tracked; with the default (1) the line runs through.
+#[test]
+fn an_upper_fa_stop_ends_the_line_where_fa_rises_above_it() {
+    let dims = [5, 5, 21];
+    let mut tensors = Vec::new();
+    for k in 0..dims[2] {
+        let l = if k < 10 {
+            [1.4e-3, 0.9e-3, 0.7e-3]
+        } else {
+            [2.0e-3, 0.5e-3, 0.4e-3]
+        };
+        for _ in 0..dims[0] * dims[1] {
+            let axes = [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+            tensors.push(compose_sym3(&l, &axes));
+        }
+    }
+    let n = tensors.len();
+    let f = TensorField {
+        dims,
+        voxel_size: [1.0; 3],
+        tensors,
+        mask: vec![true; n],
+    };
+    let o = TrackOptions {
+        step_mm: 0.25,
+        min_length_mm: 0.0,
+        fa_max: 0.5,
+        ..Default::default()
+    };
+    let l = &f.track(&[[2.0, 2.0, 3.0]], &o)[0];
+    let top = l.iter().map(|p| p[2]).fold(f64::MIN, f64::max);
+    assert!(top > 9.0 && top < 10.0, "stopped at z = {top}");
+    assert!(f.track(&[[2.0, 2.0, 15.0]], &o).is_empty());
+    let free = TrackOptions { fa_max: 1.0, ..o };
+    let top = f.track(&[[2.0, 2.0, 3.0]], &free)[0]
+        .iter()
+        .map(|p| p[2])
+        .fold(f64::MIN, f64::max);
+    assert!(top > 19.5, "runs through without an upper stop: {top}");
+}
+
+/// A region (here the half-space z < 6.3, standing for a mesh) ends every
+/// line before its first point outside; seeds outside give no line.
+#[test]
+fn tracking_within_a_region_stops_at_its_boundary() {
+    let f = field([5, 5, 21], [1.0; 3], |_| [0.0, 0.0, 1.0]);
+    let o = TrackOptions {
+        step_mm: 0.5,
+        min_length_mm: 0.0,
+        ..Default::default()
+    };
+    let inside = |p: [f64; 3]| p[2] < 6.3;
+    let lines = f.track_within(&[[2.0, 2.0, 3.0], [2.0, 2.0, 12.0]], &o, &inside);
+    assert_eq!(lines.len(), 1, "the seed at z = 12 is outside");
+    let top = lines[0].iter().map(|p| p[2]).fold(f64::MIN, f64::max);
+    assert!((6.0 - 1e-12..6.3).contains(&top), "stopped at z = {top}");
+    assert!(lines[0].iter().all(|p| inside(*p)));
+}

@@ -1102,3 +1102,92 @@ fn dicom_input_errors_name_the_folder() {
     ]);
     assert!(!ok && err.contains("cannot be used with"), "{err}");
 }
+
+/// `--within-mesh` ends every streamline where it leaves the mesh (a linear
+/// box covering the lower half of the tracts along their main axis), and
+/// `--fa-max` below the data's FA (0.41) stops every seed; a maximum at or
+/// below `--fa-stop` is refused, naming the option.
+#[test]
+fn track_stops_at_a_mesh_boundary_and_above_an_upper_fa() {
+    use pennate_mesh::ValueLabel;
+    use pennate_mesh::generate::{BoxBasis, generate_box};
+    let c = write_case(|_, _, _| {});
+    let fit = c.dir.path().join("fit");
+    assert!(outcome(&fit_args(&c, &fit)).0);
+    let free = c.dir.path().join("free.tck");
+    let base = ["dti", "track", "--fit", s(&fit), "--min-length", "0"];
+    let (ok, _, err) = outcome(&[&base[..], &["--out", s(&free)]].concat());
+    assert!(ok, "{err}");
+    let all: Vec<[f64; 3]> = pennate_io::tck::read_tck(&free)
+        .unwrap()
+        .streamlines
+        .concat();
+    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for p in &all {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    // the tracts' main axis: the world direction they spread along most
+    let axis = (0..3)
+        .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
+        .unwrap();
+    let mid = 0.5 * (lo[axis] + hi[axis]);
+    let mut size = [0.0; 3];
+    for a in 0..3 {
+        size[a] = if a == axis {
+            mid - lo[a] + 1.0
+        } else {
+            hi[a] - lo[a] + 2.0
+        };
+    }
+    let mut g = generate_box(size, [1, 1, 1], BoxBasis::LinearLagrange);
+    for n in 0..g.mesh.node_count() {
+        for a in 0..3 {
+            let v = g
+                .coordinates
+                .node_value(n, a, ValueLabel::Value, 0)
+                .unwrap();
+            g.coordinates
+                .set_node_value(n, a, ValueLabel::Value, 0, v + lo[a] - 1.0);
+        }
+    }
+    let mesh = c.dir.path().join("half.exf");
+    let region = pennate_mesh::Region {
+        path: "/".into(),
+        mesh: g.mesh,
+        fields: vec![g.coordinates],
+        datapoints: None,
+    };
+    pennate_io::ex::write_region(&mesh, &region).unwrap();
+    let within = c.dir.path().join("within.tck");
+    let (ok, _, err) =
+        outcome(&[&base[..], &["--within-mesh", s(&mesh), "--out", s(&within)]].concat());
+    assert!(ok, "{err}");
+    let t = pennate_io::tck::read_tck(&within).unwrap();
+    assert!(!t.streamlines.is_empty());
+    let inside: Vec<[f64; 3]> = t.streamlines.concat();
+    assert!(
+        inside.iter().all(|p| p[axis] <= mid + 1e-9),
+        "a point past the mesh"
+    );
+    let top = inside.iter().map(|p| p[axis]).fold(f64::MIN, f64::max);
+    assert!(
+        top > mid - 1.0,
+        "stopped short of the boundary: {top} < {mid}"
+    );
+    assert!(t.properties.iter().any(|(k, _)| k == "within_mesh"));
+
+    let high = c.dir.path().join("high.tck");
+    let (ok, _, err) = outcome(&[&base[..], &["--fa-max", "0.3", "--out", s(&high)]].concat());
+    assert!(ok, "{err}");
+    assert!(
+        pennate_io::tck::read_tck(&high)
+            .unwrap()
+            .streamlines
+            .is_empty()
+    );
+    let e = fails(&[&base[..], &["--fa-max", "0.2", "--out", s(&high)]].concat());
+    assert!(e.contains("--fa-max"), "{e}");
+}

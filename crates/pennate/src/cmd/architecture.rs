@@ -74,6 +74,10 @@ pub struct ArchitectureArgs {
     /// With --fit: stop where FA falls below this.
     #[arg(long, default_value_t = 0.2)]
     pub fa_stop: f64,
+    /// With --fit: stop where FA rises above this (e.g. 0.5 in muscle: higher
+    /// FA marks aponeurosis, tendon or noise); 1 = no upper stop.
+    #[arg(long, default_value_t = 1.0)]
+    pub fa_max: f64,
     /// With --fit: stop on a turn sharper than this per step (degrees).
     #[arg(long, default_value_t = 45.0)]
     pub max_angle: f64,
@@ -194,10 +198,12 @@ fn track_from_aponeurosis(
     let opts = TrackOptions {
         step_mm: a.step,
         fa_stop: a.fa_stop,
+        fa_max: a.fa_max,
         max_angle_deg: a.max_angle,
         min_length_mm: 0.0,
         ..Default::default()
     };
+    opts.check()?;
     Ok(field
         .track(&seeds, &opts)
         .iter()

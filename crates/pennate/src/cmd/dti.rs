@@ -294,6 +294,14 @@ pub struct TrackArgs {
     /// Stop where FA falls below this.
     #[arg(long, default_value_t = 0.2)]
     pub fa_stop: f64,
+    /// Stop where FA rises above this (in muscle e.g. 0.5: higher FA marks
+    /// aponeurosis, tendon or noise); 1 = no upper stop.
+    #[arg(long, default_value_t = 1.0)]
+    pub fa_max: f64,
+    /// Stop each streamline where it leaves this mesh (EX file, scanner mm,
+    /// e.g. the fitted muscle); seeds outside it are skipped.
+    #[arg(long, value_name = "MESH.exf")]
+    pub within_mesh: Option<PathBuf>,
     /// Stop on a turn sharper than this per step (degrees).
     #[arg(long, default_value_t = 45.0)]
     pub max_angle: f64,
@@ -1224,6 +1232,7 @@ fn track_options(a: &TrackArgs) -> Result<TrackOptions> {
     let o = TrackOptions {
         step_mm: a.step,
         fa_stop: a.fa_stop,
+        fa_max: a.fa_max,
         max_angle_deg: a.max_angle,
         min_length_mm: a.min_length,
         max_length_mm: a.max_length,
@@ -1274,9 +1283,22 @@ fn track(a: TrackArgs) -> Result<()> {
     let field = TensorField::from_planes(&planes, f.tensor_order, f.dims, &frame, f.mask.clone())?;
     let mut inputs = f.files.clone();
     let seeds = seeds(&a, &f, &frame, &mut inputs)?;
+    let locator = match &a.within_mesh {
+        Some(p) => {
+            inputs.push(p.clone());
+            Some(mesh_locator(p)?)
+        }
+        None => None,
+    };
     let t0 = Instant::now();
-    let world: Vec<Vec<[f64; 3]>> = field
-        .track(&seeds, &opts)
+    let lines = match &locator {
+        Some(loc) => {
+            let inside = |v: [f64; 3]| loc.locate(frame.point_world(v)).is_some();
+            field.track_within(&seeds, &opts, &inside)
+        }
+        None => field.track(&seeds, &opts),
+    };
+    let world: Vec<Vec<[f64; 3]>> = lines
         .iter()
         .map(|l| l.iter().map(|p| frame.point_world(*p)).collect())
         .collect();
@@ -1295,10 +1317,30 @@ fn track(a: TrackArgs) -> Result<()> {
     Ok(())
 }
 
+/// Point location in the mesh of an EX file (its geometric field), for
+/// `--within-mesh`.
+fn mesh_locator(path: &Path) -> Result<pennate_mesh::ElementLocator> {
+    let region = pennate_io::ex::read_files(&[path.to_path_buf()])?;
+    let geometry = region.coordinates().with_context(|| {
+        format!(
+            "{}: --within-mesh needs a mesh with a coordinate field",
+            path.display()
+        )
+    })?;
+    if region.mesh.dimension() != 3 {
+        bail!(
+            "{}: --within-mesh needs a 3-D (volume) mesh; this one is {}-D",
+            path.display(),
+            region.mesh.dimension()
+        );
+    }
+    Ok(pennate_mesh::ElementLocator::new(&region.mesh, geometry))
+}
+
 /// The streamlines (scanner mm) as .tck with the options in its header, and
 /// as .vtp polylines.
 fn write_tracks(a: &TrackArgs, world: &[Vec<[f64; 3]>], seeds: usize) -> Result<()> {
-    let props = [
+    let mut props: Vec<(String, String)> = [
         (
             "pennate",
             format!("dti track {}", env!("CARGO_PKG_VERSION")),
@@ -1310,12 +1352,21 @@ fn write_tracks(a: &TrackArgs, world: &[Vec<[f64; 3]>], seeds: usize) -> Result<
         ("max_dist", format!("{}", a.max_length)),
         ("seeds", format!("{seeds}")),
         ("frame", "scanner mm (image affine)".to_string()),
-    ];
+    ]
+    .map(|(k, v)| (k.to_string(), v))
+    .to_vec();
+    // the new stops only when used, so that earlier headers stay as they were
+    if a.fa_max < 1.0 {
+        props.push(("fa_max".into(), format!("{}", a.fa_max)));
+    }
+    if let Some(m) = &a.within_mesh {
+        props.push(("within_mesh".into(), m.display().to_string()));
+    }
     pennate_io::tck::write_tck(
         &a.out,
         &pennate_io::tck::Tracks {
             streamlines: world.to_vec(),
-            properties: props.map(|(k, v)| (k.to_string(), v)).to_vec(),
+            properties: props,
         },
     )?;
     let mut pd = pennate_io::vtk_poly::PolyData {
