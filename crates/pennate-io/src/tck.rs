@@ -31,29 +31,8 @@ pub fn write_tck(path: &Path, t: &Tracks) -> Result<()> {
             "a streamline point is not finite",
         ));
     }
-    for (k, v) in &t.properties {
-        if k.contains(':') || k.contains('\n') || v.contains('\n') || k == "END" {
-            return Err(FormatError::content(
-                path,
-                None,
-                format!("header entry '{k}' cannot be written"),
-            ));
-        }
-    }
-    let mut head = String::from("mrtrix tracks\n");
-    for (k, v) in &t.properties {
-        head += &format!("{k}: {v}\n");
-    }
-    head += &format!("count: {}\n", t.streamlines.len());
-    head += "datatype: Float32LE\n";
-    // The data offset is written in the header itself; pad the number so the
-    // header length does not depend on it.
-    let fixed = head.len() + "file: . ".len() + 10 + "\nEND\n".len();
-    let offset = fixed.div_ceil(4) * 4;
-    head += &format!("file: . {offset:010}\nEND\n");
-    while head.len() < offset {
-        head.push('\0');
-    }
+    check_properties(path, &t.properties)?;
+    let head = header("mrtrix tracks", &t.properties, t.streamlines.len());
     write_atomic(path, |w| {
         w.write_all(head.as_bytes())?;
         let mut buf = Vec::with_capacity(1 << 16);
@@ -74,6 +53,76 @@ pub fn write_tck(path: &Path, t: &Tracks) -> Result<()> {
         for _ in 0..3 {
             buf.extend_from_slice(&f32::INFINITY.to_le_bytes());
         }
+        w.write_all(&buf)
+    })
+    .map_err(|e| FormatError::os(path, e))
+}
+
+/// The text header of a `.tck` or `.tsf` file: `magic`, the entries, the
+/// count and datatype, and the data offset, padded with NULs to a multiple of
+/// four bytes.
+fn header(magic: &str, properties: &[(String, String)], count: usize) -> String {
+    let mut head = format!("{magic}\n");
+    for (k, v) in properties {
+        head += &format!("{k}: {v}\n");
+    }
+    head += &format!("count: {count}\n");
+    head += "datatype: Float32LE\n";
+    // The data offset is written in the header itself; pad the number so the
+    // header length does not depend on it.
+    let fixed = head.len() + "file: . ".len() + 10 + "\nEND\n".len();
+    let offset = fixed.div_ceil(4) * 4;
+    head += &format!("file: . {offset:010}\nEND\n");
+    while head.len() < offset {
+        head.push('\0');
+    }
+    head
+}
+
+/// Checks header entries that would break the `key: value` header.
+fn check_properties(path: &Path, properties: &[(String, String)]) -> Result<()> {
+    for (k, v) in properties {
+        if k.contains(':') || k.contains('\n') || v.contains('\n') || k == "END" {
+            return Err(FormatError::content(
+                path,
+                None,
+                format!("header entry '{k}' cannot be written"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Writes an MRtrix track scalar file (`.tsf`, Float32LE): one value per
+/// point of each streamline of the matching `.tck` (same order, same point
+/// counts), each streamline's values ended by a NaN and the file by an
+/// infinity — what `tcksample` writes and `mrview` colours tracks by. A value
+/// constant along a tract (its length, its pennation) is repeated on its
+/// points.
+pub fn write_tsf(path: &Path, scalars: &[Vec<f64>], properties: &[(String, String)]) -> Result<()> {
+    if scalars.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(FormatError::content(
+            path,
+            None,
+            "a track scalar is not finite",
+        ));
+    }
+    check_properties(path, properties)?;
+    let head = header("mrtrix track scalars", properties, scalars.len());
+    write_atomic(path, |w| {
+        w.write_all(head.as_bytes())?;
+        let mut buf = Vec::with_capacity(1 << 16);
+        for s in scalars {
+            for v in s {
+                buf.extend_from_slice(&(*v as f32).to_le_bytes());
+            }
+            buf.extend_from_slice(&f32::NAN.to_le_bytes());
+            if buf.len() > 1 << 15 {
+                w.write_all(&buf)?;
+                buf.clear();
+            }
+        }
+        buf.extend_from_slice(&f32::INFINITY.to_le_bytes());
         w.write_all(&buf)
     })
     .map_err(|e| FormatError::os(path, e))

@@ -68,12 +68,32 @@ fn tracts_from_a_tck_against_a_plane() {
         "length.png",
         "pennation.png",
         "curvature.png",
+        "tracts.tck",
+        "length_mm.tsf",
+        "pennation_deg.tsf",
+        "curvature_per_m.tsf",
     ] {
         assert!(out.join(f).exists(), "{f}");
         assert!(err.contains(f), "{f} not listed: {err}");
     }
     let rows = csv_rows(&out.join("tracts.csv"));
     assert_eq!(rows.len(), 3);
+    // the MRtrix copies: one streamline per accepted tract, and per-point
+    // scalars matching it, with the CSV's values (float32)
+    let smoothed = pennate_io::tck::read_tck(&out.join("tracts.tck")).unwrap();
+    assert_eq!(smoothed.streamlines.len(), 3);
+    for (name, column) in [("length_mm.tsf", 1), ("pennation_deg.tsf", 2)] {
+        let per_tract = tsf_values(&out.join(name));
+        assert_eq!(per_tract.len(), 3, "{name}");
+        for ((values, line), r) in per_tract.iter().zip(&smoothed.streamlines).zip(&rows) {
+            assert_eq!(values.len(), line.len(), "{name}");
+            assert!(
+                values
+                    .iter()
+                    .all(|v| (v - r[column]).abs() < 1e-4 * r[column].abs().max(1.0))
+            );
+        }
+    }
     // .tck stores float32 points: ~1e-7 relative
     for (r, angle) in rows.iter().zip([10.0, 20.0, 30.0]) {
         assert!((r[1] - 40.0).abs() < 1e-5, "length {}", r[1]);
@@ -319,4 +339,32 @@ fn brain_data_run_is_deterministic_and_plausible() {
         assert!((0.0..=60.0).contains(&r[2]), "pennation {}", r[2]);
         assert!(r[3] >= 0.0 && r[3] <= 50.0, "curvature {}", r[3]);
     }
+}
+
+/// The values of an MRtrix `.tsf`, per streamline (NaN-separated Float32LE
+/// after the header's offset), read here independently of pennate.
+fn tsf_values(path: &std::path::Path) -> Vec<Vec<f64>> {
+    let bytes = std::fs::read(path).unwrap();
+    let text = String::from_utf8_lossy(&bytes).to_string();
+    assert!(text.starts_with("mrtrix track scalars\n"));
+    let off: usize = text
+        .lines()
+        .find_map(|l| l.strip_prefix("file: . "))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    let mut out = vec![Vec::new()];
+    for c in bytes[off..].chunks_exact(4) {
+        let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        if v.is_infinite() {
+            break;
+        } else if v.is_nan() {
+            out.push(Vec::new());
+        } else {
+            out.last_mut().unwrap().push(v as f64);
+        }
+    }
+    out.pop();
+    out
 }

@@ -82,7 +82,8 @@ pub struct ArchitectureArgs {
     #[arg(long, default_value_t = 45.0)]
     pub max_angle: f64,
     /// Output folder (created): tracts.csv, architecture.json, tracts.vtp,
-    /// length.png, pennation.png, curvature.png.
+    /// length.png, pennation.png, curvature.png, tracts.tck and its track
+    /// scalar files length_mm.tsf, pennation_deg.tsf, curvature_per_m.tsf.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -126,6 +127,10 @@ pub fn run(a: ArchitectureArgs) -> Result<()> {
         "length.png",
         "pennation.png",
         "curvature.png",
+        "tracts.tck",
+        "length_mm.tsf",
+        "pennation_deg.tsf",
+        "curvature_per_m.tsf",
     ];
     let paths: Vec<PathBuf> = names.iter().map(|n| a.out.join(n)).collect();
     pennate_io::paths::check_outputs(&inputs, &paths)?;
@@ -317,6 +322,52 @@ fn write_outputs(
         30,
     )?;
     histogram(&paths[5], "Mean curvature", "curvature (1/m)", &kap, 30)?;
+    write_mrtrix(arch, &paths[6..10])
+}
+
+/// The smoothed tracts as MRtrix `.tck` with their values as track scalar
+/// files beside it (per point: curvature; per tract, repeated on its points:
+/// length and pennation), for `mrview` / `tcksample` users.
+fn write_mrtrix(arch: &Architecture, paths: &[PathBuf]) -> Result<()> {
+    let props = vec![
+        (
+            "pennate".to_string(),
+            format!("dti architecture {}", env!("CARGO_PKG_VERSION")),
+        ),
+        (
+            "frame".to_string(),
+            "scanner mm; smoothed tracts, origin first".to_string(),
+        ),
+    ];
+    pennate_io::tck::write_tck(
+        &paths[0],
+        &pennate_io::tck::Tracks {
+            streamlines: arch
+                .accepted
+                .iter()
+                .map(|(_, t)| t.points.clone())
+                .collect(),
+            properties: props.clone(),
+        },
+    )?;
+    let per_tract = |f: fn(&TractArchitecture) -> f64| -> Vec<Vec<f64>> {
+        arch.accepted
+            .iter()
+            .map(|(_, t)| vec![f(t); t.points.len()])
+            .collect()
+    };
+    let curvature: Vec<Vec<f64>> = arch
+        .accepted
+        .iter()
+        .map(|(_, t)| t.curvature_per_m.clone())
+        .collect();
+    for (path, values) in [
+        (&paths[1], per_tract(|t| t.length_mm)),
+        (&paths[2], per_tract(|t| t.pennation_deg)),
+        (&paths[3], curvature),
+    ] {
+        pennate_io::tck::write_tsf(path, &values, &props)?;
+    }
     Ok(())
 }
 
