@@ -77,3 +77,52 @@ pub fn external_faces(mesh: &Mesh, field: &Field) -> Vec<FaceRef> {
         .map(|(f, _)| f)
         .collect()
 }
+
+/// Points on a regular `per_face × per_face` grid of each face, at the
+/// centres of its cells in the face's (s, t) — so no point is shared by two
+/// faces and none lies on an edge — in face order, mm. Used to seed tracts on
+/// an aponeurosis given as a face group of a fitted mesh.
+pub fn face_grid_points(geometry: &Field, faces: &[FaceRef], per_face: usize) -> Vec<[f64; 3]> {
+    let n = per_face as f64;
+    let mut points = Vec::with_capacity(faces.len() * per_face * per_face);
+    for f in faces {
+        for j in 0..per_face {
+            for i in 0..per_face {
+                let st = [(i as f64 + 0.5) / n, (j as f64 + 0.5) / n];
+                if let Some(v) = geometry.evaluate(f.element, &f.xi(3, &st), 0) {
+                    points.push([v.value[0], v.value[1], v.value[2]]);
+                }
+            }
+        }
+    }
+    points
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::{BoxBasis, generate_box};
+
+    /// On the face z = 0 of a 2 × 1 element box 6 × 3 × 2 mm, 2 × 2 points
+    /// per face are the cell centres (0.75, 2.25, 3.75, 5.25) × (0.75, 2.25).
+    #[test]
+    fn face_grid_points_are_the_cell_centres_of_each_face() {
+        let g = generate_box([6.0, 3.0, 2.0], [2, 1, 1], BoxBasis::CubicHermite);
+        let faces = g.mesh.group("z0").unwrap().faces.clone();
+        let mut p = face_grid_points(&g.coordinates, &faces, 2);
+        assert_eq!(p.len(), 8);
+        p.sort_by(|a, b| (a[0], a[1]).partial_cmp(&(b[0], b[1])).unwrap());
+        let mut k = 0;
+        for x in [0.75, 2.25, 3.75, 5.25] {
+            for y in [0.75, 2.25] {
+                let q = p[k];
+                assert!(
+                    (q[0] - x).abs() < 1e-12 && (q[1] - y).abs() < 1e-12,
+                    "{q:?}"
+                );
+                assert!(q[2].abs() < 1e-12);
+                k += 1;
+            }
+        }
+    }
+}

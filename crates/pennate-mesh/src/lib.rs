@@ -45,7 +45,7 @@ pub mod template;
 
 pub use basis::{Basis, Basis1D, BasisFactor, BasisValues};
 pub use error::MeshError;
-pub use faces::{FaceRef, external_faces};
+pub use faces::{FaceRef, external_faces, face_grid_points};
 pub use field::{CoordinateSystem, ElementMap, Field, FieldEval, FieldKind, NodeFieldTemplate};
 pub use generate::{
     Belly, BellyProfile, BoxBasis, Generated, GeneratedSize, generate_box, grid_size,

@@ -254,6 +254,55 @@ fn seeded_on_aponeurosis_points_through_a_fit() {
         assert!((r[2] - 25.0).abs() < 1e-4, "pennation {}", r[2]);
         assert!(r[1] > 37.3 && r[1] < 37.9, "length {}", r[1]);
     }
+
+    // the same aponeurosis as the face group z0 of a mesh (a box 6 × 6 × 2 mm
+    // at the origin): 3 × 3 seeds at the cell centres x, y ∈ {1, 3, 5}
+    let mesh = dir.path().join("box.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "6,6,2",
+        "--elements",
+        "1,1,1",
+        "--out",
+        s(&mesh),
+    ]);
+    let from_mesh = dir.path().join("arch_mesh");
+    let args = |faces: &'static str| {
+        vec![
+            "dti".to_string(),
+            "architecture".into(),
+            "--fit".into(),
+            s(&fit).into(),
+            "--aponeurosis-mesh".into(),
+            s(&mesh).into(),
+            "--aponeurosis-faces".into(),
+            faces.into(),
+            "--neighbours".into(),
+            "4".into(),
+            "--step".into(),
+            "0.25".into(),
+            "--out".into(),
+            s(&from_mesh).into(),
+        ]
+    };
+    let good = args("z0");
+    ok(&good.iter().map(String::as_str).collect::<Vec<_>>());
+    let rows = csv_rows(&from_mesh.join("tracts.csv"));
+    assert_eq!(rows.len(), 9);
+    for r in &rows {
+        assert!((r[2] - 25.0).abs() < 1e-4, "pennation {}", r[2]);
+        assert!(r[1] > 37.3 && r[1] < 37.9, "length {}", r[1]);
+    }
+    let bad = args("bottom");
+    let (done, _, err) = outcome(&bad.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!done);
+    assert!(
+        err.contains("--aponeurosis-faces bottom") && err.contains("z0"),
+        "{err}"
+    );
 }
 
 /// The real small_64D data (brain, 10 × 10 × 10 voxels of 2 mm) through

@@ -27,23 +27,35 @@ pub struct ArchitectureArgs {
     #[arg(long, required_unless_present = "fit", conflicts_with = "fit")]
     pub tracks: Option<PathBuf>,
     /// Or: a `pennate dti fit` folder to track through, seeded at every
-    /// --aponeurosis-points point (a regular grid over the aponeurosis).
-    #[arg(long, requires = "aponeurosis_points")]
+    /// --aponeurosis-points point, or on a regular grid over the
+    /// --aponeurosis-mesh faces.
+    #[arg(long)]
     pub fit: Option<PathBuf>,
     /// The aponeurosis as a plane `px,py,pz,nx,ny,nz` (a point on it and its
     /// normal, scanner mm).
     #[arg(
         long,
-        required_unless_present = "aponeurosis_points",
-        conflicts_with = "aponeurosis_points",
+        required_unless_present_any = ["aponeurosis_points", "aponeurosis_mesh"],
+        conflicts_with_all = ["aponeurosis_points", "aponeurosis_mesh"],
         allow_hyphen_values = true
     )]
     pub aponeurosis_plane: Option<String>,
     /// The aponeurosis as surface points (CSV `x,y,z` or EX data points, scanner
     /// mm); its tangent plane at a tract's origin is the least-squares plane of
     /// the --neighbours nearest points.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "aponeurosis_mesh")]
     pub aponeurosis_points: Option<PathBuf>,
+    /// The aponeurosis as a face group of a mesh (EX, scanner mm; e.g. the
+    /// fitted muscle's), sampled on a regular grid of --seeds-per-face² points
+    /// per face (the seeds with --fit, and the points of its local planes).
+    #[arg(long, requires = "aponeurosis_faces", value_name = "MESH.exf")]
+    pub aponeurosis_mesh: Option<PathBuf>,
+    /// The face group(s) of --aponeurosis-mesh, comma-separated.
+    #[arg(long, requires = "aponeurosis_mesh", value_name = "GROUP[,GROUP]")]
+    pub aponeurosis_faces: Option<String>,
+    /// Grid points per face side on --aponeurosis-mesh (n × n per face).
+    #[arg(long, default_value_t = 3)]
+    pub seeds_per_face: usize,
     /// Label image (NIfTI, integer labels, 0 = none; any grid with its
     /// affine): summaries per region, a tract's region being the label at its
     /// origin.
@@ -151,6 +163,12 @@ pub fn run(a: ArchitectureArgs) -> Result<()> {
 
 /// The aponeurosis of the arguments, and the files it read.
 fn aponeurosis(a: &ArchitectureArgs) -> Result<(Aponeurosis, Vec<PathBuf>)> {
+    if let (Some(m), Some(groups)) = (&a.aponeurosis_mesh, &a.aponeurosis_faces) {
+        let pts = face_group_points(m, groups, a.seeds_per_face)?;
+        let apo = Aponeurosis::points(pts, a.neighbours)
+            .with_context(|| format!("--aponeurosis-mesh {}", m.display()))?;
+        return Ok((apo, vec![m.clone()]));
+    }
     if let Some(p) = &a.aponeurosis_points {
         let pts = pennate_io::points::read_surface_points(p)?;
         let apo = Aponeurosis::points(pts.points, a.neighbours)
@@ -176,6 +194,37 @@ fn aponeurosis(a: &ArchitectureArgs) -> Result<(Aponeurosis, Vec<PathBuf>)> {
     Ok((apo, Vec::new()))
 }
 
+/// Grid points on the named face groups of a mesh file (world mm).
+fn face_group_points(mesh: &Path, groups: &str, per_face: usize) -> Result<Vec<[f64; 3]>> {
+    if !(1..=100).contains(&per_face) {
+        bail!("--seeds-per-face {per_face}: expected 1 to 100 points per face side");
+    }
+    let region = pennate_io::ex::read_files(&[mesh.to_path_buf()])?;
+    let geometry = region
+        .coordinates()
+        .with_context(|| format!("{}: the mesh has no coordinate field", mesh.display()))?;
+    let mut faces = Vec::new();
+    for name in groups.split(',').map(str::trim) {
+        let group = region.mesh.group(name).filter(|g| !g.faces.is_empty());
+        let Some(group) = group else {
+            let known: Vec<&str> = region
+                .mesh
+                .groups
+                .iter()
+                .filter(|g| !g.faces.is_empty())
+                .map(|g| g.name.as_str())
+                .collect();
+            bail!(
+                "--aponeurosis-faces {name}: {} has no face group of that name (its face groups: {})",
+                mesh.display(),
+                known.join(", ")
+            );
+        };
+        faces.extend(group.faces.iter().copied());
+    }
+    Ok(pennate_mesh::face_grid_points(geometry, &faces, per_face))
+}
+
 /// Tracks through the fit's tensor field from every aponeurosis point (world
 /// mm), returning world-mm tracts.
 fn track_from_aponeurosis(
@@ -185,7 +234,9 @@ fn track_from_aponeurosis(
     inputs: &mut Vec<PathBuf>,
 ) -> Result<Vec<Vec<[f64; 3]>>> {
     let Aponeurosis::Points { points, .. } = apo else {
-        bail!("--fit seeds on --aponeurosis-points; a plane has no seed grid");
+        bail!(
+            "--fit seeds on --aponeurosis-points or --aponeurosis-mesh; a plane has no seed grid"
+        );
     };
     if !(a.step > 0.0) {
         bail!("--step must be positive (mm)");
