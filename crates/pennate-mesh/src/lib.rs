@@ -6,8 +6,8 @@
 //! parameters with labels, versions and scale factors — so collapsed elements and
 //! sign flips are exact), nodes, fields, quadrature, evaluation of values and
 //! ξ-derivatives, Jacobians and volumes, faces, point location and closest-face
-//! projection, arc-length scale factors, and mesh generators (boxes, muscle
-//! bellies). It owns no file formats (that is `pennate-io`), no fitting and no
+//! projection, arc-length scale factors, streamlines of a vector field, and
+//! mesh generators (boxes, muscle bellies). It owns no file formats (that is `pennate-io`), no fitting and no
 //! mechanics; it must stay free of I/O and of anything above it in the pipeline.
 //!
 //! Lengths are in mm wherever a physical meaning is implied (generators, volumes).
@@ -41,6 +41,7 @@ pub mod poly;
 pub mod quadrature;
 pub mod region;
 pub mod scale;
+pub mod streamline;
 pub mod template;
 
 pub use basis::{Basis, Basis1D, BasisFactor, BasisValues};
@@ -56,4 +57,5 @@ pub use mesh::{Element, Group, LowerMesh, Mesh};
 pub use quadrature::{Quadrature, gauss_legendre};
 pub use region::{PointField, PointSet, Region};
 pub use scale::{ScaleFactorMode, normalise_scale_factors};
+pub use streamline::{FieldStreamlines, StreamlineOptions};
 pub use template::{ElementFieldDef, ElementFieldTemplate, ScaleFactorSet, Term};

@@ -417,3 +417,85 @@ fn tsf_values(path: &std::path::Path) -> Vec<Vec<f64>> {
     out.pop();
     out
 }
+
+/// Tracts traced through a fitted finite-element fibre field instead of the
+/// tensors: a uniform field at 25° to the face z = 0 of an 80 × 6 × 16 mm
+/// linear box, seeded on a 2 × 2 grid of each of its two z0 faces. Every
+/// tract is straight at 25°; from x = 10 and 30 it runs to z = 16
+/// (16 / sin 25° = 37.86 mm, less up to a step), from x = 50 and 70 it leaves
+/// through x = 80 (30 / cos 25° = 33.10 mm and 10 / cos 25° = 11.03 mm).
+#[test]
+fn traced_through_a_fitted_fibre_field() {
+    use pennate_mesh::{FieldKind, ValueLabel};
+    let dir = tempfile::tempdir().unwrap();
+    let boxed = dir.path().join("box.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "80,6,16",
+        "--elements",
+        "2,1,1",
+        "--basis",
+        "linear-lagrange",
+        "--out",
+        s(&boxed),
+    ]);
+    let mut region = pennate_io::ex::read_files(std::slice::from_ref(&boxed)).unwrap();
+    let mut fibres = region.coordinates().unwrap().clone();
+    fibres.name = "fibre_direction".into();
+    fibres.kind = FieldKind::General;
+    let a = 25f64.to_radians();
+    let f = [a.cos(), 0.0, a.sin()];
+    for n in 0..region.mesh.node_count() {
+        for (c, v) in f.iter().enumerate() {
+            fibres.set_node_value(n, c, ValueLabel::Value, 0, *v);
+        }
+    }
+    region.fields.push(fibres);
+    let muscle = dir.path().join("muscle.exf");
+    pennate_io::ex::write_region(&muscle, &region).unwrap();
+    let out = dir.path().join("arch");
+    let base = [
+        "dti",
+        "architecture",
+        "--fibre-mesh",
+        s(&muscle),
+        "--aponeurosis-mesh",
+        s(&muscle),
+        "--aponeurosis-faces",
+        "z0",
+        "--seeds-per-face",
+        "2",
+        "--neighbours",
+        "4",
+        "--step",
+        "0.25",
+    ];
+    ok(&[&base[..], &["--out", s(&out)]].concat());
+    let mut rows = csv_rows(&out.join("tracts.csv"));
+    assert_eq!(rows.len(), 8);
+    rows.sort_by(|p, q| p[1].total_cmp(&q[1]));
+    for (k, r) in rows.iter().enumerate() {
+        assert!((r[2] - 25.0).abs() < 1e-6, "pennation {}", r[2]);
+        let expected = [
+            11.034, 11.034, 33.102, 33.102, 37.859, 37.859, 37.859, 37.859,
+        ][k];
+        assert!(
+            r[1] <= expected + 1e-3 && r[1] > expected - 0.3,
+            "length {} against {expected}",
+            r[1]
+        );
+    }
+    let e = {
+        let (done, _, err) =
+            outcome(&[&base[..], &["--fibre-field", "sheet", "--out", s(&out)]].concat());
+        assert!(!done);
+        err
+    };
+    assert!(
+        e.contains("--fibre-field sheet") && e.contains("fibre_direction"),
+        "{e}"
+    );
+}

@@ -24,13 +24,22 @@ use pennate_math::Summary;
 #[derive(Args)]
 pub struct ArchitectureArgs {
     /// Tracts to measure (.tck in scanner mm, as `pennate dti track` writes).
-    #[arg(long, required_unless_present = "fit", conflicts_with = "fit")]
+    #[arg(long, required_unless_present_any = ["fit", "fibre_mesh"], conflicts_with_all = ["fit", "fibre_mesh"])]
     pub tracks: Option<PathBuf>,
     /// Or: a `pennate dti fit` folder to track through, seeded at every
     /// --aponeurosis-points point, or on a regular grid over the
     /// --aponeurosis-mesh faces.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "fibre_mesh")]
     pub fit: Option<PathBuf>,
+    /// Or: a mesh with a fitted fibre field (EX, scanner mm; `pennate fit
+    /// fibres` writes one) to trace the tracts through — streamlines of the
+    /// finite-element field (thesis Fig. 3-6) instead of the tensors — seeded
+    /// like --fit; they end where they leave the mesh.
+    #[arg(long, value_name = "MESH.exf")]
+    pub fibre_mesh: Option<PathBuf>,
+    /// The fibre field's name in --fibre-mesh.
+    #[arg(long, default_value = "fibre_direction")]
+    pub fibre_field: String,
     /// The aponeurosis as a plane `px,py,pz,nx,ny,nz` (a point on it and its
     /// normal, scanner mm).
     #[arg(
@@ -117,7 +126,13 @@ pub fn run(a: ArchitectureArgs) -> Result<()> {
             pennate_io::tck::read_tck(p)?.streamlines
         }
         (None, Some(dir)) => track_from_aponeurosis(&a, dir, &apo, &mut inputs)?,
-        (None, None) => bail!("give --tracks FILE.tck or --fit DIR"),
+        (None, None) => match &a.fibre_mesh {
+            Some(m) => {
+                inputs.push(m.clone());
+                trace_fibre_field(&a, m, &apo)?
+            }
+            None => bail!("give --tracks FILE.tck, --fit DIR or --fibre-mesh MESH.exf"),
+        },
     };
     let regions = match &a.regions {
         Some(p) => {
@@ -223,6 +238,50 @@ fn face_group_points(mesh: &Path, groups: &str, per_face: usize) -> Result<Vec<[
         faces.extend(group.faces.iter().copied());
     }
     Ok(pennate_mesh::face_grid_points(geometry, &faces, per_face))
+}
+
+/// Streamlines of the fitted fibre field of `mesh` from every aponeurosis
+/// point (world mm).
+fn trace_fibre_field(
+    a: &ArchitectureArgs,
+    mesh: &Path,
+    apo: &Aponeurosis,
+) -> Result<Vec<Vec<[f64; 3]>>> {
+    let Aponeurosis::Points { points, .. } = apo else {
+        bail!(
+            "--fibre-mesh seeds on --aponeurosis-points or --aponeurosis-mesh; a plane has no seed grid"
+        );
+    };
+    let region = pennate_io::ex::read_files(&[mesh.to_path_buf()])?;
+    let geometry = region
+        .coordinates()
+        .with_context(|| format!("{}: the mesh has no coordinate field", mesh.display()))?;
+    let Some(fibres) = region
+        .field(&a.fibre_field)
+        .filter(|f| f.component_count() == 3)
+    else {
+        let names: Vec<&str> = region.fields.iter().map(|f| f.name.as_str()).collect();
+        bail!(
+            "--fibre-field {}: {} has no 3-component field of that name (its fields: {})",
+            a.fibre_field,
+            mesh.display(),
+            names.join(", ")
+        );
+    };
+    let o = pennate_mesh::StreamlineOptions {
+        step_mm: a.step,
+        max_angle_deg: a.max_angle,
+        ..Default::default()
+    };
+    let valid = o.step_mm.is_finite()
+        && o.step_mm > 0.0
+        && o.max_angle_deg > 0.0
+        && o.max_angle_deg <= 180.0;
+    if !valid {
+        bail!("--step must be a positive length (mm) and --max-angle in (0, 180] degrees");
+    }
+    let traced = pennate_mesh::FieldStreamlines::new(&region.mesh, geometry, fibres);
+    Ok(points.iter().filter_map(|p| traced.trace(*p, &o)).collect())
 }
 
 /// Tracks through the fit's tensor field from every aponeurosis point (world
