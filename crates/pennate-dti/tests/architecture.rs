@@ -452,3 +452,72 @@ fn tracts_are_grouped_by_the_region_of_their_origin() {
     assert!(RegionLabels::new(dims, &vec![0.5; 160], affine).is_err());
     assert!(RegionLabels::new(dims, &samples[..10], affine).is_err());
 }
+
+/// A bipennate DWI phantom: fibres at +20° on one side of the central
+/// aponeurosis y = 9.5 and at −20° on the other, tensors fitted to noise-free
+/// and noisy (σ = 10 on S0 = 1000) DWI, tracked from seeds beside the aponeurosis on each side and
+/// kept on their side by a region (the tensors blend across the plane, so an
+/// unbounded tract would bend into the other family). Each tract runs from
+/// its seed 0.5 mm off the plane to the volume's face 9.5 mm away: 9.5 / sin 20°
+/// = 27.78 mm, less up to a step (1 mm with noise); pennation 20° on both
+/// sides (to 1e-6°, 1.5° with noise).
+#[test]
+fn bipennate_dwi_phantom_tracked_on_each_side_of_the_aponeurosis() {
+    let dims = [40, 20, 8];
+    let s = deg(20.0).sin();
+    let c = deg(20.0).cos();
+    let apo = Aponeurosis::plane([0.0, 9.5, 0.0], [0.0, 1.0, 0.0]).unwrap();
+    for sigma in [0.0, 10.0] {
+        let field = fitted_field(
+            dims,
+            |p| {
+                if p[1] > 9.5 {
+                    [c, s, 0.0]
+                } else {
+                    [c, -s, 0.0]
+                }
+            },
+            sigma,
+        );
+        let o = TrackOptions {
+            step_mm: 0.25,
+            ..Default::default()
+        };
+        for (y, inside) in [
+            (
+                10.0,
+                Box::new(|p: [f64; 3]| p[1] >= 10.0) as Box<dyn Fn([f64; 3]) -> bool + Sync>,
+            ),
+            (9.0, Box::new(|p: [f64; 3]| p[1] <= 9.0)),
+        ] {
+            let seeds: Vec<[f64; 3]> = (0..4)
+                .flat_map(|i| (2..6).map(move |k| [4.0 + 2.0 * i as f64, y, k as f64]))
+                .collect();
+            let tracts = field.track_within(&seeds, &o, &*inside);
+            assert_eq!(tracts.len(), seeds.len(), "σ {sigma}, side y = {y}");
+            let r = architecture(&tracts, &apo, &ArchitectureOptions::default()).unwrap();
+            assert_eq!(r.accepted.len(), seeds.len(), "{:?}", r.rejected);
+            let tol = if sigma == 0.0 { 1e-6 } else { 1.5 };
+            for (_, a) in &r.accepted {
+                assert!(
+                    (a.pennation_deg - 20.0).abs() < tol,
+                    "σ {sigma}, y {y}: pennation {}",
+                    a.pennation_deg
+                );
+                let full = 9.5 / s;
+                // noise makes a tract wander and may end it a little early,
+                // as in the 30° phantom (within 1 mm there)
+                let (short, long) = if sigma == 0.0 {
+                    (0.25 + 1e-6, 1e-6)
+                } else {
+                    (1.0, 0.3)
+                };
+                assert!(
+                    a.length_mm > full - short && a.length_mm < full + long,
+                    "σ {sigma}, y {y}: length {} against {full}",
+                    a.length_mm
+                );
+            }
+        }
+    }
+}
