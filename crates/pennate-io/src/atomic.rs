@@ -1,10 +1,77 @@
 //! Crash-safe output files: every writer in pennate goes through [`write_atomic`],
 //! so a failed or interrupted write never leaves a half file behind and never
 //! replaces the destination until the new content is complete.
+//!
+//! Every temporary file and staging folder is entered in one process-wide
+//! list while it exists ([`abandon_all`] removes them: the CLI calls it on
+//! SIGINT/SIGTERM), so an interrupted run leaves no `.NAME.tmpPID` behind.
 
 use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
+
+/// The temporary files and staging folders that exist now (removed on a
+/// signal by [`abandon_all`]); `true` marks a folder.
+static LIVE: Mutex<Vec<(PathBuf, bool)>> = Mutex::new(Vec::new());
+
+/// The list of live temporary paths, locked. Renames into place and
+/// [`abandon_all`] hold it, so a signal sees a file staged or committed,
+/// never half-way.
+pub(crate) fn live() -> MutexGuard<'static, Vec<(PathBuf, bool)>> {
+    LIVE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Creates a temporary file and enters it in the live list, both under its
+/// lock (a signal cannot fall between them).
+fn create_live(tmp: &Path) -> io::Result<fs::File> {
+    let mut live = live();
+    let file = fs::File::create(tmp)?;
+    live.push((tmp.to_path_buf(), false));
+    Ok(file)
+}
+
+/// Removes `tmp` from the live list (it was renamed or removed).
+pub(crate) fn forget_live(live: &mut Vec<(PathBuf, bool)>, tmp: &Path) {
+    live.retain(|(p, _)| p != tmp);
+}
+
+/// Renames a live temporary file into place and forgets it, under the lock.
+fn rename_live(tmp: &Path, dest: &Path) -> io::Result<()> {
+    let mut live = live();
+    let r = fs::rename(tmp, dest);
+    if r.is_ok() {
+        forget_live(&mut live, tmp);
+    }
+    r
+}
+
+/// Removes a live temporary file (a failed or abandoned write).
+fn remove_live(tmp: &Path) {
+    let mut live = live();
+    let _ = fs::remove_file(tmp);
+    forget_live(&mut live, tmp);
+}
+
+/// Removes every temporary file and staging folder this process has open
+/// (and the folder locks it holds), then keeps the list locked for good, so
+/// no thread can start or commit another output: call it on SIGINT or
+/// SIGTERM just before the process exits. A commit under way finishes
+/// first (it holds the same lock), so a result set is either the old one or
+/// the new one. Returns how many paths were removed.
+pub fn abandon_all() -> usize {
+    let mut live = live();
+    let n = live.len();
+    for (p, dir) in live.drain(..) {
+        let _ = if dir {
+            fs::remove_dir_all(&p)
+        } else {
+            fs::remove_file(&p)
+        };
+    }
+    std::mem::forget(live);
+    n
+}
 
 /// Writes a file by streaming into a temporary file in the same directory and
 /// renaming it over `path` once `fill` has succeeded and the data is flushed.
@@ -16,7 +83,7 @@ where
 {
     let tmp = temporary_name(path)?;
     let result = (|| {
-        let file = fs::File::create(&tmp)?;
+        let file = create_live(&tmp)?;
         let mut w = BufWriter::new(file);
         fill(&mut w)?;
         // The rename makes the complete file appear at once; an interrupted or
@@ -25,10 +92,10 @@ where
         // computation took, and protects only against a power cut, which no tool
         // in this field (DIPY, FSL, Zinc) guards against either.
         drop(w.into_inner().map_err(|e| e.into_error())?);
-        fs::rename(&tmp, path)
+        rename_live(&tmp, path)
     })();
     if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+        remove_live(&tmp);
     }
     result
 }
@@ -38,18 +105,20 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomic(path, |w| w.write_all(bytes))
 }
 
-/// Writes several files that belong together (a mesh, its VTU, its report),
-/// each atomically; if one fails, the ones this call already wrote are removed
-/// again, so a run leaves all its outputs or none. The error names the file.
+/// Writes several files that belong together (a mesh, its VTU, its report)
+/// as one [`crate::result_set::ResultSet`]: their folders are created and
+/// locked, every file is staged, and all replace the old files of those
+/// names at once; if one fails, none is replaced and the old set stays as it
+/// was. The error names the file.
 pub fn write_all_or_none(files: &[(PathBuf, Vec<u8>)]) -> crate::Result<()> {
-    for (k, (path, bytes)) in files.iter().enumerate() {
-        if let Err(e) = write_atomic_bytes(path, bytes) {
-            for (p, _) in &files[..k] {
-                let _ = fs::remove_file(p);
-            }
-            return Err(crate::FormatError::io(path, e));
-        }
+    let mut set = crate::result_set::ResultSet::new();
+    for (path, _) in files {
+        set.stage(path)?; // a folder in the way is refused before any write
     }
+    for (path, bytes) in files {
+        set.write(path, bytes)?;
+    }
+    set.commit()?;
     Ok(())
 }
 
@@ -68,7 +137,7 @@ impl PositionalFile {
     /// Creates the temporary file with `len` bytes (zeros, sparse).
     pub fn create(path: &Path, len: u64) -> io::Result<PositionalFile> {
         let tmp = temporary_name(path)?;
-        let file = fs::File::create(&tmp)?;
+        let file = create_live(&tmp)?;
         let f = PositionalFile {
             path: path.to_path_buf(),
             tmp,
@@ -110,14 +179,18 @@ impl PositionalFile {
     /// Closes the file and renames it over the destination.
     pub fn commit(mut self) -> io::Result<()> {
         drop(self.file.take());
-        fs::rename(&self.tmp, &self.path)
+        let r = rename_live(&self.tmp, &self.path);
+        if r.is_err() {
+            remove_live(&self.tmp);
+        }
+        r
     }
 }
 
 impl Drop for PositionalFile {
     fn drop(&mut self) {
         if self.file.take().is_some() {
-            let _ = fs::remove_file(&self.tmp);
+            remove_live(&self.tmp);
         }
     }
 }
@@ -178,15 +251,56 @@ mod tests {
     }
 
     #[test]
-    fn a_failed_file_of_a_set_removes_the_others() {
+    fn a_failed_file_of_a_set_keeps_the_old_set() {
         let dir = tempfile::tempdir().unwrap();
         let a = dir.path().join("a.exf");
-        let bad = dir.path().join("missing/b.vtu");
-        let e = write_all_or_none(&[(a.clone(), b"a".to_vec()), (bad, b"b".to_vec())]);
+        let bad = dir.path().join("b.vtu");
+        fs::create_dir(&bad).unwrap(); // "Is a directory (os error 21)"
+        let e = write_all_or_none(&[(a.clone(), b"a".to_vec()), (bad.clone(), b"b".to_vec())]);
         assert!(e.unwrap_err().to_string().contains("b.vtu"));
-        assert!(!a.exists(), "the first file is removed again");
-        write_all_or_none(&[(a.clone(), b"a".to_vec())]).unwrap();
-        assert_eq!(fs::read(&a).unwrap(), b"a");
+        assert!(!a.exists(), "the first file is not written either");
+        fs::remove_dir(&bad).unwrap();
+        write_all_or_none(&[(a.clone(), b"old".to_vec()), (bad.clone(), b"old".to_vec())]).unwrap();
+        fs::create_dir(dir.path().join("c.txt")).unwrap();
+        let e = write_all_or_none(&[
+            (a.clone(), b"new".to_vec()),
+            (dir.path().join("c.txt"), b"new".to_vec()),
+        ]);
+        assert!(e.unwrap_err().to_string().contains("c.txt"));
+        assert_eq!(fs::read(&a).unwrap(), b"old", "the old set stays whole");
+        let mut names: Vec<_> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["a.exf", "b.vtu", "c.txt"], "no temporary file left");
+    }
+
+    #[test]
+    fn abandoning_removes_every_live_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.nii");
+        let f = PositionalFile::create(&a, 8).unwrap();
+        let n = live()
+            .iter()
+            .filter(|(p, _)| p.starts_with(dir.path()))
+            .count();
+        assert_eq!(n, 1);
+        // what abandon_all does, without locking the list for good (other
+        // tests of this process still write)
+        let mut l = live();
+        let mine: Vec<PathBuf> = l
+            .iter()
+            .filter(|(p, _)| p.starts_with(dir.path()))
+            .map(|(p, _)| p.clone())
+            .collect();
+        for p in &mine {
+            fs::remove_file(p).unwrap();
+            forget_live(&mut l, p);
+        }
+        drop(l);
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
+        drop(f);
     }
 
     #[test]

@@ -34,6 +34,7 @@ pub mod machine;
 pub mod nifti;
 pub mod paths;
 pub mod points;
+pub mod result_set;
 pub mod series;
 pub mod table;
 pub mod tck;

@@ -567,7 +567,9 @@ fn sensitivity_section(out: &Path, rep: &mut Report, calibration: &Value) {
 /// and the fitted-vs-true fibre angle statistics.
 pub fn build(outcome: &RunOutcome, truth: Option<&Truth>) -> Result<Report> {
     let out = &outcome.out;
-    std::fs::create_dir_all(out.join("report"))?;
+    let images = out.join("report");
+    std::fs::create_dir_all(&images)
+        .with_context(|| format!("cannot create {}", images.display()))?;
     let mut rep = Report {
         sections: Vec::new(),
         images: Vec::new(),
@@ -702,10 +704,12 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
         markdown_to_html(&stage_table)
     );
     html.push_str("</body></html>\n");
-    pennate_io::atomic::write_atomic_bytes(&out.join("report.md"), md.as_bytes())
-        .context("writing report.md")?;
-    pennate_io::atomic::write_atomic_bytes(&out.join("report.html"), html.as_bytes())
-        .context("writing report.html")?;
+    // report.md and report.html appear together (the PNGs under report/
+    // are written while the report is gathered, each atomically)
+    let mut set = pennate_io::result_set::ResultSet::new();
+    set.write(&out.join("report.md"), md.as_bytes())?;
+    set.write(&out.join("report.html"), html.as_bytes())?;
+    set.commit()?;
     Ok(())
 }
 

@@ -108,8 +108,39 @@ fn reset_sigpipe() {
     }
 }
 
+/// On SIGINT, SIGTERM or SIGHUP: removes every unfinished output (temporary
+/// files, staging folders, folder locks: `pennate_io::atomic::abandon_all`,
+/// which waits for a commit under way) and exits with 128 + the signal, as a
+/// shell reports a process killed by it. Without this the default action
+/// ended the process at once and left `.NAME.tmpPID` files behind.
+fn clean_up_on_signals() {
+    #[cfg(unix)]
+    {
+        use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+        let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+            return; // the default action stays: outputs are still atomic
+        };
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                let removed = pennate_io::atomic::abandon_all();
+                let name = match sig {
+                    SIGINT => "SIGINT",
+                    SIGTERM => "SIGTERM",
+                    _ => "SIGHUP",
+                };
+                eprintln!(
+                    "\npennate: stopped by {name}; {removed} unfinished output(s) removed, \
+                     earlier results left as they were"
+                );
+                std::process::exit(128 + sig);
+            }
+        });
+    }
+}
+
 fn main() -> ExitCode {
     reset_sigpipe();
+    clean_up_on_signals();
     init_tracing();
     match dispatch(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,

@@ -1102,3 +1102,151 @@ fn dicom_input_errors_name_the_folder() {
     ]);
     assert!(!ok && err.contains("cannot be used with"), "{err}");
 }
+
+/// A noisy DWI of `dims` voxels (so OLS and WLS maps differ), as float32.
+fn write_noisy_case(dims: [usize; 3]) -> Case {
+    let dir = tempfile::tempdir().unwrap();
+    let (b, g) = thesis_table();
+    let e1 = e1_true();
+    let e2 = Vector3::from(e1)
+        .cross(&Vector3::new(1.0, 0.0, 0.0))
+        .normalize();
+    let e3 = Vector3::from(e1).cross(&e2);
+    let d = compose_sym3(&[2.2e-3, 1.2e-3, 1.0e-3], &[e1, e2.into(), e3.into()]);
+    let sig = signal(&d, 3000.0, &b, &g);
+    let n: usize = dims.iter().product();
+    let mut data = vec![0.0f32; n * b.len()];
+    for t in 0..b.len() {
+        for v in 0..n {
+            // deterministic ±3 % "noise"
+            let u = ((v * 7919 + t * 104_729) % 1009) as f64 / 1009.0 - 0.5;
+            data[v + n * t] = (sig[t] * (1.0 + 0.06 * u)) as f32;
+        }
+    }
+    let dwi = dir.path().join("dwi.nii");
+    write_volume(
+        &dwi,
+        [dims[0], dims[1], dims[2], b.len()],
+        Samples::F32(&data),
+        &WriteOptions::new(oblique()),
+    )
+    .unwrap();
+    let (bval, bvec) = (dir.path().join("dwi.bval"), dir.path().join("dwi.bvec"));
+    write_fsl(&bval, &bvec, &b, &g).unwrap();
+    Case {
+        dir,
+        dwi,
+        bval,
+        bvec,
+    }
+}
+
+/// The files of a `dti fit` folder: name → bytes (qa.json as its method,
+/// since its timings differ between runs; qa.txt left out for the same
+/// reason).
+fn fit_set(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    listing(dir)
+        .into_iter()
+        .filter(|n| n != "qa.txt")
+        .map(|n| {
+            let bytes = if n == "qa.json" {
+                let v = read_json(&dir.join(&n));
+                v["fit"]["method"].to_string().into_bytes()
+            } else {
+                std::fs::read(dir.join(&n)).unwrap()
+            };
+            (n, bytes)
+        })
+        .collect()
+}
+
+/// Issue 16 §2: SIGINT or SIGTERM at random moments of a `dti fit` rerun
+/// into a folder holding an earlier (OLS) fit leaves either that set or the
+/// complete new (WLS) one — never a mix, a temporary file, a staging folder
+/// or a lock. Before, the maps were renamed in one by one and qa.json after
+/// them, and the default signal action left `.NAME.tmpPID` files.
+#[cfg(unix)]
+#[test]
+fn signals_at_random_moments_leave_the_old_set_or_the_new_never_a_mix() {
+    let c = write_noisy_case([48, 40, 16]);
+    let (old_dir, new_dir) = (c.dir.path().join("ols"), c.dir.path().join("wls"));
+    let with = |out: &Path, method: &'static str| {
+        let mut a: Vec<String> = fit_args(&c, out).iter().map(|x| x.to_string()).collect();
+        a.extend([
+            "--method".into(),
+            method.into(),
+            "--with".into(),
+            "all".into(),
+        ]);
+        a
+    };
+    let t0 = std::time::Instant::now();
+    let args = with(&old_dir, "ols");
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let args = with(&new_dir, "wls");
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let full = t0.elapsed().as_secs_f64() / 2.0;
+    let (old, new) = (fit_set(&old_dir), fit_set(&new_dir));
+    assert_ne!(
+        old["FA.nii"], new["FA.nii"],
+        "the two sets must differ to tell them apart"
+    );
+    assert_eq!(old.len(), new.len());
+    let out = c.dir.path().join("out");
+    let copy_old = || {
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::create_dir(&out).unwrap();
+        for n in listing(&old_dir) {
+            std::fs::copy(old_dir.join(&n), out.join(&n)).unwrap();
+        }
+    };
+    copy_old();
+    let mut seed: u64 = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    let (mut kept, mut replaced) = (0, 0);
+    for k in 0..16 {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let delay = full * 1.1 * ((seed >> 11) as f64 / (1u64 << 53) as f64);
+        let signal = if k % 2 == 0 {
+            libc::SIGINT
+        } else {
+            libc::SIGTERM
+        };
+        let child = pennate()
+            .args(with(&out, "wls"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_secs_f64(delay));
+        // SAFETY: kill(2) on our own child's pid, which has not been reaped
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, signal);
+        }
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        let names = listing(&out);
+        let hidden: Vec<&String> = names.iter().filter(|n| n.starts_with('.')).collect();
+        assert!(
+            hidden.is_empty(),
+            "signal {signal} after {delay:.3} s left {hidden:?}\n{err}"
+        );
+        let got = fit_set(&out);
+        if got == old {
+            kept += 1;
+        } else {
+            assert!(
+                got == new,
+                "signal {signal} after {delay:.3} s: a mix of the old and new sets\n{err}"
+            );
+            replaced += 1;
+            copy_old();
+        }
+    }
+    eprintln!("old set kept {kept} times, new set complete {replaced} times (one run {full:.2} s)");
+}

@@ -258,3 +258,65 @@ fn isochoric_option_runs_the_decoupled_form() {
     assert_eq!(r["material"]["law"].as_str(), Some("guccione"));
     assert_eq!(r["material"]["isochoric"].as_bool(), Some(true));
 }
+
+/// Issue 16 §2: a rerun replaces deformed.exf, deformed.vtu and result.json
+/// together or not at all. A folder where one output goes is refused naming
+/// it, before the solve, and the earlier run's files stay as they were
+/// (before, a new deformed.exf landed beside the old result.json). A second
+/// run into a folder another run holds is refused; result.json names the
+/// committed files, not the staging folder.
+#[test]
+fn a_rerun_replaces_the_result_set_whole_and_a_held_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("problem.toml");
+    std::fs::write(&p, LAND).unwrap();
+    ok(&["solve", s(&p), "-q"]);
+    let out = dir.path().join("out");
+    assert_eq!(
+        listing(&out),
+        ["deformed.exf", "deformed.vtu", "result.json"]
+    );
+    let result = std::fs::read_to_string(out.join("result.json")).unwrap();
+    assert!(!result.contains(".pennate-staging"), "{result}");
+    assert!(result.contains(&format!("{}", out.join("deformed.exf").display())));
+    let before: Vec<Vec<u8>> = ["deformed.exf", "result.json"]
+        .iter()
+        .map(|n| std::fs::read(out.join(n)).unwrap())
+        .collect();
+    // another load, and a folder where deformed.vtu goes
+    std::fs::write(&p, LAND.replace("pressure = 4.0e-6", "pressure = 2.0e-6")).unwrap();
+    std::fs::remove_file(out.join("deformed.vtu")).unwrap();
+    std::fs::create_dir(out.join("deformed.vtu")).unwrap();
+    let e = fails(&["solve", s(&p), "-q"]);
+    assert!(
+        e.contains("deformed.vtu") && e.contains("is a folder"),
+        "{e}"
+    );
+    for (n, b) in ["deformed.exf", "result.json"].iter().zip(&before) {
+        assert_eq!(&std::fs::read(out.join(n)).unwrap(), b, "{n} changed");
+    }
+    assert_eq!(
+        listing(&out),
+        ["deformed.exf", "deformed.vtu", "result.json"]
+    );
+    std::fs::remove_dir(out.join("deformed.vtu")).unwrap();
+    // a run that holds the folder (its lock taken as another process would)
+    let lock = out.join(".pennate.lock");
+    std::fs::write(&lock, "999999\n").unwrap();
+    let held = std::fs::OpenOptions::new().write(true).open(&lock).unwrap();
+    held.try_lock().unwrap();
+    let e = fails(&["solve", s(&p), "-q"]);
+    assert!(
+        e.contains("another pennate run (process 999999)") && e.contains(".pennate.lock"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(out.join("result.json")).unwrap(), before[1]);
+    // the holder ends (its lock file left behind, as by a killed run)
+    drop(held);
+    ok(&["solve", s(&p), "-q"]);
+    assert_eq!(
+        listing(&out),
+        ["deformed.exf", "deformed.vtu", "result.json"]
+    );
+    assert_ne!(std::fs::read(out.join("result.json")).unwrap(), before[1]);
+}

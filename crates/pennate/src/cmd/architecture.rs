@@ -125,9 +125,14 @@ pub fn run(a: ArchitectureArgs) -> Result<()> {
     ];
     let paths: Vec<PathBuf> = names.iter().map(|n| a.out.join(n)).collect();
     pennate_io::paths::check_outputs(&inputs, &paths)?;
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create {}", a.out.display()))?;
-    write_outputs(&a, &arch, regions.as_ref(), tracts.len(), &paths)?;
+    // the six files replace an earlier run's together, or not at all
+    let mut set = pennate_io::result_set::ResultSet::in_folder(&a.out)?;
+    let staged = paths
+        .iter()
+        .map(|p| set.stage(p))
+        .collect::<pennate_io::Result<Vec<_>>>()?;
+    write_outputs(&a, &arch, regions.as_ref(), tracts.len(), &staged)?;
+    set.commit()?;
     let rejected: usize = arch.rejected.iter().map(|r| r.1).sum();
     eprintln!(
         "{} of {} tracts measured ({rejected} rejected) in {:.2} s",

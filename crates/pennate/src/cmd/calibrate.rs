@@ -12,6 +12,7 @@ use pennate_calib::{
 };
 use serde_json::{Value, json};
 
+use pennate_io::result_set::ResultSet;
 use pennate_project::CalibrationFile;
 use pennate_report::plots::{Series, line_chart};
 
@@ -230,18 +231,21 @@ fn write_json(path: &Path, v: &Value) -> Result<()> {
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
-/// Writes the deformed mesh of every position (after an evaluation).
-pub fn write_position_meshes(cal: &Calibration, dir: &Path) -> Result<Vec<String>> {
+/// Writes the deformed mesh of every position (after an evaluation) into
+/// `dir` (a result set's staging folder); returns the files as they will be
+/// named in `shown` (the output folder) once committed.
+pub fn write_position_meshes(cal: &Calibration, dir: &Path, shown: &Path) -> Result<Vec<String>> {
     let mut files = Vec::new();
     for (i, p) in cal.positions.iter().enumerate() {
         if let Some(sol) = &p.last {
             let region = p.solver.solution_region(sol)?;
-            files.extend(crate::io_bridge::write_region_pair(
-                &region,
-                dir,
-                &format!("position_{}", i + 1),
-                3,
-            )?);
+            let stem = format!("position_{}", i + 1);
+            crate::io_bridge::write_region_pair(&region, dir, &stem, 3)?;
+            files.extend(
+                crate::io_bridge::region_pair_files(shown, &stem)
+                    .iter()
+                    .map(|p| p.display().to_string()),
+            );
         }
     }
     Ok(files)
@@ -256,7 +260,10 @@ pub fn calibrate(
     resume: bool,
     quiet: bool,
 ) -> Result<Calibrated> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    // locked for the whole run; the checkpoint is written straight into the
+    // folder (--resume reads it after an interruption), the results are
+    // staged and replace an earlier run's together
+    let mut set = ResultSet::in_folder(out)?;
     let mut options = file.options()?;
     let checkpoint = out.join("checkpoint.json");
     if resume {
@@ -269,7 +276,14 @@ pub fn calibrate(
     if let Some(e) = last_err.lock().unwrap().take() {
         eprintln!("warning: checkpoint not written: {e}");
     }
-    write_calibration(cal, &res, &intervals, out)?;
+    let staged = set.folder(out)?;
+    write_calibration(cal, &res, &intervals, &staged, out)?;
+    set.commit()?;
+    eprintln!(
+        "wrote calibration.json, positions.md, convergence.png, checkpoint.json and {} position meshes (EX + VTU) in {}",
+        cal.positions.iter().filter(|p| p.last.is_some()).count(),
+        out.display()
+    );
     Ok(Calibrated {
         result: res,
         intervals,
@@ -296,11 +310,12 @@ pub fn check(cal: &mut Calibration, file: &CalibrationFile, out: &Path, quiet: b
     let id = id.ok_or_else(|| {
         anyhow!("the positions cannot be solved at the start values; move the starts (or use --global multistart)")
     })?;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let path = out.join("identifiability.json");
     let mut v = identifiability_json(&id);
     v["at"] = json!("start");
-    write_json(&path, &v)?;
+    let mut set = ResultSet::new();
+    set.write(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
+    set.commit()?;
     for u in &id.unidentified {
         eprintln!("warning: {}", u.note);
     }
@@ -407,7 +422,13 @@ fn checkpoint_values(cal: &Calibration, checkpoint: &Path) -> Result<Vec<f64>> {
     let v: Value = serde_json::from_str(
         &std::fs::read_to_string(checkpoint)
             .with_context(|| format!("--resume: cannot read {}", checkpoint.display()))?,
-    )?;
+    )
+    .with_context(|| {
+        format!(
+            "--resume: {} is not a complete checkpoint (truncated or damaged); run without --resume to start again",
+            checkpoint.display()
+        )
+    })?;
     let values: Vec<f64> = v["values"]
         .as_array()
         .ok_or_else(|| anyhow!("{}: no `values`", checkpoint.display()))?
@@ -494,15 +515,16 @@ fn show_progress(
     (bar, last_err)
 }
 
-/// calibration.json, positions.md, convergence.png and the position meshes.
+/// calibration.json, positions.md, convergence.png and the position meshes,
+/// written into `staged` for the output folder `out`.
 fn write_calibration(
     cal: &Calibration,
     res: &CalibrationResult,
     intervals: &[Interval],
+    staged: &Path,
     out: &Path,
 ) -> Result<()> {
-    // outputs
-    let meshes = write_position_meshes(cal, out)?;
+    let meshes = write_position_meshes(cal, staged, out)?;
     let history: Vec<Value> = res
         .history
         .iter()
@@ -545,11 +567,10 @@ fn write_calibration(
     if !res.warnings.is_empty() {
         result["warnings"] = json!(res.warnings);
     }
-    write_json(&out.join("calibration.json"), &result)?;
-    pennate_io::atomic::write_atomic_bytes(
-        &out.join("positions.md"),
-        positions_markdown(&res.evaluation).as_bytes(),
-    )?;
+    write_json(&staged.join("calibration.json"), &result)?;
+    let md = staged.join("positions.md");
+    pennate_io::atomic::write_atomic_bytes(&md, positions_markdown(&res.evaluation).as_bytes())
+        .with_context(|| format!("cannot write {}", md.display()))?;
     let pts: Vec<(f64, f64)> = res
         .history
         .iter()
@@ -559,7 +580,7 @@ fn write_calibration(
         .collect();
     if !pts.is_empty() {
         line_chart(
-            &out.join("convergence.png"),
+            &staged.join("convergence.png"),
             "Calibration convergence",
             "accepted iteration",
             "objective",
@@ -570,11 +591,6 @@ fn write_calibration(
             true,
         )?;
     }
-    eprintln!(
-        "wrote calibration.json, positions.md, convergence.png, checkpoint.json and {} position meshes (EX + VTU) in {}",
-        meshes.len() / 2,
-        out.display()
-    );
     Ok(())
 }
 
@@ -798,12 +814,11 @@ pub fn sensitivity(
     for w in &table.warnings {
         eprintln!("warning: {w}");
     }
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    pennate_io::atomic::write_atomic_bytes(&out.join("sensitivity.md"), md.as_bytes())?;
-    write_json(
-        &out.join("sensitivity.json"),
-        &sensitivity_json(&table, delta),
-    )?;
+    let mut set = ResultSet::in_folder(out)?;
+    set.write(&out.join("sensitivity.md"), md.as_bytes())?;
+    let json = serde_json::to_string_pretty(&sensitivity_json(&table, delta))?;
+    set.write(&out.join("sensitivity.json"), json.as_bytes())?;
+    set.commit()?;
     eprintln!(
         "wrote {}, {}",
         out.join("sensitivity.md").display(),
@@ -829,17 +844,20 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     let ev = cal.evaluate(&values, &file.weights());
     let md = positions_markdown(&ev);
     print!("{md}");
-    std::fs::create_dir_all(&out)?;
-    let meshes = write_position_meshes(&cal, &out)?;
-    pennate_io::atomic::write_atomic_bytes(&out.join("positions.md"), md.as_bytes())?;
+    let mut set = ResultSet::in_folder(&out)?;
+    let staged = set.folder(&out)?;
+    let meshes = write_position_meshes(&cal, &staged, &out)?;
+    set.write(&out.join("positions.md"), md.as_bytes())?;
     let mut params = serde_json::Map::new();
     for (p, v) in cal.parameters.iter().zip(&values) {
         params.insert(p.name.clone(), json!(v));
     }
-    write_json(
+    let json = json!({"parameters": params, "evaluation": evaluation_json(&ev), "files": meshes});
+    set.write(
         &out.join("prediction.json"),
-        &json!({"parameters": params, "evaluation": evaluation_json(&ev), "files": meshes}),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
+    set.commit()?;
     eprintln!(
         "wrote {} position meshes (EX + VTU), positions.md and prediction.json in {}",
         meshes.len() / 2,

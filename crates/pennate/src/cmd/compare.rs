@@ -10,7 +10,7 @@ use pennate_mech::{FibreSource, Solver};
 use pennate_mesh::external_faces;
 use serde_json::json;
 
-use crate::io_bridge::write_region_pair;
+use crate::io_bridge::{region_pair_files, write_region_pair};
 use pennate_project::ProblemFile;
 
 /// Solve a problem twice — with its fibre field and with parallel fibres — and
@@ -56,6 +56,14 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
         .map(|p| p.to_path_buf())
         .unwrap_or_default();
     let out = file.output_dir(&args.problem, args.out.as_deref(), "compare-fibres");
+    // no output may be an input (issue 16 §1): the problem file, its mesh
+    // and fibre field against the four meshes and compare.json
+    let outputs: Vec<PathBuf> = ["with_fibre_field", "parallel_fibres"]
+        .iter()
+        .flat_map(|stem| region_pair_files(&out, stem))
+        .chain([out.join("compare.json")])
+        .collect();
+    pennate_io::paths::check_outputs(&file.input_files(&args.problem), &outputs)?;
     let (built, mb) = file.build(&base)?;
     let mut with_field =
         Solver::new(built.problem.clone()).context("setting up the problem with its fibres")?;
@@ -81,26 +89,21 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
     let (da, db) = (with_field.deformed_field(&sa), parallel.deformed_field(&sb));
     let d = surface_difference(&da, &db, &faces);
     let (rms, max) = (d.rms, d.max);
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let mut files = write_region_pair(
-        &with_field.solution_region(&sa)?,
-        &out,
-        "with_fibre_field",
-        3,
-    )?;
-    files.extend(write_region_pair(
-        &parallel.solution_region(&sb)?,
-        &out,
-        "parallel_fibres",
-        3,
-    )?);
+    // the four meshes and compare.json replace an earlier run's together
+    let mut set = pennate_io::result_set::ResultSet::in_folder(&out)?;
+    let staged = set.folder(&out)?;
+    let mut files = Vec::new();
+    for (stem, solver, sol) in [
+        ("with_fibre_field", &with_field, &sa),
+        ("parallel_fibres", &parallel, &sb),
+    ] {
+        write_region_pair(&solver.solution_region(sol)?, &staged, stem, 3)?;
+        files.extend(region_pair_files(&out, stem).map(|p| p.display().to_string()));
+    }
     let v = json!({"parallel_direction": dir, "surface_difference_mm": {"rms": rms, "max": max}, "files": files});
     let json_path = out.join("compare.json");
-    pennate_io::atomic::write_atomic_bytes(
-        &json_path,
-        serde_json::to_string_pretty(&v)?.as_bytes(),
-    )
-    .with_context(|| format!("cannot write {}", json_path.display()))?;
+    set.write(&json_path, serde_json::to_string_pretty(&v)?.as_bytes())?;
+    set.commit()?;
     println!(
         "surface difference between fibre field and parallel fibres ({:.3}, {:.3}, {:.3}): RMS {rms:.3} mm, max {max:.3} mm",
         dir[0], dir[1], dir[2]

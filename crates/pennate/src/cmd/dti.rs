@@ -32,13 +32,13 @@ use pennate_dti::{
     DwiSamples, EigenRule, FitMethod, FitOptions, SliceDone, TensorFit, TensorModel, TensorOrder,
 };
 use pennate_io::atomic::commit_all;
-use pennate_io::atomic::write_atomic_bytes;
 use pennate_io::dti_fit_dir::{FitDir, read_fit_dir, vectors, write_qa};
 use pennate_io::fibre_samples::{write_fibre_csv, write_fibre_exdata, write_fibre_vtp};
 use pennate_io::gradients::{GradientFile, VectorConvention, read_fsl, read_mrtrix};
 use pennate_io::nifti::{
     Samples, SlabType, SlabWriter, Volume, WriteOptions, read_volume, write_volume,
 };
+use pennate_io::result_set::ResultSet;
 use pennate_io::voxels_csv::write_voxels_csv;
 use pennate_math::vec3::normalised;
 
@@ -385,15 +385,6 @@ fn guard_outputs<I: AsRef<Path>>(inputs: &[I], outputs: &[PathBuf]) -> Result<()
     Ok(pennate_io::paths::check_outputs(inputs, outputs)?)
 }
 
-/// Creates the folder a file goes into.
-fn create_parent(path: &Path) -> Result<()> {
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))?;
-    }
-    Ok(())
-}
-
 /// Prints the files a command wrote (stderr, one line).
 fn print_written(paths: &[PathBuf]) {
     let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
@@ -642,23 +633,18 @@ pub fn fit(a: FitArgs) -> Result<()> {
     let selected = selected_outputs(&a)?;
     let all: Vec<PathBuf> = fit_outputs(&a).into_iter().map(|(_, p)| p).collect();
     guard_outputs(&inp.files, &all)?;
-    // Inputs are checked; the folder is made now because the maps are written
-    // while the fit runs. A fit that fails after all (NaN samples) leaves no
-    // file, and no folder if it made it.
-    let made = !a.out.exists();
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    // Inputs are checked; the folder is made (and locked) now because the
+    // maps are written while the fit runs, into its staging folder: the set
+    // (maps, voxels.csv, qa.json, qa.txt) replaces the old one whole at the
+    // commit, or not at all. A fit that fails after all (NaN samples) leaves
+    // the folder as it was, and no folder if it made it.
+    let mut set = ResultSet::in_folder(&a.out)?;
+    for name in written_names(&a, &selected) {
+        set.stage(&a.out.join(name))?; // a folder in the way is named now
+    }
+    let staged = set.folder(&a.out)?;
     let t1 = Instant::now();
-    let done = fit_and_write(&a, &inp, &model, order, &selected);
-    let (tfit, stats, fit_s) = match done {
-        Ok(r) => r,
-        Err(e) => {
-            if made {
-                let _ = std::fs::remove_dir(&a.out);
-            }
-            return Err(e);
-        }
-    };
+    let (tfit, stats, fit_s) = fit_and_write(&a, &staged, &inp, &model, order, &selected)?;
     let t = Timings {
         start,
         read,
@@ -666,7 +652,8 @@ pub fn fit(a: FitArgs) -> Result<()> {
         write: t1.elapsed().as_secs_f64() - fit_s,
     };
     let qa = qa_json(&a, &inp, &model, &tfit, &stats, &t);
-    write_qa(&a.out, &qa)?;
+    write_qa(&staged, &qa)?;
+    set.commit()?;
     report_fit(&a, &tfit, fit_s, &selected);
     Ok(())
 }
@@ -683,8 +670,19 @@ fn report_fit(a: &FitArgs, tfit: &TensorFit, fit_s: f64, selected: &[&str]) {
         counts.regularised,
         a.out.display()
     );
+    let written = written_names(a, selected);
+    eprintln!(
+        "wrote {} files in {}: {}",
+        written.len(),
+        a.out.display(),
+        written.join(", ")
+    );
+}
+
+/// The names of the files `dti fit` writes for the selected outputs.
+fn written_names(a: &FitArgs, selected: &[&str]) -> Vec<String> {
     let ext = map_extension(a);
-    let written: Vec<String> = selected
+    selected
         .iter()
         .map(|n| {
             if *n == "voxels.csv" {
@@ -694,13 +692,7 @@ fn report_fit(a: &FitArgs, tfit: &TensorFit, fit_s: f64, selected: &[&str]) {
             }
         })
         .chain(["qa.json".to_string(), "qa.txt".to_string()])
-        .collect();
-    eprintln!(
-        "wrote {} files in {}: {}",
-        written.len(),
-        a.out.display(),
-        written.join(", ")
-    );
+        .collect()
 }
 
 /// What `dti fit` writes unless told otherwise: the maps FSL's `dtifit`
@@ -774,6 +766,7 @@ fn map_extension(a: &FitArgs) -> &'static str {
 /// took.
 fn fit_and_write(
     a: &FitArgs,
+    out: &Path,
     inp: &Inputs,
     model: &TensorModel,
     order: TensorOrder,
@@ -801,7 +794,7 @@ fn fit_and_write(
         let writers = files
             .iter()
             .map(|f| {
-                let path = a.out.join(format!("{}.nii", f.name));
+                let path = out.join(format!("{}.nii", f.name));
                 let kind = match f.name {
                     "colorFA" => SlabType::Rgb24,
                     "mask" => SlabType::U8,
@@ -825,7 +818,7 @@ fn fit_and_write(
     };
     progress.finish();
     let fit_s = t0.elapsed().as_secs_f64();
-    let csv_path = a.out.join("voxels.csv");
+    let csv_path = out.join("voxels.csv");
     let (csv, (maps, stats)) = rayon::join(
         || {
             if wanted("voxels.csv") {
@@ -838,7 +831,7 @@ fn fit_and_write(
             rayon::join(
                 || {
                     if a.compress {
-                        write_maps(a, inp, &tfit, order, &files, &wanted)
+                        write_maps(a, out, inp, &tfit, order, &files, &wanted)
                     } else {
                         Ok(())
                     }
@@ -933,6 +926,7 @@ fn map_files(order: TensorOrder, note: &str) -> Vec<MapFile> {
 /// parallel (the `.nii.gz` path: gzip needs the whole map).
 fn write_maps(
     a: &FitArgs,
+    out: &Path,
     inp: &Inputs,
     tfit: &TensorFit,
     order: TensorOrder,
@@ -942,7 +936,7 @@ fn write_maps(
     let maps = tfit.maps(order, wanted);
     files
         .par_iter()
-        .map(|f| write_map(a, inp, tfit, &maps, f))
+        .map(|f| write_map(a, out, inp, tfit, &maps, f))
         .collect::<Result<Vec<()>>>()?;
     Ok(())
 }
@@ -965,6 +959,7 @@ fn map_options(inp: &Inputs, f: &MapFile) -> WriteOptions {
 
 fn write_map(
     a: &FitArgs,
+    out: &Path,
     inp: &Inputs,
     tfit: &TensorFit,
     maps: &TensorMaps,
@@ -973,7 +968,7 @@ fn write_map(
     let o = map_options(inp, f);
     let [nx, ny, nz] = tfit.dims;
     let dims = [nx, ny, nz, f.components];
-    let path = a.out.join(format!("{}.{}", f.name, map_extension(a)));
+    let path = out.join(format!("{}.{}", f.name, map_extension(a)));
     let mask: Vec<u8>;
     let samples = match f.name {
         "colorFA" => Samples::Rgb24(maps.color_fa()),
@@ -1200,12 +1195,18 @@ pub fn fibres(a: FibreArgs) -> Result<()> {
     let stem = a.out.to_string_lossy().to_string();
     let paths = ["csv", "exdata", "vtp"].map(|e| PathBuf::from(format!("{stem}.{e}")));
     guard_outputs(&inputs, &paths)?;
-    create_parent(&a.out)?;
+    // the three files replace an earlier run's together, or not at all
+    let mut files = ResultSet::new();
+    let staged = paths
+        .iter()
+        .map(|p| files.stage(p))
+        .collect::<pennate_io::Result<Vec<_>>>()?;
     let set = s.to_sample_set(&opts);
     let note = format!("pennate dti fibres: {}", set.comments[0]);
-    write_fibre_csv(&paths[0], &set)?;
-    write_fibre_exdata(&paths[1], &set, &note)?;
-    write_fibre_vtp(&paths[2], &set, &note)?;
+    write_fibre_csv(&staged[0], &set)?;
+    write_fibre_exdata(&staged[1], &set, &note)?;
+    write_fibre_vtp(&staged[2], &set, &note)?;
+    files.commit()?;
     eprintln!(
         "{} fibre samples (fitted {}, after mask {}, after S0 {}, after FA {})",
         s.points.len(),
@@ -1283,8 +1284,12 @@ fn track(a: TrackArgs) -> Result<()> {
     let p_vtp = a.out.with_extension("vtp");
     let paths = [a.out.clone(), p_vtp.clone()];
     guard_outputs(&inputs, &paths)?;
-    create_parent(&a.out)?;
-    write_tracks(&a, &world, seeds.len())?;
+    // .tck and .vtp replace an earlier run's together, or not at all
+    let mut files = ResultSet::new();
+    let staged = files.stage(&a.out)?;
+    let staged_vtp = files.stage(&a.out.with_extension("vtp"))?;
+    write_tracks(&a, &staged, &staged_vtp, &world, seeds.len())?;
+    files.commit()?;
     eprintln!(
         "{} streamlines from {} seeds in {:.2} s",
         world.len(),
@@ -1297,7 +1302,13 @@ fn track(a: TrackArgs) -> Result<()> {
 
 /// The streamlines (scanner mm) as .tck with the options in its header, and
 /// as .vtp polylines.
-fn write_tracks(a: &TrackArgs, world: &[Vec<[f64; 3]>], seeds: usize) -> Result<()> {
+fn write_tracks(
+    a: &TrackArgs,
+    tck: &Path,
+    vtp: &Path,
+    world: &[Vec<[f64; 3]>],
+    seeds: usize,
+) -> Result<()> {
     let props = [
         (
             "pennate",
@@ -1312,7 +1323,7 @@ fn write_tracks(a: &TrackArgs, world: &[Vec<[f64; 3]>], seeds: usize) -> Result<
         ("frame", "scanner mm (image affine)".to_string()),
     ];
     pennate_io::tck::write_tck(
-        &a.out,
+        tck,
         &pennate_io::tck::Tracks {
             streamlines: world.to_vec(),
             properties: props.map(|(k, v)| (k.to_string(), v)).to_vec(),
@@ -1327,7 +1338,7 @@ fn write_tracks(a: &TrackArgs, world: &[Vec<[f64; 3]>], seeds: usize) -> Result<
         pd.points.extend_from_slice(l);
         pd.lines.push((start..pd.points.len()).collect());
     }
-    pennate_io::vtk_poly::write_vtp(&a.out.with_extension("vtp"), &pd)?;
+    pennate_io::vtk_poly::write_vtp(vtp, &pd)?;
     Ok(())
 }
 
@@ -1377,13 +1388,17 @@ fn angle_error(a: AngleArgs) -> Result<()> {
     let p_json = a.out.join("angle_error.json");
     let paths = [p_map.clone(), p_json.clone()];
     guard_outputs(&inputs, &paths)?;
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut files = ResultSet::in_folder(&a.out)?;
     let mut o = WriteOptions::new(f.affine);
     o.description = "angle error deg, acos(|vg.v|/(|vg||v|))".into();
     let [nx, ny, nz] = f.dims;
     let map = to_f32(&m.degrees);
-    write_volume(&p_map, [nx, ny, nz, 1], Samples::F32(&map), &o)?;
+    write_volume(
+        &files.stage(&p_map)?,
+        [nx, ny, nz, 1],
+        Samples::F32(&map),
+        &o,
+    )?;
     let j = json!({
         "voxels": st.count, "mean_deg": st.mean, "median_deg": st.median, "p95_deg": st.p95, "max_deg": st.max,
         "fa_threshold": a.fa_threshold,
@@ -1391,8 +1406,8 @@ fn angle_error(a: AngleArgs) -> Result<()> {
         "definition": "theta = acos(|vg.v| / (|vg| |v|)), degrees, per voxel",
     });
     let text = serde_json::to_string_pretty(&j)? + "\n";
-    write_atomic_bytes(&p_json, text.as_bytes())
-        .with_context(|| format!("cannot write {}", p_json.display()))?;
+    files.write(&p_json, text.as_bytes())?;
+    files.commit()?;
     println!(
         "angle error over {} voxels: mean {:.3} deg, median {:.3}, p95 {:.3}, max {:.3}",
         st.count, st.mean, st.median, st.p95, st.max

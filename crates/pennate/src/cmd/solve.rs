@@ -8,6 +8,7 @@ use clap::Args;
 use pennate_mech::{NewtonRecord, Solution, Solver};
 use serde_json::json;
 
+use pennate_io::result_set::ResultSet;
 use pennate_project::ProblemFile;
 
 use crate::cmd::series::{SeriesRun, probe_values, probes_json};
@@ -116,6 +117,9 @@ pub fn run(args: SolveArgs) -> Result<()> {
         }
     }));
     if let Some(plan) = &built.sequence {
+        // a sequence writes each state as it is solved (a restart reads
+        // them back), so it is not staged; the lock keeps a second run out
+        let _lock = ResultSet::in_folder(&out_dir)?;
         let run = SeriesRun {
             file: &file,
             faces: &built.faces,
@@ -134,6 +138,14 @@ pub fn run(args: SolveArgs) -> Result<()> {
             r.display()
         );
     }
+    // Locked and staged before the solve: deformed.exf, deformed.vtu and
+    // result.json replace an earlier run's together, or not at all.
+    let mut set = ResultSet::in_folder(&out_dir)?;
+    for p in crate::io_bridge::region_pair_files(&out_dir, "deformed") {
+        set.stage(&p)?; // a folder in the way is named now, not after the solve
+    }
+    set.stage(&out_dir.join("result.json"))?;
+    let staged = set.folder(&out_dir)?;
     let t1 = Instant::now();
     let sol = solver.solve(&built.options)?;
     let solve_s = t1.elapsed().as_secs_f64();
@@ -141,19 +153,18 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let probes = probes_json(&probe_values(&file, &solver, &sol, &built.faces)?);
     let v0 = solver.reference_volume();
     let v = solver.deformed_volume(&sol);
-    std::fs::create_dir_all(&out_dir)
-        .with_context(|| format!("cannot create {}", out_dir.display()))?;
-    let mesh_files =
-        crate::io_bridge::write_solution(&solver, &sol, &out_dir, file.output.resolution()?)?;
+    crate::io_bridge::write_solution(&solver, &sol, &staged, file.output.resolution()?)?;
+    // the names the files will have once committed
+    let mesh_files = crate::io_bridge::region_pair_files(&out_dir, "deformed")
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     let output_s = t2.elapsed().as_secs_f64();
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
     result["timings_s"] = json!({"setup": setup, "solve": solve_s, "output": output_s, "total": t0.elapsed().as_secs_f64()});
     let path = out_dir.join("result.json");
-    pennate_io::atomic::write_atomic_bytes(
-        &path,
-        serde_json::to_string_pretty(&result)?.as_bytes(),
-    )
-    .with_context(|| format!("cannot write {}", path.display()))?;
+    set.write(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
+    set.commit()?;
     if !args.quiet {
         for p in &probes {
             eprintln!("  probe {p}");
