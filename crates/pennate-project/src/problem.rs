@@ -360,8 +360,15 @@ impl MaterialSpec {
                 "material.law `{other}`: expected one of `neo-hookean`, `mooney-rivlin`, `guccione`, `pole-zero`"
             ),
         };
-        law.validate()
-            .map_err(|e| anyhow!("material.{}: {e}", e.parameter))?;
+        law.validate().map_err(|e| {
+            // neo-Hookean's c1 may be given as `C`: name the key as written
+            let key = if self.law == "neo-hookean" && self.c1.is_none() && e.parameter == "c1" {
+                "C"
+            } else {
+                e.parameter.as_str()
+            };
+            anyhow!("material.{key}: {e}")
+        })?;
         Ok(if self.isochoric == Some(true) {
             Arc::new(Isochoric::new(law))
         } else {
@@ -601,6 +608,39 @@ pub fn face_group(mesh: &Mesh, name: &str, key: &str) -> Result<Vec<FaceRef>> {
     Ok(g.faces.clone())
 }
 
+impl BoundarySpec {
+    /// The entry's numbers, checked without the mesh (a subject file is
+    /// checked whole before its first stage; the problem file's build checks
+    /// the same again with the faces): every displacement, the pressure and
+    /// the force finite. `key` names the entry (`boundary[1]`).
+    pub fn check_values(&self, key: &str) -> Result<()> {
+        for (k, v) in self.displacement.iter().flatten() {
+            if !v.is_finite() {
+                bail!("{key}.displacement.{k} = {v}: expected a finite displacement in mm");
+            }
+        }
+        if let Some(p) = self.pressure
+            && !p.is_finite()
+        {
+            bail!("{key}.pressure = {p}: expected a finite pressure in MPa");
+        }
+        if let Some(f) = self.force
+            && f.iter().any(|v| !v.is_finite())
+        {
+            bail!("{key}.force = {f:?}: expected three finite components in N");
+        }
+        Ok(())
+    }
+}
+
+/// `sheet`: finite and non-zero (the name of the key in `key`).
+pub fn check_sheet_vector(s: [f64; 3], key: &str) -> Result<()> {
+    if s.iter().any(|v| !v.is_finite()) || s.iter().all(|v| *v == 0.0) {
+        bail!("{key} must be a finite non-zero vector [x, y, z], got {s:?}");
+    }
+    Ok(())
+}
+
 /// `fibres.sheet` (default y): finite, non-zero and, for a uniform fibre
 /// direction, not parallel to it (the sheet axis is its part normal to the
 /// fibre).
@@ -822,7 +862,10 @@ impl ProblemFile {
         let mut faces = BTreeMap::new();
         for (i, p) in self.probe.iter().enumerate() {
             match (p.point, &p.reaction) {
-                (Some(_), None) => {}
+                (Some(x), None) if x.iter().all(|c| c.is_finite()) => {}
+                (Some(x), None) => {
+                    bail!("probe[{i}].point = {x:?}: every coordinate must be a finite number (mm)")
+                }
                 (None, Some(r)) => {
                     faces.insert(
                         r.clone(),

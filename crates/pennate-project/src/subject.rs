@@ -193,6 +193,17 @@ impl SubjectFile {
             .material
             .to_law()
             .map_err(|e| anyhow!("mechanics.{e}"))?;
+        if let Some(sheet) = self.mechanics.sheet {
+            crate::problem::check_sheet_vector(sheet, "mechanics.sheet")?;
+        }
+        for (i, b) in self.mechanics.boundary.iter().enumerate() {
+            b.check_values(&format!("mechanics.boundary[{i}]"))?;
+        }
+        for (i, p) in self.position.iter().enumerate() {
+            for (j, b) in p.boundary.iter().enumerate() {
+                b.check_values(&format!("position[{i}] (`{}`).boundary[{j}]", p.name))?;
+            }
+        }
         if let Some(delta) = self.sensitivity.delta
             && !(delta > 0.0 && delta < 1.0)
         {
