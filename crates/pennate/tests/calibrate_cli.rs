@@ -270,6 +270,23 @@ fn calibrate_sensitivity_and_predict_through_the_cli() {
         let w = again["parameters"][n]["fitted"].as_f64().unwrap();
         assert!(((w - v) / v).abs() < 1e-6, "{n}: resumed {w} vs {v}");
     }
+
+    // a truncated checkpoint (a run killed while it was written by another
+    // tool, a full disk) is named in the error (issue 16 §4: "EOF while
+    // parsing" named no file), and the results are left as they were
+    let ck = dir.path().join("out/checkpoint.json");
+    let text = std::fs::read_to_string(&ck).unwrap();
+    std::fs::write(&ck, &text[..text.len() / 2]).unwrap();
+    let before = std::fs::read(dir.path().join("out/calibration.json")).unwrap();
+    let e = fails(&["calibrate", common::s(&calib), "-q", "--resume"]);
+    assert!(
+        e.contains("checkpoint.json") && e.contains("not a complete checkpoint"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("out/calibration.json")).unwrap(),
+        before
+    );
 }
 
 /// A problem mesh named like a per-position output in the calibration's own
