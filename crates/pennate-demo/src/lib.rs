@@ -263,7 +263,7 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
     };
     pennate_io::ex::write_region(&dir.join("truth_muscle.exf"), &truth_region)?;
     pennate_io::atomic::write_atomic_bytes(&dir.join("subject.toml"), subject_toml().as_bytes())
-        .context("writing subject.toml")?;
+        .with_context(|| format!("cannot write {}", dir.join("subject.toml").display()))?;
     let truth_json = serde_json::json!({
         "parameters": truth_parameters().into_iter().collect::<std::collections::BTreeMap<_, _>>(),
         "pennation_deg": PENNATION_DEG,
@@ -275,7 +275,7 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
         &dir.join("truth.json"),
         serde_json::to_string_pretty(&truth_json)?.as_bytes(),
     )
-    .context("writing truth.json")?;
+    .with_context(|| format!("cannot write {}", dir.join("truth.json").display()))?;
     Ok(truth_parameters())
 }
 

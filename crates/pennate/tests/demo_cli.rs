@@ -60,4 +60,73 @@ fn the_demo_recovers_the_truth_and_a_second_run_skips_its_stages() {
             "stage {stage} was redone:\n{log}"
         );
     }
+
+    // issue 16 §2: the fingerprints hold no absolute path, so a copied run
+    // folder is up to date where it lands (before, every stage was redone)
+    let copied = std::process::Command::new("cp")
+        .args(["-r", "demo", "moved"])
+        .current_dir(dir.path())
+        .status()
+        .unwrap();
+    assert!(copied.success());
+    let third = pennate()
+        .current_dir(dir.path())
+        .args(["demo", "--out", "moved"])
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&third.stderr);
+    assert!(third.status.success(), "{log}");
+    for stage in ["dti", "surface", "fibres", "calibration", "sensitivity"] {
+        assert!(
+            log.contains(&format!("== {stage}: up to date, skipped")),
+            "stage {stage} was redone in the copied folder:\n{log}"
+        );
+    }
+    let hidden: Vec<String> = common::listing(&dir.path().join("moved"))
+        .into_iter()
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(hidden.is_empty(), "{hidden:?}");
+}
+
+/// Issue 16 §1 for `pennate run`: a subject whose input lies where a stage
+/// writes (here its surface points inside OUT/surface) is refused before any
+/// stage runs, and the input is left as it was.
+#[test]
+fn a_subject_input_inside_a_stage_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let subject = dir.path().join("subject");
+    pennate_demo::write_subject(&subject).unwrap();
+    let out = dir.path().join("run");
+    std::fs::create_dir_all(out.join("surface")).unwrap();
+    let points = out.join("surface/surface_points.csv");
+    std::fs::rename(subject.join("surface_points.csv"), &points).unwrap();
+    let before = std::fs::read(&points).unwrap();
+    let toml = subject.join("subject.toml");
+    let text = std::fs::read_to_string(&toml).unwrap();
+    assert!(text.contains("points = \"surface_points.csv\""));
+    std::fs::write(
+        &toml,
+        text.replace(
+            "points = \"surface_points.csv\"",
+            "points = \"../run/surface/surface_points.csv\"",
+        ),
+    )
+    .unwrap();
+    let o = pennate()
+        .args(["run"])
+        .arg(&toml)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{e}");
+    assert!(
+        e.contains("surface_points.csv") && e.contains("which the run replaces"),
+        "{e}"
+    );
+    assert!(!e.contains("== dti"), "a stage ran: {e}");
+    assert_eq!(std::fs::read(&points).unwrap(), before);
+    assert_eq!(common::listing(&out), ["surface"]);
 }

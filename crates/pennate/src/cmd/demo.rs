@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
@@ -69,10 +69,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
         "surface_rms_mm": outcome.calibration["evaluation"]["surface_rms_mm"],
         "total_seconds": t0.elapsed().as_secs_f64(),
     });
+    let summary_path = outcome.out.join("summary.json");
     pennate_io::atomic::write_atomic_bytes(
-        &outcome.out.join("summary.json"),
+        &summary_path,
         serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
+    )
+    .with_context(|| format!("cannot write {}", summary_path.display()))?;
     println!(
         "\n{:<8} {:>10} {:>10} {:>8}",
         "param", "truth", "recovered", "error"

@@ -89,10 +89,9 @@ impl Stage {
     }
     fn done(&self, seconds: f64) -> Result<()> {
         let v = json!({"stage": self.name, "inputs": self.fingerprint, "seconds": seconds});
-        pennate_io::atomic::write_atomic_bytes(
-            &self.dir.join("stage.json"),
-            serde_json::to_string_pretty(&v)?.as_bytes(),
-        )?;
+        let path = self.dir.join("stage.json");
+        pennate_io::atomic::write_atomic_bytes(&path, serde_json::to_string_pretty(&v)?.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
         Ok(())
     }
     fn last_seconds(&self) -> f64 {
@@ -102,6 +101,19 @@ impl Stage {
             .and_then(|v| v["seconds"].as_f64())
             .unwrap_or(0.0)
     }
+}
+
+/// `text` with the run folder's absolute path replaced by a placeholder: the
+/// stage files name the files of earlier stages by absolute path, and a
+/// fingerprint that held it made a copied or moved run folder redo every
+/// stage (issue 16 §2). The contents of those files are fingerprinted by
+/// the stages that wrote them.
+fn without_run_folder(text: &str, out: &Path) -> String {
+    let out = out.display().to_string();
+    if out.is_empty() {
+        return text.to_string();
+    }
+    text.replace(&out, "<run folder>")
 }
 
 fn abs(base: &Path, p: &Path) -> PathBuf {
@@ -234,8 +246,8 @@ impl Chain<'_> {
         let calib_text = toml::to_string(calib)?;
         let mut fp = Fingerprint::new();
         fp.bytes(&fibres.0.to_le_bytes())
-            .bytes(problem_text.as_bytes())
-            .bytes(calib_text.as_bytes());
+            .bytes(without_run_folder(&problem_text, &self.out).as_bytes())
+            .bytes(without_run_folder(&calib_text, &self.out).as_bytes());
         for p in &calib.position {
             if let Some(pts) = &p.target.points {
                 fp.file(pts)?;
@@ -243,11 +255,10 @@ impl Chain<'_> {
         }
         let calib_path = self.out.join("calibration/calib.toml");
         self.stage("calibration", &fp, &["calibration.json"], |dir| {
-            pennate_io::atomic::write_atomic_bytes(
-                &dir.join("base.toml"),
-                problem_text.as_bytes(),
-            )?;
-            pennate_io::atomic::write_atomic_bytes(&calib_path, calib_text.as_bytes())?;
+            let mut files = pennate_io::result_set::ResultSet::new();
+            files.write(&dir.join("base.toml"), problem_text.as_bytes())?;
+            files.write(&calib_path, calib_text.as_bytes())?;
+            files.commit()?;
             let mut cal = calib.build_with_problem(problem, dir, &calib_path)?;
             let res = calibrate::calibrate(&mut cal, calib, dir, false, false)?;
             calibrate::print_result(&res, dir, false);
@@ -278,6 +289,68 @@ impl Chain<'_> {
     }
 }
 
+/// The folders and files of a run folder that the stages and the report
+/// replace.
+const STAGE_OUTPUTS: [&str; 9] = [
+    "dti",
+    "surface",
+    "fibres",
+    "calibration",
+    "sensitivity",
+    "report",
+    "report.md",
+    "report.html",
+    "summary.json",
+];
+
+/// Refuses a subject whose input files lie where a stage writes (issue 16
+/// §1): a stage would replace them, and the next run would read its own
+/// output as the measurement.
+fn check_inputs_outside_stages(
+    plan: &StagePlan,
+    calib: &CalibrationFile,
+    out: &Path,
+) -> Result<()> {
+    let fit = &plan.dti_fit;
+    let inputs = [&fit.dwi, &fit.bval, &fit.bvec]
+        .into_iter()
+        .flatten()
+        .chain([&plan.surface.io.mesh, &plan.surface.points])
+        .chain(
+            calib
+                .position
+                .iter()
+                .filter_map(|p| p.target.points.as_ref()),
+        );
+    let stages: Vec<PathBuf> = STAGE_OUTPUTS
+        .iter()
+        .map(|s| pennate_io::paths::resolve(&out.join(s)))
+        .collect();
+    for input in inputs {
+        let r = pennate_io::paths::resolve(input);
+        if let Some(s) = stages.iter().find(|s| r.starts_with(s)) {
+            bail!(
+                "{}: this input lies in {}, which the run replaces; move it out of the run folder \
+                 or choose another output folder",
+                input.display(),
+                s.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Refuses a subject the chain cannot calibrate (before any folder is made).
+fn check_runnable(subject: &SubjectFile, subject_path: &Path) -> Result<()> {
+    if subject.position.is_empty() || subject.parameter.is_empty() {
+        bail!(
+            "{}: a subject needs [[position]] and [[parameter]] entries for the calibration",
+            subject_path.display()
+        );
+    }
+    Ok(())
+}
+
 /// Runs the chain for `subject_path` into `out`.
 pub fn run_subject(subject_path: &Path, out: &Path, force: bool) -> Result<RunOutcome> {
     let subject = SubjectFile::read(subject_path)?;
@@ -288,14 +361,11 @@ pub fn run_subject(subject_path: &Path, out: &Path, force: bool) -> Result<RunOu
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_default();
-    if subject.position.is_empty() || subject.parameter.is_empty() {
-        bail!(
-            "{}: a subject needs [[position]] and [[parameter]] entries for the calibration",
-            subject_path.display()
-        );
-    }
+    check_runnable(&subject, subject_path)?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let out = out.canonicalize()?;
+    let out = out
+        .canonicalize()
+        .with_context(|| format!("cannot resolve {}", out.display()))?;
     let plan = StagePlan::new(&subject, &base, &out)?;
     let mut chain = Chain {
         subject: &subject,
@@ -305,16 +375,20 @@ pub fn run_subject(subject_path: &Path, out: &Path, force: bool) -> Result<RunOu
         plan,
         log: Vec::new(),
     };
+    let problem = calibration_problem(&subject, &chain.out);
+    let calib = calibration_file(&subject, &chain.base);
+    check_inputs_outside_stages(&chain.plan, &calib, &chain.out)?;
     let dti = chain.dti()?;
     let surface = chain.surface()?;
     let fibres = chain.fibres(&dti, &surface)?;
-    let problem = calibration_problem(&subject, &chain.out);
-    let calib = calibration_file(&subject, &chain.base);
     let calibrated = chain.calibration(&fibres, &problem, &calib)?;
     chain.sensitivity(&calibrated, &problem, &calib)?;
-    let calibration: Value = serde_json::from_str(&std::fs::read_to_string(
-        chain.out.join("calibration/calibration.json"),
-    )?)?;
+    let cal_json = chain.out.join("calibration/calibration.json");
+    let calibration: Value = serde_json::from_str(
+        &std::fs::read_to_string(&cal_json)
+            .with_context(|| format!("cannot read {}", cal_json.display()))?,
+    )
+    .with_context(|| format!("{} is not JSON", cal_json.display()))?;
     Ok(RunOutcome {
         out: chain.out,
         stages: chain.log,
@@ -484,6 +558,11 @@ pub fn run_and_report(
     before: Vec<(String, f64, bool)>,
 ) -> Result<Reported> {
     let subject = SubjectFile::read(subject_path)?;
+    check_runnable(&subject, subject_path)?;
+    // one run at a time in a run folder: every stage and the report write
+    // under it (the stages' own locks are re-entrant within this process)
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let _lock = pennate_io::result_set::FolderLock::acquire(out)?;
     let outcome = run_subject(subject_path, out, force)?;
     let rt = Instant::now();
     let base = subject_path.parent().unwrap_or(Path::new(""));
