@@ -243,6 +243,24 @@ impl CalibrationFile {
         toml::from_str(&text).map_err(|e| anyhow!("in calibration file {}: {e}", path.display()))
     }
 
+    /// `objective.surface_weight` and `force_weight`: finite and not
+    /// negative (NaN weighted every residual by NaN; a negative weight
+    /// would reward misfit).
+    pub fn check_weights(&self) -> Result<()> {
+        let o = &self.objective;
+        for (key, v) in [
+            ("objective.surface_weight", o.surface_weight),
+            ("objective.force_weight", o.force_weight),
+        ] {
+            if let Some(w) = v
+                && !(w.is_finite() && w >= 0.0)
+            {
+                bail!("{key} = {w}: expected a finite weight >= 0");
+            }
+        }
+        Ok(())
+    }
+
     /// The residual weights of `[objective]`.
     pub fn weights(&self) -> Weights {
         let d = Weights::default();
@@ -382,6 +400,7 @@ impl CalibrationFile {
         if self.position.is_empty() {
             bail!("{}: no [[position]] given", calib_path.display());
         }
+        self.check_weights()?;
         if self.parameter.is_empty() {
             bail!("{}: no [[parameter]] to estimate", calib_path.display());
         }
@@ -418,10 +437,13 @@ impl CalibrationFile {
                     .as_deref()
                     .ok_or_else(|| anyhow!("{key}.target: `force` needs `reaction = \"FACE\"`"))?;
                 let faces = face_group(&mb.mesh, r, &format!("{key}.target.reaction"))?;
+                if !f.is_finite() {
+                    bail!("{key}.target.force = {f}: expected a finite measured force in N");
+                }
                 let d = t.direction.unwrap_or([0.0, 0.0, 1.0]);
                 let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                if !(n > 0.0) {
-                    bail!("{key}.target.direction must be a non-zero vector");
+                if !(n > 0.0 && n.is_finite()) {
+                    bail!("{key}.target.direction = {d:?}: expected a finite non-zero vector");
                 }
                 targets.push(Target::Force {
                     faces,
