@@ -407,6 +407,11 @@ impl FieldFitCore {
                 }
                 e
             })
+            .collect::<Vec<f64>>()
+            // summed in block order: rayon's parallel sum groups the terms
+            // differently from run to run, and the report's smoothing term
+            // changed its last digit between identical runs (issue 16 §5)
+            .iter()
             .sum()
     }
 }

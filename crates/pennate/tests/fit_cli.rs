@@ -119,6 +119,39 @@ fn surface_fit_to_a_known_curved_ellipsoid() {
     assert!(r["seconds_total"].as_f64().unwrap() > 0.0);
     assert_eq!(r["points"], 2000);
     assert_eq!(r["faces"]["selection"], "surface");
+    // issue 16 §5: every reported number is the same in an identical run
+    // (the volumes' parallel sum changed its last digit); only the timings
+    // and the output paths differ
+    std::fs::create_dir(dir.path().join("again")).unwrap();
+    let (out1, report1) = (
+        dir.path().join("again/fitted.exf"),
+        dir.path().join("again/fit.json"),
+    );
+    let again = pennate()
+        .args(["fit", "surface", "--mesh", s(&mesh), "--points", s(&pts)])
+        .args(["--faces", "surface", "--iterations", "4", "--out", s(&out1)])
+        .args(["--report", s(&report1)])
+        .output()
+        .unwrap();
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    fn untimed(v: Value) -> Value {
+        match v {
+            Value::Object(m) => Value::Object(
+                m.into_iter()
+                    .filter(|(k, _)| !k.starts_with("seconds") && k != "outputs")
+                    .map(|(k, x)| (k, untimed(x)))
+                    .collect(),
+            ),
+            Value::Array(a) => Value::Array(a.into_iter().map(untimed).collect()),
+            x => x,
+        }
+    }
+    assert_eq!(untimed(read_json(&report1)), untimed(r.clone()));
+    assert_eq!(std::fs::read(&out1).unwrap(), std::fs::read(&out).unwrap());
     // output EX reads back: same mesh, fitted geometry
     let back = pennate_io::ex::read_file(&out).unwrap();
     let orig = pennate_io::ex::read_file(&mesh).unwrap();
