@@ -130,12 +130,28 @@ impl LinearSolver {
             Default::default(),
         )
         .map_err(|e| MechError::Linear(format!("symbolic LDLᵀ failed: {e:?}")))?;
-        let l_values = vec![0.0; symbolic.len_val()];
-        let mem = MemBuffer::new(
-            symbolic
-                .factorize_numeric_ldlt_scratch::<f64>(par(), Default::default())
-                .or(symbolic.solve_in_place_scratch::<f64>(1, par())),
-        );
+        // The factor's size is known only now (after AMD): allocate it
+        // fallibly, so a problem too large for the machine is an error that
+        // says how much it needed, not "memory allocation of N bytes failed"
+        // and an abort (issue 16 §3).
+        let len = symbolic.len_val();
+        let too_large = |bytes: usize| {
+            MechError::Linear(format!(
+                "the LDLᵀ factor of the tangent ({} unknowns) needs {:.1} GB, more than this machine can \
+                 give; use fewer or lower-order elements",
+                n,
+                bytes as f64 / 1e9
+            ))
+        };
+        let mut l_values: Vec<f64> = Vec::new();
+        l_values
+            .try_reserve_exact(len)
+            .map_err(|_| too_large(len.saturating_mul(8)))?;
+        l_values.resize(len, 0.0);
+        let req = symbolic
+            .factorize_numeric_ldlt_scratch::<f64>(par(), Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, par()));
+        let mem = MemBuffer::try_new(req).map_err(|_| too_large(req.size_bytes()))?;
         Ok(UpperPart {
             factored: false,
             pattern,
