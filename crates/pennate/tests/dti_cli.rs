@@ -1147,7 +1147,7 @@ fn write_noisy_case(dims: [usize; 3]) -> Case {
 fn fit_set(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     listing(dir)
         .into_iter()
-        .filter(|n| n != "qa.txt")
+        .filter(|n| n != "qa.txt" && dir.join(n).is_file())
         .map(|n| {
             let bytes = if n == "qa.json" {
                 let v = read_json(&dir.join(&n));
@@ -1249,4 +1249,36 @@ fn signals_at_random_moments_leave_the_old_set_or_the_new_never_a_mix() {
         }
     }
     eprintln!("old set kept {kept} times, new set complete {replaced} times (one run {full:.2} s)");
+}
+
+/// Issue 16 §2: when one output of `dti fit` cannot be written (a folder
+/// named like it), the rerun is refused naming that file before the fit, and
+/// the earlier fit's other files stay as they were (before, the other 11
+/// were replaced and the message, "Is a directory (os error 21)", named no
+/// file).
+#[test]
+fn an_output_that_cannot_be_written_is_named_and_the_old_set_kept() {
+    let c = write_noisy_case([8, 6, 4]);
+    let out = c.dir.path().join("out");
+    let mut a = fit_args(&c, &out);
+    a.extend(["--method", "ols"]);
+    ok(&a);
+    let old = fit_set(&out);
+    std::fs::remove_file(out.join("MD.nii")).unwrap();
+    std::fs::create_dir(out.join("MD.nii")).unwrap();
+    let mut a = fit_args(&c, &out);
+    a.extend(["--method", "wls"]);
+    let e = fails(&a);
+    assert!(e.contains("MD.nii") && e.contains("is a folder"), "{e}");
+    let now = fit_set(&out);
+    for (name, bytes) in &old {
+        if name != "MD.nii" {
+            assert_eq!(now.get(name), Some(bytes), "{name} changed");
+        }
+    }
+    assert!(
+        listing(&out).iter().all(|n| !n.starts_with('.')),
+        "{:?}",
+        listing(&out)
+    );
 }
