@@ -129,6 +129,13 @@ pub enum Rejection {
         /// Relative force residual.
         relative_residual: f64,
     },
+    /// The augmented Lagrangian's contact multipliers kept changing.
+    ContactUpdates {
+        /// Multiplier updates made.
+        updates: usize,
+        /// The last update's largest change, as a gap |Δλ|/ε (mm).
+        change: f64,
+    },
 }
 
 impl From<GaussPointError> for Rejection {
@@ -200,6 +207,10 @@ impl std::fmt::Display for Rejection {
             } => write!(
                 f,
                 "Newton did not converge in {iterations} iterations (force residual {residual_force:.3e} N, relative {relative_residual:.3e})"
+            ),
+            Rejection::ContactUpdates { updates, change } => write!(
+                f,
+                "contact multipliers still changed by {change:.3e} mm (as a gap) after {updates} augmented-Lagrangian updates"
             ),
         }
     }

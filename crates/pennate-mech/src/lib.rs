@@ -29,6 +29,7 @@
 pub mod active;
 pub mod assembly;
 pub mod bc;
+pub mod contact;
 pub mod diagnostics;
 pub mod error;
 pub mod fibres;
@@ -44,6 +45,7 @@ pub mod solver;
 pub mod space;
 
 pub use active::{ActiveModel, ActiveTension, HillMuscle};
+pub use contact::{ContactMethod, ContactPair, ContactReport, RigidSurface};
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;
 pub use law::{

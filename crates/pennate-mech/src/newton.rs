@@ -16,7 +16,7 @@ use crate::error::{MechError, Rejection};
 use crate::solver::{Level, NewtonRecord, Solution, Solver, SolverOptions};
 
 /// The outcome of one load increment.
-enum Attempt {
+pub(crate) enum Attempt {
     Converged(Vec<NewtonRecord>),
     Failed(Rejection, Vec<NewtonRecord>),
 }
@@ -76,6 +76,7 @@ impl Solver {
     /// (and the activation with them, [`crate::ActiveModel::static_activation`]).
     pub fn solve(&mut self, opts: &SolverOptions) -> Result<Solution, MechError> {
         let (x0, p0) = self.reference_state();
+        self.contact.reset();
         self.continuation(x0, p0, Path::Ramp, opts.load_steps, opts)
     }
 
@@ -84,6 +85,7 @@ impl Solver {
     /// equal increments (halved on failure).
     pub fn solve_to(&mut self, target: Level, opts: &SolverOptions) -> Result<Solution, MechError> {
         let (x0, p0) = self.reference_state();
+        self.contact.reset();
         let path = Path::Line(Level::default(), target);
         self.continuation(x0, p0, path, opts.load_steps, opts)
     }
@@ -139,7 +141,9 @@ impl Solver {
         let mut x = previous.x.clone();
         let mut p = previous.p.clone();
         let level = self.ramp_level(1.0);
-        if let Attempt::Converged(history) = self.increment(&mut x, &mut p, 1.0, level, 1, opts)? {
+        if let Attempt::Converged(history) =
+            self.contact_increment(&mut x, &mut p, 1.0, level, 1, opts)?
+        {
             return self.finish(x, p, level, history, Vec::new(), t0);
         }
         self.solve(opts)
@@ -168,7 +172,7 @@ impl Solver {
             number += 1;
             let (xs, ps) = (x.clone(), p.clone());
             let level = path.at(self, target);
-            match self.increment(&mut x, &mut p, target, level, number, opts)? {
+            match self.contact_increment(&mut x, &mut p, target, level, number, opts)? {
                 Attempt::Converged(rec) => {
                     history.extend(rec);
                     load = target;
@@ -222,7 +226,7 @@ impl Solver {
 
     /// Newton iterations for one increment, from (x, p) at the previous
     /// level to `level` (at fraction `load` of the continuation).
-    fn increment(
+    pub(crate) fn increment(
         &mut self,
         x: &mut Vec<f64>,
         p: &mut Vec<f64>,

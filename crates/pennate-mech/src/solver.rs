@@ -121,6 +121,8 @@ pub struct Solver {
     pub(crate) length_scale: f64,
     pub(crate) pressure_datum: Option<f64>,
     pub(crate) progress: Option<ProgressFn>,
+    /// Contact pairs ([`Solver::add_contact`]); empty by default.
+    pub(crate) contact: crate::contact::ContactSet,
     /// Recycled CSC value buffers.
     buffers: Mutex<Vec<Vec<f64>>>,
 }
@@ -188,6 +190,7 @@ impl Solver {
             length_scale: reference_volume.cbrt(),
             pressure_datum,
             progress: None,
+            contact: Default::default(),
             buffers: Mutex::new(Vec::new()),
         })
     }
@@ -319,6 +322,7 @@ impl Solver {
             spaces: &self.spaces,
             pattern: &self.pattern,
             loads: &self.loads,
+            contact: &self.contact,
             constitutive: self.constitutive(level),
             load: level.load,
         };

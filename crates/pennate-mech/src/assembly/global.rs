@@ -161,6 +161,8 @@ pub(crate) struct Forms<'a> {
     pub spaces: &'a Spaces,
     pub pattern: &'a Pattern,
     pub loads: &'a ElementLoads,
+    /// Contact pairs: their forces are external loads of the slave faces' elements.
+    pub contact: &'a crate::contact::ContactSet,
     pub constitutive: Constitutive<'a>,
     /// The load fraction external loads are scaled by.
     pub load: f64,
@@ -233,6 +235,7 @@ impl Forms<'_> {
         element_system(el, id, x, p, &self.constitutive, tangent, &mut ls)?;
         if external {
             self.loads.add_to(e, el, x, self.load, tangent, &mut ls);
+            self.contact.add_to(e, el, x, self.load, tangent, &mut ls);
         }
         Ok(ls)
     }

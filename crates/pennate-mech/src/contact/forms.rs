@@ -1,0 +1,314 @@
+//! The contact forms: per slave face Gauss point, the gap, the pressure
+//! ⟨λ − ε g⟩ and their contribution to the parent element's local system; the
+//! Uzawa update of the multipliers; the per-pair summary of a state.
+
+use pennate_math::vec3::{cross, norm};
+use pennate_mesh::{FaceRef, Field};
+
+use super::surface::GapPoint;
+use super::{ContactMethod, ContactPair};
+use crate::assembly::LocalSystem;
+use crate::error::MechError;
+use crate::loads::{FaceGauss, FaceSpace};
+use crate::space::{ElementSpace, Spaces};
+
+/// One pair's faces, their quadrature and multipliers.
+#[derive(Clone, Debug)]
+struct PairForms {
+    spec: ContactPair,
+    faces: Vec<FaceSpace>,
+    /// Index of each face's first Gauss point in `multipliers`.
+    offsets: Vec<usize>,
+    /// λ (MPa, per reference area) per slave Gauss point.
+    multipliers: Vec<f64>,
+}
+
+/// All contact pairs of a problem, their faces sorted by parent element for the
+/// assembly. Empty by default (no contact, no cost).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ContactSet {
+    pairs: Vec<PairForms>,
+    /// Per element: (pair, face index within the pair).
+    by_element: Vec<Vec<(usize, usize)>>,
+}
+
+/// The contact state at one slave Gauss point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactPoint {
+    /// The slave face.
+    pub face: FaceRef,
+    /// Gauss point index on the face.
+    pub gauss_point: usize,
+    /// Current position (mm).
+    pub position: [f64; 3],
+    /// Signed normal gap (mm; negative = penetration).
+    pub gap: f64,
+    /// Contact pressure (MPa) per current area (Cauchy).
+    pub pressure: f64,
+    /// Current area the point represents (mm²).
+    pub area: f64,
+}
+
+/// A pair's contact at one state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactReport {
+    /// The pair's name.
+    pub name: String,
+    /// Total contact force on the body (N).
+    pub force: [f64; 3],
+    /// Largest penetration (mm, ≥ 0).
+    pub max_penetration: f64,
+    /// Current area in contact (mm²): the slave area whose pressure is > 0.
+    pub contact_area: f64,
+    /// Every slave Gauss point, face by face.
+    pub points: Vec<ContactPoint>,
+}
+
+/// Position (mm) and tangents x_s, x_t of a face Gauss point.
+fn face_point(g: &FaceGauss, el: &ElementSpace, x: &[f64]) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    let mut xp = [0.0; 3];
+    let mut xs = [0.0; 3];
+    let mut xt = [0.0; 3];
+    for c in 0..3 {
+        for (j, &d) in el.u_dofs[c].iter().enumerate() {
+            xp[c] += g.n[j] * x[d];
+            xs[c] += g.dn_s[j] * x[d];
+            xt[c] += g.dn_t[j] * x[d];
+        }
+    }
+    (xp, xs, xt)
+}
+
+impl PairForms {
+    fn shift(&self, load: f64) -> [f64; 3] {
+        self.spec.motion.map(|m| m * load)
+    }
+
+    /// Gap and nominal pressure ⟨λ − ε g⟩ (MPa per reference area) at Gauss
+    /// point `k` of face `f`.
+    fn point(&self, f: usize, k: usize, x_point: [f64; 3], load: f64) -> (GapPoint, f64) {
+        let gp = self.spec.surface.gap(x_point, self.shift(load));
+        let lambda = self.multipliers[self.offsets[f] + k];
+        let pn = (lambda - self.spec.penalty * gp.gap).max(0.0);
+        (gp, pn)
+    }
+}
+
+impl ContactSet {
+    /// Adds `pair` (already validated by the caller) with its face quadrature.
+    pub(crate) fn push(
+        &mut self,
+        reference: &Field,
+        spaces: &Spaces,
+        pair: ContactPair,
+    ) -> Result<(), MechError> {
+        if self.by_element.is_empty() {
+            self.by_element = vec![Vec::new(); spaces.elements.len()];
+        }
+        let index = self.pairs.len();
+        let mut faces = Vec::with_capacity(pair.faces.len());
+        let mut offsets = Vec::with_capacity(pair.faces.len());
+        let mut n = 0;
+        for (fi, f) in pair.faces.iter().enumerate() {
+            let el = &spaces.elements[f.element];
+            let order = pair
+                .quadrature
+                .unwrap_or_else(|| (el.gauss.len() as f64).cbrt().round() as usize);
+            let fs = FaceSpace::new(reference, el, *f, order)?;
+            offsets.push(n);
+            n += fs.gauss.len();
+            faces.push(fs);
+            self.by_element[f.element].push((index, fi));
+        }
+        self.pairs.push(PairForms {
+            spec: pair,
+            faces,
+            offsets,
+            multipliers: vec![0.0; n],
+        });
+        Ok(())
+    }
+
+    /// Whether any pair uses the augmented Lagrangian.
+    pub(crate) fn augmented(&self) -> Option<usize> {
+        self.pairs
+            .iter()
+            .filter_map(|p| match p.spec.method {
+                ContactMethod::AugmentedLagrangian { max_updates } => Some(max_updates),
+                ContactMethod::Penalty => None,
+            })
+            .max()
+    }
+
+    /// Every multiplier, pair after pair (to restore after a failed increment).
+    pub(crate) fn multipliers(&self) -> Vec<Vec<f64>> {
+        self.pairs.iter().map(|p| p.multipliers.clone()).collect()
+    }
+
+    /// Restores multipliers saved by [`Self::multipliers`].
+    pub(crate) fn restore(&mut self, saved: Vec<Vec<f64>>) {
+        for (p, m) in self.pairs.iter_mut().zip(saved) {
+            p.multipliers = m;
+        }
+    }
+
+    /// Sets every multiplier to zero (a solve from the reference state).
+    pub(crate) fn reset(&mut self) {
+        for p in &mut self.pairs {
+            p.multipliers.fill(0.0);
+        }
+    }
+
+    /// The pairs' names and specifications.
+    pub(crate) fn specs(&self) -> impl Iterator<Item = &ContactPair> {
+        self.pairs.iter().map(|p| &p.spec)
+    }
+
+    /// Adds the contact forces of element `e`'s slave faces at state `x` and
+    /// load fraction `load` to its local system (residual = internal −
+    /// external), with their tangent when `tangent`.
+    pub(crate) fn add_to(
+        &self,
+        e: usize,
+        el: &ElementSpace,
+        x: &[f64],
+        load: f64,
+        tangent: bool,
+        ls: &mut LocalSystem,
+    ) {
+        let Some(list) = self.by_element.get(e) else {
+            return;
+        };
+        let n = el.nloc();
+        let size = ls.size;
+        for &(pi, fi) in list {
+            let pair = &self.pairs[pi];
+            let eps = pair.spec.penalty;
+            for (k, g) in pair.faces[fi].gauss.iter().enumerate() {
+                let (xp, _, _) = face_point(g, el, x);
+                let (gp, pn) = pair.point(fi, k, xp, load);
+                if pn <= 0.0 {
+                    continue;
+                }
+                let w = g.weight * g.area;
+                for c in 0..3 {
+                    for j in 0..n {
+                        ls.residual[c * n + j] -= w * pn * gp.normal[c] * g.n[j];
+                    }
+                }
+                if !tangent {
+                    continue;
+                }
+                for c in 0..3 {
+                    for kk in 0..3 {
+                        let d = w * (eps * gp.normal[c] * gp.normal[kk] - pn * gp.hessian[c][kk]);
+                        if d == 0.0 {
+                            continue;
+                        }
+                        for j in 0..n {
+                            let row = (c * n + j) * size + kk * n;
+                            let dj = d * g.n[j];
+                            for l in 0..n {
+                                ls.tangent[row + l] += dj * g.n[l];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The Uzawa update at a converged state: for each augmented pair whose
+    /// multipliers would change by more than its tolerance (as a gap,
+    /// |Δλ|/ε, mm), λ ← ⟨λ − ε g⟩. Returns the largest change (mm) of the
+    /// pairs not yet converged (0 when all are).
+    pub(crate) fn augment(&mut self, spaces: &Spaces, x: &[f64], load: f64) -> f64 {
+        let mut worst: f64 = 0.0;
+        for pair in &mut self.pairs {
+            if pair.spec.method == ContactMethod::Penalty {
+                continue;
+            }
+            let eps = pair.spec.penalty;
+            let mut updated = pair.multipliers.clone();
+            let mut change: f64 = 0.0;
+            for (fi, fs) in pair.faces.iter().enumerate() {
+                let el = &spaces.elements[fs.face.element];
+                for (k, g) in fs.gauss.iter().enumerate() {
+                    let (xp, _, _) = face_point(g, el, x);
+                    let (_, pn) = pair.point(fi, k, xp, load);
+                    let i = pair.offsets[fi] + k;
+                    change = change.max((pn - updated[i]).abs() / eps);
+                    updated[i] = pn;
+                }
+            }
+            if change > pair.spec.tolerance {
+                pair.multipliers = updated;
+                worst = worst.max(change);
+            }
+        }
+        worst
+    }
+
+    /// Each pair's contact at state `x` and load fraction `load`.
+    pub(crate) fn report(&self, spaces: &Spaces, x: &[f64], load: f64) -> Vec<ContactReport> {
+        self.pairs
+            .iter()
+            .map(|pair| {
+                let mut r = ContactReport {
+                    name: pair.spec.name.clone(),
+                    force: [0.0; 3],
+                    max_penetration: 0.0,
+                    contact_area: 0.0,
+                    points: Vec::new(),
+                };
+                for (fi, fs) in pair.faces.iter().enumerate() {
+                    let el = &spaces.elements[fs.face.element];
+                    for (k, g) in fs.gauss.iter().enumerate() {
+                        let (xp, xs, xt) = face_point(g, el, x);
+                        let (gp, pn) = pair.point(fi, k, xp, load);
+                        let da = g.weight * norm(cross(xs, xt));
+                        let w0 = g.weight * g.area;
+                        for c in 0..3 {
+                            r.force[c] += w0 * pn * gp.normal[c];
+                        }
+                        if pn > 0.0 {
+                            r.contact_area += da;
+                        }
+                        r.max_penetration = r.max_penetration.max(-gp.gap);
+                        r.points.push(ContactPoint {
+                            face: fs.face,
+                            gauss_point: k,
+                            position: xp,
+                            gap: gp.gap,
+                            pressure: if da > 0.0 { pn * w0 / da } else { 0.0 },
+                            area: da,
+                        });
+                    }
+                }
+                r
+            })
+            .collect()
+    }
+
+    /// The largest overlap (mm) of each pair's slave Gauss points at state `x`
+    /// and load 0, with where it is.
+    pub(crate) fn overlaps(&self, spaces: &Spaces, x: &[f64]) -> Vec<(f64, [f64; 3])> {
+        self.pairs
+            .iter()
+            .map(|pair| {
+                let mut worst = (0.0, [0.0; 3]);
+                for fs in &pair.faces {
+                    let el = &spaces.elements[fs.face.element];
+                    for g in &fs.gauss {
+                        let (xp, _, _) = face_point(g, el, x);
+                        let gap = pair.spec.surface.gap(xp, [0.0; 3]).gap;
+                        if -gap > worst.0 {
+                            worst = (-gap, xp);
+                        }
+                    }
+                }
+                worst
+            })
+            .collect()
+    }
+}

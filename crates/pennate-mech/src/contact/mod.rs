@@ -1,0 +1,95 @@
+//! Frictionless contact of a slave face group of the body against a rigid
+//! master surface ([`RigidSurface`]: plane, cylinder, sphere), with an optional
+//! prescribed rigid translation of the surface scaled by the load.
+//!
+//! The normal gap g(x) is evaluated at Gauss points of the slave faces (face
+//! quadrature on the reference faces, [`crate::loads::FaceSpace`]), and the
+//! contact pressure per reference area is the Macaulay bracket
+//! `p_N = ⟨λ − ε g⟩` (ε the penalty, MPa/mm; λ the Gauss point's multiplier).
+//! This is the minimiser of the augmented Lagrangian
+//! `Π_c = ∫ ⟨λ − ε g⟩² / (2ε) dA₀` (Laursen, *Computational Contact and Impact
+//! Mechanics*, 2002, §5.3; Simo & Laursen 1992), so the contact residual and
+//! tangent are the first and second derivatives of one potential:
+//!
+//! - residual: `R_cj += −∫ p_N n_c N_j dA₀`,
+//! - tangent: `K_cj,kl += ∫ (ε n_c n_k − p_N ∂²g/∂x_c∂x_k) N_j N_l dA₀` where
+//!   `p_N > 0` — symmetric, with the surface curvature term.
+//!
+//! Two methods ([`ContactMethod`]): the pure penalty (λ = 0 always: the
+//! body penetrates by `p_N/ε`), and the augmented Lagrangian with Uzawa
+//! updates `λ ← ⟨λ − ε g⟩` between converged Newton solves of the same
+//! load increment, until no multiplier changes by more than the tolerance (as
+//! a gap, mm). The augmented form is the default: the penalty's error is
+//! `p/ε`, so an accurate penalty needs an ε that ruins the tangent's
+//! conditioning, while the augmented form reaches the tolerance with a
+//! moderate ε at the price of a few warm-started Newton solves (each usually
+//! 1–3 iterations).
+//!
+//! The contact forces enter the assembly as external loads of the slave face's
+//! parent element (inside the existing element pattern: no new sparsity), so
+//! the solver's reactions (`Solution::internal_force` at constrained dofs)
+//! balance them.
+
+mod forms;
+mod solve;
+pub mod surface;
+
+pub(crate) use forms::ContactSet;
+pub use forms::{ContactPoint, ContactReport};
+pub use surface::{GapPoint, RigidSurface};
+
+use pennate_mesh::FaceRef;
+
+/// How the contact constraint is enforced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContactMethod {
+    /// Pure penalty: pressure ε·⟨−g⟩; the penetration at equilibrium is p/ε.
+    Penalty,
+    /// Augmented Lagrangian (Uzawa): multipliers updated between converged
+    /// Newton solves until none changes by more than `tolerance` / ε
+    /// (the pair's [`ContactPair::tolerance`], mm), at most `max_updates` times.
+    AugmentedLagrangian {
+        /// Most multiplier updates per load increment before the increment
+        /// counts as failed (and is cut).
+        max_updates: usize,
+    },
+}
+
+impl ContactMethod {
+    /// The default: augmented Lagrangian with at most 25 updates per increment.
+    pub fn augmented() -> ContactMethod {
+        ContactMethod::AugmentedLagrangian { max_updates: 25 }
+    }
+
+    /// `penalty` or `augmented-lagrangian`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ContactMethod::Penalty => "penalty",
+            ContactMethod::AugmentedLagrangian { .. } => "augmented-lagrangian",
+        }
+    }
+}
+
+/// A contact pair: slave faces of the body against a rigid master surface.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactPair {
+    /// Name (for messages and results).
+    pub name: String,
+    /// The slave faces (boundary faces of the mesh).
+    pub faces: Vec<FaceRef>,
+    /// The master surface at load 0.
+    pub surface: RigidSurface,
+    /// Rigid translation of the surface at full load (mm), scaled by the load.
+    pub motion: [f64; 3],
+    /// Penalty ε (MPa/mm = N/mm³): pressure per unit penetration.
+    pub penalty: f64,
+    /// Penalty or augmented Lagrangian.
+    pub method: ContactMethod,
+    /// Gap tolerance (mm): the augmented Lagrangian's convergence test on the
+    /// multiplier updates, and (both methods) the largest overlap allowed in
+    /// the reference state.
+    pub tolerance: f64,
+    /// Gauss points per direction on each slave face (default: as many as the
+    /// element's volume rule has).
+    pub quadrature: Option<usize>,
+}

@@ -1,0 +1,317 @@
+//! Frictionless contact against rigid analytic surfaces: the consistent
+//! tangent against finite differences, a block pressed onto a rigid plane
+//! (uniform state, exact reaction, zero penetration with the augmented
+//! Lagrangian, penetration p/ε with the penalty), refusal of bad pairs.
+
+mod common;
+
+use common::{faces, law, reaction};
+use pennate_mech::{
+    Constraint, ContactMethod, ContactPair, FibreSource, Load, NeoHookean, Problem, RigidSurface,
+    Solver, SolverOptions, Target,
+};
+use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
+
+const C1: f64 = 0.01;
+
+fn block(counts: [usize; 3], basis: BoxBasis) -> (Generated, Problem) {
+    let g = generate_box([1.0, 1.0, 1.0], counts, basis);
+    let constraints = vec![
+        Constraint {
+            target: Target::Faces(faces(&g, "x0")),
+            displacement: [Some(0.0), None, None],
+        },
+        Constraint {
+            target: Target::Faces(faces(&g, "y0")),
+            displacement: [None, Some(0.0), None],
+        },
+        Constraint {
+            target: Target::Faces(faces(&g, "z1")),
+            displacement: [None, None, Some(0.0)],
+        },
+    ];
+    let problem = Problem {
+        mesh: g.mesh.clone(),
+        reference: g.coordinates.clone(),
+        law: law(NeoHookean { c1: C1 }),
+        fibres: FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        },
+        active: None,
+        incompressibility: common::incompressibility_for(basis),
+        constraints,
+        loads: Vec::<Load>::new(),
+        quadrature: None,
+        pressure_datum: None,
+    };
+    (g, problem)
+}
+
+fn plane_pair(g: &Generated, lift: f64, penalty: f64, method: ContactMethod) -> ContactPair {
+    ContactPair {
+        name: "floor".into(),
+        faces: faces(g, "z0"),
+        surface: RigidSurface::Plane {
+            point: [0.0, 0.0, 0.0],
+            normal: [0.0, 0.0, 1.0],
+        },
+        motion: [0.0, 0.0, lift],
+        penalty,
+        method,
+        tolerance: 1e-10,
+        quadrature: None,
+    }
+}
+
+/// Nominal stress (MPa) of incompressible neo-Hookean uniaxial stretch λ:
+/// P = μ (λ − λ⁻²), μ = 2 c1.
+fn nominal_stress(stretch: f64) -> f64 {
+    2.0 * C1 * (stretch - stretch.powi(-2))
+}
+
+fn options(steps: usize) -> SolverOptions {
+    SolverOptions {
+        load_steps: steps,
+        ..Default::default()
+    }
+}
+
+/// The bottom of the block is lifted by 0.2 mm by a rigid frictionless plane:
+/// uniaxial compression λ = 0.8 exactly (no penetration), lateral stretch
+/// λ^-1/2 everywhere, reaction and contact force = μ(λ − λ⁻²)·A₀.
+#[test]
+fn block_on_plane_augmented_lagrangian_is_exact() {
+    for basis in [BoxBasis::LinearLagrange, BoxBasis::QuadraticLagrange] {
+        let (g, problem) = block([2, 2, 2], basis);
+        let mut s = Solver::new(problem).unwrap();
+        s.add_contact(plane_pair(&g, 0.2, 1.0, ContactMethod::augmented()))
+            .unwrap();
+        let sol = s.solve(&options(2)).unwrap();
+        let r = &s.contact_report(&sol)[0];
+        assert!(
+            r.max_penetration < 1e-9,
+            "{basis:?}: penetration {:.3e} mm",
+            r.max_penetration
+        );
+        let exact = -nominal_stress(0.8); // N over A₀ = 1 mm²
+        assert!(
+            (r.force[2] - exact).abs() < 1e-8 * exact,
+            "{basis:?}: contact force {} vs {exact}",
+            r.force[2]
+        );
+        assert!(r.force[0].abs() < 1e-12 && r.force[1].abs() < 1e-12);
+        let top = reaction(&g, &sol, "z1", 2);
+        assert!((top + exact).abs() < 1e-8 * exact, "reaction {top}");
+        // uniform state: every node at X scaled by (λ^-1/2, λ^-1/2) laterally and
+        // z ↦ 1 − λ (1 − Z)
+        let lateral = 0.8f64.powf(-0.5);
+        let reference = s.reference();
+        let x0 = reference.values();
+        for node in 0..g.mesh.node_count() {
+            let dof = |c: usize| reference.node_parameters(node)[c].0;
+            let (dx, dz) = (dof(0), dof(2));
+            let z = 1.0 - 0.8 * (1.0 - x0[dz]);
+            assert!(
+                (sol.x[dx] - lateral * x0[dx]).abs() < 1e-8,
+                "x at node {node}"
+            );
+            assert!((sol.x[dz] - z).abs() < 1e-8, "z at node {node}");
+        }
+        // the Cauchy pressure on the current area: P·A₀/a = |P| λ
+        for p in &r.points {
+            let cauchy = exact * 0.8;
+            assert!((p.pressure - cauchy).abs() < 1e-7 * cauchy);
+        }
+        assert!((r.contact_area - lateral * lateral).abs() < 1e-8);
+        // the tangent at the converged state (multipliers > 0) is consistent
+        let n_free = s.unknowns();
+        let cols: Vec<usize> = (0..n_free).step_by(3).collect();
+        let err = s.tangent_error(&sol.x, &sol.p, 1.0, &cols, 1e-7);
+        assert!(err < 1e-6, "{basis:?}: tangent error {err:.3e}");
+    }
+}
+
+/// The pure penalty lets the block penetrate by p/ε: the stretch is
+/// (1 − 0.2 + g) and the penetration the stress over ε, to round-off, and it
+/// falls as 1/ε.
+#[test]
+fn block_on_plane_penalty_penetrates_by_pressure_over_penalty() {
+    let mut depths = Vec::new();
+    for penalty in [1.0, 10.0, 100.0] {
+        let (g, problem) = block([1, 1, 2], BoxBasis::LinearLagrange);
+        let mut s = Solver::new(problem).unwrap();
+        s.add_contact(plane_pair(&g, 0.2, penalty, ContactMethod::Penalty))
+            .unwrap();
+        let sol = s.solve(&options(2)).unwrap();
+        let r = &s.contact_report(&sol)[0];
+        let depth = r.max_penetration;
+        let stretch = 0.8 + depth;
+        let stress = -nominal_stress(stretch);
+        assert!(
+            (depth - stress / penalty).abs() < 1e-10,
+            "ε = {penalty}: penetration {depth} vs p/ε = {}",
+            stress / penalty
+        );
+        assert!((r.force[2] - stress).abs() < 1e-9 * stress);
+        let top = reaction(&g, &sol, "z1", 2);
+        assert!((top + r.force[2]).abs() < 1e-9 * stress);
+        depths.push(depth);
+    }
+    // first order in 1/ε: ×10 penalty → ~÷10 penetration
+    for w in depths.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(ratio > 8.0 && ratio < 10.5, "ratio {ratio}");
+    }
+}
+
+/// The contact tangent (ε n nᵀ and the curvature term −p ∂²g/∂x²) matches the
+/// finite-difference derivative of the residual at perturbed, penetrating
+/// states, for plane, cylinder and sphere, trilinear, triquadratic and
+/// Hermite faces.
+#[test]
+fn contact_tangent_matches_finite_differences() {
+    let surfaces = [
+        RigidSurface::Plane {
+            point: [0.0, 0.0, -0.05],
+            normal: [0.0, 0.0, 1.0],
+        },
+        RigidSurface::Cylinder {
+            point: [0.0, 0.5, -2.05],
+            axis: [1.0, 0.0, 0.0],
+            radius: 2.0,
+        },
+        RigidSurface::Sphere {
+            centre: [1.0, 0.5, -10.05],
+            radius: 10.0,
+        },
+    ];
+    let bases = [
+        BoxBasis::LinearLagrange,
+        BoxBasis::QuadraticLagrange,
+        BoxBasis::CubicHermite,
+    ];
+    for basis in bases {
+        for surface in surfaces {
+            let g = generate_box([2.0, 1.0, 1.0], [2, 1, 1], basis);
+            let problem = Problem {
+                mesh: g.mesh.clone(),
+                reference: g.coordinates.clone(),
+                law: law(NeoHookean { c1: C1 }),
+                fibres: FibreSource::Uniform {
+                    fibre: [1.0, 0.0, 0.0],
+                    sheet: [0.0, 1.0, 0.0],
+                },
+                active: None,
+                incompressibility: common::incompressibility_for(basis),
+                constraints: vec![Constraint {
+                    target: Target::Faces(faces(&g, "x0")),
+                    displacement: [Some(0.0); 3],
+                }],
+                loads: vec![],
+                quadrature: None,
+                pressure_datum: None,
+            };
+            let mut s = Solver::new(problem).unwrap();
+            s.add_contact(ContactPair {
+                name: "bone".into(),
+                faces: faces(&g, "z0"),
+                surface,
+                motion: [0.0, 0.0, 0.2],
+                penalty: 0.1,
+                method: ContactMethod::Penalty,
+                tolerance: 1e-6,
+                quadrature: None,
+            })
+            .unwrap();
+            let x: Vec<f64> = s
+                .reference()
+                .values()
+                .iter()
+                .enumerate()
+                .map(|(i, v)| v + 0.01 * (((i * 37) % 11) as f64 / 10.0 - 0.5))
+                .collect();
+            let p: Vec<f64> = (0..s.spaces().n_p).map(|i| 1e-3 * (i % 3) as f64).collect();
+            let n = s.unknowns();
+            let cols: Vec<usize> = (0..n).collect();
+            let err = s.tangent_error(&x, &p, 0.7, &cols, 1e-6);
+            assert!(
+                err < 1e-6,
+                "{basis:?} {}: tangent error {err:.3e}",
+                surface.kind()
+            );
+            // the contact is active at the perturbed state
+            let sol = s.state_at(x, p, s.ramp_level(0.7)).unwrap();
+            let r = &s.contact_report(&sol)[0];
+            assert!(r.force[2] > 0.0 && r.points.iter().all(|q| q.gap < 0.0));
+        }
+    }
+}
+
+/// Bad pairs are refused before the solve, naming the pair and the key.
+#[test]
+fn bad_contact_pairs_are_refused() {
+    let (g, problem) = block([1, 1, 1], BoxBasis::LinearLagrange);
+    let mut s = Solver::new(problem).unwrap();
+    let ok = plane_pair(&g, 0.2, 1.0, ContactMethod::augmented());
+    let refuse = |s: &mut Solver, pair: ContactPair| s.add_contact(pair).unwrap_err().to_string();
+    let mut p = ok.clone();
+    p.surface = RigidSurface::Cylinder {
+        point: [0.0, f64::NAN, 0.0],
+        axis: [1.0, 0.0, 0.0],
+        radius: 1.0,
+    };
+    let e = refuse(&mut s, p);
+    assert!(e.contains("'floor'") && e.contains("point"), "{e}");
+    let mut p = ok.clone();
+    p.penalty = 0.0;
+    assert!(refuse(&mut s, p).contains("penalty"));
+    let mut p = ok.clone();
+    p.faces.clear();
+    assert!(refuse(&mut s, p).contains("no faces"));
+    // the plane 0.1 mm inside the body at the start
+    let mut p = ok.clone();
+    p.surface = RigidSurface::Plane {
+        point: [0.0, 0.0, 0.1],
+        normal: [0.0, 0.0, 1.0],
+    };
+    let e = refuse(&mut s, p);
+    assert!(e.contains("overlaps the plane by 1.0000e-1 mm"), "{e}");
+    // an interior face (two elements share it)
+    let (g2, problem2) = block([1, 1, 2], BoxBasis::LinearLagrange);
+    let mut s2 = Solver::new(problem2).unwrap();
+    let mut p = plane_pair(&g2, 0.2, 1.0, ContactMethod::Penalty);
+    p.faces = vec![pennate_mesh::FaceRef::new(0, 2, 1)];
+    assert!(refuse(&mut s2, p).contains("not on the boundary"));
+    assert!(s.contact_pairs().is_empty());
+    s.add_contact(ok).unwrap();
+    assert_eq!(s.contact_pairs().len(), 1);
+}
+
+/// A pair whose surface never reaches the body changes nothing: the solution
+/// is the one without the pair, bit for bit.
+#[test]
+fn distant_pair_changes_nothing() {
+    let (g, problem) = block([2, 1, 1], BoxBasis::LinearLagrange);
+    let pull = Constraint {
+        target: Target::Faces(faces(&g, "x1")),
+        displacement: [Some(0.2), None, None],
+    };
+    let mut problem = problem;
+    problem.constraints.push(pull);
+    let mut plain = Solver::new(problem.clone()).unwrap();
+    let a = plain.solve(&options(1)).unwrap();
+    let mut with = Solver::new(problem).unwrap();
+    let mut pair = plane_pair(&g, 0.0, 1.0, ContactMethod::augmented());
+    pair.surface = RigidSurface::Plane {
+        point: [0.0, 0.0, -5.0],
+        normal: [0.0, 0.0, 1.0],
+    };
+    with.add_contact(pair).unwrap();
+    let b = with.solve(&options(1)).unwrap();
+    assert_eq!(a.x, b.x);
+    assert_eq!(a.history.len(), b.history.len());
+    let r = &with.contact_report(&b)[0];
+    assert_eq!(r.force, [0.0; 3]);
+    assert_eq!(r.contact_area, 0.0);
+}
