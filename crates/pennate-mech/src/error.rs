@@ -133,8 +133,8 @@ pub enum Rejection {
     ContactUpdates {
         /// Multiplier updates made.
         updates: usize,
-        /// The last update's largest change, as a gap |Δλ|/ε (mm).
-        change: f64,
+        /// The largest penetration left (mm).
+        penetration: f64,
     },
 }
 
@@ -208,9 +208,12 @@ impl std::fmt::Display for Rejection {
                 f,
                 "Newton did not converge in {iterations} iterations (force residual {residual_force:.3e} N, relative {relative_residual:.3e})"
             ),
-            Rejection::ContactUpdates { updates, change } => write!(
+            Rejection::ContactUpdates {
+                updates,
+                penetration,
+            } => write!(
                 f,
-                "contact multipliers still changed by {change:.3e} mm (as a gap) after {updates} augmented-Lagrangian updates"
+                "contact still penetrates by {penetration:.3e} mm after {updates} augmented-Lagrangian updates"
             ),
         }
     }

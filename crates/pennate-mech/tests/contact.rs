@@ -7,8 +7,8 @@ mod common;
 
 use common::{faces, law, reaction};
 use pennate_mech::{
-    Constraint, ContactMethod, ContactPair, FibreSource, Load, NeoHookean, Problem, RigidSurface,
-    Solver, SolverOptions, Target,
+    Constraint, ContactMethod, ContactPair, FibreSource, Load, NeoHookean, Problem, Rejection,
+    RigidSurface, Solver, SolverOptions, Target,
 };
 use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
 
@@ -314,4 +314,38 @@ fn distant_pair_changes_nothing() {
     let r = &with.contact_report(&b)[0];
     assert_eq!(r.force, [0.0; 3]);
     assert_eq!(r.contact_area, 0.0);
+}
+
+/// An increment whose multipliers do not settle within `max_updates` is cut
+/// and retried like any failed increment, the reason recorded; with no
+/// update allowed at all the solve fails naming the contact.
+#[test]
+fn unsettled_augmentation_cuts_the_step_and_says_why() {
+    let (g, problem) = block([1, 1, 1], BoxBasis::LinearLagrange);
+    let mut s = Solver::new(problem.clone()).unwrap();
+    let mut pair = plane_pair(
+        &g,
+        0.2,
+        1.0,
+        ContactMethod::AugmentedLagrangian { max_updates: 3 },
+    );
+    pair.tolerance = 1e-6;
+    s.add_contact(pair.clone()).unwrap();
+    let sol = s.solve(&options(1)).unwrap();
+    assert!(!sol.cut_reasons.is_empty());
+    for why in &sol.cut_reasons {
+        assert!(
+            matches!(why, Rejection::ContactUpdates { updates: 3, .. }),
+            "{why:?}"
+        );
+        assert!(why.to_string().contains("augmented-Lagrangian updates"));
+    }
+    let r = &s.contact_report(&sol)[0];
+    assert!(r.max_penetration <= 1e-6, "{}", r.max_penetration);
+    // no update allowed: every increment fails, the error says why
+    let mut s = Solver::new(problem).unwrap();
+    pair.method = ContactMethod::AugmentedLagrangian { max_updates: 0 };
+    s.add_contact(pair).unwrap();
+    let e = s.solve(&options(1)).unwrap_err().to_string();
+    assert!(e.contains("contact still penetrates"), "{e}");
 }

@@ -218,32 +218,34 @@ impl ContactSet {
         }
     }
 
-    /// The Uzawa update at a converged state: for each augmented pair whose
-    /// multipliers would change by more than its tolerance (as a gap,
-    /// |Δλ|/ε, mm), λ ← ⟨λ − ε g⟩. Returns the largest change (mm) of the
-    /// pairs not yet converged (0 when all are).
+    /// The Uzawa update at a converged state: for each augmented pair that
+    /// penetrates by more than its tolerance (mm) somewhere, λ ← ⟨λ − ε g⟩ at
+    /// every point. Returns the largest penetration (mm) of the pairs not yet
+    /// converged (0 when all are). The test is on the penetration, as FEBio's
+    /// `gaptol`: a test on the multipliers' change stalls on the slowly
+    /// converging, nearly rigid pressure modes of incompressible elements
+    /// (an oscillating pressure between neighbouring Gauss points barely
+    /// moves the surface) long after the gap is closed.
     pub(crate) fn augment(&mut self, spaces: &Spaces, x: &[f64], load: f64) -> f64 {
         let mut worst: f64 = 0.0;
         for pair in &mut self.pairs {
             if pair.spec.method == ContactMethod::Penalty {
                 continue;
             }
-            let eps = pair.spec.penalty;
             let mut updated = pair.multipliers.clone();
-            let mut change: f64 = 0.0;
+            let mut depth: f64 = 0.0;
             for (fi, fs) in pair.faces.iter().enumerate() {
                 let el = &spaces.elements[fs.face.element];
                 for (k, g) in fs.gauss.iter().enumerate() {
                     let (xp, _, _) = face_point(g, el, x);
-                    let (_, pn) = pair.point(fi, k, xp, load);
-                    let i = pair.offsets[fi] + k;
-                    change = change.max((pn - updated[i]).abs() / eps);
-                    updated[i] = pn;
+                    let (gp, pn) = pair.point(fi, k, xp, load);
+                    depth = depth.max(-gp.gap);
+                    updated[pair.offsets[fi] + k] = pn;
                 }
             }
-            if change > pair.spec.tolerance {
+            if depth > pair.spec.tolerance {
                 pair.multipliers = updated;
-                worst = worst.max(change);
+                worst = worst.max(depth);
             }
         }
         worst

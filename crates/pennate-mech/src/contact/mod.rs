@@ -18,8 +18,8 @@
 //! Two methods ([`ContactMethod`]): the pure penalty (λ = 0 always: the
 //! body penetrates by `p_N/ε`), and the augmented Lagrangian with Uzawa
 //! updates `λ ← ⟨λ − ε g⟩` between converged Newton solves of the same
-//! load increment, until no multiplier changes by more than the tolerance (as
-//! a gap, mm). The augmented form is the default: the penalty's error is
+//! load increment, until no point penetrates by more than the tolerance (mm).
+//! The augmented form is the default: the penalty's error is
 //! `p/ε`, so an accurate penalty needs an ε that ruins the tangent's
 //! conditioning, while the augmented form reaches the tolerance with a
 //! moderate ε at the price of a few warm-started Newton solves (each usually
@@ -46,8 +46,8 @@ pub enum ContactMethod {
     /// Pure penalty: pressure ε·⟨−g⟩; the penetration at equilibrium is p/ε.
     Penalty,
     /// Augmented Lagrangian (Uzawa): multipliers updated between converged
-    /// Newton solves until none changes by more than `tolerance` / ε
-    /// (the pair's [`ContactPair::tolerance`], mm), at most `max_updates` times.
+    /// Newton solves until no slave point penetrates by more than the pair's
+    /// [`ContactPair::tolerance`] (mm), at most `max_updates` times.
     AugmentedLagrangian {
         /// Most multiplier updates per load increment before the increment
         /// counts as failed (and is cut).
@@ -86,7 +86,7 @@ pub struct ContactPair {
     /// Penalty or augmented Lagrangian.
     pub method: ContactMethod,
     /// Gap tolerance (mm): the augmented Lagrangian's convergence test on the
-    /// multiplier updates, and (both methods) the largest overlap allowed in
+    /// penetration, and (both methods) the largest overlap allowed in
     /// the reference state.
     pub tolerance: f64,
     /// Gauss points per direction on each slave face (default: as many as the

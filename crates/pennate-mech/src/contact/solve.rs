@@ -94,7 +94,7 @@ impl Solver {
     /// One load increment with the augmented Lagrangian's Uzawa loop: Newton
     /// converges with fixed multipliers, the multipliers are updated, and
     /// Newton runs again from the converged state, until no multiplier
-    /// changes by more than its pair's tolerance. A failure restores the
+    /// penetrates by more than its pair's tolerance. A failure restores the
     /// multipliers of the increment's start (so the cut increment retries
     /// from the same state); running out of updates is a failure too
     /// ([`Rejection::ContactUpdates`]).
@@ -112,13 +112,13 @@ impl Solver {
         };
         let saved = self.contact.multipliers();
         let mut records = Vec::new();
-        let mut change = 0.0;
+        let mut depth = 0.0;
         for _ in 0..=max_updates {
             match self.increment(x, p, load, level, number, opts)? {
                 Attempt::Converged(r) => {
                     records.extend(r);
-                    change = self.contact.augment(&self.spaces, x, level.load);
-                    if change == 0.0 {
+                    depth = self.contact.augment(&self.spaces, x, level.load);
+                    if depth == 0.0 {
                         return Ok(Attempt::Converged(records));
                     }
                 }
@@ -132,7 +132,7 @@ impl Solver {
         self.contact.restore(saved);
         let why = Rejection::ContactUpdates {
             updates: max_updates,
-            change,
+            penetration: depth,
         };
         Ok(Attempt::Failed(why, records))
     }
