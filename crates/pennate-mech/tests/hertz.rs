@@ -63,7 +63,14 @@ struct Hertz {
     p0_hertz: f64,
 }
 
-fn indent(fine: usize, basis: BoxBasis, indentation: f64) -> Hertz {
+fn indent(
+    fine: usize,
+    basis: BoxBasis,
+    method: ContactMethod,
+    penalty: f64,
+    tolerance: f64,
+) -> (Hertz, ContactReport) {
+    let indentation = 0.05;
     let (coarse_x, coarse_y) = (fine / 2, fine / 2);
     let xs = graded(fine, 3.0, coarse_x, WIDTH);
     let ys: Vec<f64> = graded(fine, 3.0, coarse_y, DEPTH)
@@ -124,9 +131,9 @@ fn indent(fine: usize, basis: BoxBasis, indentation: f64) -> Hertz {
             radius: RADIUS,
         },
         motion: [0.0, -indentation, 0.0],
-        penalty: 10.0,
-        method: ContactMethod::augmented(),
-        tolerance: 1e-6,
+        penalty,
+        method,
+        tolerance,
         quadrature: None,
     })
     .unwrap();
@@ -137,7 +144,7 @@ fn indent(fine: usize, basis: BoxBasis, indentation: f64) -> Hertz {
     let sol = s.solve(&opts).unwrap();
     assert!(sol.cut_reasons.is_empty(), "{:?}", sol.cut_reasons);
     let r = s.contact_report(&sol).remove(0);
-    fit(&r)
+    (fit(&r), r)
 }
 
 /// Least-squares fit of p² = A − B x² over the points in contact (the outer
@@ -183,7 +190,13 @@ fn hertz_line_contact_converges_to_the_closed_form() {
     let errors: Vec<(f64, f64)> = [8, 16, 32]
         .into_iter()
         .map(|fine| {
-            let h = indent(fine, BoxBasis::LinearLagrange, 0.05);
+            let (h, _) = indent(
+                fine,
+                BoxBasis::LinearLagrange,
+                ContactMethod::augmented(),
+                10.0,
+                1e-6,
+            );
             let (ea, ep) = (h.a / h.a_hertz - 1.0, h.p0 / h.p0_hertz - 1.0);
             eprintln!(
                 "{fine} elements over 3 mm: P = {:.5} N/mm, a = {:.4} mm (Hertz {:.4}, {:+.2} %), \
@@ -221,4 +234,56 @@ fn hertz_line_contact_converges_to_the_closed_form() {
         e32.1.abs() < e16.1.abs() && e16.1.abs() < e8.1.abs(),
         "p0: {errors:?}"
     );
+}
+
+/// The second formulation: the pure penalty converges to the augmented
+/// Lagrangian's solution as ε grows, at first order (the penalty's
+/// penetration is p/ε): the load and the deformed slave surface (every slave
+/// Gauss point's position). Not the pressure point by point: a pressure
+/// alternating between neighbouring Gauss points of trilinear faces barely
+/// moves the surface, so the augmented form, which closes the gap at every
+/// point, leaves that pattern undetermined (measured: 6–12 % of p₀ whatever
+/// ε), where the penalty's regularisation fixes it — the known
+/// over-constraint of Gauss-point enforcement; the total force is unaffected.
+#[test]
+fn penalty_converges_to_the_augmented_lagrangian() {
+    let (al, al_report) = indent(
+        16,
+        BoxBasis::LinearLagrange,
+        ContactMethod::augmented(),
+        10.0,
+        1e-8,
+    );
+    let mut previous: Option<(f64, f64)> = None;
+    for penalty in [10.0, 100.0, 1000.0] {
+        let (h, report) = indent(
+            16,
+            BoxBasis::LinearLagrange,
+            ContactMethod::Penalty,
+            penalty,
+            1e-6,
+        );
+        let d_load = (h.load / al.load - 1.0).abs();
+        let d_face = report
+            .points
+            .iter()
+            .zip(&al_report.points)
+            .map(|(a, b)| pennate_math::vec3::distance(a.position, b.position))
+            .fold(0.0, f64::max)
+            / 0.05;
+        eprintln!(
+            "ε = {penalty} MPa/mm: load {d_load:.2e}, surface {d_face:.2e} of the indentation"
+        );
+        if let Some((pl, pf)) = previous {
+            for (name, ratio) in [("load", pl / d_load), ("surface", pf / d_face)] {
+                assert!(
+                    ratio > 5.0 && ratio < 15.0,
+                    "ε = {penalty}: {name} rate {ratio}"
+                );
+            }
+        }
+        previous = Some((d_load, d_face));
+    }
+    let (d_load, d_face) = previous.unwrap();
+    assert!(d_load < 3e-5 && d_face < 3e-5, "{d_load:.2e} {d_face:.2e}");
 }
