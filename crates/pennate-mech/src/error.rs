@@ -133,8 +133,8 @@ pub enum Rejection {
     ContactUpdates {
         /// Multiplier updates made.
         updates: usize,
-        /// The largest penetration left (mm).
-        penetration: f64,
+        /// The largest |gap| left at a pressed point (mm).
+        gap: f64,
     },
 }
 
@@ -208,12 +208,9 @@ impl std::fmt::Display for Rejection {
                 f,
                 "Newton did not converge in {iterations} iterations (force residual {residual_force:.3e} N, relative {relative_residual:.3e})"
             ),
-            Rejection::ContactUpdates {
-                updates,
-                penetration,
-            } => write!(
+            Rejection::ContactUpdates { updates, gap } => write!(
                 f,
-                "contact still penetrates by {penetration:.3e} mm after {updates} augmented-Lagrangian updates"
+                "contact not settled: a pressed point's gap is still {gap:.3e} mm after {updates} augmented-Lagrangian updates"
             ),
         }
     }

@@ -347,5 +347,5 @@ fn unsettled_augmentation_cuts_the_step_and_says_why() {
     pair.method = ContactMethod::AugmentedLagrangian { max_updates: 0 };
     s.add_contact(pair).unwrap();
     let e = s.solve(&options(1)).unwrap_err().to_string();
-    assert!(e.contains("contact still penetrates"), "{e}");
+    assert!(e.contains("contact not settled"), "{e}");
 }

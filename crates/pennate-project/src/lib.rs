@@ -18,6 +18,7 @@
 
 pub mod active;
 pub mod calibration;
+pub mod contact;
 pub mod problem;
 pub mod subject;
 

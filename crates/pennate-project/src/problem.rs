@@ -78,6 +78,9 @@ pub struct ProblemFile {
     /// `[[probe]]`: points and reactions reported in result.json.
     #[serde(default)]
     pub probe: Vec<ProbeSpec>,
+    /// `[[contact]]`: frictionless contact pairs against rigid surfaces.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contact: Vec<crate::contact::ContactSpec>,
     /// `[output]`.
     #[serde(default)]
     pub output: OutputSpec,
@@ -575,6 +578,8 @@ pub struct BuiltProblem {
     pub faces: BTreeMap<String, Vec<FaceRef>>,
     /// The quasi-static sequence of `[activation]`, if any.
     pub sequence: Option<SequencePlan>,
+    /// The `[[contact]]` pairs, for `pennate_mech::Solver::add_contact`.
+    pub contacts: Vec<pennate_mech::ContactPair>,
 }
 
 /// Faces of one group, or of several groups given as `a,b,c`.
@@ -721,6 +726,9 @@ impl ProblemFile {
         }
         let incompressibility = self.solver.incompressibility(mb.basis)?;
         let faces = self.probe_faces(&mb.mesh)?;
+        let contacts = (self.contact.iter().enumerate())
+            .map(|(i, c)| c.to_pair(i, &mb.mesh))
+            .collect::<Result<Vec<_>>>()?;
         let d = SolverOptions::default();
         let options = SolverOptions {
             load_steps: self.solver.load_steps.unwrap_or(1),
@@ -746,6 +754,7 @@ impl ProblemFile {
                 options,
                 faces,
                 sequence,
+                contacts,
             },
             mb,
         ))

@@ -218,14 +218,16 @@ impl ContactSet {
         }
     }
 
-    /// The Uzawa update at a converged state: for each augmented pair that
-    /// penetrates by more than its tolerance (mm) somewhere, λ ← ⟨λ − ε g⟩ at
-    /// every point. Returns the largest penetration (mm) of the pairs not yet
-    /// converged (0 when all are). The test is on the penetration, as FEBio's
-    /// `gaptol`: a test on the multipliers' change stalls on the slowly
-    /// converging, nearly rigid pressure modes of incompressible elements
-    /// (an oscillating pressure between neighbouring Gauss points barely
-    /// moves the surface) long after the gap is closed.
+    /// The Uzawa update at a converged state: for each augmented pair with a
+    /// point in contact (p_N > 0) whose gap is off zero by more than the
+    /// tolerance (mm) — penetrating, or apart yet still pressed by its
+    /// multiplier — λ ← ⟨λ − ε g⟩ at every point. Returns the largest such
+    /// |g| (mm) of the pairs not yet converged (0 when all are). The test is
+    /// on the gap (FEBio's `gaptol`, with the complementarity side too), not
+    /// on the multipliers' change: that stalls on the slowly converging,
+    /// nearly rigid pressure modes of incompressible elements (a pressure
+    /// alternating between neighbouring Gauss points barely moves the
+    /// surface) long after the gap is closed.
     pub(crate) fn augment(&mut self, spaces: &Spaces, x: &[f64], load: f64) -> f64 {
         let mut worst: f64 = 0.0;
         for pair in &mut self.pairs {
@@ -239,7 +241,9 @@ impl ContactSet {
                 for (k, g) in fs.gauss.iter().enumerate() {
                     let (xp, _, _) = face_point(g, el, x);
                     let (gp, pn) = pair.point(fi, k, xp, load);
-                    depth = depth.max(-gp.gap);
+                    if pn > 0.0 {
+                        depth = depth.max(gp.gap.abs());
+                    }
                     updated[pair.offsets[fi] + k] = pn;
                 }
             }

@@ -18,7 +18,8 @@
 //! Two methods ([`ContactMethod`]): the pure penalty (λ = 0 always: the
 //! body penetrates by `p_N/ε`), and the augmented Lagrangian with Uzawa
 //! updates `λ ← ⟨λ − ε g⟩` between converged Newton solves of the same
-//! load increment, until no point penetrates by more than the tolerance (mm).
+//! load increment, until every pressed point's gap is within the tolerance
+//! (mm) of zero.
 //! The augmented form is the default: the penalty's error is
 //! `p/ε`, so an accurate penalty needs an ε that ruins the tangent's
 //! conditioning, while the augmented form reaches the tolerance with a
@@ -46,7 +47,7 @@ pub enum ContactMethod {
     /// Pure penalty: pressure ε·⟨−g⟩; the penetration at equilibrium is p/ε.
     Penalty,
     /// Augmented Lagrangian (Uzawa): multipliers updated between converged
-    /// Newton solves until no slave point penetrates by more than the pair's
+    /// Newton solves until every pressed slave point's |gap| is within the pair's
     /// [`ContactPair::tolerance`] (mm), at most `max_updates` times.
     AugmentedLagrangian {
         /// Most multiplier updates per load increment before the increment

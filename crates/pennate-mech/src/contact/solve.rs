@@ -94,7 +94,7 @@ impl Solver {
     /// One load increment with the augmented Lagrangian's Uzawa loop: Newton
     /// converges with fixed multipliers, the multipliers are updated, and
     /// Newton runs again from the converged state, until no multiplier
-    /// penetrates by more than its pair's tolerance. A failure restores the
+    /// pressed point's gap is off zero by more than its pair's tolerance. A failure restores the
     /// multipliers of the increment's start (so the cut increment retries
     /// from the same state); running out of updates is a failure too
     /// ([`Rejection::ContactUpdates`]).
@@ -132,7 +132,7 @@ impl Solver {
         self.contact.restore(saved);
         let why = Rejection::ContactUpdates {
             updates: max_updates,
-            penetration: depth,
+            gap: depth,
         };
         Ok(Attempt::Failed(why, records))
     }

@@ -430,6 +430,7 @@ fn calibration_problem(subject: &SubjectFile, out: &Path) -> ProblemFile {
         boundary: m.boundary.clone(),
         solver: m.solver.clone(),
         probe: Vec::new(),
+        contact: Vec::new(),
         output: OutputSpec::default(),
     }
 }

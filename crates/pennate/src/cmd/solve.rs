@@ -77,6 +77,29 @@ fn result_json(
     })
 }
 
+/// Per contact pair: total force on the body (N), largest penetration (mm),
+/// area in contact (mm², current).
+fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value {
+    let pairs = solver.contact_pairs();
+    let reports = solver.contact_report(sol);
+    serde_json::Value::Array(
+        pairs
+            .iter()
+            .zip(&reports)
+            .map(|(p, r)| {
+                json!({
+                    "name": r.name,
+                    "surface": p.surface.kind(),
+                    "method": p.method.name(),
+                    "force_N": r.force,
+                    "max_penetration_mm": r.max_penetration,
+                    "contact_area_mm2": r.contact_area,
+                })
+            })
+            .collect(),
+    )
+}
+
 pub fn run(args: SolveArgs) -> Result<()> {
     let t0 = Instant::now();
     let file = ProblemFile::read(&args.problem)?;
@@ -96,6 +119,14 @@ pub fn run(args: SolveArgs) -> Result<()> {
         .build(&base)
         .with_context(|| format!("in problem file {}", args.problem.display()))?;
     let mut solver = Solver::new(built.problem).context("setting up the problem")?;
+    for (i, pair) in built.contacts.into_iter().enumerate() {
+        solver.add_contact(pair).with_context(|| {
+            format!(
+                "in problem file {}, [[contact]] {i}",
+                args.problem.display()
+            )
+        })?;
+    }
     let setup = t0.elapsed().as_secs_f64();
     if !args.quiet {
         eprintln!(
@@ -147,6 +178,9 @@ pub fn run(args: SolveArgs) -> Result<()> {
         crate::io_bridge::write_solution(&solver, &sol, &out_dir, file.output.resolution()?)?;
     let output_s = t2.elapsed().as_secs_f64();
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
+    if !solver.contact_pairs().is_empty() {
+        result["contact"] = contact_json(&solver, &sol);
+    }
     result["timings_s"] = json!({"setup": setup, "solve": solve_s, "output": output_s, "total": t0.elapsed().as_secs_f64()});
     let path = out_dir.join("result.json");
     pennate_io::atomic::write_atomic_bytes(
@@ -157,6 +191,23 @@ pub fn run(args: SolveArgs) -> Result<()> {
     if !args.quiet {
         for p in &probes {
             eprintln!("  probe {p}");
+        }
+        for (p, r) in solver
+            .contact_pairs()
+            .iter()
+            .zip(solver.contact_report(&sol))
+        {
+            eprintln!(
+                "  contact {} ({} {}): force [{:.4e}, {:.4e}, {:.4e}] N, largest penetration {:.3e} mm, area in contact {:.4} mm²",
+                r.name,
+                p.method.name(),
+                p.surface.kind(),
+                r.force[0],
+                r.force[1],
+                r.force[2],
+                r.max_penetration,
+                r.contact_area
+            );
         }
         eprintln!(
             "  volume change {:.2e}; wrote {} ({:.2} s)",

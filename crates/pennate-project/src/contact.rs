@@ -1,0 +1,195 @@
+//! `[[contact]]` of the problem file: a slave face group of the body against a
+//! rigid analytic surface (plane, cylinder, sphere), its keys checked with the
+//! key named, translated into [`pennate_mech::ContactPair`]
+//! (docs/problem-file.md lists every key with its unit and default).
+
+use anyhow::{Result, anyhow, bail};
+use pennate_mech::{ContactMethod, ContactPair, RigidSurface};
+use pennate_mesh::Mesh;
+use serde::{Deserialize, Serialize};
+
+use crate::problem::face_group;
+
+/// Default gap tolerance (mm): 1 µm, far below imaging resolution.
+pub const DEFAULT_CONTACT_TOLERANCE: f64 = 1e-3;
+/// Default augmented-Lagrangian updates per load increment.
+pub const DEFAULT_MAX_UPDATES: usize = 25;
+
+/// `[[contact]]`: one contact pair.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// `name`: the pair's name in messages and result.json (default `contact[i]`).
+    pub name: Option<String>,
+    /// `face`: the slave face group (`a,b` joins groups).
+    pub face: Option<String>,
+    /// `surface`: "plane", "cylinder" or "sphere".
+    pub surface: Option<String>,
+    /// `point`: a point of the plane, or of the cylinder's axis (mm).
+    pub point: Option<[f64; 3]>,
+    /// `normal`: the plane's normal towards the body (normalised).
+    pub normal: Option<[f64; 3]>,
+    /// `axis`: the cylinder's axis direction (normalised).
+    pub axis: Option<[f64; 3]>,
+    /// `centre`: the sphere's centre (mm).
+    pub centre: Option<[f64; 3]>,
+    /// `radius`: cylinder or sphere radius (mm).
+    pub radius: Option<f64>,
+    /// `motion`: rigid translation of the surface at full load (mm, default 0).
+    pub motion: Option<[f64; 3]>,
+    /// `penalty`: ε (MPa/mm), pressure per unit penetration (required).
+    pub penalty: Option<f64>,
+    /// `method`: "augmented-lagrangian" (default) or "penalty".
+    pub method: Option<String>,
+    /// `tolerance`: largest gap (either sign) left at a pressed point by the
+    /// augmented Lagrangian, and
+    /// largest overlap allowed at the start (mm, default 1e-3).
+    pub tolerance: Option<f64>,
+    /// `max_updates`: augmented-Lagrangian updates per increment (default 25).
+    pub max_updates: Option<usize>,
+    /// `quadrature`: Gauss points per direction on each slave face, 1–10
+    /// (default: the volume rule's).
+    pub quadrature: Option<usize>,
+}
+
+fn finite3(v: Option<[f64; 3]>, key: &str, what: &str) -> Result<[f64; 3]> {
+    let v = v.ok_or_else(|| anyhow!("missing key `{key}` ({what}, [x, y, z])"))?;
+    if v.iter().any(|x| !x.is_finite()) {
+        bail!("`{key}` = {v:?} is not finite: give three finite numbers");
+    }
+    Ok(v)
+}
+
+fn unit(v: Option<[f64; 3]>, key: &str, what: &str) -> Result<[f64; 3]> {
+    let v = finite3(v, key, what)?;
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if !(l > 0.0) {
+        bail!("`{key}` = {v:?} is the zero vector: give a direction");
+    }
+    Ok([v[0] / l, v[1] / l, v[2] / l])
+}
+
+fn radius(v: Option<f64>, key: &str) -> Result<f64> {
+    let r = v.ok_or_else(|| anyhow!("missing key `{key}` (mm)"))?;
+    if !(r.is_finite() && r > 0.0) {
+        bail!("`{key}` = {r} must be a finite positive length (mm)");
+    }
+    Ok(r)
+}
+
+impl ContactSpec {
+    /// The keys given, by their file names, for the surface-belonging check.
+    fn given(&self) -> Vec<&'static str> {
+        [
+            ("point", self.point.is_some()),
+            ("normal", self.normal.is_some()),
+            ("axis", self.axis.is_some()),
+            ("centre", self.centre.is_some()),
+            ("radius", self.radius.is_some()),
+        ]
+        .iter()
+        .filter(|(_, on)| *on)
+        .map(|(k, _)| *k)
+        .collect()
+    }
+
+    /// The rigid surface (`key` = `contact[i]` for messages).
+    fn surface(&self, key: &str) -> Result<RigidSurface> {
+        let kind = self.surface.as_deref().ok_or_else(|| {
+            anyhow!("missing key `{key}.surface` (\"plane\", \"cylinder\" or \"sphere\")")
+        })?;
+        let used: &[&str] = match kind {
+            "plane" => &["point", "normal"],
+            "cylinder" => &["point", "axis", "radius"],
+            "sphere" => &["centre", "radius"],
+            other => bail!(
+                "`{key}.surface` = \"{other}\": expected \"plane\", \"cylinder\" or \"sphere\""
+            ),
+        };
+        if let Some(k) = self.given().into_iter().find(|k| !used.contains(k)) {
+            bail!(
+                "`{key}.{k}` is not a key of a {kind} (its keys: {}): remove it",
+                used.join(", ")
+            );
+        }
+        let k = |name: &str| format!("{key}.{name}");
+        Ok(match kind {
+            "plane" => RigidSurface::Plane {
+                point: finite3(self.point, &k("point"), "a point of the plane, mm")?,
+                normal: unit(self.normal, &k("normal"), "normal towards the body")?,
+            },
+            "cylinder" => RigidSurface::Cylinder {
+                point: finite3(self.point, &k("point"), "a point of the axis, mm")?,
+                axis: unit(self.axis, &k("axis"), "axis direction")?,
+                radius: radius(self.radius, &k("radius"))?,
+            },
+            _ => RigidSurface::Sphere {
+                centre: finite3(self.centre, &k("centre"), "centre, mm")?,
+                radius: radius(self.radius, &k("radius"))?,
+            },
+        })
+    }
+
+    fn method(&self, key: &str) -> Result<ContactMethod> {
+        let updates = self.max_updates.unwrap_or(DEFAULT_MAX_UPDATES);
+        match self.method.as_deref() {
+            None | Some("augmented-lagrangian") => {
+                if updates == 0 || updates > 1000 {
+                    bail!("`{key}.max_updates` = {updates}: expected 1–1000");
+                }
+                Ok(ContactMethod::AugmentedLagrangian {
+                    max_updates: updates,
+                })
+            }
+            Some("penalty") => {
+                if self.max_updates.is_some() {
+                    bail!("`{key}.max_updates` does nothing with method = \"penalty\": remove it");
+                }
+                Ok(ContactMethod::Penalty)
+            }
+            Some(other) => bail!(
+                "`{key}.method` = \"{other}\": expected \"augmented-lagrangian\" or \"penalty\""
+            ),
+        }
+    }
+
+    /// The library's pair, every key checked; `index` is the pair's place in
+    /// the file (its default name `contact[index]`).
+    pub fn to_pair(&self, index: usize, mesh: &Mesh) -> Result<ContactPair> {
+        let key = format!("contact[{index}]");
+        let face = self
+            .face
+            .as_deref()
+            .ok_or_else(|| anyhow!("missing key `{key}.face` (the slave face group)"))?;
+        let faces = face_group(mesh, face, &format!("{key}.face"))?;
+        let penalty = self.penalty.ok_or_else(|| {
+            anyhow!("missing key `{key}.penalty` (MPa/mm: pressure per mm of penetration)")
+        })?;
+        if !(penalty.is_finite() && penalty > 0.0) {
+            bail!("`{key}.penalty` = {penalty} must be a finite positive number (MPa/mm)");
+        }
+        let tolerance = self.tolerance.unwrap_or(DEFAULT_CONTACT_TOLERANCE);
+        if !(tolerance.is_finite() && tolerance > 0.0) {
+            bail!("`{key}.tolerance` = {tolerance} must be a finite positive length (mm)");
+        }
+        if let Some(q) = self.quadrature
+            && !(1..=10).contains(&q)
+        {
+            bail!("`{key}.quadrature` = {q}: expected 1–10 Gauss points per direction");
+        }
+        let motion = match self.motion {
+            None => [0.0; 3],
+            m => finite3(m, &format!("{key}.motion"), "mm")?,
+        };
+        Ok(ContactPair {
+            name: self.name.clone().unwrap_or(key.clone()),
+            faces,
+            surface: self.surface(&key)?,
+            motion,
+            penalty,
+            method: self.method(&key)?,
+            tolerance,
+            quadrature: self.quadrature,
+        })
+    }
+}
