@@ -7,7 +7,8 @@
 //! of muscle experiments.
 //!
 //! It owns the constitutive laws and their parameter rules, the function spaces,
-//! element residuals and tangents, assembly, boundary conditions and loads, the
+//! element residuals and tangents, assembly, boundary conditions and loads,
+//! frictionless contact against rigid analytic surfaces ([`contact`]), the
 //! Newton solver with load stepping, the linear solvers, and post-processing
 //! (strains, principal strains, stresses, the solved state as a region). It must
 //! not know files or the command line, nor print: it reads meshes and fields
