@@ -129,6 +129,13 @@ pub enum Rejection {
         /// Relative force residual.
         relative_residual: f64,
     },
+    /// The augmented Lagrangian's contact multipliers kept changing.
+    ContactUpdates {
+        /// Multiplier updates made.
+        updates: usize,
+        /// The largest |gap| left at a pressed point (mm).
+        gap: f64,
+    },
 }
 
 impl From<GaussPointError> for Rejection {
@@ -200,6 +207,10 @@ impl std::fmt::Display for Rejection {
             } => write!(
                 f,
                 "Newton did not converge in {iterations} iterations (force residual {residual_force:.3e} N, relative {relative_residual:.3e})"
+            ),
+            Rejection::ContactUpdates { updates, gap } => write!(
+                f,
+                "contact not settled: a pressed point's gap is still {gap:.3e} mm after {updates} augmented-Lagrangian updates"
             ),
         }
     }

@@ -7,7 +7,8 @@
 //! of muscle experiments.
 //!
 //! It owns the constitutive laws and their parameter rules, the function spaces,
-//! element residuals and tangents, assembly, boundary conditions and loads, the
+//! element residuals and tangents, assembly, boundary conditions and loads,
+//! frictionless contact against rigid analytic surfaces ([`contact`]), the
 //! Newton solver with load stepping, the linear solvers, and post-processing
 //! (strains, principal strains, stresses, the solved state as a region). It must
 //! not know files or the command line, nor print: it reads meshes and fields
@@ -29,6 +30,7 @@
 pub mod active;
 pub mod assembly;
 pub mod bc;
+pub mod contact;
 pub mod diagnostics;
 pub mod error;
 pub mod fibres;
@@ -44,6 +46,7 @@ pub mod solver;
 pub mod space;
 
 pub use active::{ActiveModel, ActiveTension, HillMuscle};
+pub use contact::{ContactMethod, ContactPair, ContactReport, RigidSurface};
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;
 pub use law::{
