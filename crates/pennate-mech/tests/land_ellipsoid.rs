@@ -221,29 +221,57 @@ fn land_problem_3_does_not_depend_on_the_activation_ramp() {
     assert!((a.epi - b.epi).abs() < 1e-6, "{} vs {}", a.epi, b.epi);
 }
 
-/// The refined mesh 12×9×3 (≈ 1 min on 2 cores; ignored in the quick suite,
-/// `.ci/run` runs it: `cargo test -p pennate-mech --test land_ellipsoid --
-/// --ignored --nocapture`).
+/// Problem 3 on `counts` with the activation ramped linearly with the
+/// pressure (`solve_to`), printing every Newton iteration (`--nocapture`).
+fn run_ramped(counts: [usize; 3]) -> Outcome {
+    let g = land_ellipsoid(counts, BoxBasis::QuadraticLagrange);
+    let mut s = Solver::new(problem(true, &g, land_helix())).unwrap();
+    s.set_progress(Box::new(|r| {
+        eprintln!(
+            "  increment {} at {:.5}: iteration {} |R| {:.3e} N, step length {}",
+            r.increment, r.load, r.iteration, r.residual_force, r.step_length
+        )
+    }));
+    let opts = SolverOptions {
+        load_steps: 8,
+        ..Default::default()
+    };
+    let full = Level {
+        load: 1.0,
+        activation: 1.0,
+    };
+    let sol = s.solve_to(full, &opts).unwrap();
+    outcome(&s, &sol, &g)
+}
+
+/// Refined meshes 12×9×3 and 16×12×3 (≈ 1 and 3 min on 2 busy cores;
+/// ignored in the quick suite, `.ci/run` runs it: `cargo test -p pennate-mech
+/// --test land_ellipsoid -- --ignored --nocapture`), the activation ramped
+/// with the pressure.
 ///
-/// Open defect, not asserted here: on 16×12×4 the first load step fails — an
-/// element at the apex (577, z ≈ −19.3 mm) inverts even at 1.2e-4 of the
-/// load after 12 min of step cutting (measured 2026-12-17, docs/notes/active.md).
+/// Not 16×12×4: with four elements through the wall, the collapsed apex
+/// elements of the outer layer (t ∈ [0.75, 1], fibres within 45° of the
+/// meridian) flatten along the axis until a Gauss point next to it inverts
+/// at 32–37 % of the load, ramped or not, with Gauss-point or nodal fibres;
+/// 12×9×4 fails the same way and 16×12×3 converges (docs/notes/active.md).
 #[test]
-#[ignore = "≈ 1 min; .ci/run runs it with --ignored"]
+#[ignore = "≈ 4 min; .ci/run runs it with --ignored"]
 fn land_problem_3_refined() {
-    let counts = [12, 9, 3];
-    let t = std::time::Instant::now();
-    let o = run(true, counts);
-    report(&format!("Land problem 3 (Q2/Q1 {counts:?})"), &o);
-    eprintln!("  {:.1} s", t.elapsed().as_secs_f64());
-    // measured −12.324 / −15.505 mm: 0.023 / 0.053 mm from the converged values
-    assert!((o.endo - P3[0]).abs() < 0.1, "endocardial apex {}", o.endo);
-    assert!((o.epi - P3[1]).abs() < 0.1, "epicardial apex {}", o.epi);
-    assert!(
-        (o.cavity - 1795.9).abs() < 0.005 * 1795.9,
-        "cavity {}",
-        o.cavity
-    );
+    // measured −12.324 / −15.505 mm (12×9×3) and −12.384 / −15.497 mm
+    // (16×12×3): within 0.06 mm of the converged values
+    for (counts, tol) in [([12, 9, 3], 0.1), ([16, 12, 3], 0.3)] {
+        let t = std::time::Instant::now();
+        let o = run_ramped(counts);
+        report(&format!("Land problem 3 (Q2/Q1 {counts:?})"), &o);
+        eprintln!("  {:.1} s", t.elapsed().as_secs_f64());
+        assert!((o.endo - P3[0]).abs() < tol, "endocardial apex {}", o.endo);
+        assert!((o.epi - P3[1]).abs() < tol, "epicardial apex {}", o.epi);
+        assert!(
+            (o.cavity - 1795.9).abs() < 0.005 * 1795.9,
+            "cavity {}",
+            o.cavity
+        );
+    }
 }
 
 #[test]
