@@ -418,6 +418,20 @@ max_iterations = 30
 [sensitivity]
 delta = 0.1
 
+# the calibrated muscle held at both ends and activated by a twitch: the
+# report plots the isometric force over time and the fibre strain at its peak
+[contraction]
+hold = ["insertion"]
+force = "insertion"
+[contraction.active]
+model = "hill"
+sigma_max = 0.05                  # MPa
+[contraction.activation]
+waveform = "twitch"
+peak_time = 0.05                  # s
+duration = 0.15                   # s
+steps = 6
+
 # known truth of this synthetic subject: the report compares with it
 [truth]
 parameters = "truth.json"

@@ -50,6 +50,26 @@ pub struct ActiveSpec {
 }
 
 impl ActiveSpec {
+    /// Sets the active parameter `name` (`t_ref`, `beta`, `hill`, `c50`,
+    /// `ca`, `sigma_max`, `optimal_stretch`, `gamma`, `activation`) to
+    /// `value`; false if the table has no such key.
+    pub fn set_parameter(&mut self, name: &str, value: f64) -> bool {
+        let slot = match name {
+            "t_ref" => &mut self.t_ref,
+            "beta" => &mut self.beta,
+            "hill" => &mut self.hill,
+            "c50" => &mut self.c50,
+            "ca" => &mut self.ca,
+            "sigma_max" => &mut self.sigma_max,
+            "optimal_stretch" => &mut self.optimal_stretch,
+            "gamma" => &mut self.gamma,
+            "activation" => &mut self.activation,
+            _ => return false,
+        };
+        *slot = Some(value);
+        true
+    }
+
     /// The model the table describes, its parameters checked by the model's
     /// rules (the error names the key). `history` says whether an
     /// `[activation]` history drives it, which leaves no place for the static

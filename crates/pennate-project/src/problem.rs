@@ -333,6 +333,41 @@ impl MaterialSpec {
         Ok(())
     }
 
+    /// Sets the law parameter `name` (as the law and a calibration name it:
+    /// `C`, `c1`, `c2`, `bf`, `bt`, `bfs`, pole-zero `k11` … `b23`) to `value`,
+    /// so that a problem file can be written with calibrated values. A
+    /// pole-zero parameter needs its array (`k`, `a` or `b`) given in full.
+    pub fn set_parameter(&mut self, name: &str, value: f64) -> Result<()> {
+        let scalar = match name {
+            "C" => Some(&mut self.c_upper),
+            "c1" => Some(&mut self.c1),
+            "c2" => Some(&mut self.c2),
+            "bf" => Some(&mut self.bf),
+            "bt" => Some(&mut self.bt),
+            "bfs" => Some(&mut self.bfs),
+            _ => None,
+        };
+        if let Some(slot) = scalar {
+            *slot = Some(value);
+            return Ok(());
+        }
+        // pole-zero: k/a/b and the component in the order 11 22 33 12 13 23
+        const ORDER: [&str; 6] = ["11", "22", "33", "12", "13", "23"];
+        let (head, tail) = name.split_at(name.len().min(1));
+        let index = ORDER.iter().position(|c| *c == tail);
+        let array = match head {
+            "k" => &mut self.k,
+            "a" => &mut self.a,
+            "b" => &mut self.b,
+            _ => bail!("material: no parameter `{name}` to set"),
+        };
+        let (Some(i), Some(values)) = (index, array.as_mut()) else {
+            bail!("material: cannot set `{name}`: give `{head}` as a full array of six values")
+        };
+        values[i] = value;
+        Ok(())
+    }
+
     /// The law the `[material]` table describes, its parameters checked by the
     /// law's own rules ([`Law::validate`]; the error names the key).
     pub fn to_law(&self) -> Result<Arc<dyn Law>> {

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
+use crate::active::ActivationSpec;
 use crate::calibration::{
     ObjectiveSpec, OptimizerSpec, OutputSpec as CalOutput, ParameterSpec, PositionSpec,
 };
@@ -46,6 +47,32 @@ pub struct SubjectFile {
     /// Known truth of a synthetic subject, for the report to compare with.
     #[serde(default)]
     pub truth: Option<TruthSpec>,
+    /// `[contraction]`: an active contraction of the fitted, calibrated muscle
+    /// after the calibration (optional).
+    #[serde(default)]
+    pub contraction: Option<ContractionStage>,
+}
+
+/// `[contraction]`: the last stage of a run — the fitted mesh with its fitted
+/// fibres and the calibrated parameters, held at `hold` besides
+/// `[[mechanics.boundary]]` (an isometric contraction when both ends are
+/// held), activated over time by `activation`; the reaction force on `force`
+/// (and on every other held face) is reported at every time.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContractionStage {
+    /// `active`: as `[active]` of a problem file (without `ca` / `activation`:
+    /// the history gives the activation).
+    pub active: ActiveSpec,
+    /// `activation`: as `[activation]` of a problem file.
+    pub activation: ActivationSpec,
+    /// `hold`: face groups held fixed (all three components) during the
+    /// contraction, besides `[[mechanics.boundary]]`.
+    #[serde(default)]
+    pub hold: Vec<String>,
+    /// `force`: the face group whose total reaction force (N) is reported over
+    /// time.
+    pub force: String,
 }
 
 /// `[truth]`: what is known of a synthetic subject (the demo's), so that the
@@ -201,7 +228,70 @@ impl SubjectFile {
         for p in &self.parameter {
             pennate_calib::Parameter::new(&p.name, p.lower, p.upper, p.start).check_bounds()?;
         }
+        if let Some(c) = &self.contraction {
+            let model = c
+                .active
+                .to_model(true)
+                .map_err(|e| anyhow!("contraction.{e}"))?;
+            c.activation
+                .plan(&model)
+                .map_err(|e| anyhow!("contraction.{e}"))?;
+        }
         Ok(())
+    }
+}
+
+impl ContractionStage {
+    /// The contraction's problem file: `base` (the calibration's problem on
+    /// the fitted mesh and fibres) with the `fitted` parameter values (law
+    /// or active parameters, by name), this stage's active model and history,
+    /// `hold` fixed and a reaction probe on `force`.
+    pub fn problem(
+        &self,
+        base: &crate::ProblemFile,
+        fitted: &[(String, f64)],
+    ) -> Result<crate::ProblemFile> {
+        let mut p = base.clone();
+        let mut active = self.active.clone();
+        for (name, value) in fitted {
+            if !active.set_parameter(name, *value) {
+                p.material
+                    .set_parameter(name, *value)
+                    .map_err(|e| anyhow!("contraction: calibrated parameter `{name}`: {e}"))?;
+            }
+        }
+        p.active = Some(active);
+        p.activation = Some(self.activation.clone());
+        for face in &self.hold {
+            p.boundary.push(BoundarySpec {
+                face: Some(face.clone()),
+                nodes: None,
+                fix: vec!["x".into(), "y".into(), "z".into()],
+                displacement: None,
+                displacement_field: None,
+                pressure: None,
+                force: None,
+            });
+        }
+        // `force` first (the force reported), then every other held face, so
+        // that the reactions can be checked to balance (no other load acts)
+        let mut faces = vec![self.force.clone()];
+        for b in &p.boundary {
+            if let Some(f) = &b.face
+                && !b.fix.is_empty()
+                && !faces.contains(f)
+            {
+                faces.push(f.clone());
+            }
+        }
+        p.probe = faces
+            .into_iter()
+            .map(|f| crate::problem::ProbeSpec {
+                point: None,
+                reaction: Some(f),
+            })
+            .collect();
+        Ok(p)
     }
 }
 
@@ -281,5 +371,89 @@ delta = 0.1
                 .to_string();
             assert!(e.contains(key), "{to}: {e}");
         }
+    }
+
+    const CONTRACTION: &str = r#"
+[contraction]
+hold = ["insertion"]
+force = "insertion"
+[contraction.active]
+model = "hill"
+sigma_max = 0.05
+[contraction.activation]
+table = [[0.0, 0.0], [0.1, 1.0]]
+"#;
+
+    /// A `[contraction]` table is checked with the subject, its keys named
+    /// (`contraction.activation.table[1]`), before any stage.
+    #[test]
+    fn a_bad_contraction_is_refused_with_its_key() {
+        check(&format!("{SUBJECT}{CONTRACTION}")).unwrap();
+        for (from, to, key) in [
+            (
+                "[0.1, 1.0]",
+                "[0.1, 1.5]",
+                "contraction.activation.table[1]",
+            ),
+            (
+                "[0.1, 1.0]",
+                "[-0.1, 1.0]",
+                "contraction.activation.table[1]",
+            ),
+            ("sigma_max = 0.05", "sigma_max = nan", "sigma_max"),
+            (
+                "sigma_max = 0.05",
+                "sigma_max = 0.05\nactivation = 1.0",
+                "contraction.active",
+            ),
+        ] {
+            let text = format!("{SUBJECT}{}", CONTRACTION.replacen(from, to, 1));
+            let e = check(&text).unwrap_err().to_string();
+            assert!(e.contains(key), "{to}: {e}");
+        }
+    }
+
+    /// The contraction's problem: the calibrated values in the law (pole-zero
+    /// k11 into `k[0]`) and the active model, the held face fixed, reaction
+    /// probes on `force` first and on every other fixed face.
+    #[test]
+    fn the_contraction_problem_carries_the_calibrated_values() {
+        let f: SubjectFile = toml::from_str(&format!("{SUBJECT}{CONTRACTION}")).unwrap();
+        let c = f.contraction.as_ref().unwrap();
+        let base: crate::ProblemFile = toml::from_str(
+            r#"
+[mesh]
+file = "m.exf"
+[material]
+law = "pole-zero"
+k = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
+a = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]
+[[boundary]]
+face = "origin"
+fix = ["x", "y", "z"]
+"#,
+        )
+        .unwrap();
+        let fitted = [("k11".to_string(), 0.05), ("sigma_max".to_string(), 0.2)];
+        let p = c.problem(&base, &fitted).unwrap();
+        assert_eq!(p.material.k.unwrap()[0], 0.05);
+        assert_eq!(p.material.k.unwrap()[1], 0.1);
+        assert_eq!(p.active.as_ref().unwrap().sigma_max, Some(0.2));
+        assert!(p.activation.is_some());
+        let held: Vec<_> = p.boundary.iter().filter_map(|b| b.face.clone()).collect();
+        assert_eq!(held, ["origin", "insertion"]);
+        let probes: Vec<_> = p.probe.iter().filter_map(|q| q.reaction.clone()).collect();
+        assert_eq!(probes, ["insertion", "origin"]);
+        // a pole-zero value needs its array; an unknown name is refused by name
+        let mut m = base.material.clone();
+        m.a = None;
+        assert!(
+            m.set_parameter("a11", 0.3)
+                .unwrap_err()
+                .to_string()
+                .contains("`a`")
+        );
+        let e = c.problem(&base, &[("zeta".into(), 1.0)]).unwrap_err();
+        assert!(e.to_string().contains("zeta"), "{e}");
     }
 }

@@ -4,7 +4,9 @@
 //! whole-chain run folder (tables of the surface fit, fibre angle errors,
 //! calibration per position, sensitivity and stage times; links to the VTU/EX
 //! files to open in ParaView or CMGUI) and the PNG plots in it (line charts and
-//! histograms, drawn with plotters and a shipped font).
+//! histograms, drawn with plotters and a shipped font; with a contraction stage,
+//! its force over time and a picture of the deformed muscle coloured by fibre
+//! strain).
 //!
 //! It reads the files the stages wrote (through `pennate-io` and
 //! `pennate-project`) and renders them; it runs no stage, fits nothing and
@@ -13,7 +15,9 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod contraction;
 pub mod plots;
+pub mod render;
 mod report;
 
 pub use report::{Report, RunOutcome, Truth, build, write};

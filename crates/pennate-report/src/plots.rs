@@ -13,7 +13,7 @@ use plotters::prelude::*;
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         // registration only fails for a malformed font, which include_bytes rules out
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);

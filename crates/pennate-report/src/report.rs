@@ -583,6 +583,7 @@ pub fn build(outcome: &RunOutcome, truth: Option<&Truth>) -> Result<Report> {
         truth.map(|t| t.parameters.as_slice()),
     )?;
     sensitivity_section(out, &mut rep, &outcome.calibration);
+    crate::contraction::section(out, &mut rep)?;
     Ok(rep)
 }
 

@@ -15,8 +15,10 @@ use pennate_demo::write_subject;
 /// DWI volume of it (thesis gradient table, b = 500 s/mm², Rician noise),
 /// digitised surface points of the rest shape and of four positions under known
 /// tendon forces (noise added); then runs DTI → fibre samples → surface fit →
-/// fibre-field fit → calibration → sensitivity and reports the recovered
-/// parameters against the truth in OUT/report.html and OUT/summary.json.
+/// fibre-field fit → calibration → sensitivity → an isometric twitch of the
+/// calibrated muscle (force over time, fibre strain at peak force) and reports
+/// the recovered parameters against the truth in OUT/report.html and
+/// OUT/summary.json (docs/subject-file.md describes the subject file it writes).
 #[derive(Args, Debug)]
 pub struct DemoArgs {
     /// Output folder.

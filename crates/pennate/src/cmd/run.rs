@@ -1,6 +1,6 @@
 //! `pennate run subject.toml`: the whole chain for one subject — DTI → fibre samples
 //! → surface fit of the rest shape → fibre-field fit → calibration → sensitivity →
-//! report — each stage in its own folder, skipping stages whose inputs have not
+//! (with `[contraction]`) an active contraction → report — each stage in its own folder, skipping stages whose inputs have not
 //! changed. The subject file is `pennate_project::SubjectFile`
 //! (docs/subject-file.md).
 //!
@@ -15,7 +15,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use pennate_report::RunOutcome;
 
-use crate::cmd::{calibrate, dti, fit};
+use crate::cmd::{calibrate, dti, fit, solve};
 use serde_json::{Value, json};
 
 use pennate_project::calibration::{CalibrationFile, OutputSpec as CalOutput};
@@ -23,7 +23,7 @@ use pennate_project::problem::{FibreSpec, MeshSpec, OutputSpec, ProblemFile};
 use pennate_project::subject::SubjectFile;
 
 /// Run the whole chain for one subject: DTI, surface fit, fibre fit, calibration,
-/// sensitivity, report. Stages whose inputs have not changed since the last run are
+/// sensitivity, (with [contraction]) an active contraction, report. Stages whose inputs have not changed since the last run are
 /// skipped (delete a stage folder, or pass --force, to redo it).
 ///
 /// The subject file (TOML) is documented key by key, with a complete example, in
@@ -278,6 +278,45 @@ impl Chain<'_> {
     }
 }
 
+impl Chain<'_> {
+    /// Stage 6, with `[contraction]`: the calibrated muscle contracting over
+    /// time, run as `pennate solve contraction/problem.toml` (written with the
+    /// calibrated values, so it can be rerun by hand).
+    fn contraction(
+        &mut self,
+        calibrated: &Fingerprint,
+        problem: &ProblemFile,
+        calibration: &Value,
+    ) -> Result<()> {
+        let Some(c) = &self.subject.contraction else {
+            return Ok(());
+        };
+        let fitted: Vec<(String, f64)> = self
+            .subject
+            .parameter
+            .iter()
+            .filter_map(|p| {
+                let v = calibration["parameters"][&p.name]["fitted"].as_f64()?;
+                Some((p.name.clone(), v))
+            })
+            .collect();
+        let text = toml::to_string(&c.problem(problem, &fitted)?)?;
+        let mut fp = Fingerprint::new();
+        fp.bytes(&calibrated.0.to_le_bytes()).bytes(text.as_bytes());
+        let outputs = ["problem.toml", "probes.csv", "series.pvd", "result.json"];
+        self.stage("contraction", &fp, &outputs, |dir| {
+            let path = dir.join("problem.toml");
+            pennate_io::atomic::write_atomic_bytes(&path, text.as_bytes())?;
+            solve::run(solve::SolveArgs {
+                problem: path,
+                out: Some(dir.to_path_buf()),
+                quiet: false,
+                restart: None,
+            })
+        })
+    }
+}
+
 /// Runs the chain for `subject_path` into `out`.
 pub fn run_subject(subject_path: &Path, out: &Path, force: bool) -> Result<RunOutcome> {
     let subject = SubjectFile::read(subject_path)?;
@@ -315,6 +354,7 @@ pub fn run_subject(subject_path: &Path, out: &Path, force: bool) -> Result<RunOu
     let calibration: Value = serde_json::from_str(&std::fs::read_to_string(
         chain.out.join("calibration/calibration.json"),
     )?)?;
+    chain.contraction(&calibrated, &problem, &calibration)?;
     Ok(RunOutcome {
         out: chain.out,
         stages: chain.log,
