@@ -496,7 +496,7 @@ impl Calibration {
         for t in self.positions.iter().flat_map(|p| &p.targets) {
             match t {
                 Target::Surface { .. } => surface = true,
-                Target::Force { .. } => force = true,
+                _ => force = true,
             }
         }
         if (surface && weights.surface > 0.0) || (force && weights.force > 0.0) {
@@ -575,7 +575,7 @@ impl Calibration {
     fn has_force_target(&self) -> bool {
         self.positions
             .iter()
-            .any(|p| p.targets.iter().any(|t| matches!(t, Target::Force { .. })))
+            .any(|p| p.targets.iter().any(Target::is_force))
     }
 
     /// Evaluates the objective at parameter values (warm starts move on). Values

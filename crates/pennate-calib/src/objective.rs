@@ -1,10 +1,11 @@
 //! Objective evaluation: solve every position with the trial parameters and
 //! measure the distance from the measured surface points to the simulated
-//! deformed surface, or the simulated reaction force against the measured one.
+//! deformed surface, or the simulated reaction force against the measured one
+//! (a single value, or a history over a quasi-static sequence).
 
 use std::sync::Arc;
 
-use pennate_mech::{Law, Solution, Solver, SolverOptions};
+use pennate_mech::{Law, Level, Solution, Solver, SolverOptions};
 use pennate_mesh::{FaceProjector, FaceRef, Field};
 use rayon::prelude::*;
 
@@ -33,6 +34,38 @@ pub enum Target {
         /// The measured force (N).
         measured: f64,
     },
+    /// A measured force history (N) along `direction` on faces over a
+    /// quasi-static sequence — an isometric twitch or tetanus: the state at
+    /// `levels[0]` is solved from the reference configuration, every later one
+    /// warm-started from the one before ([`Solver::solve_next`]), one residual
+    /// per level.
+    ForceHistory {
+        /// The faces whose reaction is measured.
+        faces: Vec<FaceRef>,
+        /// Unit direction the force is measured along.
+        direction: [f64; 3],
+        /// The load fraction and activation of each measured time (from the
+        /// activation history, e.g. `SequencePlan`'s levels).
+        levels: Vec<Level>,
+        /// The measured force at each level (N).
+        measured: Vec<f64>,
+    },
+}
+
+impl Target {
+    /// Residuals of this target.
+    fn count(&self) -> usize {
+        match self {
+            Target::Surface { points, .. } => points.len(),
+            Target::Force { .. } => 1,
+            Target::ForceHistory { measured, .. } => measured.len(),
+        }
+    }
+
+    /// Whether it measures forces (weighted by the force weight).
+    pub fn is_force(&self) -> bool {
+        !matches!(self, Target::Surface { .. })
+    }
 }
 
 /// One experimental position: its own solver (its loads and boundary conditions),
@@ -183,13 +216,7 @@ fn signed_distances(deformed: &Field, faces: &[FaceRef], points: &[[f64; 3]]) ->
 impl Position {
     /// Number of residuals this position contributes.
     pub fn residual_count(&self) -> usize {
-        self.targets
-            .iter()
-            .map(|t| match t {
-                Target::Surface { points, .. } => points.len(),
-                Target::Force { .. } => 1,
-            })
-            .sum()
+        self.targets.iter().map(Target::count).sum()
     }
 
     /// The penalty residuals and result of a position that could not be
@@ -204,12 +231,7 @@ impl Position {
         };
         let mut r = Vec::new();
         for t in &self.targets {
-            match t {
-                Target::Surface { points, .. } => {
-                    r.extend(std::iter::repeat_n(weights.penalty_mm, points.len()))
-                }
-                Target::Force { .. } => r.push(weights.penalty_mm),
-            }
+            r.extend(std::iter::repeat_n(weights.penalty_mm, t.count()));
         }
         (r, result)
     }
@@ -247,8 +269,7 @@ impl Position {
                 Target::Surface {
                     weights: Some(w), ..
                 } => w.iter().filter(|w| **w > 0.0).count(),
-                Target::Surface { points, .. } => points.len(),
-                Target::Force { .. } => 1,
+                t => t.count(),
             })
             .sum()
     }
@@ -262,14 +283,7 @@ impl Position {
         warm: Option<&Solution>,
         weights: &Weights,
     ) -> (Vec<f64>, PositionResult, Option<Solution>) {
-        let solved = match self.solver.set_law(law.clone()) {
-            Err(e) => Err(pennate_mech::MechError::from(e)),
-            Ok(()) => match warm {
-                Some(w) => self.solver.solve_warm(w, &self.options),
-                None => self.solver.solve(&self.options),
-            },
-        };
-        let sol = match solved {
+        let (sol, mut histories) = match self.solve_all(law, warm) {
             Ok(s) => s,
             Err(e) => {
                 let (r, result) = self.failed(&e.to_string(), weights);
@@ -283,16 +297,36 @@ impl Position {
             ..Default::default()
         };
         result.converged = true;
-        let deformed = self.solver.deformed_field(&sol);
+        let deformed = sol.as_ref().map(|s| self.solver.deformed_field(s));
         let mut r = Vec::new();
         for t in &self.targets {
             match t {
+                Target::ForceHistory {
+                    direction,
+                    measured,
+                    ..
+                } => {
+                    let forces = histories.remove(0);
+                    // relative errors against the history's peak: the force
+                    // at rest is zero
+                    let peak = measured.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+                    for (f, m) in forces.iter().zip(measured) {
+                        let e = dot(f, direction) - m;
+                        result.force_errors.push(e);
+                        r.push(if weights.relative_force {
+                            e / peak.max(1e-300)
+                        } else {
+                            e
+                        });
+                    }
+                }
                 Target::Surface {
                     points,
                     weights: w,
                     faces,
                 } => {
-                    let d = signed_distances(&deformed, faces, points);
+                    let deformed = deformed.as_ref().expect("solved with a surface target");
+                    let d = signed_distances(deformed, faces, points);
                     let (sum, wsum) = match w {
                         Some(w) => d
                             .iter()
@@ -316,7 +350,8 @@ impl Position {
                     direction,
                     measured,
                 } => {
-                    let f = self.solver.reaction(&sol, faces);
+                    let sol = sol.as_ref().expect("solved with a force target");
+                    let f = self.solver.reaction(sol, faces);
                     let along = f[0] * direction[0] + f[1] * direction[1] + f[2] * direction[2];
                     result.force_simulated = Some(along);
                     result.force_measured = Some(*measured);
@@ -330,8 +365,58 @@ impl Position {
                 }
             }
         }
-        (r, result, Some(sol))
+        (r, result, sol)
     }
+
+    /// The static solve (none when every target is a force history) and the
+    /// force histories, with `law`.
+    fn solve_all(
+        &mut self,
+        law: &Arc<dyn Law>,
+        warm: Option<&Solution>,
+    ) -> Result<(Option<Solution>, Histories), pennate_mech::MechError> {
+        self.solver.set_law(law.clone())?;
+        let statics = self
+            .targets
+            .iter()
+            .any(|t| !matches!(t, Target::ForceHistory { .. }));
+        let sol = match (statics, warm) {
+            (false, _) => None,
+            (true, Some(w)) => Some(self.solver.solve_warm(w, &self.options)?),
+            (true, None) => Some(self.solver.solve(&self.options)?),
+        };
+        Ok((sol, self.solve_histories()?))
+    }
+
+    /// The reaction forces (N) of every force history at each of its levels,
+    /// in target order.
+    fn solve_histories(&mut self) -> Result<Histories, pennate_mech::MechError> {
+        let mut all = Vec::new();
+        for t in &self.targets {
+            let Target::ForceHistory { faces, levels, .. } = t else {
+                continue;
+            };
+            let mut forces = Vec::with_capacity(levels.len());
+            let mut previous: Option<Solution> = None;
+            for &level in levels {
+                let s = match &previous {
+                    None => self.solver.solve_to(level, &self.options)?,
+                    Some(p) => self.solver.solve_next(p, level, &self.options)?,
+                };
+                forces.push(self.solver.reaction(&s, faces));
+                previous = Some(s);
+            }
+            all.push(forces);
+        }
+        Ok(all)
+    }
+}
+
+/// Reaction forces (N) per force-history target, per level.
+type Histories = Vec<Vec<[f64; 3]>>;
+
+fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Evaluates all positions in parallel. With `update_warm`, each position keeps its
@@ -407,9 +492,11 @@ impl Scales {
                         k += 1;
                     }
                 }
-                Target::Force { .. } => {
-                    scaled.push(r[k] * self.force);
-                    k += 1;
+                t => {
+                    for _ in 0..t.count() {
+                        scaled.push(r[k] * self.force);
+                        k += 1;
+                    }
                 }
             }
         }

@@ -122,6 +122,52 @@ pub struct TargetSpec {
     pub reaction: Option<String>,
     /// `direction`: of the measured force (normalised; default [0, 0, 1]).
     pub direction: Option<[f64; 3]>,
+    /// `force_history`: measured forces over time, `[[time s, force N], …]`
+    /// at solve times of the problem's `[activation]` (with `reaction`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_history: Option<Vec<[f64; 2]>>,
+}
+
+/// The levels and measured forces of a `force_history`: each time must be a
+/// solve time of the problem's `[activation]` (the level solved there).
+fn history_levels(
+    history: &[[f64; 2]],
+    plan: Option<&crate::problem::SequencePlan>,
+    key: &str,
+) -> Result<(Vec<pennate_mech::Level>, Vec<f64>)> {
+    let plan = plan.ok_or_else(|| {
+        anyhow!(
+            "{key}.force_history needs an [activation] history in the problem file (the force is measured over time)"
+        )
+    })?;
+    if history.is_empty() {
+        bail!("{key}.force_history is empty: give [[time s, force N], …]");
+    }
+    let mut levels = Vec::with_capacity(history.len());
+    let mut measured = Vec::with_capacity(history.len());
+    for (i, &[t, f]) in history.iter().enumerate() {
+        if !f.is_finite() {
+            bail!("{key}.force_history[{i}]: force {f} N is not a finite number");
+        }
+        if i > 0 && !(t > history[i - 1][0]) {
+            bail!(
+                "{key}.force_history[{i}]: time {t} s does not follow {} s: times must increase strictly",
+                history[i - 1][0]
+            );
+        }
+        let k = plan
+            .times
+            .iter()
+            .position(|s| (s - t).abs() <= 1e-9 * (1.0 + s.abs()))
+            .ok_or_else(|| {
+                anyhow!(
+                    "{key}.force_history[{i}]: time {t} s is not a solve time of [activation] (give it in activation.times, or use the steps' times)"
+                )
+            })?;
+        levels.push(plan.levels[k]);
+        measured.push(f);
+    }
+    Ok((levels, measured))
 }
 
 /// `[[parameter]]`: one estimated law parameter.
@@ -412,25 +458,39 @@ impl CalibrationFile {
                     faces,
                 });
             }
-            if let Some(f) = t.force {
-                let r = t
-                    .reaction
-                    .as_deref()
-                    .ok_or_else(|| anyhow!("{key}.target: `force` needs `reaction = \"FACE\"`"))?;
+            if t.force.is_some() || t.force_history.is_some() {
+                let r = t.reaction.as_deref().ok_or_else(|| {
+                    anyhow!("{key}.target: `force` / `force_history` needs `reaction = \"FACE\"`")
+                })?;
                 let faces = face_group(&mb.mesh, r, &format!("{key}.target.reaction"))?;
                 let d = t.direction.unwrap_or([0.0, 0.0, 1.0]);
                 let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                 if !(n > 0.0) {
                     bail!("{key}.target.direction must be a non-zero vector");
                 }
-                targets.push(Target::Force {
-                    faces,
-                    direction: d.map(|v| v / n),
-                    measured: f,
-                });
+                let direction = d.map(|v| v / n);
+                if let Some(f) = t.force {
+                    targets.push(Target::Force {
+                        faces: faces.clone(),
+                        direction,
+                        measured: f,
+                    });
+                }
+                if let Some(h) = &t.force_history {
+                    let (levels, measured) =
+                        history_levels(h, built.sequence.as_ref(), &format!("{key}.target"))?;
+                    targets.push(Target::ForceHistory {
+                        faces,
+                        direction,
+                        levels,
+                        measured,
+                    });
+                }
             }
             if targets.is_empty() {
-                bail!("{key}.target: give `points` + `faces`, or `force` + `reaction`");
+                bail!(
+                    "{key}.target: give `points` + `faces`, or `force` / `force_history` + `reaction`"
+                );
             }
             let solver = Solver::new(built.problem).with_context(|| format!("setting up {key}"))?;
             positions.push(Position {
@@ -510,6 +570,7 @@ pub fn force_targets_toml(
                 force: Some(*f),
                 reaction: reaction.map(str::to_string),
                 direction,
+                force_history: None,
             },
         })
         .collect();
@@ -522,4 +583,50 @@ pub fn force_targets_toml(
          # `pennate calibrate` and give each its [[position.boundary]] conditions,\n\
          # which produce the state the force was measured in (docs/analysis.md).\n\n{body}"
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::SequencePlan;
+    use pennate_mech::Level;
+
+    /// A force history is matched to the solve times of `[activation]`, and
+    /// bad entries are refused with the entry named (issue 11 §3).
+    #[test]
+    fn force_histories_take_the_levels_of_their_solve_times() {
+        let level = |a: f64| Level {
+            load: 1.0,
+            activation: a,
+        };
+        let plan = SequencePlan {
+            times: vec![0.0, 0.05, 0.1],
+            levels: vec![level(0.0), level(1.0), level(0.7)],
+        };
+        let key = "position[0] (`twitch`).target";
+        let (levels, forces) = history_levels(&[[0.0, 0.0], [0.1, 2.0]], Some(&plan), key).unwrap();
+        assert_eq!(levels, [level(0.0), level(0.7)]);
+        assert_eq!(forces, [0.0, 2.0]);
+        for (h, needle) in [
+            (
+                vec![[0.0, 0.0], [0.07, 1.0]],
+                "force_history[1]: time 0.07 s is not a solve time",
+            ),
+            (
+                vec![[0.1, 0.0], [0.05, 1.0]],
+                "force_history[1]: time 0.05 s does not follow",
+            ),
+            (vec![[0.0, f64::NAN]], "force_history[0]: force NaN N"),
+            (vec![], "force_history is empty"),
+        ] {
+            let e = history_levels(&h, Some(&plan), key)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains(needle), "{e}");
+        }
+        let e = history_levels(&[[0.0, 0.0]], None, key)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("needs an [activation] history"), "{e}");
+    }
 }
