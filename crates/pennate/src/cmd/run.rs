@@ -1,8 +1,8 @@
 //! `pennate run subject.toml`: the whole chain for one subject — DTI → fibre samples
 //! → surface fit of the rest shape → fibre-field fit → calibration → sensitivity →
-//! (with `[contraction]`) an active contraction → report — each stage in its own folder, skipping stages whose inputs have not
-//! changed. The subject file is `pennate_project::SubjectFile`
-//! (docs/subject-file.md).
+//! (with `[contraction]`) an active contraction → report — each stage in its
+//! own folder, skipping stages whose inputs have not changed. The subject file
+//! is `pennate_project::SubjectFile` (docs/subject-file.md).
 //!
 //! Every stage runs the same pennate command a user would type, with its inputs
 //! and options written down in the stage folder, so a stage can be inspected and
