@@ -228,3 +228,63 @@ fn colour_bar(
         .map_err(|e| anyhow!("{e}"))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pennate_mesh::ValueLabel;
+    use pennate_mesh::generate::{BoxBasis, generate_box};
+
+    /// The pixel (x, y) of an RGB(A) PNG.
+    fn pixel(path: &Path, x: usize, y: usize) -> [u8; 3] {
+        let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        let channels = info.color_type.samples();
+        let i = (y * info.width as usize + x) * channels;
+        [buf[i], buf[i + 1], buf[i + 2]]
+    }
+
+    /// A 10 × 4 × 2 mm box coloured by s = x − 5: seen from +z (the shortest
+    /// extent, its top face unshaded), a point on the left has the colour of
+    /// its piece's s (blue side), one on the right that of its own (red side),
+    /// and the background stays white.
+    #[test]
+    fn a_box_is_drawn_from_its_thin_side_coloured_by_the_field() {
+        let g = generate_box([10.0, 4.0, 2.0], [4, 2, 1], BoxBasis::QuadraticLagrange);
+        let mut s = g.coordinates.clone();
+        s.name = "s".into();
+        for n in 0..g.mesh.node_count() {
+            let x = g
+                .coordinates
+                .node_value(n, 0, ValueLabel::Value, 0)
+                .unwrap();
+            s.set_node_value(n, 0, ValueLabel::Value, 0, x - 5.0);
+        }
+        let region = Region {
+            path: "/".into(),
+            mesh: g.mesh.clone(),
+            fields: vec![g.coordinates.clone(), s],
+            datapoints: None,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let png = dir.path().join("box.png");
+        let range = surface_png(&png, "box", &region, "s", 0, "s").unwrap();
+        // ±max |s| over the pieces: the end faces x = 0 and 10 mm carry ±5
+        assert!((range - 5.0).abs() < 1e-9, "range {range}");
+        // 64 px per mm: the box spans x 20…660 px, y 142…398 px
+        let expect = |v: f64| {
+            let c = cool_warm(v / range);
+            [c.0, c.1, c.2]
+        };
+        // sub-quads are 0.625 mm wide: x = 2.4 lies in [1.875, 2.5] (centre
+        // 2.1875), x = 7.6 in [7.5, 8.125] (centre 7.8125)
+        let left = pixel(&png, 20 + (64.0 * 2.4) as usize, 270);
+        let right = pixel(&png, 20 + (64.0 * 7.6) as usize, 270);
+        assert_eq!(left, expect(2.1875 - 5.0), "left");
+        assert_eq!(right, expect(7.8125 - 5.0), "right");
+        assert!(left[2] > left[0] && right[0] > right[2]);
+        assert_eq!(pixel(&png, 5, 490), [255, 255, 255]);
+    }
+}
