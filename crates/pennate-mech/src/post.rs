@@ -118,10 +118,27 @@ impl Solver {
     /// Deformed position of the material point at reference position `point` (mm);
     /// `None` if the point is outside the reference mesh.
     pub fn deformed_position(&self, sol: &Solution, point: [f64; 3]) -> Option<[f64; 3]> {
-        let loc = ElementLocator::new(&self.mesh, &self.reference).locate(point)?;
+        self.deformed_positions(sol, &[point]).pop().flatten()
+    }
+
+    /// Deformed positions of many reference points (mm), in order; `None` for
+    /// a point outside the reference mesh. The locator (bins, element
+    /// polynomials) and the deformed field are built once for all of them —
+    /// one [`Solver::deformed_position`] per point rebuilt both every time
+    /// (5.6 ms a probe on the bipennate block, issue 17) — and the points are
+    /// located in parallel.
+    pub fn deformed_positions(&self, sol: &Solution, points: &[[f64; 3]]) -> Vec<Option<[f64; 3]>> {
+        use rayon::prelude::*;
+        let locator = ElementLocator::new(&self.mesh, &self.reference);
         let cur = self.deformed_field(sol);
-        let v = cur.evaluate(loc.element, &loc.xi, 0)?.value;
-        Some([v[0], v[1], v[2]])
+        points
+            .par_iter()
+            .map(|&point| {
+                let loc = locator.locate(point)?;
+                let v = cur.evaluate(loc.element, &loc.xi, 0)?.value;
+                Some([v[0], v[1], v[2]])
+            })
+            .collect()
     }
 
     /// Total reaction force (N) on faces: the internal force summed over the value

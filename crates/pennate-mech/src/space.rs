@@ -201,7 +201,11 @@ fn frame_at(
         }
         FibreSource::Function(f) => {
             let (fi, s) = f(position);
-            orthonormal_frame(fi, s).ok_or_else(|| bad("the fibre function returned a zero vector"))
+            orthonormal_frame(fi, s).ok_or_else(|| {
+                bad(&format!(
+                    "the fibre function returned {fi:?} (zero or not finite) at the reference point {position:?} mm"
+                ))
+            })
         }
     }
 }

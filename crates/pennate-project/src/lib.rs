@@ -11,6 +11,8 @@
 //!
 //! It reads meshes and points through `pennate-io` and computes nothing itself:
 //! no mechanics, fitting or optimisation happens here, and it prints nothing.
+//! (A fibre expression, [`fibre_expr`], is parsed here and handed to the
+//! solver as a function it evaluates at its Gauss points.)
 //! The documented forms with complete examples are `docs/problem-file.md`,
 //! `docs/calibration-file.md` and `docs/subject-file.md`.
 
@@ -18,6 +20,7 @@
 
 pub mod active;
 pub mod calibration;
+pub mod fibre_expr;
 pub mod problem;
 pub mod subject;
 

@@ -146,11 +146,25 @@ pub struct MaterialSpec {
 }
 
 /// `[fibres]`.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FibreSpec {
-    /// `direction`: a uniform fibre direction (any length).
-    pub direction: Option<[f64; 3]>,
+    /// `direction`: a uniform fibre direction (any length); with `angle`, the
+    /// fibre at angle 0 (default x); or three expressions of X, Y, Z (mm) and
+    /// `[fibres.variables]`, evaluated at every Gauss point.
+    pub direction: Option<DirectionSpec>,
+    /// `angle`: an expression of X, Y, Z (mm) and `[fibres.variables]`, the
+    /// fibre angle in degrees — a right-handed rotation of `direction` about
+    /// `axis` — evaluated at every Gauss point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle: Option<String>,
+    /// `axis`: the axis `angle` turns about: "x", "y", "z" or a vector.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<AxisSpec>,
+    /// `[fibres.variables]`: named intermediate values (expressions of X, Y, Z
+    /// and each other) that `angle` and `direction` may use.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variables: Option<BTreeMap<String, String>>,
     /// `sheet`: sheet hint, orthogonalised against the fibre (default y).
     pub sheet: Option<[f64; 3]>,
     /// `field`: a fibre vector field in an EX file (component names x, y, z).
@@ -166,6 +180,48 @@ pub struct FibreSpec {
     /// `helix_epi`: the rule's fibre angle at the epicardium (degrees,
     /// default −90).
     pub helix_epi: Option<f64>,
+}
+
+/// `fibres.direction`: numbers, or expressions of the reference coordinates.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum DirectionSpec {
+    /// `[x, y, z]`: a fixed vector.
+    Vector([f64; 3]),
+    /// `["…", "…", "…"]`: one expression per component.
+    Expressions([String; 3]),
+}
+
+/// `fibres.axis`: a coordinate axis by name or a vector.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum AxisSpec {
+    /// "x", "y" or "z".
+    Named(String),
+    /// `[x, y, z]` (any length).
+    Vector([f64; 3]),
+}
+
+impl AxisSpec {
+    /// The unit axis (the error names `fibres.axis`).
+    pub fn unit(&self) -> Result<[f64; 3]> {
+        let v = match self {
+            AxisSpec::Named(n) => match n.as_str() {
+                "x" | "X" => [1.0, 0.0, 0.0],
+                "y" | "Y" => [0.0, 1.0, 0.0],
+                "z" | "Z" => [0.0, 0.0, 1.0],
+                _ => bail!(
+                    "fibres.axis = \"{n}\": expected \"x\", \"y\", \"z\" or a vector [x, y, z]"
+                ),
+            },
+            AxisSpec::Vector(v) => *v,
+        };
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if !(n.is_finite() && n > 0.0) {
+            bail!("fibres.axis = {v:?}: expected a finite non-zero vector");
+        }
+        Ok(v.map(|c| c / n))
+    }
 }
 
 /// `[[boundary]]`: one face or node group and what acts on it.
@@ -214,12 +270,16 @@ pub struct SolverSpec {
     pub body_force: Option<[f64; 3]>,
 }
 
-/// `[[probe]]`: exactly one of `point` or `reaction`.
+/// `[[probe]]`: exactly one of `point`, `points` or `reaction`.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProbeSpec {
     /// `point`: a reference point (mm), reported with its deformed position.
     pub point: Option<[f64; 3]>,
+    /// `points`: a CSV file of reference points (`x,y,z` header, mm; relative
+    /// to the problem file), each reported like a `point`, in file order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points: Option<PathBuf>,
     /// `reaction`: a face group whose total reaction force (N) is reported.
     pub reaction: Option<String>,
 }
@@ -232,6 +292,11 @@ pub struct OutputSpec {
     pub dir: Option<PathBuf>,
     /// `resolution`: VTU sub-cells per element direction (default 4).
     pub resolution: Option<usize>,
+    /// `write_mesh`: write the deformed mesh with its result fields
+    /// (deformed.exf, deformed.vtu; default true). `false` leaves result.json
+    /// alone, for runs that only need the probes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub write_mesh: Option<bool>,
 }
 
 impl ProblemFile {
@@ -244,6 +309,12 @@ impl ProblemFile {
         files.extend(self.mesh.file.iter().map(|f| base.join(f)));
         let fibre_field = self.fibres.as_ref().and_then(|f| f.field.as_ref());
         files.extend(fibre_field.map(|f| base.join(f)));
+        files.extend(
+            self.probe
+                .iter()
+                .filter_map(|p| p.points.as_ref())
+                .map(|f| base.join(f)),
+        );
         files
     }
 
@@ -575,6 +646,24 @@ pub struct BuiltProblem {
     pub faces: BTreeMap<String, Vec<FaceRef>>,
     /// The quasi-static sequence of `[activation]`, if any.
     pub sequence: Option<SequencePlan>,
+    /// The `[[probe]]` tables in file order, each `points` file expanded into
+    /// its points.
+    pub probes: Vec<Probe>,
+}
+
+/// One probe of result.json.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Probe {
+    /// A reference point (mm); `origin` names it in errors (`probe[3]`, or
+    /// `probe[3].points FILE point 17`).
+    Point {
+        /// The reference position (mm).
+        point: [f64; 3],
+        /// Where the file gives it.
+        origin: String,
+    },
+    /// A face group whose total reaction force (N) is reported.
+    Reaction(String),
 }
 
 /// Faces of one group, or of several groups given as `a,b,c`.
@@ -599,6 +688,51 @@ pub fn face_group(mesh: &Mesh, name: &str, key: &str) -> Result<Vec<FaceRef>> {
         bail!("{key}: group `{name}` has no faces");
     }
     Ok(g.faces.clone())
+}
+
+impl FibreSpec {
+    /// Whether the fibres are expressions (`angle`, or `direction` as strings).
+    fn is_expression(&self) -> bool {
+        self.angle.is_some() || matches!(self.direction, Some(DirectionSpec::Expressions(_)))
+    }
+}
+
+/// A `[fibres]` of expressions (issue 17), checked at every node of the mesh;
+/// the solver evaluates it at every Gauss point.
+fn fibre_expression(f: &FibreSpec, mb: &MeshBuild) -> Result<FibreSource> {
+    if f.field.is_some() || f.field_name.is_some() {
+        bail!("fibres: give either expressions (angle / direction) or `field`, not both");
+    }
+    if f.angle.is_none() && f.axis.is_some() {
+        bail!("fibres.axis is the axis of fibres.angle: add the angle or remove the axis");
+    }
+    let empty = BTreeMap::new();
+    let (zero, direction) = match &f.direction {
+        Some(DirectionSpec::Vector(v)) => (Some(*v), None),
+        Some(DirectionSpec::Expressions(e)) => (None, Some(e)),
+        None => (None, None),
+    };
+    if let Some(z) = zero
+        && (z.iter().any(|v| !v.is_finite()) || z.iter().all(|v| *v == 0.0))
+    {
+        bail!("fibres.direction must be a finite non-zero vector");
+    }
+    let keys = crate::fibre_expr::ExpressionKeys {
+        angle: f.angle.as_deref(),
+        axis: f.axis.as_ref().map(AxisSpec::unit).transpose()?,
+        zero,
+        direction,
+        variables: f.variables.as_ref().unwrap_or(&empty),
+        sheet: checked_sheet(f.sheet, None)?,
+    };
+    let expressions = crate::fibre_expr::FibreExpressions::new(&keys)?;
+    // nodes without a coordinate value (none in the generated meshes) are skipped
+    let positions: Vec<[f64; 3]> = (0..mb.mesh.node_count())
+        .filter_map(|n| pennate_mech::bc::node_positions(&mb.mesh, &mb.geometry, &[n]).ok())
+        .flatten()
+        .collect();
+    expressions.check_at(&positions)?;
+    Ok(expressions.into_source())
 }
 
 /// `fibres.sheet` (default y): finite, non-zero and, for a uniform fibre
@@ -694,6 +828,12 @@ impl ProblemFile {
     pub fn build(&self, base_dir: &Path) -> Result<(BuiltProblem, MeshBuild)> {
         self.solver.check()?;
         self.output.resolution()?;
+        if self.output.write_mesh == Some(false) && self.activation.is_some() {
+            bail!(
+                "output.write_mesh = false is for static solves: a sequence ([activation]) writes one state \
+                 per time (remove output.write_mesh, or the [activation] table)"
+            );
+        }
         let mb = self.mesh.build(base_dir)?;
         let law = self.material.to_law()?;
         let fibres = self.fibre_source(base_dir, &mb)?;
@@ -721,6 +861,7 @@ impl ProblemFile {
         }
         let incompressibility = self.solver.incompressibility(mb.basis)?;
         let faces = self.probe_faces(&mb.mesh)?;
+        let probes = self.probes(base_dir)?;
         let d = SolverOptions::default();
         let options = SolverOptions {
             load_steps: self.solver.load_steps.unwrap_or(1),
@@ -746,6 +887,7 @@ impl ProblemFile {
                 options,
                 faces,
                 sequence,
+                probes,
             },
             mb,
         ))
@@ -758,6 +900,7 @@ impl ProblemFile {
                 sheet: [0.0, 1.0, 0.0],
             },
             Some(f) if f.rule.is_some() => self.fibre_rule(f)?,
+            Some(f) if f.is_expression() => fibre_expression(f, mb)?,
             Some(f) => {
                 if let Some(file) = &f.field {
                     let path = base_dir.join(file);
@@ -771,7 +914,10 @@ impl ProblemFile {
                         sheet: checked_sheet(f.sheet, None)?,
                     }
                 } else {
-                    let d = need(f.direction, "fibres.direction", "a vector [x, y, z]")?;
+                    let d = match &f.direction {
+                        Some(DirectionSpec::Vector(d)) => *d,
+                        _ => need(None, "fibres.direction", "a vector [x, y, z]")?,
+                    };
                     if d.iter().all(|v| *v == 0.0) || d.iter().any(|v| !v.is_finite()) {
                         bail!("fibres.direction must be a finite non-zero vector");
                     }
@@ -787,10 +933,16 @@ impl ProblemFile {
     /// A `fibres.rule` (the only other `[fibres]` keys allowed beside it are
     /// the rule's own).
     fn fibre_rule(&self, f: &FibreSpec) -> Result<FibreSource> {
-        if f.direction.is_some() || f.field.is_some() || f.field_name.is_some() || f.sheet.is_some()
+        if f.direction.is_some()
+            || f.field.is_some()
+            || f.field_name.is_some()
+            || f.sheet.is_some()
+            || f.angle.is_some()
+            || f.axis.is_some()
+            || f.variables.is_some()
         {
             bail!(
-                "fibres.rule gives the fibres and sheets itself: remove fibres.direction, sheet, field and field_name"
+                "fibres.rule gives the fibres and sheets itself: remove fibres.direction, sheet, field, field_name, angle, axis and variables"
             );
         }
         match f.rule.as_deref() {
@@ -821,7 +973,10 @@ impl ProblemFile {
     fn probe_faces(&self, mesh: &Mesh) -> Result<BTreeMap<String, Vec<FaceRef>>> {
         let mut faces = BTreeMap::new();
         for (i, p) in self.probe.iter().enumerate() {
-            match (p.point, &p.reaction) {
+            match (p.point.or(p.points.as_ref().map(|_| [0.0; 3])), &p.reaction) {
+                _ if p.point.is_some() && p.points.is_some() => bail!(
+                    "probe[{i}]: give exactly one of `point = [x, y, z]`, `points = \"FILE.csv\"` or `reaction = \"FACE\"`"
+                ),
                 (Some(_), None) => {}
                 (None, Some(r)) => {
                     faces.insert(
@@ -830,11 +985,40 @@ impl ProblemFile {
                     );
                 }
                 _ => bail!(
-                    "probe[{i}]: give exactly one of `point = [x, y, z]` or `reaction = \"FACE\"`"
+                    "probe[{i}]: give exactly one of `point = [x, y, z]`, `points = \"FILE.csv\"` or `reaction = \"FACE\"`"
                 ),
             }
         }
         Ok(faces)
+    }
+
+    /// The probes in file order, each `points` CSV (relative to `base_dir`)
+    /// read and expanded (an empty file or a bad row is refused with the file
+    /// and line named).
+    pub fn probes(&self, base_dir: &Path) -> Result<Vec<Probe>> {
+        let mut out = Vec::new();
+        for (i, p) in self.probe.iter().enumerate() {
+            if let Some(point) = p.point {
+                if point.iter().any(|v| !v.is_finite()) {
+                    bail!("probe[{i}].point = {point:?}: expected three finite coordinates (mm)");
+                }
+                out.push(Probe::Point {
+                    point,
+                    origin: format!("probe[{i}]"),
+                });
+            } else if let Some(file) = &p.points {
+                let path = base_dir.join(file);
+                let c = pennate_io::points::read_surface_points(&path)
+                    .with_context(|| format!("probe[{i}].points"))?;
+                out.extend(c.points.iter().enumerate().map(|(k, &point)| Probe::Point {
+                    point,
+                    origin: format!("probe[{i}].points {} point {}", path.display(), k + 1),
+                }));
+            } else if let Some(r) = &p.reaction {
+                out.push(Probe::Reaction(r.clone()));
+            }
+        }
+        Ok(out)
     }
 }
 

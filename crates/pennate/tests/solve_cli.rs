@@ -258,3 +258,90 @@ fn isochoric_option_runs_the_decoupled_form() {
     assert_eq!(r["material"]["law"].as_str(), Some("guccione"));
     assert_eq!(r["material"]["isochoric"].as_bool(), Some(true));
 }
+
+/// `[[probe]] points = "FILE.csv"` (issue 17): the same deformed positions as
+/// one `[[probe]] point` table per point, in file order; `[output]
+/// write_mesh = false` writes result.json only.
+#[test]
+fn probe_points_from_a_csv_match_point_tables_and_meshes_can_be_off() {
+    let pts = [
+        [10.0, 0.5, 1.0],
+        [5.0, 0.25, 0.5],
+        [0.0, 0.0, 0.0],
+        [7.5, 1.0, 0.0],
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let csv: String = std::iter::once("x,y,z\n".to_string())
+        .chain(pts.iter().map(|p| format!("{},{},{}\n", p[0], p[1], p[2])))
+        .collect();
+    std::fs::write(dir.path().join("points.csv"), csv).unwrap();
+    let base = LAND.replace(
+        "[[probe]]\npoint = [10.0, 0.5, 1.0]\n[[probe]]\nreaction = \"x0\"\n",
+        "",
+    );
+    let tables: String = pts
+        .iter()
+        .map(|p| format!("[[probe]]\npoint = [{}, {}, {}]\n", p[0], p[1], p[2]))
+        .collect();
+    let run = |name: &str, probes: &str, extra: &str| -> serde_json::Value {
+        let text = base.replace(
+            "[output]\ndir = \"out\"",
+            &format!("{probes}[output]\ndir = \"{name}\"\n{extra}"),
+        );
+        let p = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let out = pennate().arg("solve").arg(&p).arg("-q").output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r = std::fs::read_to_string(dir.path().join(name).join("result.json")).unwrap();
+        serde_json::from_str(&r).unwrap()
+    };
+    let a = run("tables", &tables, "");
+    let b = run(
+        "csv",
+        "[[probe]]\npoints = \"points.csv\"\n",
+        "write_mesh = false",
+    );
+    assert_eq!(a["probes"], b["probes"]);
+    assert_eq!(b["probes"].as_array().unwrap().len(), pts.len());
+    assert_eq!(b["probes"][1]["point"][0].as_f64(), Some(5.0));
+    assert!(dir.path().join("tables/deformed.exf").exists());
+    assert!(!dir.path().join("csv/deformed.exf").exists());
+    assert!(!dir.path().join("csv/deformed.vtu").exists());
+    assert_eq!(b["files"].as_array().unwrap().len(), 0);
+}
+
+#[test]
+fn probe_points_outside_the_mesh_or_missing_name_the_file_and_point() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("points.csv"),
+        "x,y,z\n1,0.5,0.5\n20,0.5,0.5\n",
+    )
+    .unwrap();
+    let with = |probe: &str| {
+        LAND.replace(
+            "[[probe]]\npoint = [10.0, 0.5, 1.0]\n",
+            &format!("[[probe]]\n{probe}\n"),
+        )
+    };
+    let p = dir.path().join("outside.toml");
+    std::fs::write(&p, with("points = \"points.csv\"")).unwrap();
+    let out = pennate().arg("solve").arg(&p).arg("-q").output().unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("probe[0].points") && e.contains("point 2") && e.contains("outside"),
+        "{e}"
+    );
+    let e = solve_error(&with("points = \"missing.csv\""));
+    assert!(
+        e.contains("probe[0].points") && e.contains("missing.csv"),
+        "{e}"
+    );
+    let e = solve_error(&with("point = [1.0, 0.5, 0.5]\npoints = \"p.csv\""));
+    assert!(e.contains("exactly one of"), "{e}");
+}

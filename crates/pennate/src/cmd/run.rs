@@ -417,13 +417,10 @@ fn calibration_problem(subject: &SubjectFile, out: &Path) -> ProblemFile {
         },
         material: m.material.clone(),
         fibres: Some(FibreSpec {
-            direction: None,
             sheet: m.sheet,
             field: Some(muscle),
             field_name: Some(fibre_field_name(&out.join("fibres/fibres.json"))),
-            rule: None,
-            helix_endo: None,
-            helix_epi: None,
+            ..FibreSpec::default()
         }),
         active: m.active.clone(),
         activation: None,

@@ -11,8 +11,7 @@ use anyhow::{Context, Result, bail};
 use pennate_io::series::StateFile;
 use pennate_mech::{Level, Solution, Solver, SolverOptions};
 use pennate_mesh::FaceRef;
-use pennate_project::ProblemFile;
-use pennate_project::problem::SequencePlan;
+use pennate_project::problem::{Probe, SequencePlan};
 use serde_json::{Value, json};
 
 /// One probe's value at one state.
@@ -23,25 +22,37 @@ pub enum ProbeValue {
     Reaction(String, [f64; 3]),
 }
 
-/// The `[[probe]]` values at a state, in file order.
+/// The `[[probe]]` values at a state, in file order (the points located
+/// together: one locator for all of them).
 pub fn probe_values(
-    file: &ProblemFile,
+    probes: &[Probe],
     solver: &Solver,
     sol: &Solution,
     faces: &BTreeMap<String, Vec<FaceRef>>,
 ) -> Result<Vec<ProbeValue>> {
-    let mut out = Vec::new();
-    for (i, p) in file.probe.iter().enumerate() {
-        if let Some(pt) = p.point {
-            let d = solver.deformed_position(sol, pt).with_context(|| {
-                format!("probe[{i}]: point {pt:?} is outside the reference mesh")
-            })?;
-            out.push(ProbeValue::Point(pt, d));
-        } else if let Some(r) = &p.reaction {
-            out.push(ProbeValue::Reaction(
-                r.clone(),
-                solver.reaction(sol, &faces[r]),
-            ));
+    let points: Vec<[f64; 3]> = probes
+        .iter()
+        .filter_map(|p| match p {
+            Probe::Point { point, .. } => Some(*point),
+            Probe::Reaction(_) => None,
+        })
+        .collect();
+    let mut deformed = solver.deformed_positions(sol, &points).into_iter();
+    let mut out = Vec::with_capacity(probes.len());
+    for p in probes {
+        match p {
+            Probe::Point { point, origin } => {
+                let d = deformed.next().flatten().with_context(|| {
+                    format!("{origin}: point {point:?} is outside the reference mesh")
+                })?;
+                out.push(ProbeValue::Point(*point, d));
+            }
+            Probe::Reaction(r) => {
+                out.push(ProbeValue::Reaction(
+                    r.clone(),
+                    solver.reaction(sol, &faces[r]),
+                ));
+            }
         }
     }
     Ok(out)
@@ -60,13 +71,13 @@ pub fn probes_json(values: &[ProbeValue]) -> Vec<Value> {
 
 /// Column names of probes.csv: `step,time_s,load,activation`, then per
 /// probe `probeN_x_mm…` (deformed position) or `probeN_fx_N…` (reaction).
-fn csv_columns(file: &ProblemFile) -> Vec<String> {
+fn csv_columns(probes: &[Probe]) -> Vec<String> {
     let mut c: Vec<String> = ["step", "time_s", "load", "activation"]
         .map(String::from)
         .to_vec();
-    for (i, p) in file.probe.iter().enumerate() {
+    for (i, p) in probes.iter().enumerate() {
         let n = i + 1;
-        if p.point.is_some() {
+        if matches!(p, Probe::Point { .. }) {
             c.extend(["x", "y", "z"].map(|a| format!("probe{n}_{a}_mm")));
         } else {
             c.extend(["fx", "fy", "fz"].map(|a| format!("probe{n}_{a}_N")));
@@ -164,8 +175,8 @@ fn restart_state(path: &Path, plan: &SequencePlan, solver: &Solver) -> Result<(u
 
 /// What the sequence needs besides the solver.
 pub struct SeriesRun<'a> {
-    /// The problem file (probes).
-    pub file: &'a ProblemFile,
+    /// The probes, `points` files expanded.
+    pub probes: &'a [Probe],
     /// The face groups of the reaction probes.
     pub faces: &'a BTreeMap<String, Vec<FaceRef>>,
     /// The times and levels.
@@ -276,7 +287,7 @@ impl Writer<'_> {
         let t = Instant::now();
         let r = self.r;
         let time = r.plan.times[k];
-        let values = probe_values(r.file, solver, sol, r.faces)?;
+        let values = probe_values(r.probes, solver, sol, r.faces)?;
         let files =
             crate::io_bridge::write_state(solver, sol, r.out, &stem(k), k, time, r.resolution)?;
         if !r.quiet {
@@ -301,7 +312,7 @@ impl Writer<'_> {
         let r = self.r;
         let pvd = r.out.join("series.pvd");
         pennate_io::series::write_pvd(&pvd, &self.pvd)?;
-        let columns = csv_columns(r.file);
+        let columns = csv_columns(r.probes);
         let cols: Vec<&str> = columns.iter().map(String::as_str).collect();
         let text = pennate_io::table::csv_text(&cols, &self.rows).map_err(anyhow::Error::msg)?;
         let csv = r.out.join("probes.csv");

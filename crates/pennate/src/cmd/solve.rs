@@ -87,11 +87,15 @@ pub fn run(args: SolveArgs) -> Result<()> {
         .unwrap_or_default();
     let out_dir = file.output_dir(&args.problem, args.out.as_deref(), "out");
     // no output may be an input (through links or relative paths): before any work
-    let [exf, vtu] = crate::io_bridge::region_pair_files(&out_dir, "deformed");
-    pennate_io::paths::check_outputs(
-        &file.input_files(&args.problem),
-        &[exf, vtu, out_dir.join("result.json")],
-    )?;
+    let write_mesh = file.output.write_mesh != Some(false);
+    let mut outputs = vec![out_dir.join("result.json")];
+    if write_mesh {
+        outputs.splice(
+            0..0,
+            crate::io_bridge::region_pair_files(&out_dir, "deformed"),
+        );
+    }
+    pennate_io::paths::check_outputs(&file.input_files(&args.problem), &outputs)?;
     let (built, _mesh) = file
         .build(&base)
         .with_context(|| format!("in problem file {}", args.problem.display()))?;
@@ -117,7 +121,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
     }));
     if let Some(plan) = &built.sequence {
         let run = SeriesRun {
-            file: &file,
+            probes: &built.probes,
             faces: &built.faces,
             plan,
             options: &built.options,
@@ -138,13 +142,16 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let sol = solver.solve(&built.options)?;
     let solve_s = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
-    let probes = probes_json(&probe_values(&file, &solver, &sol, &built.faces)?);
+    let probes = probes_json(&probe_values(&built.probes, &solver, &sol, &built.faces)?);
     let v0 = solver.reference_volume();
     let v = solver.deformed_volume(&sol);
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
-    let mesh_files =
-        crate::io_bridge::write_solution(&solver, &sol, &out_dir, file.output.resolution()?)?;
+    let mesh_files = if write_mesh {
+        crate::io_bridge::write_solution(&solver, &sol, &out_dir, file.output.resolution()?)?
+    } else {
+        Vec::new()
+    };
     let output_s = t2.elapsed().as_secs_f64();
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
     result["timings_s"] = json!({"setup": setup, "solve": solve_s, "output": output_s, "total": t0.elapsed().as_secs_f64()});
