@@ -21,7 +21,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use base64::Engine as _;
-use pennate_mesh::{PointSet, Region};
+use pennate_mesh::{Field, PointSet, Region};
+use rayon::prelude::*;
 
 use crate::atomic::write_atomic;
 use crate::format_error::FormatError;
@@ -190,6 +191,81 @@ fn cell_corners(dim: usize) -> (&'static [[usize; 3]], u8) {
     }
 }
 
+/// One element's grid points (x, y, z each) and field values (per field,
+/// point-major), `n` sub-cells per direction (1 for a linear element).
+struct ElementBlock {
+    n: usize,
+    points: Vec<f64>,
+    data: Vec<Vec<f64>>,
+}
+
+/// Evaluates the geometry and every field of `region` on element `e`'s grid.
+fn element_block(
+    region: &Region,
+    geometry: &Field,
+    e: usize,
+    resolution: usize,
+    file: &str,
+) -> Result<ElementBlock> {
+    let mesh = &region.mesh;
+    let dim = mesh.dimension();
+    let Some(def) = geometry.element_def(e) else {
+        return Err(FormatError::invalid(
+            file,
+            format!(
+                "element {} has no `{}` field, so it cannot be placed in the grid",
+                mesh.element(e).id,
+                geometry.name
+            ),
+        ));
+    };
+    let linear = def
+        .templates
+        .iter()
+        .all(|t| t.basis.degrees().iter().all(|&d| d <= 1));
+    let n = if linear { 1 } else { resolution };
+    let np = [
+        n + 1,
+        if dim > 1 { n + 1 } else { 1 },
+        if dim > 2 { n + 1 } else { 1 },
+    ];
+    let mut points = Vec::with_capacity(3 * np[0] * np[1] * np[2]);
+    let mut data: Vec<Vec<f64>> = vec![Vec::new(); region.fields.len()];
+    for k in 0..np[2] {
+        for j in 0..np[1] {
+            for i in 0..np[0] {
+                let xi = [
+                    i as f64 / n as f64,
+                    j as f64 / n as f64,
+                    k as f64 / n as f64,
+                ];
+                let x = geometry.evaluate(e, &xi[..dim], 0).expect("defined").value;
+                for c in 0..3 {
+                    let v = x.get(c).copied().unwrap_or(0.0);
+                    if !v.is_finite() {
+                        return Err(FormatError::invalid(
+                            file,
+                            format!(
+                                "element {} evaluates to a non-finite position at ξ {:?}",
+                                mesh.element(e).id,
+                                &xi[..dim]
+                            ),
+                        ));
+                    }
+                    points.push(v);
+                }
+                for (f, d) in region.fields.iter().zip(data.iter_mut()) {
+                    match f.evaluate(e, &xi[..dim], 0) {
+                        Some(ev) => d.extend_from_slice(&ev.value),
+                        None => d.extend(std::iter::repeat_n(f64::NAN, f.component_count())),
+                    }
+                }
+            }
+        }
+    }
+    Ok(ElementBlock { n, points, data })
+}
+
 fn mesh_grid(region: &Region, options: &VtuOptions, file: &str) -> Result<Grid> {
     let geometry = region.coordinates().ok_or_else(|| {
         FormatError::invalid(file, "the region has no coordinate field to place the grid")
@@ -232,59 +308,24 @@ fn mesh_grid(region: &Region, options: &VtuOptions, file: &str) -> Result<Grid> 
         }
     }
     let mut group_cells: Vec<Vec<u8>> = vec![Vec::new(); element_groups.len()];
-    for e in 0..mesh.element_count() {
-        let Some(def) = geometry.element_def(e) else {
-            return Err(FormatError::invalid(
-                file,
-                format!(
-                    "element {} has no `{}` field, so it cannot be placed in the grid",
-                    mesh.element(e).id,
-                    geometry.name
-                ),
-            ));
-        };
-        let linear = def
-            .templates
-            .iter()
-            .all(|t| t.basis.degrees().iter().all(|&d| d <= 1));
-        let n = if linear { 1 } else { options.resolution };
+    // The points and field values of every element, evaluated in parallel
+    // (the evaluation is most of the cost: 12 fields at (n+1)³ points per
+    // element); written in element order, so the file is the same as serial.
+    let blocks: Vec<Result<ElementBlock>> = (0..mesh.element_count())
+        .into_par_iter()
+        .map(|e| element_block(region, geometry, e, options.resolution, file))
+        .collect();
+    for (e, block) in blocks.into_iter().enumerate() {
+        let ElementBlock { n, points, data } = block?;
         let np = [
             n + 1,
             if dim > 1 { n + 1 } else { 1 },
             if dim > 2 { n + 1 } else { 1 },
         ];
         let base = (g.points.len() / 3) as i64;
-        for k in 0..np[2] {
-            for j in 0..np[1] {
-                for i in 0..np[0] {
-                    let xi = [
-                        i as f64 / n as f64,
-                        j as f64 / n as f64,
-                        k as f64 / n as f64,
-                    ];
-                    let x = geometry.evaluate(e, &xi[..dim], 0).expect("defined").value;
-                    for c in 0..3 {
-                        let v = x.get(c).copied().unwrap_or(0.0);
-                        if !v.is_finite() {
-                            return Err(FormatError::invalid(
-                                file,
-                                format!(
-                                    "element {} evaluates to a non-finite position at ξ {:?}",
-                                    mesh.element(e).id,
-                                    &xi[..dim]
-                                ),
-                            ));
-                        }
-                        g.points.push(v);
-                    }
-                    for (f, (_, nc, data)) in region.fields.iter().zip(g.point_data.iter_mut()) {
-                        match f.evaluate(e, &xi[..dim], 0) {
-                            Some(ev) => data.extend_from_slice(&ev.value),
-                            None => data.extend(std::iter::repeat_n(f64::NAN, *nc)),
-                        }
-                    }
-                }
-            }
+        g.points.extend_from_slice(&points);
+        for ((_, _, all), d) in g.point_data.iter_mut().zip(data) {
+            all.extend_from_slice(&d);
         }
         let nc = [n, if dim > 1 { n } else { 1 }, if dim > 2 { n } else { 1 }];
         for k in 0..nc[2] {

@@ -319,19 +319,35 @@ impl Solver {
         let mut fields = self.result_fields()?;
         let mut sums: Vec<Vec<f64>> = fields.iter().map(|f| vec![0.0; f.dof_count()]).collect();
         let mut counts: Vec<Vec<f64>> = fields.iter().map(|f| vec![0.0; f.dof_count()]).collect();
-        for e in 0..self.mesh.element_count() {
-            for corner in 0..8usize {
-                let xi = [
-                    (corner & 1) as f64,
-                    ((corner >> 1) & 1) as f64,
-                    ((corner >> 2) & 1) as f64,
-                ];
-                // evaluate just inside the corner so collapsed corners stay admissible
-                let xi_in = xi.map(|v| v.clamp(1e-6, 1.0 - 1e-6));
-                let Ok(t) = self.tensors_at(sol, e, &xi_in) else {
+        // the corner tensors of every element in parallel (most of the cost),
+        // then summed in element order, as before, so the averages are unchanged
+        let corners: Vec<Vec<Option<_>>> = {
+            use rayon::prelude::*;
+            (0..self.mesh.element_count())
+                .into_par_iter()
+                .map(|e| {
+                    (0..8usize)
+                        .map(|corner| {
+                            let xi = [
+                                (corner & 1) as f64,
+                                ((corner >> 1) & 1) as f64,
+                                ((corner >> 2) & 1) as f64,
+                            ];
+                            // just inside the corner so collapsed corners stay admissible
+                            let xi_in = xi.map(|v| v.clamp(1e-6, 1.0 - 1e-6));
+                            self.tensors_at(sol, e, &xi_in)
+                                .ok()
+                                .map(|t| corner_values(&t))
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        for (e, element_corners) in corners.into_iter().enumerate() {
+            for (corner, values) in element_corners.into_iter().enumerate() {
+                let Some(values) = values else {
                     continue;
                 };
-                let values = corner_values(&t);
                 // corner c is function c of the trilinear basis (ξ1 fastest)
                 for (fi, vals) in values.iter().enumerate() {
                     for (c, v) in vals.iter().enumerate() {

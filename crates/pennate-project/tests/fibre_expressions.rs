@@ -110,12 +110,12 @@ fn bad_fibre_expressions_are_refused_with_the_key() {
     assert!(e.contains("remove"), "{e}");
 }
 
-/// The DOLFINx peer's tip position for `benches/bipennate/block_16x4x4.toml`
-/// (`benches/bipennate/dolfinx_16x4x4.txt`, written by
-/// `benches/peers/bipennate_dolfinx.py --mesh 16x4x4 --steps 4`: same Q2/Q1
+/// The DOLFINx peer's tip position for `benches/bipennate/block_NAME.toml`
+/// (`benches/bipennate/dolfinx_NAME.txt`, written by
+/// `benches/peers/bipennate_dolfinx.py --mesh NAME --steps 4`: same Q2/Q1
 /// hexahedra, 3 Gauss points per direction, angle at the quadrature points).
-fn dolfinx_tip() -> [f64; 3] {
-    let path = benches().join("dolfinx_16x4x4.txt");
+fn dolfinx_tip(name: &str) -> [f64; 3] {
+    let path = benches().join(format!("dolfinx_{name}.txt"));
     let text = std::fs::read_to_string(&path).unwrap();
     let line = text.lines().rfind(|l| l.contains("tip=(")).unwrap();
     let inner = line
@@ -133,20 +133,33 @@ fn benches() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benches/bipennate")
 }
 
-#[test]
-fn bipennate_16x4x4_tip_matches_dolfinx() {
-    let path = benches().join("block_16x4x4.toml");
+/// Solves the shipped problem file `block_NAME.toml` and compares its tip
+/// with DOLFINx's, relative to the tip displacement (0.75 mm).
+fn tip_matches_dolfinx(name: &str) {
+    let path = benches().join(format!("block_{name}.toml"));
     let file = ProblemFile::read(&path).unwrap();
     let (built, _) = file.build(&benches()).unwrap();
     let mut s = Solver::new(built.problem).unwrap();
     let sol = s.solve(&built.options).unwrap();
     let tip = s.deformed_position(&sol, [40.0, 5.0, 5.0]).unwrap();
-    let peer = dolfinx_tip();
+    let peer = dolfinx_tip(name);
     let u_peer: Vec<f64> = (0..3).map(|c| peer[c] - [40.0, 5.0, 5.0][c]).collect();
     let scale = u_peer.iter().map(|v| v * v).sum::<f64>().sqrt();
-    eprintln!("pennate tip {tip:?}, DOLFINx {peer:?}");
+    eprintln!("{name}: pennate tip {tip:?}, DOLFINx {peer:?}");
     for c in 0..3 {
         let d = (tip[c] - peer[c]).abs() / scale;
+        // the peer prints 10 decimals (1e-10 mm): 1e-7 of |u| is far above that
         assert!(d < 1e-7, "tip {tip:?} vs DOLFINx {peer:?}: {d:.2e} of |u|");
     }
+}
+
+#[test]
+fn bipennate_16x4x4_tip_matches_dolfinx() {
+    tip_matches_dolfinx("16x4x4");
+}
+
+#[test]
+#[ignore = "59 k unknowns, about 2 minutes; .ci/run runs it"]
+fn bipennate_32x8x8_tip_matches_dolfinx() {
+    tip_matches_dolfinx("32x8x8");
 }
