@@ -118,10 +118,27 @@ impl Solver {
     /// Deformed position of the material point at reference position `point` (mm);
     /// `None` if the point is outside the reference mesh.
     pub fn deformed_position(&self, sol: &Solution, point: [f64; 3]) -> Option<[f64; 3]> {
-        let loc = ElementLocator::new(&self.mesh, &self.reference).locate(point)?;
+        self.deformed_positions(sol, &[point]).pop().flatten()
+    }
+
+    /// Deformed positions of many reference points (mm), in order; `None` for
+    /// a point outside the reference mesh. The locator (bins, element
+    /// polynomials) and the deformed field are built once for all of them —
+    /// one [`Solver::deformed_position`] per point rebuilt both every time
+    /// (5.6 ms a probe on the bipennate block, issue 17) — and the points are
+    /// located in parallel.
+    pub fn deformed_positions(&self, sol: &Solution, points: &[[f64; 3]]) -> Vec<Option<[f64; 3]>> {
+        use rayon::prelude::*;
+        let locator = ElementLocator::new(&self.mesh, &self.reference);
         let cur = self.deformed_field(sol);
-        let v = cur.evaluate(loc.element, &loc.xi, 0)?.value;
-        Some([v[0], v[1], v[2]])
+        points
+            .par_iter()
+            .map(|&point| {
+                let loc = locator.locate(point)?;
+                let v = cur.evaluate(loc.element, &loc.xi, 0)?.value;
+                Some([v[0], v[1], v[2]])
+            })
+            .collect()
     }
 
     /// Total reaction force (N) on faces: the internal force summed over the value
@@ -302,19 +319,35 @@ impl Solver {
         let mut fields = self.result_fields()?;
         let mut sums: Vec<Vec<f64>> = fields.iter().map(|f| vec![0.0; f.dof_count()]).collect();
         let mut counts: Vec<Vec<f64>> = fields.iter().map(|f| vec![0.0; f.dof_count()]).collect();
-        for e in 0..self.mesh.element_count() {
-            for corner in 0..8usize {
-                let xi = [
-                    (corner & 1) as f64,
-                    ((corner >> 1) & 1) as f64,
-                    ((corner >> 2) & 1) as f64,
-                ];
-                // evaluate just inside the corner so collapsed corners stay admissible
-                let xi_in = xi.map(|v| v.clamp(1e-6, 1.0 - 1e-6));
-                let Ok(t) = self.tensors_at(sol, e, &xi_in) else {
+        // the corner tensors of every element in parallel (most of the cost),
+        // then summed in element order, as before, so the averages are unchanged
+        let corners: Vec<Vec<Option<_>>> = {
+            use rayon::prelude::*;
+            (0..self.mesh.element_count())
+                .into_par_iter()
+                .map(|e| {
+                    (0..8usize)
+                        .map(|corner| {
+                            let xi = [
+                                (corner & 1) as f64,
+                                ((corner >> 1) & 1) as f64,
+                                ((corner >> 2) & 1) as f64,
+                            ];
+                            // just inside the corner so collapsed corners stay admissible
+                            let xi_in = xi.map(|v| v.clamp(1e-6, 1.0 - 1e-6));
+                            self.tensors_at(sol, e, &xi_in)
+                                .ok()
+                                .map(|t| corner_values(&t))
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        for (e, element_corners) in corners.into_iter().enumerate() {
+            for (corner, values) in element_corners.into_iter().enumerate() {
+                let Some(values) = values else {
                     continue;
                 };
-                let values = corner_values(&t);
                 // corner c is function c of the trilinear basis (ξ1 fastest)
                 for (fi, vals) in values.iter().enumerate() {
                     for (c, v) in vals.iter().enumerate() {

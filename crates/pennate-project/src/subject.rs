@@ -305,6 +305,7 @@ impl ContractionStage {
             .into_iter()
             .map(|f| crate::problem::ProbeSpec {
                 point: None,
+                points: None,
                 reaction: Some(f),
             })
             .collect();

@@ -111,11 +111,15 @@ pub fn run(args: SolveArgs) -> Result<()> {
         .unwrap_or_default();
     let out_dir = file.output_dir(&args.problem, args.out.as_deref(), "out");
     // no output may be an input (through links or relative paths): before any work
-    let [exf, vtu] = crate::io_bridge::region_pair_files(&out_dir, "deformed");
-    pennate_io::paths::check_outputs(
-        &file.input_files(&args.problem),
-        &[exf, vtu, out_dir.join("result.json")],
-    )?;
+    let write_mesh = file.output.write_mesh != Some(false);
+    let mut outputs = vec![out_dir.join("result.json")];
+    if write_mesh {
+        outputs.splice(
+            0..0,
+            crate::io_bridge::region_pair_files(&out_dir, "deformed"),
+        );
+    }
+    pennate_io::paths::check_outputs(&file.input_files(&args.problem), &outputs)?;
     let (built, _mesh) = file
         .build(&base)
         .with_context(|| format!("in problem file {}", args.problem.display()))?;
@@ -152,7 +156,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
         // them back), so it is not staged; the lock keeps a second run out
         let _lock = ResultSet::in_folder(&out_dir)?;
         let run = SeriesRun {
-            file: &file,
+            probes: &built.probes,
             faces: &built.faces,
             plan,
             options: &built.options,
@@ -172,8 +176,10 @@ pub fn run(args: SolveArgs) -> Result<()> {
     // Locked and staged before the solve: deformed.exf, deformed.vtu and
     // result.json replace an earlier run's together, or not at all.
     let mut set = ResultSet::in_folder(&out_dir)?;
-    for p in crate::io_bridge::region_pair_files(&out_dir, "deformed") {
-        set.stage(&p)?; // a folder in the way is named now, not after the solve
+    if write_mesh {
+        for p in crate::io_bridge::region_pair_files(&out_dir, "deformed") {
+            set.stage(&p)?; // a folder in the way is named now, not after the solve
+        }
     }
     set.stage(&out_dir.join("result.json"))?;
     let staged = set.folder(&out_dir)?;
@@ -181,15 +187,19 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let sol = solver.solve(&built.options)?;
     let solve_s = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
-    let probes = probes_json(&probe_values(&file, &solver, &sol, &built.faces)?);
+    let probes = probes_json(&probe_values(&built.probes, &solver, &sol, &built.faces)?);
     let v0 = solver.reference_volume();
     let v = solver.deformed_volume(&sol);
-    crate::io_bridge::write_solution(&solver, &sol, &staged, file.output.resolution()?)?;
-    // the names the files will have once committed
-    let mesh_files = crate::io_bridge::region_pair_files(&out_dir, "deformed")
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect();
+    let mesh_files = if write_mesh {
+        crate::io_bridge::write_solution(&solver, &sol, &staged, file.output.resolution()?)?;
+        // the names the files will have once committed
+        crate::io_bridge::region_pair_files(&out_dir, "deformed")
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect()
+    } else {
+        Vec::new()
+    };
     let output_s = t2.elapsed().as_secs_f64();
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
     if !solver.contact_pairs().is_empty() {
