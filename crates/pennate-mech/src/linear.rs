@@ -59,6 +59,9 @@ pub struct LinearSolver {
     signs: Vec<i8>,
     upper: Option<UpperPart>,
     lu_symbolic: Option<SymbolicLu<usize>>,
+    /// Bytes the factor and its scratch may take (None: no limit but the
+    /// allocator's).
+    memory_budget: Option<u64>,
     /// Statistics of the last solve.
     pub last: LinearStats,
 }
@@ -94,8 +97,17 @@ impl LinearSolver {
                 .collect(),
             upper: None,
             lu_symbolic: None,
+            memory_budget: None,
             last: LinearStats::default(),
         }
+    }
+
+    /// Limits the factor and its scratch to `bytes`: the first solve refuses,
+    /// before the numeric factorisation, a factor that would need more (on
+    /// Linux a large allocation succeeds and the process is killed later when
+    /// it is touched, so a fallible allocation alone does not protect).
+    pub fn set_memory_budget(&mut self, bytes: Option<u64>) {
+        self.memory_budget = bytes;
     }
 
     fn build_upper(&self) -> Result<UpperPart, MechError> {
@@ -143,14 +155,26 @@ impl LinearSolver {
                 bytes as f64 / 1e9
             ))
         };
+        let req = symbolic
+            .factorize_numeric_ldlt_scratch::<f64>(par(), Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, par()));
+        let needed = len.saturating_mul(8).saturating_add(req.size_bytes());
+        if let Some(budget) = self.memory_budget
+            && needed as u64 > budget
+        {
+            return Err(MechError::Linear(format!(
+                "the LDLᵀ factor of the tangent ({n} unknowns, {len} factor entries after AMD \
+                 ordering) needs {:.2} GB with its scratch; {:.2} GB are available; use fewer or \
+                 lower-order elements",
+                needed as f64 / 1e9,
+                budget as f64 / 1e9
+            )));
+        }
         let mut l_values: Vec<f64> = Vec::new();
         l_values
             .try_reserve_exact(len)
             .map_err(|_| too_large(len.saturating_mul(8)))?;
         l_values.resize(len, 0.0);
-        let req = symbolic
-            .factorize_numeric_ldlt_scratch::<f64>(par(), Default::default())
-            .or(symbolic.solve_in_place_scratch::<f64>(1, par()));
         let mem = MemBuffer::try_new(req).map_err(|_| too_large(req.size_bytes()))?;
         Ok(UpperPart {
             factored: false,

@@ -278,6 +278,14 @@ impl Solver {
         self.pattern.nnz()
     }
 
+    /// Limits the memory of the tangent's factorisation to `bytes` (e.g. what
+    /// the machine has available): a solve whose factor would need more is
+    /// refused after the symbolic analysis, before the numeric factorisation,
+    /// saying how much it needed (issue 16 §3).
+    pub fn set_memory_budget(&mut self, bytes: Option<u64>) {
+        self.linear.set_memory_budget(bytes);
+    }
+
     /// Reference volume (mm³) by quadrature.
     pub fn reference_volume(&self) -> f64 {
         self.reference_volume

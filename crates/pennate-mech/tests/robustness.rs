@@ -260,3 +260,23 @@ fn an_unreachable_pole_is_a_typed_reason_with_position_and_load() {
         "{msg}"
     );
 }
+
+/// A factor larger than the memory budget is refused before the numeric
+/// factorisation, saying what it needed and what was available (issue 16
+/// §3); the same problem solves within a generous budget, and without one.
+#[test]
+fn a_factor_above_the_memory_budget_is_refused_with_the_size_it_needs() {
+    let m = law(PoleZero::human(1));
+    let (_, p) = block(m.clone(), Err(0.01));
+    let mut s = Solver::new(p).unwrap();
+    s.set_memory_budget(Some(1000));
+    let e = s.solve(&one_step(25)).unwrap_err().to_string();
+    assert!(
+        e.contains("needs") && e.contains("GB") && e.contains("0.00 GB are available"),
+        "{e}"
+    );
+    let (_, p) = block(m, Err(0.01));
+    let mut s = Solver::new(p).unwrap();
+    s.set_memory_budget(Some(1 << 30));
+    assert!(s.solve(&one_step(25)).is_ok());
+}

@@ -124,6 +124,8 @@ pub fn run(args: SolveArgs) -> Result<()> {
         .build(&base)
         .with_context(|| format!("in problem file {}", args.problem.display()))?;
     let mut solver = Solver::new(built.problem).context("setting up the problem")?;
+    // the factor is refused before it is computed if it would not fit
+    solver.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
     for (i, pair) in built.contacts.into_iter().enumerate() {
         solver.add_contact(pair).with_context(|| {
             format!(
