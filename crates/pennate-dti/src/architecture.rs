@@ -393,6 +393,36 @@ pub struct Architecture {
     pub rejected: Vec<(Rejection, usize)>,
 }
 
+/// The accepted tracts' values on each of their points, tract by tract, in
+/// the order of [`Architecture::accepted`]: what a VTP's point data or an
+/// MRtrix `.tsf` holds.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PointValues {
+    /// Curvature at each point, 1/m.
+    pub curvature_per_m: Vec<Vec<f64>>,
+    /// The tract's fascicle length (mm), repeated on its points.
+    pub length_mm: Vec<Vec<f64>>,
+    /// The tract's pennation (degrees), repeated on its points.
+    pub pennation_deg: Vec<Vec<f64>>,
+    /// The tract's index among the input tracts, repeated on its points.
+    pub tract: Vec<Vec<f64>>,
+}
+
+impl Architecture {
+    /// The per-point values of every accepted tract.
+    pub fn point_values(&self) -> PointValues {
+        let mut v = PointValues::default();
+        for (i, t) in &self.accepted {
+            let n = t.points.len();
+            v.curvature_per_m.push(t.curvature_per_m.clone());
+            v.length_mm.push(vec![t.length_mm; n]);
+            v.pennation_deg.push(vec![t.pennation_deg; n]);
+            v.tract.push(vec![*i as f64; n]);
+        }
+        v
+    }
+}
+
 /// [`tract_architecture`] of every tract; errors on options out of range.
 pub fn architecture(
     tracts: &[Vec<Vec3>],

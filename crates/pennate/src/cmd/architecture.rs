@@ -223,25 +223,9 @@ fn face_group_points(mesh: &Path, groups: &str, per_face: usize) -> Result<Vec<[
     let geometry = region
         .coordinates()
         .with_context(|| format!("{}: the mesh has no coordinate field", mesh.display()))?;
-    let mut faces = Vec::new();
-    for name in groups.split(',').map(str::trim) {
-        let group = region.mesh.group(name).filter(|g| !g.faces.is_empty());
-        let Some(group) = group else {
-            let known: Vec<&str> = region
-                .mesh
-                .groups
-                .iter()
-                .filter(|g| !g.faces.is_empty())
-                .map(|g| g.name.as_str())
-                .collect();
-            bail!(
-                "--aponeurosis-faces {name}: {} has no face group of that name (its face groups: {})",
-                mesh.display(),
-                known.join(", ")
-            );
-        };
-        faces.extend(group.faces.iter().copied());
-    }
+    let key = format!("--aponeurosis-faces {groups}");
+    let faces = pennate_project::problem::face_group(&region.mesh, groups, &key)
+        .with_context(|| format!("--aponeurosis-mesh {}", mesh.display()))?;
     Ok(pennate_mesh::face_grid_points(geometry, &faces, per_face))
 }
 
@@ -352,29 +336,25 @@ fn poly_data(arch: &Architecture) -> PolyData {
         comment: "pennate dti architecture: smoothed tracts (mm), origin first".into(),
         ..Default::default()
     };
-    let mut arrays = [
-        ("curvature_per_m", Vec::new()),
-        ("length_mm", Vec::new()),
-        ("pennation_deg", Vec::new()),
-        ("tract", Vec::new()),
-    ];
-    for (i, t) in &arch.accepted {
+    for (_, t) in &arch.accepted {
         let start = pd.points.len();
         pd.points.extend_from_slice(&t.points);
         pd.lines.push((start..pd.points.len()).collect());
-        arrays[0].1.extend_from_slice(&t.curvature_per_m);
-        for (k, v) in [(1, t.length_mm), (2, t.pennation_deg), (3, *i as f64)] {
-            arrays[k].1.extend(std::iter::repeat_n(v, t.points.len()));
-        }
     }
-    pd.point_data = arrays
-        .into_iter()
-        .map(|(name, values)| PointArray {
-            name: name.into(),
-            components: 1,
-            values,
-        })
-        .collect();
+    let v = arch.point_values();
+    pd.point_data = [
+        ("curvature_per_m", v.curvature_per_m),
+        ("length_mm", v.length_mm),
+        ("pennation_deg", v.pennation_deg),
+        ("tract", v.tract),
+    ]
+    .into_iter()
+    .map(|(name, values)| PointArray {
+        name: name.into(),
+        components: 1,
+        values: values.concat(),
+    })
+    .collect();
     pd
 }
 
@@ -465,21 +445,11 @@ fn write_mrtrix(arch: &Architecture, paths: &[PathBuf]) -> Result<()> {
             properties: props.clone(),
         },
     )?;
-    let per_tract = |f: fn(&TractArchitecture) -> f64| -> Vec<Vec<f64>> {
-        arch.accepted
-            .iter()
-            .map(|(_, t)| vec![f(t); t.points.len()])
-            .collect()
-    };
-    let curvature: Vec<Vec<f64>> = arch
-        .accepted
-        .iter()
-        .map(|(_, t)| t.curvature_per_m.clone())
-        .collect();
+    let v = arch.point_values();
     for (path, values) in [
-        (&paths[1], per_tract(|t| t.length_mm)),
-        (&paths[2], per_tract(|t| t.pennation_deg)),
-        (&paths[3], curvature),
+        (&paths[1], v.length_mm),
+        (&paths[2], v.pennation_deg),
+        (&paths[3], v.curvature_per_m),
     ] {
         pennate_io::tck::write_tsf(path, &values, &props)?;
     }
