@@ -322,8 +322,10 @@ impl TensorField {
         let max_steps = (o.max_length_mm / h).floor() as usize;
         let mut pts = Vec::new();
         let (mut p, mut d) = (seed, d0);
+        // the direction at the current point, from the step that reached it
+        let mut here = self.direction(p, d);
         for _ in 0..max_steps {
-            let Some((k1, _)) = self.direction(p, d) else {
+            let Some((k1, _)) = here else {
                 break;
             };
             let Some((k2, _)) = self.direction(self.advance(p, k1, 0.5 * h), k1) else {
@@ -351,7 +353,8 @@ impl TensorField {
             if !self.nearest_in_mask(np) || !inside(np) {
                 break;
             }
-            match self.direction(np, nd) {
+            here = self.direction(np, nd);
+            match here {
                 Some((_, fa)) if fa >= o.fa_stop && fa <= o.fa_max => {}
                 _ => break,
             }

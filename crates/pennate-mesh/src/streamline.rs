@@ -69,9 +69,11 @@ impl<'a> FieldStreamlines<'a> {
         let at =
             |p: [f64; 3], d: [f64; 3], t: f64| [p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2]];
         let (mut p, mut d, mut out) = (seed, d0, Vec::new());
+        // the direction at the current point, from the step that reached it
+        let mut here = self.direction(p, d);
         for _ in 0..(o.max_length_mm / h).floor() as usize {
             let step = (|| {
-                let k1 = self.direction(p, d)?;
+                let k1 = here?;
                 let k2 = self.direction(at(p, k1, 0.5 * h), k1)?;
                 let k3 = self.direction(at(p, k2, 0.5 * h), k2)?;
                 let k4 = self.direction(at(p, k3, h), k3)?;
@@ -87,7 +89,8 @@ impl<'a> FieldStreamlines<'a> {
                 break;
             }
             let np = at(p, nd, h);
-            if self.direction(np, nd).is_none() {
+            here = self.direction(np, nd);
+            if here.is_none() {
                 break; // left the mesh, or the field vanishes there
             }
             out.push(np);
