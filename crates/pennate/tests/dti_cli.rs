@@ -59,18 +59,31 @@ fn write_case(mutate: impl Fn(&mut Vec<f64>, &mut Vec<[f64; 3]>, &mut Vec<f64>))
         }
     }
     mutate(&mut data, &mut g, &mut b);
-    let nt = data.len() / n;
-    let dwi = dir.path().join("dwi.nii.gz");
     let stored: Vec<f32> = data.iter().map(|&x| x as f32).collect();
+    case_files(dir, "dwi.nii.gz", DIMS, &stored, &b, &g)
+}
+
+/// Writes `data` (volumes of `dims` voxels, oblique affine) as `name` with
+/// FSL `dwi.bval` / `dwi.bvec` of (`b`, `g`) beside it in `dir`.
+fn case_files(
+    dir: tempfile::TempDir,
+    name: &str,
+    dims: [usize; 3],
+    data: &[f32],
+    b: &[f64],
+    g: &[[f64; 3]],
+) -> Case {
+    let nt = data.len() / dims.iter().product::<usize>();
+    let dwi = dir.path().join(name);
     write_volume(
         &dwi,
-        [DIMS[0], DIMS[1], DIMS[2], nt],
-        Samples::F32(&stored),
+        [dims[0], dims[1], dims[2], nt],
+        Samples::F32(data),
         &WriteOptions::new(oblique()),
     )
     .unwrap();
     let (bval, bvec) = (dir.path().join("dwi.bval"), dir.path().join("dwi.bvec"));
-    write_fsl(&bval, &bvec, &b, &g).unwrap();
+    write_fsl(&bval, &bvec, b, g).unwrap();
     Case {
         dir,
         dwi,
@@ -1212,22 +1225,7 @@ fn write_noisy_case(dims: [usize; 3]) -> Case {
             data[v + n * t] = (sig[t] * (1.0 + 0.06 * u)) as f32;
         }
     }
-    let dwi = dir.path().join("dwi.nii");
-    write_volume(
-        &dwi,
-        [dims[0], dims[1], dims[2], b.len()],
-        Samples::F32(&data),
-        &WriteOptions::new(oblique()),
-    )
-    .unwrap();
-    let (bval, bvec) = (dir.path().join("dwi.bval"), dir.path().join("dwi.bvec"));
-    write_fsl(&bval, &bvec, &b, &g).unwrap();
-    Case {
-        dir,
-        dwi,
-        bval,
-        bvec,
-    }
+    case_files(dir, "dwi.nii", dims, &data, &b, &g)
 }
 
 /// The files of a `dti fit` folder: name → bytes (qa.json as its method,
