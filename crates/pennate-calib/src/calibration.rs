@@ -413,6 +413,24 @@ impl Calibration {
         }
     }
 
+    /// Limits the memory of every position's factorisation so that all the
+    /// positions solved at once fit in `total_bytes` together: positions are
+    /// solved in parallel (one per rayon thread), so each gets
+    /// `total / min(positions, threads)`. A position whose factor would need
+    /// more is refused before its numeric factorisation, with both sizes
+    /// (issue 16 §3), instead of the process being killed later.
+    pub fn set_memory_budget(&mut self, total_bytes: Option<u64>) {
+        let at_once = self
+            .positions
+            .len()
+            .min(rayon::current_num_threads())
+            .max(1);
+        for p in &mut self.positions {
+            p.solver
+                .set_memory_budget(total_bytes.map(|t| t / at_once as u64));
+        }
+    }
+
     /// Checks the parameters (bounds, names, and the law's rules at the start
     /// values and at each bound) and that every position has a target (with
     /// one finite weight ≥ 0 per surface point, where weights are given).
@@ -820,6 +838,29 @@ impl Calibration {
         }
     }
 
+    /// LM's reason for an unusable start, with each position's own reason
+    /// (a solve that failed, a factor above the memory budget), found by
+    /// solving the positions once more at that point: this is the error path,
+    /// and LM's residual callback keeps only the residuals.
+    fn why_unsolved(&mut self, out: &crate::lm::LmOutcome) -> String {
+        let values = self.values_of(&out.u);
+        let ev = self.evaluate(&values, &Weights::default());
+        let reasons: Vec<String> = ev
+            .positions
+            .iter()
+            .filter_map(|p| {
+                p.message
+                    .as_ref()
+                    .map(|m| format!("position {}: {m}", p.name))
+            })
+            .collect();
+        if reasons.is_empty() {
+            out.reason.clone()
+        } else {
+            format!("{} ({})", out.reason, reasons.join("; "))
+        }
+    }
+
     /// Runs the calibration: LM from each start, the best kept; at its values
     /// the Jacobian (recomputed when LM's last one was taken before its last
     /// step), the identifiability, and the warnings (not converged, on a
@@ -849,7 +890,7 @@ impl Calibration {
         }
         let out = best.expect("at least one start");
         if !out.cost.is_finite() {
-            return Err(CalibError::StartFailed(out.reason));
+            return Err(CalibError::StartFailed(self.why_unsolved(&out)));
         }
         let values = self.values_of(&out.u);
         for p in self.positions.iter_mut() {

@@ -66,3 +66,22 @@ fn a_bound_the_law_refuses_is_an_error_naming_the_parameter() {
         "{msg}"
     );
 }
+
+#[test]
+fn a_memory_budget_too_small_for_the_factor_refuses_the_run_with_the_size() {
+    let mut cal = shape_calibration(start_material(), params());
+    cal.set_memory_budget(Some(1000));
+    let msg = cal
+        .run(&CalibrationOptions::default())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        msg.contains("needs") && msg.contains("GB are available"),
+        "{msg}"
+    );
+    // the same calibration with room for its factor runs
+    let mut cal = shape_calibration(start_material(), params());
+    cal.set_memory_budget(Some(1 << 30));
+    assert!(cal.run(&CalibrationOptions::default()).is_ok());
+}

@@ -618,6 +618,7 @@ pub fn run_calibrate(args: CalibrateArgs) -> Result<()> {
         file.optimizer.global = Some(g.clone());
     }
     let mut cal = file.build(&args.file)?;
+    cal.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
     let out = file.output_dir(&args.file, args.out.as_deref());
     check_outputs(
         &file,
@@ -777,6 +778,7 @@ fn sensitivity_json(table: &SensitivityTable, delta: f64) -> Value {
 pub fn run_sensitivity(args: SensitivityArgs) -> Result<()> {
     let file = CalibrationFile::read(&args.file)?;
     let mut cal = file.build(&args.file)?;
+    cal.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
     let values = parameter_values(&cal, args.values.as_deref(), &args.set)?;
     if !(args.delta > 0.0 && args.delta < 1.0) {
         bail!(
@@ -826,6 +828,7 @@ pub fn sensitivity(
 pub fn run_predict(args: PredictArgs) -> Result<()> {
     let file = CalibrationFile::read(&args.file)?;
     let mut cal = file.build(&args.file)?;
+    cal.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
     let values = parameter_values(&cal, args.values.as_deref(), &args.set)?;
     let out = file
         .output_dir(&args.file, args.out.as_deref())

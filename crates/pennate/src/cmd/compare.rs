@@ -79,6 +79,10 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
     };
     p2.fibres = FibreSource::Uniform { fibre: dir, sheet };
     let mut parallel = Solver::new(p2).context("setting up the problem with parallel fibres")?;
+    // both factors are held at once: each gets half of what the machine has
+    let half = pennate_io::machine::memory_budget_bytes() / 2;
+    with_field.set_memory_budget(Some(half));
+    parallel.set_memory_budget(Some(half));
     let sa = with_field
         .solve(&built.options)
         .context("solving with the fibre field")?;

@@ -260,6 +260,7 @@ impl Chain<'_> {
             files.write(&calib_path, calib_text.as_bytes())?;
             files.commit()?;
             let mut cal = calib.build_with_problem(problem, dir, &calib_path)?;
+            cal.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
             let res = calibrate::calibrate(&mut cal, calib, dir, false, false)?;
             calibrate::print_result(&res, dir, false);
             Ok(())
@@ -282,6 +283,7 @@ impl Chain<'_> {
         self.stage("sensitivity", &fp, &["sensitivity.json"], |dir| {
             let mut cal =
                 calib.build_with_problem(problem, &cal_dir, &cal_dir.join("calib.toml"))?;
+            cal.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
             let values =
                 calibrate::parameter_values(&cal, Some(&cal_dir.join("calibration.json")), &[])?;
             calibrate::sensitivity(&mut cal, calib, &values, delta, dir)
