@@ -20,6 +20,15 @@
 //! new one. (A SIGKILL in the microseconds of the renames can still leave a
 //! mix: no journal is kept.)
 //!
+//! Files an earlier run wrote that this one does not: a command that calls
+//! [`ResultSet::replaces_previous`] leaves a manifest of its set in the
+//! folder (`DIR/.pennate-set.KIND`, one relative path per line) and, at the
+//! next commit of the same kind into that folder, the files the old manifest
+//! lists and the new set does not write are moved aside with the replaced
+//! ones (and put back if the commit fails), so `dti fit --with voxels.csv`
+//! followed by a run without it leaves no old `voxels.csv` beside the new
+//! maps. Only files a manifest names are ever removed, never a user's own.
+//!
 //! Concurrency: a set locks each destination folder ([`FolderLock`],
 //! `DIR/.pennate.lock`, an advisory `flock` that the kernel releases when the
 //! process dies, so a lock left by a killed run is simply taken over). A
@@ -73,6 +82,8 @@ pub struct ResultSet {
     /// Folders this set created, outermost first.
     made: Vec<PathBuf>,
     locks: Vec<FolderLock>,
+    /// (folder, kind) whose previous set of that kind this one replaces.
+    replaces: Vec<(PathBuf, String)>,
 }
 
 fn parent_of(path: &Path) -> PathBuf {
@@ -168,7 +179,75 @@ impl ResultSet {
         Ok(staging)
     }
 
-    /// Every (staged, final) pair to commit: the staged files written, and
+    /// Makes this set replace the previous set of `kind` (a command name,
+    /// e.g. `dti-fit`) in `dir` as a whole: files that set wrote and this
+    /// one does not are removed by the commit (module docs).
+    pub fn replaces_previous(&mut self, dir: &Path, kind: &str) -> crate::Result<()> {
+        if kind.is_empty() || !kind.chars().all(|c| c.is_ascii_alphanumeric() || c == '-') {
+            return Err(FormatError::invalid(
+                kind,
+                "a result-set kind is letters, digits and '-'",
+            ));
+        }
+        self.prepare_folder(dir)?;
+        let entry = (dir.to_path_buf(), kind.to_string());
+        if !self.replaces.contains(&entry) {
+            self.replaces.push(entry);
+        }
+        Ok(())
+    }
+
+    /// Stages each replaced kind's new manifest: the files of this set under
+    /// its folder, relative to it.
+    fn stage_manifests(&mut self) -> crate::Result<()> {
+        let present = self.present();
+        for (dir, kind) in self.replaces.clone() {
+            let name = manifest_name(&kind);
+            let mut text = format!(
+                "# pennate result set `{kind}`: the files its last run wrote here; the next run of \
+                 `{kind}` into this folder removes those it does not write again\n"
+            );
+            for (_, f) in &present {
+                if let Ok(rel) = f.strip_prefix(&dir)
+                    && rel != Path::new(&name)
+                {
+                    text.push_str(&rel.to_string_lossy());
+                    text.push('\n');
+                }
+            }
+            self.write(&dir.join(&name), text.as_bytes())?;
+        }
+        Ok(())
+    }
+
+    /// The files the previous manifests list that this set does not write
+    /// (only plain files inside their folder), as (aside path, final path).
+    fn stale(&self, present: &[(PathBuf, PathBuf)]) -> Vec<(PathBuf, PathBuf)> {
+        let mut out = Vec::new();
+        for (dir, kind) in &self.replaces {
+            let Some(staging) = self.staging.iter().find(|(d, _)| d == dir).map(|(_, s)| s) else {
+                continue;
+            };
+            let Ok(old) = fs::read_to_string(dir.join(manifest_name(kind))) else {
+                continue;
+            };
+            for line in old.lines().filter(|l| !l.starts_with('#') && !l.is_empty()) {
+                let rel = Path::new(line);
+                let inside = rel
+                    .components()
+                    .all(|c| matches!(c, std::path::Component::Normal(_)));
+                let f = dir.join(rel);
+                let written = present.iter().any(|(_, p)| p == &f);
+                let plain = fs::symlink_metadata(&f).is_ok_and(|m| m.is_file());
+                if inside && plain && !written {
+                    out.push((staging.join(".pennate-old").join(rel), f));
+                }
+            }
+        }
+        out
+    }
+
+    /// Every (staged, final) pair to commit:    /// Every (staged, final) pair to commit: the staged files written, and
     /// the files under whole staging folders.
     fn present(&self) -> Vec<(PathBuf, PathBuf)> {
         let mut out: Vec<(PathBuf, PathBuf)> = self
@@ -211,12 +290,14 @@ impl ResultSet {
     /// (module docs); staged paths never written are skipped. Returns the
     /// final paths committed, in the order staged.
     pub fn commit(mut self) -> crate::Result<Vec<PathBuf>> {
+        self.stage_manifests()?;
         let mut live = live();
         let present = self.present();
         for (_, f) in &present {
             check_not_folder(f)?;
         }
-        let result = self.swap_in(&present);
+        let stale = self.stale(&present);
+        let result = self.swap_in(&present, &stale);
         for (_, s) in self.staging.drain(..) {
             let _ = fs::remove_dir_all(&s);
             forget_live(&mut live, &s);
@@ -227,26 +308,42 @@ impl ResultSet {
 
     /// Moves the old files aside, the new ones in; on a failure puts the old
     /// ones back. The caller holds the live list's lock.
-    fn swap_in(&self, present: &[(PathBuf, PathBuf)]) -> crate::Result<()> {
+    fn swap_in(
+        &self,
+        present: &[(PathBuf, PathBuf)],
+        stale: &[(PathBuf, PathBuf)],
+    ) -> crate::Result<()> {
         let mut aside: Vec<(PathBuf, PathBuf)> = Vec::new();
         let mut done: Vec<&Path> = Vec::new();
         let mut outcome = Ok(());
-        for (staged, f) in present {
-            let old = self.aside_path(staged);
-            if f.exists() {
-                let moved = fs::create_dir_all(parent_of(&old)).and_then(|()| fs::rename(f, &old));
-                if let Err(e) = moved {
-                    outcome = Err(FormatError::io(f, e));
-                    break;
-                }
-                aside.push((old, f.clone()));
-            }
-            let moved = fs::create_dir_all(parent_of(f)).and_then(|()| fs::rename(staged, f));
+        // an earlier run's files this set does not write go aside first
+        for (old, f) in stale {
+            let moved = fs::create_dir_all(parent_of(old)).and_then(|()| fs::rename(f, old));
             if let Err(e) = moved {
                 outcome = Err(FormatError::io(f, e));
                 break;
             }
-            done.push(f);
+            aside.push((old.clone(), f.clone()));
+        }
+        if outcome.is_ok() {
+            for (staged, f) in present {
+                let old = self.aside_path(staged);
+                if f.exists() {
+                    let moved =
+                        fs::create_dir_all(parent_of(&old)).and_then(|()| fs::rename(f, &old));
+                    if let Err(e) = moved {
+                        outcome = Err(FormatError::io(f, e));
+                        break;
+                    }
+                    aside.push((old, f.clone()));
+                }
+                let moved = fs::create_dir_all(parent_of(f)).and_then(|()| fs::rename(staged, f));
+                if let Err(e) = moved {
+                    outcome = Err(FormatError::io(f, e));
+                    break;
+                }
+                done.push(f);
+            }
         }
         if outcome.is_err() {
             for f in done {
@@ -311,6 +408,11 @@ impl Drop for ResultSet {
             let _ = fs::remove_dir(d); // only if it stayed empty
         }
     }
+}
+
+/// The manifest's file name for a set of `kind`.
+fn manifest_name(kind: &str) -> String {
+    format!(".pennate-set.{kind}")
 }
 
 fn check_not_folder(path: &Path) -> crate::Result<()> {
@@ -515,6 +617,77 @@ mod tests {
         assert_eq!(names(d.path()), ["a.txt", "b.txt", "c.txt"]);
     }
 
+    /// Commits a set of `kind` into `dir` writing `names` ("new NAME").
+    fn commit_kind(dir: &Path, kind: &str, names: &[&str]) -> crate::Result<Vec<PathBuf>> {
+        let mut set = ResultSet::in_folder(dir).unwrap();
+        set.replaces_previous(dir, kind)?;
+        for n in names {
+            let p = set.stage(&dir.join(n)).unwrap();
+            fs::create_dir_all(p.parent().unwrap()).unwrap();
+            fs::write(p, format!("new {n}")).unwrap();
+        }
+        set.commit()
+    }
+
+    #[test]
+    fn files_of_the_previous_set_that_the_new_one_does_not_write_are_removed() {
+        let d = tempfile::tempdir().unwrap();
+        fs::write(d.path().join("mine.txt"), "a user's file").unwrap();
+        commit_kind(d.path(), "fit", &["a.txt", "voxels.csv"]).unwrap();
+        let manifest = fs::read_to_string(d.path().join(".pennate-set.fit")).unwrap();
+        assert!(manifest.contains("\na.txt\nvoxels.csv\n"), "{manifest}");
+        // another kind leaves the fit's files alone
+        commit_kind(d.path(), "track", &["t.tck"]).unwrap();
+        assert!(d.path().join("voxels.csv").exists());
+        // the next fit without voxels.csv removes it; the user's file stays
+        commit_kind(d.path(), "fit", &["a.txt"]).unwrap();
+        assert_eq!(
+            names(d.path()),
+            [
+                ".pennate-set.fit",
+                ".pennate-set.track",
+                "a.txt",
+                "mine.txt",
+                "t.tck"
+            ]
+        );
+        // a manifest naming paths outside its folder removes nothing there
+        fs::write(
+            d.path().join(".pennate-set.fit"),
+            "#\n../x\n/etc/passwd\nmine.txt/..\n",
+        )
+        .unwrap();
+        commit_kind(d.path(), "fit", &["a.txt"]).unwrap();
+        assert!(d.path().join("mine.txt").exists());
+    }
+
+    #[test]
+    fn a_failed_commit_puts_the_previous_sets_other_files_back() {
+        let d = tempfile::tempdir().unwrap();
+        commit_kind(d.path(), "fit", &["a.txt", "b.txt", "voxels.csv"]).unwrap();
+        let mut set = ResultSet::in_folder(d.path()).unwrap();
+        set.replaces_previous(d.path(), "fit").unwrap();
+        let staged: Vec<PathBuf> = ["a.txt", "b.txt"]
+            .iter()
+            .map(|n| set.stage(&d.path().join(n)).unwrap())
+            .collect();
+        fs::write(&staged[0], "newer a").unwrap();
+        fs::write(&staged[1], "newer b").unwrap();
+        set.stage_manifests().unwrap();
+        let present = set.present();
+        let stale = set.stale(&present);
+        assert_eq!(stale.len(), 1, "{stale:?}");
+        fs::remove_file(&staged[1]).unwrap(); // b's rename fails
+        assert!(set.swap_in(&present, &stale).is_err());
+        for n in ["a.txt", "b.txt", "voxels.csv"] {
+            assert_eq!(
+                fs::read_to_string(d.path().join(n)).unwrap(),
+                format!("new {n}")
+            );
+        }
+        assert!(set.replaces_previous(d.path(), "a/b").is_err());
+    }
+
     #[test]
     fn a_rename_failing_midway_puts_the_old_files_back() {
         let d = tempfile::tempdir().unwrap();
@@ -531,7 +704,7 @@ mod tests {
         // a and b were moved aside and the new ones renamed in
         fs::remove_file(&staged[2]).unwrap();
         let present = set.files.clone();
-        let e = set.swap_in(&present).unwrap_err().to_string();
+        let e = set.swap_in(&present, &[]).unwrap_err().to_string();
         assert!(e.contains("c.txt"), "{e}");
         for n in ["a.txt", "b.txt", "c.txt"] {
             assert_eq!(

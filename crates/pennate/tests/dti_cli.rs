@@ -842,6 +842,7 @@ fn default_outputs_are_dtifits_set_and_streamed_maps_equal_the_others() {
         .collect();
     names.sort();
     let expect = [
+        ".pennate-set.dti-fit",
         "FA.nii",
         "L1.nii",
         "L2.nii",
@@ -875,7 +876,29 @@ fn default_outputs_are_dtifits_set_and_streamed_maps_equal_the_others() {
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
         .collect();
     got.sort();
-    assert_eq!(got, ["FA.nii", "V1.nii", "qa.json", "qa.txt", "voxels.csv"]);
+    assert_eq!(
+        got,
+        [
+            ".pennate-set.dti-fit",
+            "FA.nii",
+            "V1.nii",
+            "qa.json",
+            "qa.txt",
+            "voxels.csv"
+        ]
+    );
+    // issue 16 §2: a rerun without voxels.csv leaves no old one beside it
+    let again = run("picked", &["--outputs", "FA,V1"]);
+    assert_eq!(
+        common::listing(&again),
+        [
+            ".pennate-set.dti-fit",
+            "FA.nii",
+            "V1.nii",
+            "qa.json",
+            "qa.txt"
+        ]
+    );
     must_fail(&c, &["--with", "FX"], &["--with FX: not an output"]);
     must_fail(
         &c,
@@ -1318,7 +1341,7 @@ fn signals_at_random_moments_leave_the_old_set_or_the_new_never_a_mix() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!err.contains("panicked"), "{err}");
         let names = listing(&out);
-        let hidden: Vec<&String> = names.iter().filter(|n| n.starts_with('.')).collect();
+        let hidden: Vec<&String> = names.iter().filter(|n| is_leftover(n)).collect();
         assert!(
             hidden.is_empty(),
             "signal {signal} after {delay:.3} s left {hidden:?}\n{err}"
@@ -1336,6 +1359,12 @@ fn signals_at_random_moments_leave_the_old_set_or_the_new_never_a_mix() {
         }
     }
     eprintln!("old set kept {kept} times, new set complete {replaced} times (one run {full:.2} s)");
+}
+
+/// A hidden file a run must not leave behind: anything but the set's
+/// manifest (`.pennate-set.KIND`, which lists the files of the last set).
+fn is_leftover(name: &str) -> bool {
+    name.starts_with('.') && !name.starts_with(".pennate-set.")
 }
 
 /// Issue 16 §2: when one output of `dti fit` cannot be written (a folder
@@ -1364,7 +1393,7 @@ fn an_output_that_cannot_be_written_is_named_and_the_old_set_kept() {
         }
     }
     assert!(
-        listing(&out).iter().all(|n| !n.starts_with('.')),
+        listing(&out).iter().all(|n| !is_leftover(n)),
         "{:?}",
         listing(&out)
     );

@@ -274,7 +274,12 @@ fn a_rerun_replaces_the_result_set_whole_and_a_held_folder_is_refused() {
     let out = dir.path().join("out");
     assert_eq!(
         listing(&out),
-        ["deformed.exf", "deformed.vtu", "result.json"]
+        [
+            ".pennate-set.solve",
+            "deformed.exf",
+            "deformed.vtu",
+            "result.json"
+        ]
     );
     let result = std::fs::read_to_string(out.join("result.json")).unwrap();
     assert!(!result.contains(".pennate-staging"), "{result}");
@@ -297,7 +302,12 @@ fn a_rerun_replaces_the_result_set_whole_and_a_held_folder_is_refused() {
     }
     assert_eq!(
         listing(&out),
-        ["deformed.exf", "deformed.vtu", "result.json"]
+        [
+            ".pennate-set.solve",
+            "deformed.exf",
+            "deformed.vtu",
+            "result.json"
+        ]
     );
     std::fs::remove_dir(out.join("deformed.vtu")).unwrap();
     // a run that holds the folder (its lock taken as another process would)
@@ -316,7 +326,12 @@ fn a_rerun_replaces_the_result_set_whole_and_a_held_folder_is_refused() {
     ok(&["solve", s(&p), "-q"]);
     assert_eq!(
         listing(&out),
-        ["deformed.exf", "deformed.vtu", "result.json"]
+        [
+            ".pennate-set.solve",
+            "deformed.exf",
+            "deformed.vtu",
+            "result.json"
+        ]
     );
     assert_ne!(std::fs::read(out.join("result.json")).unwrap(), before[1]);
 }
@@ -374,6 +389,18 @@ fn probe_points_from_a_csv_match_point_tables_and_meshes_can_be_off() {
     assert!(!dir.path().join("csv/deformed.exf").exists());
     assert!(!dir.path().join("csv/deformed.vtu").exists());
     assert_eq!(b["files"].as_array().unwrap().len(), 0);
+    // issue 16 §2: rerun into the folder that has meshes, now without them:
+    // the old deformed.* go, so result.json never sits beside another run's mesh
+    let c = run(
+        "tables",
+        "[[probe]]\npoints = \"points.csv\"\n",
+        "write_mesh = false",
+    );
+    assert_eq!(a["probes"], c["probes"]);
+    assert_eq!(
+        listing(&dir.path().join("tables")),
+        [".pennate-set.solve", "result.json"]
+    );
 }
 
 #[test]

@@ -647,6 +647,8 @@ pub fn fit(a: FitArgs) -> Result<()> {
     // commit, or not at all. A fit that fails after all (NaN samples) leaves
     // the folder as it was, and no folder if it made it.
     let mut set = ResultSet::in_folder(&a.out)?;
+    // maps an earlier fit wrote and this one does not (`--with`) go too
+    set.replaces_previous(&a.out, "dti-fit")?;
     for name in written_names(&a, &selected) {
         set.stage(&a.out.join(name))?; // a folder in the way is named now
     }

@@ -178,6 +178,8 @@ pub fn run(args: SolveArgs) -> Result<()> {
     // Locked and staged before the solve: deformed.exf, deformed.vtu and
     // result.json replace an earlier run's together, or not at all.
     let mut set = ResultSet::in_folder(&out_dir)?;
+    // a run with write_mesh = false leaves no older deformed.* beside it
+    set.replaces_previous(&out_dir, "solve")?;
     if write_mesh {
         for p in crate::io_bridge::region_pair_files(&out_dir, "deformed") {
             set.stage(&p)?; // a folder in the way is named now, not after the solve
