@@ -92,14 +92,13 @@ pub(crate) fn section(out: &Path, rep: &mut Report) -> Result<()> {
         p.time
     );
     let img = out.join("report");
-    std::fs::create_dir_all(&img)?;
     let force_png = img.join("contraction_force.png");
     let series = [Series {
         name: "|F| on the insertion",
         points: samples.iter().map(|f| (f.time, f.magnitude())).collect(),
     }];
     line_chart(
-        &force_png,
+        &rep.plot_path(&force_png)?,
         "Isometric contraction: force over time",
         "time (s)",
         "reaction force |F| (N)",
@@ -112,7 +111,7 @@ pub(crate) fn section(out: &Path, rep: &mut Report) -> Result<()> {
     let region = pennate_io::ex::read_mesh(&state)?;
     let strain_png = img.join("contraction_fibre_strain.png");
     let range = surface_png(
-        &strain_png,
+        &rep.plot_path(&strain_png)?,
         &format!("Deformed muscle at peak force (t = {:.3} s)", p.time),
         &region,
         "fibre_strain",

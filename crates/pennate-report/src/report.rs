@@ -104,6 +104,22 @@ pub struct Report {
     pub images: Vec<(String, PathBuf)>,
     /// (title, path) of the files to open in ParaView or CMGUI.
     pub links: Vec<(String, PathBuf)>,
+    /// The PNGs under `report/`, staged as they are drawn and committed with
+    /// report.md and report.html by [`write`] (issue 16 §2): the report is
+    /// one set, and a plot an earlier run drew that this one does not (a
+    /// contraction removed from the subject) goes with the old set.
+    files: pennate_io::result_set::ResultSet,
+    /// Final paths of the plots staged in `files`.
+    drawn: Vec<PathBuf>,
+}
+
+impl Report {
+    /// Where to draw the plot that will be `final_path` once the report is
+    /// written (its staged path).
+    pub(crate) fn plot_path(&mut self, final_path: &Path) -> Result<PathBuf> {
+        self.drawn.push(final_path.to_path_buf());
+        Ok(self.files.stage(final_path)?)
+    }
 }
 
 fn read_json(p: &Path) -> Option<Value> {
@@ -168,7 +184,14 @@ fn dti_section(out: &Path, rep: &mut Report) -> Result<()> {
             .collect();
         if !vals.is_empty() {
             let img = out.join("report/fa_histogram.png");
-            histogram(&img, "Fractional anisotropy in the mask", "FA", &vals, 40)?;
+            let staged = rep.plot_path(&img)?;
+            histogram(
+                &staged,
+                "Fractional anisotropy in the mask",
+                "FA",
+                &vals,
+                40,
+            )?;
             rep.images.push(("FA histogram".into(), img));
         }
     }
@@ -518,7 +541,7 @@ fn calibration_section(
     if fd.len() > 1 {
         let img = out.join("report/force_displacement.png");
         line_chart(
-            &img,
+            &rep.plot_path(&img)?,
             "Tendon force vs insertion displacement (simulated, fitted parameters)",
             "mean insertion displacement (mm)",
             "tendon force (N)",
@@ -533,7 +556,7 @@ fn calibration_section(
     if !last_strain.is_empty() {
         let img = out.join("report/strain_along.png");
         line_chart(
-            &img,
+            &rep.plot_path(&img)?,
             "Fibre strain along the muscle (largest load)",
             "reference z (mm)",
             "fibre-axis Green strain E11",
@@ -567,13 +590,14 @@ fn sensitivity_section(out: &Path, rep: &mut Report, calibration: &Value) {
 /// and the fitted-vs-true fibre angle statistics.
 pub fn build(outcome: &RunOutcome, truth: Option<&Truth>) -> Result<Report> {
     let out = &outcome.out;
-    let images = out.join("report");
-    std::fs::create_dir_all(&images)
-        .with_context(|| format!("cannot create {}", images.display()))?;
+    let mut files = pennate_io::result_set::ResultSet::in_folder(out)?;
+    files.replaces_previous(&out.join("report"), "report")?;
     let mut rep = Report {
         sections: Vec::new(),
         images: Vec::new(),
         links: Vec::new(),
+        files,
+        drawn: Vec::new(),
     };
     dti_section(out, &mut rep)?;
     surface_section(out, &mut rep);
@@ -644,7 +668,7 @@ fn html_escape(s: &str) -> String {
 }
 
 /// Writes `report.md` and `report.html` into `out`.
-pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result<()> {
+pub fn write(out: &Path, rep: &mut Report, stages: &[(String, f64, bool)]) -> Result<()> {
     let mut md = String::from("# pennate report\n\nUnits: mm, MPa, N.\n\n");
     let mut stage_table = String::from("| stage | seconds | |\n|---|---|---|\n");
     for (n, t, skipped) in stages {
@@ -669,7 +693,7 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
     let _ = writeln!(md, "## Plots\n");
     let _ = writeln!(html, "<h2>Plots</h2>");
     for (title, p) in &rep.images {
-        if p.exists() {
+        if p.exists() || rep.drawn.contains(p) {
             let r = rel(out, p);
             let _ = writeln!(md, "![{title}]({r})\n");
             let _ = writeln!(
@@ -705,9 +729,9 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
         markdown_to_html(&stage_table)
     );
     html.push_str("</body></html>\n");
-    // report.md and report.html appear together (the PNGs under report/
-    // are written while the report is gathered, each atomically)
-    let mut set = pennate_io::result_set::ResultSet::new();
+    // report.md, report.html and the PNGs under report/ (staged while the
+    // report was gathered) appear together
+    let mut set = std::mem::take(&mut rep.files);
     set.write(&out.join("report.md"), md.as_bytes())?;
     set.write(&out.join("report.html"), html.as_bytes())?;
     set.commit()?;
@@ -717,6 +741,44 @@ pub fn write(out: &Path, rep: &Report, stages: &[(String, f64, bool)]) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 16 §2: the PNGs are part of the report's set. Nothing appears
+    /// before `write`, and a plot the previous report drew that this one
+    /// does not draw is gone afterwards (a stale contraction picture).
+    #[test]
+    fn plots_are_committed_with_the_report_and_old_ones_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let outcome = RunOutcome {
+            out: dir.path().to_path_buf(),
+            stages: Vec::new(),
+            calibration: Value::Null,
+        };
+        let draw = |names: &[&str], bytes: &[u8]| {
+            let mut rep = build(&outcome, None).unwrap();
+            for n in names {
+                let img = dir.path().join("report").join(n);
+                std::fs::write(rep.plot_path(&img).unwrap(), bytes).unwrap();
+                let before = std::fs::read(&img).ok();
+                assert_ne!(
+                    before.as_deref(),
+                    Some(bytes),
+                    "{n} appeared before the report"
+                );
+                rep.images.push((n.to_string(), img));
+            }
+            write(dir.path(), &mut rep, &[]).unwrap();
+            std::fs::read_to_string(dir.path().join("report.md")).unwrap()
+        };
+        let md = draw(&["contraction_force.png", "strain_along.png"], b"one");
+        assert!(md.contains("](report/contraction_force.png)"), "{md}");
+        let md = draw(&["strain_along.png"], b"two");
+        assert!(!md.contains("contraction_force"), "{md}");
+        assert!(!dir.path().join("report/contraction_force.png").exists());
+        assert_eq!(
+            std::fs::read(dir.path().join("report/strain_along.png")).unwrap(),
+            b"two"
+        );
+    }
 
     /// The report's interval table and identifiability line from a
     /// calibration.json fragment: the level in the header, an open profile

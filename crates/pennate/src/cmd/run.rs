@@ -613,11 +613,11 @@ pub fn run_and_report(
         .map(|t| pennate_report::Truth::read(t, base, &outcome.out))
         .transpose()
         .context("[truth] of the subject file")?;
-    let report = pennate_report::build(&outcome, truth.as_ref())?;
+    let mut report = pennate_report::build(&outcome, truth.as_ref())?;
     let mut stages = before;
     stages.extend(outcome.stages.iter().cloned());
     stages.push(("report".into(), rt.elapsed().as_secs_f64(), false));
-    pennate_report::write(&outcome.out, &report, &stages)?;
+    pennate_report::write(&outcome.out, &mut report, &stages)?;
     Ok(Reported {
         outcome,
         truth,
