@@ -410,6 +410,33 @@ impl Drop for ResultSet {
     }
 }
 
+/// `message` with every staged path (`DIR/.pennate-staging.PID.N/NAME`)
+/// shown as the final path it stands for (`DIR/NAME`): an error raised while
+/// a command writes into its staging folder then names the file the user
+/// asked for, not a hidden folder that is gone by the time it is read.
+pub fn final_paths_in(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(i) = rest.find(STAGING_PREFIX) {
+        let tail = &rest[i + STAGING_PREFIX.len()..];
+        let digits = tail
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .unwrap_or(tail.len());
+        let id = &tail[..digits];
+        let well_formed = id.split('.').count() == 2 && id.split('.').all(|p| !p.is_empty());
+        let sep = tail[digits..].chars().next();
+        if well_formed && matches!(sep, Some('/') | Some('\\')) {
+            out.push_str(&rest[..i]);
+            rest = &tail[digits + 1..];
+        } else {
+            out.push_str(&rest[..i + STAGING_PREFIX.len()]);
+            rest = tail;
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
 /// The manifest's file name for a set of `kind`.
 fn manifest_name(kind: &str) -> String {
     format!(".pennate-set.{kind}")
@@ -615,6 +642,27 @@ mod tests {
             );
         }
         assert_eq!(names(d.path()), ["a.txt", "b.txt", "c.txt"]);
+    }
+
+    #[test]
+    fn staged_paths_in_messages_read_as_the_final_paths() {
+        assert_eq!(
+            final_paths_in("cannot write out/.pennate-staging.123.0/FA.nii: No space left"),
+            "cannot write out/FA.nii: No space left"
+        );
+        assert_eq!(
+            final_paths_in("a/.pennate-staging.9.1/x and b/.pennate-staging.9.2/sub/y"),
+            "a/x and b/sub/y"
+        );
+        // not a staging folder's name: left alone
+        assert_eq!(
+            final_paths_in("d/.pennate-staging.x/f"),
+            "d/.pennate-staging.x/f"
+        );
+        assert_eq!(
+            final_paths_in("d/.pennate-staging.1/f"),
+            "d/.pennate-staging.1/f"
+        );
     }
 
     /// Commits a set of `kind` into `dir` writing `names` ("new NAME").
