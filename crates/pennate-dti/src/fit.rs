@@ -7,8 +7,9 @@
 //!   `β = pinv(W X) W ln S` (DIPY's WLS, Chung et al. 2006);
 //! - `thesis`: `ln(S_n / S̄0) = −b_n g_nᵀ D g_n` over the diffusion-weighted
 //!   volumes only, `S̄0` the mean of the b0 volumes, six unknowns;
-//! - `nlls`: least squares on the signal, `Σ (S_n − exp(X_n β))²`, from the OLS
-//!   β (DIPY's `nlls`); `nlls-pd`: the same with `D = L Lᵀ` where the NLLS
+//! - `nlls`: least squares on the signal, `Σ (S_n − exp(X_n β))²` (DIPY's
+//!   `nlls`, which starts from the OLS β; here from the WLS β, nearer the same
+//!   minimum); `nlls-pd`: the same with `D = L Lᵀ` where the NLLS
 //!   tensor is not positive definite (Cholesky parametrisation, Koay et al.
 //!   2006); `restore`: DIPY's RESTORE outlier rejection (Chang et al. 2005) —
 //!   all three in [`crate::nonlinear`], per voxel after the block's OLS.
@@ -55,7 +56,7 @@ pub enum FitMethod {
     Wls,
     /// ln(S / mean b0) over the diffusion-weighted volumes, six unknowns (the thesis).
     Thesis,
-    /// Nonlinear least squares on the signal from the OLS start (DIPY's `nlls`).
+    /// Nonlinear least squares on the signal (DIPY's `nlls`), from the WLS start.
     Nlls,
     /// NLLS constrained to positive (semi-)definite tensors, `D = L Lᵀ`.
     NllsPd,
@@ -199,7 +200,8 @@ struct Kernel {
     /// `x[v * 7 + c]`, design rows (thesis: b0 rows zero).
     x: Vec<f64>,
     /// Upper-triangle pairs (a, b), a ≤ b, of the 7 × 7 normal matrix and
-    /// `xx[v * 28 + e] = x[v][a] x[v][b]` (WLS).
+    /// `xx[v * 28 + e] = x[v][a] x[v][b]` (WLS; the nonlinear methods' Hessian,
+    /// the layout of [`crate::nonlinear::row_products`]).
     pairs: Vec<(usize, usize)>,
     xx: Vec<f64>,
     /// b0 volumes (thesis mean) and their count.
@@ -578,6 +580,10 @@ struct Scratch {
     lane: Vec<f64>,
     lane_flags: [u8; BLOCK],
     excluded: [u16; BLOCK],
+    /// Nonlinear methods: the block's OLS β (RESTORE's reweighting starts
+    /// from it, as DIPY's) and the minimiser's work buffers.
+    ols: [[f64; BLOCK]; 7],
+    lm: crate::nonlinear::LmWork,
 }
 
 /// Fits the masked voxels of one slice; returns the first voxel with a
@@ -600,12 +606,12 @@ fn fit_slice_impl(
         clamped: [0; BLOCK],
         fallback: [false; BLOCK],
         first_bad: usize::MAX,
-        w2: if k.method == FitMethod::Wls {
+        w2: if k.method == FitMethod::Wls || k.method.is_nonlinear() {
             vec![0.0; n * BLOCK]
         } else {
             Vec::new()
         },
-        a: if k.method == FitMethod::Wls {
+        a: if k.method == FitMethod::Wls || k.method.is_nonlinear() {
             vec![[0.0; BLOCK]; 28]
         } else {
             Vec::new()
@@ -619,6 +625,8 @@ fn fit_slice_impl(
         lane: vec![0.0; n],
         lane_flags: [0; BLOCK],
         excluded: [0; BLOCK],
+        ols: [[0.0; BLOCK]; 7],
+        lm: crate::nonlinear::LmWork::new(if k.method.is_nonlinear() { n } else { 0 }),
     };
     let mut idx = [0usize; BLOCK];
     let mut len = 0;
@@ -730,8 +738,13 @@ fn fit_block(
             }
         }
     }
-    // 3b. nonlinear methods: per voxel from the OLS β.
+    // 3b. nonlinear methods: per voxel from the WLS β (one vectorised
+    //    reweighting of the OLS β, already close to the signal-domain
+    //    minimum, so the minimiser needs fewer steps than from OLS).
     if keep_raw {
+        s.ols = s.beta;
+        wls_solve(k, s);
+        s.fallback = [false; BLOCK];
         let bad: [bool; BLOCK] = std::array::from_fn(|l| nonfinite[l].is_nan());
         nonlinear_block(k, s, len, &bad);
     }
@@ -821,11 +834,13 @@ fn fit_block(
     }
 }
 
-/// The nonlinear fit of every lane of the block, from the OLS β in `s.beta`
+/// The nonlinear fit of every lane of the block, from the β in `s.beta` (the
+/// WLS β; RESTORE's reweighting from the OLS β in `s.ols`)
 /// ([`crate::nonlinear`]); lanes with non-finite samples are left alone (the
 /// fit is refused afterwards).
+#[inline(always)]
 fn nonlinear_block(k: &Kernel, s: &mut Scratch, len: usize, bad: &[bool; BLOCK]) {
-    use crate::nonlinear::{self, Parametrisation, VoxelProblem};
+    use crate::nonlinear::{self, VoxelProblem};
     let floor = if k.min_diffusivity > 0.0 {
         k.min_diffusivity
     } else {
@@ -845,8 +860,9 @@ fn nonlinear_block(k: &Kernel, s: &mut Scratch, len: usize, bad: &[bool; BLOCK])
             signal: &s.lane,
             weights: None,
         };
-        let ols: [f64; 7] = std::array::from_fn(|c| s.beta[c][l]);
-        let mut fit = nonlinear::minimise(&problem, ols, Parametrisation::Linear);
+        let ols: [f64; 7] = std::array::from_fn(|c| s.ols[c][l]);
+        let start: [f64; 7] = std::array::from_fn(|c| s.beta[c][l]);
+        let mut fit = nonlinear::minimise_linear(&problem, &k.xx, start, &mut s.lm);
         match k.method {
             FitMethod::NllsPd => {
                 let (pd, refitted) = nonlinear::positive_definite(&problem, fit, floor);
@@ -878,6 +894,30 @@ fn nonlinear_block(k: &Kernel, s: &mut Scratch, len: usize, bad: &[bool; BLOCK])
 /// of squares; a singular system keeps the OLS β and sets `s.fallback`.
 #[inline(always)]
 fn wls_block(k: &Kernel, s: &mut Scratch, _len: usize) {
+    wls_solve(k, s);
+    let n = k.n;
+    let mut ss = [0.0; BLOCK];
+    for v in 0..n {
+        let xr = &k.x[v * 7..v * 7 + 7];
+        let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
+        let mut r = *<&[f64; BLOCK]>::try_from(row).unwrap();
+        for c in 0..7 {
+            let xc = xr[c];
+            for l in 0..BLOCK {
+                r[l] -= xc * s.beta[c][l];
+            }
+        }
+        for l in 0..BLOCK {
+            ss[l] += r[l] * r[l];
+        }
+    }
+    s.ss = ss;
+}
+
+/// WLS, the β update alone: the OLS β in `s.beta` is replaced by the WLS β
+/// (kept where the weighted system is singular, `s.fallback`).
+#[inline(always)]
+fn wls_solve(k: &Kernel, s: &mut Scratch) {
     let n = k.n;
     for v in 0..n {
         let xr = &k.x[v * 7..v * 7 + 7];
@@ -930,22 +970,6 @@ fn wls_block(k: &Kernel, s: &mut Scratch, _len: usize) {
         }
     }
     s.fallback = singular;
-    let mut ss = [0.0; BLOCK];
-    for v in 0..n {
-        let xr = &k.x[v * 7..v * 7 + 7];
-        let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
-        let mut r = *<&[f64; BLOCK]>::try_from(row).unwrap();
-        for c in 0..7 {
-            let xc = xr[c];
-            for l in 0..BLOCK {
-                r[l] -= xc * s.beta[c][l];
-            }
-        }
-        for l in 0..BLOCK {
-            ss[l] += r[l] * r[l];
-        }
-    }
-    s.ss = ss;
 }
 
 /// Solves `A x = r` for `BLOCK` 7 × 7 symmetric positive definite systems at

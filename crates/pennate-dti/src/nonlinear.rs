@@ -5,12 +5,26 @@
 //! `β = [Dxx, Dxy, Dyy, Dxz, Dyz, Dzz, −ln S0]` of [`crate::design`], the
 //! predicted signal `Ŝ_n = exp(X_n · β)`, and the objective
 //! `Σ_n w_n (S_n − Ŝ_n)²` over the samples `S_n` raised to `min_signal`
-//! (unweighted, `w = 1`, except in RESTORE's reweighting). The start is the OLS
-//! β, as in DIPY; the minimiser is Levenberg–Marquardt with Marquardt's
-//! diagonal scaling (`(JᵀJ + μ diag JᵀJ) δ = −Jᵀr`, `J_n = −√w_n Ŝ_n X_n`),
-//! which is what DIPY's `scipy.optimize.leastsq` (MINPACK `lmder`) runs; ours
-//! stops on a relative step below [`STEP_TOL`] instead of MINPACK's 1.5e-8, so
-//! it lands at least as close to the minimum. DIPY returns the eigenvalues of
+//! (unweighted, `w = 1`, except in RESTORE's reweighting). DIPY starts from the
+//! OLS β; the fit kernel ([`crate::TensorModel`]) starts from the WLS β (one
+//! reweighting of OLS, computed for the whole block at once), which is nearer
+//! the minimum and saves steps, while the same minimum is reached (same
+//! objective to 1e-12, tests/nonlinear.rs). The minimiser is
+//! Levenberg–Marquardt with Marquardt's diagonal scaling
+//! (`(JᵀJ + μ diag JᵀJ) δ = −Jᵀr`, `J_n = −√w_n Ŝ_n X_n`), which is what
+//! DIPY's `scipy.optimize.leastsq` (MINPACK `lmder`) runs, taking the Newton
+//! step on the full Hessian `Σ w Ŝ (2Ŝ − S) X Xᵀ` (closed form) where it is
+//! positive definite; ours stops on a relative step below [`STEP_TOL`] or a
+//! predicted decrease below [`DECREASE_TOL`] of the objective instead of
+//! MINPACK's 1.5e-8, so it lands at least as close to the minimum.
+//!
+//! **Speed** ([`minimise_linear`], the per-voxel path of `nlls`): the
+//! predictions `exp(X β)` of an accepted trial are kept for the next local
+//! model (one pass of exponentials per step, not two), the Hessian is summed
+//! from the design's precomputed row products `x xᵀ` (28 contiguous
+//! multiply-adds per sample, vectorised), the Gauss–Newton matrix only where
+//! the Hessian is not positive definite, and no voxel allocates
+//! ([`LmWork`] is per worker). DIPY returns the eigenvalues of
 //! `β[..6]` clipped at `1e-6 / −min(X)` and `S0 = exp(−β7)`: here the same
 //! through [`crate::EigenRule::Dipy`].
 //!
@@ -332,35 +346,261 @@ fn small_step(p: &[f64; 7], step: &[f64; 7]) -> bool {
     n6(step) <= STEP_TOL * n6(p) && step[6].abs() <= STEP_TOL * (1.0 + p[6].abs())
 }
 
+/// What the Levenberg–Marquardt driver ([`levenberg_marquardt`]) needs of an
+/// objective `f(p) = Σ w (S − exp(X β(p)))²`: its value at trial points, and
+/// the local model (full Hessian, gradient, on request the Gauss–Newton
+/// matrix) at the current point, which is the last accepted trial.
+trait Objective {
+    /// `f` at `p`; `p` becomes the current point if [`Objective::accept`]
+    /// follows.
+    fn value(&mut self, p: &[f64; 7]) -> f64;
+    /// The point of the last [`Objective::value`] is the current one.
+    fn accept(&mut self);
+    /// Full Hessian and gradient of `f/2` at the current point `p`.
+    fn model(&mut self, p: &[f64; 7]) -> ([[f64; 7]; 7], [f64; 7]);
+    /// Gauss–Newton matrix `JᵀJ` at the current point `p`.
+    fn gauss_newton(&mut self, p: &[f64; 7]) -> [[f64; 7]; 7];
+    /// Levenberg's damping `μ max(diag)` instead of Marquardt's `μ diag`
+    /// (the Cholesky unknowns, whose diagonal can vanish at a saddle).
+    fn levenberg(&self) -> bool {
+        false
+    }
+}
+
+/// Any parametrisation, recomputing the predictions at every call (the
+/// reference path: positive-definite refits, RESTORE, the public
+/// [`minimise`]).
+struct General<'p, 'a> {
+    problem: &'p VoxelProblem<'a>,
+    param: Parametrisation,
+}
+
+impl Objective for General<'_, '_> {
+    fn value(&mut self, p: &[f64; 7]) -> f64 {
+        sse(self.problem, &beta_of(p, self.param))
+    }
+    fn accept(&mut self) {}
+    fn model(&mut self, p: &[f64; 7]) -> ([[f64; 7]; 7], [f64; 7]) {
+        let m = local_model(self.problem, p, self.param);
+        (m.hessian, m.gradient)
+    }
+    fn gauss_newton(&mut self, p: &[f64; 7]) -> [[f64; 7]; 7] {
+        local_model(self.problem, p, self.param).gauss_newton
+    }
+    fn levenberg(&self) -> bool {
+        self.param == Parametrisation::Cholesky
+    }
+}
+
+/// Work buffers of [`minimise_linear`], one set per worker (sized to the
+/// number of volumes), so that no voxel allocates.
+#[derive(Debug, Clone, Default)]
+pub struct LmWork {
+    /// `exp(X_n β)` at the current point.
+    pred: Vec<f64>,
+    /// The same at the trial point.
+    trial: Vec<f64>,
+    /// Per-sample weight of the Hessian (or Gauss–Newton) sum.
+    wh: Vec<f64>,
+}
+
+impl LmWork {
+    /// Buffers for `n` samples.
+    pub fn new(n: usize) -> Self {
+        LmWork {
+            pred: vec![0.0; n],
+            trial: vec![0.0; n],
+            wh: vec![0.0; n],
+        }
+    }
+}
+
+/// The products `x_a x_b` (a ≤ b, row-major upper triangle, 28 per row) of
+/// every design row, `out[n * 28 + e]`: what [`minimise_linear`] sums the
+/// Hessian from.
+pub fn row_products(rows: &[[f64; 7]]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(rows.len() * 28);
+    for row in rows {
+        for a in 0..7 {
+            for b in a..7 {
+                out.push(row[a] * row[b]);
+            }
+        }
+    }
+    out
+}
+
+/// The log-linear unknowns, the predictions kept from the accepted trial
+/// (so each accepted step costs one pass of exponentials, not two), and the
+/// Hessian summed as `Σ_n h_n (x xᵀ)_n` over precomputed row products — 28
+/// multiply-adds per sample in one contiguous, vectorised loop.
+struct Linear<'p, 'a, 'w> {
+    problem: &'p VoxelProblem<'a>,
+    products: &'p [f64],
+    work: &'w mut LmWork,
+}
+
+impl Linear<'_, '_, '_> {
+    /// `Σ_n c_n (x xᵀ)_n` for `c = work.wh`, as a full matrix.
+    #[inline(always)]
+    fn weighted_products(&self) -> [[f64; 7]; 7] {
+        let mut acc = [0.0; 28];
+        for (n, &c) in self.work.wh.iter().enumerate() {
+            let xx: &[f64; 28] = self.products[n * 28..n * 28 + 28].try_into().unwrap();
+            for e in 0..28 {
+                acc[e] += c * xx[e];
+            }
+        }
+        let mut m = [[0.0; 7]; 7];
+        let mut e = 0;
+        for a in 0..7 {
+            for b in a..7 {
+                m[a][b] = acc[e];
+                m[b][a] = acc[e];
+                e += 1;
+            }
+        }
+        m
+    }
+}
+
+impl Objective for Linear<'_, '_, '_> {
+    #[inline(always)]
+    fn value(&mut self, p: &[f64; 7]) -> f64 {
+        let rows = self.problem.rows;
+        let trial = &mut self.work.trial;
+        for (t, row) in trial.iter_mut().zip(rows) {
+            *t = dot7(row, p);
+        }
+        for t in trial.iter_mut() {
+            *t = fast_exp(*t);
+        }
+        let mut s = 0.0;
+        match self.problem.weights {
+            None => {
+                for (&y, &t) in self.problem.signal.iter().zip(trial.iter()) {
+                    s += (y - t) * (y - t);
+                }
+            }
+            Some(w) => {
+                for ((&y, &t), &w) in self.problem.signal.iter().zip(trial.iter()).zip(w) {
+                    s += w * (y - t) * (y - t);
+                }
+            }
+        }
+        s
+    }
+    #[inline(always)]
+    fn accept(&mut self) {
+        std::mem::swap(&mut self.work.pred, &mut self.work.trial);
+    }
+    #[inline(always)]
+    fn model(&mut self, _p: &[f64; 7]) -> ([[f64; 7]; 7], [f64; 7]) {
+        // ∂(f/2)/∂β = −Σ w (S − Ŝ) Ŝ x; ∂²(f/2)/∂β² = Σ w Ŝ (2Ŝ − S) x xᵀ.
+        let mut g = [0.0; 7];
+        let work = &mut *self.work;
+        for n in 0..work.pred.len() {
+            let (pred, y) = (work.pred[n], self.problem.signal[n]);
+            let w = self.problem.weights.map_or(1.0, |w| w[n]);
+            work.wh[n] = w * pred * (2.0 * pred - y);
+            let wg = -w * (y - pred) * pred;
+            let row = &self.problem.rows[n];
+            for c in 0..7 {
+                g[c] += wg * row[c];
+            }
+        }
+        (self.weighted_products(), g)
+    }
+    #[inline(always)]
+    fn gauss_newton(&mut self, _p: &[f64; 7]) -> [[f64; 7]; 7] {
+        let work = &mut *self.work;
+        for n in 0..work.pred.len() {
+            let w = self.problem.weights.map_or(1.0, |w| w[n]);
+            work.wh[n] = w * work.pred[n] * work.pred[n];
+        }
+        self.weighted_products()
+    }
+}
+
 /// Levenberg–Marquardt from `start` (in the parametrisation's unknowns):
 /// the minimum of `Σ w (S − exp(X β(p)))²`.
 pub fn minimise(problem: &VoxelProblem<'_>, start: [f64; 7], param: Parametrisation) -> LmResult {
     let mut p = start;
-    let mut f = sse(problem, &beta_of(&p, param));
+    let f = levenberg_marquardt(&mut General { problem, param }, &mut p);
+    LmResult {
+        beta: beta_of(&p, param),
+        sse: f.0,
+        converged: f.1,
+        iterations: f.2,
+        params: p,
+    }
+}
+
+/// [`minimise`] in the log-linear unknowns (`p = β`) with the design's
+/// [`row_products`] and the caller's work buffers: the per-voxel path of the
+/// `nlls` fit (no allocation; the predictions of an accepted trial are
+/// reused). Same iterations and stopping rules as [`minimise`]; results agree
+/// with it to rounding.
+#[inline(always)]
+pub fn minimise_linear(
+    problem: &VoxelProblem<'_>,
+    products: &[f64],
+    start: [f64; 7],
+    work: &mut LmWork,
+) -> LmResult {
+    let n = problem.rows.len();
+    if work.pred.len() != n {
+        *work = LmWork::new(n);
+    }
+    let mut p = start;
+    let f = levenberg_marquardt(
+        &mut Linear {
+            problem,
+            products,
+            work,
+        },
+        &mut p,
+    );
+    LmResult {
+        beta: p,
+        sse: f.0,
+        converged: f.1,
+        iterations: f.2,
+        params: p,
+    }
+}
+
+/// The driver: Marquardt-scaled damping, Newton on the full Hessian where it
+/// is positive definite once damped, else Gauss–Newton; stops on a small
+/// step ([`STEP_TOL`]) or a negligible predicted decrease ([`DECREASE_TOL`])
+/// taken with little damping, or when no damped step decreases `f`. Returns
+/// `(f, converged, iterations)`; `p` holds the minimiser.
+#[inline(always)]
+fn levenberg_marquardt(obj: &mut impl Objective, p: &mut [f64; 7]) -> (f64, bool, usize) {
+    let mut f = obj.value(p);
+    obj.accept();
     let mut mu = 1e-3;
     let mut iterations = 0;
+    let levenberg = obj.levenberg();
     let converged = 'outer: loop {
         if !f.is_finite() {
             break false;
         }
-        let model = local_model(problem, &p, param);
-        let g = model.gradient;
+        let (hessian, g) = obj.model(p);
+        let mut gauss_newton: Option<[[f64; 7]; 7]> = None;
         loop {
             iterations += 1;
             if iterations > MAX_ITERATIONS {
                 break 'outer false;
             }
-            let levenberg = param == Parametrisation::Cholesky;
-            // Newton on the full Hessian where it is positive definite (once
-            // damped), else Gauss–Newton.
-            let (a, step) = match damped_step(&model.hessian, &g, mu, levenberg) {
-                Some(s) => (&model.hessian, Some(s)),
-                None => (
-                    &model.gauss_newton,
-                    damped_step(&model.gauss_newton, &g, mu, levenberg),
-                ),
+            let step = match damped_step(&hessian, &g, mu, levenberg) {
+                Some(s) => Some((s, false)),
+                None => {
+                    let a = *gauss_newton.get_or_insert_with(|| obj.gauss_newton(p));
+                    damped_step(&a, &g, mu, levenberg).map(|s| (s, true))
+                }
             };
-            let Some(step) = step else {
+            let Some((step, used_gn)) = step else {
                 // singular even when damped: no direction to improve along
                 mu *= 10.0;
                 if mu > 1e16 {
@@ -368,22 +608,28 @@ pub fn minimise(problem: &VoxelProblem<'_>, start: [f64; 7], param: Parametrisat
                 }
                 continue;
             };
-            let mut trial = p;
+            let a = if used_gn {
+                gauss_newton.as_ref().expect("computed above")
+            } else {
+                &hessian
+            };
+            let mut trial = *p;
             for i in 0..7 {
                 trial[i] += step[i];
             }
-            let ft = sse(problem, &beta_of(&trial, param));
+            let ft = obj.value(&trial);
             // A small step counts as convergence only when it is (nearly) the
-            // Gauss–Newton step; a heavily damped step is small because of the
+            // Newton step; a heavily damped step is small because of the
             // damping (at a saddle of the Cholesky parametrisation, l_ii ≈ 0,
             // the undamped step is large and rejected a few times first).
             let tiny = mu <= 1e-2
-                && (small_step(&p, &step) || predicted_decrease(a, &g, &step) <= DECREASE_TOL * f);
+                && (small_step(p, &step) || predicted_decrease(a, &g, &step) <= DECREASE_TOL * f);
             if tiny && !(ft < f) {
                 break 'outer true;
             }
             if ft.is_finite() && ft < f {
-                p = trial;
+                obj.accept();
+                *p = trial;
                 f = ft;
                 mu = (mu * 0.1).max(1e-15);
                 if tiny {
@@ -398,13 +644,7 @@ pub fn minimise(problem: &VoxelProblem<'_>, start: [f64; 7], param: Parametrisat
             }
         }
     };
-    LmResult {
-        beta: beta_of(&p, param),
-        sse: f,
-        converged,
-        iterations,
-        params: p,
-    }
+    (f, converged, iterations)
 }
 
 /// Cholesky unknowns of the tensor `β[..6]` with its eigenvalues raised to

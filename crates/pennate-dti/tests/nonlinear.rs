@@ -121,9 +121,18 @@ fn nlls_minimum_is_stationary_and_beats_wls_on_the_signal_objective() {
         let e = pennate_dti::eig3::eig_sym3(&[
             r.beta[0], r.beta[1], r.beta[2], r.beta[3], r.beta[4], r.beta[5],
         ]);
-        // (the model's OLS start differs from ours by rounding: same minimum
-        // to the step tolerance)
-        assert!((metrics::fa(&e.values) - metrics::fa(&t.evals)).abs() < 1e-9);
+        // The model starts from the WLS β, this call from the OLS β: the two
+        // stop at different points of the flat bottom allowed by the stopping
+        // rule (predicted decrease < DECREASE_TOL = 1e-14 of the objective),
+        // measured ≤ 7.6e-9 apart in FA over these 40 voxels.
+        let dfa = (metrics::fa(&e.values) - metrics::fa(&t.evals)).abs();
+        assert!(dfa < 5e-8, "FA {dfa:e} apart");
+        let model_sse = nonlinear::sse(&p, &beta_of(&t));
+        assert!(
+            (model_sse - r.sse).abs() <= 1e-12 * r.sse,
+            "same minimum: {model_sse} vs {}",
+            r.sse
+        );
         // gradient of the objective by central differences, relative to its scale
         let dmax = r.beta[..6].iter().fold(0.0, |m: f64, x| m.max(x.abs()));
         for c in 0..7 {
@@ -145,6 +154,48 @@ fn nlls_minimum_is_stationary_and_beats_wls_on_the_signal_objective() {
             "NLLS beats WLS on its objective"
         );
         assert!(r.sse <= nonlinear::sse(&p, &start) * (1.0 + 1e-12));
+    }
+}
+
+/// The kernel's minimiser (cached predictions, Hessian from precomputed row
+/// products, work buffers reused across voxels) takes the same steps as the
+/// reference one from the same start, weighted or not: same minimum to
+/// rounding, same number of steps.
+#[test]
+fn fast_minimiser_takes_the_reference_steps() {
+    let (b, g) = thesis_table();
+    let gt = table(&b, &g);
+    let rows = gt.design().x.clone();
+    let products = nonlinear::row_products(&rows);
+    let ols = TensorModel::new(gt, FitMethod::Ols).unwrap();
+    let mut work = nonlinear::LmWork::default();
+    let mut rng = Rng::new(29);
+    for k in 0..60 {
+        let y = noisy(&b, &g, [1.8e-3, 0.9e-3, 0.5e-3], 600.0, 25.0, &mut rng);
+        let w: Vec<f64> = (0..y.len()).map(|i| 0.5 + (i % 3) as f64 * 0.25).collect();
+        let mut p = problem(&rows, &y);
+        if k % 2 == 1 {
+            p.weights = Some(&w);
+        }
+        let start = beta_of(&ols.fit_voxel(&y).unwrap());
+        let slow = nonlinear::minimise(&p, start, Parametrisation::Linear);
+        let fast = nonlinear::minimise_linear(&p, &products, start, &mut work);
+        assert!(slow.converged && fast.converged);
+        assert_eq!(slow.iterations, fast.iterations, "voxel {k}");
+        assert!((slow.sse - fast.sse).abs() <= 1e-13 * slow.sse, "voxel {k}");
+        for c in 0..7 {
+            let scale = if c < 6 {
+                slow.beta[0].abs()
+            } else {
+                slow.beta[6].abs()
+            };
+            assert!(
+                (slow.beta[c] - fast.beta[c]).abs() <= 1e-8 * scale,
+                "voxel {k} β{c}: {} vs {}",
+                slow.beta[c],
+                fast.beta[c]
+            );
+        }
     }
 }
 

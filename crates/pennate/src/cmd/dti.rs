@@ -362,6 +362,9 @@ pub struct BenchArgs {
     /// Best of this many runs.
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
+    /// Fit methods to time, comma separated (any of `dti fit --method`).
+    #[arg(long, default_value = "ols,wls,thesis")]
+    pub methods: String,
 }
 
 pub fn run(cmd: DtiCommand) -> Result<()> {
@@ -1483,6 +1486,18 @@ fn bench(a: BenchArgs) -> Result<()> {
         bail!("--shape must be three positive integers nx,ny,nz");
     }
     let threads = parse_usizes(&a.threads, "--threads")?;
+    let methods = a
+        .methods
+        .split(',')
+        .map(|m| {
+            FitMethod::from_name(m.trim()).ok_or_else(|| {
+                anyhow!(
+                    "--methods: unknown method '{}' (ols, wls, thesis, nlls, nlls-pd, restore)",
+                    m.trim()
+                )
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
     let m = synthetic_muscle([shape[0], shape[1], shape[2]], 40.0, 1234);
     let gtab = GradientTable::new(
         &m.bvals,
@@ -1510,7 +1525,7 @@ fn bench(a: BenchArgs) -> Result<()> {
             .unwrap_or(1)
     );
     for &nt in &threads {
-        bench_threads(&gtab, &dwi, nt, a.repeats.max(1))?;
+        bench_threads(&gtab, &dwi, nt, a.repeats.max(1), &methods)?;
     }
     Ok(())
 }
@@ -1521,13 +1536,14 @@ fn bench_threads(
     dwi: &DwiSamples<'_>,
     nt: usize,
     repeats: usize,
+    methods: &[FitMethod],
 ) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(nt.max(1))
         .build()?;
     let nvox = dwi.dims[..3].iter().product::<usize>();
     let mask = vec![true; nvox];
-    for method in [FitMethod::Ols, FitMethod::Wls, FitMethod::Thesis] {
+    for &method in methods {
         let model = TensorModel::new(gtab.clone(), method)?;
         let mut best = f64::INFINITY;
         for _ in 0..repeats {
