@@ -455,6 +455,39 @@ pub fn architecture(
     Ok(Architecture { accepted, rejected })
 }
 
+/// Points on a regular grid over each triangle of a surface (world mm), the
+/// seeds and local-plane points of an aponeurosis given as a triangle file:
+/// every side cut into `per_side` equal parts gives `per_side²` similar
+/// sub-triangles, and their centroids are the points — so, as on a mesh
+/// face, no point lies on an edge or is shared by two triangles, and the
+/// points of a planar patch lie exactly in its plane. Barycentric
+/// coordinates of the centroid of sub-triangle (i, j) pointing up:
+/// `((i + 1/3)/n, (j + 1/3)/n)`, pointing down: `((i + 2/3)/n, (j + 2/3)/n)`.
+/// In triangle order; degenerate (zero-area) triangles give no points.
+pub fn triangle_grid_points(triangles: &[[Vec3; 3]], per_side: usize) -> Vec<Vec3> {
+    let n = per_side as f64;
+    let mut points = Vec::with_capacity(triangles.len() * per_side * per_side);
+    for t in triangles {
+        let (e1, e2) = (sub(t[1], t[0]), sub(t[2], t[0]));
+        if !(norm(cross(e1, e2)) > 0.0) {
+            continue;
+        }
+        let at = |u: f64, v: f64| -> Vec3 {
+            std::array::from_fn(|c| t[0][c] + (u / n) * e1[c] + (v / n) * e2[c])
+        };
+        for j in 0..per_side {
+            for i in 0..per_side - j {
+                let (fi, fj) = (i as f64, j as f64);
+                points.push(at(fi + 1.0 / 3.0, fj + 1.0 / 3.0));
+                if i + j + 1 < per_side {
+                    points.push(at(fi + 2.0 / 3.0, fj + 2.0 / 3.0));
+                }
+            }
+        }
+    }
+    points
+}
+
 /// Seeds on a regular grid over a rectangle of the plane through `origin`
 /// spanned by the unit vectors `a` and `b` (world mm): `origin + i·spacing·a
 /// + j·spacing·b` for `0 ≤ i·spacing ≤ extent_a`, `0 ≤ j·spacing ≤ extent_b`.

@@ -13,7 +13,7 @@ use pennate_dti::synth::{Rng, signal, thesis_table};
 use pennate_dti::track::{TensorField, TrackOptions};
 use pennate_dti::{DwiSamples, FitMethod, GradientTable, TensorModel};
 use pennate_io::gradients::VectorConvention;
-use pennate_math::vec3::{Vec3, cross, normalised};
+use pennate_math::vec3::{Vec3, cross, dot, norm, normalised, sub};
 
 fn deg(x: f64) -> f64 {
     x.to_radians()
@@ -518,6 +518,65 @@ fn bipennate_dwi_phantom_tracked_on_each_side_of_the_aponeurosis() {
                     a.length_mm
                 );
             }
+        }
+    }
+}
+
+/// The grid over a triangle: n² points, the centroids of the n² similar
+/// sub-triangles — for the right triangle (0,0,0), (3,0,0), (0,3,0) and
+/// n = 3 exactly the points (i + 1/3, j + 1/3), i + j ≤ 2, and
+/// (i + 2/3, j + 2/3), i + j ≤ 1; on any triangle all strictly inside, their
+/// mean the triangle's centroid (equal areas), in its plane; a degenerate
+/// triangle gives none.
+#[test]
+fn triangle_grid_points_are_the_centroids_of_the_sub_triangles() {
+    use pennate_dti::architecture::triangle_grid_points;
+    let right = [[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 3.0, 0.0]];
+    let mut p = triangle_grid_points(&[right], 3);
+    p.sort_by(|a, b| (a[0], a[1]).partial_cmp(&(b[0], b[1])).unwrap());
+    let mut want = Vec::new();
+    for j in 0..3 {
+        for i in 0..3 - j {
+            want.push([i as f64 + 1.0 / 3.0, j as f64 + 1.0 / 3.0]);
+            if i + j < 2 {
+                want.push([i as f64 + 2.0 / 3.0, j as f64 + 2.0 / 3.0]);
+            }
+        }
+    }
+    want.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    assert_eq!(p.len(), 9);
+    for (q, w) in p.iter().zip(&want) {
+        assert!(
+            (q[0] - w[0]).abs() < 1e-14 && (q[1] - w[1]).abs() < 1e-14 && q[2] == 0.0,
+            "{q:?} vs {w:?}"
+        );
+    }
+    let t = [[1.0, -2.0, 0.5], [4.0, 1.0, 2.0], [-1.0, 3.0, 5.0]];
+    let degenerate = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0]];
+    for n in 1..=6 {
+        let p = triangle_grid_points(&[t, degenerate], n);
+        assert_eq!(p.len(), n * n);
+        let e1 = sub(t[1], t[0]);
+        let e2 = sub(t[2], t[0]);
+        let normal = cross(e1, e2);
+        let mut mean = [0.0; 3];
+        for q in &p {
+            let d = sub(*q, t[0]);
+            assert!(dot(d, normal).abs() < 1e-12 * norm(normal), "in the plane");
+            // barycentric coordinates, all > 0
+            let (a11, a12, a22) = (dot(e1, e1), dot(e1, e2), dot(e2, e2));
+            let (b1, b2) = (dot(d, e1), dot(d, e2));
+            let det = a11 * a22 - a12 * a12;
+            let u = (a22 * b1 - a12 * b2) / det;
+            let v = (a11 * b2 - a12 * b1) / det;
+            assert!(u > 0.0 && v > 0.0 && u + v < 1.0, "inside: {u} {v}");
+            for c in 0..3 {
+                mean[c] += q[c] / (n * n) as f64;
+            }
+        }
+        for c in 0..3 {
+            let centroid = (t[0][c] + t[1][c] + t[2][c]) / 3.0;
+            assert!((mean[c] - centroid).abs() < 1e-12, "n {n}: mean {mean:?}");
         }
     }
 }

@@ -1,7 +1,7 @@
 //! # pennate-io
 //!
 //! File formats, and nothing but file formats: Zinc/CMGUI EX files (new and legacy),
-//! VTK XML files for ParaView, CSV point clouds, NIfTI-1 images, DICOM diffusion
+//! VTK XML files for ParaView, STL triangle surfaces ([`stl`]), CSV point clouds, NIfTI-1 images, DICOM diffusion
 //! series ([`dicom`]: pixels, affine and gradient table, Siemens mosaics and CSA
 //! headers) and gradient tables, and the DTI stage's own files — the voxel table
 //! ([`voxels_csv`]), fibre samples ([`fibre_samples`]), the folder `pennate dti
@@ -36,6 +36,7 @@ pub mod paths;
 pub mod points;
 pub mod result_set;
 pub mod series;
+pub mod stl;
 pub mod table;
 pub mod tck;
 pub mod tensor_order;

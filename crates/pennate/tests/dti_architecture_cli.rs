@@ -174,14 +174,13 @@ fn tracts_from_a_tck_against_a_plane() {
     assert_eq!(listing(&clash), ["tracts.csv"]);
 }
 
-#[test]
-fn seeded_on_aponeurosis_points_through_a_fit() {
-    // 1 mm voxels, identity affine; fibres at 25° to the plane z = 0 in the
-    // x–z plane (FSL bvecs with det(A) > 0: the table's x is flipped, which
-    // pennation, |t · n| with n = z, does not see)
+/// `dti fit` of a phantom of 1 mm voxels (identity affine, 48 × 8 × 16) with
+/// fibres at 25° to the plane z = 0 in the x–z plane (FSL bvecs with
+/// det(A) > 0: the table's x is flipped, which pennation, |t · n| with n = z,
+/// does not see); returns the fit folder.
+fn fit_25_degree_phantom(dir: &Path) -> std::path::PathBuf {
     let dims = [48usize, 8, 16];
     let n: usize = dims.iter().product();
-    let dir = tempfile::tempdir().unwrap();
     let (b, g) = thesis_table();
     let a = 25f64.to_radians();
     let e1 = [-a.cos(), 0.0, a.sin()];
@@ -199,7 +198,7 @@ fn seeded_on_aponeurosis_points_through_a_fit() {
             data[v + n * t] = sig[t] as f32;
         }
     }
-    let dwi = dir.path().join("dwi.nii");
+    let dwi = dir.join("dwi.nii");
     let dims4 = [dims[0], dims[1], dims[2], b.len()];
     write_volume(
         &dwi,
@@ -208,9 +207,9 @@ fn seeded_on_aponeurosis_points_through_a_fit() {
         &WriteOptions::new(Matrix4::identity()),
     )
     .unwrap();
-    let (bval, bvec) = (dir.path().join("dwi.bval"), dir.path().join("dwi.bvec"));
+    let (bval, bvec) = (dir.join("dwi.bval"), dir.join("dwi.bvec"));
     write_fsl(&bval, &bvec, &b, &g).unwrap();
-    let fit = dir.path().join("fit");
+    let fit = dir.join("fit");
     ok(&[
         "dti",
         "fit",
@@ -223,6 +222,13 @@ fn seeded_on_aponeurosis_points_through_a_fit() {
         "--out",
         s(&fit),
     ]);
+    fit
+}
+
+#[test]
+fn seeded_on_aponeurosis_points_through_a_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let fit = fit_25_degree_phantom(dir.path());
     // a 3 × 3 grid of seeds on the lower face z = 0
     let apo = dir.path().join("apo.csv");
     let mut text = String::from("x,y,z\n");
@@ -303,6 +309,96 @@ fn seeded_on_aponeurosis_points_through_a_fit() {
         err.contains("--aponeurosis-faces bottom") && err.contains("z0"),
         "{err}"
     );
+}
+
+/// The aponeurosis as a triangle surface (STL): a square in the plane z = 0
+/// and the same square tilted by 10° about y, as two triangles each,
+/// seeded on 3² points per triangle through the 25° phantom's fit. The
+/// tracts are straight, so the pennation is 25° against z = 0 and 25° − 10°
+/// = 15° against the tilted plane (its normal comes from the surface, not
+/// from the fibres); ASCII and binary files give the same tracts; a
+/// truncated or malformed file is refused naming it, and nothing is written.
+#[test]
+fn seeded_on_a_triangle_surface_through_a_fit() {
+    use pennate_io::stl::{StlEncoding, write_stl};
+    let dir = tempfile::tempdir().unwrap();
+    let fit = fit_25_degree_phantom(dir.path());
+    let tilt = 10f64.to_radians();
+    // corners (x, y) of the square, lifted onto z = z0 + (x − 6) tan φ
+    let square = |phi: f64, z0: f64| {
+        let p = |x: f64, y: f64| [x, y, z0 + (x - 6.0) * phi.tan()];
+        vec![
+            [p(3.0, 1.0), p(9.0, 1.0), p(3.0, 7.0)],
+            [p(9.0, 1.0), p(9.0, 7.0), p(3.0, 7.0)],
+        ]
+    };
+    let run = |name: &str, phi: f64, z0: f64, enc: StlEncoding| {
+        let stl = dir.path().join(format!("{name}.stl"));
+        write_stl(&stl, name, &square(phi, z0), enc).unwrap();
+        let out = dir.path().join(format!("arch_{name}"));
+        ok(&[
+            "dti",
+            "architecture",
+            "--fit",
+            s(&fit),
+            "--aponeurosis-surface",
+            s(&stl),
+            "--seeds-per-face",
+            "3",
+            "--neighbours",
+            "4",
+            "--step",
+            "0.25",
+            "--out",
+            s(&out),
+        ]);
+        csv_rows(&out.join("tracts.csv"))
+    };
+    let flat = run("flat", 0.0, 0.0, StlEncoding::Ascii);
+    assert_eq!(flat.len(), 18, "3² seeds on each of two triangles");
+    for r in &flat {
+        assert!((r[2] - 25.0).abs() < 1e-4, "pennation {}", r[2]);
+        // from z = −0.5 to 15.5: 16 mm / sin 25° = 37.9 mm, less up to a step at each end
+        assert!(r[1] > 37.3 && r[1] < 37.9, "length {}", r[1]);
+    }
+    let flat_binary = run("flat_binary", 0.0, 0.0, StlEncoding::Binary);
+    assert_eq!(
+        flat_binary, flat,
+        "binary (float32) and ASCII: same seeds here"
+    );
+    let tilted = run("tilted", tilt, 1.0, StlEncoding::Binary);
+    assert_eq!(tilted.len(), 18);
+    for r in &tilted {
+        assert!((r[2] - 15.0).abs() < 1e-3, "pennation {}", r[2]);
+    }
+
+    // bad files: refused naming the file, no output folder
+    let bad = dir.path().join("bad.stl");
+    let out = dir.path().join("arch_bad");
+    let refuse = |bytes: &[u8], expect: &str| {
+        std::fs::write(&bad, bytes).unwrap();
+        let (done, _, err) = outcome(&[
+            "dti",
+            "architecture",
+            "--fit",
+            s(&fit),
+            "--aponeurosis-surface",
+            s(&bad),
+            "--out",
+            s(&out),
+        ]);
+        assert!(!done);
+        assert!(err.contains("bad.stl") && err.contains(expect), "{err}");
+        assert!(!out.exists(), "nothing written");
+    };
+    let mut b = std::fs::read(dir.path().join("flat_binary.stl")).unwrap();
+    b.truncate(b.len() - 7);
+    refuse(&b, "truncated");
+    refuse(
+        b"solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 x\n",
+        "bad.stl:5:",
+    );
+    refuse(b"solid s\nendsolid s\n", "no triangle");
 }
 
 /// The real small_64D data (brain, 10 × 10 × 10 voxels of 2 mm) through

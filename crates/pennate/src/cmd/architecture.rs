@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 
 use pennate_dti::architecture::{
     Aponeurosis, Architecture, ArchitectureOptions, RegionLabels, TractArchitecture, architecture,
-    group_by_region,
+    group_by_region, triangle_grid_points,
 };
 use pennate_dti::track::{TensorField, TrackOptions};
 use pennate_dti::world::Frame;
@@ -28,7 +28,7 @@ pub struct ArchitectureArgs {
     pub tracks: Option<PathBuf>,
     /// Or: a `pennate dti fit` folder to track through, seeded at every
     /// --aponeurosis-points point, or on a regular grid over the
-    /// --aponeurosis-mesh faces.
+    /// --aponeurosis-mesh faces or the --aponeurosis-surface triangles.
     #[arg(long, conflicts_with = "fibre_mesh")]
     pub fit: Option<PathBuf>,
     /// Or: a mesh with a fitted fibre field (EX, scanner mm; `pennate fit
@@ -44,25 +44,33 @@ pub struct ArchitectureArgs {
     /// normal, scanner mm).
     #[arg(
         long,
-        required_unless_present_any = ["aponeurosis_points", "aponeurosis_mesh"],
-        conflicts_with_all = ["aponeurosis_points", "aponeurosis_mesh"],
+        required_unless_present_any = ["aponeurosis_points", "aponeurosis_mesh", "aponeurosis_surface"],
+        conflicts_with_all = ["aponeurosis_points", "aponeurosis_mesh", "aponeurosis_surface"],
         allow_hyphen_values = true
     )]
     pub aponeurosis_plane: Option<String>,
     /// The aponeurosis as surface points (CSV `x,y,z` or EX data points, scanner
     /// mm); its tangent plane at a tract's origin is the least-squares plane of
     /// the --neighbours nearest points.
-    #[arg(long, conflicts_with = "aponeurosis_mesh")]
+    #[arg(long, conflicts_with_all = ["aponeurosis_mesh", "aponeurosis_surface"])]
     pub aponeurosis_points: Option<PathBuf>,
     /// The aponeurosis as a face group of a mesh (EX, scanner mm; e.g. the
     /// fitted muscle's), sampled on a regular grid of --seeds-per-face² points
     /// per face (the seeds with --fit, and the points of its local planes).
     #[arg(long, requires = "aponeurosis_faces", value_name = "MESH.exf")]
     pub aponeurosis_mesh: Option<PathBuf>,
+    /// The aponeurosis as a triangle surface (STL, ASCII or binary, scanner
+    /// mm; as 3D Slicer or ITK-SNAP export a segmentation), sampled on a
+    /// regular grid of --seeds-per-face² points per triangle (the centroids of
+    /// its sub-triangles: the seeds with --fit, and the points of its local
+    /// planes).
+    #[arg(long, value_name = "SURFACE.stl", conflicts_with = "aponeurosis_mesh")]
+    pub aponeurosis_surface: Option<PathBuf>,
     /// The face group(s) of --aponeurosis-mesh, comma-separated.
     #[arg(long, requires = "aponeurosis_mesh", value_name = "GROUP[,GROUP]")]
     pub aponeurosis_faces: Option<String>,
-    /// Grid points per face side on --aponeurosis-mesh (n × n per face).
+    /// Grid points per face side on --aponeurosis-mesh (n × n per face), or
+    /// parts per triangle side on --aponeurosis-surface (n² per triangle).
     #[arg(long, default_value_t = 3)]
     pub seeds_per_face: usize,
     /// Label image (NIfTI, integer labels, 0 = none; any grid with its
@@ -189,6 +197,24 @@ fn aponeurosis(a: &ArchitectureArgs) -> Result<(Aponeurosis, Vec<PathBuf>)> {
             .with_context(|| format!("--aponeurosis-mesh {}", m.display()))?;
         return Ok((apo, vec![m.clone()]));
     }
+    if let Some(p) = &a.aponeurosis_surface {
+        if !(1..=100).contains(&a.seeds_per_face) {
+            bail!(
+                "--seeds-per-face {}: expected 1 to 100 parts per triangle side",
+                a.seeds_per_face
+            );
+        }
+        let triangles = pennate_io::stl::read_stl(p)?;
+        let pts = triangle_grid_points(&triangles, a.seeds_per_face);
+        let apo = Aponeurosis::points(pts, a.neighbours).with_context(|| {
+            format!(
+                "--aponeurosis-surface {} ({} triangles, zero-area ones unseeded; a finer --seeds-per-face gives more points)",
+                p.display(),
+                triangles.len()
+            )
+        })?;
+        return Ok((apo, vec![p.clone()]));
+    }
     if let Some(p) = &a.aponeurosis_points {
         let pts = pennate_io::points::read_surface_points(p)?;
         let apo = Aponeurosis::points(pts.points, a.neighbours)
@@ -238,7 +264,7 @@ fn trace_fibre_field(
 ) -> Result<Vec<Vec<[f64; 3]>>> {
     let Aponeurosis::Points { points, .. } = apo else {
         bail!(
-            "--fibre-mesh seeds on --aponeurosis-points or --aponeurosis-mesh; a plane has no seed grid"
+            "--fibre-mesh seeds on --aponeurosis-points, --aponeurosis-mesh or --aponeurosis-surface; a plane has no seed grid"
         );
     };
     let region = pennate_io::ex::read_files(&[mesh.to_path_buf()])?;
@@ -283,7 +309,7 @@ fn track_from_aponeurosis(
 ) -> Result<Vec<Vec<[f64; 3]>>> {
     let Aponeurosis::Points { points, .. } = apo else {
         bail!(
-            "--fit seeds on --aponeurosis-points or --aponeurosis-mesh; a plane has no seed grid"
+            "--fit seeds on --aponeurosis-points, --aponeurosis-mesh or --aponeurosis-surface; a plane has no seed grid"
         );
     };
     if !(a.step > 0.0) {
