@@ -24,7 +24,7 @@ use pennate_mech::{
     ActiveTension, Constraint, FibreSource, Guccione, Incompressibility, Isochoric, Law, Level,
     Load, Problem, Solution, Solver, SolverOptions, Target,
 };
-use pennate_mesh::generate::{BoxBasis, Generated, land_ellipsoid};
+use pennate_mesh::generate::{BoxBasis, Generated, land_ellipsoid, land_ellipsoid_capped};
 use pennate_mesh::{Field, Quadrature};
 
 /// Published apex z (mm) of problem 2, converged.
@@ -224,8 +224,12 @@ fn land_problem_3_does_not_depend_on_the_activation_ramp() {
 /// Problem 3 on `counts` with the activation ramped linearly with the
 /// pressure (`solve_to`), printing every Newton iteration (`--nocapture`).
 fn run_ramped(counts: [usize; 3]) -> Outcome {
-    let g = land_ellipsoid(counts, BoxBasis::QuadraticLagrange);
-    let mut s = Solver::new(problem(true, &g, land_helix())).unwrap();
+    run_ramped_on(&land_ellipsoid(counts, BoxBasis::QuadraticLagrange))
+}
+
+/// Problem 3 on the mesh `g`, ramped as [`run_ramped`].
+fn run_ramped_on(g: &Generated) -> Outcome {
+    let mut s = Solver::new(problem(true, g, land_helix())).unwrap();
     s.set_progress(Box::new(|r| {
         eprintln!(
             "  increment {} at {:.5}: iteration {} |R| {:.3e} N, step length {}",
@@ -241,7 +245,21 @@ fn run_ramped(counts: [usize; 3]) -> Outcome {
         activation: 1.0,
     };
     let sol = s.solve_to(full, &opts).unwrap();
-    outcome(&s, &sol, &g)
+    outcome(&s, &sol, g)
+}
+
+/// The O-grid apex cap (`land_ellipsoid_capped`) on the coarse mesh: every
+/// element regular, the same benchmark. Measured −12.029 / −15.486 mm (the
+/// collapsed 8×6×2 mesh −11.913 / −15.440): the endocardial apex 0.12 mm
+/// nearer the converged −12.347, within the coarse meshes' spread.
+#[test]
+fn land_problem_3_with_a_capped_apex() {
+    let g = land_ellipsoid_capped([8, 6, 2], BoxBasis::QuadraticLagrange).unwrap();
+    let o = run_ramped_on(&g);
+    report("Land problem 3 (Q2/Q1 8×6×2, capped apex)", &o);
+    assert!(o.dv.abs() < 1e-8);
+    assert!((o.endo - P3[0]).abs() < 0.5, "endocardial apex {}", o.endo);
+    assert!((o.epi - P3[1]).abs() < 0.05, "epicardial apex {}", o.epi);
 }
 
 /// Refined meshes 12×9×3 and 16×12×3 (≈ 1 and 3 min on 2 busy cores;
@@ -254,6 +272,10 @@ fn run_ramped(counts: [usize; 3]) -> Outcome {
 /// meridian) flatten along the axis until a Gauss point next to it inverts
 /// at 32–37 % of the load, ramped or not, with Gauss-point or nodal fibres;
 /// 12×9×4 fails the same way and 16×12×3 converges (docs/notes/active.md).
+/// The O-grid apex (`land_ellipsoid_capped`, no degenerate element) gets
+/// 16×12×4 to 43 % of the load and no further: the flattening Gauss points
+/// then lie in regular cap elements 0.07 mm from the axis in the outer layer,
+/// where the helix field's longitudinal part turns radial about the pole.
 #[test]
 #[ignore = "≈ 4 min; .ci/run runs it with --ignored"]
 fn land_problem_3_refined() {

@@ -13,6 +13,9 @@ use crate::labels::ValueLabel;
 use crate::mesh::Mesh;
 use crate::template::{ElementFieldDef, ElementFieldTemplate, Term};
 
+mod land_cap;
+pub use land_cap::land_ellipsoid_capped;
+
 /// A generated mesh with its geometric field `coordinates`.
 #[derive(Clone, Debug)]
 pub struct Generated {
@@ -662,7 +665,8 @@ pub fn lagrange_from_map(
 /// z = 5 mm (ν = −arccos(5/r_l)).
 ///
 /// ξ1 runs around (θ), ξ2 from the apex to the base, ξ3 from the endocardium out;
-/// the apex elements are collapsed. Groups: `endocardium`, `epicardium`, `base`
+/// the apex elements are collapsed ([`land_ellipsoid_capped`] builds the same
+/// wall with a regular O-grid cap instead). Groups: `endocardium`, `epicardium`, `base`
 /// (faces) and `apex_endocardium`, `apex_epicardium` (the apex node of each
 /// surface). `basis` is quadratic Lagrange or cubic Hermite.
 pub fn land_ellipsoid(counts: [usize; 3], basis: BoxBasis) -> Generated {

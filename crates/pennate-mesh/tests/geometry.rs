@@ -143,6 +143,79 @@ fn land_ellipsoid_wall_volume_converges_for_q2_and_hermite() {
     }
 }
 
+/// The O-grid apex cap: no element has a vanishing or negative Jacobian
+/// anywhere (the collapsed mesh's apex elements have J = 0 on the axis), the
+/// wall volume converges to the analytic one, the surfaces' nodes lie on
+/// their ellipsoids, and the smallest Jacobian at the apex is a fair share of
+/// the mesh's average (a regular element, not a degenerate one).
+#[test]
+fn capped_land_ellipsoid_has_regular_apex_elements_and_converges() {
+    use pennate_mesh::generate::{land_ellipsoid, land_ellipsoid_capped};
+    let v = |rs: f64, rl: f64| {
+        std::f64::consts::PI * rs * rs * ((5.0 + rl) - (125.0 + rl.powi(3)) / (3.0 * rl * rl))
+    };
+    let exact = v(10.0, 20.0) - v(7.0, 17.0);
+    let mut errs = Vec::new();
+    for n in [1usize, 2, 4] {
+        let counts = [8 * n, 3 * n, n];
+        let g = land_ellipsoid_capped(counts, BoxBasis::QuadraticLagrange).unwrap();
+        let m = 2 * n;
+        assert_eq!(g.mesh.element_count(), 24 * n * n * n + m * m * n);
+        let vol = mesh_volume(&g.mesh, &g.coordinates, 5);
+        errs.push((1.0 / n as f64, (vol - exact).abs() / exact));
+        eprintln!("capped Land ellipsoid n={n}: {vol:.4} vs {exact:.4}");
+        // min det J over a 5×5×5 grid including the element corners, per element,
+        // relative to the element's mean: the collapsed mesh reaches 0
+        let worst = |g: &pennate_mesh::generate::Generated| {
+            let mut w = f64::INFINITY;
+            for e in 0..g.mesh.element_count() {
+                let mut dets = Vec::new();
+                for i in 0..5 {
+                    for j in 0..5 {
+                        for k in 0..5 {
+                            let xi = [i as f64 / 4.0, j as f64 / 4.0, k as f64 / 4.0];
+                            dets.push(jacobian(&g.coordinates, e, &xi).unwrap().determinant());
+                        }
+                    }
+                }
+                let mean = dets.iter().sum::<f64>() / dets.len() as f64;
+                w = w.min(dets.iter().cloned().fold(f64::INFINITY, f64::min) / mean);
+            }
+            w
+        };
+        let (capped, collapsed) = (
+            worst(&g),
+            worst(&land_ellipsoid(counts, BoxBasis::QuadraticLagrange)),
+        );
+        eprintln!("  smallest det J / element mean: capped {capped:.3}, collapsed {collapsed:.3}");
+        assert!(capped > 0.3, "capped: {capped}");
+        assert!(collapsed.abs() < 1e-12, "collapsed: {collapsed}");
+        for (grp, rs, rl) in [("endocardium", 7.0, 17.0), ("epicardium", 10.0, 20.0)] {
+            let nodes = &g.mesh.group(grp).unwrap().nodes;
+            assert_eq!(g.mesh.group(grp).unwrap().faces.len(), 24 * n * n + m * m);
+            for &node in nodes {
+                let x: [f64; 3] = std::array::from_fn(|c| {
+                    g.coordinates
+                        .node_value(node, c, pennate_mesh::ValueLabel::Value, 0)
+                        .unwrap()
+                });
+                let r = (x[0] * x[0] + x[1] * x[1]) / (rs * rs) + x[2] * x[2] / (rl * rl);
+                assert!((r - 1.0).abs() < 1e-12, "{grp} node {node} at {x:?}");
+            }
+        }
+        for grp in ["apex_endocardium", "apex_epicardium"] {
+            assert_eq!(g.mesh.group(grp).unwrap().nodes.len(), 1, "{grp}");
+        }
+    }
+    let p = observed_order(&errs);
+    eprintln!("capped Land ellipsoid: observed order {p:.2}");
+    assert!(p > 2.5 && errs[2].1 < 1e-3, "{errs:?}");
+    // refused: Hermite, and counts around that the square cannot meet
+    assert!(land_ellipsoid_capped([8, 3, 1], BoxBasis::CubicHermite).is_err());
+    let e = land_ellipsoid_capped([6, 3, 1], BoxBasis::QuadraticLagrange).unwrap_err();
+    assert!(e.to_string().contains("mesh.elements[0] = 6"), "{e}");
+}
+
 #[test]
 fn sampled_bounding_box_holds_what_the_elements_draw() {
     use pennate_mesh::geometry::{bounding_box, sampled_bounding_box};

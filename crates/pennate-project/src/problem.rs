@@ -46,6 +46,7 @@ use pennate_mech::{
 };
 use pennate_mesh::generate::{
     Belly, BellyProfile, BoxBasis, check_box_edges, generate_box, grid_size, land_ellipsoid,
+    land_ellipsoid_capped,
 };
 use pennate_mesh::{FaceRef, Field, Mesh};
 use serde::{Deserialize, Serialize};
@@ -111,6 +112,11 @@ pub struct MeshSpec {
     pub bow: Option<f64>,
     /// `ends`: "collapsed", "ellipsoid" or "flat:FRACTION" (default "flat:0.3").
     pub ends: Option<String>,
+    /// `apex`: land-ellipsoid only, "collapsed" (default: the first row of
+    /// elements collapsed onto the axis) or "capped" (an O-grid cap of regular
+    /// elements; Lagrange bases, elements around a multiple of 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub apex: Option<String>,
 }
 
 /// `[material]`.
@@ -571,6 +577,9 @@ impl MeshSpec {
         grid_size(kind, counts, basis)
             .and_then(|size| size.check_fits(pennate_io::machine::memory_budget_bytes()))
             .map_err(|e| anyhow!("mesh.elements: {e}"))?;
+        if self.apex.is_some() && generator != "land-ellipsoid" {
+            bail!("mesh.apex is a key of generator = \"land-ellipsoid\" only: remove it");
+        }
         match generator {
             "box" => {
                 let size = need(
@@ -637,7 +646,11 @@ impl MeshSpec {
                 if counts[0] < 3 {
                     bail!("mesh.elements[0] (elements around) must be at least 3");
                 }
-                let g = land_ellipsoid(counts, basis);
+                let g = match self.apex.as_deref().unwrap_or("collapsed") {
+                    "collapsed" => land_ellipsoid(counts, basis),
+                    "capped" => land_ellipsoid_capped(counts, basis)?,
+                    a => bail!("mesh.apex `{a}`: expected `collapsed` or `capped`"),
+                };
                 Ok(MeshBuild {
                     mesh: g.mesh,
                     geometry: g.coordinates,

@@ -529,6 +529,7 @@ fn calibration_problem(subject: &SubjectFile, out: &Path) -> ProblemFile {
             radii: None,
             bow: None,
             ends: None,
+            apex: None,
         },
         material: m.material.clone(),
         fibres: Some(FibreSpec {
