@@ -104,10 +104,25 @@ pub struct PositionResult {
     pub force_measured: Option<f64>,
     /// Simulated minus measured force (N) of every force target.
     pub force_errors: Vec<f64>,
+    /// Force histories: the simulated and measured force (N) along the
+    /// target's direction at each entry of every force-history target, in
+    /// target and entry order (empty without one).
+    pub history: Vec<HistoryForce>,
     /// Whether the solve converged (a failed solve is penalised).
     pub converged: bool,
     /// Why it failed, when it did.
     pub message: Option<String>,
+}
+
+/// One entry of a force-history target, as evaluated.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HistoryForce {
+    /// The entry's index in its history (`force_history[entry]`).
+    pub entry: usize,
+    /// Simulated force along the target's direction (N).
+    pub simulated: f64,
+    /// Measured force (N).
+    pub measured: f64,
 }
 
 /// Residuals and per-position results at one parameter vector.
@@ -310,9 +325,15 @@ impl Position {
                     // relative errors against the history's peak: the force
                     // at rest is zero
                     let peak = measured.iter().fold(0.0f64, |m, f| m.max(f.abs()));
-                    for (f, m) in forces.iter().zip(measured) {
-                        let e = dot(f, direction) - m;
+                    for (entry, (f, m)) in forces.iter().zip(measured).enumerate() {
+                        let simulated = dot(f, direction);
+                        let e = simulated - m;
                         result.force_errors.push(e);
+                        result.history.push(HistoryForce {
+                            entry,
+                            simulated,
+                            measured: *m,
+                        });
                         r.push(if weights.relative_force {
                             e / peak.max(1e-300)
                         } else {

@@ -126,6 +126,47 @@ fn force_histories_recover_sigma_max_and_the_optimal_stretch() {
         let v = r["parameters"][n]["fitted"].as_f64().unwrap();
         assert!(((v - truth) / truth).abs() < 1e-5, "{n}: {v} vs {truth}");
     }
+    // the per-position table shows each history: the row of the entry of
+    // largest measured force (marked †) and every entry, measured as given,
+    // simulated at the fit (the truth: errors far below the forces)
+    let md = std::fs::read_to_string(out.join("positions.md")).unwrap();
+    let ev = &r["evaluation"]["positions"];
+    for (p, (name, h)) in [("rest", &rest), ("long", &long)].iter().enumerate() {
+        let (k_peak, peak) = h
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1[1].abs().total_cmp(&b.1[1].abs()))
+            .map(|(k, e)| (k, e[1]))
+            .unwrap();
+        let (table, entries) = md.split_once("Every entry").expect("the history table");
+        let row = table
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} | 0 | – |")))
+            .unwrap_or_else(|| panic!("no row for {name}:\n{md}"));
+        assert!(row.contains(&format!("{peak:.4} †")), "{row}\n{md}");
+        for (k, &[_, f]) in h.iter().enumerate() {
+            let line = entries
+                .lines()
+                .find(|l| l.starts_with(&format!("| {name} | {k} | ")))
+                .unwrap_or_else(|| panic!("no entry {k} of {name}:\n{md}"));
+            let c: Vec<f64> = line
+                .split('|')
+                .skip(3)
+                .take(3)
+                .map(|v| v.trim().parse().unwrap())
+                .collect();
+            assert!(
+                (c[1] - f).abs() < 1e-4 && (c[0] - f).abs() < 1e-3 * peak,
+                "{line}"
+            );
+            let j = &ev[p]["force_history"][k];
+            assert_eq!(j["entry"].as_u64(), Some(k as u64));
+            assert_eq!(j["measured_N"].as_f64(), Some(f), "{j}");
+            let sim = j["simulated_N"].as_f64().unwrap();
+            assert!((sim - f).abs() < 1e-5 * peak, "{name}[{k}]: {sim} vs {f}");
+        }
+        assert!(k_peak > 0);
+    }
 
     // a time that is not a solve time is refused with the entry named
     let bad = calib.replacen("[0.025,", "[0.03,", 1);

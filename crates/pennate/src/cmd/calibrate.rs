@@ -176,24 +176,61 @@ pub fn positions_markdown(ev: &Evaluation) -> String {
     let f = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "–".into());
     let g = |v: Option<f64>| v.map(significant).unwrap_or_else(|| "–".into());
     for p in &ev.positions {
-        let err = match (p.force_simulated, p.force_measured) {
+        // a position with a force history and no static force shows the
+        // history's entry of largest measured |force|, marked †
+        let peak = p
+            .history
+            .iter()
+            .max_by(|a, b| a.measured.abs().total_cmp(&b.measured.abs()));
+        let (sim, meas, mark) = match (p.force_simulated, p.force_measured, peak) {
+            (None, None, Some(h)) => (Some(h.simulated), Some(h.measured), " †"),
+            (a, b, _) => (a, b, ""),
+        };
+        let err = match (sim, meas) {
             (Some(a), Some(b)) => Some(100.0 * (a - b) / b),
             _ => None,
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {}{mark} | {}{mark} | {}{mark} | {} |\n",
             p.name,
             p.points,
             g(p.rms_mm),
             g(p.max_mm),
-            f(p.force_simulated, 4),
-            f(p.force_measured, 4),
+            f(sim, 4),
+            f(meas, 4),
             f(err, 2),
             if p.converged { "yes" } else { "no" }
         ));
     }
     if let Some(r) = ev.surface_rms() {
         s.push_str(&format!("\nCombined surface RMS: {} mm\n", significant(r)));
+    }
+    s.push_str(&history_markdown(ev));
+    s
+}
+
+/// The force histories' entries (simulated, measured, error), when any
+/// position has one; empty otherwise.
+fn history_markdown(ev: &Evaluation) -> String {
+    if ev.positions.iter().all(|p| p.history.is_empty()) {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n† force history: the entry of largest measured |force|. Every entry \
+         (`force_history[entry]` of the calibration file):\n\n\
+         | position | entry | force simulated (N) | force measured (N) | error (N) |\n|---|---|---|---|---|\n",
+    );
+    for p in &ev.positions {
+        for h in &p.history {
+            s.push_str(&format!(
+                "| {} | {} | {:.4} | {:.4} | {:.4} |\n",
+                p.name,
+                h.entry,
+                h.simulated,
+                h.measured,
+                h.simulated - h.measured
+            ));
+        }
     }
     s
 }
@@ -218,12 +255,28 @@ pub fn evaluation_json(ev: &Evaluation) -> Value {
         "objective": ev.cost.sqrt(),
         "surface_rms_mm": ev.surface_rms(),
         "failures": ev.failures,
-        "positions": ev.positions.iter().map(|p| json!({
-            "name": p.name, "points": p.points, "rms_mm": p.rms_mm, "max_mm": p.max_mm,
-            "force_simulated_N": p.force_simulated, "force_measured_N": p.force_measured,
-            "converged": p.converged, "message": p.message,
-        })).collect::<Vec<_>>(),
+        "positions": ev.positions.iter().map(position_json).collect::<Vec<_>>(),
     })
+}
+
+/// One position of [`evaluation_json`]; only a position with a force history
+/// carries `force_history`, so files without one are unchanged.
+fn position_json(p: &pennate_calib::PositionResult) -> Value {
+    let mut v = json!({
+        "name": p.name, "points": p.points, "rms_mm": p.rms_mm, "max_mm": p.max_mm,
+        "force_simulated_N": p.force_simulated, "force_measured_N": p.force_measured,
+        "converged": p.converged, "message": p.message,
+    });
+    if !p.history.is_empty() {
+        v["force_history"] = p
+            .history
+            .iter()
+            .map(
+                |h| json!({"entry": h.entry, "simulated_N": h.simulated, "measured_N": h.measured}),
+            )
+            .collect();
+    }
+    v
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<()> {
