@@ -59,6 +59,16 @@ pub(crate) fn section(out: &Path, rep: &mut Report) -> Result<()> {
     let dir = out.join("contraction");
     let probes = dir.join("probes.csv");
     if !probes.exists() {
+        // a run folder reused after `[contraction]` was removed from the
+        // subject file: the pictures of the earlier contraction go too
+        for png in ["contraction_force.png", "contraction_fibre_strain.png"] {
+            let p = out.join("report").join(png);
+            match std::fs::remove_file(&p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(e).with_context(|| format!("cannot remove {}", p.display())),
+            }
+        }
         return Ok(());
     }
     let samples = read_forces(&probes)?;

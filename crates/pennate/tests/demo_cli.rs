@@ -98,6 +98,34 @@ fn the_demo_recovers_the_truth_and_a_second_run_skips_its_stages() {
         .filter(|n| n.starts_with('.'))
         .collect();
     assert!(hidden.is_empty(), "{hidden:?}");
+
+    // the folder reused after [contraction] was removed from the subject
+    // file: the earlier contraction is neither kept nor reported
+    let moved = dir.path().join("moved");
+    let toml = moved.join("subject/subject.toml");
+    let text = std::fs::read_to_string(&toml).unwrap();
+    let (a, b) = (
+        text.find("[contraction]").unwrap(),
+        text.find("# known truth").unwrap(),
+    );
+    std::fs::write(&toml, format!("{}{}", &text[..a], &text[b..])).unwrap();
+    let fourth = pennate()
+        .args(["run"])
+        .arg(&toml)
+        .arg("--out")
+        .arg(&moved)
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&fourth.stderr);
+    assert!(fourth.status.success(), "{log}");
+    assert!(log.contains("removed the earlier stage"), "{log}");
+    assert!(!moved.join("contraction").exists());
+    let report = std::fs::read_to_string(moved.join("report.md")).unwrap();
+    assert!(!report.contains("contraction"), "{report}");
+    for png in ["contraction_force.png", "contraction_fibre_strain.png"] {
+        assert!(!moved.join("report").join(png).exists(), "{png} kept");
+    }
+    assert!(report.contains("k11"), "{report}");
 }
 
 /// Issue 16 §1 for `pennate run`: a subject whose input lies where a stage

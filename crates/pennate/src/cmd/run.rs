@@ -363,6 +363,18 @@ impl Chain<'_> {
         calibration: &Value,
     ) -> Result<()> {
         let Some(c) = &self.subject.contraction else {
+            // a run folder reused after `[contraction]` was removed from the
+            // subject file must not keep (and report) the earlier one; the
+            // folder is the run's own (inputs there are refused up front)
+            let dir = self.out.join("contraction");
+            if dir.exists() {
+                std::fs::remove_dir_all(&dir)
+                    .with_context(|| format!("cannot remove {}", dir.display()))?;
+                eprintln!(
+                    "== contraction: the subject file has no [contraction]; removed the earlier stage {}",
+                    dir.display()
+                );
+            }
             return Ok(());
         };
         let fitted: Vec<(String, f64)> = self
