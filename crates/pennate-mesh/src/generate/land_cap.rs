@@ -179,11 +179,13 @@ fn place(p: [f64; 2], t: f64) -> [f64; 3] {
     ]
 }
 
+/// The map of one block's unit parameter box to space.
+type BlockMap<'a> = &'a dyn Fn([f64; 3]) -> [f64; 3];
+
 /// A Lagrange mesh (`b1` in every direction) of several blocks, each `counts`
 /// elements over the unit parameter box placed by its map; nodes at coincident
 /// positions (within and across blocks) are merged. Elements are numbered
 /// block by block, each block's as [`super::lagrange_from_map`] numbers them.
-type BlockMap<'a> = &'a dyn Fn([f64; 3]) -> [f64; 3];
 fn lagrange_blocks(blocks: &[([usize; 3], BlockMap)], b1: Basis1D) -> Generated {
     let order = b1.node_count() - 1;
     let p = order + 1;
