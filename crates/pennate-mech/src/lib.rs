@@ -8,7 +8,7 @@
 //!
 //! It owns the constitutive laws and their parameter rules, the function spaces,
 //! element residuals and tangents, assembly, boundary conditions and loads,
-//! frictionless contact against rigid analytic surfaces ([`contact`]), the
+//! frictionless contact against rigid analytic surfaces and rigid meshes ([`contact`]), the
 //! Newton solver with load stepping, the linear solvers, and post-processing
 //! (strains, principal strains, stresses, the solved state as a region). It must
 //! not know files or the command line, nor print: it reads meshes and fields
@@ -46,7 +46,9 @@ pub mod solver;
 pub mod space;
 
 pub use active::{ActiveModel, ActiveTension, HillMuscle};
-pub use contact::{ContactMethod, ContactPair, ContactReport, RigidSurface};
+pub use contact::{
+    ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
+};
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;
 pub use law::{

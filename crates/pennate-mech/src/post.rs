@@ -64,7 +64,8 @@ impl Solver {
 
     /// The solved state as a region (what a mesh file holds): `coordinates`
     /// (deformed), `reference_coordinates`, `displacement`, `pressure` (mixed
-    /// forms) and the nodal fields of [`Solver::nodal_result_fields`].
+    /// forms), the nodal fields of [`Solver::nodal_result_fields`] and, with
+    /// contact pairs, those of [`Solver::contact_fields`].
     pub fn solution_region(&self, sol: &Solution) -> Result<Region, MechError> {
         let mut reference = self.reference.clone();
         reference.name = "reference_coordinates".into();
@@ -77,6 +78,7 @@ impl Solver {
             fields.push(p);
         }
         fields.extend(self.nodal_result_fields(sol)?);
+        fields.extend(self.contact_fields(sol)?);
         Ok(Region {
             path: "/".into(),
             mesh: self.mesh.clone(),

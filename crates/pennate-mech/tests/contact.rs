@@ -10,6 +10,7 @@ use pennate_mech::{
     Constraint, ContactMethod, ContactPair, FibreSource, Load, NeoHookean, Problem, Rejection,
     RigidSurface, Solver, SolverOptions, Target,
 };
+use pennate_mesh::ValueLabel::Value;
 use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
 
 const C1: f64 = 0.01;
@@ -192,7 +193,7 @@ fn contact_tangent_matches_finite_differences() {
         BoxBasis::CubicHermite,
     ];
     for basis in bases {
-        for surface in surfaces {
+        for surface in &surfaces {
             let g = generate_box([2.0, 1.0, 1.0], [2, 1, 1], basis);
             let problem = Problem {
                 mesh: g.mesh.clone(),
@@ -216,7 +217,7 @@ fn contact_tangent_matches_finite_differences() {
             s.add_contact(ContactPair {
                 name: "bone".into(),
                 faces: faces(&g, "z0"),
-                surface,
+                surface: surface.clone(),
                 motion: [0.0, 0.0, 0.2],
                 penalty: 0.1,
                 method: ContactMethod::Penalty,
@@ -348,4 +349,60 @@ fn unsettled_augmentation_cuts_the_step_and_says_why() {
     s.add_contact(pair).unwrap();
     let e = s.solve(&options(1)).unwrap_err().to_string();
     assert!(e.contains("contact not settled"), "{e}");
+}
+
+/// The contact fields of the solution region on the penalty block (uniform
+/// state): `contact_gap` at every slave node is the uniform penetration −p/ε,
+/// at the top nodes the distance 1 − lift of the top to the lifted plane;
+/// `contact_pressure` is the Cauchy pressure |P|λ at every slave node and 0
+/// on the nodes off the slave faces; trilinear, triquadratic and Hermite.
+#[test]
+fn contact_fields_carry_the_uniform_gap_and_pressure() {
+    let penalty = 10.0;
+    for basis in [
+        BoxBasis::LinearLagrange,
+        BoxBasis::QuadraticLagrange,
+        BoxBasis::CubicHermite,
+    ] {
+        let (g, problem) = block([1, 1, 2], basis);
+        let mut s = Solver::new(problem).unwrap();
+        s.add_contact(plane_pair(&g, 0.2, penalty, ContactMethod::Penalty))
+            .unwrap();
+        let sol = s.solve(&options(2)).unwrap();
+        let depth = s.contact_report(&sol)[0].max_penetration;
+        let nominal = -nominal_stress(0.8 + depth);
+        assert!((depth - nominal / penalty).abs() < 1e-9, "{basis:?}");
+        let cauchy = nominal * (0.8 + depth);
+        let region = s.solution_region(&sol).unwrap();
+        let field = |name: &str| region.fields.iter().find(|f| f.name == name).unwrap();
+        let (gap, pressure) = (field("contact_gap"), field("contact_pressure"));
+        assert_eq!(gap.component_names(), ["floor"]);
+        let (mut slave, mut top) = (0, 0);
+        let x0 = s.reference();
+        for node in 0..g.mesh.node_count() {
+            if !gap.is_defined_at_node(node) {
+                continue;
+            }
+            let value = |f: &pennate_mesh::Field, c| f.node_value(node, c, Value, 0).unwrap();
+            let (z0, g_n, p_n) = (value(x0, 2), value(gap, 0), value(pressure, 0));
+            if z0.abs() < 1e-12 {
+                slave += 1;
+                assert!(
+                    (g_n + depth).abs() < 1e-9,
+                    "{basis:?}: gap {g_n} at node {node}"
+                );
+                assert!(
+                    (p_n - cauchy).abs() < 1e-7 * cauchy,
+                    "{basis:?}: pressure {p_n} vs {cauchy} at node {node}"
+                );
+            } else {
+                assert_eq!(p_n, 0.0, "{basis:?}: pressure off the slave faces");
+                if (z0 - 1.0).abs() < 1e-12 {
+                    top += 1;
+                    assert!((g_n - 0.8).abs() < 1e-9, "{basis:?}: top gap {g_n}");
+                }
+            }
+        }
+        assert_eq!((slave, top), (4, 4), "{basis:?}: corner nodes");
+    }
 }

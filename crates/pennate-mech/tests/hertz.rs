@@ -63,7 +63,27 @@ struct Hertz {
     p0_hertz: f64,
 }
 
+/// The indenter as an analytic cylinder.
+fn cylinder() -> RigidSurface {
+    RigidSurface::Cylinder {
+        point: [0.0, DEPTH + RADIUS, 0.0],
+        axis: [0.0, 0.0, 1.0],
+        radius: RADIUS,
+    }
+}
+
 fn indent(
+    fine: usize,
+    basis: BoxBasis,
+    method: ContactMethod,
+    penalty: f64,
+    tolerance: f64,
+) -> (Hertz, ContactReport) {
+    indent_on(cylinder(), fine, basis, method, penalty, tolerance)
+}
+
+fn indent_on(
+    indenter: RigidSurface,
     fine: usize,
     basis: BoxBasis,
     method: ContactMethod,
@@ -125,11 +145,7 @@ fn indent(
     s.add_contact(ContactPair {
         name: "indenter".into(),
         faces: f("y1"),
-        surface: RigidSurface::Cylinder {
-            point: [0.0, DEPTH + RADIUS, 0.0],
-            axis: [0.0, 0.0, 1.0],
-            radius: RADIUS,
-        },
+        surface: indenter,
         motion: [0.0, -indentation, 0.0],
         penalty,
         method,
@@ -286,4 +302,53 @@ fn penalty_converges_to_the_augmented_lagrangian() {
     }
     let (d_load, d_face) = previous.unwrap();
     assert!(d_load < 3e-5 && d_face < 3e-5, "{d_load:.2e} {d_face:.2e}");
+}
+
+/// The indenter as a rigid mesh: a shell r ∈ [R − 1, R] over the angles
+/// θ ∈ [−0.1, 0.4] rad (x from −10 to 39 mm) in `n` cubic Lagrange elements,
+/// nodes on the circle, z over [−1, 1.5] mm; its outer faces are the master.
+fn meshed_cylinder(n: usize) -> RigidSurface {
+    use pennate_mech::{MeshMaster, MeshSurface};
+    let mut g = generate_box([1.0, 1.0, 1.0], [n, 1, 1], BoxBasis::CubicLagrange);
+    for node in 0..g.mesh.node_count() {
+        let p = g.coordinates.node_parameters(node);
+        let v = g.coordinates.values_mut();
+        let (u, w, t) = (v[p[0].0], v[p[1].0], v[p[2].0]);
+        let theta = -0.1 + 0.5 * u;
+        let r = RADIUS - (1.0 - w);
+        v[p[0].0] = r * theta.sin();
+        v[p[1].0] = DEPTH + RADIUS - r * theta.cos();
+        v[p[2].0] = -1.0 + 2.5 * t;
+    }
+    let outer = g.mesh.group("y1").unwrap().faces.clone();
+    let surface = MeshSurface::new(&g.mesh, &g.coordinates, &outer).unwrap();
+    RigidSurface::Mesh(MeshMaster(std::sync::Arc::new(surface)))
+}
+
+/// The same Hertz indentation with the cylinder given as a mesh (50 cubic
+/// Lagrange faces around, 0.01 rad = 1 mm each) instead of analytically: the
+/// load, half-width and peak pressure agree with the analytic indenter's to
+/// 1e-5 relative (measured 1.7e-9, 5.0e-7, 7.8e-8: the faces' interpolation
+/// of the circle).
+#[test]
+fn hertz_with_the_cylinder_as_a_mesh_matches_the_analytic_cylinder() {
+    let run = |indenter| {
+        indent_on(
+            indenter,
+            16,
+            BoxBasis::LinearLagrange,
+            ContactMethod::augmented(),
+            10.0,
+            1e-6,
+        )
+        .0
+    };
+    let (a, m) = (run(cylinder()), run(meshed_cylinder(50)));
+    let rel = |x: f64, y: f64| (x / y - 1.0).abs();
+    let (dl, da, dp) = (rel(m.load, a.load), rel(m.a, a.a), rel(m.p0, a.p0));
+    eprintln!("meshed vs analytic cylinder: load {dl:.2e}, a {da:.2e}, p0 {dp:.2e}");
+    assert!(
+        dl < 1e-5 && da < 1e-5 && dp < 1e-5,
+        "{dl:.2e} {da:.2e} {dp:.2e}"
+    );
 }

@@ -352,6 +352,12 @@ impl FaceProjector {
         &self.faces
     }
 
+    /// Face `k`'s monomial expansion (position and its (s, t) derivatives):
+    /// for a caller's own search structure or derivatives at a projection.
+    pub fn face_poly(&self, k: usize) -> &FacePoly {
+        &self.polys[k]
+    }
+
     /// Closest point of a single face (bounded Newton from the nearest sample).
     pub fn project_on_face(&self, k: usize, p: &[f64; 3]) -> Projection {
         let mut start = ([0.5, 0.5], f64::INFINITY);

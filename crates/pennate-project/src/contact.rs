@@ -1,10 +1,14 @@
 //! `[[contact]]` of the problem file: a slave face group of the body against a
-//! rigid analytic surface (plane, cylinder, sphere), its keys checked with the
+//! rigid analytic surface (plane, cylinder, sphere) or the boundary faces of a
+//! rigid mesh read from an EX file, its keys checked with the
 //! key named, translated into [`pennate_mech::ContactPair`]
 //! (docs/problem-file.md lists every key with its unit and default).
 
-use anyhow::{Result, anyhow, bail};
-use pennate_mech::{ContactMethod, ContactPair, RigidSurface};
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{Context, Result, anyhow, bail};
+use pennate_mech::{ContactMethod, ContactPair, MeshMaster, MeshSurface, RigidSurface};
 use pennate_mesh::Mesh;
 use serde::{Deserialize, Serialize};
 
@@ -50,6 +54,12 @@ pub struct ContactSpec {
     /// `quadrature`: Gauss points per direction on each slave face, 1–10
     /// (default: the volume rule's).
     pub quadrature: Option<usize>,
+    /// `mesh`: with `surface = "mesh"`, the rigid master's EX mesh file
+    /// (relative to the problem file).
+    pub mesh: Option<String>,
+    /// `master_faces`: with `surface = "mesh"`, the master mesh's face group
+    /// (`a,b` joins groups; default: every boundary face of the master mesh).
+    pub master_faces: Option<String>,
 }
 
 fn finite3(v: Option<[f64; 3]>, key: &str, what: &str) -> Result<[f64; 3]> {
@@ -86,6 +96,8 @@ impl ContactSpec {
             ("axis", self.axis.is_some()),
             ("centre", self.centre.is_some()),
             ("radius", self.radius.is_some()),
+            ("mesh", self.mesh.is_some()),
+            ("master_faces", self.master_faces.is_some()),
         ]
         .iter()
         .filter(|(_, on)| *on)
@@ -93,17 +105,19 @@ impl ContactSpec {
         .collect()
     }
 
-    /// The rigid surface (`key` = `contact[i]` for messages).
-    fn surface(&self, key: &str) -> Result<RigidSurface> {
+    /// The rigid surface (`key` = `contact[i]` for messages; a master mesh
+    /// file relative to `base_dir`).
+    fn surface(&self, key: &str, base_dir: &Path) -> Result<RigidSurface> {
         let kind = self.surface.as_deref().ok_or_else(|| {
-            anyhow!("missing key `{key}.surface` (\"plane\", \"cylinder\" or \"sphere\")")
+            anyhow!("missing key `{key}.surface` (\"plane\", \"cylinder\", \"sphere\" or \"mesh\")")
         })?;
         let used: &[&str] = match kind {
             "plane" => &["point", "normal"],
             "cylinder" => &["point", "axis", "radius"],
             "sphere" => &["centre", "radius"],
+            "mesh" => &["mesh", "master_faces"],
             other => bail!(
-                "`{key}.surface` = \"{other}\": expected \"plane\", \"cylinder\" or \"sphere\""
+                "`{key}.surface` = \"{other}\": expected \"plane\", \"cylinder\", \"sphere\" or \"mesh\""
             ),
         };
         if let Some(k) = self.given().into_iter().find(|k| !used.contains(k)) {
@@ -113,6 +127,9 @@ impl ContactSpec {
             );
         }
         let k = |name: &str| format!("{key}.{name}");
+        if kind == "mesh" {
+            return self.mesh_surface(key, base_dir);
+        }
         Ok(match kind {
             "plane" => RigidSurface::Plane {
                 point: finite3(self.point, &k("point"), "a point of the plane, mm")?,
@@ -128,6 +145,42 @@ impl ContactSpec {
                 radius: radius(self.radius, &k("radius"))?,
             },
         })
+    }
+
+    /// `surface = "mesh"`: the master mesh read, its face group checked to be
+    /// boundary faces (a surface), the search tree built.
+    fn mesh_surface(&self, key: &str, base_dir: &Path) -> Result<RigidSurface> {
+        let file = self
+            .mesh
+            .as_deref()
+            .ok_or_else(|| anyhow!("missing key `{key}.mesh` (the rigid master's EX mesh file)"))?;
+        let path = base_dir.join(file);
+        let region = pennate_io::ex::read_mesh(&path)
+            .with_context(|| format!("`{key}.mesh` = \"{file}\""))?;
+        let geometry = region
+            .coordinates()
+            .ok_or_else(|| anyhow!("`{key}.mesh`: {} has no coordinate field", path.display()))?;
+        if region.mesh.dimension() != 3 {
+            bail!(
+                "`{key}.mesh`: {} has {}-D elements; give a volume mesh of the bone, whose \
+                 boundary faces are the master surface",
+                path.display(),
+                region.mesh.dimension()
+            );
+        }
+        let faces = match self.master_faces.as_deref() {
+            Some(g) => face_group(&region.mesh, g, &format!("{key}.master_faces"))?,
+            None => pennate_mesh::external_faces(&region.mesh, geometry),
+        };
+        let surface = MeshSurface::new(&region.mesh, geometry, &faces).map_err(|e| {
+            let which = if self.master_faces.is_some() {
+                "master_faces"
+            } else {
+                "mesh"
+            };
+            anyhow!("`{key}.{which}`: {e}")
+        })?;
+        Ok(RigidSurface::Mesh(MeshMaster(Arc::new(surface))))
     }
 
     fn method(&self, key: &str) -> Result<ContactMethod> {
@@ -155,7 +208,7 @@ impl ContactSpec {
 
     /// The library's pair, every key checked; `index` is the pair's place in
     /// the file (its default name `contact[index]`).
-    pub fn to_pair(&self, index: usize, mesh: &Mesh) -> Result<ContactPair> {
+    pub fn to_pair(&self, index: usize, mesh: &Mesh, base_dir: &Path) -> Result<ContactPair> {
         let key = format!("contact[{index}]");
         let face = self
             .face
@@ -184,7 +237,7 @@ impl ContactSpec {
         Ok(ContactPair {
             name: self.name.clone().unwrap_or(key.clone()),
             faces,
-            surface: self.surface(&key)?,
+            surface: self.surface(&key, base_dir)?,
             motion,
             penalty,
             method: self.method(&key)?,

@@ -304,7 +304,8 @@ pub struct OutputSpec {
 
 impl ProblemFile {
     /// Every file a run of the problem file at `path` reads: the file itself,
-    /// `mesh.file` and `fibres.field` (relative to the file's folder), for the
+    /// `mesh.file`, `fibres.field`, probe point files and contact master
+    /// meshes (relative to the file's folder), for the
     /// guard that no output overwrites an input (issue 16 §1).
     pub fn input_files(&self, path: &Path) -> Vec<PathBuf> {
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -316,6 +317,12 @@ impl ProblemFile {
             self.probe
                 .iter()
                 .filter_map(|p| p.points.as_ref())
+                .map(|f| base.join(f)),
+        );
+        files.extend(
+            self.contact
+                .iter()
+                .filter_map(|c| c.mesh.as_ref())
                 .map(|f| base.join(f)),
         );
         files
@@ -942,7 +949,7 @@ impl ProblemFile {
         let incompressibility = self.solver.incompressibility(mb.basis)?;
         let faces = self.probe_faces(&mb.mesh)?;
         let contacts = (self.contact.iter().enumerate())
-            .map(|(i, c)| c.to_pair(i, &mb.mesh))
+            .map(|(i, c)| c.to_pair(i, &mb.mesh, base_dir))
             .collect::<Result<Vec<_>>>()?;
         let probes = self.probes(base_dir)?;
         let d = SolverOptions::default();

@@ -142,3 +142,168 @@ fn bad_contact_pairs_are_refused_naming_the_key_and_the_pair() {
         );
     }
 }
+
+/// The deformed EX and VTU carry `contact_gap` (mm) and `contact_pressure`
+/// (MPa) with a component named by the pair: in the uniform state the
+/// pressure at every slave node is the Cauchy pressure |P|λ, 0 elsewhere, and
+/// the gap 0 on the slave face (augmented Lagrangian) and 0.8 mm at the top.
+#[test]
+fn deformed_files_carry_the_contact_gap_and_pressure_fields() {
+    let (dir, p) = write(BLOCK);
+    ok(&["solve", s(&p), "-q"]);
+    let out = dir.path().join("out");
+    let region = pennate_io::ex::read_file(&out.join("deformed.exf")).unwrap();
+    let field = |n: &str| region.fields.iter().find(|f| f.name == n).unwrap();
+    let (gap, pressure) = (field("contact_gap"), field("contact_pressure"));
+    assert_eq!(pressure.component_names(), ["floor"]);
+    let reference = field("reference_coordinates");
+    let cauchy = 0.02 * (0.8f64.powi(-2) - 0.8) * 0.8;
+    let value = |f: &pennate_mesh::Field, node, c| {
+        f.node_value(node, c, pennate_mesh::ValueLabel::Value, 0)
+            .unwrap()
+    };
+    let mut slave = 0;
+    for node in (0..region.mesh.node_count()).filter(|&n| gap.is_defined_at_node(n)) {
+        let (z0, g, pn) = (
+            value(reference, node, 2),
+            value(gap, node, 0),
+            value(pressure, node, 0),
+        );
+        if z0 == 0.0 {
+            slave += 1;
+            assert!(
+                (pn - cauchy).abs() < 1e-7 * cauchy,
+                "pressure {pn} vs {cauchy}"
+            );
+            assert!(g.abs() < 1e-9, "gap {g}");
+        } else {
+            assert_eq!(pn, 0.0);
+            assert!(g > 0.0, "gap {g} off the slave face");
+        }
+    }
+    assert_eq!(slave, 4);
+    let vtu = std::fs::read_to_string(out.join("deformed.vtu")).unwrap();
+    for name in ["contact_gap", "contact_pressure"] {
+        assert!(
+            vtu.contains(&format!("Name=\"{name}\"")),
+            "{name} not in the VTU"
+        );
+    }
+}
+
+/// With an `[activation]` history each state of result.json has the contact
+/// section (force, largest penetration, area per pair) and each state's
+/// files the contact fields.
+#[test]
+fn a_sequence_reports_contact_per_state() {
+    let text = BLOCK.replace(
+        "[solver]",
+        "[fibres]\ndirection = [1.0, 0.0, 0.0]\n[active]\nmodel = \"hill\"\nsigma_max = 0.01\noptimal_stretch = 1.0\n[activation]\nwaveform = \"twitch\"\npeak_time = 0.05\nduration = 0.1\nsteps = 2\n[solver]",
+    );
+    let (dir, p) = write(&text);
+    ok(&["solve", s(&p), "-q"]);
+    let out = dir.path().join("out");
+    let r = read_json(&out.join("result.json"));
+    let states = r["states"].as_array().unwrap();
+    assert_eq!(states.len(), 3);
+    for st in states {
+        let c = &st["contact"][0];
+        assert_eq!(c["name"], "floor");
+        assert!(c["force_N"][2].as_f64().unwrap() > 0.0, "{st}");
+        assert!(c["max_penetration_mm"].as_f64().unwrap() < 1e-8, "{st}");
+        assert!(c["contact_area_mm2"].as_f64().unwrap() > 0.9, "{st}");
+    }
+    let ex = std::fs::read_to_string(out.join("state_0001.exf")).unwrap();
+    assert!(ex.contains("contact_pressure"));
+}
+
+/// Writes a rigid slab [−1, 2]² × [−1, 0] mm (3 × 3 × 1 trilinear elements)
+/// as `floor.exf` in `dir`: its top face group z1 is the plane z = 0.
+fn write_floor(dir: &std::path::Path) {
+    use pennate_mesh::generate::{BoxBasis, generate_box};
+    let mut g = generate_box([3.0, 3.0, 1.0], [3, 3, 1], BoxBasis::LinearLagrange);
+    g.coordinates
+        .values_mut()
+        .iter_mut()
+        .for_each(|v| *v -= 1.0);
+    // a face between elements 0 and 1: inside the slab, not a surface of it
+    let mut inner = g.mesh.group("z1").unwrap().clone();
+    inner.name = "inner".into();
+    inner.faces = vec![pennate_mesh::FaceRef::new(0, 0, 1)];
+    inner.nodes.clear();
+    inner.elements.clear();
+    inner.lower_ids.clear();
+    g.mesh.groups.push(inner);
+    let region = pennate_mesh::Region {
+        path: "/".into(),
+        mesh: g.mesh.clone(),
+        fields: vec![g.coordinates.clone()],
+        datapoints: None,
+    };
+    pennate_io::ex::write_region(&dir.join("floor.exf"), &region).unwrap();
+}
+
+/// `surface = "mesh"`: the floor given as a mesh's face group gives the
+/// analytic plane's exact force; a group of interior faces (not a surface),
+/// a missing group, a missing file and a stray key are refused naming
+/// `contact[0].KEY`, before any output.
+#[test]
+fn a_mesh_master_reproduces_the_plane_and_bad_masters_are_refused() {
+    let mesh_block = BLOCK.replace(
+        "surface = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 2.0]",
+        "surface = \"mesh\"\nmesh = \"floor.exf\"\nmaster_faces = \"z1\"",
+    );
+    let (dir, p) = write(&mesh_block);
+    write_floor(dir.path());
+    let (success, _, err) = outcome(&["solve", s(&p)]);
+    assert!(success, "{err}");
+    assert!(
+        err.contains("contact floor (augmented-lagrangian mesh)"),
+        "{err}"
+    );
+    let r = read_json(&dir.path().join("out/result.json"));
+    let exact = 0.02 * (0.8f64.powi(-2) - 0.8);
+    let fz = r["contact"][0]["force_N"][2].as_f64().unwrap();
+    assert!((fz - exact).abs() < 1e-8 * exact, "{fz} vs {exact}");
+    assert_eq!(r["contact"][0]["surface"], "mesh");
+    let cases = [
+        (
+            mesh_block.replace("master_faces = \"z1\"", "master_faces = \"inner\""),
+            vec![
+                "contact[0].master_faces",
+                "not on the boundary of the master mesh",
+            ],
+        ),
+        (
+            mesh_block.replace("master_faces = \"z1\"", "master_faces = \"top\""),
+            vec!["contact[0].master_faces", "no group `top`"],
+        ),
+        (
+            mesh_block.replace("floor.exf", "nowhere.exf"),
+            vec!["contact[0].mesh", "nowhere.exf"],
+        ),
+        (
+            mesh_block.replace(
+                "master_faces = \"z1\"",
+                "master_faces = \"z1\"\nradius = 2.0",
+            ),
+            vec!["contact[0].radius", "not a key of a mesh"],
+        ),
+        (
+            mesh_block.replace("mesh = \"floor.exf\"\n", ""),
+            vec!["contact[0].mesh", "missing"],
+        ),
+    ];
+    for (text, needles) in cases {
+        let (dir, p) = write(&text);
+        write_floor(dir.path());
+        let e = fails(&["solve", s(&p)]);
+        for n in needles {
+            assert!(e.contains(n), "expected `{n}` in: {e}");
+        }
+        assert!(
+            !dir.path().join("out").exists(),
+            "a refused problem wrote out/"
+        );
+    }
+}

@@ -129,6 +129,17 @@ impl ContactSet {
         Ok(())
     }
 
+    /// Whether there are no pairs.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// The signed gap (mm) of point `x` to pair `pair`'s master at load `load`.
+    pub(crate) fn gap(&self, pair: usize, x: [f64; 3], load: f64) -> f64 {
+        let p = &self.pairs[pair];
+        p.spec.surface.gap(x, p.shift(load)).gap
+    }
+
     /// Whether any pair uses the augmented Lagrangian.
     pub(crate) fn augmented(&self) -> Option<usize> {
         self.pairs

@@ -1,5 +1,6 @@
 //! Frictionless contact of a slave face group of the body against a rigid
-//! master surface ([`RigidSurface`]: plane, cylinder, sphere), with an optional
+//! master surface ([`RigidSurface`]: plane, cylinder, sphere, or boundary
+//! faces of a rigid mesh, [`MeshSurface`]), with an optional
 //! prescribed rigid translation of the surface scaled by the load.
 //!
 //! The normal gap g(x) is evaluated at Gauss points of the slave faces (face
@@ -31,12 +32,15 @@
 //! the solver's reactions (`Solution::internal_force` at constrained dofs)
 //! balance them.
 
+mod fields;
 mod forms;
+pub mod mesh_master;
 mod solve;
 pub mod surface;
 
 pub(crate) use forms::ContactSet;
 pub use forms::{ContactPoint, ContactReport};
+pub use mesh_master::{MeshMaster, MeshSurface};
 pub use surface::{GapPoint, RigidSurface};
 
 use pennate_mesh::FaceRef;

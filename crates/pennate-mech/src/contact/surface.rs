@@ -10,9 +10,11 @@
 
 use pennate_math::vec3::{dot, norm, sub};
 
-/// A rigid analytic surface (mm), in its position at load 0; the pair's
-/// prescribed rigid motion translates it with the load.
-#[derive(Clone, Copy, Debug, PartialEq)]
+use super::mesh_master::MeshMaster;
+
+/// A rigid master surface (mm), analytic or faces of a mesh, in its position
+/// at load 0; the pair's prescribed rigid motion translates it with the load.
+#[derive(Clone, Debug, PartialEq)]
 pub enum RigidSurface {
     /// The plane through `point` with unit `normal` pointing towards the body
     /// (the rigid half-space is behind it).
@@ -39,6 +41,9 @@ pub enum RigidSurface {
         /// Radius (mm).
         radius: f64,
     },
+    /// Boundary faces of a rigid mesh (a bone); the body lies on the side the
+    /// faces' outward normals point to ([`super::mesh_master`]).
+    Mesh(MeshMaster),
 }
 
 /// Gap, normal and curvature of a surface at one point.
@@ -62,6 +67,7 @@ impl RigidSurface {
             RigidSurface::Plane { .. } => "plane",
             RigidSurface::Cylinder { .. } => "cylinder",
             RigidSurface::Sphere { .. } => "sphere",
+            RigidSurface::Mesh(_) => "mesh",
         }
     }
 
@@ -114,6 +120,8 @@ impl RigidSurface {
                 finite("centre", &centre)?;
                 radius(r)
             }
+            // checked when it was built (MeshSurface::new)
+            RigidSurface::Mesh(_) => Ok(()),
         }
     }
 
@@ -121,6 +129,7 @@ impl RigidSurface {
     /// by `shift` (mm).
     pub fn gap(&self, x: [f64; 3], shift: [f64; 3]) -> GapPoint {
         match *self {
+            RigidSurface::Mesh(ref m) => m.0.gap(sub(x, shift)),
             RigidSurface::Plane { point, normal } => {
                 let d = sub(sub(x, point), shift);
                 GapPoint {

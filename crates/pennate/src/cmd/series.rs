@@ -382,7 +382,7 @@ fn state_json(
 ) -> Value {
     let v0 = solver.reference_volume();
     let v = solver.deformed_volume(sol);
-    json!({
+    let mut state = json!({
         "index": k,
         "time_s": time,
         "load": sol.level.load,
@@ -393,5 +393,10 @@ fn state_json(
         "load_step_cuts": sol.cuts,
         "load_step_cut_reasons": sol.cut_reasons.iter().map(ToString::to_string).collect::<Vec<_>>(),
         "files": files,
-    })
+    });
+    // per pair, as the single solve's result.json has it; absent without pairs
+    if !solver.contact_pairs().is_empty() {
+        state["contact"] = crate::cmd::solve::contact_json(solver, sol);
+    }
+    state
 }

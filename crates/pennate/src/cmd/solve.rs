@@ -80,7 +80,7 @@ fn result_json(
 
 /// Per contact pair: total force on the body (N), largest penetration (mm),
 /// area in contact (mm², current).
-fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value {
+pub(crate) fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value {
     let pairs = solver.contact_pairs();
     let reports = solver.contact_report(sol);
     serde_json::Value::Array(
