@@ -229,7 +229,8 @@ fn a_meshed_cylinder_matches_the_analytic_one_and_its_tangent() {
 }
 
 /// A master that is not a surface is refused, naming why: an interior face
-/// of the master mesh, no faces.
+/// of the master mesh, no faces, non-finite coordinates; and a master mesh
+/// overlapping the body at the start by more than the tolerance.
 #[test]
 fn a_master_that_is_not_a_surface_is_refused() {
     let g = generate_box([1.0, 1.0, 2.0], [1, 1, 2], BoxBasis::LinearLagrange);
@@ -238,6 +239,28 @@ fn a_master_that_is_not_a_surface_is_refused() {
     assert!(e.contains("not on the boundary of the master mesh"), "{e}");
     let e = MeshSurface::new(&g.mesh, &g.coordinates, &[]).unwrap_err();
     assert!(e.contains("no faces"), "{e}");
+    // a slab whose top is 0.25 mm inside the block at the start
+    let (b, problem) = block([1, 1, 1], BoxBasis::LinearLagrange);
+    let mut s = Solver::new(problem).unwrap();
+    let mut raised = generate_box([3.0, 3.0, 1.0], [3, 3, 1], BoxBasis::LinearLagrange);
+    for node in 0..raised.mesh.node_count() {
+        let p = raised.coordinates.node_parameters(node);
+        let v = raised.coordinates.values_mut();
+        for (dof, c, _, _) in p {
+            v[dof] -= if c == 2 { 0.75 } else { 1.0 };
+        }
+    }
+    let top = faces(&raised, "z1");
+    let master = MeshSurface::new(&raised.mesh, &raised.coordinates, &top).unwrap();
+    let surface = RigidSurface::Mesh(MeshMaster(Arc::new(master)));
+    let e = s
+        .add_contact(pair(&b, surface, 1.0, ContactMethod::augmented()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("'floor'") && e.contains("overlaps the mesh by 2.5000e-1 mm"),
+        "{e}"
+    );
     let mut bad = g.coordinates.clone();
     bad.values_mut()[3] = f64::NAN;
     let e = MeshSurface::new(&g.mesh, &bad, &faces(&g, "z1")).unwrap_err();
