@@ -307,3 +307,53 @@ fn a_mesh_master_reproduces_the_plane_and_bad_masters_are_refused() {
         );
     }
 }
+
+/// Muscle on bone with the bone as a mesh (benches/contact): the stretched
+/// spindle against the tibia given as the outer faces of a half shell of
+/// tricubic Lagrange elements agrees with the analytic cylinder (force within
+/// 1e-4 relative; measured 2e-6), and the contact force balances the end
+/// reactions (< 1e-9 N) with the volume kept (< 1e-9) and no penetration
+/// beyond the tolerance (1e-3 mm).
+#[test]
+fn the_meshed_tibia_presses_the_muscle_like_the_analytic_one() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benches/contact");
+    let dir = tempfile::tempdir().unwrap();
+    let solve = |name: &str| {
+        let out = dir.path().join(name);
+        ok(&[
+            "solve",
+            s(&root.join(format!("{name}.toml"))),
+            "-q",
+            "--out",
+            s(&out),
+        ]);
+        read_json(&out.join("result.json"))
+    };
+    let (analytic, meshed) = (solve("spindle_on_bone"), solve("spindle_on_meshed_bone"));
+    let force = |r: &serde_json::Value, c: usize| r["contact"][0]["force_N"][c].as_f64().unwrap();
+    let rel = (force(&meshed, 0) / force(&analytic, 0) - 1.0).abs();
+    assert!(
+        rel < 1e-4,
+        "meshed {} vs analytic {}",
+        force(&meshed, 0),
+        force(&analytic, 0)
+    );
+    assert!(
+        force(&meshed, 0) < -0.01,
+        "the bone pushes the muscle towards −x"
+    );
+    for c in 0..3 {
+        let reactions: f64 = (0..2)
+            .map(|k| meshed["probes"][k]["force"][c].as_f64().unwrap())
+            .sum();
+        let balance = reactions + force(&meshed, c);
+        assert!(
+            balance.abs() < 1e-9,
+            "component {c}: balance {balance:.3e} N"
+        );
+    }
+    let dv = meshed["volume"]["relative_change"].as_f64().unwrap();
+    assert!(dv.abs() < 1e-9, "volume change {dv:.3e}");
+    let depth = meshed["contact"][0]["max_penetration_mm"].as_f64().unwrap();
+    assert!(depth < 1e-3, "penetration {depth:.3e} mm");
+}
