@@ -22,7 +22,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::prelude::Solve;
 use faer::sparse::linalg::cholesky::{
-    LdltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+    LdltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
 };
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
@@ -75,6 +75,57 @@ struct UpperPart {
     symbolic: SymbolicCholesky<usize>,
     l_values: Vec<f64>,
     mem: MemBuffer,
+    /// GMRES iterations a reused factor may take before it is refactorised
+    /// ([`reuse_budget`]).
+    reuse_iterations: usize,
+}
+
+/// Floating-point operations of one numeric LDLᵀ factorisation (Σ over the
+/// factor's columns of (entries in the column)²) and of one solve with it
+/// (4 per factor entry: two triangular sweeps), from the symbolic structure.
+fn factor_costs(symbolic: &SymbolicCholesky<usize>) -> (f64, f64) {
+    let mut factor = 0.0;
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Supernodal(sn) => {
+            let rows = sn.col_ptr_for_row_idx();
+            for (s, (&b, &e)) in sn
+                .supernode_begin()
+                .iter()
+                .zip(sn.supernode_end())
+                .enumerate()
+            {
+                let below = (rows[s + 1] - rows[s]) as f64;
+                for k in 0..(e - b) {
+                    let count = (e - b - k) as f64 + below;
+                    factor += count * count;
+                }
+            }
+        }
+        SymbolicCholeskyRaw::Simplicial(sp) => {
+            for w in sp.col_ptr().windows(2) {
+                factor += ((w[1] - w[0]) as f64).powi(2);
+            }
+        }
+    }
+    (factor, 4.0 * symbolic.len_val() as f64)
+}
+
+/// How many GMRES iterations preconditioned by an old factor cost as much as
+/// refactorising: half the ratio of a factorisation's time to a GMRES
+/// iteration's (a solve with the factor and a product with the tangent),
+/// predicted from their operation counts. The factorisation runs dense
+/// supernodal blocks at `RATE` times the flop rate of the memory-bound
+/// triangular sweeps or more (measured on 2 cores: 16×4×4 bipennate block,
+/// flop ratio 76, time ratio 0.10 s / 18 ms ≈ 5.5, so 14; Land ellipsoid
+/// 16×12×4, flop ratio 238, time ratio 1.25 s / 46 ms ≈ 27, so 9; a little
+/// below the lower one is taken). Half, because an attempt that fails wastes its iterations
+/// and the refactorisation follows anyway. Deterministic (counts, not
+/// clocks), so results do not depend on the machine's load.
+fn reuse_budget(factor_flops: f64, solve_flops: f64, matrix_nnz: usize) -> usize {
+    const RATE: f64 = 8.0;
+    let iteration = solve_flops + 2.0 * matrix_nnz as f64;
+    let ratio = factor_flops / (RATE * iteration.max(1.0));
+    (0.5 * ratio).clamp(2.0, 40.0) as usize
 }
 
 fn par() -> Par {
@@ -135,6 +186,7 @@ impl LinearSolver {
             ncp.push(nri.len());
         }
         let pattern = SymbolicSparseColMat::new_checked(n, n, ncp, None, nri);
+        let t0 = std::time::Instant::now();
         let symbolic = factorize_symbolic_cholesky(
             pattern.as_ref(),
             Side::Upper,
@@ -147,6 +199,16 @@ impl LinearSolver {
         // says how much it needed, not "memory allocation of N bytes failed"
         // and an abort (issue 16 §3).
         let len = symbolic.len_val();
+        let (factor_flops, solve_flops) = factor_costs(&symbolic);
+        let reuse_iterations = reuse_budget(factor_flops, solve_flops, cp[n]);
+        tracing::debug!(
+            factor_entries = len,
+            factor_flops,
+            solve_flops,
+            reuse_iterations,
+            ms = t0.elapsed().as_secs_f64() * 1e3,
+            "LDLᵀ symbolic analysis"
+        );
         let too_large = |bytes: usize| {
             MechError::Linear(format!(
                 "the LDLᵀ factor of the tangent ({} unknowns) needs {:.1} GB, more than this machine can \
@@ -183,6 +245,7 @@ impl LinearSolver {
             symbolic,
             l_values,
             mem,
+            reuse_iterations,
         })
     }
 
@@ -230,34 +293,21 @@ impl LinearSolver {
     ///
     /// The previous factorisation is tried first as the preconditioner (the
     /// tangent changes little between Newton iterations and GMRES makes up the
-    /// difference); it is refactorised when GMRES needs more than
-    /// `REUSE_ITERATIONS` iterations or stalls.
+    /// difference); it is refactorised when GMRES needs more than the factor's
+    /// reuse budget ([`reuse_budget`]) or stalls.
     fn solve_ldlt_gmres(
         &mut self,
         values: &[f64],
         b: &[f64],
     ) -> Result<Option<Vec<f64>>, MechError> {
-        const REUSE_ITERATIONS: usize = 12;
         if self.upper.is_none() {
             self.upper = Some(self.build_upper()?);
         }
         let pattern = &self.pattern;
         let apply = |v: &[f64]| matvec(pattern, values, v);
-        let n = b.len();
         let up = self.upper.as_mut().unwrap();
         if up.factored {
-            let ldlt = LdltRef::new(&up.symbolic, &up.l_values);
-            let mut precond = |v: &[f64]| -> Vec<f64> {
-                let mut m = faer::Mat::<f64>::from_fn(n, 1, |i, _| v[i]);
-                ldlt.solve_in_place_with_conj(
-                    Conj::No,
-                    m.as_mut(),
-                    par(),
-                    MemStack::new(&mut up.mem),
-                );
-                (0..n).map(|i| m[(i, 0)]).collect()
-            };
-            let (x, its, rel) = gmres(&apply, &mut precond, b, 1e-12, REUSE_ITERATIONS, 1);
+            let (x, its, rel) = up.gmres(&apply, b, up.reuse_iterations, 1);
             tracing::debug!(
                 iterations = its,
                 relative_residual = rel,
@@ -272,53 +322,84 @@ impl LinearSolver {
                 return Ok(Some(x));
             }
         }
-        let uv: Vec<f64> = up
+        // pivots below 1e-14 of the largest entry or of the wrong sign are set
+        // to 1e-10 of it
+        if up.factorise(values, &self.signs, 1e-10, 1e-14) {
+            let (x, its, rel) = up.gmres(&apply, b, 60, 4);
+            tracing::debug!(iterations = its, relative_residual = rel, "gmres");
+            self.last = LinearStats {
+                gmres_iterations: its,
+                relative_residual: rel,
+                used_lu: false,
+            };
+            // the direct LU reaches ~1e-10 on these badly scaled saddle systems too
+            if rel <= 1e-9 && x.iter().all(|v| v.is_finite()) {
+                return Ok(Some(x));
+            }
+        }
+        up.factored = false;
+        Ok(None)
+    }
+}
+
+impl UpperPart {
+    /// Factorises the symmetric part of `values`, replacing pivots of the
+    /// wrong sign or below `epsilon` (relative to the largest entry) by
+    /// ±`delta` (relative); false when the factorisation breaks down.
+    fn factorise(&mut self, values: &[f64], signs: &[i8], delta: f64, epsilon: f64) -> bool {
+        let uv: Vec<f64> = self
             .pairs
             .iter()
             .map(|&(k, kt)| 0.5 * (values[k] + values[kt]))
             .collect();
-        // regularise pivots that come out too small or of the wrong sign
-        let scale = uv.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = uv.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
         let reg = LdltRegularization {
-            dynamic_regularization_signs: Some(&self.signs),
-            dynamic_regularization_delta: 1e-10 * scale.max(1e-300),
-            dynamic_regularization_epsilon: 1e-14 * scale.max(1e-300),
+            dynamic_regularization_signs: Some(signs),
+            dynamic_regularization_delta: delta * scale,
+            dynamic_regularization_epsilon: epsilon * scale,
         };
-        up.factored = false;
-        let factor = up.symbolic.factorize_numeric_ldlt(
-            &mut up.l_values,
-            SparseColMatRef::new(up.pattern.as_ref(), &uv),
+        self.factored = false;
+        let t0 = std::time::Instant::now();
+        let factor = self.symbolic.factorize_numeric_ldlt(
+            &mut self.l_values,
+            SparseColMatRef::new(self.pattern.as_ref(), &uv),
             Side::Upper,
             reg,
             par(),
-            MemStack::new(&mut up.mem),
+            MemStack::new(&mut self.mem),
             Default::default(),
         );
         if let Err(e) = factor {
             tracing::debug!(error = ?e, "LDLᵀ factorisation failed");
-            return Ok(None);
+            return false;
         }
-        up.factored = true;
-        let ldlt = LdltRef::new(&up.symbolic, &up.l_values);
+        self.factored = true;
+        tracing::debug!(
+            factor_entries = self.l_values.len(),
+            ms = t0.elapsed().as_secs_f64() * 1e3,
+            "LDLᵀ factorised"
+        );
+        true
+    }
+
+    /// GMRES on the true matrix (`apply`), right-preconditioned by the
+    /// factor, to 1e-12 relative residual.
+    fn gmres(
+        &mut self,
+        apply: &dyn Fn(&[f64]) -> Vec<f64>,
+        b: &[f64],
+        restart: usize,
+        max_restarts: usize,
+    ) -> (Vec<f64>, usize, f64) {
+        let n = b.len();
+        let ldlt = LdltRef::new(&self.symbolic, &self.l_values);
+        let mem = &mut self.mem;
         let mut precond = |v: &[f64]| -> Vec<f64> {
             let mut m = faer::Mat::<f64>::from_fn(n, 1, |i, _| v[i]);
-            ldlt.solve_in_place_with_conj(Conj::No, m.as_mut(), par(), MemStack::new(&mut up.mem));
+            ldlt.solve_in_place_with_conj(Conj::No, m.as_mut(), par(), MemStack::new(mem));
             (0..n).map(|i| m[(i, 0)]).collect()
         };
-        let (x, its, rel) = gmres(&apply, &mut precond, b, 1e-12, 60, 4);
-        tracing::debug!(iterations = its, relative_residual = rel, "gmres");
-        self.last = LinearStats {
-            gmres_iterations: its,
-            relative_residual: rel,
-            used_lu: false,
-        };
-        // the direct LU reaches ~1e-10 on these badly scaled saddle systems too
-        if rel <= 1e-9 && x.iter().all(|v| v.is_finite()) {
-            Ok(Some(x))
-        } else {
-            up.factored = false;
-            Ok(None)
-        }
+        gmres(apply, &mut precond, b, 1e-12, restart, max_restarts)
     }
 }
 

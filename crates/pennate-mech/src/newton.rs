@@ -25,6 +25,7 @@ pub(crate) enum Attempt {
 struct Trial {
     x: Vec<f64>,
     p: Vec<f64>,
+    /// The residual at the trial state (no tangent).
     system: Assembled,
     pending: Vec<f64>,
     force_scale: f64,
@@ -251,6 +252,16 @@ impl Solver {
         let v_ref = self.reference_volume;
         let mut growth = 0usize;
         for it in 1..=opts.max_iterations {
+            // the line search accepts a state on its residual alone; the
+            // tangent is assembled here, only for a state Newton goes on from
+            // (a residual costs 1/9 of a tangent assembly: issue 17 §2)
+            if sys.values.is_empty() {
+                let increment = any_pending(&pending).then_some(pending.as_slice());
+                sys = match self.assemble(x, p, level, true, true, increment) {
+                    Ok(s) => s,
+                    Err(e) => return Ok(Attempt::Failed(e.into(), records)),
+                };
+            }
             let delta = self.linear_solve(&sys.values, &self.newton_rhs(&sys))?;
             let from = Iterate {
                 x,
@@ -366,8 +377,9 @@ impl Solver {
         let mut last = None;
         for _ in 0..=opts.line_search_steps {
             let (xt, pt, pend_t) = self.trial_state(from, alpha);
-            let increment = any_pending(&pend_t).then_some(pend_t.as_slice());
-            match self.assemble(&xt, &pt, level, true, true, increment) {
+            // the residual alone: the caller assembles the tangent of the
+            // accepted state only if Newton goes on from it
+            match self.assemble(&xt, &pt, level, false, true, None) {
                 Ok(s) => {
                     // reactions enter the force scale
                     let f_ref_t = from.force_scale.max(self.reaction_norm(&s.residual));

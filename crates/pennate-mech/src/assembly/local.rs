@@ -128,16 +128,19 @@ pub(crate) fn point_response(
         let (a, b) = VOIGT[k];
         0.5 * (cm[a][b] - if a == b { 1.0 } else { 0.0 })
     });
-    let d = law.law.derivatives(&e).map_err(PointFailure::Pole)?;
-    let mut s: [f64; 6] = std::array::from_fn(|k| W[k] * d.gradient[k]);
     let mut dm = [[0.0; 6]; 6];
-    if want_tangent {
+    let gradient = if want_tangent {
+        let d = law.law.derivatives(&e).map_err(PointFailure::Pole)?;
         for a in 0..6 {
             for b in 0..6 {
                 dm[a][b] = W[a] * d.hessian[a][b] * W[b];
             }
         }
-    }
+        d.gradient
+    } else {
+        law.law.gradient(&e).map_err(PointFailure::Pole)?
+    };
+    let mut s: [f64; 6] = std::array::from_fn(|k| W[k] * gradient[k]);
     if let Some((act, level)) = law.active
         && level > 0.0
     {

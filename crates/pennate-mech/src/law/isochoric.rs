@@ -10,8 +10,8 @@
 use num_dual::DualNum;
 
 use super::{
-    EnergyEval, HyperDual6, Law, LawDerivatives, ParameterError, ParameterId, PoleViolation,
-    derivatives_by_ad,
+    Dual6, EnergyEval, HyperDual6, Law, LawDerivatives, ParameterError, ParameterId, PoleViolation,
+    derivatives_by_ad, gradient_by_ad,
 };
 
 /// `Ē = (J^(−2/3) C − I)/2` from `E` (components 11 22 33 12 13 23 as
@@ -66,6 +66,9 @@ impl EnergyEval for Isochoric {
     fn energy_hyperdual(&self, e: &[HyperDual6; 6]) -> HyperDual6 {
         self.inner.energy_hyperdual(&isochoric_strain(e))
     }
+    fn energy_dual(&self, e: &[Dual6; 6]) -> Dual6 {
+        self.inner.energy_dual(&isochoric_strain(e))
+    }
     fn clone_law(&self) -> Box<dyn Law> {
         Box::new(self.clone())
     }
@@ -111,5 +114,56 @@ impl Law for Isochoric {
         // the inner law's own guard (pole-zero poles) on Ē
         self.inner.check_strain(&ebar)?;
         Ok(derivatives_by_ad(self, e))
+    }
+    /// By first-order dual numbers (the residual's share; 7 numbers per
+    /// operation against the hyper-dual's 43).
+    fn gradient(&self, e: &[f64; 6]) -> Result<[f64; 6], PoleViolation> {
+        let ebar = isochoric_strain(e);
+        if ebar.iter().any(|v| !v.is_finite()) {
+            return Ok([f64::NAN; 6]);
+        }
+        self.inner.check_strain(&ebar)?;
+        Ok(gradient_by_ad(self, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::law::{Guccione, PoleZero};
+
+    /// The residual's gradient (first-order duals) is the tangent's
+    /// (hyper-duals) to round-off, for a smooth and a pole law.
+    #[test]
+    fn gradient_by_first_order_duals_matches_the_hyper_dual_one() {
+        let laws: [Box<dyn Law>; 2] = [
+            Box::new(Guccione {
+                c: 0.01,
+                bf: 8.0,
+                bt: 2.0,
+                bfs: 4.0,
+            }),
+            Box::new(PoleZero::preset("rabbit").unwrap()),
+        ];
+        let strains = [
+            [0.01, -0.02, 0.005, 0.003, -0.004, 0.002],
+            [0.05, -0.03, -0.015, 0.01, 0.02, -0.01],
+        ];
+        for inner in laws {
+            let law = Isochoric::new(inner);
+            for e in &strains {
+                let g = law.gradient(e).unwrap();
+                let d = law.derivatives(e).unwrap().gradient;
+                let scale = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                assert!(scale > 0.0);
+                for k in 0..6 {
+                    assert!(
+                        (g[k] - d[k]).abs() <= 1e-13 * scale,
+                        "{}: {g:?} vs {d:?}",
+                        law.name()
+                    );
+                }
+            }
+        }
     }
 }

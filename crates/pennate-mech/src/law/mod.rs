@@ -73,6 +73,10 @@ pub const COMPONENT_NAMES: [&str; 6] = ["E11", "E22", "E33", "E12", "E13", "E23"
 /// Hessian with respect to the six strain components.
 pub type HyperDual6 = num_dual::Dual2SVec64<6>;
 
+/// First-order dual numbers in six variables (value and gradient): what a
+/// residual needs of a law, 7 numbers per operation against the hyper-dual's 43.
+pub type Dual6 = num_dual::DualSVec64<6>;
+
 /// W, its gradient g_i = ∂W/∂E_i and Hessian H_ij = ∂²W/∂E_i∂E_j with respect to the
 /// six independent components.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -165,6 +169,8 @@ pub trait EnergyEval {
     fn energy_f64(&self, e: &[f64; 6]) -> f64;
     /// W(E) in hyper-dual numbers (value, gradient and Hessian at once).
     fn energy_hyperdual(&self, e: &[HyperDual6; 6]) -> HyperDual6;
+    /// W(E) in first-order dual numbers (value and gradient).
+    fn energy_dual(&self, e: &[Dual6; 6]) -> Dual6;
     /// A boxed copy (for changing parameters of a shared law).
     fn clone_law(&self) -> Box<dyn Law>;
 }
@@ -174,6 +180,9 @@ impl<T: StrainEnergy + Law + Clone + 'static> EnergyEval for T {
         self.energy(e)
     }
     fn energy_hyperdual(&self, e: &[HyperDual6; 6]) -> HyperDual6 {
+        self.energy(e)
+    }
+    fn energy_dual(&self, e: &[Dual6; 6]) -> Dual6 {
         self.energy(e)
     }
     fn clone_law(&self) -> Box<dyn Law> {
@@ -231,6 +240,16 @@ pub trait Law: EnergyEval + std::fmt::Debug + Send + Sync {
     fn derivatives(&self, e: &[f64; 6]) -> Result<LawDerivatives, PoleViolation> {
         self.check_strain(e)?;
         Ok(derivatives_by_ad(self, e))
+    }
+
+    /// The gradient ∂W/∂e alone (a residual needs no Hessian); `Err` at or
+    /// past a pole. The default takes it from [`Law::derivatives`], so a law
+    /// with hand derivatives gives the same numbers in residual and tangent;
+    /// [`Isochoric`] overrides it with first-order automatic differentiation
+    /// ([`gradient_by_ad`]), which made its residual assembly cost a quarter of
+    /// a tangent one instead of a ninth (issue 17 §2).
+    fn gradient(&self, e: &[f64; 6]) -> Result<[f64; 6], PoleViolation> {
+        self.derivatives(e).map(|d| d.gradient)
     }
 
     /// Whether the law is evaluated on the volume-free strain Ē ([`Isochoric`]).
@@ -297,6 +316,20 @@ pub fn derivatives_by_ad<L: EnergyEval + ?Sized>(law: &L, e: &[f64; 6]) -> LawDe
         }
     }
     out
+}
+
+/// The gradient of any law by first-order dual numbers. No pole check.
+pub fn gradient_by_ad<L: EnergyEval + ?Sized>(law: &L, e: &[f64; 6]) -> [f64; 6] {
+    use nalgebra::SVector;
+    let x = SVector::<f64, 6>::from_column_slice(e);
+    let (_, g) = num_dual::gradient(
+        |v: SVector<Dual6, 6>| {
+            let arr: [Dual6; 6] = std::array::from_fn(|i| v[i]);
+            law.energy_dual(&arr)
+        },
+        &x,
+    );
+    std::array::from_fn(|i| g[i])
 }
 
 /// Refuses a value that is not finite or not above `min` (`strict`) / at least `min`.
