@@ -208,13 +208,16 @@ pub fn ratios(rows: &[ScalingRow]) -> Vec<(String, String, String, [f64; 3])> {
     out
 }
 
+/// What the plot shows: CPU time (wall time says little on a shared
+/// machine) and pennate's linear solves (the stage that grows fastest; the
+/// others are in the exponent table) — six series for two families, as many
+/// as the plots' palette tells apart.
 fn plotted(quantity: &str) -> bool {
-    quantity != "peak RSS" && quantity != "Newton iterations"
+    matches!(quantity, "CPU" | "linear solves")
 }
 
-/// The log–log plot of time against unknowns: each tool's whole-process wall
-/// and CPU time per family and pennate's stages (peak RSS and the Newton
-/// iterations left out: not times).
+/// The log–log plot of time against unknowns: each tool's whole-process CPU
+/// time per family and pennate's linear-solve time.
 pub fn scaling_png(path: &Path, rows: &[ScalingRow]) -> Result<()> {
     let names: Vec<String> = exponents(rows)
         .iter()
@@ -243,7 +246,7 @@ pub fn scaling_png(path: &Path, rows: &[ScalingRow]) -> Result<()> {
         .collect();
     line_chart(
         path,
-        "Mechanics: time against unknowns (whole process and pennate's stages)",
+        "Mechanics: whole-process CPU time and pennate's linear solves (wall) against unknowns",
         "log10 unknowns",
         "time (s)",
         &series,
