@@ -171,6 +171,37 @@ pub enum FitError {
     /// The sparse solver reported an error.
     #[error("the linear solver failed: {0}")]
     Solver(String),
+    /// A point where scattered data are interpolated lies outside the data.
+    #[error(
+        "point {index} at ({:.6}, {:.6}, {:.6}) mm lies outside the bounding box of the \
+         data points ({lo:?} to {hi:?} mm): give data around every point (no extrapolation)",
+        point[0], point[1], point[2]
+    )]
+    OutsideData {
+        /// 0-based index of the point.
+        index: usize,
+        /// Its coordinates, mm.
+        point: [f64; 3],
+        /// The data's lower corner, mm.
+        lo: [f64; 3],
+        /// The data's upper corner, mm.
+        hi: [f64; 3],
+    },
+    /// The data points nearest a point do not determine a linear field there.
+    #[error(
+        "point {index} at ({:.6}, {:.6}, {:.6}) mm: its {neighbours} nearest data points lie on \
+         a line or plane that does not pass through it, so the value there is not determined; \
+         give data points on both sides of it",
+        point[0], point[1], point[2]
+    )]
+    Undetermined {
+        /// 0-based index of the point.
+        index: usize,
+        /// Its coordinates, mm.
+        point: [f64; 3],
+        /// How many data points were used.
+        neighbours: usize,
+    },
     /// A node identifier not in the mesh.
     #[error("node {0} is not in the mesh")]
     UnknownNode(u32),

@@ -25,6 +25,7 @@ pub mod field_fit;
 pub mod host;
 pub mod input;
 pub mod jacobian;
+pub mod scattered;
 pub mod smoothing;
 pub mod surface;
 pub mod synthetic;
@@ -42,6 +43,7 @@ pub use host::{
     host_volume, order_along, padded_bounds,
 };
 pub use input::{FaceSelection, FixedParameter, WeightedPoints, points_from_point_set};
+pub use scattered::interpolate_linear_mls;
 pub use smoothing::{FaceSmoothing, GroupWeights, SmoothingForm, VolumeSmoothing};
 pub use surface::{
     FitReport, IterationStats, StopReason, SurfaceFit, SurfaceFitOptions, SurfaceFitResult,

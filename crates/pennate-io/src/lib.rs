@@ -8,7 +8,8 @@
 //! fit` writes with its QA report ([`dti_fit_dir`]) and the tensor element order
 //! ([`tensor_order`]), the fibre landmarks of host-mesh fitting
 //! ([`landmarks`]) and the folder `pennate hostmesh fit` writes
-//! ([`hostmesh_dir`]), and the memory the machine has ([`machine`], read
+//! ([`hostmesh_dir`]), point-wise displacements ([`displacement_csv`]), and
+//! the memory the machine has ([`machine`], read
 //! from `/proc`) — each reader next to its writer, each user-facing format
 //! documented (columns, keys, units, an example) in its module. This crate
 //! turns bytes into the types of `pennate-mesh` (and plain image/array types)
@@ -21,6 +22,7 @@
 pub mod atomic;
 pub mod csv_points;
 pub mod dicom;
+pub mod displacement_csv;
 pub mod dti_fit_dir;
 pub mod ex;
 pub mod exdata;

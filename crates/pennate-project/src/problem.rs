@@ -271,6 +271,11 @@ pub struct SolverSpec {
     pub quadrature: Option<usize>,
     /// `body_force`: dead body force at full load (N/mm³).
     pub body_force: Option<[f64; 3]>,
+    /// `pressure_datum`: the value (MPa) the first pressure unknown is held
+    /// at — needed when every boundary node is prescribed, which leaves the
+    /// pressure of an incompressible body determined only up to a constant.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pressure_datum: Option<f64>,
 }
 
 /// `[[probe]]`: exactly one of `point`, `points` or `reaction`.
@@ -318,6 +323,11 @@ impl ProblemFile {
                 .filter_map(|p| p.points.as_ref())
                 .map(|f| base.join(f)),
         );
+        let fields = self
+            .boundary
+            .iter()
+            .filter_map(|b| b.displacement_field.as_ref());
+        files.extend(fields.map(|f| base.join(f)));
         files
     }
 
@@ -898,6 +908,17 @@ impl SolverSpec {
         {
             bail!("solver.body_force = {b:?}: expected finite numbers (N/mm³)");
         }
+        if let Some(p) = self.pressure_datum {
+            if !p.is_finite() {
+                bail!("solver.pressure_datum = {p}: expected a finite pressure in MPa");
+            }
+            if self.incompressibility.as_deref() == Some("penalty") {
+                bail!(
+                    "solver.pressure_datum needs a pressure unknown: remove it, or use \
+                     incompressibility = \"mixed\" or \"element-pressure\""
+                );
+            }
+        }
         Ok(())
     }
 }
@@ -962,7 +983,7 @@ impl ProblemFile {
             constraints,
             loads,
             quadrature: self.solver.quadrature,
-            pressure_datum: None,
+            pressure_datum: self.solver.pressure_datum,
         };
         Ok((
             BuiltProblem {
@@ -1218,7 +1239,38 @@ impl BoundarySpec {
         };
         let path = base_dir.join(file);
         let what = format!("{key}.displacement_field {}", path.display());
-        let region = pennate_io::ex::read_file(&path).with_context(|| what.clone())?;
+        let x = pennate_mech::bc::node_positions(&mb.mesh, &mb.geometry, &nodes)?;
+        let u = if is_csv(&path) {
+            csv_displacements(&path, &what, &x)?
+        } else {
+            ex_displacements(&path, &what, &x)?
+        };
+        constraints.extend(pennate_mech::bc::field_displacement(&mb.mesh, &nodes, &u)?);
+        Ok(())
+    }
+}
+
+fn is_csv(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+}
+
+/// A point-wise CSV (`x,y,z,ux,uy,uz`, mm) interpolated at the nodes `x` by
+/// linear moving least squares (`pennate_fit::scattered`: exact for affine
+/// fields and at the data points).
+fn csv_displacements(path: &Path, what: &str, x: &[[f64; 3]]) -> Result<Vec<[f64; 3]>> {
+    let d = pennate_io::displacement_csv::read(path).with_context(|| what.to_string())?;
+    pennate_fit::interpolate_linear_mls(&d.points, &d.displacements, x).map_err(|e| {
+        anyhow!("{what}: of the group's nodes, {e} (the file's points must surround every node of the group)")
+    })
+}
+
+/// An EX field file's displacement x − X (fields `coordinates` and
+/// `reference_coordinates`) at the nodes `x`.
+fn ex_displacements(path: &Path, what: &str, x: &[[f64; 3]]) -> Result<Vec<[f64; 3]>> {
+    {
+        let what = what.to_string();
+        let region = pennate_io::ex::read_file(path).with_context(|| what.clone())?;
         let field = |name: &str| {
             region.field(name).ok_or_else(|| {
                 anyhow!(
@@ -1228,12 +1280,9 @@ impl BoundarySpec {
             })
         };
         let (deformed, rest) = (field("coordinates")?, field("reference_coordinates")?);
-        let x = pennate_mech::bc::node_positions(&mb.mesh, &mb.geometry, &nodes)?;
-        let u = pennate_fit::host_displacements(&region.mesh, rest, deformed, &x).map_err(|e| {
+        pennate_fit::host_displacements(&region.mesh, rest, deformed, x).map_err(|e| {
             anyhow!("{what}: {e} (every node of the group must lie inside the field's rest mesh)")
-        })?;
-        constraints.extend(pennate_mech::bc::field_displacement(&mb.mesh, &nodes, &u)?);
-        Ok(())
+        })
     }
 }
 
