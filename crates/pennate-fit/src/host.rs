@@ -26,6 +26,12 @@
 //! factorisation's structure reused), until the volume is kept to
 //! `volume_tolerance` and the step is at round-off.
 //!
+//! Instead of the constraint an explicit penalty ρ (V/V_rest − 1)² can be added
+//! to J (`volume_penalty`, with `keep_volume` off): its stationarity
+//! `K U − b + μ ∇V = 0` with μ = ρ (V − V_rest)/V_rest² is solved by the same
+//! iteration, μ = (V_k − V_rest + ∇V·(U* − U_k)) / (∇V·K⁻¹∇V + V_rest²/ρ) —
+//! the constraint's formula plus V_rest²/ρ, so a large ρ approaches it.
+//!
 //! The weights are dimensionless ratios (data term per unit weight in mm², the
 //! penalty per element in mm² of ξ-derivative), as in every fit of this crate;
 //! [`HostMeshOptions::thesis`] holds the thesis's values.
@@ -69,6 +75,10 @@ pub struct HostMeshOptions {
     pub max_volume_iterations: usize,
     /// Relative volume change accepted as kept. Default 1e-12.
     pub volume_tolerance: f64,
+    /// An explicit volume-change penalty ρ (V/V_rest − 1)² added to J instead
+    /// of the exact constraint (mm², as the data term; ignored when
+    /// `keep_volume`). `None` (default): no penalty.
+    pub volume_penalty: Option<f64>,
 }
 
 impl Default for HostMeshOptions {
@@ -89,6 +99,7 @@ impl HostMeshOptions {
             keep_volume: true,
             max_volume_iterations: 50,
             volume_tolerance: 1e-12,
+            volume_penalty: None,
         }
     }
 
@@ -189,6 +200,15 @@ impl HostMeshFit {
             ));
         }
         options.smoothing.validate("host-mesh smoothing")?;
+        if let Some(rho) = options.volume_penalty
+            && !(rho.is_finite() && rho > 0.0)
+        {
+            return Err(FitError::BadOption {
+                name: "volume_penalty",
+                value: rho.to_string(),
+                reason: "must be a positive weight (mm²)",
+            });
+        }
         if !(options.volume_tolerance.is_finite() && options.volume_tolerance > 0.0) {
             return Err(FitError::BadOption {
                 name: "volume_tolerance",
@@ -288,7 +308,7 @@ impl HostMeshFit {
         self.add_missing_elements(&mut terms)?;
         let mut unconstrained = self.rest.clone();
         self.core.solve(&self.mesh, &mut unconstrained, &terms, 3)?;
-        let (geometry, volume_iterations) = if self.options.keep_volume {
+        let (geometry, volume_iterations) = if self.volume_iterated() {
             self.keep_volume(&unconstrained, &terms, start)?
         } else {
             (unconstrained, 0)
@@ -336,7 +356,7 @@ impl HostMeshFit {
     /// Elements without data or smoothing still carry volume: give them a zero
     /// term so the volume gradient reaches their parameters.
     fn add_missing_elements(&self, terms: &mut Vec<ElementTerm>) -> Result<(), FitError> {
-        if !self.options.keep_volume {
+        if !self.volume_iterated() {
             return Ok(());
         }
         let mut has = vec![false; self.mesh.element_count()];
@@ -352,7 +372,20 @@ impl HostMeshFit {
         Ok(())
     }
 
-    /// The fixed-point iteration of the module documentation.
+    /// Whether the volume enters the fit (constraint or penalty).
+    fn volume_iterated(&self) -> bool {
+        self.options.keep_volume || self.penalty().is_some()
+    }
+
+    /// The volume penalty ρ, when it replaces the constraint.
+    fn penalty(&self) -> Option<f64> {
+        self.options
+            .volume_penalty
+            .filter(|_| !self.options.keep_volume)
+    }
+
+    /// The fixed-point iteration of the module documentation (with a penalty
+    /// ρ the denominator of μ gains V_rest²/ρ; ρ → ∞ is the constraint).
     fn keep_volume(
         &mut self,
         unconstrained: &Field,
@@ -400,7 +433,8 @@ impl HostMeshFit {
                     "the volume gradient is orthogonal to every admissible change".into(),
                 ));
             }
-            let mu = (v - target + g_dot(unconstrained, Some(&u))) / gz;
+            let soft = self.penalty().map_or(0.0, |rho| target * target / rho);
+            let mu = (v - target + g_dot(unconstrained, Some(&u))) / (gz + soft);
             let mut step = 0.0f64;
             for ((x, us), zv) in u
                 .values_mut()
@@ -412,9 +446,16 @@ impl HostMeshFit {
                 step = step.max((next - *x).abs());
                 *x = next;
             }
-            if change.abs() <= self.options.volume_tolerance && step <= 1e-11 * scale {
+            let kept = self.penalty().is_some() || change.abs() <= self.options.volume_tolerance;
+            if kept && step <= 1e-11 * scale {
                 return Ok((u, it));
             }
+        }
+        if self.penalty().is_some() {
+            return Err(FitError::VolumeNotKept {
+                iterations: max,
+                change: volume_and_gradient(&self.mesh, &u)?.0 / target - 1.0,
+            });
         }
         let (v, _) = volume_and_gradient(&self.mesh, &u)?;
         let last = v / target - 1.0;
@@ -727,4 +768,79 @@ pub fn order_along(origin: [f64; 3], insertion: [f64; 3], points: &[[f64; 3]]) -
     let mut idx: Vec<usize> = (0..points.len()).collect();
     idx.sort_by(|a, b| t(&points[*a]).total_cmp(&t(&points[*b])));
     idx
+}
+
+#[cfg(test)]
+mod penalty_tests {
+    use super::*;
+    use crate::synthetic::PennatePrimitive;
+
+    /// J + ρ (V/V₀ − 1)² of `g` (the objective the penalised fit minimises).
+    fn objective(fit: &HostMeshFit, g: &Field, targets: &[[f64; 3]], rho: f64) -> f64 {
+        let moved = evaluate_at(g, &fit.landmarks);
+        let data: f64 = moved
+            .iter()
+            .zip(targets)
+            .zip(&fit.weights)
+            .map(|((x, t), w)| w * norm(sub(*x, *t)).powi(2))
+            .sum();
+        let v = host_volume(&fit.mesh, g).unwrap() / fit.rest_volume - 1.0;
+        data + fit.core.smoothing_energy(g, 3) + rho * v * v
+    }
+
+    #[test]
+    fn the_penalised_fit_is_stationary_and_approaches_the_constraint() {
+        let c = PennatePrimitive::thesis_like().case(&[1.0], 0.2, 7);
+        // a stretch that is not isochoric: targets scaled by 3 % across
+        let targets: Vec<[f64; 3]> = c.targets[0]
+            .iter()
+            .map(|p| [p[0], 1.03 * p[1], 1.03 * p[2]])
+            .collect();
+        let (lo, hi) = padded_bounds(&c.landmarks, 3.0);
+        let host = box_host(lo, hi, [3, 1, 1], BoxBasis::QuadraticLagrange).unwrap();
+        let run = |keep: bool, rho: Option<f64>| {
+            let opts = HostMeshOptions {
+                keep_volume: keep,
+                volume_penalty: rho,
+                ..HostMeshOptions::thesis()
+            };
+            let mut f =
+                HostMeshFit::new(&host.mesh, &host.coordinates, &c.landmarks, None, opts).unwrap();
+            let s = f.fit(&targets, None).unwrap();
+            (f, s)
+        };
+        let free = run(false, None).1.volume_change;
+        assert!(free > 0.03, "free volume change {free}");
+        let mut last = free;
+        for rho in [1e-3, 1e-2, 1e-1, 1.0, 1e3] {
+            let (f, s) = run(false, Some(rho));
+            let dv = s.volume_change;
+            assert!(dv > 0.0 && dv < last, "ρ = {rho}: {dv} after {last}");
+            last = dv;
+            // stationary along a random direction and along a uniform scaling
+            let mut rng = crate::synthetic::Lcg(3);
+            let random: Vec<f64> = s.geometry.values().iter().map(|_| rng.normal()).collect();
+            let scaling: Vec<f64> = s.geometry.values().to_vec();
+            for dir in [random, scaling] {
+                let at = |eps: f64| {
+                    let mut g = s.geometry.clone();
+                    for (x, d) in g.values_mut().iter_mut().zip(&dir) {
+                        *x += eps * d;
+                    }
+                    objective(&f, &g, &targets, rho)
+                };
+                let h = 1e-4;
+                let slope = (at(h) - at(-h)) / (2.0 * h);
+                let curvature = (at(h) - 2.0 * at(0.0) + at(-h)) / (h * h);
+                assert!(
+                    slope.abs() <= 1e-6 * curvature.abs().max(1e-12),
+                    "ρ = {rho}: slope {slope:e}, curvature {curvature:e}"
+                );
+            }
+        }
+        // a very large ρ is the constraint to within ρ's slack
+        let big = run(false, Some(1e9)).1.volume_change;
+        assert!(big.abs() < 1e-6, "{big}");
+        assert!(run(true, Some(1.0)).1.volume_change.abs() < 1e-12);
+    }
 }

@@ -30,6 +30,117 @@ fn args<'a>(rest: &'a Path, targets: &'a [PathBuf], out: &'a Path) -> Vec<&'a st
 }
 
 #[test]
+fn a_volume_penalty_holds_the_volume_between_free_and_kept() {
+    let d = tempfile::tempdir().unwrap();
+    let (rest, targets, _) = write_case(d.path());
+    let change = |extra: &[&str], name: &str| -> Vec<f64> {
+        let out = d.path().join(name);
+        let mut a = args(&rest, &targets, &out);
+        a.extend(extra);
+        ok(&a);
+        let j = read_json(&out.join("hostmesh.json"));
+        if let Some(rho) = extra.get(1) {
+            assert_eq!(
+                j["smoothing"]["volume_penalty"].as_f64(),
+                Some(rho.parse().unwrap())
+            );
+        }
+        (j["stages"].as_array().unwrap().iter())
+            .map(|s| s["volume_change"].as_f64().unwrap())
+            .collect()
+    };
+    let free = change(&["--free-volume"], "free");
+    let soft = change(&["--volume-penalty", "0.01"], "soft");
+    let hard = change(&["--volume-penalty", "1e6"], "hard");
+    for k in 0..free.len() {
+        assert!(free[k] > 0.005, "free {}", free[k]);
+        assert!(
+            soft[k] > 0.0 && soft[k] < free[k],
+            "{} vs {}",
+            soft[k],
+            free[k]
+        );
+        assert!(hard[k].abs() < 0.1 * soft[k], "{} vs {}", hard[k], soft[k]);
+    }
+    let e = fails(&args_with(
+        &rest,
+        &targets,
+        &d.path().join("x"),
+        &["--volume-penalty", "0"],
+    ));
+    assert!(e.contains("--volume-penalty"), "{e}");
+}
+
+fn args_with<'a>(
+    rest: &'a Path,
+    targets: &'a [PathBuf],
+    out: &'a Path,
+    extra: &[&'a str],
+) -> Vec<&'a str> {
+    let mut a = args(rest, targets, out);
+    a.extend(extra);
+    a
+}
+
+#[test]
+fn a_host_given_as_an_ex_mesh_fits_as_the_same_generated_box() {
+    // the rest host a first run wrote (host.exf), given back with --host,
+    // must give the same fit stage by stage
+    let d = tempfile::tempdir().unwrap();
+    let (rest, targets, _) = write_case(d.path());
+    let first = d.path().join("box");
+    ok(&args(&rest, &targets, &first));
+    let host = d.path().join("host.exf");
+    std::fs::copy(first.join("host.exf"), &host).unwrap();
+    let second = d.path().join("ex");
+    let mut a = args(&rest, &targets, &second);
+    a.extend(["--host", s(&host)]);
+    ok(&a);
+    let (j1, j2) = (
+        read_json(&first.join("hostmesh.json")),
+        read_json(&second.join("hostmesh.json")),
+    );
+    let (s1, s2) = (
+        j1["stages"].as_array().unwrap(),
+        j2["stages"].as_array().unwrap(),
+    );
+    assert_eq!(s1.len(), s2.len());
+    for (a, b) in s1.iter().zip(s2) {
+        for key in ["rms_mm", "max_mm"] {
+            let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
+            assert!((x - y).abs() < 1e-9, "{key}: {x} vs {y}");
+        }
+        assert!(b["volume_change"].as_f64().unwrap().abs() < 1e-9);
+        let (l1, l2) = (
+            a["fibres"][0]["length_mm"].as_f64().unwrap(),
+            b["fibres"][0]["length_mm"].as_f64().unwrap(),
+        );
+        assert!((l1 - l2).abs() < 1e-9, "{l1} vs {l2}");
+    }
+    // a landmark outside the given host is refused naming its row
+    let small = d.path().join("small.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "10,10,10",
+        "--elements",
+        "1,1,1",
+        "--basis",
+        "quadratic-lagrange",
+        "--out",
+        s(&small),
+    ]);
+    let third = d.path().join("small-out");
+    let mut a = args(&rest, &targets, &third);
+    a.extend(["--host", s(&small)]);
+    let e = fails(&a);
+    assert!(e.contains("rest.csv:2: landmark 1"), "{e}");
+    assert!(!third.exists());
+}
+
+#[test]
 fn the_thesis_like_case_is_fitted_stage_by_stage() {
     let d = tempfile::tempdir().unwrap();
     let (rest, targets, points) = write_case(d.path());

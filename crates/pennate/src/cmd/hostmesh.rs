@@ -77,6 +77,10 @@ pub struct FitArgs {
     /// Let the host's volume change (default: kept at the rest volume exactly).
     #[arg(long)]
     pub free_volume: bool,
+    /// Instead of keeping the volume exactly, add the explicit penalty
+    /// RHO (V/V_rest − 1)² to the fit (RHO > 0, in mm² like the landmark term).
+    #[arg(long, value_name = "RHO", conflicts_with = "free_volume")]
+    pub volume_penalty: Option<f64>,
     /// Output folder (created after the inputs are checked).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -173,7 +177,13 @@ fn options(a: &FitArgs) -> Result<HostMeshOptions> {
     if !t.eq_ignore_ascii_case("thesis") {
         o.smoothing = super::fit::volume_smoothing(t, "--smoothing", THESIS_SMOOTHING)?;
     }
-    o.keep_volume = !a.free_volume;
+    o.keep_volume = !a.free_volume && a.volume_penalty.is_none();
+    if let Some(rho) = a.volume_penalty {
+        if !(rho.is_finite() && rho > 0.0) {
+            bail!("--volume-penalty {rho}: expected a positive weight (mm²)");
+        }
+        o.volume_penalty = Some(rho);
+    }
     Ok(o)
 }
 
@@ -393,15 +403,19 @@ fn report_json(a: &FitArgs, host: &Host, f: &Fitted, seconds: f64) -> Value {
         })
         .collect();
     let o = f.fit.options();
+    let mut smoothing = json!({
+        "alphas": o.smoothing.alphas(),
+        "form": "deformation",
+        "keep_volume": o.keep_volume,
+    });
+    if let Some(rho) = o.volume_penalty {
+        smoothing["volume_penalty"] = json!(rho);
+    }
     json!({
         "landmarks": a.landmarks.display().to_string(),
         "host": host.description,
         "rest_volume_mm3": f.fit.rest_volume(),
-        "smoothing": {
-            "alphas": o.smoothing.alphas(),
-            "form": "deformation",
-            "keep_volume": o.keep_volume,
-        },
+        "smoothing": smoothing,
         "rest": { "fibres": fibre_json(&host.mesh, &host.geometry, &f.fibres, &f.locations) },
         "stages": stages,
         "seconds": seconds,
