@@ -27,6 +27,7 @@ pub mod identifiability;
 pub mod lm;
 pub mod objective;
 pub mod parameters;
+pub mod primitive;
 pub mod profile;
 pub mod progress;
 pub mod sensitivity;

@@ -2,7 +2,8 @@
 //!
 //! The TOML files a pennate user writes by hand, as Rust types: the problem file
 //! of `pennate solve` ([`problem`]), the calibration file of `pennate calibrate`,
-//! `sensitivity` and `predict` ([`calibration`]) and the subject file of
+//! `sensitivity` and `predict` ([`calibration`]), the primitive calibration
+//! file of `pennate primitive calibrate` ([`primitive`]) and the subject file of
 //! `pennate run` ([`subject`]). It owns their schema (every key, its unit and
 //! default), their checks (a bad key or value is refused with the key named) and
 //! their translation into the library objects that do the work
@@ -22,9 +23,11 @@ pub mod active;
 pub mod calibration;
 pub mod contact;
 pub mod fibre_expr;
+pub mod primitive;
 pub mod problem;
 pub mod subject;
 
 pub use calibration::CalibrationFile;
+pub use primitive::PrimitiveFile;
 pub use problem::ProblemFile;
 pub use subject::SubjectFile;

@@ -6,7 +6,8 @@
 //! files to open in ParaView or CMGUI) and the PNG plots in it (line charts and
 //! histograms, drawn with plotters and a shipped font; with a contraction stage,
 //! its force over time and a picture of the deformed muscle coloured by fibre
-//! strain).
+//! strain; the primitive force calibration's strain-energy curves and
+//! forces, [`primitive`]).
 //!
 //! It reads the files the stages wrote (through `pennate-io` and
 //! `pennate-project`) and renders them; it runs no stage, fits nothing and
@@ -17,6 +18,7 @@
 pub mod analysis;
 pub mod contraction;
 pub mod plots;
+pub mod primitive;
 pub mod render;
 mod report;
 

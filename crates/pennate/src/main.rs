@@ -42,6 +42,11 @@ enum Command {
     /// docs/hostmesh.md.
     #[command(subcommand)]
     Hostmesh(cmd::hostmesh::HostmeshCommand),
+    /// The ultrasound muscle primitive: force calibration of its fibre pole per
+    /// subject from host-mesh stages, and a synthetic demo with known truth.
+    /// Forces in N, energies in MPa; see docs/calibration-file.md.
+    #[command(subcommand)]
+    Primitive(cmd::primitive::PrimitiveCommand),
     /// Finite element meshes: inspect, convert (EX, VTU, CSV points), generate.
     /// Lengths in mm, volumes in mm³.
     #[command(subcommand)]
@@ -72,6 +77,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Fit(c) => cmd::fit::run(c),
         Command::Hostmesh(c) => cmd::hostmesh::run(c),
         Command::Mesh(c) => cmd::mesh::run(c),
+        Command::Primitive(c) => cmd::primitive::run(c),
         Command::Solve(a) => cmd::solve::run(a),
         Command::Calibrate(a) => cmd::calibrate::run_calibrate(a),
         Command::Sensitivity(a) => cmd::calibrate::run_sensitivity(a),

@@ -9,6 +9,7 @@ pub mod dti;
 pub mod fit;
 pub mod hostmesh;
 pub mod mesh;
+pub mod primitive;
 pub mod run;
 pub mod series;
 pub mod solve;
