@@ -178,17 +178,22 @@ pub fn primitive_markdown(j: &Value) -> String {
     let mut md = format!(
         "# Primitive force calibration\n\n{p} fitted per subject to the muscle force at each \
          host stage (relative force residuals).\n\n| subject | {p} | standard error | true {p} | \
-         RMS force error % | evaluations |\n|---|---|---|---|---|---|\n"
+         fitted − true % | RMS force error % | evaluations |\n|---|---|---|---|---|---|---|\n"
     );
     let subjects = j["subjects"].as_array().cloned().unwrap_or_default();
     for s in &subjects {
+        let off = match (s["fitted"].as_f64(), s["true_value"].as_f64()) {
+            (Some(f), Some(t)) if t != 0.0 => Value::from(100.0 * (f - t) / t.abs()),
+            _ => Value::Null,
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             s["name"].as_str().unwrap_or(""),
             num(&s["fitted"]),
             num(&s["standard_error"]),
             num(&s["true_value"]),
+            num(&off),
             num(&s["rms_error_percent"]),
             s["evaluations"]
         );
@@ -258,7 +263,7 @@ mod tests {
             "error_percent": {"mean": 0.5, "sd": 0.0}});
         let md = primitive_markdown(&j);
         assert!(
-            md.contains("| S1 | 0.6000 | 0.0100 | — | 0.5000 | 9 |"),
+            md.contains("| S1 | 0.6000 | 0.0100 | — | — | 0.5000 | 9 |"),
             "{md}"
         );
         assert!(

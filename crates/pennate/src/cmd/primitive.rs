@@ -284,11 +284,21 @@ fn demo(a: &DemoArgs) -> Result<()> {
         a.stages as usize,
         Some(a.noise),
     )?;
+    if !a.quiet {
+        println!("wrote {}", a.out.join("primitive.toml").display());
+        println!("wrote {}", a.out.join("primitive-problem.toml").display());
+        for s in &subjects {
+            println!(
+                "wrote {} (landmarks, targets, fibre points)",
+                s.dir.display()
+            );
+        }
+    }
     for s in &subjects {
         if !a.quiet {
             eprintln!("== hostmesh fit: {}", s.name);
         }
-        super::hostmesh::fit(super::hostmesh::FitArgs {
+        let written = super::hostmesh::fit(super::hostmesh::FitArgs {
             landmarks: s.rest.clone(),
             targets: s.targets.clone(),
             fibre_points: Some(s.points.clone()),
@@ -304,6 +314,13 @@ fn demo(a: &DemoArgs) -> Result<()> {
             resolution: 4,
             quiet: true,
         })?;
+        if !a.quiet {
+            println!(
+                "wrote {} files in {}",
+                written.len(),
+                s.dir.join("hostmesh").display()
+            );
+        }
     }
     if !a.quiet {
         eprintln!("== primitive calibrate");
