@@ -6,8 +6,9 @@
 //! files to open in ParaView or CMGUI) and the PNG plots in it (line charts and
 //! histograms, drawn with plotters and a shipped font; with a contraction stage,
 //! its force over time and a picture of the deformed muscle coloured by fibre
-//! strain), and the scaling figures of the mechanics benchmark (`scaling`:
-//! exponents, ratios to the peer, a log–log plot of the rows
+//! strain; the primitive force calibration's strain-energy curves and
+//! forces, [`primitive`]), and the scaling figures of the mechanics benchmark
+//! (`scaling`: exponents, ratios to the peer, a log–log plot of the rows
 //! `benches/mech/run.sh` writes).
 //!
 //! It reads the files the stages wrote (through `pennate-io` and
@@ -20,6 +21,7 @@
 pub mod analysis;
 pub mod contraction;
 pub mod plots;
+pub mod primitive;
 pub mod render;
 mod report;
 pub mod scaling;
