@@ -546,6 +546,20 @@ fn best_affine(path: &Path, h: &nifti::NiftiHeader) -> Result<(Matrix4<f64>, Aff
                 ),
             ));
         }
+        // ... and on a quaternion whose b² + c² + d² exceeds 1 (beyond the
+        // crate's 3 f32 epsilons, as nibabel refuses it): check that too
+        let (qb, qc, qd) = (h.quatern_b as f64, h.quatern_c as f64, h.quatern_d as f64);
+        let norm2 = qb * qb + qc * qc + qd * qd;
+        if !(norm2.is_finite() && 1.0 - norm2 >= -3.0 * f32::EPSILON as f64) {
+            return Err(FormatError::content(
+                path,
+                None,
+                format!(
+                    "qform_code > 0 but quatern_b/c/d = ({qb}, {qc}, {qd}) is not the vector part of a unit \
+                     quaternion (b² + c² + d² = {norm2} > 1); fix the header (e.g. nibabel img.set_qform(affine))"
+                ),
+            ));
+        }
         let mut hh = h.clone();
         if (hh.pixdim[0].abs() - 1.0).abs() > 1e-6 {
             hh.pixdim[0] = 1.0;

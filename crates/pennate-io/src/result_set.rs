@@ -17,8 +17,10 @@
 //! [`crate::atomic`], so [`crate::atomic::abandon_all`] (the CLI calls it on
 //! SIGINT/SIGTERM) removes them; a commit holds that list's lock while it
 //! renames, so a signal waits for it and the folder holds the old set or the
-//! new one. (A SIGKILL in the microseconds of the renames can still leave a
-//! mix: no journal is kept.)
+//! new one. A SIGKILL (no handler runs) during the renames leaves the
+//! staging folder with its commit journal; the next set into that folder
+//! finishes the commit from it, so the folder then holds the new set whole
+//! (until then, a reader can see the mix).
 //!
 //! Files an earlier run wrote that this one does not: a command that calls
 //! [`ResultSet::replaces_previous`] leaves a manifest of its set in the
@@ -297,13 +299,51 @@ impl ResultSet {
             check_not_folder(f)?;
         }
         let stale = self.stale(&present);
-        let result = self.swap_in(&present, &stale);
+        let result = self
+            .write_journals(&present, &stale)
+            .and_then(|()| self.swap_in(&present, &stale));
         for (_, s) in self.staging.drain(..) {
             let _ = fs::remove_dir_all(&s);
             forget_live(&mut live, &s);
         }
         drop(live);
         result.map(|()| present.into_iter().map(|(_, f)| f).collect())
+    }
+
+    /// Writes each staging folder's commit journal (`.pennate-commit`): the
+    /// paths, relative to its folder, of the files about to be renamed in
+    /// (`S`) and of the earlier set's files about to go (`X`). A process
+    /// killed during the renames (SIGKILL: no handler runs) leaves it behind,
+    /// and the next set into that folder finishes the commit from it
+    /// ([`finish_killed_commit`]) instead of leaving a mix.
+    fn write_journals(
+        &self,
+        present: &[(PathBuf, PathBuf)],
+        stale: &[(PathBuf, PathBuf)],
+    ) -> crate::Result<()> {
+        for (_, staging) in &self.staging {
+            let mut text = String::new();
+            let old = staging.join(".pennate-old");
+            for (a, _) in stale {
+                if let Ok(rel) = a.strip_prefix(&old) {
+                    text.push_str(&format!("X\t{}\n", rel.display()));
+                }
+            }
+            for (st, _) in present {
+                if let Ok(rel) = st.strip_prefix(staging) {
+                    text.push_str(&format!("S\t{}\n", rel.display()));
+                }
+            }
+            if text.is_empty() {
+                continue;
+            }
+            let tmp = staging.join(".pennate-commit.tmp");
+            let journal = staging.join(JOURNAL_NAME);
+            fs::write(&tmp, text)
+                .and_then(|()| fs::rename(&tmp, &journal))
+                .map_err(|e| FormatError::io(&journal, e))?;
+        }
+        Ok(())
     }
 
     /// Moves the old files aside, the new ones in; on a failure puts the old
@@ -382,7 +422,10 @@ fn walk_files(root: &Path, rel: &Path, out: &mut Vec<PathBuf>) {
         let name = e.file_name();
         let tmp_tail = format!(".tmp{}", std::process::id());
         let n = name.to_string_lossy();
-        if name == ".pennate-old" || (n.starts_with('.') && n.ends_with(&tmp_tail)) {
+        if name == ".pennate-old"
+            || n.starts_with(JOURNAL_NAME)
+            || (n.starts_with('.') && n.ends_with(&tmp_tail))
+        {
             continue;
         }
         let r = rel.join(&name);
@@ -475,7 +518,57 @@ fn remove_stale_staging(dir: &Path) {
             && pid != std::process::id()
             && !process_runs(pid)
         {
+            finish_killed_commit(dir, &e.path());
             let _ = fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+/// The commit journal's name inside a staging folder.
+const JOURNAL_NAME: &str = ".pennate-commit";
+
+/// Finishes the commit a killed process began in `dir` from its staging
+/// folder's journal (if it has one: a process killed before its commit left
+/// none, and its staged files are simply dropped). Every staged file was
+/// complete before the journal was written, so rolling forward gives the new
+/// set whole; each step is skipped where it was already done, so a second
+/// kill during this is harmless too.
+fn finish_killed_commit(dir: &Path, staging: &Path) {
+    let Ok(journal) = fs::read_to_string(staging.join(JOURNAL_NAME)) else {
+        return;
+    };
+    let old = staging.join(".pennate-old");
+    let inside = |rel: &Path| {
+        rel.components()
+            .all(|c| matches!(c, std::path::Component::Normal(_)))
+    };
+    let aside = |f: &Path, rel: &Path| {
+        let a = old.join(rel);
+        let _ = fs::create_dir_all(parent_of(&a));
+        let _ = fs::rename(f, a);
+    };
+    // the earlier set's files that go, then the new files in (as `swap_in`)
+    for kind in ["X", "S"] {
+        for line in journal.lines() {
+            let Some((k, rel)) = line.split_once('\t') else {
+                continue;
+            };
+            let rel = Path::new(rel);
+            if k != kind || !inside(rel) {
+                continue;
+            }
+            let (staged, f) = (staging.join(rel), dir.join(rel));
+            match kind {
+                "X" if f.is_file() => aside(&f, rel),
+                "S" if staged.is_file() => {
+                    if f.is_file() {
+                        aside(&f, rel);
+                    }
+                    let _ = fs::create_dir_all(parent_of(&f));
+                    let _ = fs::rename(&staged, &f);
+                }
+                _ => {}
+            }
         }
     }
 }
@@ -642,6 +735,57 @@ mod tests {
             );
         }
         assert_eq!(names(d.path()), ["a.txt", "b.txt", "c.txt"]);
+    }
+
+    /// A process killed (SIGKILL) halfway through its renames: the next set
+    /// into the folder finishes that commit from the journal, so the folder
+    /// holds the killed run's set whole (its stale file gone too), never the
+    /// mix the kill left.
+    #[test]
+    fn a_commit_killed_midway_is_finished_by_the_next_set() {
+        let d = tempfile::tempdir().unwrap();
+        commit_kind(
+            d.path(),
+            "fit",
+            &["a.txt", "b.txt", "sub/c.txt", "voxels.csv"],
+        )
+        .unwrap();
+        let mut set = ResultSet::in_folder(d.path()).unwrap();
+        set.replaces_previous(d.path(), "fit").unwrap();
+        let staging = set.folder(d.path()).unwrap();
+        for n in ["a.txt", "b.txt", "sub/c.txt"] {
+            let p = staging.join(n);
+            fs::create_dir_all(p.parent().unwrap()).unwrap();
+            fs::write(p, format!("killed {n}")).unwrap();
+        }
+        set.stage_manifests().unwrap();
+        let present = set.present();
+        let stale = set.stale(&present);
+        set.write_journals(&present, &stale).unwrap();
+        // the kill: only a.txt was swapped in; nothing else ran
+        fs::create_dir_all(staging.join(".pennate-old")).unwrap();
+        fs::rename(d.path().join("a.txt"), staging.join(".pennate-old/a.txt")).unwrap();
+        fs::rename(staging.join("a.txt"), d.path().join("a.txt")).unwrap();
+        let dead = d.path().join(format!("{STAGING_PREFIX}999999999.0"));
+        fs::rename(&staging, &dead).unwrap();
+        set.staging.clear();
+        drop(set);
+        assert_eq!(
+            fs::read_to_string(d.path().join("b.txt")).unwrap(),
+            "new b.txt"
+        );
+        // the next set into the folder (another kind, so nothing of its own)
+        commit_kind(d.path(), "track", &["t.tck"]).unwrap();
+        for n in ["a.txt", "b.txt", "sub/c.txt"] {
+            assert_eq!(
+                fs::read_to_string(d.path().join(n)).unwrap(),
+                format!("killed {n}")
+            );
+        }
+        assert!(!d.path().join("voxels.csv").exists());
+        assert!(!dead.exists());
+        let manifest = fs::read_to_string(d.path().join(".pennate-set.fit")).unwrap();
+        assert!(!manifest.contains("voxels.csv"), "{manifest}");
     }
 
     #[test]

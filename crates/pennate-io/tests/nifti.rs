@@ -398,3 +398,35 @@ fn slab_written_files_equal_write_volume_files() {
         );
     }
 }
+
+/// Found by the `nifti_header` fuzz target: a qform quaternion whose
+/// b² + c² + d² exceeds 1 made the nifti crate panic inside `read_volume`;
+/// it is refused naming the fields (as nibabel refuses it), and one within
+/// rounding of 1 is still read.
+#[test]
+fn a_qform_quaternion_longer_than_one_is_refused_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("q.nii");
+    let mut o = WriteOptions::new(oblique());
+    o.sform_code = 0;
+    write_volume(&p, [2, 2, 2, 1], Samples::U8(&[1; 8]), &o).unwrap();
+    let good = std::fs::read(&p).unwrap();
+    // quatern_b, _c, _d are the f32s at bytes 256, 260, 264 of a NIfTI-1 header
+    let with_bcd = |b: f32, c: f32, d: f32| {
+        let mut bytes = good.clone();
+        for (k, v) in [b, c, d].iter().enumerate() {
+            bytes[256 + 4 * k..260 + 4 * k].copy_from_slice(&v.to_le_bytes());
+        }
+        std::fs::write(&p, &bytes).unwrap();
+        read_volume(&p)
+    };
+    let e = with_bcd(2.0, 0.5, 0.0).unwrap_err().to_string();
+    assert!(
+        e.contains("q.nii") && e.contains("quatern_b/c/d") && e.contains("unit"),
+        "{e}"
+    );
+    assert!(with_bcd(f32::NAN, 0.0, 0.0).is_err());
+    // a 180° rotation about x written with rounding: b = 1 + 1 ulp
+    let v = with_bcd(1.0 + f32::EPSILON, 0.0, 0.0).unwrap();
+    assert_eq!(v.header.affine_source, AffineSource::Qform);
+}
