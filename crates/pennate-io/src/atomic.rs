@@ -111,7 +111,27 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// names at once; if one fails, none is replaced and the old set stays as it
 /// was. The error names the file.
 pub fn write_all_or_none(files: &[(PathBuf, Vec<u8>)]) -> crate::Result<()> {
-    let mut set = crate::result_set::ResultSet::new();
+    write_set(crate::result_set::ResultSet::new(), files)
+}
+
+/// [`write_all_or_none`] for a command whose set in `dir` varies from run to
+/// run (one file per stage): the files of the previous set of `kind` that
+/// this one does not write are removed with it
+/// ([`crate::result_set::ResultSet::replaces_previous`]).
+pub fn write_all_or_none_replacing(
+    files: &[(PathBuf, Vec<u8>)],
+    dir: &Path,
+    kind: &str,
+) -> crate::Result<()> {
+    let mut set = crate::result_set::ResultSet::in_folder(dir)?;
+    set.replaces_previous(dir, kind)?;
+    write_set(set, files)
+}
+
+fn write_set(
+    mut set: crate::result_set::ResultSet,
+    files: &[(PathBuf, Vec<u8>)],
+) -> crate::Result<()> {
     for (path, _) in files {
         set.stage(path)?; // a folder in the way is refused before any write
     }

@@ -188,6 +188,21 @@ fn the_thesis_like_case_is_fitted_stage_by_stage() {
     assert!(text.contains("reference_coordinates"));
     let vtp = std::fs::read_to_string(out.join("fibres-4.vtp")).unwrap();
     assert!(vtp.contains("NumberOfLines=\"9\""));
+    // issue 16 §2: a rerun with two target files into the same folder leaves
+    // no stage-3/4 files of the four-stage run beside its hostmesh.json
+    ok(&args(&rest, &targets[..2], &out));
+    assert!(out.join("stage-2.exf").is_file());
+    for f in [
+        "stage-3.exf",
+        "stage-4.vtu",
+        "fibres-3.vtp",
+        "fibres-4.exdata",
+    ] {
+        assert!(
+            !out.join(f).exists(),
+            "{f} of the earlier run is still there"
+        );
+    }
 }
 
 #[test]

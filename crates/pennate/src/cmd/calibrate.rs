@@ -317,6 +317,8 @@ pub fn calibrate(
     // folder (--resume reads it after an interruption), the results are
     // staged and replace an earlier run's together
     let mut set = ResultSet::in_folder(out)?;
+    // position_N files of positions since removed from the file go too
+    set.replaces_previous(out, "calibrate")?;
     let mut options = file.options()?;
     let checkpoint = out.join("checkpoint.json");
     if resume {

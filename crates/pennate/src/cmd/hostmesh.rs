@@ -447,7 +447,8 @@ pub fn fit(a: FitArgs) -> Result<Vec<PathBuf>> {
     let outputs: Vec<&PathBuf> = files.iter().map(|(p, _)| p).collect();
     pennate_io::paths::check_outputs(&inputs, &outputs)?;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    pennate_io::atomic::write_all_or_none(&files)?;
+    // a rerun with fewer target files leaves no older stage-K files beside it
+    pennate_io::atomic::write_all_or_none_replacing(&files, dir, "hostmesh-fit")?;
     let written: Vec<PathBuf> = files.into_iter().map(|(p, _)| p).collect();
     if !a.quiet {
         for p in &written {
