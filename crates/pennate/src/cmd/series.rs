@@ -108,9 +108,19 @@ fn stem(k: usize) -> String {
     format!("state_{k:04}")
 }
 
-/// Removes the state files of an earlier series in `dir` whose index lies
-/// outside `range` (they would mix with this run's); returns their names.
-fn remove_stale(dir: &Path, range: std::ops::RangeInclusive<usize>) -> Result<Vec<String>> {
+/// Removes what an earlier series left in `dir` before this one writes
+/// anything (issue 16 §2): its summary files (result.json, series.pvd,
+/// probes.csv, written again at the end) and every state file but `keep`'s
+/// (the state a restart continues from). A run interrupted later leaves only
+/// its own states, which `--restart` continues, never old ones beside them;
+/// returns the state files' names.
+fn remove_stale(dir: &Path, keep: Option<usize>) -> Result<Vec<String>> {
+    for name in ["result.json", "series.pvd", "probes.csv"] {
+        let p = dir.join(name);
+        if p.is_file() {
+            std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+        }
+    }
     let mut removed = Vec::new();
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Ok(removed);
@@ -128,7 +138,7 @@ fn remove_stale(dir: &Path, range: std::ops::RangeInclusive<usize>) -> Result<Ve
             && digits.bytes().all(|b| b.is_ascii_digit());
         if ours
             && let Ok(k) = digits.parse::<usize>()
-            && !range.contains(&k)
+            && keep != Some(k)
         {
             std::fs::remove_file(e.path())
                 .with_context(|| format!("cannot remove {}", e.path().display()))?;
@@ -204,10 +214,9 @@ pub fn run(solver: &mut Solver, r: &SeriesRun) -> Result<(Value, Option<anyhow::
         }
         None => None,
     };
-    let first = start.as_ref().map_or(0, |(k, _)| *k);
     let last = r.plan.times.len() - 1;
     std::fs::create_dir_all(r.out).with_context(|| format!("cannot create {}", r.out.display()))?;
-    let removed = remove_stale(r.out, first..=last)?;
+    let removed = remove_stale(r.out, start.as_ref().map(|(k, _)| *k))?;
     let mut w = Writer {
         r,
         last,
