@@ -44,6 +44,18 @@
 //! activation factor), `x` the count and values of the current geometry's
 //! nodal parameters (mm; the order of the mesh's coordinate field) and `p` the
 //! pressure unknowns (MPa).
+//!
+//! # `probes.csv`
+//!
+//! One row per solved state: its index, time (s), load fraction and
+//! activation, then three columns per probe of the problem file, in order —
+//! the deformed position of a point probe (mm) or the reaction force on a
+//! face group (N), each written `%.9e`:
+//!
+//! ```text
+//! step,time_s,load,activation,probe1_x_mm,probe1_y_mm,probe1_z_mm,probe2_fx_N,probe2_fy_N,probe2_fz_N
+//! 0,0,1,0,1.000000000e1,5.000000000e-1,1.000000000e0,-1.250000000e-2,0.000000000e0,0.000000000e0
+//! ```
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -52,6 +64,51 @@ use crate::atomic::write_atomic;
 use crate::format_error::FormatError;
 
 type Result<T> = std::result::Result<T, FormatError>;
+
+/// What a probe records in `probes.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProbeKind {
+    /// The deformed position of a point (mm).
+    Point,
+    /// The reaction force on a face group (N).
+    Reaction,
+}
+
+/// The column names of `probes.csv` (module docs) for probes of these kinds.
+pub fn probe_csv_columns(kinds: &[ProbeKind]) -> Vec<String> {
+    let mut c: Vec<String> = ["step", "time_s", "load", "activation"]
+        .map(String::from)
+        .to_vec();
+    for (i, k) in kinds.iter().enumerate() {
+        let n = i + 1;
+        match k {
+            ProbeKind::Point => c.extend(["x", "y", "z"].map(|a| format!("probe{n}_{a}_mm"))),
+            ProbeKind::Reaction => c.extend(["fx", "fy", "fz"].map(|a| format!("probe{n}_{a}_N"))),
+        }
+    }
+    c
+}
+
+/// One row of `probes.csv`: state `step` at `time` (s), its load fraction and
+/// activation, and each probe's three values (mm or N).
+pub fn probe_csv_row(
+    step: usize,
+    time: f64,
+    load: f64,
+    activation: f64,
+    values: &[[f64; 3]],
+) -> Vec<String> {
+    let mut row = vec![
+        step.to_string(),
+        time.to_string(),
+        load.to_string(),
+        activation.to_string(),
+    ];
+    for x in values {
+        row.extend(x.iter().map(|c| format!("{c:.9e}")));
+    }
+    row
+}
 
 /// The `.pvd` text of a series: (time s, VTU file name relative to the `.pvd`).
 pub fn pvd_text(entries: &[(f64, String)]) -> String {
@@ -219,6 +276,21 @@ impl<'a> Lines<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The module docs' example rows, exactly.
+    #[test]
+    fn probe_rows_and_columns_are_as_documented() {
+        let cols = probe_csv_columns(&[ProbeKind::Point, ProbeKind::Reaction]);
+        assert_eq!(
+            cols.join(","),
+            "step,time_s,load,activation,probe1_x_mm,probe1_y_mm,probe1_z_mm,probe2_fx_N,probe2_fy_N,probe2_fz_N"
+        );
+        let row = probe_csv_row(0, 0.0, 1.0, 0.0, &[[10.0, 0.5, 1.0], [-0.0125, 0.0, 0.0]]);
+        assert_eq!(
+            row.join(","),
+            "0,0,1,0,1.000000000e1,5.000000000e-1,1.000000000e0,-1.250000000e-2,0.000000000e0,0.000000000e0"
+        );
+    }
 
     #[test]
     fn a_state_reads_back_bit_for_bit() {

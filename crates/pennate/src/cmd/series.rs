@@ -8,7 +8,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use pennate_io::series::StateFile;
+use pennate_io::series::{ProbeKind, StateFile, probe_csv_columns, probe_csv_row};
 use pennate_mech::{Level, Solution, Solver, SolverOptions};
 use pennate_mesh::FaceRef;
 use pennate_project::problem::{Probe, SequencePlan};
@@ -69,38 +69,26 @@ pub fn probes_json(values: &[ProbeValue]) -> Vec<Value> {
         .collect()
 }
 
-/// Column names of probes.csv: `step,time_s,load,activation`, then per
-/// probe `probeN_x_mm…` (deformed position) or `probeN_fx_N…` (reaction).
-fn csv_columns(probes: &[Probe]) -> Vec<String> {
-    let mut c: Vec<String> = ["step", "time_s", "load", "activation"]
-        .map(String::from)
-        .to_vec();
-    for (i, p) in probes.iter().enumerate() {
-        let n = i + 1;
-        if matches!(p, Probe::Point { .. }) {
-            c.extend(["x", "y", "z"].map(|a| format!("probe{n}_{a}_mm")));
-        } else {
-            c.extend(["fx", "fy", "fz"].map(|a| format!("probe{n}_{a}_N")));
-        }
-    }
-    c
+/// The kinds of the problem's probes, for probes.csv's columns.
+fn probe_kinds(probes: &[Probe]) -> Vec<ProbeKind> {
+    probes
+        .iter()
+        .map(|p| match p {
+            Probe::Point { .. } => ProbeKind::Point,
+            _ => ProbeKind::Reaction,
+        })
+        .collect()
 }
 
 fn csv_row(k: usize, time: f64, level: Level, values: &[ProbeValue]) -> Vec<String> {
-    let mut row = vec![
-        k.to_string(),
-        time.to_string(),
-        level.load.to_string(),
-        level.activation.to_string(),
-    ];
-    for v in values {
-        let x = match v {
-            ProbeValue::Point(_, d) => d,
-            ProbeValue::Reaction(_, f) => f,
-        };
-        row.extend(x.iter().map(|c| format!("{c:.9e}")));
-    }
-    row
+    let xs: Vec<[f64; 3]> = values
+        .iter()
+        .map(|v| match v {
+            ProbeValue::Point(_, d) => *d,
+            ProbeValue::Reaction(_, f) => *f,
+        })
+        .collect();
+    probe_csv_row(k, time, level.load, level.activation, &xs)
 }
 
 /// State `k`'s file stem.
@@ -321,7 +309,7 @@ impl Writer<'_> {
         let r = self.r;
         let pvd = r.out.join("series.pvd");
         pennate_io::series::write_pvd(&pvd, &self.pvd)?;
-        let columns = csv_columns(r.probes);
+        let columns = probe_csv_columns(&probe_kinds(r.probes));
         let cols: Vec<&str> = columns.iter().map(String::as_str).collect();
         let text = pennate_io::table::csv_text(&cols, &self.rows).map_err(anyhow::Error::msg)?;
         let csv = r.out.join("probes.csv");
