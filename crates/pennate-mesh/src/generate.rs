@@ -616,7 +616,35 @@ pub fn lagrange_from_map(
             }
         }
     }
-    let (node_of, node_pos) = merge_coincident(&pos);
+    let p = order + 1;
+    let mut element_points = Vec::with_capacity(counts.iter().product());
+    for ek in 0..counts[2] {
+        for ej in 0..counts[1] {
+            for ei in 0..counts[0] {
+                let mut pts = Vec::with_capacity(p * p * p);
+                for c in 0..p {
+                    for b in 0..p {
+                        for a in 0..p {
+                            pts.push(gidx(ei * order + a, ej * order + b, ek * order + c));
+                        }
+                    }
+                }
+                element_points.push(pts);
+            }
+        }
+    }
+    lagrange_generated(b1, &pos, &element_points)
+}
+
+/// A Lagrange mesh from the positions of its grid points and, per element
+/// (numbered 1, 2, … in this order), the indices of its points in the basis'
+/// node order: coincident points (a seam, a collapsed edge) become one node.
+pub(super) fn lagrange_generated(
+    b1: Basis1D,
+    pos: &[[f64; 3]],
+    element_points: &[Vec<usize>],
+) -> Generated {
+    let (node_of, node_pos) = merge_coincident(pos);
     let mut mesh = Mesh::new(3);
     let mut field = Field::coordinates(3);
     let nt = Arc::new(NodeFieldTemplate::uniform(3, &[ValueLabel::Value]));
@@ -630,27 +658,12 @@ pub fn lagrange_from_map(
     let eft = Arc::new(ElementFieldTemplate::standard(Arc::new(Basis::uniform(
         b1, 3,
     ))));
-    let p = order + 1;
-    for ek in 0..counts[2] {
-        for ej in 0..counts[1] {
-            for ei in 0..counts[0] {
-                let mut nodes = Vec::with_capacity(p * p * p);
-                for c in 0..p {
-                    for b in 0..p {
-                        for a in 0..p {
-                            nodes.push(
-                                node_of[gidx(ei * order + a, ej * order + b, ek * order + c)],
-                            );
-                        }
-                    }
-                }
-                let id = ei + counts[0] * (ej + counts[1] * ek) + 1;
-                let e = mesh.add_element(id as u32, nodes).expect("unique ids");
-                field
-                    .define_element(&mesh, e, ElementFieldDef::uniform(eft.clone(), 3))
-                    .expect("consistent template");
-            }
-        }
+    for (e, pts) in element_points.iter().enumerate() {
+        let nodes = pts.iter().map(|&q| node_of[q]).collect();
+        let el = mesh.add_element(e as u32 + 1, nodes).expect("unique ids");
+        field
+            .define_element(&mesh, el, ElementFieldDef::uniform(eft.clone(), 3))
+            .expect("consistent template");
     }
     Generated {
         mesh,

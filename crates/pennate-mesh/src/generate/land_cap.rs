@@ -26,17 +26,13 @@
 //! elements are as regular in 3-D as in the chart.
 
 use std::f64::consts::{FRAC_PI_4, PI, SQRT_2};
-use std::sync::Arc;
 
-use super::{Generated, merge_coincident, nodes_of_faces};
-use crate::basis::{Basis, Basis1D};
+use super::{Generated, nodes_of_faces};
+use crate::basis::Basis1D;
 use crate::error::MeshError;
 use crate::faces::FaceRef;
-use crate::field::{Field, NodeFieldTemplate};
 use crate::generate::BoxBasis;
 use crate::labels::ValueLabel;
-use crate::mesh::Mesh;
-use crate::template::{ElementFieldDef, ElementFieldTemplate};
 
 /// Half-width of the cap's square in units of the cap radius u_c (its corners
 /// lie at √2·0.5 = 0.71 u_c), and how far its sides bulge towards the circle
@@ -221,31 +217,7 @@ fn lagrange_blocks(blocks: &[([usize; 3], BlockMap)], b1: Basis1D) -> Generated 
             }
         }
     }
-    let (node_of, node_pos) = merge_coincident(&pos);
-    let mut mesh = Mesh::new(3);
-    let mut field = Field::coordinates(3);
-    let nt = Arc::new(NodeFieldTemplate::uniform(3, &[ValueLabel::Value]));
-    for (n, x) in node_pos.iter().enumerate() {
-        let idx = mesh.add_node(n as u32 + 1).expect("unique ids");
-        field.define_node(idx, nt.clone());
-        for c in 0..3 {
-            field.set_node_value(idx, c, ValueLabel::Value, 0, x[c]);
-        }
-    }
-    let eft = Arc::new(ElementFieldTemplate::standard(Arc::new(Basis::uniform(
-        b1, 3,
-    ))));
-    for (e, pts) in element_points.iter().enumerate() {
-        let nodes = pts.iter().map(|&q| node_of[q]).collect();
-        let el = mesh.add_element(e as u32 + 1, nodes).expect("unique ids");
-        field
-            .define_element(&mesh, el, ElementFieldDef::uniform(eft.clone(), 3))
-            .expect("consistent template");
-    }
-    Generated {
-        mesh,
-        coordinates: field,
-    }
+    super::lagrange_generated(b1, &pos, &element_points)
 }
 
 /// The face groups of the collapsed mesh plus the cap's faces on the two
