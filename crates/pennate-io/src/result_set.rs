@@ -170,6 +170,11 @@ impl ResultSet {
         Ok(staged)
     }
 
+    /// Whether `final_path` is one of this set's staged outputs.
+    pub fn stages(&self, final_path: &Path) -> bool {
+        self.files.iter().any(|(_, f)| f == final_path)
+    }
+
     /// The staging folder of `dir`, for a command that writes its outputs
     /// with writers that take a folder: every file written under it
     /// (subfolders too) is committed to the same place under `dir`.

@@ -109,15 +109,12 @@ pub struct Report {
     /// one set, and a plot an earlier run drew that this one does not (a
     /// contraction removed from the subject) goes with the old set.
     files: pennate_io::result_set::ResultSet,
-    /// Final paths of the plots staged in `files`.
-    drawn: Vec<PathBuf>,
 }
 
 impl Report {
     /// Where to draw the plot that will be `final_path` once the report is
     /// written (its staged path).
     pub(crate) fn plot_path(&mut self, final_path: &Path) -> Result<PathBuf> {
-        self.drawn.push(final_path.to_path_buf());
         Ok(self.files.stage(final_path)?)
     }
 }
@@ -597,7 +594,6 @@ pub fn build(outcome: &RunOutcome, truth: Option<&Truth>) -> Result<Report> {
         images: Vec::new(),
         links: Vec::new(),
         files,
-        drawn: Vec::new(),
     };
     dti_section(out, &mut rep)?;
     surface_section(out, &mut rep);
@@ -693,7 +689,7 @@ pub fn write(out: &Path, rep: &mut Report, stages: &[(String, f64, bool)]) -> Re
     let _ = writeln!(md, "## Plots\n");
     let _ = writeln!(html, "<h2>Plots</h2>");
     for (title, p) in &rep.images {
-        if p.exists() || rep.drawn.contains(p) {
+        if p.exists() || rep.files.stages(p) {
             let r = rel(out, p);
             let _ = writeln!(md, "![{title}]({r})\n");
             let _ = writeln!(
