@@ -600,8 +600,12 @@ impl FolderLock {
             h.1 += 1;
             return Ok(FolderLock { key, file });
         }
+        // made and entered in the live list under that list's lock: a signal
+        // arriving between the two would otherwise leave the lock file behind
+        let mut live = live();
         let handle = lock_file(dir, &file)?;
-        live().push((file.clone(), false));
+        live.push((file.clone(), false));
+        drop(live);
         held.push((key.clone(), 1, Some(handle)));
         Ok(FolderLock { key, file })
     }
