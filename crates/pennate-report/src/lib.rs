@@ -7,9 +7,10 @@
 //! histograms, drawn with plotters and a shipped font; with a contraction stage,
 //! its force over time and a picture of the deformed muscle coloured by fibre
 //! strain; the primitive force calibration's strain-energy curves and
-//! forces, [`primitive`]), and the scaling figures of the mechanics benchmark
-//! (`scaling`: exponents, ratios to the peer, a log–log plot of the rows
-//! `benches/mech/run.sh` writes).
+//! forces, [`primitive`]), the calibration's tables (`positions.md`,
+//! `sensitivity.md`, intervals, identifiability: [`calibration`]), and the
+//! scaling figures of the mechanics benchmark (`scaling`: exponents, ratios
+//! to the peer, a log–log plot of the rows `benches/mech/run.sh` writes).
 //!
 //! It reads the files the stages wrote (through `pennate-io` and
 //! `pennate-project`) and renders them; it runs no stage, fits nothing but
@@ -19,6 +20,7 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod calibration;
 pub mod contraction;
 pub mod plots;
 pub mod primitive;
