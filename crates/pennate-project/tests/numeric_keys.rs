@@ -11,6 +11,10 @@
 use pennate_project::ProblemFile;
 use toml::Value;
 
+#[path = "common/toml_leaves.rs"]
+mod toml_leaves;
+use toml_leaves::{numeric_leaves, set};
+
 /// Complete, valid problem files; between them every numeric key of
 /// docs/problem-file.md.
 const FILES: &[&str] = &[
@@ -156,44 +160,6 @@ fix = ["x", "y", "z"]
 ];
 
 /// Every numeric leaf: (path of keys and indices, the key's own name).
-fn numeric_leaves(
-    v: &Value,
-    path: &mut Vec<String>,
-    key: &str,
-    out: &mut Vec<(Vec<String>, String)>,
-) {
-    match v {
-        Value::Integer(_) | Value::Float(_) => out.push((path.clone(), key.to_string())),
-        Value::Table(t) => {
-            for (k, x) in t {
-                path.push(k.clone());
-                numeric_leaves(x, path, k, out);
-                path.pop();
-            }
-        }
-        Value::Array(a) => {
-            for (i, x) in a.iter().enumerate() {
-                path.push(i.to_string());
-                numeric_leaves(x, path, key, out);
-                path.pop();
-            }
-        }
-        _ => {}
-    }
-}
-
-fn set(v: &mut Value, path: &[String], to: Value) {
-    let mut at = v;
-    for p in path {
-        at = match at {
-            Value::Table(t) => t.get_mut(p).unwrap(),
-            Value::Array(a) => &mut a[p.parse::<usize>().unwrap()],
-            _ => unreachable!(),
-        };
-    }
-    *at = to;
-}
-
 /// The outcome of building a problem file's text: `None` when accepted.
 fn refusal(text: &str) -> Option<String> {
     let dir = tempfile::tempdir().unwrap();

@@ -7,43 +7,9 @@
 use pennate_project::subject::SubjectFile;
 use toml::Value;
 
-fn numeric_leaves(
-    v: &Value,
-    path: &mut Vec<String>,
-    key: &str,
-    out: &mut Vec<(Vec<String>, String)>,
-) {
-    match v {
-        Value::Integer(_) | Value::Float(_) => out.push((path.clone(), key.to_string())),
-        Value::Table(t) => {
-            for (k, x) in t {
-                path.push(k.clone());
-                numeric_leaves(x, path, k, out);
-                path.pop();
-            }
-        }
-        Value::Array(a) => {
-            for (i, x) in a.iter().enumerate() {
-                path.push(i.to_string());
-                numeric_leaves(x, path, key, out);
-                path.pop();
-            }
-        }
-        _ => {}
-    }
-}
-
-fn set(v: &mut Value, path: &[String], to: Value) {
-    let mut at = v;
-    for p in path {
-        at = match at {
-            Value::Table(t) => t.get_mut(p).unwrap(),
-            Value::Array(a) => &mut a[p.parse::<usize>().unwrap()],
-            _ => unreachable!(),
-        };
-    }
-    *at = to;
-}
+#[path = "../../pennate-project/tests/common/toml_leaves.rs"]
+mod toml_leaves;
+use toml_leaves::{numeric_leaves, set};
 
 #[test]
 fn every_numeric_subject_key_refuses_nan_inf_before_any_stage_and_names_the_key() {
