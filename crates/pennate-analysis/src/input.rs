@@ -72,18 +72,17 @@ fn start<T>(t: &Table, names: &[(&'static str, usize)]) -> Rows<T> {
     }
 }
 
+/// [`start`] for columns found by [`Table::require`]: `names[i]` at `columns[i]`.
+fn start_named<T>(t: &Table, names: &[&'static str], columns: &[usize]) -> Rows<T> {
+    let pairs: Vec<_> = names.iter().copied().zip(columns.iter().copied()).collect();
+    start(t, &pairs)
+}
+
 /// The force readings `animal,position,time_h,repeat,force_N`.
 pub fn rigor_samples(t: &Table) -> Result<Rows<RigorSample>, FormatError> {
     let names = ["animal", "position", "time_h", "repeat", "force_N"];
     let c = t.require(&names)?;
-    let mut out = start(
-        t,
-        &names
-            .iter()
-            .copied()
-            .zip(c.iter().copied())
-            .collect::<Vec<_>>(),
-    );
+    let mut out = start_named(t, &names, &c);
     for r in &t.rows {
         out.rows.push(RigorSample {
             animal: t.text(r, c[0])?.to_string(),
@@ -100,14 +99,7 @@ pub fn rigor_samples(t: &Table) -> Result<Rows<RigorSample>, FormatError> {
 pub fn body_masses(t: &Table) -> Result<Rows<BodyMass>, FormatError> {
     let names = ["animal", "mass_kg"];
     let c = t.require(&names)?;
-    let mut out = start(
-        t,
-        &names
-            .iter()
-            .copied()
-            .zip(c.iter().copied())
-            .collect::<Vec<_>>(),
-    );
+    let mut out = start_named(t, &names, &c);
     for r in &t.rows {
         out.rows.push(BodyMass {
             animal: t.text(r, c[0])?.to_string(),
@@ -121,14 +113,7 @@ pub fn body_masses(t: &Table) -> Result<Rows<BodyMass>, FormatError> {
 pub fn in_vivo_forces(t: &Table) -> Result<Rows<InVivoForce>, FormatError> {
     let names = ["position", "force_N"];
     let c = t.require(&names)?;
-    let mut out = start(
-        t,
-        &names
-            .iter()
-            .copied()
-            .zip(c.iter().copied())
-            .collect::<Vec<_>>(),
-    );
+    let mut out = start_named(t, &names, &c);
     for r in &t.rows {
         out.rows.push(InVivoForce {
             position: t.text(r, c[0])?.to_string(),
