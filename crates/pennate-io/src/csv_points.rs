@@ -116,23 +116,7 @@ pub fn parse_csv_points(name: &str, text: &str) -> Result<CsvPoints> {
         }
         let mut v = [0.0f64; 4];
         for (k, (cell, col)) in cells.iter().zip(cols).enumerate() {
-            let x: f64 = cell.parse().map_err(|_| {
-                FormatError::syntax(
-                    name,
-                    line,
-                    format!("column {} ({col}): `{cell}` is not a number", k + 1),
-                )
-            })?;
-            if !x.is_finite() {
-                return Err(FormatError::syntax(
-                    name,
-                    line,
-                    format!(
-                        "column {} ({col}): `{cell}` — NaN and infinite values are not allowed",
-                        k + 1
-                    ),
-                ));
-            }
+            let x = finite_cell(name, line, k + 1, col, cell, "")?;
             if k == 3 && x < 0.0 {
                 return Err(FormatError::syntax(
                     name,
@@ -197,4 +181,35 @@ pub fn write_csv_points(path: &Path, points: &CsvPoints) -> Result<()> {
         other => other,
     })?;
     write_atomic(path, |w| w.write_all(text.as_bytes())).map_err(|e| FormatError::io(path, e))
+}
+
+/// One cell of a numeric CSV row (column `column`, 1-based, named `col`) as a
+/// finite number, or the error naming the file, line and column; `advice`
+/// follows the NaN/∞ message (e.g. "; remove or repair the row"). Shared by
+/// the point and fibre-sample readers so both word their refusals alike.
+pub(crate) fn finite_cell(
+    name: &str,
+    line: usize,
+    column: usize,
+    col: &str,
+    cell: &str,
+    advice: &str,
+) -> Result<f64> {
+    let x: f64 = cell.parse().map_err(|_| {
+        FormatError::syntax(
+            name,
+            line,
+            format!("column {column} ({col}): `{cell}` is not a number"),
+        )
+    })?;
+    if !x.is_finite() {
+        return Err(FormatError::syntax(
+            name,
+            line,
+            format!(
+                "column {column} ({col}): `{cell}` — NaN and infinite values are not allowed{advice}"
+            ),
+        ));
+    }
+    Ok(x)
 }

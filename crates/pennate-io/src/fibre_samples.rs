@@ -238,25 +238,14 @@ fn parse_row(name: &str, line: usize, cells: &[&str], cols: &Columns) -> Result<
     let mut v = Vec::with_capacity(cells.len());
     for (k, cell) in cells.iter().enumerate() {
         let col = &cols.names[k];
-        let x: f64 = cell.parse().map_err(|_| {
-            FormatError::syntax(
-                name,
-                line,
-                format!("column {} ({col}): `{cell}` is not a number", k + 1),
-            )
-        })?;
-        if !x.is_finite() {
-            return Err(FormatError::syntax(
-                name,
-                line,
-                format!(
-                    "column {} ({col}): `{cell}` — NaN and infinite values are not allowed; \
-                     remove or repair the row",
-                    k + 1
-                ),
-            ));
-        }
-        v.push(x);
+        v.push(crate::csv_points::finite_cell(
+            name,
+            line,
+            k + 1,
+            col,
+            cell,
+            "; remove or repair the row",
+        )?);
     }
     Ok(v)
 }
