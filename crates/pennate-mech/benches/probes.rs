@@ -46,6 +46,7 @@ fn block(counts: [usize; 3]) -> (Solver, Solution) {
         cut_reasons: Vec::new(),
         seconds: 0.0,
         level: Default::default(),
+        rate: None,
     };
     (s, sol)
 }

@@ -44,6 +44,30 @@ impl Solver {
         worst / scale.max(1e-300)
     }
 
+    /// [`Solver::tangent_error`] for a timed state whose previous state had
+    /// the geometry `previous_x`, `time_step` (s) before: a velocity-dependent
+    /// active tension sees the backward-Euler fibre velocity, as in
+    /// [`Solver::solve_next_timed`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn tangent_error_timed(
+        &mut self,
+        previous_x: Vec<f64>,
+        time_step: f64,
+        x: &[f64],
+        p: &[f64],
+        load: f64,
+        columns: &[usize],
+        h: f64,
+    ) -> f64 {
+        self.rate = Some(std::sync::Arc::new(crate::solver::RateOrigin {
+            x: previous_x,
+            time_step,
+        }));
+        let err = self.tangent_error(x, p, load, columns, h);
+        self.rate = None;
+        err
+    }
+
     /// Central-difference derivative of the free residual with respect to the
     /// unknown of free column `col`.
     fn fd_column(&self, x: &[f64], p: &[f64], load: f64, col: usize, h: f64) -> Vec<f64> {

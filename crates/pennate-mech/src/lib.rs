@@ -45,7 +45,7 @@ pub mod sequence;
 pub mod solver;
 pub mod space;
 
-pub use active::{ActiveModel, ActiveTension, HillMuscle};
+pub use active::{ActiveModel, ActiveTension, FibreRate, HillMuscle};
 pub use contact::{
     ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
 };
@@ -57,4 +57,4 @@ pub use law::{
 };
 pub use problem::{Constraint, Incompressibility, Load, Problem, Target};
 pub use sequence::Sequence;
-pub use solver::{Level, NewtonRecord, Solution, Solver, SolverOptions};
+pub use solver::{Level, NewtonRecord, RateOrigin, Solution, Solver, SolverOptions};

@@ -8,6 +8,7 @@
 //! and a floor of 1 % of the force of a displacement L against the mean
 //! stiffness — and the volume residual below `tolerance` times the volume.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::assembly::CONSTRAINED;
@@ -103,6 +104,37 @@ impl Solver {
     ) -> Result<Solution, MechError> {
         let path = Path::Line(previous.level, target);
         self.continuation(previous.x.clone(), previous.p.clone(), path, 1, opts)
+    }
+
+    /// As [`Solver::solve_next`], a time `time_step` (s) after `previous`: an
+    /// active tension that depends on the fibre velocity
+    /// ([`crate::ActiveModel::is_rate_dependent`]) sees the backward-Euler
+    /// velocity `(λ − λ_prev)/Δt` at each point, λ_prev from `previous`.
+    /// Along the increment's continuation (and its halvings) Δt stays the
+    /// whole step, so only the end point is the backward-Euler state. For any
+    /// other model this is exactly `solve_next`.
+    pub fn solve_next_timed(
+        &mut self,
+        previous: &Solution,
+        target: Level,
+        time_step: f64,
+        opts: &SolverOptions,
+    ) -> Result<Solution, MechError> {
+        if !self.active.as_ref().is_some_and(|a| a.is_rate_dependent()) {
+            return self.solve_next(previous, target, opts);
+        }
+        if !(time_step.is_finite() && time_step > 0.0) {
+            return Err(MechError::Setup(format!(
+                "a velocity-dependent state needs a positive time step after the previous state (got {time_step} s): the solve times must increase"
+            )));
+        }
+        self.rate = Some(Arc::new(crate::solver::RateOrigin {
+            x: previous.x.clone(),
+            time_step,
+        }));
+        let solved = self.solve_next(previous, target, opts);
+        self.rate = None;
+        solved
     }
 
     /// The state (x, p) at `level` as a solution, with its internal forces
@@ -222,6 +254,7 @@ impl Solver {
             cut_reasons,
             seconds: t0.elapsed().as_secs_f64(),
             level,
+            rate: self.rate.clone(),
         })
     }
 

@@ -207,8 +207,19 @@ impl Solver {
                 crate::problem::Incompressibility::Penalty { bulk_modulus } => Some(bulk_modulus),
                 _ => None,
             },
+            rate: None,
         };
-        let (st, _, _) = point_response(&dndx, &x, p, &law, false)
+        // a timed state's tension depends on the fibre velocity from its
+        // previous state, evaluated at this point as the kernel does
+        let rate = sol.rate.as_deref().map(|r| {
+            let xp: [Vec<f64>; 3] =
+                std::array::from_fn(|c| el.u_dofs[c].iter().map(|&d| r.x[d]).collect());
+            crate::active::FibreRate {
+                previous_stretch: crate::assembly::local::fibre_stretch(&dndx, &xp),
+                time_step: r.time_step,
+            }
+        });
+        let (st, _, _) = point_response(&dndx, &x, p, &law, rate, false)
             .map_err(|f| MechError::Setup(f.to_string()))?;
         Ok(global_tensors(&st, &q, p))
     }

@@ -11,7 +11,7 @@ use pennate_mesh::{Field, Mesh};
 
 use crate::active::ActiveModel;
 use crate::assembly::global::{Assembled, Forms};
-use crate::assembly::{CONSTRAINED, Constitutive, Pattern};
+use crate::assembly::{CONSTRAINED, Constitutive, Pattern, PreviousState};
 use crate::bc::{Prescribed, prescribed_dofs};
 use crate::error::{GaussPointError, MechError, Rejection};
 use crate::law::{Law, ParameterError};
@@ -102,6 +102,20 @@ pub struct Solution {
     pub seconds: f64,
     /// The load fraction and activation the state was solved at.
     pub level: Level,
+    /// The previous state and time step of a timed state whose active
+    /// tension depends on the fibre velocity ([`Solver::solve_next_timed`]);
+    /// `None` for every other state.
+    pub rate: Option<Arc<RateOrigin>>,
+}
+
+/// The state a timed state was solved from: the backward-Euler fibre
+/// velocity at a point is `(λ − λ_prev)/Δt`, λ_prev evaluated from `x`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RateOrigin {
+    /// Nodal parameters of the previous geometry.
+    pub x: Vec<f64>,
+    /// Time from the previous state (s, > 0).
+    pub time_step: f64,
 }
 
 /// A discretised problem ready to solve repeatedly (the structures are reused when
@@ -123,6 +137,9 @@ pub struct Solver {
     pub(crate) progress: Option<ProgressFn>,
     /// Contact pairs ([`Solver::add_contact`]); empty by default.
     pub(crate) contact: crate::contact::ContactSet,
+    /// The previous state while a timed state is being solved
+    /// ([`Solver::solve_next_timed`]); `None` otherwise.
+    pub(crate) rate: Option<Arc<RateOrigin>>,
     /// Recycled CSC value buffers.
     buffers: Mutex<Vec<Vec<f64>>>,
 }
@@ -191,6 +208,7 @@ impl Solver {
             pressure_datum,
             progress: None,
             contact: Default::default(),
+            rate: None,
             buffers: Mutex::new(Vec::new()),
         })
     }
@@ -310,6 +328,10 @@ impl Solver {
             law: self.law.as_ref(),
             active: self.active.as_ref().map(|a| (a, level.activation)),
             penalty: self.penalty,
+            rate: self.rate.as_deref().map(|r| PreviousState {
+                x: &r.x,
+                time_step: r.time_step,
+            }),
         }
     }
 

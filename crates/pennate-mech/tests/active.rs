@@ -229,6 +229,7 @@ fn hill_muscle_contracts_by_its_force_length_curve() {
         optimal_stretch: 0.9,
         gamma: 0.45,
         activation: 1.0,
+        ..Default::default()
     };
     let a = 0.6;
     let exact = bisect(

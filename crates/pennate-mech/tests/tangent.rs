@@ -117,6 +117,31 @@ fn tangent_with_the_hill_muscle_matches_finite_differences() {
     }
 }
 
+/// With a force–velocity factor the tension also depends on the stretch
+/// through the backward-Euler velocity (λ − λ_prev)/Δt, which adds
+/// σ a f_L f_V'/(Δt λ_opt v_max) to dT/dλ; the previous state here is another
+/// deformed state, so the Gauss points see shortening and lengthening
+/// (both branches of f_V, |v̂| < 1).
+#[test]
+fn tangent_with_hill_force_velocity_matches_finite_differences() {
+    let hill = HillMuscle {
+        sigma_max: 0.3,
+        optimal_stretch: 1.05,
+        max_velocity: Some(10.0),
+        ..Default::default()
+    };
+    for basis in [BoxBasis::QuadraticLagrange, BoxBasis::CubicHermite] {
+        let m = law(NeoHookean { c1: 0.01 });
+        let mut s = Solver::new(box_problem(basis, m, Some(hill.into()))).unwrap();
+        let (x, p) = deformed_state(&s, 0.02);
+        let (previous, _) = deformed_state(&s, -0.015);
+        let n = s.unknowns();
+        let cols: Vec<usize> = (0..n).step_by((n / 25).max(1)).chain([n - 1]).collect();
+        let err = s.tangent_error_timed(previous, 0.01, &x, &p, 0.7, &cols, 1e-6);
+        assert!(err < 1e-6, "{basis:?}: relative tangent error {err:.3e}");
+    }
+}
+
 #[test]
 fn tangent_matches_finite_differences_on_the_collapsed_ellipsoid() {
     let g = land_ellipsoid([6, 3, 1], BoxBasis::QuadraticLagrange);

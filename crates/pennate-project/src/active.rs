@@ -8,6 +8,7 @@
 //! model = "hill"            # or "hunter" (default): t_ref, beta, hill, c50, ca
 //! sigma_max = 0.25          # MPa
 //! optimal_stretch = 1.05
+//! max_velocity = 10.0       # optimal lengths per s (optional: force–velocity)
 //! [activation]
 //! waveform = "twitch"       # or table = [[0.0, 0.0], [0.05, 1.0], …] (time s, value)
 //! peak_time = 0.05          # s
@@ -47,11 +48,21 @@ pub struct ActiveSpec {
     /// `activation` (Hill): activation reached at full load of a static solve
     /// (default 1).
     pub activation: Option<f64>,
+    /// `max_velocity` (Hill): maximum shortening velocity (optimal fibre
+    /// lengths per s); absent: no force–velocity factor.
+    pub max_velocity: Option<f64>,
+    /// `curvature` (Hill, with `max_velocity`): a/F₀ of Hill's hyperbola
+    /// (default 0.25).
+    pub curvature: Option<f64>,
+    /// `eccentric_force` (Hill, with `max_velocity`): force ratio approached
+    /// at fast lengthening (default 1.8).
+    pub eccentric_force: Option<f64>,
 }
 
 impl ActiveSpec {
     /// Sets the active parameter `name` (`t_ref`, `beta`, `hill`, `c50`,
-    /// `ca`, `sigma_max`, `optimal_stretch`, `gamma`, `activation`) to
+    /// `ca`, `sigma_max`, `optimal_stretch`, `gamma`, `activation`,
+    /// `max_velocity`, `curvature`, `eccentric_force`) to
     /// `value`; false if the table has no such key.
     pub fn set_parameter(&mut self, name: &str, value: f64) -> bool {
         let slot = match name {
@@ -64,6 +75,9 @@ impl ActiveSpec {
             "optimal_stretch" => &mut self.optimal_stretch,
             "gamma" => &mut self.gamma,
             "activation" => &mut self.activation,
+            "max_velocity" => &mut self.max_velocity,
+            "curvature" => &mut self.curvature,
+            "eccentric_force" => &mut self.eccentric_force,
             _ => return false,
         };
         *slot = Some(value);
@@ -115,6 +129,9 @@ impl ActiveSpec {
                 ("optimal_stretch", self.optimal_stretch.is_some()),
                 ("gamma", self.gamma.is_some()),
                 ("activation", self.activation.is_some()),
+                ("max_velocity", self.max_velocity.is_some()),
+                ("curvature", self.curvature.is_some()),
+                ("eccentric_force", self.eccentric_force.is_some()),
             ],
         )?;
         let d = ActiveTension::default();
@@ -146,11 +163,26 @@ impl ActiveSpec {
         let sigma_max = self.sigma_max.ok_or_else(|| {
             anyhow!("missing key `active.sigma_max` (expected the peak isometric stress in MPa)")
         })?;
+        if self.max_velocity.is_none() {
+            for (k, given) in [
+                ("curvature", self.curvature.is_some()),
+                ("eccentric_force", self.eccentric_force.is_some()),
+            ] {
+                if given {
+                    bail!(
+                        "active.{k} shapes the force–velocity curve, which needs active.max_velocity (optimal lengths per s): set it, or remove active.{k}"
+                    );
+                }
+            }
+        }
         Ok(HillMuscle {
             sigma_max,
             optimal_stretch: self.optimal_stretch.unwrap_or(d.optimal_stretch),
             gamma: self.gamma.unwrap_or(d.gamma),
             activation: self.activation.unwrap_or(d.activation),
+            max_velocity: self.max_velocity,
+            curvature: self.curvature.unwrap_or(d.curvature),
+            eccentric_force: self.eccentric_force.unwrap_or(d.eccentric_force),
         }
         .into())
     }

@@ -506,6 +506,14 @@ impl CalibrationFile {
                     });
                 }
                 if let Some(h) = &t.force_history {
+                    // the objective solves only the measured times' states
+                    // (pennate_calib::Target::ForceHistory): it has no time
+                    // steps for a velocity-dependent tension
+                    if built.problem.active.is_some_and(|a| a.is_rate_dependent()) {
+                        bail!(
+                            "{key}.target.force_history: the problem's active.max_velocity makes the force depend on the fibre velocity, which calibration against force histories does not model yet: remove active.max_velocity from the problem file for the calibration"
+                        );
+                    }
                     let (levels, measured) =
                         history_levels(h, built.sequence.as_ref(), &format!("{key}.target"))?;
                     targets.push(Target::ForceHistory {

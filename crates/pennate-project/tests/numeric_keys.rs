@@ -102,6 +102,9 @@ model = "hill"
 sigma_max = 0.25
 optimal_stretch = 1.05
 gamma = 0.45
+max_velocity = 10.0
+curvature = 0.25
+eccentric_force = 1.8
 [activation]
 waveform = "twitch"
 peak_time = 0.05

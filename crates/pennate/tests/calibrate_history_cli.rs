@@ -177,4 +177,19 @@ fn force_histories_recover_sigma_max_and_the_optimal_stretch() {
         err.contains("force_history[1]") && err.contains("not a solve time"),
         "{err}"
     );
+    // a velocity-dependent tension is refused: the objective solves only
+    // the measured times' states and has no time steps for it
+    let fast = problem(0.15, 0.9, "").replace(
+        "optimal_stretch = 0.9\n",
+        "optimal_stretch = 0.9\nmax_velocity = 5.0\n",
+    );
+    assert!(fast.contains("max_velocity"));
+    std::fs::write(dir.path().join("base.toml"), fast).unwrap();
+    std::fs::write(&path, &calib).unwrap();
+    let (ok, _, err) = outcome(&["calibrate", path.to_str().unwrap(), "-q"]);
+    assert!(!ok);
+    assert!(
+        err.contains("force_history") && err.contains("max_velocity"),
+        "{err}"
+    );
 }

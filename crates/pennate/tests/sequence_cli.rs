@@ -129,6 +129,51 @@ fn a_twitch_writes_every_state_and_follows_the_closed_form() {
     assert!(info.contains("time"), "{info}");
 }
 
+/// With `active.max_velocity` the Hill tension gains the force–velocity
+/// factor of docs/problem-file.md at the backward-Euler fibre velocity
+/// between consecutive rows: each state solves
+/// `2c₁(1 − λ⁻³) + σ_max a f_L(λ) f_V((λ − λ_prev)/(Δt λ_opt v_max)) = 0`,
+/// so the slowed fibre lags the static history while the twitch rises.
+#[test]
+fn a_twitch_with_force_velocity_solves_the_backward_euler_equation_per_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("twitch.toml");
+    let text = TWITCH.replace(
+        "optimal_stretch = 0.95\n",
+        "optimal_stretch = 0.95\nmax_velocity = 1.0\n",
+    );
+    std::fs::write(&p, text).unwrap();
+    let (success, _, err) = outcome(&["solve", s(&p), "-q"]);
+    assert!(success, "{err}");
+    let out = dir.path().join("out");
+    let (_, rows) = csv_rows(&out.join("probes.csv"));
+    let (c1, sigma, opt, gamma, vmax, k, fe) = (0.01, 0.03, 0.95, 0.45, 1.0, 0.25, 1.8);
+    let col = |r: &Vec<String>, i: usize| r[i].parse::<f64>().unwrap();
+    for i in 1..rows.len() {
+        let (t, a, l) = (col(&rows[i], 1), col(&rows[i], 3), col(&rows[i], 4) / 2.0);
+        let (t0, l0) = (col(&rows[i - 1], 1), col(&rows[i - 1], 4) / 2.0);
+        let v = (l - l0) / ((t - t0) * opt * vmax);
+        // Hill 1938 shortening, the C¹ eccentric hyperbola lengthening
+        let fv = if v <= 0.0 {
+            (1.0 + v) / (1.0 - v / k)
+        } else {
+            let sl = (1.0 + 1.0 / k) / (fe - 1.0);
+            fe - (fe - 1.0) / (1.0 + sl * v)
+        };
+        let r = l / opt - 1.0;
+        let g = 2.0 * c1 * (1.0 - l.powi(-3)) + sigma * a * (-r * r / gamma).exp() * fv;
+        assert!(g.abs() < 1e-7, "t = {t}: residual {g} (λ {l}, v̂ {v})");
+        if t <= 0.05 {
+            assert!(l > exact_stretch(a) + 1e-3, "t = {t}: slowed, λ {l}");
+        }
+    }
+    let r = read_json(&out.join("result.json"));
+    assert_eq!(
+        r["active"]["parameters"]["max_velocity"].as_f64(),
+        Some(1.0)
+    );
+}
+
 #[test]
 fn a_restart_continues_the_series_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
@@ -211,6 +256,20 @@ fn bad_activation_histories_are_refused_before_any_solve() {
         (
             TWITCH.replace("sigma_max = 0.03", "t_ref = 0.03"),
             &["active.t_ref", "hill"],
+        ),
+        (
+            TWITCH.replace(
+                "optimal_stretch = 0.95",
+                "optimal_stretch = 0.95\ncurvature = 0.3",
+            ),
+            &["active.curvature", "active.max_velocity"],
+        ),
+        (
+            TWITCH.replace(
+                "optimal_stretch = 0.95",
+                "optimal_stretch = 0.95\nmax_velocity = 0",
+            ),
+            &["active.max_velocity", "positive"],
         ),
         (
             TWITCH

@@ -16,7 +16,7 @@
 //! a function of the six independent components e, S = w ⊙ ∂W/∂e and
 //! D = diag(w) ∂²W/∂e² diag(w), w = (1, 1, 1, ½, ½, ½).
 
-use crate::active::ActiveModel;
+use crate::active::{ActiveModel, FibreRate};
 use crate::error::{GaussPointError, GaussPointLocation, PointFailure};
 use crate::law::Law;
 use crate::space::ElementSpace;
@@ -34,6 +34,31 @@ pub struct Constitutive<'a> {
     pub active: Option<(&'a ActiveModel, f64)>,
     /// `Some(κ)` for the penalty form (no pressure unknowns).
     pub penalty: Option<f64>,
+    /// The previous state of a timed sequence, for a velocity-dependent
+    /// active tension ([`ActiveModel::is_rate_dependent`]); `None` otherwise.
+    pub rate: Option<PreviousState<'a>>,
+}
+
+/// The converged previous state of a timed sequence: each Gauss point's
+/// previous fibre stretch is evaluated from it with the point's own
+/// gradients, so no per-point history is stored.
+#[derive(Clone, Copy, Debug)]
+pub struct PreviousState<'a> {
+    /// Nodal parameters of the previous geometry (as `x_global`).
+    pub x: &'a [f64],
+    /// Time from the previous state to the current one (s, > 0).
+    pub time_step: f64,
+}
+
+/// The fibre stretch √C11 at a Gauss point of an element whose dof values
+/// per component are `x` (fibre-frame gradients `dndx`).
+pub(crate) fn fibre_stretch(dndx: &[[f64; 3]], x: &[Vec<f64>; 3]) -> f64 {
+    let mut c11 = 0.0;
+    for xc in x {
+        let f0: f64 = dndx.iter().zip(xc).map(|(g, v)| v * g[0]).sum();
+        c11 += f0 * f0;
+    }
+    c11.sqrt()
 }
 
 /// Local residual (length 3·nloc + np) and, optionally, the dense tangent
@@ -89,12 +114,14 @@ fn det3(m: &[[f64; 3]; 3]) -> f64 {
 pub(crate) type PointResponse = (PointState, [[f64; 6]; 6], [f64; 6]);
 
 /// Stress, tangent and kinematics at one Gauss point. `x[c][j]` are the element's
-/// current dof values per component, `p` the interpolated pressure.
+/// current dof values per component, `p` the interpolated pressure, `rate`
+/// the point's previous fibre stretch and the time step (timed sequences).
 pub(crate) fn point_response(
     dndx: &[[f64; 3]],
     x: &[Vec<f64>; 3],
     p_interp: f64,
     law: &Constitutive,
+    rate: Option<FibreRate>,
     want_tangent: bool,
 ) -> Result<PointResponse, PointFailure> {
     let n = dndx.len();
@@ -145,7 +172,7 @@ pub(crate) fn point_response(
         && level > 0.0
     {
         let lambda = cm[0][0].sqrt();
-        let (t, dt) = act.tension(lambda, level);
+        let (t, dt) = act.tension_at_rate(lambda, level, rate);
         s[0] += t;
         dm[0][0] += dt / lambda;
     }
@@ -245,23 +272,30 @@ fn element_system_impl(
     let x: [Vec<f64>; 3] =
         std::array::from_fn(|c| el.u_dofs[c].iter().map(|&d| x_global[d]).collect());
     let pl: Vec<f64> = el.p_dofs.iter().map(|&d| p_global[d]).collect();
+    let previous = law.rate.map(|r| {
+        let xp: [Vec<f64>; 3] =
+            std::array::from_fn(|c| el.u_dofs[c].iter().map(|&d| r.x[d]).collect());
+        (xp, r.time_step)
+    });
     // structure of arrays: b[v][k], db[v][k] for Voigt index v and local dof k
     let mut b: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; nu]);
     let mut db: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; nu]);
     let mut cb = vec![0.0f64; nu];
     for (g, gp) in el.gauss.iter().enumerate() {
         let p_interp: f64 = gp.psi.iter().zip(&pl).map(|(a, b)| a * b).sum();
-        let (st, dm, civ) =
-            point_response(&gp.dndx, &x, p_interp, law, want_tangent).map_err(|failure| {
-                GaussPointError {
-                    at: GaussPointLocation {
-                        element: element_id,
-                        gauss_point: g,
-                        xi: gp.xi,
-                        position: gp.position,
-                    },
-                    failure,
-                }
+        let rate = previous.as_ref().map(|(xp, dt)| FibreRate {
+            previous_stretch: fibre_stretch(&gp.dndx, xp),
+            time_step: *dt,
+        });
+        let (st, dm, civ) = point_response(&gp.dndx, &x, p_interp, law, rate, want_tangent)
+            .map_err(|failure| GaussPointError {
+                at: GaussPointLocation {
+                    element: element_id,
+                    gauss_point: g,
+                    xi: gp.xi,
+                    position: gp.position,
+                },
+                failure,
             })?;
         let w = gp.weight;
         add_point_residual(gp, &st, &civ, &mut b, &mut cb, &mut out.residual);

@@ -8,4 +8,4 @@ pub mod global;
 pub mod local;
 
 pub use global::{CONSTRAINED, Pattern, local_unknowns};
-pub use local::{Constitutive, LocalSystem, PointState, element_system};
+pub use local::{Constitutive, LocalSystem, PointState, PreviousState, element_system};

@@ -218,7 +218,9 @@ pub fn run(solver: &mut Solver, r: &SeriesRun) -> Result<(Value, Option<anyhow::
         w.record(*k, sol, solver)?;
     }
     let mut failure = None;
-    let mut seq = solver.sequence(r.plan.levels.clone(), start, r.options);
+    let mut seq = solver
+        .sequence(r.plan.levels.clone(), start, r.options)
+        .with_times(r.plan.times.clone());
     while let Some(state) = seq.next() {
         match state {
             // each state is written as soon as it is solved (a later failure keeps it)
