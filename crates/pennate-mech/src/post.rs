@@ -208,6 +208,7 @@ impl Solver {
                 _ => None,
             },
             rate: None,
+            stabilisation: self.stabilisation,
         };
         // a timed state's tension depends on the fibre velocity from its
         // previous state, evaluated at this point as the kernel does

@@ -131,6 +131,9 @@ pub struct Solver {
     pub(crate) linear: LinearSolver,
     pub(crate) loads: ElementLoads,
     pub(crate) penalty: Option<f64>,
+    /// Bulk modulus κ_s (MPa) of a volumetric penalty added beside the
+    /// pressure unknowns ([`Solver::set_volumetric_stabilisation`]); 0 = none.
+    pub(crate) stabilisation: f64,
     pub(crate) reference_volume: f64,
     pub(crate) length_scale: f64,
     pub(crate) pressure_datum: Option<f64>,
@@ -203,6 +206,7 @@ impl Solver {
             pattern,
             loads,
             penalty,
+            stabilisation: 0.0,
             reference_volume,
             length_scale: reference_volume.cbrt(),
             pressure_datum,
@@ -286,6 +290,18 @@ impl Solver {
         self.progress = Some(f);
     }
 
+    /// Adds a volumetric penalty `κ_s (J − 1)²/2` per unit reference volume
+    /// beside the pressure of the mixed form (an experiment for the Land
+    /// ellipsoid's four-layer apex, docs/notes/active.md): the stress's
+    /// pressure becomes `p − κ_s (J − 1)` pointwise, so J is held at Gauss
+    /// points the continuous pressure alone constrains weakly; the discrete
+    /// solution changes by O(h) terms, the continuous problem not at all
+    /// (J = 1 there). 0 (the default) is the plain mixed form, bit for bit.
+    /// Ignored in the penalty form.
+    pub fn set_volumetric_stabilisation(&mut self, bulk_modulus: f64) {
+        self.stabilisation = bulk_modulus;
+    }
+
     /// Chooses the linear solver strategy (default: LDLᵀ + GMRES with LU fallback).
     pub fn set_linear_strategy(&mut self, s: LinearStrategy) {
         self.linear.strategy = s;
@@ -328,6 +344,7 @@ impl Solver {
             law: self.law.as_ref(),
             active: self.active.as_ref().map(|a| (a, level.activation)),
             penalty: self.penalty,
+            stabilisation: self.stabilisation,
             rate: self.rate.as_deref().map(|r| PreviousState {
                 x: &r.x,
                 time_step: r.time_step,

@@ -296,6 +296,81 @@ fn land_problem_3_refined() {
     }
 }
 
+/// Problem 3 on the capped mesh `g` with the volumetric penalty κ_s (MPa)
+/// beside the pressure ([`Solver::set_volumetric_stabilisation`]), ramped as
+/// [`run_ramped`].
+fn run_stabilised(g: &Generated, kappa: f64) -> Outcome {
+    let mut s = Solver::new(problem(true, g, land_helix())).unwrap();
+    s.set_volumetric_stabilisation(kappa);
+    let full = Level {
+        load: 1.0,
+        activation: 1.0,
+    };
+    let opts = SolverOptions {
+        load_steps: 8,
+        ..Default::default()
+    };
+    let sol = s.solve_to(full, &opts).unwrap();
+    outcome(&s, &sol, g)
+}
+
+/// κ_s = T_a = 0.06 MPa (30 C), the value that lets four layers converge
+/// (below): on the coarse capped mesh it moves the apex by 0.080 / 0.058 mm
+/// (−12.109 / −15.544 against −12.029 / −15.486 without), less than the
+/// coarse mesh's own distance from the converged values.
+#[test]
+fn land_problem_3_volumetric_stabilisation_moves_the_coarse_apex_little() {
+    let g = land_ellipsoid_capped([8, 6, 2], BoxBasis::QuadraticLagrange).unwrap();
+    let plain = run_stabilised(&g, 0.0);
+    let o = run_stabilised(&g, P3_STABILISATION);
+    report("Land problem 3 (Q2/Q1 8×6×2 capped, κ_s 0.06 MPa)", &o);
+    assert!(o.dv.abs() < 1e-8);
+    assert!(
+        (o.endo - plain.endo).abs() < 0.1,
+        "{} vs {}",
+        o.endo,
+        plain.endo
+    );
+    assert!(
+        (o.epi - plain.epi).abs() < 0.1,
+        "{} vs {}",
+        o.epi,
+        plain.epi
+    );
+    // towards the converged endocardial apex, not away from it
+    assert!((o.endo - P3[0]).abs() < (plain.endo - P3[0]).abs());
+}
+
+/// The volumetric penalty of problem 3 on four layers (MPa): the active
+/// tension T_a itself.
+const P3_STABILISATION: f64 = 0.06;
+
+/// Problem 3 on four elements through the wall (issue 11): 16×12×4 with the
+/// O-grid apex and κ_s = 0.06 MPa beside the pressure converges without a
+/// step cut (39 Newton iterations, 105 s on 2 busy cores) to −12.308 /
+/// −15.472 mm, 0.039 / 0.020 mm from the converged −12.347 / −15.452; without
+/// the penalty it stalls at 43 % of the load, and κ_s = 0.006 MPa did not
+/// finish in 400 s (docs/notes/active.md, fourth session).
+#[test]
+#[ignore = "≈ 2 min; .ci/run runs it with --ignored"]
+fn land_problem_3_on_four_layers() {
+    let g = land_ellipsoid_capped([16, 12, 4], BoxBasis::QuadraticLagrange).unwrap();
+    let t = std::time::Instant::now();
+    let o = run_stabilised(&g, P3_STABILISATION);
+    report("Land problem 3 (Q2/Q1 16×12×4 capped, κ_s 0.06 MPa)", &o);
+    eprintln!("  {:.1} s", t.elapsed().as_secs_f64());
+    assert!(o.dv.abs() < 1e-8, "ΔV/V {}", o.dv);
+    assert!((o.endo - P3[0]).abs() < 0.3, "endocardial apex {}", o.endo);
+    assert!((o.epi - P3[1]).abs() < 0.3, "epicardial apex {}", o.epi);
+    // mechbench's finest full 3-D mesh and this one agree closer than 0.1 mm
+    assert!((o.endo - -12.330).abs() < 0.1 && (o.epi - -15.457).abs() < 0.1);
+    assert!(
+        (o.cavity - 1795.9).abs() < 0.005 * 1795.9,
+        "cavity {}",
+        o.cavity
+    );
+}
+
 #[test]
 fn land_problem_2_passive_inflation() {
     let o = run(false, [8, 6, 2]);

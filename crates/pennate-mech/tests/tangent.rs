@@ -142,6 +142,22 @@ fn tangent_with_hill_force_velocity_matches_finite_differences() {
     }
 }
 
+/// The volumetric penalty beside the pressure adds κ_s J² C⁻¹⊗C⁻¹ to the
+/// material tangent (the stress's pressure is p − κ_s (J − 1)).
+#[test]
+fn tangent_with_volumetric_stabilisation_matches_finite_differences() {
+    for basis in [BoxBasis::QuadraticLagrange, BoxBasis::CubicHermite] {
+        let m = law(NeoHookean { c1: 0.01 });
+        let mut s = Solver::new(box_problem(basis, m, None)).unwrap();
+        s.set_volumetric_stabilisation(0.5);
+        let (x, p) = deformed_state(&s, 0.02);
+        let n = s.unknowns();
+        let cols: Vec<usize> = (0..n).step_by((n / 25).max(1)).chain([n - 1]).collect();
+        let err = s.tangent_error(&x, &p, 0.7, &cols, 1e-6);
+        assert!(err < 1e-6, "{basis:?}: relative tangent error {err:.3e}");
+    }
+}
+
 #[test]
 fn tangent_matches_finite_differences_on_the_collapsed_ellipsoid() {
     let g = land_ellipsoid([6, 3, 1], BoxBasis::QuadraticLagrange);

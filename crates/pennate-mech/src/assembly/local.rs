@@ -34,6 +34,9 @@ pub struct Constitutive<'a> {
     pub active: Option<(&'a ActiveModel, f64)>,
     /// `Some(κ)` for the penalty form (no pressure unknowns).
     pub penalty: Option<f64>,
+    /// κ_s (MPa) of a volumetric penalty beside the pressure unknowns; 0 = none
+    /// ([`crate::Solver::set_volumetric_stabilisation`]).
+    pub stabilisation: f64,
     /// The previous state of a timed sequence, for a velocity-dependent
     /// active tension ([`ActiveModel::is_rate_dependent`]); `None` otherwise.
     pub rate: Option<PreviousState<'a>>,
@@ -181,9 +184,14 @@ pub(crate) fn point_response(
         let (a, b) = VOIGT[k];
         ci[a][b]
     });
-    let p = match law.penalty {
-        Some(kappa) => -kappa * (j - 1.0),
-        None => p_interp,
+    // the penalty form's pressure, or the mixed form's (optionally with the
+    // stabilising penalty beside it); `kappa_t` is the penalty's stiffness
+    let (p, kappa_t) = match law.penalty {
+        Some(kappa) => (-kappa * (j - 1.0), kappa),
+        None if law.stabilisation > 0.0 => {
+            (p_interp - law.stabilisation * (j - 1.0), law.stabilisation)
+        }
+        None => (p_interp, 0.0),
     };
     let pj = p * j;
     for k in 0..6 {
@@ -196,8 +204,8 @@ pub(crate) fn point_response(
                 let (k, l) = VOIGT[b];
                 let isym = 0.5 * (ci[i][k] * ci[jj][l] + ci[i][l] * ci[jj][k]);
                 dm[a][b] += pj * (2.0 * isym - civ[a] * civ[b]);
-                if let Some(kappa) = law.penalty {
-                    dm[a][b] += kappa * j * j * civ[a] * civ[b];
+                if kappa_t > 0.0 {
+                    dm[a][b] += kappa_t * j * j * civ[a] * civ[b];
                 }
             }
         }
