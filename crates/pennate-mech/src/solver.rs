@@ -11,7 +11,7 @@ use pennate_mesh::{Field, Mesh};
 
 use crate::active::ActiveModel;
 use crate::assembly::global::{Assembled, Forms};
-use crate::assembly::{CONSTRAINED, Constitutive, Pattern};
+use crate::assembly::{CONSTRAINED, Constitutive, Pattern, PreviousState};
 use crate::bc::{Prescribed, prescribed_dofs};
 use crate::error::{GaussPointError, MechError, Rejection};
 use crate::law::{Law, ParameterError};
@@ -102,6 +102,20 @@ pub struct Solution {
     pub seconds: f64,
     /// The load fraction and activation the state was solved at.
     pub level: Level,
+    /// The previous state and time step of a timed state whose active
+    /// tension depends on the fibre velocity ([`Solver::solve_next_timed`]);
+    /// `None` for every other state.
+    pub rate: Option<Arc<RateOrigin>>,
+}
+
+/// The state a timed state was solved from: the backward-Euler fibre
+/// velocity at a point is `(λ − λ_prev)/Δt`, λ_prev evaluated from `x`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RateOrigin {
+    /// Nodal parameters of the previous geometry.
+    pub x: Vec<f64>,
+    /// Time from the previous state (s, > 0).
+    pub time_step: f64,
 }
 
 /// A discretised problem ready to solve repeatedly (the structures are reused when
@@ -117,12 +131,18 @@ pub struct Solver {
     pub(crate) linear: LinearSolver,
     pub(crate) loads: ElementLoads,
     pub(crate) penalty: Option<f64>,
+    /// Bulk modulus κ_s (MPa) of a volumetric penalty added beside the
+    /// pressure unknowns ([`Solver::set_volumetric_stabilisation`]); 0 = none.
+    pub(crate) stabilisation: f64,
     pub(crate) reference_volume: f64,
     pub(crate) length_scale: f64,
     pub(crate) pressure_datum: Option<f64>,
     pub(crate) progress: Option<ProgressFn>,
     /// Contact pairs ([`Solver::add_contact`]); empty by default.
     pub(crate) contact: crate::contact::ContactSet,
+    /// The previous state while a timed state is being solved
+    /// ([`Solver::solve_next_timed`]); `None` otherwise.
+    pub(crate) rate: Option<Arc<RateOrigin>>,
     /// Recycled CSC value buffers.
     buffers: Mutex<Vec<Vec<f64>>>,
 }
@@ -186,11 +206,13 @@ impl Solver {
             pattern,
             loads,
             penalty,
+            stabilisation: 0.0,
             reference_volume,
             length_scale: reference_volume.cbrt(),
             pressure_datum,
             progress: None,
             contact: Default::default(),
+            rate: None,
             buffers: Mutex::new(Vec::new()),
         })
     }
@@ -268,6 +290,18 @@ impl Solver {
         self.progress = Some(f);
     }
 
+    /// Adds a volumetric penalty `κ_s (J − 1)²/2` per unit reference volume
+    /// beside the pressure of the mixed form (an experiment for the Land
+    /// ellipsoid's four-layer apex, docs/notes/active.md): the stress's
+    /// pressure becomes `p − κ_s (J − 1)` pointwise, so J is held at Gauss
+    /// points the continuous pressure alone constrains weakly; the discrete
+    /// solution changes by O(h) terms, the continuous problem not at all
+    /// (J = 1 there). 0 (the default) is the plain mixed form, bit for bit.
+    /// Ignored in the penalty form.
+    pub fn set_volumetric_stabilisation(&mut self, bulk_modulus: f64) {
+        self.stabilisation = bulk_modulus;
+    }
+
     /// Chooses the linear solver strategy (default: LDLᵀ + GMRES with LU fallback).
     pub fn set_linear_strategy(&mut self, s: LinearStrategy) {
         self.linear.strategy = s;
@@ -310,6 +344,11 @@ impl Solver {
             law: self.law.as_ref(),
             active: self.active.as_ref().map(|a| (a, level.activation)),
             penalty: self.penalty,
+            stabilisation: self.stabilisation,
+            rate: self.rate.as_deref().map(|r| PreviousState {
+                x: &r.x,
+                time_step: r.time_step,
+            }),
         }
     }
 
