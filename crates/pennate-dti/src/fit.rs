@@ -748,30 +748,11 @@ fn fit_block(
         let bad: [bool; BLOCK] = std::array::from_fn(|l| nonfinite[l].is_nan());
         nonlinear_block(k, s, len, &bad);
     }
-    // 4. residual sum of squares ‖y − Xβ‖², computed directly (the identity
-    //    ‖y‖² − βᵀXᵀXβ is cheaper but cancels to ~1e-7 in the RMS).
+    // 4. residual sum of squares ‖y − Xβ‖² (WLS: after its own β update).
     if k.method != FitMethod::Wls {
-        let mut ss = [0.0; BLOCK];
         let thesis = k.method == FitMethod::Thesis;
         let vols: &[usize] = if thesis { &k.dw } else { &k.all };
-        for &v in vols {
-            let xr = &k.x[v * 7..v * 7 + 7];
-            let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
-            let mut r = [0.0; BLOCK];
-            for l in 0..BLOCK {
-                r[l] = if thesis { row[l] - s.ln_s0[l] } else { row[l] };
-            }
-            for c in 0..7 {
-                let xc = xr[c];
-                for l in 0..BLOCK {
-                    r[l] -= xc * s.beta[c][l];
-                }
-            }
-            for l in 0..BLOCK {
-                ss[l] += r[l] * r[l];
-            }
-        }
-        s.ss = ss;
+        s.ss = residual_sum_of_squares(k, s, vols, thesis);
     } else {
         wls_block(k, s, len);
     }
@@ -895,12 +876,23 @@ fn nonlinear_block(k: &Kernel, s: &mut Scratch, len: usize, bad: &[bool; BLOCK])
 #[inline(always)]
 fn wls_block(k: &Kernel, s: &mut Scratch, _len: usize) {
     wls_solve(k, s);
-    let n = k.n;
+    s.ss = residual_sum_of_squares(k, s, &k.all, false);
+}
+
+/// `Σ_v (y_v − ln S0·[thesis] − x_vᵀβ)²` per lane over the volumes `vols`: the
+/// unweighted residual sum of squares of the log-linear model, computed directly
+/// (the identity ‖y‖² − βᵀXᵀXβ is cheaper but cancels to ~1e-7 in the RMS).
+/// `thesis` subtracts the lane's ln S0 first (the thesis fit has no S0 column).
+#[inline(always)]
+fn residual_sum_of_squares(k: &Kernel, s: &Scratch, vols: &[usize], thesis: bool) -> [f64; BLOCK] {
     let mut ss = [0.0; BLOCK];
-    for v in 0..n {
+    for &v in vols {
         let xr = &k.x[v * 7..v * 7 + 7];
         let row = &s.y[v * BLOCK..(v + 1) * BLOCK];
-        let mut r = *<&[f64; BLOCK]>::try_from(row).unwrap();
+        let mut r = [0.0; BLOCK];
+        for l in 0..BLOCK {
+            r[l] = if thesis { row[l] - s.ln_s0[l] } else { row[l] };
+        }
         for c in 0..7 {
             let xc = xr[c];
             for l in 0..BLOCK {
@@ -911,7 +903,7 @@ fn wls_block(k: &Kernel, s: &mut Scratch, _len: usize) {
             ss[l] += r[l] * r[l];
         }
     }
-    s.ss = ss;
+    ss
 }
 
 /// WLS, the β update alone: the OLS β in `s.beta` is replaced by the WLS β
