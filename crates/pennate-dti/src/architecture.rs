@@ -488,6 +488,150 @@ pub fn triangle_grid_points(triangles: &[[Vec3; 3]], per_side: usize) -> Vec<Vec
     points
 }
 
+/// The most seeds [`surface_grid_points`] lays (a guard against a spacing
+/// typed in the wrong unit; 10⁷ tracts would take hours to track anyway).
+pub const MAX_SURFACE_SEEDS: usize = 10_000_000;
+
+/// Seeds on a regular square grid of `spacing_mm` over a triangle surface
+/// (world mm), independent of its triangulation: the grid lies in the
+/// surface's mean plane — normal `n` the area-weighted mean of the triangle
+/// normals, in-plane axes `u` = the world axis most nearly in the plane
+/// projected onto it (x before y before z on ties) and `v = n × u` — at
+/// `(u_min + (i + ½)·s, v_min + (j + ½)·s)` over the surface's projected
+/// bounding box, and each grid point is lifted along `n` onto every triangle
+/// whose projection holds it (a point on a shared edge counted once). On a
+/// flat patch the seeds are thus `s` apart on the surface and number its
+/// area / s² (to within the boundary cells); on a curved one they are `s`
+/// apart in projection — the spacing on the surface grows as 1/cos of its
+/// slope to the mean plane. Order: row by row (j, then i), then along `n`.
+/// Refused: a surface whose normals cancel (closed, or folded onto itself:
+/// split it), a spacing that is not positive and finite, more than
+/// [`MAX_SURFACE_SEEDS`] seeds.
+pub fn surface_grid_points(triangles: &[[Vec3; 3]], spacing_mm: f64) -> Result<Vec<Vec3>> {
+    if !(spacing_mm > 0.0 && spacing_mm.is_finite()) {
+        return Err(DtiError::Input(format!(
+            "seed spacing {spacing_mm} mm: expected a positive distance in mm"
+        )));
+    }
+    let (n, u, v) = surface_frame(triangles)?;
+    let proj = |p: Vec3| [dot(p, u), dot(p, v)];
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in triangles.iter().flatten() {
+        let q = proj(*p);
+        for c in 0..2 {
+            lo[c] = lo[c].min(q[c]);
+            hi[c] = hi[c].max(q[c]);
+        }
+    }
+    let cells = |c: usize| ((hi[c] - lo[c]) / spacing_mm).ceil().max(1.0);
+    if cells(0) * cells(1) > MAX_SURFACE_SEEDS as f64 {
+        return Err(DtiError::Input(format!(
+            "seed spacing {spacing_mm} mm over a surface of {:.1} mm × {:.1} mm would give more than {MAX_SURFACE_SEEDS} seeds: give the spacing in mm (e.g. 1 to 5)",
+            hi[0] - lo[0],
+            hi[1] - lo[1]
+        )));
+    }
+    let at = |k: f64, c: usize| lo[c] + (k + 0.5) * spacing_mm;
+    // (j, i, height along n, point) of every hit
+    let mut hits: Vec<(usize, usize, f64, Vec3)> = Vec::new();
+    for t in triangles {
+        let q = t.map(proj);
+        let Some(bary) = Barycentric::new(q) else {
+            continue;
+        };
+        let index_range = |c: usize| {
+            let a = q.iter().map(|p| p[c]).fold(f64::INFINITY, f64::min);
+            let b = q.iter().map(|p| p[c]).fold(f64::NEG_INFINITY, f64::max);
+            let first = ((a - lo[c]) / spacing_mm - 0.5).floor().max(0.0) as usize;
+            let last = ((b - lo[c]) / spacing_mm - 0.5).ceil().max(0.0) as usize;
+            first..=last
+        };
+        for j in index_range(1) {
+            for i in index_range(0) {
+                let Some(w) = bary.weights([at(i as f64, 0), at(j as f64, 1)]) else {
+                    continue;
+                };
+                let p: Vec3 =
+                    std::array::from_fn(|c| w[0] * t[0][c] + w[1] * t[1][c] + w[2] * t[2][c]);
+                hits.push((j, i, dot(p, n), p));
+            }
+        }
+    }
+    hits.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)).then(a.2.total_cmp(&b.2)));
+    // a grid point on an edge or vertex shared by several triangles: once
+    let tol = 1e-9 * spacing_mm.max(1.0);
+    hits.dedup_by(|b, a| a.0 == b.0 && a.1 == b.1 && norm(sub(a.3, b.3)) <= tol);
+    Ok(hits.into_iter().map(|h| h.3).collect())
+}
+
+/// The mean plane's unit normal and in-plane axes of [`surface_grid_points`].
+fn surface_frame(triangles: &[[Vec3; 3]]) -> Result<(Vec3, Vec3, Vec3)> {
+    let mut sum = [0.0; 3];
+    let mut area2 = 0.0;
+    for t in triangles {
+        let c = cross(sub(t[1], t[0]), sub(t[2], t[0]));
+        area2 += norm(c);
+        for k in 0..3 {
+            sum[k] += c[k];
+        }
+    }
+    // |Σ aᵢnᵢ| / Σ aᵢ: 1 for a flat patch, 0 for a closed surface
+    let no_plane = || {
+        DtiError::Input(
+            "the surface has no mean plane (zero area, or its triangles face opposite ways: a closed or folded surface); give the aponeurosis alone, as an open sheet".into(),
+        )
+    };
+    if !(area2 > 0.0 && norm(sum) > 1e-3 * area2) {
+        return Err(no_plane());
+    }
+    let n = normalised(sum).ok_or_else(no_plane)?;
+    let axis = (0..3)
+        .min_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+        .unwrap_or(0);
+    let mut e = [0.0; 3];
+    e[axis] = 1.0;
+    // |n[axis]| ≤ 1/√3, so e leaves a component in the plane of length ≥ √(2/3)
+    let u = normalised(sub(e, n.map(|x| x * n[axis]))).ok_or_else(no_plane)?;
+    Ok((n, u, cross(n, u)))
+}
+
+/// Barycentric coordinates in a 2-D triangle (the projection of a surface
+/// triangle onto the grid plane).
+struct Barycentric {
+    origin: [f64; 2],
+    inv: [[f64; 2]; 2],
+}
+
+impl Barycentric {
+    /// `None` for a triangle of zero projected area.
+    fn new(q: [[f64; 2]; 3]) -> Option<Barycentric> {
+        let (a, b) = (
+            [q[1][0] - q[0][0], q[1][1] - q[0][1]],
+            [q[2][0] - q[0][0], q[2][1] - q[0][1]],
+        );
+        let det = a[0] * b[1] - a[1] * b[0];
+        let scale = (a[0].hypot(a[1]) * b[0].hypot(b[1])).max(f64::MIN_POSITIVE);
+        if !(det.abs() > 1e-12 * scale) {
+            return None;
+        }
+        Some(Barycentric {
+            origin: q[0],
+            inv: [[b[1] / det, -b[0] / det], [-a[1] / det, a[0] / det]],
+        })
+    }
+
+    /// The weights of the three vertices at `p`, or `None` outside (edges,
+    /// within 1e-12 of the weight, inside).
+    fn weights(&self, p: [f64; 2]) -> Option<[f64; 3]> {
+        let d = [p[0] - self.origin[0], p[1] - self.origin[1]];
+        let w1 = self.inv[0][0] * d[0] + self.inv[0][1] * d[1];
+        let w2 = self.inv[1][0] * d[0] + self.inv[1][1] * d[1];
+        let w0 = 1.0 - w1 - w2;
+        const EDGE: f64 = -1e-12;
+        (w0 >= EDGE && w1 >= EDGE && w2 >= EDGE).then_some([w0, w1, w2])
+    }
+}
+
 /// Seeds on a regular grid over a rectangle of the plane through `origin`
 /// spanned by the unit vectors `a` and `b` (world mm): `origin + i·spacing·a
 /// + j·spacing·b` for `0 ≤ i·spacing ≤ extent_a`, `0 ≤ j·spacing ≤ extent_b`.

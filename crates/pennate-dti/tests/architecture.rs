@@ -6,7 +6,7 @@
 
 use pennate_dti::architecture::{
     Aponeurosis, ArchitectureOptions, Rejection, architecture, seeds_on_rectangle,
-    tract_architecture,
+    surface_grid_points, tract_architecture,
 };
 use pennate_dti::eig3::compose_sym3;
 use pennate_dti::synth::{Rng, signal, thesis_table};
@@ -579,4 +579,125 @@ fn triangle_grid_points_are_the_centroids_of_the_sub_triangles() {
             assert!((mean[c] - centroid).abs() < 1e-12, "n {n}: mean {mean:?}");
         }
     }
+}
+
+/// A rectangle `[x0, x0 + a] × [y0, y0 + b]` in z = 0 as a fan of triangles
+/// about its centre (`k` triangles per side), then rotated by `rot`.
+fn fan_rectangle(
+    x0: f64,
+    y0: f64,
+    a: f64,
+    b: f64,
+    k: usize,
+    rot: impl Fn(Vec3) -> Vec3,
+) -> Vec<[Vec3; 3]> {
+    let c = [x0 + a / 2.0, y0 + b / 2.0, 0.0];
+    let corners = [
+        [x0, y0],
+        [x0 + a, y0],
+        [x0 + a, y0 + b],
+        [x0, y0 + b],
+        [x0, y0],
+    ];
+    let mut out = Vec::new();
+    for s in 0..4 {
+        let (p, q) = (corners[s], corners[s + 1]);
+        for t in 0..k {
+            let at = |f: f64| [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1]), 0.0];
+            let (f0, f1) = (t as f64 / k as f64, (t + 1) as f64 / k as f64);
+            out.push([rot(c), rot(at(f0)), rot(at(f1))]);
+        }
+    }
+    out
+}
+
+#[test]
+fn surface_grid_points_are_a_square_grid_whatever_the_triangulation() {
+    let id = |p: Vec3| p;
+    // a 6 × 4 mm rectangle: two triangles, or a fan of 4 × 5 triangles; the
+    // grid points (x0 + (i + ½)s, y0 + (j + ½)s) lie on the shared diagonal
+    // and on the fan's spokes, and must be counted once
+    let two = vec![
+        [[3.0, 1.0, 0.0], [9.0, 1.0, 0.0], [3.0, 5.0, 0.0]],
+        [[9.0, 1.0, 0.0], [9.0, 5.0, 0.0], [3.0, 5.0, 0.0]],
+    ];
+    for s in [1.0, 0.5, 2.0] {
+        let want = (24.0 / (s * s)) as usize;
+        let grid = surface_grid_points(&two, s).unwrap();
+        assert_eq!(grid.len(), want, "area / spacing² at {s} mm");
+        let fan = surface_grid_points(&fan_rectangle(3.0, 1.0, 6.0, 4.0, 5, id), s).unwrap();
+        assert_eq!(fan.len(), want, "fan at {s} mm");
+        for (g, f) in grid.iter().zip(&fan) {
+            assert!(norm(sub(*g, *f)) < 1e-12, "{g:?} {f:?}");
+        }
+        for (k, g) in grid.iter().enumerate() {
+            let per_row = (6.0 / s) as usize;
+            let (i, j) = ((k % per_row) as f64, (k / per_row) as f64);
+            let want = [3.0 + (i + 0.5) * s, 1.0 + (j + 0.5) * s, 0.0];
+            assert!(norm(sub(*g, want)) < 1e-12, "{g:?} against {want:?}");
+        }
+    }
+    // tilted 30° about x and turned 20° about z: the same number, every point
+    // on the plane, nearest neighbours one spacing apart
+    let (a, b) = (30f64.to_radians(), 20f64.to_radians());
+    let rot = |p: Vec3| {
+        let q = [
+            p[0],
+            p[1] * a.cos() - p[2] * a.sin(),
+            p[1] * a.sin() + p[2] * a.cos(),
+        ];
+        [
+            q[0] * b.cos() - q[1] * b.sin(),
+            q[0] * b.sin() + q[1] * b.cos(),
+            q[2] + 7.0,
+        ]
+    };
+    let tilted = surface_grid_points(&fan_rectangle(3.0, 1.0, 6.0, 4.0, 3, rot), 1.0).unwrap();
+    let n = normalised(cross(
+        sub(rot([1.0, 0.0, 0.0]), rot([0.0; 3])),
+        sub(rot([0.0, 1.0, 0.0]), rot([0.0; 3])),
+    ))
+    .unwrap();
+    let near = |p: Vec3| {
+        tilted
+            .iter()
+            .filter(|q| norm(sub(**q, p)) > 1e-9)
+            .map(|q| norm(sub(*q, p)))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let origin = rot([0.0; 3]);
+    let count = tilted.len() as f64;
+    assert!(
+        (count - 24.0).abs() <= 20.0,
+        "{count}: area / s² within the boundary cells"
+    );
+    for p in &tilted {
+        assert!(dot(sub(*p, origin), n).abs() < 1e-9, "in the plane");
+        assert!((near(*p) - 1.0).abs() < 1e-9, "spacing {}", near(*p));
+    }
+    // a point count near area / s² for a spacing that does not divide the sides
+    let odd = surface_grid_points(&two, 0.7).unwrap().len() as f64;
+    assert!((odd - 24.0 / 0.49).abs() < 2.0 * (6.0 + 4.0) / 0.7, "{odd}");
+
+    // refused: a closed surface, a spacing that is not positive, too many seeds
+    let tet = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    let closed = vec![
+        [tet[0], tet[2], tet[1]],
+        [tet[0], tet[1], tet[3]],
+        [tet[0], tet[3], tet[2]],
+        [tet[1], tet[2], tet[3]],
+    ];
+    let e = surface_grid_points(&closed, 0.1).unwrap_err().to_string();
+    assert!(e.contains("no mean plane"), "{e}");
+    for bad in [0.0, -1.0, f64::NAN] {
+        let e = surface_grid_points(&two, bad).unwrap_err().to_string();
+        assert!(e.contains("positive distance in mm"), "{e}");
+    }
+    let e = surface_grid_points(&two, 1e-4).unwrap_err().to_string();
+    assert!(e.contains("more than 10000000 seeds"), "{e}");
 }

@@ -1,7 +1,7 @@
 //! # pennate-io
 //!
 //! File formats, and nothing but file formats: Zinc/CMGUI EX files (new and legacy),
-//! VTK XML files for ParaView, STL triangle surfaces ([`stl`]), CSV point clouds, NIfTI-1 images, DICOM diffusion
+//! VTK XML files for ParaView, triangle surfaces as STL ([`stl`]) or VTK XML PolyData ([`vtp_surface`]), CSV point clouds, NIfTI-1 images, DICOM diffusion
 //! series ([`dicom`]: pixels, affine and gradient table, Siemens mosaics and CSA
 //! headers) and gradient tables, and the DTI stage's own files — the voxel table
 //! ([`voxels_csv`]), fibre samples ([`fibre_samples`]), the folder `pennate dti
@@ -45,6 +45,7 @@ pub mod tensor_order;
 pub mod tracts_csv;
 pub mod voxels_csv;
 pub mod vtk_poly;
+pub mod vtp_surface;
 pub mod vtu;
 pub mod xi_locations;
 

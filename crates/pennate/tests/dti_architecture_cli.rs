@@ -401,6 +401,158 @@ fn seeded_on_a_triangle_surface_through_a_fit() {
     refuse(b"solid s\nendsolid s\n", "no triangle");
 }
 
+/// A VTK XML PolyData file (written here as text) of the square
+/// [3, 9] × [1, 7] mm lifted onto z = z0 + (x − 6) tan φ, as a 3 × 3 grid of
+/// vertices: its eight triangles as Polys, or the rows as two Strips.
+fn square_vtp(phi: f64, z0: f64, strips: bool) -> String {
+    let mut pts = String::new();
+    for j in 0..3 {
+        for i in 0..3 {
+            let (x, y) = (3.0 + 3.0 * i as f64, 1.0 + 3.0 * j as f64);
+            pts += &format!(" {x} {y} {}", z0 + (x - 6.0) * phi.tan());
+        }
+    }
+    let (tag, conn, off, counts) = if strips {
+        (
+            "Strips",
+            "3 0 4 1 5 2  6 3 7 4 8 5".to_string(),
+            "6 12",
+            "NumberOfStrips=\"2\"",
+        )
+    } else {
+        let mut c = String::new();
+        for j in 0..2 {
+            for i in 0..2 {
+                let a = 3 * j + i;
+                c += &format!(" {a} {} {}  {} {} {}", a + 1, a + 4, a, a + 4, a + 3);
+            }
+        }
+        ("Polys", c, "3 6 9 12 15 18 21 24", "NumberOfPolys=\"8\"")
+    };
+    format!(
+        r#"<?xml version="1.0"?>
+<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian">
+  <PolyData>
+    <Piece NumberOfPoints="9" {counts}>
+      <Points>
+        <DataArray type="Float32" NumberOfComponents="3" format="ascii">{pts}</DataArray>
+      </Points>
+      <{tag}>
+        <DataArray type="Int64" Name="connectivity" format="ascii">{conn}</DataArray>
+        <DataArray type="Int64" Name="offsets" format="ascii">{off}</DataArray>
+      </{tag}>
+    </Piece>
+  </PolyData>
+</VTKFile>
+"#
+    )
+}
+
+/// `--aponeurosis-surface F.vtp --seed-spacing MM` through a fit of the 25°
+/// phantom: the seed count is area / spacing² on the flat square (36 mm²:
+/// 36 at 1 mm, 9 at 2 mm, whether the file holds Polys or Strips), the
+/// pennation 25° on it and 15° on the square tilted 10° about y (so the
+/// normal comes from the surface), and malformed files are refused naming the
+/// file and the line, with no output folder.
+#[test]
+fn seeded_by_spacing_on_a_vtp_surface_through_a_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let fit = fit_25_degree_phantom(dir.path());
+    // --neighbours more than a grid column holds: with 4, a tract origin
+    // beyond the grid's edge finds 4 collinear grid points and no plane
+    let run = |name: &str, text: &str, spacing: &str, neighbours: &str| {
+        let vtp = dir.path().join(format!("{name}.vtp"));
+        std::fs::write(&vtp, text).unwrap();
+        let out = dir.path().join(format!("arch_{name}"));
+        ok(&[
+            "dti",
+            "architecture",
+            "--fit",
+            s(&fit),
+            "--aponeurosis-surface",
+            s(&vtp),
+            "--seed-spacing",
+            spacing,
+            "--neighbours",
+            neighbours,
+            "--step",
+            "0.25",
+            "--out",
+            s(&out),
+        ]);
+        csv_rows(&out.join("tracts.csv"))
+    };
+    let flat = run("flat", &square_vtp(0.0, 0.0, false), "1", "12");
+    assert_eq!(flat.len(), 36, "36 mm² / (1 mm)²");
+    for r in &flat {
+        assert!((r[2] - 25.0).abs() < 1e-4, "pennation {}", r[2]);
+        assert!(r[1] > 37.3 && r[1] < 37.9, "length {}", r[1]);
+    }
+    let strips = run("strips", &square_vtp(0.0, 0.0, true), "1", "12");
+    // the same surface as strips: the same seeds (to rounding: the seeds are
+    // interpolated in other triangles), in the same order
+    assert_eq!(strips.len(), flat.len());
+    for (a, b) in strips.iter().zip(&flat) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < 1e-9, "{a:?} against {b:?}");
+        }
+    }
+    assert_eq!(
+        run("coarse", &square_vtp(0.0, 0.0, false), "2", "5").len(),
+        9
+    );
+    let tilted = run(
+        "tilted",
+        &square_vtp(10f64.to_radians(), 1.0, false),
+        "1",
+        "12",
+    );
+    // 6 mm × 6.09 mm on the tilted plane: 6 × 6 grid points
+    assert_eq!(tilted.len(), 36);
+    for r in &tilted {
+        assert!((r[2] - 15.0).abs() < 1e-3, "pennation {}", r[2]);
+    }
+
+    let bad = dir.path().join("bad.vtp");
+    let out = dir.path().join("arch_bad");
+    let refuse = |text: &str, args: &[&str], expect: &str| {
+        std::fs::write(&bad, text).unwrap();
+        let mut all = vec![
+            "dti",
+            "architecture",
+            "--fit",
+            s(&fit),
+            "--aponeurosis-surface",
+            s(&bad),
+            "--out",
+            s(&out),
+        ];
+        all.extend_from_slice(args);
+        let (done, _, err) = outcome(&all);
+        assert!(!done);
+        assert!(err.contains("bad.vtp") && err.contains(expect), "{err}");
+        assert!(!out.exists(), "nothing written");
+    };
+    let good = square_vtp(0.0, 0.0, false);
+    refuse(
+        &good.replace("3 6 9 12", "3 6 9 13"),
+        &["--seed-spacing", "1"],
+        "bad.vtp:8: <Polys>: polygon 3 has 4 points",
+    );
+    refuse(
+        &good.replace("21 24", "21 25"),
+        &[],
+        "bad.vtp:10: <DataArray>: offset of cell 7 is 25",
+    );
+    refuse(
+        &good.replace("format=\"ascii\">", "format=\"appended\">"),
+        &[],
+        "Data Mode Ascii",
+    );
+    refuse(&good, &["--seed-spacing", "0"], "positive distance in mm");
+    refuse(&good[..good.len() / 2], &[], "not well-formed XML");
+}
+
 /// The real small_64D data (brain, 10 × 10 × 10 voxels of 2 mm) through
 /// fit → track → architecture twice: identical files, and every number in
 /// its plausible range (lengths within the 20 mm cube's reach, angles and

@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 
 use pennate_dti::architecture::{
     Aponeurosis, Architecture, ArchitectureOptions, RegionLabels, TractArchitecture, architecture,
-    group_by_region, triangle_grid_points,
+    group_by_region, surface_grid_points, triangle_grid_points,
 };
 use pennate_dti::track::{TensorField, TrackOptions};
 use pennate_dti::world::Frame;
@@ -59,13 +59,28 @@ pub struct ArchitectureArgs {
     /// per face (the seeds with --fit, and the points of its local planes).
     #[arg(long, requires = "aponeurosis_faces", value_name = "MESH.exf")]
     pub aponeurosis_mesh: Option<PathBuf>,
-    /// The aponeurosis as a triangle surface (STL, ASCII or binary, scanner
-    /// mm; as 3D Slicer or ITK-SNAP export a segmentation), sampled on a
-    /// regular grid of --seeds-per-face² points per triangle (the centroids of
-    /// its sub-triangles: the seeds with --fit, and the points of its local
-    /// planes).
-    #[arg(long, value_name = "SURFACE.stl", conflicts_with = "aponeurosis_mesh")]
+    /// The aponeurosis as a triangle surface (STL, ASCII or binary, or VTK XML
+    /// PolyData .vtp, ASCII; scanner mm; as 3D Slicer, ITK-SNAP or ParaView
+    /// export a segmentation), sampled on a regular grid of --seed-spacing mm
+    /// over the surface, or of --seeds-per-face² points per triangle (the
+    /// centroids of its sub-triangles): the seeds with --fit, and the points
+    /// of its local planes.
+    #[arg(
+        long,
+        value_name = "SURFACE.stl|SURFACE.vtp",
+        conflicts_with = "aponeurosis_mesh"
+    )]
     pub aponeurosis_surface: Option<PathBuf>,
+    /// Seed spacing on --aponeurosis-surface (mm): a square grid in the
+    /// surface's mean plane lifted onto the surface, whatever its
+    /// triangulation (instead of --seeds-per-face per triangle).
+    #[arg(
+        long,
+        value_name = "MM",
+        requires = "aponeurosis_surface",
+        conflicts_with = "seeds_per_face"
+    )]
+    pub seed_spacing: Option<f64>,
     /// The face group(s) of --aponeurosis-mesh, comma-separated.
     #[arg(long, requires = "aponeurosis_mesh", value_name = "GROUP[,GROUP]")]
     pub aponeurosis_faces: Option<String>,
@@ -204,11 +219,22 @@ fn aponeurosis(a: &ArchitectureArgs) -> Result<(Aponeurosis, Vec<PathBuf>)> {
                 a.seeds_per_face
             );
         }
-        let triangles = pennate_io::stl::read_stl(p)?;
-        let pts = triangle_grid_points(&triangles, a.seeds_per_face);
+        let triangles = pennate_io::vtp_surface::read_triangle_surface(p)?;
+        let (pts, finer) = match a.seed_spacing {
+            Some(mm) => {
+                let pts = surface_grid_points(&triangles, mm).with_context(|| {
+                    format!("--aponeurosis-surface {} --seed-spacing {mm}", p.display())
+                })?;
+                (pts, "a smaller --seed-spacing")
+            }
+            None => (
+                triangle_grid_points(&triangles, a.seeds_per_face),
+                "a finer --seeds-per-face",
+            ),
+        };
         let apo = Aponeurosis::points(pts, a.neighbours).with_context(|| {
             format!(
-                "--aponeurosis-surface {} ({} triangles, zero-area ones unseeded; a finer --seeds-per-face gives more points)",
+                "--aponeurosis-surface {} ({} triangles, zero-area ones unseeded; {finer} gives more points)",
                 p.display(),
                 triangles.len()
             )
