@@ -110,15 +110,32 @@ impl Aponeurosis {
 }
 
 /// The normal of the least-squares plane of the `k` points nearest `p`: the
-/// eigenvector of their scatter matrix with the smallest eigenvalue.
+/// eigenvector of their scatter matrix with the smallest eigenvalue. Where
+/// those points lie on one line (the scatter's middle eigenvalue below 1e-12
+/// of the largest: e.g. one row of a seed grid, for an origin beyond the
+/// grid's edge) they span no plane, and `k` is doubled until they do (all
+/// points at the most).
 fn local_normal(points: &[Vec3], k: usize, p: Vec3) -> Vec3 {
     let mut by_distance: Vec<(f64, usize)> = points
         .iter()
         .enumerate()
         .map(|(i, q)| (norm(sub(*q, p)), i))
         .collect();
-    by_distance.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
-    let near: Vec<Vec3> = by_distance[..k].iter().map(|&(_, i)| points[i]).collect();
+    let mut k = k.min(points.len());
+    loop {
+        by_distance.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+        let e = scatter_eigen(points, &by_distance[..k]);
+        if e.values[1] > 1e-12 * e.values[0] || k == points.len() {
+            return e.vectors[2];
+        }
+        k = (2 * k).min(points.len());
+    }
+}
+
+/// The eigen-decomposition of the scatter matrix of the points `near` names.
+fn scatter_eigen(points: &[Vec3], near: &[(f64, usize)]) -> crate::eig3::Eigen3 {
+    let k = near.len();
+    let near: Vec<Vec3> = near.iter().map(|&(_, i)| points[i]).collect();
     let mut c = [0.0; 3];
     for q in &near {
         for a in 0..3 {
@@ -135,7 +152,7 @@ fn local_normal(points: &[Vec3], k: usize, p: Vec3) -> Vec3 {
         s[4] += d[1] * d[2];
         s[5] += d[2] * d[2];
     }
-    crate::eig3::eig_sym3(&s).vectors[2]
+    crate::eig3::eig_sym3(&s)
 }
 
 /// Smoothing and plausibility settings.

@@ -458,8 +458,9 @@ fn square_vtp(phi: f64, z0: f64, strips: bool) -> String {
 fn seeded_by_spacing_on_a_vtp_surface_through_a_fit() {
     let dir = tempfile::tempdir().unwrap();
     let fit = fit_25_degree_phantom(dir.path());
-    // --neighbours more than a grid column holds: with 4, a tract origin
-    // beyond the grid's edge finds 4 collinear grid points and no plane
+    // the last argument is --neighbours; on the tilted square 4: a tract
+    // origin beyond the grid's edge finds 4 seeds of one row, collinear, and
+    // the local plane must take more of them
     let run = |name: &str, text: &str, spacing: &str, neighbours: &str| {
         let vtp = dir.path().join(format!("{name}.vtp"));
         std::fs::write(&vtp, text).unwrap();
@@ -505,9 +506,9 @@ fn seeded_by_spacing_on_a_vtp_surface_through_a_fit() {
         "tilted",
         &square_vtp(10f64.to_radians(), 1.0, false),
         "1",
-        "12",
+        "4",
     );
-    // 6 mm × 6.09 mm on the tilted plane: 6 × 6 grid points
+    // 6 mm × 6.09 mm on the tilted plane: 6 × 6 grid points, all measured
     assert_eq!(tilted.len(), 36);
     for r in &tilted {
         assert!((r[2] - 15.0).abs() < 1e-3, "pennation {}", r[2]);
