@@ -20,6 +20,7 @@ use serde_json::{Value, json};
 
 use pennate_dti::angle::{angle_map, angle_stats};
 use pennate_dti::fibres::{FibreMaps, FibreOptions, Orientation, fibre_samples};
+use pennate_dti::fit::FitCounts;
 use pennate_dti::gradient_table::GradientTable;
 use pennate_dti::maps::{MAP_NAMES, SCALAR_MAPS, TensorMaps};
 use pennate_dti::mask::{FitMask, S0Threshold, affine_mismatch_mm, and, mask_from_image};
@@ -664,16 +665,17 @@ pub fn fit(a: FitArgs) -> Result<()> {
         fit: fit_s,
         write: t1.elapsed().as_secs_f64() - fit_s,
     };
-    let qa = qa_json(&a, &inp, &model, &tfit, &stats, &t);
+    // one pass over the voxels for the counts (a 4-D volume's are ~100 MB)
+    let counts = tfit.counts();
+    let qa = qa_json(&a, &inp, &model, &tfit, &counts, &stats, &t);
     write_qa(&staged, &qa)?;
     set.commit()?;
-    report_fit(&a, &tfit, fit_s, &selected);
+    report_fit(&a, &tfit, &counts, fit_s, &selected);
     Ok(())
 }
 
 /// The terminal summary of `dti fit`.
-fn report_fit(a: &FitArgs, tfit: &TensorFit, fit_s: f64, selected: &[&str]) {
-    let counts = tfit.counts();
+fn report_fit(a: &FitArgs, tfit: &TensorFit, counts: &FitCounts, fit_s: f64, selected: &[&str]) {
     eprintln!(
         "fitted {} voxels ({}) in {:.3} s ({:.2} M voxels/s), {} regularised; outputs in {}",
         counts.fitted,
@@ -1000,10 +1002,10 @@ fn qa_json(
     inp: &Inputs,
     model: &TensorModel,
     tfit: &TensorFit,
+    counts: &FitCounts,
     stats: &QaStatistics,
     t: &Timings,
 ) -> Value {
-    let counts = tfit.counts();
     let pct = |p: &Option<Vec<f64>>| {
         p.as_ref().map(|p| {
             QA_PERCENTILES
@@ -1036,14 +1038,13 @@ fn qa_json(
         "threads": rayon::current_num_threads(),
     });
     if tfit.method.is_nonlinear() {
-        qa["nonlinear"] = nonlinear_json(a, tfit);
+        qa["nonlinear"] = nonlinear_json(a, tfit, counts);
     }
     qa
 }
 
 /// The nonlinear fits' settings and counts.
-fn nonlinear_json(a: &FitArgs, tfit: &TensorFit) -> Value {
-    let c = tfit.counts();
+fn nonlinear_json(a: &FitArgs, tfit: &TensorFit, c: &FitCounts) -> Value {
     json!({
         "objective": "sum over volumes of (S - exp(X beta))^2 (RESTORE: Geman-McClure weights, then without outliers)",
         "start": "OLS",
