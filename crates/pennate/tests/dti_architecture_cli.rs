@@ -318,6 +318,28 @@ fn seeded_on_aponeurosis_points_through_a_fit() {
 /// = 15° against the tilted plane (its normal comes from the surface, not
 /// from the fibres); ASCII and binary files give the same tracts; a
 /// truncated or malformed file is refused naming it, and nothing is written.
+/// `dti architecture --fit FIT --aponeurosis-surface FILE ARGS` with `bytes`
+/// in FILE fails, naming the file and saying `expect`, and leaves no `out`.
+fn refuses_surface(fit: &Path, file: &Path, out: &Path, bytes: &[u8], args: &[&str], expect: &str) {
+    std::fs::write(file, bytes).unwrap();
+    let mut all = vec![
+        "dti",
+        "architecture",
+        "--fit",
+        s(fit),
+        "--aponeurosis-surface",
+        s(file),
+        "--out",
+        s(out),
+    ];
+    all.extend_from_slice(args);
+    let (done, _, err) = outcome(&all);
+    assert!(!done);
+    let name = file.file_name().unwrap().to_string_lossy();
+    assert!(err.contains(&*name) && err.contains(expect), "{err}");
+    assert!(!out.exists(), "nothing written");
+}
+
 #[test]
 fn seeded_on_a_triangle_surface_through_a_fit() {
     use pennate_io::stl::{StlEncoding, write_stl};
@@ -375,22 +397,7 @@ fn seeded_on_a_triangle_surface_through_a_fit() {
     // bad files: refused naming the file, no output folder
     let bad = dir.path().join("bad.stl");
     let out = dir.path().join("arch_bad");
-    let refuse = |bytes: &[u8], expect: &str| {
-        std::fs::write(&bad, bytes).unwrap();
-        let (done, _, err) = outcome(&[
-            "dti",
-            "architecture",
-            "--fit",
-            s(&fit),
-            "--aponeurosis-surface",
-            s(&bad),
-            "--out",
-            s(&out),
-        ]);
-        assert!(!done);
-        assert!(err.contains("bad.stl") && err.contains(expect), "{err}");
-        assert!(!out.exists(), "nothing written");
-    };
+    let refuse = |bytes: &[u8], expect: &str| refuses_surface(&fit, &bad, &out, bytes, &[], expect);
     let mut b = std::fs::read(dir.path().join("flat_binary.stl")).unwrap();
     b.truncate(b.len() - 7);
     refuse(&b, "truncated");
@@ -517,22 +524,7 @@ fn seeded_by_spacing_on_a_vtp_surface_through_a_fit() {
     let bad = dir.path().join("bad.vtp");
     let out = dir.path().join("arch_bad");
     let refuse = |text: &str, args: &[&str], expect: &str| {
-        std::fs::write(&bad, text).unwrap();
-        let mut all = vec![
-            "dti",
-            "architecture",
-            "--fit",
-            s(&fit),
-            "--aponeurosis-surface",
-            s(&bad),
-            "--out",
-            s(&out),
-        ];
-        all.extend_from_slice(args);
-        let (done, _, err) = outcome(&all);
-        assert!(!done);
-        assert!(err.contains("bad.vtp") && err.contains(expect), "{err}");
-        assert!(!out.exists(), "nothing written");
+        refuses_surface(&fit, &bad, &out, text.as_bytes(), args, expect)
     };
     let good = square_vtp(0.0, 0.0, false);
     refuse(
