@@ -47,7 +47,7 @@ pub mod space;
 
 pub use active::{ActiveModel, ActiveTension, HillMuscle};
 pub use contact::{
-    ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
+    BodyPair, ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
 };
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;

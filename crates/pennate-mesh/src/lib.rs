@@ -43,6 +43,7 @@ pub mod region;
 pub mod scale;
 pub mod streamline;
 pub mod template;
+pub mod union;
 
 pub use basis::{Basis, Basis1D, BasisFactor, BasisValues};
 pub use error::MeshError;

@@ -52,6 +52,18 @@ impl Pattern {
         n_p: usize,
         constrained: &[usize],
     ) -> Pattern {
+        Pattern::with_couplings(elements, n_u, n_p, constrained, &[])
+    }
+
+    /// As [`Pattern::new`], with the blocks between the unknowns of each
+    /// element pair `(a, b)` of `couplings` too (contact between bodies).
+    pub fn with_couplings(
+        elements: &[ElementSpace],
+        n_u: usize,
+        n_p: usize,
+        constrained: &[usize],
+        couplings: &[(usize, usize)],
+    ) -> Pattern {
         let n_total = n_u + n_p;
         let mut free = vec![0usize; n_total];
         for &c in constrained {
@@ -75,6 +87,22 @@ impl Pattern {
                 .collect();
             for &c in &fr {
                 cols[c].extend_from_slice(&fr);
+            }
+        }
+        let free_of = |e: usize| -> Vec<usize> {
+            locals[e]
+                .iter()
+                .map(|&u| free[u])
+                .filter(|&f| f != CONSTRAINED)
+                .collect()
+        };
+        for &(a, b) in couplings {
+            let (fa, fb) = (free_of(a), free_of(b));
+            for &c in &fa {
+                cols[c].extend_from_slice(&fb);
+            }
+            for &c in &fb {
+                cols[c].extend_from_slice(&fa);
             }
         }
         let mut col_ptr = Vec::with_capacity(n_free + 1);
@@ -216,6 +244,10 @@ impl Forms<'_> {
                 self.scatter(start + k, &ls?, tangent, increment, &mut out);
             }
             start = end;
+        }
+        if external {
+            self.contact
+                .add_coupled(self.spaces, pattern, x, tangent, increment, &mut out);
         }
         Ok(out)
     }

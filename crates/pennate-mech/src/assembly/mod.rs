@@ -7,5 +7,6 @@
 pub mod global;
 pub mod local;
 
+pub(crate) use global::Assembled;
 pub use global::{CONSTRAINED, Pattern, local_unknowns};
 pub use local::{Constitutive, LocalSystem, PointState, element_system};

@@ -5,7 +5,9 @@
 //!
 //! - `contact_gap` (mm): the signed distance of each corner node's deformed
 //!   position to the pair's master surface (negative = penetration), at every
-//!   node, so the body's approach to the surface shows before contact.
+//!   node, so the body's approach to the surface shows before contact; for
+//!   a pair between bodies ([`super::BodyPair`]) at the slave faces' corner
+//!   nodes only (0 elsewhere: other nodes may lie inside the master body).
 //! - `contact_pressure` (MPa, Cauchy): the slave Gauss points' pressures
 //!   projected onto the slave faces' corner nodes by the lumped (row-sum) L2
 //!   projection `p_a = Σ N_a p dA / Σ N_a dA` with the bilinear corner
@@ -41,10 +43,16 @@ impl Solver {
     /// component per contact pair; empty without pairs (so the outputs of a
     /// problem without contact are unchanged).
     pub fn contact_fields(&self, sol: &Solution) -> Result<Vec<Field>, MechError> {
-        if self.contact.is_empty() {
+        if self.contact.is_empty() && self.contact.coupled.is_empty() {
             return Ok(Vec::new());
         }
-        let names: Vec<String> = self.contact.specs().map(|p| p.name.clone()).collect();
+        let rigid = self.contact.specs().count();
+        let names: Vec<String> = self
+            .contact
+            .specs()
+            .map(|p| p.name.clone())
+            .chain(self.contact.coupled.iter().map(|p| p.spec.name.clone()))
+            .collect();
         let comps: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
         let mut gap = corner_trilinear_field(&self.mesh, &self.reference, "contact_gap", &comps)?;
         let mut pressure =
@@ -64,10 +72,26 @@ impl Solver {
                     continue;
                 };
                 let x = [x.value[0], x.value[1], x.value[2]];
-                for k in 0..names.len() {
+                for k in 0..rigid {
                     if let Some(d) = dof(e, k, c) {
                         gap_values[d] = self.contact.gap(k, x, load);
                     }
+                }
+            }
+        }
+        // a body pair's gap at its slave faces' corners only: elsewhere a
+        // node may lie inside the master body itself, not in contact
+        for (i, pair) in self.contact.coupled.iter().enumerate() {
+            let master = pair.master(&sol.x);
+            for f in &pair.spec.slave {
+                for c in (0..8).filter(|c| (c >> f.axis()) & 1 == f.side()) {
+                    let (Some(x), Some(d)) = (
+                        current.evaluate(f.element, &corner_xi(c), 0),
+                        dof(f.element, rigid + i, c),
+                    ) else {
+                        continue;
+                    };
+                    gap_values[d] = pair.gap(&master, [x.value[0], x.value[1], x.value[2]]);
                 }
             }
         }

@@ -5,9 +5,10 @@
 use pennate_math::vec3::{cross, norm};
 use pennate_mesh::{FaceRef, Field};
 
+use super::coupled::CoupledForms;
 use super::surface::GapPoint;
 use super::{ContactMethod, ContactPair};
-use crate::assembly::LocalSystem;
+use crate::assembly::{Assembled, LocalSystem, Pattern};
 use crate::error::MechError;
 use crate::loads::{FaceGauss, FaceSpace};
 use crate::space::{ElementSpace, Spaces};
@@ -30,6 +31,8 @@ pub(crate) struct ContactSet {
     pairs: Vec<PairForms>,
     /// Per element: (pair, face index within the pair).
     by_element: Vec<Vec<(usize, usize)>>,
+    /// Pairs between deformable bodies ([`super::coupled`]).
+    pub(crate) coupled: Vec<CoupledForms>,
 }
 
 /// The contact state at one slave Gauss point.
@@ -129,9 +132,25 @@ impl ContactSet {
         Ok(())
     }
 
-    /// Whether there are no pairs.
+    /// Whether there are no rigid-master pairs (those with nodal fields).
     pub(crate) fn is_empty(&self) -> bool {
         self.pairs.is_empty()
+    }
+
+    /// Adds the forces and tangent of every pair between bodies at state `x`
+    /// into `out` (coupling entries outside the element pattern).
+    pub(crate) fn add_coupled(
+        &self,
+        spaces: &Spaces,
+        pattern: &Pattern,
+        x: &[f64],
+        tangent: bool,
+        increment: Option<&[f64]>,
+        out: &mut Assembled,
+    ) {
+        for pair in &self.coupled {
+            pair.add_to(spaces, pattern, x, tangent, increment, out);
+        }
     }
 
     /// The signed gap (mm) of point `x` to pair `pair`'s master at load `load`.
@@ -144,7 +163,9 @@ impl ContactSet {
     pub(crate) fn augmented(&self) -> Option<usize> {
         self.pairs
             .iter()
-            .filter_map(|p| match p.spec.method {
+            .map(|p| p.spec.method)
+            .chain(self.coupled.iter().map(|p| p.spec.method))
+            .filter_map(|m| match m {
                 ContactMethod::AugmentedLagrangian { max_updates } => Some(max_updates),
                 ContactMethod::Penalty => None,
             })
@@ -153,19 +174,30 @@ impl ContactSet {
 
     /// Every multiplier, pair after pair (to restore after a failed increment).
     pub(crate) fn multipliers(&self) -> Vec<Vec<f64>> {
-        self.pairs.iter().map(|p| p.multipliers.clone()).collect()
+        self.pairs
+            .iter()
+            .map(|p| p.multipliers.clone())
+            .chain(self.coupled.iter().map(|p| p.multipliers.clone()))
+            .collect()
     }
 
     /// Restores multipliers saved by [`Self::multipliers`].
     pub(crate) fn restore(&mut self, saved: Vec<Vec<f64>>) {
-        for (p, m) in self.pairs.iter_mut().zip(saved) {
-            p.multipliers = m;
+        let mut saved = saved.into_iter();
+        for p in &mut self.pairs {
+            p.multipliers = saved.next().unwrap_or_default();
+        }
+        for p in &mut self.coupled {
+            p.multipliers = saved.next().unwrap_or_default();
         }
     }
 
     /// Sets every multiplier to zero (a solve from the reference state).
     pub(crate) fn reset(&mut self) {
         for p in &mut self.pairs {
+            p.multipliers.fill(0.0);
+        }
+        for p in &mut self.coupled {
             p.multipliers.fill(0.0);
         }
     }
@@ -262,6 +294,9 @@ impl ContactSet {
                 pair.multipliers = updated;
                 worst = worst.max(depth);
             }
+        }
+        for pair in &mut self.coupled {
+            worst = worst.max(pair.augment(spaces, x));
         }
         worst
     }

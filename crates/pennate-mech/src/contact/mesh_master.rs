@@ -114,7 +114,15 @@ impl MeshSurface {
             .enumerate()
             .map(|(k, f)| outward_sign(&projector, k, geometry, f.element))
             .collect::<Result<Vec<_>, _>>()?;
-        let boxes = (0..faces.len())
+        Ok(MeshSurface::with_orientation(projector, orientation))
+    }
+
+    /// The surface of `projector`'s faces with outward signs `orientation`
+    /// already known (a deformable master rebuilt at each state: the signs
+    /// of its reference faces hold while det F > 0).
+    pub(crate) fn with_orientation(projector: FaceProjector, orientation: Vec<f64>) -> MeshSurface {
+        let n = orientation.len();
+        let boxes = (0..n)
             .map(|k| bernstein_box(projector.face_poly(k)))
             .collect();
         let mut s = MeshSurface {
@@ -122,11 +130,21 @@ impl MeshSurface {
             boxes,
             orientation,
             nodes: Vec::new(),
-            order: (0..faces.len()).collect(),
+            order: (0..n).collect(),
             visits: Default::default(),
         };
-        s.build(0, faces.len());
-        Ok(s)
+        s.build(0, n);
+        s
+    }
+
+    /// The outward sign of each face (see [`Self::with_orientation`]).
+    pub(crate) fn orientation(&self) -> &[f64] {
+        &self.orientation
+    }
+
+    /// The face projector (faces' expansions, for derivatives at a projection).
+    pub(crate) fn projector(&self) -> &FaceProjector {
+        &self.projector
     }
 
     /// Number of faces.
@@ -178,7 +196,7 @@ impl MeshSurface {
     }
 
     /// The closest face point to `p`: (face index, projection).
-    fn closest(&self, p: &[f64; 3]) -> pennate_mesh::Projection {
+    pub(crate) fn closest(&self, p: &[f64; 3]) -> pennate_mesh::Projection {
         let mut best: Option<pennate_mesh::Projection> = None;
         let mut stack = vec![0usize];
         let mut visited = 0;

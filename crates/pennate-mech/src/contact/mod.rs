@@ -31,13 +31,21 @@
 //! parent element (inside the existing element pattern: no new sparsity), so
 //! the solver's reactions (`Solution::internal_force` at constrained dofs)
 //! balance them.
+//!
+//! A pair between two deformable bodies of the mesh ([`BodyPair`], the
+//! bodies side by side in one mesh, `pennate_mesh::union`) has a moving
+//! master: its forms couple a slave element with a master element, so they
+//! are scattered after the element loop into entries the pattern holds for
+//! that pair ([`coupled`]).
 
+pub mod coupled;
 mod fields;
 mod forms;
 pub mod mesh_master;
 mod solve;
 pub mod surface;
 
+pub use coupled::BodyPair;
 pub(crate) use forms::ContactSet;
 pub use forms::{ContactPoint, ContactReport};
 pub use mesh_master::{MeshMaster, MeshSurface};

@@ -5,10 +5,33 @@ use std::collections::HashSet;
 
 use pennate_mesh::faces::external_faces;
 
-use super::{ContactPair, ContactReport};
+use pennate_mesh::FaceRef;
+
+use super::coupled::CoupledForms;
+use super::{BodyPair, ContactPair, ContactReport, MeshSurface};
+use crate::assembly::{CONSTRAINED, Pattern};
 use crate::error::{MechError, Rejection};
+use crate::linear::LinearSolver;
 use crate::newton::Attempt;
-use crate::solver::{Level, Solution, Solver, SolverOptions};
+use crate::solver::{Level, Solution, Solver, SolverOptions, pressure_flags};
+
+/// A pair's penalty (MPa/mm) and tolerance (mm): finite and > 0; quadrature ≥ 1.
+fn check_scalars(penalty: f64, tolerance: f64, quadrature: Option<usize>) -> Result<(), String> {
+    if !(penalty.is_finite() && penalty > 0.0) {
+        return Err(format!(
+            "penalty = {penalty} must be finite and > 0 (MPa/mm)"
+        ));
+    }
+    if !(tolerance.is_finite() && tolerance > 0.0) {
+        return Err(format!(
+            "tolerance = {tolerance} must be finite and > 0 (mm)"
+        ));
+    }
+    if quadrature == Some(0) {
+        return Err("quadrature must be ≥ 1 point per direction".into());
+    }
+    Ok(())
+}
 
 impl Solver {
     /// Adds a frictionless contact pair. Refused, naming the pair and the key:
@@ -19,23 +42,9 @@ impl Solver {
     pub fn add_contact(&mut self, pair: ContactPair) -> Result<(), MechError> {
         let name = pair.name.clone();
         let refuse = |why: String| MechError::Setup(format!("contact pair '{name}': {why}"));
-        if !(pair.penalty.is_finite() && pair.penalty > 0.0) {
-            return Err(refuse(format!(
-                "penalty = {} must be finite and > 0 (MPa/mm)",
-                pair.penalty
-            )));
-        }
-        if !(pair.tolerance.is_finite() && pair.tolerance > 0.0) {
-            return Err(refuse(format!(
-                "tolerance = {} must be finite and > 0 (mm)",
-                pair.tolerance
-            )));
-        }
+        check_scalars(pair.penalty, pair.tolerance, pair.quadrature).map_err(refuse)?;
         if !pair.motion.iter().all(|v| v.is_finite()) {
             return Err(refuse(format!("motion {:?} is not finite", pair.motion)));
-        }
-        if pair.quadrature == Some(0) {
-            return Err(refuse("quadrature must be ≥ 1 point per direction".into()));
         }
         pair.surface.validate().map_err(refuse)?;
         if pair.faces.is_empty() {
@@ -87,8 +96,115 @@ impl Solver {
     /// Each pair's contact at `solution` (force, penetration, area, and every
     /// slave Gauss point's gap and pressure).
     pub fn contact_report(&self, solution: &Solution) -> Vec<ContactReport> {
-        self.contact
-            .report(&self.spaces, &solution.x, solution.level.load)
+        let mut reports = self
+            .contact
+            .report(&self.spaces, &solution.x, solution.level.load);
+        for pair in &self.contact.coupled {
+            reports.push(pair.report(&self.spaces, &solution.x));
+        }
+        reports
+    }
+
+    /// Adds a frictionless contact pair between two deformable bodies of the
+    /// mesh ([`BodyPair`]); the sparsity pattern is rebuilt with the pair's
+    /// couplings. Refused, naming the pair, the bodies and the key: a
+    /// penalty or tolerance as for [`Solver::add_contact`], an empty slave or
+    /// master face group, a face not on the mesh's boundary, slave and master
+    /// faces on the same element, or bodies overlapping in the reference
+    /// state beyond the tolerance.
+    pub fn add_body_contact(&mut self, pair: BodyPair) -> Result<(), MechError> {
+        let name = pair.name.clone();
+        let refuse = |why: String| MechError::Setup(format!("contact pair '{name}': {why}"));
+        check_scalars(pair.penalty, pair.tolerance, pair.quadrature).map_err(&refuse)?;
+        if pair.slave.is_empty() {
+            return Err(refuse(format!(
+                "the slave face group of body '{}' has no faces",
+                pair.slave_body
+            )));
+        }
+        let master_elements: HashSet<usize> = pair.master.iter().map(|f| f.element).collect();
+        if pair
+            .slave
+            .iter()
+            .any(|f| master_elements.contains(&f.element))
+        {
+            return Err(refuse(format!(
+                "slave faces (body '{}') and master faces (body '{}') share an element: \
+                 a body pair needs two bodies",
+                pair.slave_body, pair.master_body
+            )));
+        }
+        self.check_boundary(&pair.slave, "slave", &pair.slave_body)
+            .map_err(&refuse)?;
+        let surface = MeshSurface::new(&self.mesh, &self.reference, &pair.master)
+            .map_err(|e| refuse(format!("master body '{}': {e}", pair.master_body)))?;
+        let orientation = surface.orientation().to_vec();
+        let forms = CoupledForms::new(&self.reference, &self.spaces, pair, orientation)?;
+        let (depth, at) = forms.overlap(&self.spaces, self.reference.values());
+        if depth > forms.spec.tolerance {
+            return Err(refuse(format!(
+                "body '{}' overlaps body '{}' by {depth:.4e} mm at ({:.4}, {:.4}, {:.4}) mm in \
+                 the reference state (tolerance {:e} mm): move the bodies apart",
+                forms.spec.slave_body,
+                forms.spec.master_body,
+                at[0],
+                at[1],
+                at[2],
+                forms.spec.tolerance
+            )));
+        }
+        self.contact.coupled.push(forms);
+        self.rebuild_pattern();
+        Ok(())
+    }
+
+    /// Rebuilds the pattern and the linear solver with every body pair's couplings.
+    fn rebuild_pattern(&mut self) {
+        let constrained: Vec<usize> = (0..self.pattern.n_total)
+            .filter(|&u| self.pattern.free[u] == CONSTRAINED)
+            .collect();
+        let couplings: Vec<(usize, usize)> = self
+            .contact
+            .coupled
+            .iter()
+            .flat_map(|p| p.spec.couplings())
+            .collect();
+        self.pattern = Pattern::with_couplings(
+            &self.spaces.elements,
+            self.spaces.n_u,
+            self.spaces.n_p,
+            &constrained,
+            &couplings,
+        );
+        self.linear = LinearSolver::new(
+            self.pattern.symbolic.clone(),
+            pressure_flags(&self.pattern, self.spaces.n_u),
+            self.linear.strategy,
+        );
+    }
+
+    /// Refuses a face of `faces` that is not on the mesh's boundary.
+    fn check_boundary(&self, faces: &[FaceRef], role: &str, body: &str) -> Result<(), String> {
+        let boundary: HashSet<_> = external_faces(&self.mesh, &self.reference)
+            .into_iter()
+            .collect();
+        let Some(f) = faces.iter().find(|f| !boundary.contains(f)) else {
+            return Ok(());
+        };
+        if f.element >= self.mesh.element_count() {
+            return Err(format!(
+                "a {role} face of body '{body}' names element index {}; the mesh has {} elements",
+                f.element,
+                self.mesh.element_count()
+            ));
+        }
+        Err(format!(
+            "the {role} face ξ{} = {} of element {} (body '{body}') is not on the boundary of \
+             the mesh",
+            f.axis() + 1,
+            f.side(),
+            self.mesh.element(f.element).id
+        ))
     }
 
     /// One load increment with the augmented Lagrangian's Uzawa loop: Newton

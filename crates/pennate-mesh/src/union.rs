@@ -1,0 +1,132 @@
+//! Several bodies in one mesh: the disjoint union of meshes and their
+//! geometric fields, nodes and elements renumbered side by side (no node
+//! shared, so the bodies stay separate however close they lie), groups
+//! kept under the body's name (`BODY.GROUP`). A solver then holds every body's
+//! unknowns in one global system, block-diagonal but for contact couplings.
+
+use crate::error::MeshError;
+use crate::field::Field;
+use crate::generate::Generated;
+use crate::mesh::{FaceRef, Mesh};
+
+/// One body of a union: its name, mesh and geometric field.
+pub struct UnionPart<'a> {
+    /// The body's name (prefix of its groups in the union).
+    pub name: &'a str,
+    /// The body's mesh (3-D).
+    pub mesh: &'a Mesh,
+    /// Its coordinate field.
+    pub coordinates: &'a Field,
+}
+
+/// Where each body's nodes and elements lie in the union.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyRange {
+    /// The body's name.
+    pub name: String,
+    /// Node indices of the union that are the body's (in its own order).
+    pub nodes: std::ops::Range<usize>,
+    /// Element indices of the union that are the body's.
+    pub elements: std::ops::Range<usize>,
+}
+
+/// The disjoint union of `parts` (in order): node and element identifiers are
+/// 1.. in union order, every group of body `B` named `B.GROUP`, and a group `B`
+/// with all of body `B`'s elements and nodes. Refused (naming the body): a part
+/// that is not 3-D or whose field is undefined on one of its elements.
+pub fn disjoint_union(parts: &[UnionPart]) -> Result<(Generated, Vec<BodyRange>), MeshError> {
+    let mut mesh = Mesh::new(3);
+    let mut coordinates = Field::coordinates(3);
+    let mut ranges = Vec::with_capacity(parts.len());
+    for part in parts {
+        if part.mesh.dimension() != 3 {
+            return Err(MeshError::Invalid(format!(
+                "body '{}': its mesh is {}-D; bodies must be 3-D",
+                part.name,
+                part.mesh.dimension()
+            )));
+        }
+        let node0 = mesh.node_count();
+        let element0 = mesh.element_count();
+        for n in 0..part.mesh.node_count() {
+            let i = mesh.add_node((node0 + n + 1) as u32)?;
+            if let Some(t) = part.coordinates.node_template(n) {
+                coordinates.define_node(i, t.clone());
+                let (from, to) = (part.coordinates.node_dofs(n), coordinates.node_dofs(i));
+                let values = part.coordinates.values()[from].to_vec();
+                coordinates.values_mut()[to].copy_from_slice(&values);
+            }
+        }
+        for (e, el) in part.mesh.elements().iter().enumerate() {
+            let nodes = el.nodes.iter().map(|n| n + node0).collect();
+            let i = mesh.add_element((element0 + e + 1) as u32, nodes)?;
+            let def = part.coordinates.element_def(e).cloned().ok_or_else(|| {
+                MeshError::Invalid(format!(
+                    "body '{}': the coordinates are not defined on element {}",
+                    part.name, el.id
+                ))
+            })?;
+            coordinates.define_element(&mesh, i, def)?;
+        }
+        for g in part.mesh.group_names() {
+            let from = part.mesh.group(g).expect("named group");
+            let to = mesh.group_mut(&format!("{}.{g}", part.name));
+            to.nodes = from.nodes.iter().map(|n| n + node0).collect();
+            to.elements = from.elements.iter().map(|e| e + element0).collect();
+            to.faces = from
+                .faces
+                .iter()
+                .map(|f| FaceRef::new(f.element + element0, f.axis(), f.side()))
+                .collect();
+        }
+        let whole = mesh.group_mut(part.name);
+        whole.nodes = (node0..node0 + part.mesh.node_count()).collect();
+        whole.elements = (element0..element0 + part.mesh.element_count()).collect();
+        ranges.push(BodyRange {
+            name: part.name.to_string(),
+            nodes: node0..mesh.node_count(),
+            elements: element0..mesh.element_count(),
+        });
+    }
+    Ok((Generated { mesh, coordinates }, ranges))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::{BoxBasis, generate_box};
+
+    #[test]
+    fn two_boxes_side_by_side_keep_their_geometry_and_groups() {
+        let a = generate_box([1.0, 1.0, 1.0], [2, 2, 1], BoxBasis::LinearLagrange);
+        let b = generate_box([1.0, 2.0, 1.0], [3, 1, 2], BoxBasis::QuadraticLagrange);
+        let (u, ranges) = disjoint_union(&[
+            UnionPart {
+                name: "a",
+                mesh: &a.mesh,
+                coordinates: &a.coordinates,
+            },
+            UnionPart {
+                name: "b",
+                mesh: &b.mesh,
+                coordinates: &b.coordinates,
+            },
+        ])
+        .unwrap();
+        assert_eq!(u.mesh.element_count(), 4 + 6);
+        assert_eq!(
+            u.mesh.node_count(),
+            a.mesh.node_count() + b.mesh.node_count()
+        );
+        assert_eq!(ranges[1].elements, 4..10);
+        // the same point of element 2 of b, evaluated in b and in the union
+        let xi = [0.3, 0.6, 0.9];
+        let in_b = b.coordinates.evaluate(2, &xi, 0).unwrap().value;
+        let in_u = u.coordinates.evaluate(6, &xi, 0).unwrap().value;
+        assert_eq!(in_b, in_u);
+        let top = u.mesh.group("b.z1").unwrap();
+        assert_eq!(top.faces.len(), b.mesh.group("z1").unwrap().faces.len());
+        assert!(top.faces.iter().all(|f| f.element >= 4 && f.side() == 1));
+        assert_eq!(u.mesh.group("a").unwrap().elements, vec![0, 1, 2, 3]);
+    }
+}
