@@ -48,6 +48,7 @@ pub mod space;
 pub use active::{ActiveModel, ActiveTension, HillMuscle};
 pub use contact::{
     BodyPair, ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
+    TriangleMaster, TriangleSurface,
 };
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;

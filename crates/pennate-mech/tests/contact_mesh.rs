@@ -11,7 +11,7 @@ use std::sync::Arc;
 use common::{faces, law};
 use pennate_mech::{
     Constraint, ContactMethod, ContactPair, FibreSource, MeshMaster, MeshSurface, NeoHookean,
-    Problem, RigidSurface, Solver, SolverOptions, Target,
+    Problem, RigidSurface, Solver, SolverOptions, Target, TriangleMaster, TriangleSurface,
 };
 use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
 
@@ -301,4 +301,70 @@ fn the_face_tree_search_grows_as_log_n() {
     // (measured 2.13, 2.15, 2.18, 2.15)
     assert!(per_query[3] < 1.5 * per_query[0], "{per_query:?}");
     assert!(per_query.iter().all(|&v| v < 5.0), "{per_query:?}");
+}
+
+/// The box [lo, hi] as 12 outward triangles (an STL slab).
+fn box_triangles(lo: [f64; 3], hi: [f64; 3]) -> Vec<[[f64; 3]; 3]> {
+    let v = |i: usize| {
+        [
+            if i & 1 == 1 { hi[0] } else { lo[0] },
+            if i & 2 == 2 { hi[1] } else { lo[1] },
+            if i & 4 == 4 { hi[2] } else { lo[2] },
+        ]
+    };
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    quads
+        .iter()
+        .flat_map(|q| [[v(q[0]), v(q[1]), v(q[2])], [v(q[0]), v(q[2]), v(q[3])]])
+        .collect()
+}
+
+/// Block on a plane given as a triangle surface (the slab [−1, 2]² × [−1, 0]
+/// as 12 triangles, what an STL bone is read into): the same solution as
+/// the analytic plane — every unknown within 1e-10 mm, force and
+/// penetration within 1e-10 — with the penalty and the augmented form.
+#[test]
+fn a_triangle_surface_plane_reproduces_the_analytic_plane() {
+    let analytic = RigidSurface::Plane {
+        point: [0.0; 3],
+        normal: [0.0, 0.0, 1.0],
+    };
+    let slab = TriangleSurface::new(&box_triangles([-1.0, -1.0, -1.0], [2.0, 2.0, 0.0])).unwrap();
+    let stl = RigidSurface::Triangles(TriangleMaster(Arc::new(slab)));
+    for basis in [BoxBasis::LinearLagrange, BoxBasis::QuadraticLagrange] {
+        for method in [ContactMethod::Penalty, ContactMethod::augmented()] {
+            let solve = |surface: RigidSurface| {
+                let (g, problem) = block([2, 2, 1], basis);
+                let mut s = Solver::new(problem).unwrap();
+                s.add_contact(pair(&g, surface, 10.0, method)).unwrap();
+                let sol = s.solve(&options(2)).unwrap();
+                let r = s.contact_report(&sol).remove(0);
+                (sol, r)
+            };
+            let (a, ra) = solve(analytic.clone());
+            let (b, rb) = solve(stl.clone());
+            let dx =
+                a.x.iter()
+                    .zip(&b.x)
+                    .map(|(p, q)| (p - q).abs())
+                    .fold(0.0, f64::max);
+            assert!(dx < 1e-10, "{basis:?} {method:?}: |Δx| = {dx:.3e} mm");
+            let df = (ra.force[2] - rb.force[2]).abs() / ra.force[2];
+            assert!(
+                df < 1e-10,
+                "{basis:?} {method:?}: force {} vs {}",
+                rb.force[2],
+                ra.force[2]
+            );
+            assert!((ra.max_penetration - rb.max_penetration).abs() < 1e-10);
+            assert!(ra.force[2] > 0.0);
+        }
+    }
 }

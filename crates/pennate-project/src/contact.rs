@@ -8,7 +8,10 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow, bail};
-use pennate_mech::{ContactMethod, ContactPair, MeshMaster, MeshSurface, RigidSurface};
+use pennate_mech::{
+    ContactMethod, ContactPair, MeshMaster, MeshSurface, RigidSurface, TriangleMaster,
+    TriangleSurface,
+};
 use pennate_mesh::Mesh;
 use serde::{Deserialize, Serialize};
 
@@ -60,6 +63,10 @@ pub struct ContactSpec {
     /// `master_faces`: with `surface = "mesh"`, the master mesh's face group
     /// (`a,b` joins groups; default: every boundary face of the master mesh).
     pub master_faces: Option<String>,
+    /// `stl`: with `surface = "stl"`, the rigid master as a closed,
+    /// outward-oriented triangle surface in an STL file (mm, relative to the
+    /// problem file).
+    pub stl: Option<String>,
 }
 
 fn finite3(v: Option<[f64; 3]>, key: &str, what: &str) -> Result<[f64; 3]> {
@@ -98,6 +105,7 @@ impl ContactSpec {
             ("radius", self.radius.is_some()),
             ("mesh", self.mesh.is_some()),
             ("master_faces", self.master_faces.is_some()),
+            ("stl", self.stl.is_some()),
         ]
         .iter()
         .filter(|(_, on)| *on)
@@ -109,15 +117,19 @@ impl ContactSpec {
     /// file relative to `base_dir`).
     fn surface(&self, key: &str, base_dir: &Path) -> Result<RigidSurface> {
         let kind = self.surface.as_deref().ok_or_else(|| {
-            anyhow!("missing key `{key}.surface` (\"plane\", \"cylinder\", \"sphere\" or \"mesh\")")
+            anyhow!(
+                "missing key `{key}.surface` (\"plane\", \"cylinder\", \"sphere\", \"mesh\" or \"stl\")"
+            )
         })?;
         let used: &[&str] = match kind {
             "plane" => &["point", "normal"],
             "cylinder" => &["point", "axis", "radius"],
             "sphere" => &["centre", "radius"],
             "mesh" => &["mesh", "master_faces"],
+            "stl" => &["stl"],
             other => bail!(
-                "`{key}.surface` = \"{other}\": expected \"plane\", \"cylinder\", \"sphere\" or \"mesh\""
+                "`{key}.surface` = \"{other}\": expected \"plane\", \"cylinder\", \"sphere\", \"mesh\" \
+                 or \"stl\""
             ),
         };
         if let Some(k) = self.given().into_iter().find(|k| !used.contains(k)) {
@@ -129,6 +141,9 @@ impl ContactSpec {
         let k = |name: &str| format!("{key}.{name}");
         if kind == "mesh" {
             return self.mesh_surface(key, base_dir);
+        }
+        if kind == "stl" {
+            return self.stl_surface(key, base_dir);
         }
         Ok(match kind {
             "plane" => RigidSurface::Plane {
@@ -145,6 +160,20 @@ impl ContactSpec {
                 radius: radius(self.radius, &k("radius"))?,
             },
         })
+    }
+
+    /// `surface = "stl"`: the triangles read, checked to be a closed,
+    /// outward-oriented surface, the search tree built.
+    fn stl_surface(&self, key: &str, base_dir: &Path) -> Result<RigidSurface> {
+        let file = self.stl.as_deref().ok_or_else(|| {
+            anyhow!("missing key `{key}.stl` (the rigid master's triangle surface, an STL file)")
+        })?;
+        let path = base_dir.join(file);
+        let triangles = pennate_io::stl::read_stl(&path)
+            .with_context(|| format!("`{key}.stl` = \"{file}\""))?;
+        let surface = TriangleSurface::new(&triangles)
+            .map_err(|e| anyhow!("`{key}.stl` = \"{file}\" ({}): {e}", path.display()))?;
+        Ok(RigidSurface::Triangles(TriangleMaster(Arc::new(surface))))
     }
 
     /// `surface = "mesh"`: the master mesh read, its face group checked to be

@@ -316,7 +316,7 @@ pub struct OutputSpec {
 impl ProblemFile {
     /// Every file a run of the problem file at `path` reads: the file itself,
     /// `mesh.file`, `fibres.field`, probe point files and contact master
-    /// meshes (relative to the file's folder), for the
+    /// meshes and STL surfaces (relative to the file's folder), for the
     /// guard that no output overwrites an input (issue 16 §1).
     pub fn input_files(&self, path: &Path) -> Vec<PathBuf> {
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -333,7 +333,7 @@ impl ProblemFile {
         files.extend(
             self.contact
                 .iter()
-                .filter_map(|c| c.mesh.as_ref())
+                .flat_map(|c| c.mesh.iter().chain(c.stl.iter()))
                 .map(|f| base.join(f)),
         );
         let fields = self

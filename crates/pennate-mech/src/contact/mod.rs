@@ -1,6 +1,7 @@
 //! Frictionless contact of a slave face group of the body against a rigid
-//! master surface ([`RigidSurface`]: plane, cylinder, sphere, or boundary
-//! faces of a rigid mesh, [`MeshSurface`]), with an optional
+//! master surface ([`RigidSurface`]: plane, cylinder, sphere, boundary
+//! faces of a rigid mesh, [`MeshSurface`], or a closed triangle surface,
+//! [`TriangleSurface`]), with an optional
 //! prescribed rigid translation of the surface scaled by the load.
 //!
 //! The normal gap g(x) is evaluated at Gauss points of the slave faces (face
@@ -44,12 +45,14 @@ mod forms;
 pub mod mesh_master;
 mod solve;
 pub mod surface;
+pub mod triangles;
 
 pub use coupled::BodyPair;
 pub(crate) use forms::ContactSet;
 pub use forms::{ContactPoint, ContactReport};
 pub use mesh_master::{MeshMaster, MeshSurface};
 pub use surface::{GapPoint, RigidSurface};
+pub use triangles::{TriangleMaster, TriangleSurface};
 
 use pennate_mesh::FaceRef;
 

@@ -11,6 +11,7 @@
 use pennate_math::vec3::{dot, norm, sub};
 
 use super::mesh_master::MeshMaster;
+use super::triangles::TriangleMaster;
 
 /// A rigid master surface (mm), analytic or faces of a mesh, in its position
 /// at load 0; the pair's prescribed rigid motion translates it with the load.
@@ -44,6 +45,9 @@ pub enum RigidSurface {
     /// Boundary faces of a rigid mesh (a bone); the body lies on the side the
     /// faces' outward normals point to ([`super::mesh_master`]).
     Mesh(MeshMaster),
+    /// A closed, outward-oriented triangle surface (an STL bone); the body
+    /// lies outside it ([`super::triangles`]).
+    Triangles(TriangleMaster),
 }
 
 /// Gap, normal and curvature of a surface at one point.
@@ -61,13 +65,15 @@ pub struct GapPoint {
 const ZERO3: [[f64; 3]; 3] = [[0.0; 3]; 3];
 
 impl RigidSurface {
-    /// The surface's name in the problem file (`plane`, `cylinder`, `sphere`).
+    /// The surface's name in the problem file (`plane`, `cylinder`, `sphere`,
+    /// `mesh`, `stl`).
     pub fn kind(&self) -> &'static str {
         match self {
             RigidSurface::Plane { .. } => "plane",
             RigidSurface::Cylinder { .. } => "cylinder",
             RigidSurface::Sphere { .. } => "sphere",
             RigidSurface::Mesh(_) => "mesh",
+            RigidSurface::Triangles(_) => "stl",
         }
     }
 
@@ -121,7 +127,7 @@ impl RigidSurface {
                 radius(r)
             }
             // checked when it was built (MeshSurface::new)
-            RigidSurface::Mesh(_) => Ok(()),
+            RigidSurface::Mesh(_) | RigidSurface::Triangles(_) => Ok(()),
         }
     }
 
@@ -130,6 +136,7 @@ impl RigidSurface {
     pub fn gap(&self, x: [f64; 3], shift: [f64; 3]) -> GapPoint {
         match *self {
             RigidSurface::Mesh(ref m) => m.0.gap(sub(x, shift)),
+            RigidSurface::Triangles(ref t) => t.0.gap(sub(x, shift)),
             RigidSurface::Plane { point, normal } => {
                 let d = sub(sub(x, point), shift);
                 GapPoint {
