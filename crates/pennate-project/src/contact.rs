@@ -9,10 +9,10 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow, bail};
 use pennate_mech::{
-    ContactMethod, ContactPair, MeshMaster, MeshSurface, RigidSurface, TriangleMaster,
+    BodyPair, ContactMethod, ContactPair, MeshMaster, MeshSurface, RigidSurface, TriangleMaster,
     TriangleSurface,
 };
-use pennate_mesh::Mesh;
+use pennate_mesh::{FaceRef, Field, Mesh};
 use serde::{Deserialize, Serialize};
 
 use crate::problem::face_group;
@@ -67,6 +67,8 @@ pub struct ContactSpec {
     /// outward-oriented triangle surface in an STL file (mm, relative to the
     /// problem file).
     pub stl: Option<String>,
+    /// `master_body`: with `surface = "body"`, the [[body]] pressed on.
+    pub master_body: Option<String>,
 }
 
 fn finite3(v: Option<[f64; 3]>, key: &str, what: &str) -> Result<[f64; 3]> {
@@ -106,6 +108,7 @@ impl ContactSpec {
             ("mesh", self.mesh.is_some()),
             ("master_faces", self.master_faces.is_some()),
             ("stl", self.stl.is_some()),
+            ("master_body", self.master_body.is_some()),
         ]
         .iter()
         .filter(|(_, on)| *on)
@@ -118,7 +121,8 @@ impl ContactSpec {
     fn surface(&self, key: &str, base_dir: &Path) -> Result<RigidSurface> {
         let kind = self.surface.as_deref().ok_or_else(|| {
             anyhow!(
-                "missing key `{key}.surface` (\"plane\", \"cylinder\", \"sphere\", \"mesh\" or \"stl\")"
+                "missing key `{key}.surface` (\"plane\", \"cylinder\", \"sphere\", \"mesh\", \"stl\" \
+                 or \"body\")"
             )
         })?;
         let used: &[&str] = match kind {
@@ -127,9 +131,10 @@ impl ContactSpec {
             "sphere" => &["centre", "radius"],
             "mesh" => &["mesh", "master_faces"],
             "stl" => &["stl"],
+            "body" => bail!("`{key}.surface` = \"body\" is a pair between bodies, built apart"),
             other => bail!(
-                "`{key}.surface` = \"{other}\": expected \"plane\", \"cylinder\", \"sphere\", \"mesh\" \
-                 or \"stl\""
+                "`{key}.surface` = \"{other}\": expected \"plane\", \"cylinder\", \"sphere\", \"mesh\", \
+                 \"stl\" or \"body\""
             ),
         };
         if let Some(k) = self.given().into_iter().find(|k| !used.contains(k)) {
@@ -239,6 +244,25 @@ impl ContactSpec {
     /// the file (its default name `contact[index]`).
     pub fn to_pair(&self, index: usize, mesh: &Mesh, base_dir: &Path) -> Result<ContactPair> {
         let key = format!("contact[{index}]");
+        let (faces, penalty, tolerance) = self.slave_and_scalars(&key, mesh)?;
+        let motion = match self.motion {
+            None => [0.0; 3],
+            m => finite3(m, &format!("{key}.motion"), "mm")?,
+        };
+        Ok(ContactPair {
+            name: self.name.clone().unwrap_or(key.clone()),
+            faces,
+            surface: self.surface(&key, base_dir)?,
+            motion,
+            penalty,
+            method: self.method(&key)?,
+            tolerance,
+            quadrature: self.quadrature,
+        })
+    }
+
+    /// The slave faces, the penalty (MPa/mm) and the tolerance (mm), checked.
+    fn slave_and_scalars(&self, key: &str, mesh: &Mesh) -> Result<(Vec<FaceRef>, f64, f64)> {
         let face = self
             .face
             .as_deref()
@@ -259,15 +283,95 @@ impl ContactSpec {
         {
             bail!("`{key}.quadrature` = {q}: expected 1–10 Gauss points per direction");
         }
-        let motion = match self.motion {
-            None => [0.0; 3],
-            m => finite3(m, &format!("{key}.motion"), "mm")?,
+        Ok((faces, penalty, tolerance))
+    }
+
+    /// Whether the pair is between two bodies (`surface = "body"`).
+    pub fn is_body_pair(&self) -> bool {
+        self.surface.as_deref() == Some("body")
+    }
+
+    /// `surface = "body"`: the pair between the body of the slave faces and
+    /// `master_body` (one of `bodies`), whose master faces are `master_faces`
+    /// (default: every boundary face of the master body). Refused naming the
+    /// key: no [[body]] tables, a master body that is not one of them, a
+    /// missing group, keys of a rigid surface, `motion` (the master moves
+    /// with its body).
+    pub fn to_body_pair(
+        &self,
+        index: usize,
+        mesh: &Mesh,
+        geometry: &Field,
+        bodies: &[String],
+    ) -> Result<BodyPair> {
+        let key = format!("contact[{index}]");
+        if bodies.is_empty() {
+            bail!(
+                "`{key}.surface` = \"body\" presses one [[body]] on another: add [[body]] tables"
+            );
+        }
+        if let Some(k) = self
+            .given()
+            .into_iter()
+            .find(|k| !["master_body", "master_faces"].contains(k))
+        {
+            bail!(
+                "`{key}.{k}` is not a key of a body pair (its keys: master_body, master_faces): remove it"
+            );
+        }
+        if self.motion.is_some() {
+            bail!(
+                "`{key}.motion` is for rigid surfaces: a master body moves with its own solution"
+            );
+        }
+        let (slave, penalty, tolerance) = self.slave_and_scalars(&key, mesh)?;
+        let master_body = self.master_body.clone().ok_or_else(|| {
+            anyhow!(
+                "missing key `{key}.master_body` (the body pressed on: {})",
+                bodies.join(", ")
+            )
+        })?;
+        if !bodies.contains(&master_body) {
+            bail!(
+                "`{key}.master_body` = \"{master_body}\": no [[body]] of that name (bodies: {})",
+                bodies.join(", ")
+            );
+        }
+        let own: std::collections::HashSet<usize> = mesh
+            .group(&master_body)
+            .map(|g| g.elements.iter().copied().collect())
+            .unwrap_or_default();
+        let master = match self.master_faces.as_deref() {
+            Some(g) => {
+                let faces = face_group(mesh, g, &format!("{key}.master_faces"))?;
+                if let Some(f) = faces.iter().find(|f| !own.contains(&f.element)) {
+                    bail!(
+                        "`{key}.master_faces` = \"{g}\": element {} is not in body '{master_body}'",
+                        mesh.element(f.element).id
+                    );
+                }
+                faces
+            }
+            None => pennate_mesh::external_faces(mesh, geometry)
+                .into_iter()
+                .filter(|f| own.contains(&f.element))
+                .collect(),
         };
-        Ok(ContactPair {
+        let slave_element = slave[0].element;
+        let slave_body = bodies
+            .iter()
+            .find(|b| {
+                mesh.group(b)
+                    .is_some_and(|g| g.elements.contains(&slave_element))
+            })
+            .cloned()
+            .unwrap_or_else(|| "slave".into());
+        Ok(BodyPair {
             name: self.name.clone().unwrap_or(key.clone()),
-            faces,
-            surface: self.surface(&key, base_dir)?,
-            motion,
+            slave_body,
+            master_body,
+            slave,
+            master,
             penalty,
             method: self.method(&key)?,
             tolerance,

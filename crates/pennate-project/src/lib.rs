@@ -20,6 +20,7 @@
 #![warn(missing_docs)]
 
 pub mod active;
+pub mod body;
 pub mod calibration;
 pub mod contact;
 pub mod fibre_expr;

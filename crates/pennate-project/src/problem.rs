@@ -56,8 +56,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemFile {
-    /// `[mesh]`: a generated box or spindle, or a mesh file.
+    /// `[mesh]`: a generated box or spindle, or a mesh file (absent with
+    /// `[[body]]` tables).
+    #[serde(default)]
     pub mesh: MeshSpec,
+    /// `[[body]]`: several bodies, each its own mesh, instead of `[mesh]`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub body: Vec<crate::body::BodySpec>,
     /// `[material]`: the strain-energy law and its parameters.
     pub material: MaterialSpec,
     /// `[fibres]` (default: fibres along x, sheets along y).
@@ -88,7 +93,7 @@ pub struct ProblemFile {
 }
 
 /// `[mesh]`.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshSpec {
     /// `generator`: "box" (default), "spindle" or "land-ellipsoid", unless
@@ -322,6 +327,11 @@ impl ProblemFile {
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut files = vec![path.to_path_buf()];
         files.extend(self.mesh.file.iter().map(|f| base.join(f)));
+        let body_files = self
+            .body
+            .iter()
+            .filter_map(|b| b.mesh.as_ref()?.file.as_ref());
+        files.extend(body_files.map(|f| base.join(f)));
         let fibre_field = self.fibres.as_ref().and_then(|f| f.field.as_ref());
         files.extend(fibre_field.map(|f| base.join(f)));
         files.extend(
@@ -723,6 +733,9 @@ pub struct BuiltProblem {
     pub sequence: Option<SequencePlan>,
     /// The `[[contact]]` pairs, for `pennate_mech::Solver::add_contact`.
     pub contacts: Vec<pennate_mech::ContactPair>,
+    /// The `[[contact]]` pairs between bodies (`surface = "body"`), for
+    /// `pennate_mech::Solver::add_body_contact`.
+    pub body_contacts: Vec<pennate_mech::BodyPair>,
     /// The `[[probe]]` tables in file order, each `points` file expanded into
     /// its points.
     pub probes: Vec<Probe>,
@@ -955,7 +968,16 @@ impl ProblemFile {
                  per time (remove output.write_mesh, or the [activation] table)"
             );
         }
-        let mb = self.mesh.build(base_dir)?;
+        let mb = if self.body.is_empty() {
+            self.mesh.build(base_dir)?
+        } else if self.mesh != MeshSpec::default() {
+            bail!(
+                "[mesh] and [[body]] tables both given: with several bodies give each its mesh \
+                 in [body.mesh] and remove [mesh]"
+            );
+        } else {
+            crate::body::build_bodies(&self.body, base_dir)?
+        };
         let law = self.material.to_law()?;
         let fibres = self.fibre_source(base_dir, &mb)?;
         let active = self
@@ -983,7 +1005,13 @@ impl ProblemFile {
         let incompressibility = self.solver.incompressibility(mb.basis)?;
         let faces = self.probe_faces(&mb.mesh)?;
         let contacts = (self.contact.iter().enumerate())
+            .filter(|(_, c)| !c.is_body_pair())
             .map(|(i, c)| c.to_pair(i, &mb.mesh, base_dir))
+            .collect::<Result<Vec<_>>>()?;
+        let bodies: Vec<String> = self.body.iter().filter_map(|b| b.name.clone()).collect();
+        let body_contacts = (self.contact.iter().enumerate())
+            .filter(|(_, c)| c.is_body_pair())
+            .map(|(i, c)| c.to_body_pair(i, &mb.mesh, &mb.geometry, &bodies))
             .collect::<Result<Vec<_>>>()?;
         let probes = self.probes(base_dir)?;
         let d = SolverOptions::default();
@@ -1012,6 +1040,7 @@ impl ProblemFile {
                 faces,
                 sequence,
                 contacts,
+                body_contacts,
                 probes,
             },
             mb,

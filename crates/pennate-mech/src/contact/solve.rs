@@ -93,6 +93,17 @@ impl Solver {
         self.contact.specs().collect()
     }
 
+    /// The pairs between bodies ([`Solver::add_body_contact`]), in order;
+    /// [`Solver::contact_report`] lists them after the rigid pairs.
+    pub fn body_contact_pairs(&self) -> Vec<&BodyPair> {
+        self.contact.coupled.iter().map(|p| &p.spec).collect()
+    }
+
+    /// Whether any contact pair, rigid or between bodies, was added.
+    pub fn has_contact(&self) -> bool {
+        !(self.contact.is_empty() && self.contact.coupled.is_empty())
+    }
+
     /// Each pair's contact at `solution` (force, penetration, area, and every
     /// slave Gauss point's gap and pressure).
     pub fn contact_report(&self, solution: &Solution) -> Vec<ContactReport> {
@@ -111,7 +122,8 @@ impl Solver {
     /// penalty or tolerance as for [`Solver::add_contact`], an empty slave or
     /// master face group, a face not on the mesh's boundary, slave and master
     /// faces on the same element, or bodies overlapping in the reference
-    /// state beyond the tolerance.
+    /// state beyond the tolerance. The linear solver is rebuilt too, so a
+    /// memory budget ([`Solver::set_memory_budget`]) is set after the pairs.
     pub fn add_body_contact(&mut self, pair: BodyPair) -> Result<(), MechError> {
         let name = pair.name.clone();
         let refuse = |why: String| MechError::Setup(format!("contact pair '{name}': {why}"));

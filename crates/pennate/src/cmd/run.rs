@@ -557,6 +557,7 @@ fn calibration_problem(subject: &SubjectFile, out: &Path) -> ProblemFile {
         boundary: m.boundary.clone(),
         solver: m.solver.clone(),
         probe: Vec::new(),
+        body: Vec::new(),
         contact: Vec::new(),
         output: OutputSpec::default(),
     }

@@ -392,7 +392,7 @@ fn state_json(
         "files": files,
     });
     // per pair, as the single solve's result.json has it; absent without pairs
-    if !solver.contact_pairs().is_empty() {
+    if solver.has_contact() {
         state["contact"] = crate::cmd::solve::contact_json(solver, sol);
     }
     state

@@ -97,6 +97,24 @@ pub(crate) fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value
                     "contact_area_mm2": r.contact_area,
                 })
             })
+            .chain(
+                solver
+                    .body_contact_pairs()
+                    .iter()
+                    .zip(reports.iter().skip(pairs.len()))
+                    .map(|(p, r)| {
+                        json!({
+                            "name": r.name,
+                            "surface": "body",
+                            "slave_body": p.slave_body,
+                            "master_body": p.master_body,
+                            "method": p.method.name(),
+                            "force_N": r.force,
+                            "max_penetration_mm": r.max_penetration,
+                            "contact_area_mm2": r.contact_area,
+                        })
+                    }),
+            )
             .collect(),
     )
 }
@@ -124,6 +142,12 @@ pub fn run(args: SolveArgs) -> Result<()> {
         .build(&base)
         .with_context(|| format!("in problem file {}", args.problem.display()))?;
     let mut solver = Solver::new(built.problem).context("setting up the problem")?;
+    // before the memory budget: a pair between bodies rebuilds the linear solver
+    for pair in built.body_contacts {
+        solver
+            .add_body_contact(pair)
+            .with_context(|| format!("in problem file {}, [[contact]]", args.problem.display()))?;
+    }
     // the factor is refused before it is computed if it would not fit
     solver.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
     for (i, pair) in built.contacts.into_iter().enumerate() {
@@ -206,7 +230,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
     };
     let output_s = t2.elapsed().as_secs_f64();
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
-    if !solver.contact_pairs().is_empty() {
+    if solver.has_contact() {
         result["contact"] = contact_json(&solver, &sol);
     }
     result["timings_s"] = json!({"setup": setup, "solve": solve_s, "output": output_s, "total": t0.elapsed().as_secs_f64()});
@@ -227,6 +251,25 @@ pub fn run(args: SolveArgs) -> Result<()> {
                 r.name,
                 p.method.name(),
                 p.surface.kind(),
+                r.force[0],
+                r.force[1],
+                r.force[2],
+                r.max_penetration,
+                r.contact_area
+            );
+        }
+        let rigid = solver.contact_pairs().len();
+        for (p, r) in solver
+            .body_contact_pairs()
+            .iter()
+            .zip(solver.contact_report(&sol).iter().skip(rigid))
+        {
+            eprintln!(
+                "  contact {} ({} body '{}' on body '{}'): force [{:.4e}, {:.4e}, {:.4e}] N, largest penetration {:.3e} mm, area in contact {:.4} mm²",
+                r.name,
+                p.method.name(),
+                p.slave_body,
+                p.master_body,
                 r.force[0],
                 r.force[1],
                 r.force[2],
