@@ -357,3 +357,102 @@ fn the_meshed_tibia_presses_the_muscle_like_the_analytic_one() {
     let depth = meshed["contact"][0]["max_penetration_mm"].as_f64().unwrap();
     assert!(depth < 1e-3, "penetration {depth:.3e} mm");
 }
+
+/// Two `[[body]]` blocks (3 × 3 on 2 × 2 elements) pressed together by 0.1
+/// mm with a `surface = "body"` pair: `result.json` reports the pair (the
+/// bodies, the exact uniform-state force 2 c1 (λ⁻² − λ) at λ = 0.95),
+/// `deformed.exf` carries both bodies' groups and the nodal contact pressure
+/// uniform on the slave face; an unknown master body is refused before any
+/// output is written.
+#[test]
+fn two_bodies_pressed_together_report_the_exact_force() {
+    let text = r#"
+[[body]]
+name = "lower"
+[body.mesh]
+generator = "box"
+size = [1.0, 1.0, 1.0]
+elements = [2, 2, 1]
+basis = "linear-lagrange"
+[[body]]
+name = "upper"
+offset = [0.0, 0.0, 1.0]
+[body.mesh]
+generator = "box"
+size = [1.0, 1.0, 1.0]
+elements = [3, 3, 1]
+basis = "linear-lagrange"
+[material]
+law = "neo-hookean"
+c1 = 0.01
+[[boundary]]
+face = "lower.z0"
+fix = ["z"]
+[[boundary]]
+face = "lower.x0,upper.x0"
+fix = ["x"]
+[[boundary]]
+face = "lower.y0,upper.y0"
+fix = ["y"]
+[[boundary]]
+face = "upper.z1"
+displacement = { z = -0.1 }
+[solver]
+load_steps = 2
+[[contact]]
+name = "interface"
+face = "upper.z0"
+surface = "body"
+master_body = "lower"
+master_faces = "lower.z1"
+penalty = 10.0
+tolerance = 1e-9
+[output]
+dir = "out"
+"#;
+    let (dir, p) = write(text);
+    let (success, _, err) = outcome(&["solve", s(&p)]);
+    assert!(success, "{err}");
+    assert!(
+        err.contains("contact interface (augmented-lagrangian body 'upper' on body 'lower')"),
+        "{err}"
+    );
+    let r = read_json(&dir.path().join("out/result.json"));
+    let c = &r["contact"][0];
+    assert_eq!(
+        (c["surface"].as_str(), c["slave_body"].as_str()),
+        (Some("body"), Some("upper"))
+    );
+    assert_eq!(c["master_body"], "lower");
+    let exact = 0.02 * (0.95f64.powi(-2) - 0.95);
+    let fz = c["force_N"][2].as_f64().unwrap();
+    assert!((fz / exact - 1.0).abs() < 1e-7, "{fz} vs {exact}");
+    let region = pennate_io::ex::read_file(&dir.path().join("out/deformed.exf")).unwrap();
+    for g in ["lower", "upper", "lower.z1", "upper.z0"] {
+        assert!(region.mesh.group(g).is_some(), "no group {g}");
+    }
+    let pressure = region
+        .fields
+        .iter()
+        .find(|f| f.name == "contact_pressure")
+        .unwrap();
+    let cauchy = exact * 0.95;
+    let slave_nodes = region.mesh.group("upper.z0").unwrap().nodes.clone();
+    assert_eq!(slave_nodes.len(), 16);
+    for node in slave_nodes {
+        let pn = pressure
+            .node_value(node, 0, pennate_mesh::ValueLabel::Value, 0)
+            .unwrap();
+        assert!(
+            (pn / cauchy - 1.0).abs() < 3.2e-6,
+            "node {node}: {pn} vs {cauchy}"
+        );
+    }
+    let (dir2, p2) = write(&text.replace("master_body = \"lower\"", "master_body = \"tibia\""));
+    let e = fails(&["solve", s(&p2)]);
+    assert!(
+        e.contains("`contact[0].master_body` = \"tibia\": no [[body]] of that name"),
+        "{e}"
+    );
+    assert!(!dir2.path().join("out").exists());
+}
