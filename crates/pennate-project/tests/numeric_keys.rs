@@ -153,6 +153,41 @@ activation = 0.5
 face = "x0"
 fix = ["x", "y", "z"]
 "#,
+    // two bodies pressed together (the [[body]] and body-pair keys)
+    r#"
+[[body]]
+name = "lower"
+[body.mesh]
+generator = "box"
+size = [1.0, 1.0, 1.0]
+elements = [1, 1, 1]
+basis = "linear-lagrange"
+[[body]]
+name = "upper"
+offset = [0.0, 0.0, 1.0]
+[body.mesh]
+generator = "box"
+size = [1.0, 1.0, 1.0]
+elements = [1, 1, 1]
+basis = "linear-lagrange"
+[material]
+law = "neo-hookean"
+c1 = 0.01
+[[boundary]]
+face = "lower.z0"
+fix = ["x", "y", "z"]
+[[boundary]]
+face = "upper.z1"
+displacement = { z = -0.1 }
+[[contact]]
+face = "upper.z0"
+surface = "body"
+master_body = "lower"
+penalty = 10.0
+tolerance = 1e-9
+quadrature = 2
+max_updates = 10
+"#,
 ];
 
 /// Every numeric leaf: (path of keys and indices, the key's own name).
