@@ -163,8 +163,17 @@ impl Solver {
 
     /// Deformed volume (mm³) by quadrature of det F.
     pub fn deformed_volume(&self, sol: &Solution) -> f64 {
+        let all: Vec<usize> = (0..self.spaces.elements.len()).collect();
+        self.volumes_of(sol, &all).1
+    }
+
+    /// Reference and deformed volume (mm³) of the elements `elements` (one
+    /// body of several); indices outside the mesh are skipped.
+    pub fn volumes_of(&self, sol: &Solution, elements: &[usize]) -> (f64, f64) {
+        let mut v0 = 0.0;
         let mut v = 0.0;
-        for el in &self.spaces.elements {
+        for el in elements.iter().filter_map(|&e| self.spaces.elements.get(e)) {
+            v0 += el.gauss.iter().map(|g| g.weight).sum::<f64>();
             for gp in &el.gauss {
                 let mut f = Matrix3::<f64>::zeros();
                 for c in 0..3 {
@@ -177,7 +186,7 @@ impl Solver {
                 v += gp.weight * f.determinant();
             }
         }
-        v
+        (v0, v)
     }
 
     /// Strains and stresses at (element, ξ), with the active tension of the

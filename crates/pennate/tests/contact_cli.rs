@@ -361,7 +361,8 @@ fn the_meshed_tibia_presses_the_muscle_like_the_analytic_one() {
 /// Two `[[body]]` blocks (3 × 3 on 2 × 2 elements) pressed together by 0.1
 /// mm with a `surface = "body"` pair: `result.json` reports the pair (the
 /// bodies, the exact uniform-state force 2 c1 (λ⁻² − λ) at λ = 0.95),
-/// `deformed.exf` carries both bodies' groups and the nodal contact pressure
+/// result.json's `bodies` each body's volume (kept), `deformed.exf` carries
+/// both bodies' groups and the nodal contact pressure
 /// uniform on the slave face; an unknown master body is refused before any
 /// output is written.
 #[test]
@@ -427,6 +428,21 @@ dir = "out"
     let exact = 0.02 * (0.95f64.powi(-2) - 0.95);
     let fz = c["force_N"][2].as_f64().unwrap();
     assert!((fz / exact - 1.0).abs() < 1e-7, "{fz} vs {exact}");
+    // per body: elements and the volume kept (incompressible)
+    let bodies = r["bodies"].as_array().unwrap();
+    assert_eq!(bodies.len(), 2);
+    for (b, (name, n)) in bodies.iter().zip([("lower", 4), ("upper", 9)]) {
+        assert_eq!(
+            (b["name"].as_str(), b["elements"].as_u64()),
+            (Some(name), Some(n))
+        );
+        let v0 = b["volume"]["reference_mm3"].as_f64().unwrap();
+        let dv = b["volume"]["relative_change"].as_f64().unwrap();
+        assert!(
+            (v0 - 1.0).abs() < 1e-12 && dv.abs() < 1e-10,
+            "{name}: {v0} {dv}"
+        );
+    }
     let region = pennate_io::ex::read_file(&dir.path().join("out/deformed.exf")).unwrap();
     for g in ["lower", "upper", "lower.z1", "upper.z0"] {
         assert!(region.mesh.group(g).is_some(), "no group {g}");

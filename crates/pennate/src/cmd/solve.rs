@@ -78,6 +78,29 @@ fn result_json(
     })
 }
 
+/// Per `[[body]]`: its name, element count and volume (reference, deformed,
+/// relative change), from the body's group of elements.
+fn bodies_json(solver: &Solver, sol: &Solution, file: &ProblemFile) -> serde_json::Value {
+    let bodies = file.body.iter().filter_map(|b| b.name.as_deref());
+    serde_json::Value::Array(
+        bodies
+            .map(|name| {
+                let elements = solver
+                    .mesh()
+                    .group(name)
+                    .map(|g| g.elements.clone())
+                    .unwrap_or_default();
+                let (v0, v) = solver.volumes_of(sol, &elements);
+                json!({
+                    "name": name,
+                    "elements": elements.len(),
+                    "volume": {"reference_mm3": v0, "deformed_mm3": v, "relative_change": (v - v0) / v0},
+                })
+            })
+            .collect(),
+    )
+}
+
 /// Per contact pair: total force on the body (N), largest penetration (mm),
 /// area in contact (mm², current).
 pub(crate) fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value {
@@ -232,6 +255,9 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
     if solver.has_contact() {
         result["contact"] = contact_json(&solver, &sol);
+    }
+    if !file.body.is_empty() {
+        result["bodies"] = bodies_json(&solver, &sol, &file);
     }
     result["timings_s"] = json!({"setup": setup, "solve": solve_s, "output": output_s, "total": t0.elapsed().as_secs_f64()});
     let path = out_dir.join("result.json");
