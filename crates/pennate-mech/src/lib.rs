@@ -47,7 +47,8 @@ pub mod space;
 
 pub use active::{ActiveModel, ActiveTension, FibreRate, HillMuscle};
 pub use contact::{
-    ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
+    BodyPair, ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
+    TriangleMaster, TriangleSurface,
 };
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;

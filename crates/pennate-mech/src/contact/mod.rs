@@ -1,6 +1,7 @@
 //! Frictionless contact of a slave face group of the body against a rigid
-//! master surface ([`RigidSurface`]: plane, cylinder, sphere, or boundary
-//! faces of a rigid mesh, [`MeshSurface`]), with an optional
+//! master surface ([`RigidSurface`]: plane, cylinder, sphere, boundary
+//! faces of a rigid mesh, [`MeshSurface`], or a closed triangle surface,
+//! [`TriangleSurface`]), with an optional
 //! prescribed rigid translation of the surface scaled by the load.
 //!
 //! The normal gap g(x) is evaluated at Gauss points of the slave faces (face
@@ -31,17 +32,27 @@
 //! parent element (inside the existing element pattern: no new sparsity), so
 //! the solver's reactions (`Solution::internal_force` at constrained dofs)
 //! balance them.
+//!
+//! A pair between two deformable bodies of the mesh ([`BodyPair`], the
+//! bodies side by side in one mesh, `pennate_mesh::union`) has a moving
+//! master: its forms couple a slave element with a master element, so they
+//! are scattered after the element loop into entries the pattern holds for
+//! that pair ([`coupled`]).
 
+pub mod coupled;
 mod fields;
 mod forms;
 pub mod mesh_master;
 mod solve;
 pub mod surface;
+pub mod triangles;
 
+pub use coupled::BodyPair;
 pub(crate) use forms::ContactSet;
 pub use forms::{ContactPoint, ContactReport};
 pub use mesh_master::{MeshMaster, MeshSurface};
 pub use surface::{GapPoint, RigidSurface};
+pub use triangles::{TriangleMaster, TriangleSurface};
 
 use pennate_mesh::FaceRef;
 
