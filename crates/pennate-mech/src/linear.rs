@@ -6,12 +6,29 @@
 //!
 //! - faer's sparse LU with partial pivoting (its COLAMD ordering works on the
 //!   AᵀA structure): robust, but 2.9 s per factorisation there;
-//! - faer's supernodal LDLᵀ of the symmetric part, AMD-ordered, with dynamic
-//!   regularisation of the pivots by their expected sign (+ for displacements,
-//!   − for pressures — the matrix is quasi-definite while the displacement block is
-//!   positive definite): 0.34 s per factorisation. Its inexactness (the skew load
-//!   stiffness, regularised pivots) is removed by right-preconditioned GMRES with
-//!   the true matrix, to 1e-12 relative residual.
+//! - faer's supernodal LDLᵀ of the symmetric part, AMD-ordered, without
+//!   pivoting, with dynamic regularisation of the pivots by their expected sign
+//!   (+ for displacements, − for pressures; δ = 1e-10 of the largest entry):
+//!   0.34 s per factorisation. Its inexactness (the skew load stiffness,
+//!   regularised pivots) is removed by right-preconditioned GMRES with the true
+//!   matrix, to 1e-12 relative residual.
+//!
+//! Forcing the signs is exact only while the matrix is quasi-definite, i.e. the
+//! displacement block is positive definite; in the mixed u–p formulation that
+//! block carries the pressure's geometric term p ∂²J/∂u² and is indefinite at
+//! some states although the whole saddle system is not singular (Land problem 2
+//! at 16×12×4: one tangent with 12 negative displacement and 9 positive pressure
+//! pivots). A forced pivot there replaces a large negative value by a tiny
+//! positive one, the entries below it grow by 1/δ, and the factorisation ends
+//! in a non-finite pivot (`ZeroPivot`). Such a tangent is refactorised with
+//! pivots of their own sign ([`Pivots::OwnSign`]): the zero pressure block is
+//! shifted by −δ, so a pressure eliminated before its displacements has a
+//! pivot of the right sign, and only pivots below 1e-14 of the largest entry
+//! are replaced, by ±δ of their own sign (static pivoting, Li & Demmel 1998,
+//! as in SuperLU_DIST and MUMPS's null pivots). Forced signs stay the first
+//! try so that every problem that never broke down keeps its results bit for
+//! bit. Before, such a tangent went to the LU: 30–45 s and 2.3 GB there
+//! (docs/notes/mech.md, issue 17 fourth session).
 //!
 //! The default is LDLᵀ + GMRES, falling back to LU for the rest of the solve if
 //! GMRES stalls (an indefinite displacement block, e.g. near buckling). faer's
@@ -66,12 +83,27 @@ pub struct LinearSolver {
     pub last: LinearStats,
 }
 
+/// How the LDLᵀ treats a pivot of unexpected sign (module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Pivots {
+    /// Displacement pivots ≤ ε become +δ, pressure pivots ≥ −ε become −δ:
+    /// exact for a quasi-definite tangent, breaks down on an indefinite
+    /// displacement block.
+    Forced,
+    /// The pressure diagonal shifted by −δ, pivots below ε become ±δ of
+    /// their own sign, none is flipped (static pivoting).
+    OwnSign,
+}
+
 struct UpperPart {
     /// Whether `l_values` holds a factorisation that may precondition the next solve.
     factored: bool,
     pattern: SymbolicSparseColMat<usize>,
     /// For each upper entry, positions of (i, j) and (j, i) in the full values.
     pairs: Vec<(usize, usize)>,
+    /// Position of each column's diagonal in the upper values (`usize::MAX`
+    /// where the pattern has none).
+    diagonal: Vec<usize>,
     symbolic: SymbolicCholesky<usize>,
     l_values: Vec<f64>,
     mem: MemBuffer,
@@ -185,6 +217,16 @@ impl LinearSolver {
             }
             ncp.push(nri.len());
         }
+        // rows are sorted and r ≤ c, so a column's diagonal is its last entry
+        let diagonal = (0..n)
+            .map(|c| {
+                if ncp[c + 1] > ncp[c] && nri[ncp[c + 1] - 1] == c {
+                    ncp[c + 1] - 1
+                } else {
+                    usize::MAX
+                }
+            })
+            .collect();
         let pattern = SymbolicSparseColMat::new_checked(n, n, ncp, None, nri);
         let t0 = std::time::Instant::now();
         let symbolic = factorize_symbolic_cholesky(
@@ -242,6 +284,7 @@ impl LinearSolver {
             factored: false,
             pattern,
             pairs,
+            diagonal,
             symbolic,
             l_values,
             mem,
@@ -322,9 +365,13 @@ impl LinearSolver {
                 return Ok(Some(x));
             }
         }
-        // pivots below 1e-14 of the largest entry or of the wrong sign are set
-        // to 1e-10 of it
-        if up.factorise(values, &self.signs, 1e-10, 1e-14) {
+        // δ = 1e-10 of the largest entry, pivots below 1e-14 of it replaced;
+        // signs forced first (the results of every problem that never
+        // breaks down stay bit for bit), pivots of their own sign where that
+        // breaks down (module docs)
+        if up.factorise(values, &self.signs, 1e-10, 1e-14, Pivots::Forced)
+            || up.factorise(values, &self.signs, 1e-10, 1e-14, Pivots::OwnSign)
+        {
             let (x, its, rel) = up.gmres(&apply, b, 60, 4);
             tracing::debug!(iterations = its, relative_residual = rel, "gmres");
             self.last = LinearStats {
@@ -343,18 +390,37 @@ impl LinearSolver {
 }
 
 impl UpperPart {
-    /// Factorises the symmetric part of `values`, replacing pivots of the
-    /// wrong sign or below `epsilon` (relative to the largest entry) by
-    /// ±`delta` (relative); false when the factorisation breaks down.
-    fn factorise(&mut self, values: &[f64], signs: &[i8], delta: f64, epsilon: f64) -> bool {
-        let uv: Vec<f64> = self
+    /// Factorises the symmetric part of `values`, its pressure diagonal
+    /// (`signs` −1) shifted by −`delta` and pivots below `epsilon` replaced by
+    /// ±`delta` of their sign (both relative to the largest entry); false when
+    /// the factorisation breaks down.
+    fn factorise(
+        &mut self,
+        values: &[f64],
+        signs: &[i8],
+        delta: f64,
+        epsilon: f64,
+        pivots: Pivots,
+    ) -> bool {
+        let mut uv: Vec<f64> = self
             .pairs
             .iter()
             .map(|&(k, kt)| 0.5 * (values[k] + values[kt]))
             .collect();
         let scale = uv.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        if pivots == Pivots::OwnSign {
+            // the pressure block's diagonal shifted by −δ
+            for (&s, &d) in signs.iter().zip(&self.diagonal) {
+                if s < 0 && d != usize::MAX {
+                    uv[d] -= delta * scale;
+                }
+            }
+        }
         let reg = LdltRegularization {
-            dynamic_regularization_signs: Some(signs),
+            dynamic_regularization_signs: match pivots {
+                Pivots::Forced => Some(signs),
+                Pivots::OwnSign => None,
+            },
             dynamic_regularization_delta: delta * scale,
             dynamic_regularization_epsilon: epsilon * scale,
         };
@@ -370,16 +436,52 @@ impl UpperPart {
             Default::default(),
         );
         if let Err(e) = factor {
-            tracing::debug!(error = ?e, "LDLᵀ factorisation failed");
+            tracing::debug!(error = ?e, ?pivots, "LDLᵀ factorisation failed");
             return false;
         }
         self.factored = true;
+        let (negative_u, positive_p) = self.wrong_sign_pivots(signs);
         tracing::debug!(
+            negative_u,
+            positive_p,
             factor_entries = self.l_values.len(),
             ms = t0.elapsed().as_secs_f64() * 1e3,
             "LDLᵀ factorised"
         );
         true
+    }
+
+    /// Pivots of the factor whose sign is not the expected one: displacement
+    /// pivots ≤ 0 and pressure pivots ≥ 0 (the matrix is quasi-definite only
+    /// when both are zero).
+    fn wrong_sign_pivots(&self, signs: &[i8]) -> (usize, usize) {
+        let SymbolicCholeskyRaw::Supernodal(sn) = self.symbolic.raw() else {
+            return (0, 0);
+        };
+        let Some(perm) = self.symbolic.perm() else {
+            return (0, 0);
+        };
+        let (fwd, _) = perm.arrays();
+        let rows = sn.col_ptr_for_row_idx();
+        let vals = sn.col_ptr_for_val();
+        let (mut nu, mut pp) = (0, 0);
+        for (s, (&b, &e)) in sn
+            .supernode_begin()
+            .iter()
+            .zip(sn.supernode_end())
+            .enumerate()
+        {
+            let nrows = (e - b) + (rows[s + 1] - rows[s]);
+            for k in 0..(e - b) {
+                let d = self.l_values[vals[s] + k * nrows + k];
+                match signs[fwd[b + k]] {
+                    1 if d <= 0.0 => nu += 1,
+                    -1 if d >= 0.0 => pp += 1,
+                    _ => {}
+                }
+            }
+        }
+        (nu, pp)
     }
 
     /// GMRES on the true matrix (`apply`), right-preconditioned by the
