@@ -100,7 +100,9 @@ struct UpperPart {
     factored: bool,
     pattern: SymbolicSparseColMat<usize>,
     /// For each upper entry, positions of (i, j) and (j, i) in the full values.
-    pairs: Vec<(usize, usize)>,
+    /// u32, not usize: half the memory (45 MB at 58 k unknowns), and the
+    /// assembly's element positions are u32 already.
+    pairs: Vec<(u32, u32)>,
     /// Position of each column's diagonal in the upper values (`usize::MAX`
     /// where the pattern has none).
     diagonal: Vec<usize>,
@@ -200,6 +202,14 @@ impl LinearSolver {
         let mut ncp = Vec::with_capacity(n + 1);
         ncp.push(0usize);
         let mut nri = Vec::new();
+        if cp[n] > u32::MAX as usize {
+            return Err(MechError::Linear(format!(
+                "the tangent has {} nonzeros, more than the {} this solver indexes; use fewer or \
+                 lower-order elements",
+                cp[n],
+                u32::MAX
+            )));
+        }
         let mut pairs = Vec::new();
         for c in 0..n {
             for k in cp[c]..cp[c + 1] {
@@ -212,7 +222,7 @@ impl LinearSolver {
                             )
                         })?;
                     nri.push(r);
-                    pairs.push((k, kt));
+                    pairs.push((k as u32, kt as u32));
                 }
             }
             ncp.push(nri.len());
@@ -405,7 +415,7 @@ impl UpperPart {
         let mut uv: Vec<f64> = self
             .pairs
             .iter()
-            .map(|&(k, kt)| 0.5 * (values[k] + values[kt]))
+            .map(|&(k, kt)| 0.5 * (values[k as usize] + values[kt as usize]))
             .collect();
         let scale = uv.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
         if pivots == Pivots::OwnSign {
