@@ -21,7 +21,7 @@
 //! pivots). A forced pivot there replaces a large negative value by a tiny
 //! positive one, the entries below it grow by 1/δ, and the factorisation ends
 //! in a non-finite pivot (`ZeroPivot`). Such a tangent is refactorised with
-//! pivots of their own sign ([`Pivots::OwnSign`]): the zero pressure block is
+//! pivots of their own sign (`Pivots::OwnSign`): the zero pressure block is
 //! shifted by −δ, so a pressure eliminated before its displacements has a
 //! pivot of the right sign, and only pivots below 1e-14 of the largest entry
 //! are replaced, by ±δ of their own sign (static pivoting, Li & Demmel 1998,
