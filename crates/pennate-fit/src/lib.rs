@@ -5,7 +5,8 @@
 //! (orthogonal projection onto faces, linear least squares for the nodal
 //! parameters, iterate), a continuous fibre field (vector components or the
 //! three fibre angles) to DTI fibre samples, and a host mesh deformed so that
-//! embedded landmarks reach their targets ([`host`], thesis ch. 6). It owns the fitting numerics — data
+//! embedded landmarks reach their targets ([`host`], thesis ch. 6), and the
+//! primitive's bipennate fibres laid into a whole-muscle mesh ([`bipennate`]). It owns the fitting numerics — data
 //! projection loop, Sobolev penalty matrices, sparse normal equations (faer sparse
 //! Cholesky, assembled in parallel with rayon) — and the fit reports. It must not
 //! read or write files (that is `pennate-io`; this crate takes `pennate_mesh`
@@ -17,6 +18,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bipennate;
 pub mod distance;
 pub mod error;
 pub mod fibre;
@@ -31,6 +33,7 @@ pub mod surface;
 pub mod synthetic;
 pub mod system;
 
+pub use bipennate::{BipennateField, BipennateOptions, MuscleAxis, bipennate_field};
 pub use distance::{DistanceStats, distance};
 pub use error::FitError;
 pub use fibre::{

@@ -2,25 +2,97 @@
 //! per subject (issue 13 §3; the file form in `pennate_project::primitive`,
 //! the numbers in `pennate_calib::primitive`, the plots in
 //! `pennate_report::primitive`) and the synthetic four-subject demo with known
-//! truth (§5; its data from `pennate_demo::primitive`).
+//! truth (§5; its data from `pennate_demo::primitive`); the whole muscle
+//! built from the primitive (§4): its bipennate fibres laid into a mesh
+//! (`pennate_fit::bipennate`) and pictures of a contracted muscle's principal
+//! strains (`pennate_report::primitive::principal_strain_pngs`).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use pennate_calib::primitive::{
-    EnergyCurves, SubjectSummary, curve_strain_limit, energy_curves, mean_sd, summarise,
-};
+use pennate_calib::primitive::summarise;
+use pennate_fit::{BipennateOptions, MuscleAxis, bipennate_field};
 use pennate_io::result_set::ResultSet;
 use pennate_project::PrimitiveFile;
-use pennate_report::primitive::{SubjectPlot, forces_png, primitive_markdown, strain_energy_png};
+use pennate_report::primitive::{
+    FittedSubject, PRIMITIVE_FILES, PRINCIPAL_STRAIN_FILES, principal_strain_pngs,
+    write_primitive_report,
+};
 use serde_json::{Value, json};
 
 #[derive(Subcommand)]
 pub enum PrimitiveCommand {
     Calibrate(CalibrateArgs),
     Demo(DemoArgs),
+    Map(MapArgs),
+    Strains(StrainsArgs),
+}
+
+/// Lay the primitive's bipennate fibres into a whole-muscle mesh.
+///
+/// At every node of MESH the fibre is at the pennation angle to the line of
+/// action (--axis), turned towards a central tendon plane (through
+/// --tendon-point with normal --tendon-normal): f = cos θ a − sign(s) sin θ n,
+/// s the signed distance to the plane (f = a on it). Writes OUT/fibres.exf
+/// (MESH with the field `fibres`, for a problem file's `[fibres] field =
+/// "OUT/fibres.exf"`), OUT/fibres.vtu and OUT/map.json. See
+/// docs/primitive-map.md.
+#[derive(Args, Debug)]
+pub struct MapArgs {
+    /// The whole-muscle mesh (EX; e.g. a `pennate fit surface` result or a
+    /// `pennate mesh generate box`).
+    #[arg(long, value_name = "FILE")]
+    pub mesh: PathBuf,
+    /// The geometric field (default: the mesh's coordinate field).
+    #[arg(long, value_name = "NAME")]
+    pub field: Option<String>,
+    /// The line of action: x, y, z, a vector X,Y,Z, or xi1 / xi2 / xi3 (element
+    /// by element: the elements' ξ direction, averaged at the nodes).
+    #[arg(long, default_value = "x", value_name = "AXIS")]
+    pub axis: String,
+    /// The primitive's pennation angle, degrees (0 ≤ θ < 90; 20 in the
+    /// synthetic primitive; a `hostmesh fit`'s `pennation_deg` at rest).
+    #[arg(long, default_value_t = 20.0, value_name = "DEG")]
+    pub pennation: f64,
+    /// Normal of the tendon plane X,Y,Z (default: the direction across the
+    /// axis in which the mesh is widest).
+    #[arg(long, value_name = "X,Y,Z")]
+    pub tendon_normal: Option<String>,
+    /// A point of the tendon plane X,Y,Z in mm (default: the mean of the
+    /// nodes).
+    #[arg(long, value_name = "X,Y,Z")]
+    pub tendon_point: Option<String>,
+    /// Output folder (created after the inputs are checked).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// VTU subdivisions per element edge.
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    pub resolution: usize,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Pictures of the principal strains of a solved (contracted) muscle.
+///
+/// SOLVED is a `pennate solve` result (deformed.exf, with its
+/// `principal_strain` field). Writes OUT/principal_tensile_strain.png and
+/// OUT/principal_compressive_strain.png (the largest and smallest principal
+/// Green strain on the deformed surface, side view). The EX/VTU fields
+/// themselves are `principal_strain` and `principal_direction_1..3` in
+/// deformed.exf / deformed.vtu. See docs/primitive-map.md.
+#[derive(Args, Debug)]
+pub struct StrainsArgs {
+    /// The solved mesh (deformed.exf of `pennate solve`).
+    pub solved: PathBuf,
+    /// Output folder (created after the input is checked).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// Fit the primitive's fibre pole (a11) per subject to the muscle force
@@ -77,21 +149,9 @@ pub fn run(cmd: PrimitiveCommand) -> Result<()> {
     match cmd {
         PrimitiveCommand::Calibrate(a) => calibrate(&a.file, a.out.as_deref(), a.quiet).map(|_| ()),
         PrimitiveCommand::Demo(a) => demo(&a),
+        PrimitiveCommand::Map(a) => map(&a),
+        PrimitiveCommand::Strains(a) => strains(&a),
     }
-}
-
-/// One subject's fit: its name, values, summary.
-struct Fitted {
-    name: String,
-    parameter: String,
-    value: f64,
-    true_value: Option<f64>,
-    summary: SubjectSummary,
-    stage_files: Vec<PathBuf>,
-    evaluations: usize,
-    converged: bool,
-    reason: String,
-    seconds: f64,
 }
 
 /// `pennate primitive calibrate`; returns the output folder and primitive.json.
@@ -103,13 +163,7 @@ pub fn calibrate(file: &Path, over: Option<&Path>, quiet: bool) -> Result<(PathB
         cals.push(pf.build(i, file)?);
     }
     let out = pf.output_dir(file, over);
-    let names = [
-        "primitive.json",
-        "report.md",
-        "strain_energy.png",
-        "forces.png",
-    ];
-    let outputs: Vec<PathBuf> = names.iter().map(|n| out.join(n)).collect();
+    let outputs: Vec<PathBuf> = PRIMITIVE_FILES.iter().map(|n| out.join(n)).collect();
     pennate_io::paths::check_outputs(&pf.input_files(file)?, &outputs)?;
     let mut set = ResultSet::in_folder(&out)?;
     let mut fits = Vec::new();
@@ -129,7 +183,7 @@ pub fn calibrate(file: &Path, over: Option<&Path>, quiet: bool) -> Result<(PathB
         for w in &res.warnings {
             eprintln!("warning: subject `{}`: {w}", s.name);
         }
-        fits.push(Fitted {
+        fits.push(FittedSubject {
             name: s.name.clone(),
             parameter: pf.parameter().name,
             value: res.values[0],
@@ -143,7 +197,7 @@ pub fn calibrate(file: &Path, over: Option<&Path>, quiet: bool) -> Result<(PathB
         });
     }
     let staged = set.folder(&out)?;
-    let report = write_report(&staged, &fits, t0.elapsed().as_secs_f64())?;
+    let report = write_primitive_report(&staged, &fits, t0.elapsed().as_secs_f64())?;
     set.commit()?;
     if !quiet {
         print_table(&fits);
@@ -154,99 +208,7 @@ pub fn calibrate(file: &Path, over: Option<&Path>, quiet: bool) -> Result<(PathB
     Ok((out, report))
 }
 
-/// The fitted laws' curves on one strain range (up to 0.8 of the smallest
-/// pole, at most 0.3).
-fn curves(fits: &[Fitted]) -> Vec<EnergyCurves> {
-    let laws: Vec<&dyn pennate_mech::Law> = fits.iter().map(|f| &*f.summary.law).collect();
-    let limit = curve_strain_limit(&laws, 0.3);
-    laws.iter()
-        .filter_map(|l| energy_curves(*l, limit, 61))
-        .collect()
-}
-
-/// primitive.json, report.md and the two PNGs into `dir`; returns the JSON.
-fn write_report(dir: &Path, fits: &[Fitted], seconds: f64) -> Result<Value> {
-    let curves = curves(fits);
-    let rms: Vec<f64> = fits
-        .iter()
-        .filter_map(|f| f.summary.rms_error_percent)
-        .collect();
-    let (mean, sd) = mean_sd(&rms).unzip();
-    let subjects: Vec<Value> = fits
-        .iter()
-        .zip(&curves)
-        .map(|(f, c)| subject_json(f, c))
-        .collect();
-    let report = json!({
-        "parameter": fits.first().map(|f| f.parameter.clone()),
-        "subjects": subjects,
-        "error_percent": {"mean": mean, "sd": sd, "of": "each subject's RMS over its stages of 100 (computed - measured) / measured"},
-        "strain_energy": {"strain": curves.first().map(|c| c.strain.clone()), "unit": "MPa", "strain_measure": "Green-Lagrange, one component at a time"},
-        "files": ["primitive.json", "report.md", "strain_energy.png", "forces.png"],
-        "units": {"force": "N", "energy": "MPa", "length": "mm"},
-        "seconds": seconds,
-    });
-    let mut text = serde_json::to_string_pretty(&report)?;
-    text.push('\n');
-    std::fs::write(dir.join("primitive.json"), text)?;
-    std::fs::write(dir.join("report.md"), primitive_markdown(&report))?;
-    let forces: Vec<Vec<(f64, f64)>> = fits
-        .iter()
-        .map(|f| {
-            (f.summary.stages.iter())
-                .filter_map(|s| Some((s.measured_n, s.computed_n?)))
-                .collect()
-        })
-        .collect();
-    let plots: Vec<SubjectPlot> = fits
-        .iter()
-        .zip(&curves)
-        .zip(&forces)
-        .map(|((f, c), forces)| SubjectPlot {
-            name: &f.name,
-            strain: &c.strain,
-            w11: &c.w11,
-            w22: &c.w22,
-            w33: &c.w33,
-            forces,
-        })
-        .collect();
-    strain_energy_png(&dir.join("strain_energy.png"), &plots)?;
-    forces_png(&dir.join("forces.png"), &plots)?;
-    Ok(report)
-}
-
-fn subject_json(f: &Fitted, c: &EnergyCurves) -> Value {
-    let stages: Vec<Value> = f
-        .summary
-        .stages
-        .iter()
-        .zip(&f.stage_files)
-        .map(|(s, file)| {
-            json!({"name": s.name, "displacement_field": file, "measured_N": s.measured_n,
-                   "computed_N": s.computed_n, "error_percent": s.error_percent()})
-        })
-        .collect();
-    let se = f.summary.standard_errors.as_ref().map(|s| s[0]);
-    json!({
-        "name": f.name,
-        "fitted": f.value,
-        "standard_error": se,
-        "true_value": f.true_value,
-        "rms_error_percent": f.summary.rms_error_percent,
-        "stages": stages,
-        "law": (f.summary.law.parameters().into_iter())
-            .map(|(k, v)| (k.to_string(), json!(v)))
-            .collect::<serde_json::Map<_, _>>(),
-        "w11": c.w11, "w22": c.w22, "w33": c.w33,
-        "evaluations": f.evaluations,
-        "converged": f.converged,
-        "reason": f.reason,
-        "seconds": f.seconds,
-    })
-}
-
-fn print_table(fits: &[Fitted]) {
+fn print_table(fits: &[FittedSubject]) {
     for f in fits {
         let se = f.summary.standard_errors.as_ref().map(|s| s[0]);
         let se = se.map(|v| format!(" ± {v:.5}")).unwrap_or_default();
@@ -332,6 +294,123 @@ fn demo(a: &DemoArgs) -> Result<()> {
             t0.elapsed().as_secs_f64(),
             out.join("report.md").display()
         );
+    }
+    Ok(())
+}
+
+/// `x,y,z` as three finite numbers.
+fn triple(s: &str, what: &str) -> Result<[f64; 3]> {
+    let v: Vec<f64> = (s.split(',').map(|t| t.trim().parse::<f64>()))
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("{what} '{s}': expected three numbers x,y,z"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        _ => anyhow::bail!("{what} '{s}': expected three finite numbers x,y,z"),
+    }
+}
+
+/// `--axis`: x, y, z, a vector, or xi1..xi3.
+fn muscle_axis(s: &str) -> Result<MuscleAxis> {
+    Ok(match s.trim() {
+        "x" => MuscleAxis::Global([1.0, 0.0, 0.0]),
+        "y" => MuscleAxis::Global([0.0, 1.0, 0.0]),
+        "z" => MuscleAxis::Global([0.0, 0.0, 1.0]),
+        "xi1" => MuscleAxis::Xi(0),
+        "xi2" => MuscleAxis::Xi(1),
+        "xi3" => MuscleAxis::Xi(2),
+        v if v.contains(',') => MuscleAxis::Global(triple(v, "--axis")?),
+        v => anyhow::bail!("--axis '{v}': expected x, y, z, a vector X,Y,Z, or xi1, xi2, xi3"),
+    })
+}
+
+/// `pennate primitive map`.
+fn map(a: &MapArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let options = BipennateOptions {
+        axis: muscle_axis(&a.axis)?,
+        pennation_deg: a.pennation,
+        tendon_normal: (a.tendon_normal.as_deref())
+            .map(|s| triple(s, "--tendon-normal"))
+            .transpose()?,
+        tendon_point: (a.tendon_point.as_deref())
+            .map(|s| triple(s, "--tendon-point"))
+            .transpose()?,
+    };
+    let (region, gi) = super::mesh::read_geometry(&a.mesh, a.field.as_deref())?;
+    let mapped = bipennate_field(&region.mesh, &region.fields[gi], &options)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.mesh.display()))?;
+    let mut out_region = region.clone();
+    out_region.fields.retain(|f| f.name != "fibres");
+    out_region.fields.push(mapped.field.clone());
+    let ex = pennate_io::ex::region_to_string(&out_region)?;
+    let opts = pennate_io::vtu::VtuOptions {
+        resolution: a.resolution.max(1),
+    };
+    let (vtu, _) = pennate_io::vtu::mesh_vtu_string(&out_region, &opts)?;
+    let names = ["fibres.exf", "fibres.vtu", "map.json"];
+    let paths: Vec<PathBuf> = names.iter().map(|n| a.out.join(n)).collect();
+    let [pos, neg, on] = mapped.nodes_per_side;
+    let report = json!({
+        "command": "primitive map",
+        "mesh": a.mesh.display().to_string(),
+        "geometry_field": region.fields[gi].name,
+        "field": "fibres",
+        "axis": a.axis,
+        "mean_axis": mapped.axis,
+        "pennation_deg": a.pennation,
+        "tendon_normal": mapped.tendon_normal,
+        "tendon_point_mm": mapped.tendon_point,
+        "nodes": {"positive_side": pos, "negative_side": neg, "on_tendon": on},
+        "files": paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "seconds": t0.elapsed().as_secs_f64(),
+    });
+    let mut text = serde_json::to_string_pretty(&report)?;
+    text.push('\n');
+    let files = vec![
+        (paths[0].clone(), ex.into_bytes()),
+        (paths[1].clone(), vtu.into_bytes()),
+        (paths[2].clone(), text.into_bytes()),
+    ];
+    pennate_io::paths::check_outputs(&super::mesh::mesh_inputs(&a.mesh), &paths)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    pennate_io::atomic::write_all_or_none(&files)?;
+    if !a.quiet {
+        eprintln!(
+            "fibres at {}° to the line of action on {pos} + {neg} nodes, {on} on the tendon plane",
+            a.pennation
+        );
+        for p in &paths {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+/// `pennate primitive strains`.
+fn strains(a: &StrainsArgs) -> Result<()> {
+    let region = pennate_io::ex::read_mesh(&a.solved)?;
+    let paths: Vec<PathBuf> = PRINCIPAL_STRAIN_FILES
+        .iter()
+        .map(|n| a.out.join(n))
+        .collect();
+    pennate_io::paths::check_outputs(&super::mesh::mesh_inputs(&a.solved), &paths)?;
+    if region.field("principal_strain").is_none() {
+        anyhow::bail!(
+            "{}: no `principal_strain` field; give the deformed.exf that `pennate solve` writes",
+            a.solved.display()
+        );
+    }
+    let mut set = ResultSet::in_folder(&a.out)?;
+    let staged = set.folder(&a.out)?;
+    let [t, c] = principal_strain_pngs(&region, &staged)
+        .with_context(|| format!("drawing the strains of {}", a.solved.display()))?;
+    set.commit()?;
+    if !a.quiet {
+        eprintln!("colour ranges: tensile ±{t:.4}, compressive ±{c:.4} (Green strain)");
+        for p in &paths {
+            println!("wrote {}", p.display());
+        }
     }
     Ok(())
 }

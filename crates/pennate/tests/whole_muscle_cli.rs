@@ -1,0 +1,230 @@
+//! Issue 13 §4: a whole muscle built from the primitive — its bipennate
+//! fibres laid into a mesh (`pennate primitive map`), the muscle contracted
+//! with the Hill model through a problem file that reads the field, and its
+//! principal strains drawn (`pennate primitive strains`).
+
+mod common;
+use common::*;
+
+use pennate_mesh::ValueLabel;
+
+/// Node values of `field` at every node (mm or unit vectors).
+fn nodal(region: &pennate_mesh::Region, field: &str) -> Vec<Vec<f64>> {
+    let f = region.field(field).unwrap_or_else(|| panic!("no {field}"));
+    (0..region.mesh.node_count())
+        .map(|n| {
+            (0..f.component_count())
+                .map(|c| f.node_value(n, c, ValueLabel::Value, 0).unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect()
+}
+
+const PROBLEM: &str = r#"
+[mesh]
+file = "box.exf"
+[material]
+law = "neo-hookean"
+c1 = 0.01
+[fibres]
+field = "map/fibres.exf"
+field_name = "fibres"
+sheet = [0.0, 0.0, 1.0]
+[active]
+model = "hill"
+sigma_max = 0.01
+activation = 1.0
+[[boundary]]
+face = "x0"
+fix = ["x", "y", "z"]
+[[boundary]]
+face = "x1"
+fix = ["x", "y", "z"]
+[solver]
+load_steps = 4
+[output]
+dir = "out"
+"#;
+
+#[test]
+fn the_mapped_bipennate_muscle_contracts_with_fibres_shortening() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mesh = d.join("box.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "48,16,8",
+        "--elements",
+        "4,2,2",
+        "--basis",
+        "quadratic-lagrange",
+        "--out",
+        s(&mesh),
+    ]);
+    let map = d.join("map");
+    let text = ok(&[
+        "primitive",
+        "map",
+        "--mesh",
+        s(&mesh),
+        "--axis",
+        "x",
+        "--pennation",
+        "20",
+        "--out",
+        s(&map),
+    ]);
+    for f in ["fibres.exf", "fibres.vtu", "map.json"] {
+        assert!(
+            text.contains(&format!("wrote {}", map.join(f).display())),
+            "{text}"
+        );
+    }
+    let j = read_json(&map.join("map.json"));
+    assert_eq!(j["tendon_point_mm"][1].as_f64(), Some(8.0), "{j:#}");
+    assert_eq!(j["nodes"]["on_tendon"], 9 * 5, "{j:#}");
+    // the field: 20° to x on each side, turned towards y = 8, unit length
+    let r = pennate_io::ex::read_mesh(&map.join("fibres.exf")).unwrap();
+    let (x, f) = (nodal(&r, "coordinates"), nodal(&r, "fibres"));
+    let t = 20f64.to_radians();
+    for (p, v) in x.iter().zip(&f) {
+        let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        assert!((len - 1.0).abs() < 1e-12, "|f| = {len} at {p:?}");
+        let want = match p[1] - 8.0 {
+            d if d.abs() < 1e-9 => [1.0, 0.0, 0.0],
+            d => [t.cos(), -d.signum() * t.sin(), 0.0],
+        };
+        for c in 0..3 {
+            assert!(
+                (v[c] - want[c]).abs() < 1e-12,
+                "{v:?} at {p:?}, want {want:?}"
+            );
+        }
+    }
+
+    // contract it: both ends held, Hill fibres at full activation
+    let problem = d.join("problem.toml");
+    std::fs::write(&problem, PROBLEM).unwrap();
+    ok(&["solve", s(&problem), "-q"]);
+    let solved = d.join("out/deformed.exf");
+    let r = pennate_io::ex::read_mesh(&solved).unwrap();
+    let reference = nodal(&r, "reference_coordinates");
+    let (fibre_strain, principal) = (nodal(&r, "fibre_strain"), nodal(&r, "principal_strain"));
+    let index_of = |q: [f64; 3]| {
+        (reference.iter())
+            .position(|p| (0..3).all(|k| (p[k] - q[k]).abs() < 1e-9))
+            .unwrap()
+    };
+    let (mut off, mut on) = (Vec::new(), Vec::new());
+    for n in 0..reference.len() {
+        let p = &reference[n];
+        if principal[n][0].is_nan() {
+            continue; // a mid-edge node: the result fields live on the corners
+        }
+        // a tensile and a compressive principal strain everywhere (incompressible)
+        assert!(principal[n][0] >= principal[n][1] && principal[n][1] >= principal[n][2]);
+        assert!(
+            principal[n][0] > 0.0 && principal[n][2] < 0.0,
+            "{:?} at {p:?}",
+            principal[n]
+        );
+        if p[0] < 1e-9 || p[0] > 48.0 - 1e-9 {
+            continue; // clamped
+        }
+        let e_ff = fibre_strain[n][0];
+        // a normal strain lies between the extreme principal strains
+        assert!(principal[n][2] - 1e-12 <= e_ff && e_ff <= principal[n][0] + 1e-12);
+        // the two sides mirror each other about the tendon plane y = 8
+        let m = index_of([p[0], 16.0 - p[1], p[2]]);
+        assert!(
+            (fibre_strain[m][0] - e_ff).abs() < 1e-9,
+            "{p:?}: {e_ff} against {}",
+            fibre_strain[m][0]
+        );
+        if (p[1] - 8.0).abs() < 1e-9 {
+            on.push(e_ff.abs());
+        } else {
+            // off the tendon the active fibres shorten
+            assert!(e_ff < -0.01, "E_ff = {e_ff} at {p:?}");
+            off.push(e_ff.abs());
+        }
+    }
+    assert_eq!((off.len(), on.len()), (18, 9), "interior corner nodes");
+    // the tendon line, pulled from both sides, hardly shortens along x
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        mean(&on) < 0.3 * mean(&off),
+        "|E_ff| on the tendon {} off it {}",
+        mean(&on),
+        mean(&off)
+    );
+
+    // the pictures
+    let pics = d.join("pics");
+    let text = ok(&["primitive", "strains", s(&solved), "--out", s(&pics)]);
+    for f in [
+        "principal_tensile_strain.png",
+        "principal_compressive_strain.png",
+    ] {
+        let bytes = std::fs::read(pics.join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+        assert!(text.contains(f), "{text}");
+    }
+}
+
+#[test]
+fn bad_map_inputs_are_refused_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mesh = d.join("box.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "10,4,2",
+        "--elements",
+        "2,1,1",
+        "--basis",
+        "linear-lagrange",
+        "--out",
+        s(&mesh),
+    ]);
+    let out = d.join("map");
+    let m = s(&mesh);
+    let o = s(&out);
+    for (args, want) in [
+        (vec!["--pennation", "95"], "pennation"),
+        (vec!["--axis", "w"], "--axis 'w'"),
+        (vec!["--axis", "1,0"], "--axis '1,0'"),
+        (vec!["--tendon-normal", "1,0,0"], "tendon_normal"),
+        (vec!["--tendon-point", "0,nan,0"], "--tendon-point"),
+    ] {
+        let mut a = vec!["primitive", "map", "--mesh", m, "--out", o];
+        a.extend(args);
+        let e = fails(&a);
+        assert!(e.contains(want), "{a:?}: {e}");
+        assert!(!out.exists(), "{a:?} created the output folder");
+    }
+    // an output that is the input mesh is refused, the mesh untouched
+    let inside = d.join("m2");
+    std::fs::create_dir(&inside).unwrap();
+    std::fs::copy(&mesh, inside.join("fibres.exf")).unwrap();
+    let before = std::fs::read(inside.join("fibres.exf")).unwrap();
+    let e = fails(&[
+        "primitive",
+        "map",
+        "--mesh",
+        s(&inside.join("fibres.exf")),
+        "--out",
+        s(&inside),
+    ]);
+    assert!(e.contains("fibres.exf"), "{e}");
+    assert_eq!(std::fs::read(inside.join("fibres.exf")).unwrap(), before);
+    let e = fails(&["primitive", "strains", m, "--out", o]);
+    assert!(e.contains("principal_strain"), "{e}");
+    assert!(!out.exists());
+}
