@@ -4,9 +4,12 @@
 //! side's fibres running towards the tendon as they go along the axis —
 //! mapped onto a whole-muscle mesh as a nodal fibre field.
 //!
-//! At a reference point X with line of action `a` (unit) and tendon-plane
-//! normal `n` (unit, made perpendicular to `a`) through the point `p`, the
-//! signed distance to the tendon is s = (X − p)·n and the fibre is
+//! At a reference point X with line of action `a` (unit), tendon normal `n`
+//! (unit, made perpendicular to `a`) and tendon point `p(X)` — one given
+//! point (a tendon plane), or by default the muscle's centre line at X's
+//! axial position (a Gaussian-weighted mean of the nodes, so the tendon
+//! follows a bowed muscle) — the signed distance to the tendon is
+//! s = (X − p(X))·n and the fibre is
 //!
 //! f = cos θ a − sign(s) sin θ n,
 //!
@@ -53,8 +56,15 @@ pub struct BipennateOptions {
     /// axis in which the nodes spread most (the muscle's width; principal
     /// axis of the nodes' positions projected across the mean axis).
     pub tendon_normal: Option<[f64; 3]>,
-    /// A point of the tendon plane (mm); `None`: the mean of the nodes.
+    /// A point of the tendon plane (mm); `None`: the tendon follows the
+    /// muscle's centre line — at each node the mean of the nodes weighted by
+    /// a Gaussian of their axial distance (width: the axial extent over
+    /// [`CENTRE_BANDWIDTH_DIVISOR`]), so a bowed muscle's tendon bows with it.
     pub tendon_point: Option<[f64; 3]>,
+    /// Nodes within this distance of the tendon (mm) count as on it (f = a):
+    /// on a fitted mesh the nodes meant to lie on the centre line lie there
+    /// only to the fit's accuracy. 0: within round-off (1e-9 of the mesh size).
+    pub tendon_half_width_mm: f64,
 }
 
 /// The mapped field and what was used.
@@ -66,7 +76,8 @@ pub struct BipennateField {
     pub axis: [f64; 3],
     /// The tendon plane's normal (unit, across the mean axis).
     pub tendon_normal: [f64; 3],
-    /// The tendon plane's point (mm).
+    /// The tendon plane's point (mm): the one given, else the mean of the
+    /// nodes (the centre line passes near it).
     pub tendon_point: [f64; 3],
     /// Nodes on the side s > 0, on the side s < 0, and on the tendon.
     pub nodes_per_side: [usize; 3],
@@ -136,13 +147,14 @@ fn node_axes(
     Ok(sums.into_iter().map(|s| s.and_then(unit)).collect())
 }
 
-/// The principal direction of largest spread of `points` across the unit
-/// vector `a`: the leading eigenvector of the covariance of the points
-/// projected across `a` (nalgebra's symmetric eigensolver).
-fn widest_across(points: &[[f64; 3]], mean: [f64; 3], a: [f64; 3]) -> Option<[f64; 3]> {
+/// The principal direction of largest spread of `points` about their
+/// `centres` across the unit vector `a`: the leading eigenvector of the
+/// covariance of the deviations projected across `a` (nalgebra's symmetric
+/// eigensolver).
+fn widest_across(points: &[[f64; 3]], centres: &[[f64; 3]], a: [f64; 3]) -> Option<[f64; 3]> {
     let mut c = nalgebra::Matrix3::<f64>::zeros();
-    for p in points {
-        let d = nalgebra::Vector3::from(across(sub(*p, mean), a));
+    for (p, m) in points.iter().zip(centres) {
+        let d = nalgebra::Vector3::from(across(sub(*p, *m), a));
         c += d * d.transpose();
     }
     let eig = c.symmetric_eigen();
@@ -154,12 +166,80 @@ fn widest_across(points: &[[f64; 3]], mean: [f64; 3], a: [f64; 3]) -> Option<[f6
     unit(across([v[0], v[1], v[2]], a))
 }
 
+/// The central tendon line's point for a node at `x`: the mean of the nodes
+/// weighted by exp(−(axial distance / h)²), so the line follows a curved
+/// (bowed) muscle's centre from end to end.
+fn centre_at(x: [f64; 3], used: &[[f64; 3]], axis: [f64; 3], h: f64) -> [f64; 3] {
+    let t = dot(x, axis);
+    let (mut sum, mut w) = ([0.0; 3], 0.0);
+    for p in used {
+        let wi = (-((dot(*p, axis) - t) / h).powi(2)).exp();
+        sum = [0, 1, 2].map(|i| sum[i] + wi * p[i]);
+        w += wi;
+    }
+    scale(sum, 1.0 / w)
+}
+
+/// The mean line of action, the tendon normal and the tendon point of each
+/// node that carries the geometry.
+type TendonFrame = ([f64; 3], [f64; 3], Vec<[f64; 3]>);
+
+/// The [`TendonFrame`] of the nodes `used`.
+fn tendon_frame(
+    used: &[[f64; 3]],
+    axes: &[Option<[f64; 3]>],
+    options: &BipennateOptions,
+) -> Result<TendonFrame, FitError> {
+    let axis_sum =
+        (axes.iter().flatten()).fold([0.0; 3], |s, p| [s[0] + p[0], s[1] + p[1], s[2] + p[2]]);
+    let axis = unit(axis_sum).ok_or(FitError::BadOption {
+        name: "axis",
+        value: format!("{:?}", options.axis),
+        reason: "the mesh gives no line of action along it",
+    })?;
+    let (lo, hi) = (used.iter().map(|p| dot(*p, axis)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), t| {
+            (l.min(t), h.max(t))
+        });
+    let h = ((hi - lo) / CENTRE_BANDWIDTH_DIVISOR).max(1e-9);
+    let centres: Vec<[f64; 3]> = match options.tendon_point {
+        Some(p) => vec![p; used.len()],
+        None => used.iter().map(|x| centre_at(*x, used, axis, h)).collect(),
+    };
+    let normal = match options.tendon_normal {
+        Some(n) => unit(across(n, axis)).ok_or(FitError::BadOption {
+            name: "tendon_normal",
+            value: format!("{n:?}"),
+            reason: "the tendon normal must be finite and not along the line of action",
+        })?,
+        None => widest_across(used, &centres, axis).ok_or(FitError::BadOption {
+            name: "tendon_normal",
+            value: "none".into(),
+            reason: "the mesh has no width across the line of action; name the normal",
+        })?,
+    };
+    Ok((axis, normal, centres))
+}
+
+/// The tendon line's kernel width is the axial extent over this (an eighth:
+/// wide enough to average a cross-section's nodes, narrow enough to follow a
+/// bow of one belly length).
+pub const CENTRE_BANDWIDTH_DIVISOR: f64 = 8.0;
+
 /// Maps the bipennate primitive onto `mesh` (reference geometry `geometry`).
 pub fn bipennate_field(
     mesh: &Mesh,
     geometry: &Field,
     options: &BipennateOptions,
 ) -> Result<BipennateField, FitError> {
+    let w = options.tendon_half_width_mm;
+    if !(w.is_finite() && w >= 0.0) {
+        return Err(FitError::BadOption {
+            name: "tendon_half_width",
+            value: w.to_string(),
+            reason: "the tendon's half-width is a distance in mm, at least 0",
+        });
+    }
     let theta = options.pennation_deg;
     if !(theta.is_finite() && (0.0..90.0).contains(&theta)) {
         return Err(FitError::BadOption {
@@ -174,38 +254,13 @@ pub fn bipennate_field(
     if used.is_empty() {
         return Err(FitError::NoPoints);
     }
+    let (axis, normal, centres) = tendon_frame(&used, &axes, options)?;
     let mean = scale(
         used.iter()
             .fold([0.0; 3], |s, p| [s[0] + p[0], s[1] + p[1], s[2] + p[2]]),
         1.0 / used.len() as f64,
     );
-    let axis_sum = axes
-        .iter()
-        .flatten()
-        .fold([0.0; 3], |s, p| [s[0] + p[0], s[1] + p[1], s[2] + p[2]]);
-    let axis = unit(axis_sum).ok_or(FitError::BadOption {
-        name: "axis",
-        value: format!("{:?}", options.axis),
-        reason: "the mesh gives no line of action along it",
-    })?;
-    let normal = match options.tendon_normal {
-        Some(n) => unit(across(n, axis)).ok_or(FitError::BadOption {
-            name: "tendon_normal",
-            value: format!("{n:?}"),
-            reason: "the tendon normal must be finite and not along the line of action",
-        })?,
-        None => widest_across(&used, mean, axis).ok_or(FitError::BadOption {
-            name: "tendon_normal",
-            value: "none".into(),
-            reason: "the mesh has no width across the line of action; name the normal",
-        })?,
-    };
-    let point = options.tendon_point.unwrap_or(mean);
-    let size = used
-        .iter()
-        .map(|p| norm(sub(*p, mean)))
-        .fold(0.0, f64::max)
-        .max(1.0);
+    let size = (used.iter().map(|p| norm(sub(*p, mean)))).fold(1.0, f64::max);
     let mut field = fibre_field_on_mesh(
         mesh,
         geometry,
@@ -217,29 +272,30 @@ pub fn bipennate_field(
     )?;
     let (c, s) = (theta.to_radians().cos(), theta.to_radians().sin());
     let mut sides = [0; 3];
+    let mut k = 0; // index into `used` / `centres`
     for n in 0..mesh.node_count() {
-        let (Some(x), Some(a)) = (points[n], axes[n]) else {
-            continue;
-        };
+        let Some(x) = points[n] else { continue };
+        let centre = centres[k];
+        k += 1;
+        let Some(a) = axes[n] else { continue };
         // the tendon plane's normal across this node's own axis
         let nn = unit(across(normal, a)).unwrap_or(normal);
-        let d = dot(sub(x, point), normal);
-        let side = if d.abs() <= 1e-9 * size {
+        let d = dot(sub(x, centre), normal);
+        let side = if d.abs() <= (1e-9 * size).max(options.tendon_half_width_mm) {
             0.0
         } else {
             d.signum()
         };
-        sides[if side > 0.0 {
-            0
-        } else if side < 0.0 {
-            1
-        } else {
+        sides[if side == 0.0 {
             2
-        }] += 1;
-        let f = if side == 0.0 {
-            a
+        } else if side > 0.0 {
+            0
         } else {
-            [0, 1, 2].map(|i| c * a[i] - side * s * nn[i])
+            1
+        }] += 1;
+        let f = match side {
+            0.0 => a,
+            _ => [0, 1, 2].map(|i| c * a[i] - side * s * nn[i]),
         };
         for (dof, comp, label, _) in field.node_parameters(n) {
             field.values_mut()[dof] = if label == ValueLabel::Value {
@@ -253,7 +309,7 @@ pub fn bipennate_field(
         field,
         axis,
         tendon_normal: normal,
-        tendon_point: point,
+        tendon_point: options.tendon_point.unwrap_or(mean),
         nodes_per_side: sides,
     })
 }
@@ -282,6 +338,7 @@ mod tests {
             pennation_deg: 20.0,
             tendon_normal: None,
             tendon_point: None,
+            tendon_half_width_mm: 0.0,
         };
         let m = bipennate_field(&r.mesh, g, &opts).unwrap();
         // the box is widest along y: the tendon plane is y = 8
@@ -353,6 +410,7 @@ mod tests {
             pennation_deg: 15.0,
             tendon_normal: Some([0.0, 1.0, 0.3]),
             tendon_point: Some([0.0, 4.0, 0.0]),
+            tendon_half_width_mm: 0.0,
         };
         let m = bipennate_field(&r.mesh, g, &opts).unwrap();
         assert!((m.axis[0] - 1.0).abs() < 1e-12, "{:?}", m.axis);
@@ -380,11 +438,52 @@ mod tests {
                 tendon_normal: Some([1.0, 0.0, 0.0]),
                 ..opts.clone()
             },
+            BipennateOptions {
+                tendon_half_width_mm: -1.0,
+                ..opts.clone()
+            },
         ] {
             let e = bipennate_field(&r.mesh, g, &bad).unwrap_err().to_string();
             assert!(e.starts_with("option "), "{e}");
         }
         opts.tendon_normal = None;
         assert!(bipennate_field(&r.mesh, g, &opts).is_ok());
+    }
+
+    #[test]
+    fn the_tendon_follows_a_bowed_muscle_s_centre_line() {
+        let mut r = box_mesh(BoxBasis::QuadraticLagrange);
+        let rest = node_points(&r.mesh, &r.coordinates);
+        // bow the box sideways (y) by 6 mm at mid-length
+        for (n, x) in rest.iter().enumerate() {
+            let x = x.unwrap();
+            let y = x[1] + 6.0 * (std::f64::consts::PI * x[0] / 48.0).sin();
+            r.coordinates.set_node_value(n, 1, ValueLabel::Value, 0, y);
+        }
+        let g = &r.coordinates;
+        let mut opts = BipennateOptions {
+            axis: MuscleAxis::Global([1.0, 0.0, 0.0]),
+            pennation_deg: 20.0,
+            tendon_normal: None,
+            tendon_point: None,
+            tendon_half_width_mm: 0.0,
+        };
+        // nodes of one side of the straight box's mid-plane point to the other
+        let wrong_side = |m: &BipennateField| {
+            (0..r.mesh.node_count())
+                .filter(|&n| {
+                    let y0 = rest[n].unwrap()[1];
+                    let fy = m.field.node_value(n, 1, ValueLabel::Value, 0).unwrap();
+                    (y0 - 8.0).abs() >= 2.0 && fy * (y0 - 8.0) >= 0.0
+                })
+                .count()
+        };
+        let m = bipennate_field(&r.mesh, g, &opts).unwrap();
+        assert!(m.tendon_normal[1].abs() > 0.99, "{:?}", m.tendon_normal);
+        assert_eq!(wrong_side(&m), 0);
+        // a flat plane through the nodes' mean cuts across the bow
+        opts.tendon_point = Some(m.tendon_point);
+        let flat = bipennate_field(&r.mesh, g, &opts).unwrap();
+        assert!(wrong_side(&flat) > 0);
     }
 }

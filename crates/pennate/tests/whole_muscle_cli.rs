@@ -202,6 +202,7 @@ fn bad_map_inputs_are_refused_and_nothing_is_written() {
         (vec!["--axis", "1,0"], "--axis '1,0'"),
         (vec!["--tendon-normal", "1,0,0"], "tendon_normal"),
         (vec!["--tendon-point", "0,nan,0"], "--tendon-point"),
+        (vec!["--tendon-half-width=-1"], "tendon_half_width"),
     ] {
         let mut a = vec!["primitive", "map", "--mesh", m, "--out", o];
         a.extend(args);

@@ -33,9 +33,10 @@ pub enum PrimitiveCommand {
 /// Lay the primitive's bipennate fibres into a whole-muscle mesh.
 ///
 /// At every node of MESH the fibre is at the pennation angle to the line of
-/// action (--axis), turned towards a central tendon plane (through
-/// --tendon-point with normal --tendon-normal): f = cos θ a − sign(s) sin θ n,
-/// s the signed distance to the plane (f = a on it). Writes OUT/fibres.exf
+/// action (--axis), turned towards a central tendon (along
+/// the muscle's centre line, or a plane through --tendon-point; normal
+/// --tendon-normal): f = cos θ a − sign(s) sin θ n, s the signed distance to
+/// the tendon (f = a on it). Writes OUT/fibres.exf
 /// (MESH with the field `fibres`, for a problem file's `[fibres] field =
 /// "OUT/fibres.exf"`), OUT/fibres.vtu and OUT/map.json. See
 /// docs/primitive-map.md.
@@ -60,10 +61,15 @@ pub struct MapArgs {
     /// axis in which the mesh is widest).
     #[arg(long, value_name = "X,Y,Z")]
     pub tendon_normal: Option<String>,
-    /// A point of the tendon plane X,Y,Z in mm (default: the mean of the
-    /// nodes).
+    /// A point of a flat tendon plane X,Y,Z in mm (default: the tendon
+    /// follows the muscle's centre line, the nodes' mean along the axis).
     #[arg(long, value_name = "X,Y,Z")]
     pub tendon_point: Option<String>,
+    /// Nodes within this distance of the tendon count as on it (fibre along
+    /// the axis), mm; for a fitted mesh whose centre nodes lie on the centre
+    /// line only to the fit's accuracy (0: within round-off).
+    #[arg(long, default_value_t = 0.0, value_name = "MM")]
+    pub tendon_half_width: f64,
     /// Output folder (created after the inputs are checked).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -335,6 +341,7 @@ fn map(a: &MapArgs) -> Result<()> {
         tendon_point: (a.tendon_point.as_deref())
             .map(|s| triple(s, "--tendon-point"))
             .transpose()?,
+        tendon_half_width_mm: a.tendon_half_width,
     };
     let (region, gi) = super::mesh::read_geometry(&a.mesh, a.field.as_deref())?;
     let mapped = bipennate_field(&region.mesh, &region.fields[gi], &options)
@@ -360,6 +367,7 @@ fn map(a: &MapArgs) -> Result<()> {
         "pennation_deg": a.pennation,
         "tendon_normal": mapped.tendon_normal,
         "tendon_point_mm": mapped.tendon_point,
+        "tendon_half_width_mm": a.tendon_half_width,
         "nodes": {"positive_side": pos, "negative_side": neg, "on_tendon": on},
         "files": paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         "seconds": t0.elapsed().as_secs_f64(),
