@@ -11,7 +11,8 @@
 //!   `coordinates` and `fibre`.
 //!
 //! The values arrive computed (positions of the embedded fibre points in each
-//! host); this module only lays them out.
+//! host); this module only lays them out. [`rest_pennation_deg`] reads back
+//! the rest fibres' pennation angles of a folder's `hostmesh.json`.
 
 use std::path::{Path, PathBuf};
 
@@ -117,6 +118,44 @@ pub fn fibre_files(
     Ok(files)
 }
 
+/// The rest fibres' pennation angles (degrees, `rest.fibres[].pennation_deg`)
+/// of a `hostmesh fit` folder's `hostmesh.json` (`path` is the folder or the
+/// file); errors name the file and the key.
+pub fn rest_pennation_deg(path: &Path) -> Result<Vec<f64>> {
+    let file = if path.is_dir() {
+        path.join("hostmesh.json")
+    } else {
+        path.to_path_buf()
+    };
+    let name = file.display().to_string();
+    let text = std::fs::read_to_string(&file).map_err(|e| FormatError::io(&file, e))?;
+    let j: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| FormatError::syntax(&name, e.line(), e.to_string()))?;
+    let fibres = j["rest"]["fibres"].as_array().ok_or_else(|| {
+        FormatError::invalid(
+            &name,
+            "no rest.fibres: not a `pennate hostmesh fit` hostmesh.json",
+        )
+    })?;
+    let angles = (fibres.iter().enumerate())
+        .map(|(i, f)| {
+            f["pennation_deg"]
+                .as_f64()
+                .filter(|a| a.is_finite())
+                .ok_or_else(|| {
+                    FormatError::invalid(
+                        &name,
+                        format!("rest.fibres[{i}].pennation_deg is not a number"),
+                    )
+                })
+        })
+        .collect::<Result<Vec<f64>>>()?;
+    if angles.is_empty() {
+        return Err(FormatError::invalid(&name, "rest.fibres is empty"));
+    }
+    Ok(angles)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +181,26 @@ mod tests {
         let bad = vec![vec![[f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0]]];
         let e = fibre_files(d, "x", &bad, false).unwrap_err().to_string();
         assert!(e.contains("x.vtp") && e.contains("not finite"), "{e}");
+    }
+
+    #[test]
+    fn rest_pennation_is_read_back_and_bad_files_are_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("hostmesh.json");
+        std::fs::write(&p, r#"{"rest": {"fibres": [{"fibre": "1", "pennation_deg": 19.5}, {"fibre": "2", "pennation_deg": -20.5}]}}"#).unwrap();
+        assert_eq!(rest_pennation_deg(d.path()).unwrap(), vec![19.5, -20.5]);
+        std::fs::write(
+            &p,
+            r#"{"rest": {"fibres": [{"fibre": "1", "pennation_deg": null}]}}"#,
+        )
+        .unwrap();
+        let e = rest_pennation_deg(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("hostmesh.json") && e.contains("rest.fibres[0].pennation_deg"),
+            "{e}"
+        );
+        std::fs::write(&p, "{}").unwrap();
+        let e = rest_pennation_deg(&p).unwrap_err().to_string();
+        assert!(e.contains("no rest.fibres"), "{e}");
     }
 }

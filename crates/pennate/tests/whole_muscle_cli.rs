@@ -229,3 +229,94 @@ fn bad_map_inputs_are_refused_and_nothing_is_written() {
     assert!(e.contains("principal_strain"), "{e}");
     assert!(!out.exists());
 }
+
+#[test]
+fn the_pennation_is_taken_from_a_hostmesh_fit_of_the_primitive() {
+    use pennate_demo::primitive::{STAGES, case_files, target_name};
+    use pennate_fit::synthetic::PennatePrimitive;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // the thesis-like phantom: its rest fibres lie at 20° to the host's ξ1
+    let c = PennatePrimitive::thesis_like().case(&STAGES[..1], 0.2, 7);
+    for (name, text) in case_files(&c) {
+        std::fs::write(d.join(name), text).unwrap();
+    }
+    let host = d.join("host");
+    let (rest, target) = (d.join("rest.csv"), d.join(target_name(&c, 0)));
+    ok(&[
+        "hostmesh",
+        "fit",
+        "--landmarks",
+        s(&rest),
+        "--targets",
+        s(&target),
+        "--out",
+        s(&host),
+        "-q",
+    ]);
+    let mesh = d.join("box.exf");
+    ok(&[
+        "mesh",
+        "generate",
+        "box",
+        "--size",
+        "48,16,8",
+        "--elements",
+        "4,2,1",
+        "--basis",
+        "linear-lagrange",
+        "--out",
+        s(&mesh),
+    ]);
+    let map = d.join("map");
+    ok(&[
+        "primitive",
+        "map",
+        "--mesh",
+        s(&mesh),
+        "--from-hostmesh",
+        s(&host),
+        "--out",
+        s(&map),
+        "-q",
+    ]);
+    let j = read_json(&map.join("map.json"));
+    let deg = j["pennation_deg"].as_f64().unwrap();
+    assert!((deg - 20.0).abs() < 1e-6, "{deg}");
+    assert_eq!(j["pennation_from"].as_str(), Some(s(&host)));
+    let r = pennate_io::ex::read_mesh(&map.join("fibres.exf")).unwrap();
+    let (x, f) = (nodal(&r, "coordinates"), nodal(&r, "fibres"));
+    for (p, v) in x.iter().zip(&f) {
+        if (p[1] - 8.0).abs() > 1e-9 {
+            let got = v[0].acos().to_degrees();
+            assert!((got - deg).abs() < 1e-9, "{got}° at {p:?}");
+        }
+    }
+    // both given: refused by the parser
+    let e = fails(&[
+        "primitive",
+        "map",
+        "--mesh",
+        s(&mesh),
+        "--from-hostmesh",
+        s(&host),
+        "--pennation",
+        "10",
+        "--out",
+        s(&d.join("m2")),
+    ]);
+    assert!(e.contains("cannot be used with"), "{e}");
+    // a folder without hostmesh.json
+    let e = fails(&[
+        "primitive",
+        "map",
+        "--mesh",
+        s(&mesh),
+        "--from-hostmesh",
+        s(&map),
+        "--out",
+        s(&d.join("m2")),
+    ]);
+    assert!(e.contains("hostmesh.json"), "{e}");
+    assert!(!d.join("m2").exists());
+}

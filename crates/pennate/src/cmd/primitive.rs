@@ -53,10 +53,14 @@ pub struct MapArgs {
     /// by element: the elements' ξ direction, averaged at the nodes).
     #[arg(long, default_value = "x", value_name = "AXIS")]
     pub axis: String,
-    /// The primitive's pennation angle, degrees (0 ≤ θ < 90; 20 in the
-    /// synthetic primitive; a `hostmesh fit`'s `pennation_deg` at rest).
-    #[arg(long, default_value_t = 20.0, value_name = "DEG")]
-    pub pennation: f64,
+    /// The primitive's pennation angle, degrees (0 ≤ θ < 90; default 20, the
+    /// synthetic primitive's).
+    #[arg(long, value_name = "DEG", conflicts_with = "from_hostmesh")]
+    pub pennation: Option<f64>,
+    /// Take the pennation from a `pennate hostmesh fit` folder instead: the
+    /// mean |pennation_deg| of its rest fibres (hostmesh.json).
+    #[arg(long, value_name = "DIR")]
+    pub from_hostmesh: Option<PathBuf>,
     /// Normal of the tendon plane X,Y,Z (default: the direction across the
     /// axis in which the mesh is widest).
     #[arg(long, value_name = "X,Y,Z")]
@@ -332,9 +336,16 @@ fn muscle_axis(s: &str) -> Result<MuscleAxis> {
 /// `pennate primitive map`.
 fn map(a: &MapArgs) -> Result<()> {
     let t0 = Instant::now();
+    let pennation = match &a.from_hostmesh {
+        Some(dir) => {
+            let angles = pennate_io::hostmesh_dir::rest_pennation_deg(dir)?;
+            angles.iter().map(|v| v.abs()).sum::<f64>() / angles.len() as f64
+        }
+        None => a.pennation.unwrap_or(20.0),
+    };
     let options = BipennateOptions {
         axis: muscle_axis(&a.axis)?,
-        pennation_deg: a.pennation,
+        pennation_deg: pennation,
         tendon_normal: (a.tendon_normal.as_deref())
             .map(|s| triple(s, "--tendon-normal"))
             .transpose()?,
@@ -364,7 +375,8 @@ fn map(a: &MapArgs) -> Result<()> {
         "field": "fibres",
         "axis": a.axis,
         "mean_axis": mapped.axis,
-        "pennation_deg": a.pennation,
+        "pennation_deg": pennation,
+        "pennation_from": a.from_hostmesh.as_ref().map(|p| p.display().to_string()),
         "tendon_normal": mapped.tendon_normal,
         "tendon_point_mm": mapped.tendon_point,
         "tendon_half_width_mm": a.tendon_half_width,
@@ -379,14 +391,15 @@ fn map(a: &MapArgs) -> Result<()> {
         (paths[1].clone(), vtu.into_bytes()),
         (paths[2].clone(), text.into_bytes()),
     ];
-    pennate_io::paths::check_outputs(&super::mesh::mesh_inputs(&a.mesh), &paths)?;
+    let mut inputs = super::mesh::mesh_inputs(&a.mesh);
+    inputs.extend(a.from_hostmesh.iter().map(|d| d.join("hostmesh.json")));
+    pennate_io::paths::check_outputs(&inputs, &paths)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     pennate_io::atomic::write_all_or_none(&files)?;
     if !a.quiet {
         eprintln!(
-            "fibres at {}° to the line of action on {pos} + {neg} nodes, {on} on the tendon plane",
-            a.pennation
+            "fibres at {pennation}° to the line of action on {pos} + {neg} nodes, {on} on the tendon"
         );
         for p in &paths {
             println!("wrote {}", p.display());
