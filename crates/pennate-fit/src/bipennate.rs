@@ -14,8 +14,8 @@
 //! f = cos θ a − sign(s) sin θ n,
 //!
 //! a unit vector at angle θ to `a` whose transverse part points at the tendon
-//! (towards s = 0). On the tendon itself (|s| within 1e-9 of the mesh size)
-//! sign(s) = 0 and f = a: the mean of the two sides, which is what a
+//! (towards s = 0). On the tendon itself (|s| within 1e-9 of the mesh size,
+//! or within [`BipennateOptions::tendon_half_width_mm`]) sign(s) = 0 and f = a: the mean of the two sides, which is what a
 //! continuous nodal field takes there anyway. The primitive's own field
 //! (`angle = "-20 * signum(Y - 8)"` about z, tendon at Y = 8) is this formula
 //! with a = x, n = y, p = (·, 8, ·), θ = 20°.
