@@ -70,6 +70,7 @@ fn solver(g: &Generated, law: Arc<dyn Law>, force: f64) -> Solver {
         }],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     })
     .expect("a well-posed problem")
 }

@@ -62,6 +62,7 @@ fn active_solver(law: &Arc<dyn Law>, stretch: f64, active: ActiveModel) -> Solve
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     })
     .unwrap()
 }

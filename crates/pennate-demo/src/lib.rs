@@ -241,6 +241,7 @@ pub fn write_subject(dir: &Path) -> Result<Vec<(String, f64)>> {
             }],
             quadrature: None,
             pressure_datum: None,
+            volumetric_stabilisation: None,
         })?;
         let sol = s.solve(&SolverOptions {
             load_steps: 2,

@@ -76,6 +76,7 @@ fn an_affine_host_motion_on_every_face_gives_the_homogeneous_solution() {
         quadrature: None,
         // every boundary node is prescribed: the pressure needs a datum
         pressure_datum: Some(0.0),
+        volumetric_stabilisation: None,
     };
     let sol = Solver::new(problem)
         .unwrap()

@@ -66,6 +66,7 @@ fn solver(prim: &Generated, host: &Generated, stage: &Field, law: Arc<dyn Law>) 
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     })
     .unwrap()
 }

@@ -49,6 +49,7 @@ fn block() -> (Generated, Problem) {
         loads: Vec::new(),
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     (g, problem)
 }

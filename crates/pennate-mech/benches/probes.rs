@@ -35,6 +35,7 @@ fn block(counts: [usize; 3]) -> (Solver, Solution) {
         loads: Vec::new(),
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let s = Solver::new(problem).unwrap();
     let sol = Solution {

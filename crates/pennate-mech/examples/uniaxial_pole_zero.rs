@@ -75,6 +75,7 @@ fn problem(g: &Generated, lambda: f64) -> Problem {
         loads: Vec::new(),
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     }
 }
 

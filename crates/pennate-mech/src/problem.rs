@@ -98,4 +98,8 @@ pub struct Problem {
     /// boundary point has a prescribed displacement: the pressure of an enclosed
     /// incompressible body is then determined only up to a constant.
     pub pressure_datum: Option<f64>,
+    /// Bulk modulus κ_s (MPa) of a volumetric penalty beside the pressure
+    /// unknowns (see [`crate::Solver::set_volumetric_stabilisation`]; used
+    /// for Land problem 3's four-layer apex); `None` is the plain mixed form.
+    pub volumetric_stabilisation: Option<f64>,
 }

@@ -163,6 +163,7 @@ impl Solver {
             loads,
             quadrature,
             pressure_datum,
+            volumetric_stabilisation,
         } = problem;
         law.validate()?;
         if let Some(a) = &active {
@@ -206,7 +207,7 @@ impl Solver {
             pattern,
             loads,
             penalty,
-            stabilisation: 0.0,
+            stabilisation: volumetric_stabilisation.unwrap_or(0.0),
             reference_volume,
             length_scale: reference_volume.cbrt(),
             pressure_datum,

@@ -70,6 +70,7 @@ fn free_block(
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let mut s = Solver::new(problem).unwrap();
     let opts = SolverOptions {

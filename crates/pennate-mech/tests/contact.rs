@@ -45,6 +45,7 @@ fn block(counts: [usize; 3], basis: BoxBasis) -> (Generated, Problem) {
         loads: Vec::<Load>::new(),
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     (g, problem)
 }
@@ -212,6 +213,7 @@ fn contact_tangent_matches_finite_differences() {
                 loads: vec![],
                 quadrature: None,
                 pressure_datum: None,
+                volumetric_stabilisation: None,
             };
             let mut s = Solver::new(problem).unwrap();
             s.add_contact(ContactPair {

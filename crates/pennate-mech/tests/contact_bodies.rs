@@ -68,6 +68,7 @@ fn problem(g: &Generated, basis: BoxBasis, held: &[(&str, [Option<f64>; 3])]) ->
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     }
 }
 

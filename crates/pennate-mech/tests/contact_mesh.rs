@@ -43,6 +43,7 @@ fn block(counts: [usize; 3], basis: BoxBasis) -> (Generated, Problem) {
         loads: Vec::new(),
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     (g, problem)
 }

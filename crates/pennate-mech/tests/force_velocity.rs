@@ -83,6 +83,7 @@ fn block(act: HillMuscle, end: Option<f64>, force: Option<f64>) -> (Generated, S
         loads,
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     (g.clone(), Solver::new(problem).unwrap())
 }

@@ -140,6 +140,7 @@ fn indent_on(
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let mut s = Solver::new(problem).unwrap();
     s.add_contact(ContactPair {

@@ -40,6 +40,7 @@ pub fn land_beam(basis: BoxBasis, counts: [usize; 3]) -> (f64, usize, f64) {
         }],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let t0 = std::time::Instant::now();
     let mut s = Solver::new(problem).unwrap();

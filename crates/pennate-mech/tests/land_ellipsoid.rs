@@ -75,6 +75,7 @@ fn problem(problem3: bool, g: &Generated, fibres: FibreSource) -> Problem {
         }],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     }
 }
 

@@ -48,6 +48,7 @@ fn stretched_spindle_against_a_rigid_cylinder_balances_and_keeps_volume() {
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let mut s = Solver::new(problem).unwrap();
     let tolerance = 1e-3;

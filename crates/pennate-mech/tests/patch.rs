@@ -72,6 +72,7 @@ fn run_patch(basis: BoxBasis, material: Arc<dyn Law>) {
         quadrature: None,
         // every boundary node is prescribed: the pressure needs a datum
         pressure_datum: Some(0.0),
+        volumetric_stabilisation: None,
     };
     let mut s = Solver::new(problem).unwrap();
     let sol = s.solve(&SolverOptions::default()).unwrap();
@@ -159,6 +160,7 @@ fn run_uniaxial_patch(basis: BoxBasis) {
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let mut s = Solver::new(problem).unwrap();
     let sol = s.solve(&SolverOptions::default()).unwrap();
@@ -246,6 +248,7 @@ fn stress_free_reference_stays_put() {
                 loads: vec![],
                 quadrature: None,
                 pressure_datum: None,
+                volumetric_stabilisation: None,
             };
             let mut s = Solver::new(problem).unwrap();
             let sol = s.solve(&SolverOptions::default()).unwrap();

@@ -57,6 +57,7 @@ fn block(material: Arc<dyn Law>, end: Result<f64, f64>) -> (Generated, Problem) 
         loads,
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     (g, p)
 }
@@ -196,6 +197,7 @@ fn a_mechanism_is_reported_as_missing_boundary_conditions() {
         }],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let msg = Solver::new(p)
         .err()

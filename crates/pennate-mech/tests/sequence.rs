@@ -67,6 +67,7 @@ fn block(
         loads: vec![],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     let s = Solver::new(problem).unwrap();
     (g, s)

@@ -66,6 +66,7 @@ fn box_problem(basis: BoxBasis, material: Arc<dyn Law>, active: Option<ActiveMod
         ],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     }
 }
 
@@ -187,6 +188,7 @@ fn tangent_matches_finite_differences_on_the_collapsed_ellipsoid() {
         }],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     check(problem, 0.05);
 }

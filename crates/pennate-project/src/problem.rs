@@ -287,6 +287,13 @@ pub struct SolverSpec {
     /// pressure of an incompressible body determined only up to a constant.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pressure_datum: Option<f64>,
+    /// `volumetric_stabilisation` (MPa, default none): the bulk modulus κ_s
+    /// of a penalty κ_s (J − 1)² beside the mixed form's pressure, holding J
+    /// at the Gauss points where the continuous pressure alone cannot (Land
+    /// problem 3 on four layers converges with κ_s = the active tension);
+    /// it changes the discrete solution by O(h) terms (docs/notes/active.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub volumetric_stabilisation: Option<f64>,
 }
 
 /// `[[probe]]`: exactly one of `point`, `points` or `reaction`.
@@ -952,6 +959,20 @@ impl SolverSpec {
                 );
             }
         }
+        if let Some(k) = self.volumetric_stabilisation {
+            if !(k.is_finite() && k >= 0.0) {
+                bail!(
+                    "solver.volumetric_stabilisation = {k}: expected a bulk modulus ≥ 0 in MPa \
+                     (e.g. the active tension, 0.06 for Land problem 3)"
+                );
+            }
+            if self.incompressibility.as_deref() == Some("penalty") {
+                bail!(
+                    "solver.volumetric_stabilisation stabilises the mixed form's pressure: \
+                     remove it, or use incompressibility = \"mixed\" or \"element-pressure\""
+                );
+            }
+        }
         Ok(())
     }
 }
@@ -1032,6 +1053,7 @@ impl ProblemFile {
             loads,
             quadrature: self.solver.quadrature,
             pressure_datum: self.solver.pressure_datum,
+            volumetric_stabilisation: self.solver.volumetric_stabilisation,
         };
         Ok((
             BuiltProblem {

@@ -53,3 +53,45 @@ fn apex_is_refused_on_other_generators() {
         .unwrap_err();
     assert!(format!("{e:#}").contains("mesh.apex"), "{e:#}");
 }
+
+/// `solver.volumetric_stabilisation` (issue 11 §1, four layers): the shipped
+/// four-layer file carries κ_s = 0.06 MPa into the library problem; a
+/// negative or non-finite value, or one beside the penalty form, is refused
+/// with the key named.
+#[test]
+fn the_four_layer_file_carries_its_volumetric_stabilisation_and_bad_values_are_refused() {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../benches/land/land_p3_four_layers.toml"),
+    )
+    .unwrap();
+    let line = text.lines().find(|l| l.starts_with("elements = ")).unwrap();
+    let text = text.replace(line, "elements = [8, 6, 2]");
+    let build = |t: &str| {
+        ProblemFile::parse(t).and_then(|f| f.build(std::path::Path::new(".")).map(|b| b.0))
+    };
+    let built = build(&text).unwrap();
+    assert_eq!(built.problem.volumetric_stabilisation, Some(0.06));
+    let plain = text.replace("volumetric_stabilisation = 0.06", "");
+    assert_eq!(
+        build(&plain).unwrap().problem.volumetric_stabilisation,
+        None
+    );
+    for bad in ["-0.01", "nan", "inf"] {
+        let t = text.replace(
+            "volumetric_stabilisation = 0.06",
+            &format!("volumetric_stabilisation = {bad}"),
+        );
+        let e = format!("{:#}", build(&t).unwrap_err());
+        assert!(e.contains("solver.volumetric_stabilisation"), "{bad}: {e}");
+    }
+    let t = text.replace(
+        "[solver]\n",
+        "[solver]\nincompressibility = \"penalty\"\nbulk_modulus = 1.0\n",
+    );
+    let e = format!("{:#}", build(&t).unwrap_err());
+    assert!(
+        e.contains("solver.volumetric_stabilisation") && e.contains("penalty"),
+        "{e}"
+    );
+}

@@ -50,6 +50,7 @@ displacement = { y = 0.01 }
 load_steps = 4
 max_iterations = 25
 tolerance = 1e-10
+volumetric_stabilisation = 0.01
 [[probe]]
 point = [10.0, 0.5, 1.0]
 [output]

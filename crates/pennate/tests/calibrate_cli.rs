@@ -60,6 +60,7 @@ fn measured_points(force: f64) -> Vec<[f64; 3]> {
         }],
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     })
     .unwrap();
     let sol = s

@@ -321,6 +321,20 @@ fn the_land_problem_3_file_contracts_the_ventricle_to_the_published_apex() {
     assert!((endo - (-12.347)).abs() < 0.5 && (epi - (-15.452)).abs() < 0.05);
 }
 
+/// Problem 3 on four layers (benches/land/land_p3_four_layers.toml: the
+/// O-grid apex and `solver.volumetric_stabilisation = 0.06` MPa), run here
+/// on 8 × 6 × 2: the file's penalty reaches the solver — the apex is
+/// pennate-mech's κ_s result on that mesh (−12.109 / −15.544 mm, from
+/// `run_stabilised` in tests/land_ellipsoid.rs), not the plain capped mesh's
+/// −12.029 / −15.486 (`land_problem_3_with_a_capped_apex`).
+#[test]
+fn the_four_layer_problem_3_file_solves_with_its_volumetric_stabilisation() {
+    let (endo, epi) = land_apices("land_p3_four_layers.toml", "[8, 6, 2]");
+    assert!((endo - (-12.109)).abs() < 5e-3, "endocardial apex {endo}");
+    assert!((epi - (-15.544)).abs() < 5e-3, "epicardial apex {epi}");
+    assert!((endo - (-12.029)).abs() > 0.02 && (epi - (-15.486)).abs() > 0.02);
+}
+
 /// Problem 2 (converged −26.612 / −28.279 mm): the 8 × 6 × 2 mesh gives
 /// −26.718 / −28.372 mm in pennate-mech's test.
 #[test]

@@ -61,6 +61,7 @@ pub fn solver(g: &Generated, m: &Arc<dyn Law>, end: &End) -> Solver {
         loads,
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     })
     .unwrap()
 }

@@ -28,6 +28,7 @@ use std::sync::Arc;
 use pennate_math::vec3::{cross, dot, norm, sub};
 use pennate_mesh::{FaceProjector, FaceRef, Field};
 
+use super::forms::face_point;
 use super::mesh_master::MeshSurface;
 use super::{ContactMethod, ContactPoint, ContactReport};
 use crate::assembly::{Assembled, CONSTRAINED, Pattern};
@@ -132,20 +133,6 @@ fn inv2(q: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
         [q[1][1] / det, -q[0][1] / det],
         [-q[1][0] / det, q[0][0] / det],
     ]
-}
-
-fn slave_point(g: &FaceGauss, el: &ElementSpace, x: &[f64]) -> ([f64; 3], [f64; 3], [f64; 3]) {
-    let mut xp = [0.0; 3];
-    let mut xs = [0.0; 3];
-    let mut xt = [0.0; 3];
-    for c in 0..3 {
-        for (j, &d) in el.u_dofs[c].iter().enumerate() {
-            xp[c] += g.n[j] * x[d];
-            xs[c] += g.dn_s[j] * x[d];
-            xt[c] += g.dn_t[j] * x[d];
-        }
-    }
-    (xp, xs, xt)
 }
 
 impl CoupledForms {
@@ -282,7 +269,7 @@ impl CoupledForms {
         for (fi, fs) in self.faces.iter().enumerate() {
             let el = &spaces.elements[fs.face.element];
             for (k, g) in fs.gauss.iter().enumerate() {
-                let (xs, _, _) = slave_point(g, el, x);
+                let (xs, _, _) = face_point(g, el, x);
                 let st = self.state(&master, xs);
                 let lambda = self.multipliers[self.offsets[fi] + k];
                 let pn = (lambda - eps * st.gap).max(0.0);
@@ -332,7 +319,7 @@ impl CoupledForms {
         for (fi, fs) in self.faces.iter().enumerate() {
             let el = &spaces.elements[fs.face.element];
             for (k, g) in fs.gauss.iter().enumerate() {
-                let (xs, _, _) = slave_point(g, el, x);
+                let (xs, _, _) = face_point(g, el, x);
                 let st = self.state(&master, xs);
                 let i = self.offsets[fi] + k;
                 let pn = (self.multipliers[i] - self.spec.penalty * st.gap).max(0.0);
@@ -364,7 +351,7 @@ impl CoupledForms {
         for (fi, fs) in self.faces.iter().enumerate() {
             let el = &spaces.elements[fs.face.element];
             for (k, g) in fs.gauss.iter().enumerate() {
-                let (xs, a, b) = slave_point(g, el, x);
+                let (xs, a, b) = face_point(g, el, x);
                 let st = self.state(&master, xs);
                 let pn =
                     (self.multipliers[self.offsets[fi] + k] - self.spec.penalty * st.gap).max(0.0);
@@ -397,7 +384,7 @@ impl CoupledForms {
         for fs in &self.faces {
             let el = &spaces.elements[fs.face.element];
             for g in &fs.gauss {
-                let (xs, _, _) = slave_point(g, el, x);
+                let (xs, _, _) = face_point(g, el, x);
                 let st = self.state(&master, xs);
                 if -st.gap > worst.0 {
                     worst = (-st.gap, xs);

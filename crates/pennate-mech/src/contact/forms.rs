@@ -68,7 +68,11 @@ pub struct ContactReport {
 }
 
 /// Position (mm) and tangents x_s, x_t of a face Gauss point.
-fn face_point(g: &FaceGauss, el: &ElementSpace, x: &[f64]) -> ([f64; 3], [f64; 3], [f64; 3]) {
+pub(super) fn face_point(
+    g: &FaceGauss,
+    el: &ElementSpace,
+    x: &[f64],
+) -> ([f64; 3], [f64; 3], [f64; 3]) {
     let mut xp = [0.0; 3];
     let mut xs = [0.0; 3];
     let mut xt = [0.0; 3];

@@ -6,12 +6,8 @@
 //! faces and the search of m slave points O(m log n). The search is redone
 //! at every evaluation of the contact forms, so at every Newton iteration.
 //!
-//! The tree is written by hand (a median-split AABB tree, ~80 lines): the
-//! query is a branch-and-bound whose leaf distance is an exact projection onto
-//! a curved patch, not a point or box distance, which the spatial-index
-//! crates (rstar, kiddo) take as objects with a closed-form distance only;
-//! wrapping each projection as such an object would hide the lower-bound
-//! pruning this needs.
+//! The tree is `contact::box_tree`, shared with the triangle masters (why it
+//! is written by hand is said there).
 //!
 //! Gap and its derivatives at the closest point y(s, t) with tangents
 //! a_α = ∂y/∂s_α, metric m_αβ = a_α·a_β, unit normal n (out of the master
@@ -30,33 +26,17 @@ use pennate_math::vec3::{cross, dot, norm, sub};
 use pennate_mesh::faces::external_faces;
 use pennate_mesh::{FaceProjector, FaceRef, Field, Mesh};
 
+use super::box_tree::BoxTree;
 use super::surface::GapPoint;
-
-/// Leaf size of the tree (faces per leaf).
-const LEAF: usize = 4;
-
-/// One node of the face tree: its box and either two children or a range of
-/// `order`.
-#[derive(Clone, Debug)]
-struct TreeNode {
-    lo: [f64; 3],
-    hi: [f64; 3],
-    /// (left, right) child indices, or `None` for a leaf.
-    children: Option<(usize, usize)>,
-    /// The faces of a leaf: `order[start..end]`.
-    range: (usize, usize),
-}
 
 /// A rigid surface made of faces of a mesh; see the module doc.
 pub struct MeshSurface {
     projector: FaceProjector,
-    /// Per face, a box (lo, hi) holding it: the range of its Bernstein
+    /// The faces' boxes (lo, hi): the range of each face's Bernstein
     /// coefficients (convex hull property), tight for flat faces.
-    boxes: Vec<([f64; 3], [f64; 3])>,
+    tree: BoxTree,
     /// ±1 per face: the sign that turns x_s × x_t into the outward normal.
     orientation: Vec<f64>,
-    nodes: Vec<TreeNode>,
-    order: Vec<usize>,
     /// Faces visited by queries so far (for the cost measurement).
     visits: std::sync::atomic::AtomicUsize,
 }
@@ -65,12 +45,6 @@ impl std::fmt::Debug for MeshSurface {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "MeshSurface({} faces)", self.orientation.len())
     }
-}
-
-fn box_distance2(lo: &[f64; 3], hi: &[f64; 3], p: &[f64; 3]) -> f64 {
-    (0..3)
-        .map(|i| (lo[i] - p[i]).max(p[i] - hi[i]).max(0.0).powi(2))
-        .sum()
 }
 
 impl MeshSurface {
@@ -125,16 +99,12 @@ impl MeshSurface {
         let boxes = (0..n)
             .map(|k| bernstein_box(projector.face_poly(k)))
             .collect();
-        let mut s = MeshSurface {
+        MeshSurface {
             projector,
-            boxes,
+            tree: BoxTree::new(boxes),
             orientation,
-            nodes: Vec::new(),
-            order: (0..n).collect(),
             visits: Default::default(),
-        };
-        s.build(0, n);
-        s
+        }
     }
 
     /// The outward sign of each face (see [`Self::with_orientation`]).
@@ -157,84 +127,17 @@ impl MeshSurface {
         self.visits.load(std::sync::atomic::Ordering::Relaxed)
     }
 
-    /// Builds the subtree of `order[start..end]`; returns its node index.
-    fn build(&mut self, start: usize, end: usize) -> usize {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for &k in &self.order[start..end] {
-            let (a, b) = self.boxes[k];
-            for i in 0..3 {
-                lo[i] = lo[i].min(a[i]);
-                hi[i] = hi[i].max(b[i]);
-            }
-        }
-        let index = self.nodes.len();
-        self.nodes.push(TreeNode {
-            lo,
-            hi,
-            children: None,
-            range: (start, end),
-        });
-        if end - start > LEAF {
-            // median split of the box centres along the longest side
-            let axis = (0..3)
-                .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
-                .unwrap_or(0);
-            let centre = |k: usize| {
-                let (a, b) = self.boxes[k];
-                a[axis] + b[axis]
-            };
-            let mid = start + (end - start) / 2;
-            let mut slice = self.order[start..end].to_vec();
-            slice.select_nth_unstable_by(mid - start, |&a, &b| centre(a).total_cmp(&centre(b)));
-            self.order[start..end].copy_from_slice(&slice);
-            let left = self.build(start, mid);
-            let right = self.build(mid, end);
-            self.nodes[index].children = Some((left, right));
-        }
-        index
-    }
-
     /// The closest face point to `p`: (face index, projection).
     pub(crate) fn closest(&self, p: &[f64; 3]) -> pennate_mesh::Projection {
-        let mut best: Option<pennate_mesh::Projection> = None;
-        let mut stack = vec![0usize];
         let mut visited = 0;
-        while let Some(i) = stack.pop() {
-            let node = &self.nodes[i];
-            let bound = box_distance2(&node.lo, &node.hi, p);
-            if best.is_some_and(|b| bound > b.distance * b.distance) {
-                continue;
-            }
-            match node.children {
-                Some((l, r)) => {
-                    let dl = box_distance2(&self.nodes[l].lo, &self.nodes[l].hi, p);
-                    let dr = box_distance2(&self.nodes[r].lo, &self.nodes[r].hi, p);
-                    // the nearer child is searched first (pushed last)
-                    if dl <= dr {
-                        stack.extend([r, l]);
-                    } else {
-                        stack.extend([l, r]);
-                    }
-                }
-                None => {
-                    for &k in &self.order[node.range.0..node.range.1] {
-                        let (a, b) = self.boxes[k];
-                        if best.is_some_and(|b2| box_distance2(&a, &b, p) > b2.distance.powi(2)) {
-                            continue;
-                        }
-                        visited += 1;
-                        let pr = self.projector.project_on_face(k, p);
-                        if best.is_none_or(|b| pr.distance < b.distance) {
-                            best = Some(pr);
-                        }
-                    }
-                }
-            }
-        }
+        let found = self.tree.nearest(p, |k| {
+            visited += 1;
+            let pr = self.projector.project_on_face(k, p);
+            (pr.distance * pr.distance, pr)
+        });
         self.visits
             .fetch_add(visited, std::sync::atomic::Ordering::Relaxed);
-        best.expect("a master surface has faces")
+        found.expect("a master surface has faces").0
     }
 
     /// Gap, normal and the gap's Hessian at `x` (mm): see the module doc.

@@ -39,6 +39,7 @@
 //! are scattered after the element loop into entries the pattern holds for
 //! that pair ([`coupled`]).
 
+mod box_tree;
 pub mod coupled;
 mod fields;
 mod forms;

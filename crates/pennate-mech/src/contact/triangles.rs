@@ -1,6 +1,7 @@
 //! A rigid master given as a closed, consistently oriented triangle surface
 //! (a bone segmented and exported as STL): the gap of a point is its signed
-//! distance to the closest triangle, found through a median-split box tree
+//! distance to the closest triangle, found through the median-split box tree
+//! shared with the mesh masters (`contact::box_tree`)
 //! (O(log n) triangles per query).
 //!
 //! The sign comes from the angle-weighted pseudo-normal of the closest
@@ -26,10 +27,8 @@ use std::collections::HashMap;
 
 use pennate_math::vec3::{cross, dot, norm, sub};
 
+use super::box_tree::{Aabb, BoxTree};
 use super::surface::GapPoint;
-
-/// Leaf size of the tree (triangles per leaf).
-const LEAF: usize = 4;
 
 /// The closest feature of a triangle: its interior, an edge (local vertices
 /// i, i+1 mod 3), or a vertex.
@@ -38,14 +37,6 @@ enum Feature {
     Face,
     Edge(usize),
     Vertex(usize),
-}
-
-#[derive(Clone, Debug)]
-struct Node {
-    lo: [f64; 3],
-    hi: [f64; 3],
-    children: Option<(usize, usize)>,
-    range: (usize, usize),
 }
 
 /// A closed, oriented triangle surface; see the module doc.
@@ -57,8 +48,20 @@ pub struct TriangleSurface {
     /// Per triangle, the pseudo-normals of its edges (i, i+1).
     edge_normals: Vec<[[f64; 3]; 3]>,
     vertex_normals: Vec<[f64; 3]>,
-    nodes: Vec<Node>,
-    order: Vec<usize>,
+    tree: BoxTree,
+}
+
+/// The box of triangle `t` (vertex indices into `vertices`).
+fn bounds(vertices: &[[f64; 3]], t: &[usize; 3]) -> Aabb {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for &v in t {
+        for c in 0..3 {
+            lo[c] = lo[c].min(vertices[v][c]);
+            hi[c] = hi[c].max(vertices[v][c]);
+        }
+    }
+    (lo, hi)
 }
 
 fn unit(v: [f64; 3]) -> [f64; 3] {
@@ -117,12 +120,10 @@ impl TriangleSurface {
                  each triangle's vertices counter-clockwise seen from outside)"
             ));
         }
-        let mut s = TriangleSurface::oriented(vertices, tris);
-        s.build(0, s.triangles.len());
-        Ok(s)
+        Ok(TriangleSurface::oriented(vertices, tris))
     }
 
-    /// Normals and pseudo-normals of a checked surface (tree not yet built).
+    /// Normals, pseudo-normals and the box tree of a checked surface.
     fn oriented(vertices: Vec<[f64; 3]>, triangles: Vec<[usize; 3]>) -> TriangleSurface {
         let corner = |t: &[usize; 3], k: usize| vertices[t[k]];
         let face_normals: Vec<[f64; 3]> = triangles
@@ -157,14 +158,14 @@ impl TriangleSurface {
                 })
             })
             .collect();
+        let tree = BoxTree::new(triangles.iter().map(|t| bounds(&vertices, t)).collect());
         TriangleSurface {
-            order: (0..triangles.len()).collect(),
             vertices,
             triangles,
             face_normals,
             edge_normals,
             vertex_normals,
-            nodes: Vec::new(),
+            tree,
         }
     }
 
@@ -173,91 +174,15 @@ impl TriangleSurface {
         self.triangles.len()
     }
 
-    fn bounds(&self, t: usize) -> ([f64; 3], [f64; 3]) {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for &v in &self.triangles[t] {
-            for c in 0..3 {
-                lo[c] = lo[c].min(self.vertices[v][c]);
-                hi[c] = hi[c].max(self.vertices[v][c]);
-            }
-        }
-        (lo, hi)
-    }
-
-    fn build(&mut self, start: usize, end: usize) -> usize {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for &t in &self.order[start..end] {
-            let (a, b) = self.bounds(t);
-            for c in 0..3 {
-                lo[c] = lo[c].min(a[c]);
-                hi[c] = hi[c].max(b[c]);
-            }
-        }
-        let index = self.nodes.len();
-        self.nodes.push(Node {
-            lo,
-            hi,
-            children: None,
-            range: (start, end),
-        });
-        if end - start > LEAF {
-            let axis = (0..3)
-                .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
-                .unwrap_or(0);
-            let mid = start + (end - start) / 2;
-            let mut slice = self.order[start..end].to_vec();
-            let centre = |t: usize| {
-                let (a, b) = self.bounds(t);
-                a[axis] + b[axis]
-            };
-            slice.select_nth_unstable_by(mid - start, |&a, &b| centre(a).total_cmp(&centre(b)));
-            self.order[start..end].copy_from_slice(&slice);
-            let left = self.build(start, mid);
-            let right = self.build(mid, end);
-            self.nodes[index].children = Some((left, right));
-        }
-        index
-    }
-
     /// The closest triangle to `p`: (triangle, closest point, feature, distance²).
     fn closest(&self, p: [f64; 3]) -> (usize, [f64; 3], Feature, f64) {
-        let box2 = |lo: &[f64; 3], hi: &[f64; 3]| -> f64 {
-            (0..3)
-                .map(|i| (lo[i] - p[i]).max(p[i] - hi[i]).max(0.0).powi(2))
-                .sum()
-        };
-        let mut best = (0, [0.0; 3], Feature::Face, f64::INFINITY);
-        let mut stack = vec![0usize];
-        while let Some(i) = stack.pop() {
-            let node = &self.nodes[i];
-            if box2(&node.lo, &node.hi) > best.3 {
-                continue;
-            }
-            match node.children {
-                Some((l, r)) => {
-                    let dl = box2(&self.nodes[l].lo, &self.nodes[l].hi);
-                    let dr = box2(&self.nodes[r].lo, &self.nodes[r].hi);
-                    if dl <= dr {
-                        stack.extend([r, l]);
-                    } else {
-                        stack.extend([l, r]);
-                    }
-                }
-                None => {
-                    for &t in &self.order[node.range.0..node.range.1] {
-                        let tri = self.triangles[t].map(|v| self.vertices[v]);
-                        let (y, f) = closest_on_triangle(p, tri);
-                        let d2 = dot(sub(p, y), sub(p, y));
-                        if d2 < best.3 {
-                            best = (t, y, f, d2);
-                        }
-                    }
-                }
-            }
-        }
-        best
+        let found = self.tree.nearest(&p, |t| {
+            let tri = self.triangles[t].map(|v| self.vertices[v]);
+            let (y, f) = closest_on_triangle(p, tri);
+            (dot(sub(p, y), sub(p, y)), (t, y, f))
+        });
+        let ((t, y, f), d2) = found.expect("a triangle surface has triangles");
+        (t, y, f, d2)
     }
 
     /// Gap, normal and the gap's Hessian at `x` (mm): see the module doc.

@@ -62,6 +62,7 @@ pub fn uniaxial_problem(
         loads: Vec::<Load>::new(),
         quadrature: None,
         pressure_datum: None,
+        volumetric_stabilisation: None,
     };
     (g, problem)
 }
