@@ -82,14 +82,14 @@ fn the_four_layer_file_carries_its_volumetric_stabilisation_and_bad_values_are_r
             "volumetric_stabilisation = 0.06",
             &format!("volumetric_stabilisation = {bad}"),
         );
-        let e = format!("{:#}", build(&t).unwrap_err());
+        let e = format!("{:#}", build(&t).map(|_| ()).unwrap_err());
         assert!(e.contains("solver.volumetric_stabilisation"), "{bad}: {e}");
     }
     let t = text.replace(
         "[solver]\n",
         "[solver]\nincompressibility = \"penalty\"\nbulk_modulus = 1.0\n",
     );
-    let e = format!("{:#}", build(&t).unwrap_err());
+    let e = format!("{:#}", build(&t).map(|_| ()).unwrap_err());
     assert!(
         e.contains("solver.volumetric_stabilisation") && e.contains("penalty"),
         "{e}"
