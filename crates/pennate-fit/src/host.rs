@@ -743,6 +743,43 @@ pub fn host_displacements(
         .collect())
 }
 
+/// The gradient ∇u = ∂x/∂X − I of the host's displacement at each of
+/// `rest_points` (dimensionless, `[c][j]` = ∂u_c/∂X_j), by the chain rule
+/// through the host's ξ: ∂x/∂X = (∂x/∂ξ)(∂X/∂ξ)⁻¹ at the point's rest ξ — the
+/// derivatives a cubic-Hermite primitive's boundary parameters need
+/// (issue 13 §2). A point outside the rest host is refused as in
+/// [`host_displacements`]; a degenerate rest element there gives NaN, which
+/// the caller refuses.
+pub fn host_displacement_gradients(
+    mesh: &Mesh,
+    rest: &Field,
+    deformed: &Field,
+    rest_points: &[[f64; 3]],
+) -> Result<Vec<[[f64; 3]; 3]>, FitError> {
+    check_points("point", rest_points)?;
+    let locator = ElementLocator::new(mesh, rest);
+    let located = embed_with(&locator, "point", rest_points)?;
+    let jacobian = |g: &Field, l: &Location| {
+        g.evaluate(l.element, &l.xi, 1)
+            .map(|e| nalgebra::Matrix3::from_fn(|c, i| e.dxi[c][i]))
+    };
+    Ok(located
+        .iter()
+        .map(|l| {
+            let f = match (jacobian(deformed, l), jacobian(rest, l)) {
+                (Some(dx), Some(dxr)) => dxr.try_inverse().map(|inv| dx * inv),
+                _ => None,
+            };
+            match f {
+                Some(f) => std::array::from_fn(|c| {
+                    std::array::from_fn(|j| f[(c, j)] - if c == j { 1.0 } else { 0.0 })
+                }),
+                None => [[f64::NAN; 3]; 3],
+            }
+        })
+        .collect())
+}
+
 /// The fibres' polylines (mm) in a (deformed) host: [`evaluate_at`] per fibre.
 pub fn fibre_polylines(geometry: &Field, fibres: &[Vec<Location>]) -> Vec<Vec<[f64; 3]>> {
     fibres.iter().map(|l| evaluate_at(geometry, l)).collect()
@@ -842,5 +879,71 @@ mod penalty_tests {
         let big = run(false, Some(1e9)).1.volume_change;
         assert!(big.abs() < 1e-6, "{big}");
         assert!(run(true, Some(1.0)).1.volume_change.abs() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod gradient_tests {
+    use super::*;
+
+    /// A triquadratic host moved by a curved motion (exactly representable, so
+    /// the host's field is that motion): the chain-rule gradient matches the
+    /// motion's own gradient and central differences of [`host_displacements`].
+    #[test]
+    fn host_gradients_follow_the_chain_rule_through_the_host_xi() {
+        let host = box_host(
+            [0.0, 0.0, 0.0],
+            [20.0, 8.0, 6.0],
+            [2, 1, 1],
+            BoxBasis::QuadraticLagrange,
+        )
+        .unwrap();
+        // u = (0.002 y², 0.01 x + 0.001 x z, 0.003 x y): degree ≤ 2 per direction
+        let motion = |p: [f64; 3]| {
+            [
+                p[0] + 0.002 * p[1] * p[1],
+                p[1] + 0.01 * p[0] + 0.001 * p[0] * p[2],
+                p[2] + 0.003 * p[0] * p[1],
+            ]
+        };
+        let exact = |p: [f64; 3]| {
+            [
+                [0.0, 0.004 * p[1], 0.0],
+                [0.01 + 0.001 * p[2], 0.0, 0.001 * p[0]],
+                [0.003 * p[1], 0.003 * p[0], 0.0],
+            ]
+        };
+        let mut moved = host.coordinates.clone();
+        for n in 0..host.mesh.node_count() {
+            let x: [f64; 3] = std::array::from_fn(|c| {
+                host.coordinates
+                    .node_value(n, c, ValueLabel::Value, 0)
+                    .unwrap()
+            });
+            for (c, v) in motion(x).into_iter().enumerate() {
+                moved.set_node_value(n, c, ValueLabel::Value, 0, v);
+            }
+        }
+        let points = [[3.0, 2.0, 1.0], [10.0, 4.0, 3.0], [17.5, 7.0, 5.5]];
+        let g =
+            host_displacement_gradients(&host.mesh, &host.coordinates, &moved, &points).unwrap();
+        let h = 1e-4;
+        for (k, p) in points.iter().enumerate() {
+            let want = exact(*p);
+            for j in 0..3 {
+                let (mut a, mut b) = (*p, *p);
+                a[j] += h;
+                b[j] -= h;
+                let u = host_displacements(&host.mesh, &host.coordinates, &moved, &[a, b]).unwrap();
+                for c in 0..3 {
+                    assert!((g[k][c][j] - want[c][j]).abs() < 1e-12, "{k} {c} {j}");
+                    let fd = (u[0][c] - u[1][c]) / (2.0 * h);
+                    assert!((g[k][c][j] - fd).abs() < 1e-8, "{k} {c} {j}: fd {fd}");
+                }
+            }
+        }
+        let outside =
+            host_displacement_gradients(&host.mesh, &host.coordinates, &moved, &[[30.0, 0.0, 0.0]]);
+        assert!(outside.is_err());
     }
 }

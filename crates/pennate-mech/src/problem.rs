@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use pennate_mesh::{FaceRef, Field, Mesh};
+use pennate_mesh::{FaceRef, Field, Mesh, ValueLabel};
 
 use crate::active::ActiveModel;
 use crate::fibres::FibreSource;
@@ -36,6 +36,18 @@ pub enum Target {
     Faces(Vec<FaceRef>),
     /// Nodes (indices): their value parameters.
     Nodes(Vec<usize>),
+    /// One nodal parameter of one node (any label, e.g. a cubic-Hermite
+    /// derivative ∂/∂s1, in the geometry's own scaling): the constraint's
+    /// displacement is that parameter's change at full load (issue 13 §2: a
+    /// field's derivatives prescribed on Hermite meshes).
+    NodeParameter {
+        /// Node index.
+        node: usize,
+        /// Which parameter.
+        label: ValueLabel,
+        /// Its version (0 for a single-version node).
+        version: u16,
+    },
 }
 
 /// A Dirichlet condition: per component (x, y, z), `Some(u)` prescribes the

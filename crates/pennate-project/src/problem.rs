@@ -1274,27 +1274,47 @@ impl BoundarySpec {
         let Some(file) = &self.displacement_field else {
             return Ok(());
         };
-        let nodes = match (&self.face, &self.nodes) {
+        // On a face group of a cubic-Hermite mesh the in-face derivative
+        // parameters are prescribed too (from the field's gradient), so the
+        // face follows the field between nodes; empty on Lagrange meshes.
+        let (nodes, derivatives) = match (&self.face, &self.nodes) {
             (Some(f), None) => {
                 let faces = face_group(&mb.mesh, f, &format!("{key}.face"))?;
-                pennate_mech::bc::face_nodes(&mb.mesh, &mb.geometry, &faces)
+                (
+                    pennate_mech::bc::face_nodes(&mb.mesh, &mb.geometry, &faces),
+                    pennate_mech::bc::face_derivative_parameters(&mb.mesh, &mb.geometry, &faces),
+                )
             }
-            (None, Some(n)) => mb
-                .mesh
-                .group(n)
-                .map(|g| g.nodes.clone())
-                .unwrap_or_default(),
+            (None, Some(n)) => (
+                mb.mesh
+                    .group(n)
+                    .map(|g| g.nodes.clone())
+                    .unwrap_or_default(),
+                Vec::new(),
+            ),
             _ => bail!("{key}: give exactly one of `face = \"NAME\"` or `nodes = \"NAME\"`"),
         };
         let path = base_dir.join(file);
         let what = format!("{key}.displacement_field {}", path.display());
         let x = pennate_mech::bc::node_positions(&mb.mesh, &mb.geometry, &nodes)?;
-        let u = if is_csv(&path) {
-            csv_displacements(&path, &what, &x)?
+        let (u, gradients) = if is_csv(&path) {
+            (csv_displacements(&path, &what, &x)?, None)
         } else {
-            ex_displacements(&path, &what, &x)?
+            ex_displacements(&path, &what, &x, !derivatives.is_empty())?
         };
         constraints.extend(pennate_mech::bc::field_displacement(&mb.mesh, &nodes, &u)?);
+        if let Some(g) = gradients {
+            constraints.extend(
+                pennate_mech::bc::field_derivatives(
+                    &mb.mesh,
+                    &mb.geometry,
+                    &nodes,
+                    &g,
+                    &derivatives,
+                )
+                .with_context(|| what.clone())?,
+            );
+        }
         Ok(())
     }
 }
@@ -1314,9 +1334,19 @@ fn csv_displacements(path: &Path, what: &str, x: &[[f64; 3]]) -> Result<Vec<[f64
     })
 }
 
+/// A displacement field at nodes (mm) and, where asked, its gradient there
+/// (`[c][j]` = ∂u_c/∂X_j, dimensionless).
+type FieldAtNodes = (Vec<[f64; 3]>, Option<Vec<[[f64; 3]; 3]>>);
+
 /// An EX field file's displacement x − X (fields `coordinates` and
-/// `reference_coordinates`) at the nodes `x`.
-fn ex_displacements(path: &Path, what: &str, x: &[[f64; 3]]) -> Result<Vec<[f64; 3]>> {
+/// `reference_coordinates`) at the nodes `x`, and with `gradients` its
+/// gradient ∂u/∂X there too.
+fn ex_displacements(
+    path: &Path,
+    what: &str,
+    x: &[[f64; 3]],
+    gradients: bool,
+) -> Result<FieldAtNodes> {
     {
         let what = what.to_string();
         let region = pennate_io::ex::read_file(path).with_context(|| what.clone())?;
@@ -1329,9 +1359,20 @@ fn ex_displacements(path: &Path, what: &str, x: &[[f64; 3]]) -> Result<Vec<[f64;
             })
         };
         let (deformed, rest) = (field("coordinates")?, field("reference_coordinates")?);
-        pennate_fit::host_displacements(&region.mesh, rest, deformed, x).map_err(|e| {
+        let outside = |e: pennate_fit::FitError| {
             anyhow!("{what}: {e} (every node of the group must lie inside the field's rest mesh)")
-        })
+        };
+        let u =
+            pennate_fit::host_displacements(&region.mesh, rest, deformed, x).map_err(outside)?;
+        let g = if gradients {
+            Some(
+                pennate_fit::host_displacement_gradients(&region.mesh, rest, deformed, x)
+                    .map_err(outside)?,
+            )
+        } else {
+            None
+        };
+        Ok((u, g))
     }
 }
 

@@ -91,6 +91,66 @@ fn a_host_stage_on_every_face_gives_the_homogeneous_solution() {
     assert!(worst < 1e-9, "largest nodal error {worst:e} mm");
 }
 
+/// Largest |x(ξ) − (A X(ξ) + b)| (mm) over 4³ Gauss points of every element
+/// of the solved problem.
+fn gauss_point_error(
+    mb: &pennate_project::problem::MeshBuild,
+    problem: pennate_mech::Problem,
+    options: &pennate_mech::SolverOptions,
+) -> f64 {
+    let sol = Solver::new(problem).unwrap().solve(options).unwrap();
+    let mut moved = mb.geometry.clone();
+    moved.values_mut().copy_from_slice(&sol.x);
+    let (pts, _) = pennate_mesh::gauss_legendre(4);
+    let mut worst = 0.0f64;
+    for e in 0..mb.mesh.element_count() {
+        for &a in &pts {
+            for &b in &pts {
+                for &c in &pts {
+                    let xi = [a, b, c];
+                    let rest = mb.geometry.evaluate(e, &xi, 0).unwrap().value;
+                    let now = moved.evaluate(e, &xi, 0).unwrap().value;
+                    let want = affine([rest[0], rest[1], rest[2]]);
+                    for k in 0..3 {
+                        worst = worst.max((now[k] - want[k]).abs());
+                    }
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// The same host stage on every face of a tricubic-Hermite block: the value
+/// and in-face derivative parameters are prescribed from the host's field and
+/// its gradient (chain rule through the host's ξ), so the solution is A X + b
+/// at every Gauss point. The values alone (the prescription before issue 13
+/// §2's leftover; the derivative constraints removed) leave the faces' shape
+/// between nodes free and miss it.
+#[test]
+fn a_host_stage_on_every_face_of_a_hermite_block_is_exact_at_every_gauss_point() {
+    let d = tempfile::tempdir().unwrap();
+    write_host(d.path());
+    let pf = ProblemFile::parse(&PROBLEM.replace("quadratic-lagrange", "cubic-hermite")).unwrap();
+    let (mut built, mb) = pf.build(d.path()).unwrap();
+    // the datum at the neo-Hookean's reference pressure 2 c1 (a datum of 0,
+    // as the Lagrange test uses, makes the Hermite block's first Newton steps
+    // invert an element even with the values alone: docs/notes/host.md)
+    built.problem.pressure_datum = Some(0.02);
+    let mut values_only = built.problem.clone();
+    values_only
+        .constraints
+        .retain(|c| !matches!(c.target, pennate_mech::Target::NodeParameter { .. }));
+    assert!(values_only.constraints.len() < built.problem.constraints.len());
+    let before = gauss_point_error(&mb, values_only, &built.options);
+    let after = gauss_point_error(&mb, built.problem, &built.options);
+    eprintln!(
+        "Hermite block, affine host field: Gauss-point error {before:e} mm (values only) -> {after:e} mm"
+    );
+    assert!(after < 1e-9, "with derivatives: {after:e} mm");
+    assert!(before > 1e-6, "values only: {before:e} mm");
+}
+
 /// The error of building `pf` in `dir` (`{:#}`: with its causes).
 fn build_error(pf: &ProblemFile, dir: &std::path::Path) -> String {
     match pf.build(dir) {
