@@ -143,6 +143,25 @@ impl Solver {
             .collect()
     }
 
+    /// Total support reaction (N) on the nodes `nodes` (e.g. one body's
+    /// group): the internal force summed over their prescribed value
+    /// parameters (derivative parameters carry no force). With all of a
+    /// body's supports in `nodes` and no contact it balances the body's
+    /// external loads; with contact, loads plus contact force.
+    pub fn support_reaction_of_nodes(&self, sol: &Solution, nodes: &[usize]) -> [f64; 3] {
+        let prescribed: std::collections::HashSet<usize> =
+            self.prescribed.iter().map(|p| p.dof).collect();
+        let mut out = [0.0; 3];
+        for &n in nodes {
+            for (dof, c, label, _) in self.reference.node_parameters(n) {
+                if label == pennate_mesh::ValueLabel::Value && prescribed.contains(&dof) {
+                    out[c] += sol.internal_force[dof];
+                }
+            }
+        }
+        out
+    }
+
     /// Total reaction force (N) on faces: the internal force summed over the value
     /// parameters that shape them.
     pub fn reaction(&self, sol: &Solution, faces: &[FaceRef]) -> [f64; 3] {
@@ -210,7 +229,7 @@ impl Solver {
         };
         let act = self.active.as_ref().map(|a| (a, sol.level.activation));
         let law = Constitutive {
-            law: self.law(),
+            law: self.element_law(element),
             active: act,
             penalty: match self.spaces.incompressibility {
                 crate::problem::Incompressibility::Penalty { bulk_modulus } => Some(bulk_modulus),

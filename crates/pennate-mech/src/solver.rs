@@ -124,6 +124,9 @@ pub struct Solver {
     pub(crate) mesh: Mesh,
     pub(crate) reference: Field,
     pub(crate) law: Arc<dyn Law>,
+    /// Per-element laws ([`Solver::set_element_laws`]); `None`: every
+    /// element uses `law`.
+    pub(crate) element_laws: Option<ElementLaws>,
     pub(crate) active: Option<ActiveModel>,
     pub(crate) spaces: Spaces,
     pub(crate) prescribed: Vec<Prescribed>,
@@ -199,6 +202,7 @@ impl Solver {
             mesh,
             reference,
             law,
+            element_laws: None,
             active,
             spaces,
             prescribed,
@@ -233,11 +237,59 @@ impl Solver {
     }
 
     /// Replaces the law (a calibration's trial parameters), after checking its
-    /// parameters ([`Law::validate`]); the discretisation is kept.
+    /// parameters ([`Law::validate`]); the discretisation is kept. Per-element
+    /// laws set before ([`Solver::set_element_laws`]) are dropped: every
+    /// element then uses `law`.
     pub fn set_law(&mut self, law: Arc<dyn Law>) -> Result<(), ParameterError> {
         law.validate()?;
         self.law = law;
+        self.element_laws = None;
         Ok(())
+    }
+
+    /// Gives each element its own law (several bodies of different
+    /// materials, e.g. a stiff bone beside a soft muscle): element `e` uses
+    /// `laws[law_of_element[e]]`. Every law is checked ([`Law::validate`]);
+    /// `law_of_element` needs one index below `laws.len()` per element. The
+    /// problem's law ([`Solver::law`]) stays what result files report as the
+    /// default. Without this call every element uses the problem's law, by
+    /// the same code path as before (bit for bit).
+    pub fn set_element_laws(
+        &mut self,
+        laws: Vec<Arc<dyn Law>>,
+        law_of_element: Vec<usize>,
+    ) -> Result<(), MechError> {
+        for law in &laws {
+            law.validate()?;
+        }
+        let n = self.spaces.elements.len();
+        if law_of_element.len() != n {
+            return Err(MechError::Setup(format!(
+                "per-element laws: {} law indices for {n} elements",
+                law_of_element.len()
+            )));
+        }
+        if let Some((e, &i)) = (law_of_element.iter().enumerate()).find(|(_, i)| **i >= laws.len())
+        {
+            return Err(MechError::Setup(format!(
+                "per-element laws: element {} has law index {i}, but only {} laws are given",
+                self.mesh.element(e).id,
+                laws.len()
+            )));
+        }
+        self.element_laws = Some(ElementLaws {
+            laws,
+            law_of_element,
+        });
+        Ok(())
+    }
+
+    /// The law of element `e` (index into the mesh's elements).
+    pub fn element_law(&self, e: usize) -> &dyn Law {
+        match &self.element_laws {
+            Some(el) => el.laws[el.law_of_element[e]].as_ref(),
+            None => self.law.as_ref(),
+        }
     }
 
     /// The active tension model, if any.
@@ -371,6 +423,7 @@ impl Solver {
             loads: &self.loads,
             contact: &self.contact,
             constitutive: self.constitutive(level),
+            element_laws: self.element_laws.as_ref(),
             load: level.load,
         };
         // reuse a recycled buffer: allocating (and page-faulting) tens of MB
@@ -404,6 +457,12 @@ impl Solver {
     pub(crate) fn external_force_norm(&self, x: &[f64], load: f64) -> f64 {
         self.loads.external_force_norm(&self.spaces, x, load)
     }
+}
+
+/// Per-element laws: element `e` uses `laws[law_of_element[e]]`.
+pub(crate) struct ElementLaws {
+    pub laws: Vec<Arc<dyn Law>>,
+    pub law_of_element: Vec<usize>,
 }
 
 /// The constrained unknowns: prescribed displacement parameters and, with a

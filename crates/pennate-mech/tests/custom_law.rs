@@ -101,3 +101,42 @@ fn a_user_law_has_parameters_by_name_and_its_rules_are_enforced() {
         .to_string();
     assert!(msg.contains("`c1`") && msg.contains("positive"), "{msg}");
 }
+
+#[test]
+fn per_element_laws_are_checked_and_looked_up() {
+    let (_, problem) = uniaxial_problem(
+        BoxBasis::LinearLagrange,
+        [2, 1, 1],
+        [2.0, 1.0, 1.0],
+        law(Yeoh { c1: 0.01, c2: 0.0 }),
+        1.1,
+    );
+    let mut s = pennate_mech::Solver::new(problem).unwrap();
+    let soft: std::sync::Arc<dyn Law> = law(Yeoh { c1: 0.01, c2: 0.0 });
+    let stiff: std::sync::Arc<dyn Law> = law(Yeoh { c1: 1.0, c2: 0.5 });
+    let e = s
+        .set_element_laws(vec![soft.clone()], vec![0])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("1 law indices for 2 elements"), "{e}");
+    let e = s
+        .set_element_laws(vec![soft.clone()], vec![0, 1])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("element 2 has law index 1, but only 1 laws are given"),
+        "{e}"
+    );
+    let bad: std::sync::Arc<dyn Law> = law(Yeoh { c1: -1.0, c2: 0.0 });
+    let e = s
+        .set_element_laws(vec![soft.clone(), bad], vec![0, 1])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("c1") && e.contains("must be positive"), "{e}");
+    s.set_element_laws(vec![soft, stiff], vec![0, 1]).unwrap();
+    assert_eq!(s.element_law(1).parameter(ParameterId::new(1)), 0.5);
+    assert_eq!(s.element_law(0).parameter(ParameterId::new(0)), 0.01);
+    // set_law goes back to one law for every element
+    s.set_law(law(Yeoh { c1: 0.3, c2: 0.0 })).unwrap();
+    assert_eq!(s.element_law(1).parameter(ParameterId::new(0)), 0.3);
+}

@@ -4,8 +4,10 @@
 //! groups named `BODY.GROUP` and each body a group `BODY`. Boundary conditions
 //! and contact pairs name those groups; a `[[contact]]` with `surface =
 //! "body"` presses a slave face group of one body against the boundary faces
-//! of another (both deformable, `pennate_mech::BodyPair`). All bodies share
-//! `[material]` and `[fibres]` (the solver holds one law).
+//! of another (both deformable, `pennate_mech::BodyPair`). A body's own
+//! `[body.material]` (the keys of `[material]`) gives its elements their own
+//! law (`pennate_mech::Solver::set_element_laws`); bodies without one use
+//! `[material]`. All bodies share `[fibres]`.
 
 use std::path::Path;
 
@@ -14,7 +16,11 @@ use pennate_mesh::ValueLabel;
 use pennate_mesh::union::{UnionPart, disjoint_union};
 use serde::{Deserialize, Serialize};
 
-use crate::problem::{MeshBuild, MeshSpec};
+use std::sync::Arc;
+
+use pennate_mech::{Law, MechError, Solver};
+
+use crate::problem::{MaterialSpec, MeshBuild, MeshSpec};
 
 /// `[[body]]`: one body.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -27,6 +33,58 @@ pub struct BodySpec {
     pub mesh: Option<MeshSpec>,
     /// `offset`: translation of the body's mesh (mm, default [0, 0, 0]).
     pub offset: Option<[f64; 3]>,
+    /// `[body.material]`: the body's own law, the keys of `[material]`
+    /// (default: `[material]`).
+    pub material: Option<MaterialSpec>,
+}
+
+/// Per-body laws for `pennate_mech::Solver::set_element_laws`: law 0 is
+/// `[material]`'s, then one per body with its own `[body.material]`.
+pub struct BodyLaws {
+    /// The laws.
+    pub laws: Vec<Arc<dyn Law>>,
+    /// Per element of the joined mesh, its index into `laws`.
+    pub law_of_element: Vec<usize>,
+}
+
+impl BodyLaws {
+    /// Gives the solver's elements their bodies' laws.
+    pub fn apply(&self, solver: &mut Solver) -> Result<(), MechError> {
+        solver.set_element_laws(self.laws.clone(), self.law_of_element.clone())
+    }
+}
+
+/// The bodies' own laws on the joined mesh `mb` (`default`: `[material]`'s
+/// law), or `None` when no body has a `[body.material]` (one law, the
+/// solver's plain path). Errors name `body[i].material.KEY` and the body.
+pub fn body_laws(
+    bodies: &[BodySpec],
+    default: Arc<dyn Law>,
+    mb: &MeshBuild,
+) -> Result<Option<BodyLaws>> {
+    if bodies.iter().all(|b| b.material.is_none()) {
+        return Ok(None);
+    }
+    let mut laws = vec![default];
+    let mut law_of_element = vec![0; mb.mesh.element_count()];
+    for (i, b) in bodies.iter().enumerate() {
+        let Some(spec) = &b.material else { continue };
+        // names were checked by build_bodies
+        let name = b.name.as_deref().unwrap_or_default();
+        let law = spec
+            .to_law_in(&format!("body[{i}].material"))
+            .with_context(|| format!("[body.material] of body '{name}'"))?;
+        let group = (mb.mesh.group(name))
+            .ok_or_else(|| anyhow!("body[{i}] '{name}': no element group of that name"))?;
+        for &e in &group.elements {
+            law_of_element[e] = laws.len();
+        }
+        laws.push(law);
+    }
+    Ok(Some(BodyLaws {
+        laws,
+        law_of_element,
+    }))
 }
 
 /// The bodies joined into one mesh (`base_dir`: mesh files' folder).

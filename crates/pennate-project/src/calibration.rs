@@ -464,6 +464,13 @@ impl CalibrationFile {
             let (built, mb) = pf
                 .build(problem_dir)
                 .with_context(|| format!("building {key}"))?;
+            if built.body_laws.is_some() {
+                // a trial law replaces the solver's one law (Solver::set_law)
+                bail!(
+                    "{key}: the problem gives a body its own [body.material]; calibration fits \
+                     one [material]: remove the [body.material] tables"
+                );
+            }
             if base_law.is_none() {
                 base_law = Some(built.problem.law.clone());
             }

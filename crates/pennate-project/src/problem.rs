@@ -417,7 +417,7 @@ impl MaterialSpec {
     /// Refuses keys the chosen law does not read (`bf` on neo-Hookean, `C` on
     /// pole-zero): a key that silently does nothing is a typo or a
     /// misunderstanding the user should hear about (issue 16 §4).
-    fn check_keys_belong_to_law(&self) -> Result<()> {
+    fn check_keys_belong_to_law(&self, table: &str) -> Result<()> {
         let used: &[&str] = match self.law.as_str() {
             "neo-hookean" => &["C", "c1"],
             "mooney-rivlin" => &["c1", "c2"],
@@ -427,15 +427,13 @@ impl MaterialSpec {
         };
         if let Some(k) = self.given_keys().into_iter().find(|k| !used.contains(k)) {
             bail!(
-                "material.{k} is not a parameter of the {} law (its keys: {}): remove it or change material.law",
+                "{table}.{k} is not a parameter of the {} law (its keys: {}): remove it or change {table}.law",
                 self.law,
                 used.join(", ")
             );
         }
         if self.law == "neo-hookean" && self.c1.is_some() && self.c_upper.is_some() {
-            bail!(
-                "material: give neo-Hookean's stiffness once, as c1 (C is accepted as its alias)"
-            );
+            bail!("{table}: give neo-Hookean's stiffness once, as c1 (C is accepted as its alias)");
         }
         Ok(())
     }
@@ -478,28 +476,31 @@ impl MaterialSpec {
     /// The law the `[material]` table describes, its parameters checked by the
     /// law's own rules ([`Law::validate`]; the error names the key).
     pub fn to_law(&self) -> Result<Arc<dyn Law>> {
-        self.check_keys_belong_to_law()?;
+        self.to_law_in("material")
+    }
+
+    /// [`MaterialSpec::to_law`] for the table `table` (`material`, or a
+    /// body's `body[1].material`): errors name the key as `TABLE.KEY`.
+    pub fn to_law_in(&self, table: &str) -> Result<Arc<dyn Law>> {
+        self.check_keys_belong_to_law(table)?;
+        let key = |k: &str| format!("{table}.{k}");
         let law: Box<dyn Law> = match self.law.as_str() {
             "neo-hookean" => Box::new(NeoHookean {
-                c1: need(
-                    self.c1.or(self.c_upper),
-                    "material.c1",
-                    "a stiffness in MPa",
-                )?,
+                c1: need(self.c1.or(self.c_upper), &key("c1"), "a stiffness in MPa")?,
             }),
             "mooney-rivlin" => Box::new(MooneyRivlin {
-                c1: need(self.c1, "material.c1", "MPa")?,
-                c2: need(self.c2, "material.c2", "MPa")?,
+                c1: need(self.c1, &key("c1"), "MPa")?,
+                c2: need(self.c2, &key("c2"), "MPa")?,
             }),
             "guccione" => Box::new(Guccione {
-                c: need(self.c_upper, "material.C", "MPa")?,
-                bf: need(self.bf, "material.bf", "a number")?,
-                bt: need(self.bt, "material.bt", "a number")?,
-                bfs: need(self.bfs, "material.bfs", "a number")?,
+                c: need(self.c_upper, &key("C"), "MPa")?,
+                bf: need(self.bf, &key("bf"), "a number")?,
+                bt: need(self.bt, &key("bt"), "a number")?,
+                bfs: need(self.bfs, &key("bfs"), "a number")?,
             }),
-            "pole-zero" => Box::new(self.pole_zero()?),
+            "pole-zero" => Box::new(self.pole_zero(table)?),
             other => bail!(
-                "material.law `{other}`: expected one of `neo-hookean`, `mooney-rivlin`, `guccione`, `pole-zero`"
+                "{table}.law `{other}`: expected one of `neo-hookean`, `mooney-rivlin`, `guccione`, `pole-zero`"
             ),
         };
         law.validate().map_err(|e| {
@@ -509,7 +510,7 @@ impl MaterialSpec {
             } else {
                 e.parameter.as_str()
             };
-            anyhow!("material.{key}: {e}")
+            anyhow!("{table}.{key}: {e}")
         })?;
         Ok(if self.isochoric == Some(true) {
             Arc::new(Isochoric::new(law))
@@ -520,20 +521,21 @@ impl MaterialSpec {
 
     /// Pole-zero parameters: explicit `k`, `a` (`b` defaults to 1), or a
     /// preset with any of them given beside it overriding it.
-    fn pole_zero(&self) -> Result<PoleZero> {
+    fn pole_zero(&self, table: &str) -> Result<PoleZero> {
+        let key = |k: &str| format!("{table}.{k}");
         let mut pz = match self.preset.as_deref() {
             None => PoleZero {
                 k: need(
                     self.k,
-                    "material.k",
+                    &key("k"),
                     "6 values in MPa, order 11 22 33 12 13 23",
                 )?,
-                a: need(self.a, "material.a", "6 poles, order 11 22 33 12 13 23")?,
+                a: need(self.a, &key("a"), "6 poles, order 11 22 33 12 13 23")?,
                 b: self.b.unwrap_or([1.0; 6]),
                 form: PoleZeroForm::Standard,
             },
             Some(s) => {
-                let mut pz = PoleZero::preset(s).map_err(|e| anyhow!("material.preset: {e}"))?;
+                let mut pz = PoleZero::preset(s).map_err(|e| anyhow!("{table}.preset: {e}"))?;
                 pz.k = self.k.unwrap_or(pz.k);
                 pz.a = self.a.unwrap_or(pz.a);
                 pz.b = self.b.unwrap_or(pz.b);
@@ -543,7 +545,7 @@ impl MaterialSpec {
         pz.form = match self.form.as_deref() {
             None | Some("standard") => PoleZeroForm::Standard,
             Some("symmetric") => PoleZeroForm::Symmetric,
-            Some(f) => bail!("material.form `{f}`: expected `standard` or `symmetric`"),
+            Some(f) => bail!("{table}.form `{f}`: expected `standard` or `symmetric`"),
         };
         Ok(pz)
     }
@@ -736,6 +738,10 @@ pub struct BuiltProblem {
     /// The `[[contact]]` pairs between bodies (`surface = "body"`), for
     /// `pennate_mech::Solver::add_body_contact`.
     pub body_contacts: Vec<pennate_mech::BodyPair>,
+    /// The bodies' own laws (`[body.material]`), for
+    /// `pennate_mech::Solver::set_element_laws` ([`crate::body::BodyLaws::apply`]);
+    /// `None`: every element uses `problem.law`.
+    pub body_laws: Option<crate::body::BodyLaws>,
     /// The `[[probe]]` tables in file order, each `points` file expanded into
     /// its points.
     pub probes: Vec<Probe>,
@@ -979,6 +985,7 @@ impl ProblemFile {
             crate::body::build_bodies(&self.body, base_dir)?
         };
         let law = self.material.to_law()?;
+        let body_laws = crate::body::body_laws(&self.body, law.clone(), &mb)?;
         let fibres = self.fibre_source(base_dir, &mb)?;
         let active = self
             .active
@@ -1041,6 +1048,7 @@ impl ProblemFile {
                 sequence,
                 contacts,
                 body_contacts,
+                body_laws,
                 probes,
             },
             mb,

@@ -166,3 +166,158 @@ fn bad_bodies_and_body_pairs_are_refused_naming_the_key() {
     let e = err(format!("{single}{}", PAIR.replace("upper.z0", "z1")));
     assert!(e.contains("add [[body]] tables"), "{e}");
 }
+
+/// Two unit cubes side by side (not touching), each pulled along x by the
+/// same dead force on its x1 face: a soft one (c1 = 0.01 MPa) and a stiff one
+/// (c1 = 1 MPa, given in its own `[body.material]`; the bone beside the
+/// muscle).
+const SIDE_BY_SIDE: &str = r#"
+[[body]]
+name = "soft"
+[body.mesh]
+generator = "box"
+size = [1.0, 1.0, 1.0]
+elements = [2, 1, 1]
+basis = "linear-lagrange"
+
+[[body]]
+name = "stiff"
+offset = [0.0, 2.0, 0.0]
+[body.mesh]
+generator = "box"
+size = [1.0, 1.0, 1.0]
+elements = [2, 1, 1]
+basis = "linear-lagrange"
+[body.material]
+law = "neo-hookean"
+c1 = 1.0
+
+[material]
+law = "neo-hookean"
+c1 = 0.01
+
+[[boundary]]
+face = "soft.x0,stiff.x0"
+fix = ["x"]
+[[boundary]]
+face = "soft.y0,stiff.y0"
+fix = ["y"]
+[[boundary]]
+face = "soft.z0,stiff.z0"
+fix = ["z"]
+[[boundary]]
+face = "soft.x1"
+force = [0.01, 0.0, 0.0]
+[[boundary]]
+face = "stiff.x1"
+force = [0.01, 0.0, 0.0]
+
+[solver]
+load_steps = 4
+tolerance = 1e-12
+"#;
+
+fn build_with_laws(text: &str) -> anyhow::Result<(Solver, pennate_mech::SolverOptions)> {
+    let file = ProblemFile::parse(text)?;
+    let dir = tempfile::tempdir()?;
+    let (built, _) = file.build(dir.path())?;
+    let mut s = Solver::new(built.problem)?;
+    if let Some(laws) = &built.body_laws {
+        laws.apply(&mut s)?;
+    }
+    Ok((s, built.options))
+}
+
+/// The incompressible neo-Hookean uniaxial stretch under nominal stress
+/// `p` (MPa): 2 c1 (λ − λ⁻²) = p, solved by bisection on [1, 10].
+fn uniaxial_stretch(c1: f64, p: f64) -> f64 {
+    let (mut lo, mut hi) = (1.0_f64, 10.0_f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if 2.0 * c1 * (mid - mid.powi(-2)) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Per body: every node's deformed x over its reference x (the body is fixed
+/// at x = 0, so in the uniform state each ratio is the stretch λ); the
+/// largest and smallest ratio over the nodes off x = 0.
+fn stretch_range(s: &Solver, sol: &pennate_mech::Solution, body: &str) -> (f64, f64) {
+    let group = s.mesh().group(body).expect("body group");
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &n in &group.nodes {
+        for (dof, c, label, _) in s.reference().node_parameters(n) {
+            let x0 = s.reference().values()[dof];
+            if c == 0 && label == pennate_mesh::ValueLabel::Value && x0 > 0.5 {
+                let r = sol.x[dof] / x0;
+                lo = lo.min(r);
+                hi = hi.max(r);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+#[test]
+fn two_bodies_of_different_stiffness_take_their_own_closed_form_stretch() {
+    let (mut s, opts) = build_with_laws(SIDE_BY_SIDE).unwrap();
+    let sol = s.solve(&opts).unwrap();
+    // the force is spread over the unit reference face: nominal stress 0.01 MPa
+    for (body, c1) in [("soft", 0.01), ("stiff", 1.0)] {
+        let exact = uniaxial_stretch(c1, 0.01);
+        let (lo, hi) = stretch_range(&s, &sol, body);
+        assert!(
+            (lo - exact).abs() < 1e-9 && (hi - exact).abs() < 1e-9,
+            "body {body}: stretch {lo} … {hi}, closed form {exact}"
+        );
+    }
+    // the two differ by far more than the tolerance: each body has its own law
+    assert!(uniaxial_stretch(0.01, 0.01) - uniaxial_stretch(1.0, 0.01) > 0.1);
+    assert_eq!(s.element_law(0).parameters(), vec![("c1", 0.01)]);
+    assert_eq!(s.element_law(3).parameters(), vec![("c1", 1.0)]);
+}
+
+#[test]
+fn a_body_material_equal_to_the_default_gives_the_one_law_solution_bit_for_bit() {
+    let one_law = SIDE_BY_SIDE.replace("[body.material]\nlaw = \"neo-hookean\"\nc1 = 1.0\n", "");
+    let same = one_law.replace(
+        "basis = \"linear-lagrange\"\n\n[material]",
+        "basis = \"linear-lagrange\"\n[body.material]\nlaw = \"neo-hookean\"\nc1 = 0.01\n\n[material]",
+    );
+    assert_ne!(one_law, same);
+    let (mut a, opts) = build_with_laws(&one_law).unwrap();
+    let (mut b, _) = build_with_laws(&same).unwrap();
+    let (sa, sb) = (a.solve(&opts).unwrap(), b.solve(&opts).unwrap());
+    assert_eq!(sa.x, sb.x);
+    assert_eq!(sa.p, sb.p);
+}
+
+#[test]
+fn a_bad_body_material_is_refused_naming_the_body_and_key() {
+    let err = |text: String| format!("{:#}", build_with_laws(&text).err().expect("refused"));
+    let e = err(SIDE_BY_SIDE.replace("c1 = 1.0\n", "c1 = 1.0\nbf = 2.0\n"));
+    assert!(
+        e.contains("body 'stiff'")
+            && e.contains("body[1].material.bf is not a parameter of the neo-hookean law"),
+        "{e}"
+    );
+    let e = err(SIDE_BY_SIDE.replace("c1 = 1.0\n", "c1 = -1.0\n"));
+    assert!(
+        e.contains("body 'stiff'") && e.contains("body[1].material.c1"),
+        "{e}"
+    );
+    let e = err(SIDE_BY_SIDE.replace("c1 = 1.0\n", ""));
+    assert!(
+        e.contains("body 'stiff'") && e.contains("missing key `body[1].material.c1`"),
+        "{e}"
+    );
+    let e = err(SIDE_BY_SIDE.replace("law = \"neo-hookean\"\nc1 = 1.0", "law = \"rubber\""));
+    assert!(e.contains("body[1].material.law `rubber`"), "{e}");
+    // an unknown key: the file parser names it and its line
+    let e = err(SIDE_BY_SIDE.replace("c1 = 1.0\n", "c1 = 1.0\nc3 = 2.0\n"));
+    assert!(e.contains("c3"), "{e}");
+}

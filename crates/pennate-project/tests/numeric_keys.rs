@@ -160,7 +160,7 @@ activation = 0.5
 face = "x0"
 fix = ["x", "y", "z"]
 "#,
-    // two bodies pressed together (the [[body]] and body-pair keys)
+    // two bodies pressed together (the [[body]], [body.material] and body-pair keys)
     r#"
 [[body]]
 name = "lower"
@@ -177,6 +177,10 @@ generator = "box"
 size = [1.0, 1.0, 1.0]
 elements = [1, 1, 1]
 basis = "linear-lagrange"
+[body.material]
+law = "mooney-rivlin"
+c1 = 0.02
+c2 = 0.01
 [material]
 law = "neo-hookean"
 c1 = 0.01

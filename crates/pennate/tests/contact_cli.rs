@@ -442,7 +442,17 @@ dir = "out"
             (v0 - 1.0).abs() < 1e-12 && dv.abs() < 1e-10,
             "{name}: {v0} {dv}"
         );
+        assert_eq!(b["law"], "neo-hookean");
     }
+    // the supports of the two bodies balance through the contact: each
+    // carries the contact force, in opposite directions
+    let support = |i: usize| bodies[i]["support_reaction_N"][2].as_f64().unwrap();
+    assert!(
+        (support(0).abs() / exact - 1.0).abs() < 1e-7 && (support(0) + support(1)).abs() < 1e-9,
+        "lower {} upper {} contact {exact}",
+        support(0),
+        support(1)
+    );
     let region = pennate_io::ex::read_file(&dir.path().join("out/deformed.exf")).unwrap();
     for g in ["lower", "upper", "lower.z1", "upper.z0"] {
         assert!(region.mesh.group(g).is_some(), "no group {g}");
@@ -471,4 +481,68 @@ dir = "out"
         "{e}"
     );
     assert!(!dir2.path().join("out").exists());
+}
+
+/// Two unit cubes side by side, not touching, each pulled by 0.01 N along x:
+/// the soft one on `[material]` (c1 = 0.01 MPa), the stiff one with its own
+/// `[body.material]` (c1 = 1 MPa). result.json's `bodies` gives each its law
+/// and its support reaction, −0.01 N along x (the support balances the pull).
+#[test]
+fn each_body_reports_its_own_law_and_support_reaction() {
+    let body = |name: &str, offset: &str, material: &str| {
+        format!(
+            "[[body]]\nname = \"{name}\"\noffset = {offset}\n[body.mesh]\ngenerator = \"box\"\n\
+             size = [1.0, 1.0, 1.0]\nelements = [2, 1, 1]\nbasis = \"linear-lagrange\"\n{material}\n"
+        )
+    };
+    let text = format!(
+        "{}{}{}",
+        body("soft", "[0.0, 0.0, 0.0]", ""),
+        body(
+            "stiff",
+            "[0.0, 2.0, 0.0]",
+            "[body.material]\nlaw = \"neo-hookean\"\nc1 = 1.0\n"
+        ),
+        r#"
+[material]
+law = "neo-hookean"
+c1 = 0.01
+[[boundary]]
+face = "soft.x0,stiff.x0"
+fix = ["x"]
+[[boundary]]
+face = "soft.y0,stiff.y0"
+fix = ["y"]
+[[boundary]]
+face = "soft.z0,stiff.z0"
+fix = ["z"]
+# one table per body: a force on "soft.x1,stiff.x1" is the total on both
+[[boundary]]
+face = "soft.x1"
+force = [0.01, 0.0, 0.0]
+[[boundary]]
+face = "stiff.x1"
+force = [0.01, 0.0, 0.0]
+[solver]
+load_steps = 4
+[output]
+dir = "out"
+"#
+    );
+    let (dir, p) = write(&text);
+    let (success, _, err) = outcome(&["solve", s(&p)]);
+    assert!(success, "{err}");
+    let r = read_json(&dir.path().join("out/result.json"));
+    let bodies = r["bodies"].as_array().unwrap();
+    for (b, (name, c1)) in bodies.iter().zip([("soft", 0.01), ("stiff", 1.0)]) {
+        assert_eq!(b["name"], name);
+        assert_eq!(b["law"], "neo-hookean");
+        assert_eq!(b["parameters"]["c1"].as_f64(), Some(c1), "{name}");
+        let f = &b["support_reaction_N"];
+        let f: Vec<f64> = (0..3).map(|c| f[c].as_f64().unwrap()).collect();
+        assert!(
+            (f[0] + 0.01).abs() < 1e-9 && f[1].abs() < 1e-9 && f[2].abs() < 1e-9,
+            "{name}: {f:?}"
+        );
+    }
 }

@@ -192,6 +192,8 @@ pub(crate) struct Forms<'a> {
     /// Contact pairs: their forces are external loads of the slave faces' elements.
     pub contact: &'a crate::contact::ContactSet,
     pub constitutive: Constitutive<'a>,
+    /// Per-element laws replacing `constitutive.law`; `None`: one law.
+    pub element_laws: Option<&'a crate::solver::ElementLaws>,
     /// The load fraction external loads are scaled by.
     pub load: f64,
 }
@@ -264,7 +266,16 @@ impl Forms<'_> {
         let el = &self.spaces.elements[e];
         let mut ls = LocalSystem::default();
         let id = self.mesh.element(e).id;
-        element_system(el, id, x, p, &self.constitutive, tangent, &mut ls)?;
+        match self.element_laws {
+            None => element_system(el, id, x, p, &self.constitutive, tangent, &mut ls)?,
+            Some(el_laws) => {
+                let own = Constitutive {
+                    law: el_laws.laws[el_laws.law_of_element[e]].as_ref(),
+                    ..self.constitutive
+                };
+                element_system(el, id, x, p, &own, tangent, &mut ls)?
+            }
+        }
         if external {
             self.loads.add_to(e, el, x, self.load, tangent, &mut ls);
             self.contact.add_to(e, el, x, self.load, tangent, &mut ls);

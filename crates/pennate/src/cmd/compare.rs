@@ -79,6 +79,11 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
     };
     p2.fibres = FibreSource::Uniform { fibre: dir, sheet };
     let mut parallel = Solver::new(p2).context("setting up the problem with parallel fibres")?;
+    if let Some(laws) = &built.body_laws {
+        laws.apply(&mut with_field)
+            .context("the bodies' materials")?;
+        laws.apply(&mut parallel).context("the bodies' materials")?;
+    }
     // both factors are held at once: each gets half of what the machine has
     let half = pennate_io::machine::memory_budget_bytes() / 2;
     with_field.set_memory_budget(Some(half));

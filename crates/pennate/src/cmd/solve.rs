@@ -90,11 +90,16 @@ fn bodies_json(solver: &Solver, sol: &Solution, file: &ProblemFile) -> serde_jso
                     .group(name)
                     .map(|g| g.elements.clone())
                     .unwrap_or_default();
+                let nodes = (solver.mesh().group(name)).map_or(&[][..], |g| &g.nodes[..]);
                 let (v0, v) = solver.volumes_of(sol, &elements);
+                let law = elements.first().map(|&e| solver.element_law(e));
                 json!({
                     "name": name,
                     "elements": elements.len(),
                     "volume": {"reference_mm3": v0, "deformed_mm3": v, "relative_change": (v - v0) / v0},
+                    "law": law.map(|l| l.name()),
+                    "parameters": law.map(|l| l.parameters().into_iter().collect::<std::collections::BTreeMap<_, _>>()),
+                    "support_reaction_N": solver.support_reaction_of_nodes(sol, nodes),
                 })
             })
             .collect(),
@@ -165,6 +170,14 @@ pub fn run(args: SolveArgs) -> Result<()> {
         .build(&base)
         .with_context(|| format!("in problem file {}", args.problem.display()))?;
     let mut solver = Solver::new(built.problem).context("setting up the problem")?;
+    if let Some(laws) = &built.body_laws {
+        laws.apply(&mut solver).with_context(|| {
+            format!(
+                "in problem file {}, [body.material]",
+                args.problem.display()
+            )
+        })?;
+    }
     // before the memory budget: a pair between bodies rebuilds the linear solver
     for pair in built.body_contacts {
         solver
