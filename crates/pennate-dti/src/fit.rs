@@ -136,6 +136,172 @@ impl<'a> From<&'a pennate_io::nifti::Volume> for DwiSamples<'a> {
     }
 }
 
+/// Where the fit reads the DWI samples from (NIfTI order, signal units):
+/// `f64` samples ([`DwiSamples`]) or the file's stored samples with its
+/// scaling applied per sample ([`StoredDwi`]). The kernel gathers one run of
+/// voxels of one volume at a time, so converting there costs nothing beside
+/// the fit, and the 4-D volume needs no `f64` copy (issue 15 §4).
+pub trait SampleSource: Sync {
+    /// `[nx, ny, nz, volumes]`.
+    fn dims(&self) -> [usize; 4];
+    /// Number of samples held.
+    fn len(&self) -> usize;
+    /// Whether no sample is held.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Sample `i` (`i + nx*(j + ny*(k + nz*t))`).
+    fn sample(&self, i: usize) -> f64;
+    /// Samples `start..start + out.len()` into `out`.
+    fn copy_run(&self, start: usize, out: &mut [f64]);
+    /// Asks for the cache lines of samples `at..at + BLOCK` of the volume
+    /// that begins at `volume_start` and holds `volume_len` samples.
+    fn prefetch(&self, volume_start: usize, volume_len: usize, at: usize);
+}
+
+impl SampleSource for DwiSamples<'_> {
+    fn dims(&self) -> [usize; 4] {
+        self.dims
+    }
+    fn len(&self) -> usize {
+        self.data.len()
+    }
+    #[inline(always)]
+    fn sample(&self, i: usize) -> f64 {
+        self.data[i]
+    }
+    #[inline(always)]
+    fn copy_run(&self, start: usize, out: &mut [f64]) {
+        out.copy_from_slice(&self.data[start..start + out.len()]);
+    }
+    #[inline(always)]
+    fn prefetch(&self, volume_start: usize, volume_len: usize, at: usize) {
+        prefetch_ahead(&self.data[volume_start..volume_start + volume_len], at);
+    }
+}
+
+impl<S: SampleSource + ?Sized> SampleSource for &S {
+    fn dims(&self) -> [usize; 4] {
+        (**self).dims()
+    }
+    fn len(&self) -> usize {
+        (**self).len()
+    }
+    #[inline(always)]
+    fn sample(&self, i: usize) -> f64 {
+        (**self).sample(i)
+    }
+    #[inline(always)]
+    fn copy_run(&self, start: usize, out: &mut [f64]) {
+        (**self).copy_run(start, out)
+    }
+    #[inline(always)]
+    fn prefetch(&self, volume_start: usize, volume_len: usize, at: usize) {
+        (**self).prefetch(volume_start, volume_len, at)
+    }
+}
+
+/// DWI samples as the file stores them (`u8`, `i16`, `u16`, `f32`, `f64`),
+/// `value = stored as f64 * slope + inter` when scaled — the operations, in
+/// that order, of `pennate_io::nifti::read_volume`, so the fit sees the same
+/// `f64` to the bit.
+#[derive(Debug, Clone, Copy)]
+pub struct StoredDwi<'a, T> {
+    /// `[nx, ny, nz, volumes]`.
+    pub dims: [usize; 4],
+    /// The stored samples, NIfTI order.
+    pub data: &'a [T],
+    /// `scl_slope` to apply (1 for none).
+    pub slope: f64,
+    /// `scl_inter` to apply (0 for none).
+    pub inter: f64,
+}
+
+impl<T: Copy + Into<f64> + Sync> StoredDwi<'_, T> {
+    #[inline(always)]
+    fn value(&self, x: T) -> f64 {
+        let x: f64 = x.into();
+        if self.slope != 1.0 || self.inter != 0.0 {
+            x * self.slope + self.inter
+        } else {
+            x
+        }
+    }
+}
+
+impl<T: Copy + Into<f64> + Sync> SampleSource for StoredDwi<'_, T> {
+    fn dims(&self) -> [usize; 4] {
+        self.dims
+    }
+    fn len(&self) -> usize {
+        self.data.len()
+    }
+    #[inline(always)]
+    fn sample(&self, i: usize) -> f64 {
+        self.value(self.data[i])
+    }
+    #[inline(always)]
+    fn copy_run(&self, start: usize, out: &mut [f64]) {
+        let src = &self.data[start..start + out.len()];
+        // the test hoisted out of the loop, so each branch vectorises
+        if self.slope != 1.0 || self.inter != 0.0 {
+            let (slope, inter) = (self.slope, self.inter);
+            for (o, &x) in out.iter_mut().zip(src) {
+                let x: f64 = x.into();
+                *o = x * slope + inter;
+            }
+        } else {
+            for (o, &x) in out.iter_mut().zip(src) {
+                *o = x.into();
+            }
+        }
+    }
+    #[inline(always)]
+    fn prefetch(&self, volume_start: usize, volume_len: usize, at: usize) {
+        prefetch_ahead(&self.data[volume_start..volume_start + volume_len], at);
+    }
+}
+
+/// The image's samples as a [`SampleSource`] of their stored type, for the
+/// passes outside the kernel (the mask's mean b0); the fit itself dispatches
+/// once per image in [`TensorModel::fit_stored_with_slices`].
+pub fn stored_source(v: &pennate_io::nifti::StoredVolume) -> Box<dyn SampleSource + '_> {
+    use pennate_io::nifti::StoredSamples as S;
+    let (dims, slope, inter) = (v.dims, v.slope, v.inter);
+    match &v.samples {
+        S::U8(d) => Box::new(StoredDwi {
+            dims,
+            data: d,
+            slope,
+            inter,
+        }),
+        S::I16(d) => Box::new(StoredDwi {
+            dims,
+            data: d,
+            slope,
+            inter,
+        }),
+        S::U16(d) => Box::new(StoredDwi {
+            dims,
+            data: d,
+            slope,
+            inter,
+        }),
+        S::F32(d) => Box::new(StoredDwi {
+            dims,
+            data: d,
+            slope,
+            inter,
+        }),
+        S::F64(d) => Box::new(StoredDwi {
+            dims,
+            data: d,
+            slope,
+            inter,
+        }),
+    }
+}
+
 /// Per-voxel result.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct VoxelTensor {
@@ -358,15 +524,15 @@ impl TensorModel {
     }
 
     /// Fits every voxel where `mask` is true (`mask.len()` = voxels per volume).
-    pub fn fit(&self, dwi: &DwiSamples<'_>, mask: &[bool]) -> Result<TensorFit> {
+    pub fn fit<S: SampleSource + ?Sized>(&self, dwi: &S, mask: &[bool]) -> Result<TensorFit> {
         self.fit_with_progress(dwi, mask, &|_, _| {})
     }
 
     /// As [`TensorModel::fit`], calling `progress(slices_done, slices)` after
     /// each slice (from worker threads).
-    pub fn fit_with_progress(
+    pub fn fit_with_progress<S: SampleSource + ?Sized>(
         &self,
-        dwi: &DwiSamples<'_>,
+        dwi: &S,
         mask: &[bool],
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Result<TensorFit> {
@@ -378,13 +544,13 @@ impl TensorModel {
     /// caller can write them while the rest is fitted. A slice holding a
     /// non-finite sample inside the mask is handed over too; the fit then
     /// returns the error (the caller discards what it wrote).
-    pub fn fit_with_slices(
+    pub fn fit_with_slices<S: SampleSource + ?Sized>(
         &self,
-        dwi: &DwiSamples<'_>,
+        dwi: &S,
         mask: &[bool],
         on_slice: &(dyn Fn(SliceDone<'_>) + Sync),
     ) -> Result<TensorFit> {
-        let [nx, ny, nz, nt] = dwi.dims;
+        let [nx, ny, nz, nt] = dwi.dims();
         let nvox = nx * ny * nz;
         if nt != self.gtab.len() {
             return Err(DtiError::Input(format!(
@@ -393,11 +559,11 @@ impl TensorModel {
                 self.gtab.len()
             )));
         }
-        if dwi.data.len() != nvox * nt {
+        if dwi.len() != nvox * nt {
             return Err(DtiError::Input(format!(
                 "internal: {} samples for dims {:?}",
-                dwi.data.len(),
-                dwi.dims
+                dwi.len(),
+                dwi.dims()
             )));
         }
         if mask.len() != nvox {
@@ -415,7 +581,7 @@ impl TensorModel {
             .enumerate()
             .filter_map(|(z, out)| {
                 let base = z * slice;
-                let bad = fit_slice(k, dwi.data, nvox, base, &mask[base..base + out.len()], out);
+                let bad = fit_slice(k, dwi, nvox, base, &mask[base..base + out.len()], out);
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
                 on_slice(SliceDone {
                     z,
@@ -441,6 +607,71 @@ impl TensorModel {
             mask: mask.to_vec(),
             voxels,
         })
+    }
+
+    /// As [`TensorModel::fit_with_slices`], reading the samples in the type
+    /// the file stores them (no `f64` copy of the image; the same results to
+    /// the bit, see [`StoredDwi`]).
+    pub fn fit_stored_with_slices(
+        &self,
+        v: &pennate_io::nifti::StoredVolume,
+        mask: &[bool],
+        on_slice: &(dyn Fn(SliceDone<'_>) + Sync),
+    ) -> Result<TensorFit> {
+        use pennate_io::nifti::StoredSamples as S;
+        let (dims, slope, inter) = (v.dims, v.slope, v.inter);
+        match &v.samples {
+            S::U8(d) => self.fit_with_slices(
+                &StoredDwi {
+                    dims,
+                    data: d,
+                    slope,
+                    inter,
+                },
+                mask,
+                on_slice,
+            ),
+            S::I16(d) => self.fit_with_slices(
+                &StoredDwi {
+                    dims,
+                    data: d,
+                    slope,
+                    inter,
+                },
+                mask,
+                on_slice,
+            ),
+            S::U16(d) => self.fit_with_slices(
+                &StoredDwi {
+                    dims,
+                    data: d,
+                    slope,
+                    inter,
+                },
+                mask,
+                on_slice,
+            ),
+            S::F32(d) => self.fit_with_slices(
+                &StoredDwi {
+                    dims,
+                    data: d,
+                    slope,
+                    inter,
+                },
+                mask,
+                on_slice,
+            ),
+            S::F64(d) => self.fit_with_slices(
+                &StoredDwi {
+                    dims,
+                    data: d,
+                    slope,
+                    inter,
+                },
+                mask,
+                on_slice,
+            ),
+        }
     }
 
     /// Fits one voxel's samples (one per volume).
@@ -471,17 +702,16 @@ pub struct SliceDone<'a> {
 }
 
 /// NaN/inf samples inside the mask are an error naming the first voxel.
-fn check_finite(dwi: &DwiSamples<'_>, mask: &[bool]) -> Result<()> {
-    let [nx, ny, nz, nt] = dwi.dims;
+fn check_finite<S: SampleSource + ?Sized>(dwi: &S, mask: &[bool]) -> Result<()> {
+    let [nx, ny, nz, nt] = dwi.dims();
     let nvox = nx * ny * nz;
     let bad: Vec<(usize, usize, usize)> = (0..nt)
         .into_par_iter()
         .map(|t| {
-            let f = &dwi.data[t * nvox..(t + 1) * nvox];
             let mut count = 0;
             let mut first = usize::MAX;
-            for (v, (&s, &m)) in f.iter().zip(mask).enumerate() {
-                if m && !s.is_finite() {
+            for (v, &m) in mask.iter().enumerate() {
+                if m && !dwi.sample(t * nvox + v).is_finite() {
                     count += 1;
                     first = first.min(v);
                 }
@@ -500,9 +730,9 @@ fn check_finite(dwi: &DwiSamples<'_>, mask: &[bool]) -> Result<()> {
     Ok(())
 }
 
-fn fit_slice(
+fn fit_slice<S: SampleSource + ?Sized>(
     k: &Kernel,
-    data: &[f64],
+    data: &S,
     nvox: usize,
     base: usize,
     mask: &[bool],
@@ -520,9 +750,9 @@ fn fit_slice(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn fit_slice_avx2(
+fn fit_slice_avx2<S: SampleSource + ?Sized>(
     k: &Kernel,
-    data: &[f64],
+    data: &S,
     nvox: usize,
     base: usize,
     mask: &[bool],
@@ -539,16 +769,18 @@ const PREFETCH_BLOCKS: usize = 3;
 /// the hardware prefetcher follows; the load latency showed in profiles as the
 /// largest single cost of the kernel.
 #[inline(always)]
-fn prefetch_ahead(src: &[f64], at: usize) {
+fn prefetch_ahead<T>(src: &[T], at: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         if at + BLOCK <= src.len() {
-            for line in 0..BLOCK / 8 {
+            for line in 0..(BLOCK * std::mem::size_of::<T>()).div_ceil(64) {
                 // SAFETY: the address is inside `src` (checked above); a prefetch
                 // has no effect on program semantics.
                 unsafe {
                     use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-                    _mm_prefetch::<_MM_HINT_T0>(src.as_ptr().add(at + 8 * line) as *const i8);
+                    _mm_prefetch::<_MM_HINT_T0>(
+                        src.as_ptr().add(at).cast::<u8>().add(64 * line) as *const i8
+                    );
                 }
             }
         }
@@ -589,9 +821,9 @@ struct Scratch {
 /// Fits the masked voxels of one slice; returns the first voxel with a
 /// non-finite sample, if any.
 #[inline(always)]
-fn fit_slice_impl(
+fn fit_slice_impl<S: SampleSource + ?Sized>(
     k: &Kernel,
-    data: &[f64],
+    data: &S,
     nvox: usize,
     base: usize,
     mask: &[bool],
@@ -648,9 +880,9 @@ fn fit_slice_impl(
 }
 
 #[inline(always)]
-fn fit_block(
+fn fit_block<S: SampleSource + ?Sized>(
     k: &Kernel,
-    data: &[f64],
+    data: &S,
     nvox: usize,
     idx: &[usize],
     s: &mut Scratch,
@@ -664,14 +896,14 @@ fn fit_block(
     //    a mask), with the next blocks' cache lines requested ahead.
     let run = idx[len - 1] - idx[0] == len - 1;
     for v in 0..n {
-        let src = &data[v * nvox..(v + 1) * nvox];
+        let start = v * nvox;
         let row = &mut s.y[v * BLOCK..(v + 1) * BLOCK];
         if run {
-            row[..len].copy_from_slice(&src[idx[0]..idx[0] + len]);
-            prefetch_ahead(src, idx[0] + PREFETCH_BLOCKS * BLOCK);
+            data.copy_run(start + idx[0], &mut row[..len]);
+            data.prefetch(start, nvox, idx[0] + PREFETCH_BLOCKS * BLOCK);
         } else {
             for l in 0..len {
-                row[l] = src[idx[l]];
+                row[l] = data.sample(start + idx[l]);
             }
         }
     }

@@ -41,7 +41,10 @@ pub mod track;
 pub mod world;
 
 pub use error::{DtiError, Result};
-pub use fit::{DwiSamples, FitMethod, FitOptions, SliceDone, TensorFit, TensorModel, VoxelTensor};
+pub use fit::{
+    DwiSamples, FitMethod, FitOptions, SampleSource, SliceDone, StoredDwi, TensorFit, TensorModel,
+    VoxelTensor, stored_source,
+};
 pub use gradient_table::GradientTable;
 pub use maps::TensorMaps;
 pub use mask::FitMask;

@@ -13,15 +13,16 @@
 use pennate_io::nifti::Volume;
 
 use crate::error::{DtiError, Result};
-use crate::fit::DwiSamples;
+use crate::fit::SampleSource;
 use crate::gradient_table::GradientTable;
 
 /// Default FA threshold for fibre samples.
 pub const DEFAULT_FA_THRESHOLD: f64 = 0.3;
 
 /// Mean of the b0 volumes per voxel (signal units). `None` without b0 volumes.
-pub fn mean_b0(dwi: &DwiSamples<'_>, gtab: &GradientTable) -> Option<Vec<f64>> {
-    let nvox = dwi.dims[0] * dwi.dims[1] * dwi.dims[2];
+pub fn mean_b0<S: SampleSource + ?Sized>(dwi: &S, gtab: &GradientTable) -> Option<Vec<f64>> {
+    let dims = dwi.dims();
+    let nvox = dims[0] * dims[1] * dims[2];
     let b0: Vec<usize> = gtab
         .b0_mask()
         .iter()
@@ -29,13 +30,19 @@ pub fn mean_b0(dwi: &DwiSamples<'_>, gtab: &GradientTable) -> Option<Vec<f64>> {
         .filter(|(_, b)| **b)
         .map(|(i, _)| i)
         .collect();
-    if b0.is_empty() || dwi.dims[3] != gtab.len() {
+    if b0.is_empty() || dims[3] != gtab.len() {
         return None;
     }
     let mut m = vec![0.0; nvox];
+    // one run of samples at a time (a dynamic source costs one call a run)
+    let mut run = vec![0.0; nvox.min(1 << 14)];
     for &t in &b0 {
-        for (a, &s) in m.iter_mut().zip(&dwi.data[t * nvox..(t + 1) * nvox]) {
-            *a += s;
+        for (k, part) in m.chunks_mut(run.len().max(1)).enumerate() {
+            let run = &mut run[..part.len()];
+            dwi.copy_run(t * nvox + k * (1 << 14), run);
+            for (a, &s) in part.iter_mut().zip(run.iter()) {
+                *a += s;
+            }
         }
     }
     let inv = 1.0 / b0.len() as f64;
@@ -108,7 +115,12 @@ pub fn mask_from_image(img: &Volume, dims: [usize; 3], name: &str) -> Result<Vec
 /// mask is applied voxel by voxel, so a mask made on another grid of the same
 /// size would select the wrong voxels without a word.
 pub fn affine_mismatch_mm(mask: &Volume, image: &Volume) -> f64 {
-    (mask.affine - image.affine).abs().max()
+    affines_mismatch_mm(&mask.affine, &image.affine)
+}
+
+/// As [`affine_mismatch_mm`], from the two affines.
+pub fn affines_mismatch_mm(mask: &nalgebra::Matrix4<f64>, image: &nalgebra::Matrix4<f64>) -> f64 {
+    (mask - image).abs().max()
 }
 
 /// Voxel counts of the fit mask, filter by filter.
@@ -139,8 +151,8 @@ pub struct FitMask {
 impl FitMask {
     /// Applies the rule of the module documentation. Errors without a b0 volume
     /// and when no voxel is left.
-    pub fn new(
-        dwi: &DwiSamples<'_>,
+    pub fn new<S: SampleSource + ?Sized>(
+        dwi: &S,
         gtab: &GradientTable,
         image_mask: Option<&[bool]>,
         s0_threshold: S0Threshold,

@@ -1,6 +1,8 @@
 //! NIfTI-1 images (`.nii`, `.nii.gz`): 3D and 4D volumes of any common stored type,
-//! read into `f64` samples with `scl_slope`/`scl_inter` applied, the qform/sform
-//! affine kept; written from `u8`, RGB, integer or float samples.
+//! read into `f64` samples with `scl_slope`/`scl_inter` applied ([`read_volume`])
+//! or kept in the stored type with the scaling to apply per sample
+//! ([`read_volume_stored`], for large 4-D images), the qform/sform affine kept;
+//! written from `u8`, RGB, integer or float samples.
 //!
 //! Reading uses the `nifti` crate for the header (byte order, fields) and
 //! flate2 (zlib-rs) for gzip. Written by hand, and why:
@@ -177,10 +179,167 @@ impl Volume {
     }
 }
 
+/// Samples in the type the file stores them in (native byte order, no
+/// scaling applied), as [`read_volume_stored`] keeps them.
+#[derive(Debug, Clone)]
+pub enum StoredSamples {
+    /// uint8.
+    U8(Vec<u8>),
+    /// int16.
+    I16(Vec<i16>),
+    /// uint16.
+    U16(Vec<u16>),
+    /// float32.
+    F32(Vec<f32>),
+    /// float64 (also every other stored type, converted and scaled on reading).
+    F64(Vec<f64>),
+}
+
+impl Default for StoredSamples {
+    fn default() -> Self {
+        StoredSamples::F64(Vec::new())
+    }
+}
+
+impl StoredSamples {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        match self {
+            StoredSamples::U8(v) => v.len(),
+            StoredSamples::I16(v) => v.len(),
+            StoredSamples::U16(v) => v.len(),
+            StoredSamples::F32(v) => v.len(),
+            StoredSamples::F64(v) => v.len(),
+        }
+    }
+
+    /// No samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A 3D or 4D image with its samples as stored ([`read_volume_stored`]);
+/// `value(i)` gives what [`Volume::data`]`[i]` would hold, to the bit.
+#[derive(Debug, Clone)]
+pub struct StoredVolume {
+    /// `[nx, ny, nz, nt]`; `nt = 1` for a 3D image.
+    pub dims: [usize; 4],
+    /// Samples in file order (`i` fastest, `t` slowest), length `nx*ny*nz*nt`.
+    pub samples: StoredSamples,
+    /// Slope still to apply to `samples` (1 when none, or already applied).
+    pub slope: f64,
+    /// Intercept still to apply to `samples` (0 when none, or already applied).
+    pub inter: f64,
+    /// Voxel index (i, j, k) → scanner millimetres.
+    pub affine: Matrix4<f64>,
+    /// `pixdim[1..4]` in mm.
+    pub voxel_size: [f64; 3],
+    /// What the header says, for reports (its `scl_*` are those of the file).
+    pub header: HeaderFacts,
+}
+
+impl StoredVolume {
+    /// Voxels per volume, `nx*ny*nz`.
+    pub fn voxels(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    /// Whether `slope`/`inter` change the samples (else `value` is a plain
+    /// widening).
+    pub fn scaled(&self) -> bool {
+        self.slope != 1.0 || self.inter != 0.0
+    }
+
+    /// Sample `i` (file order) in `f64` with the scaling applied: the value
+    /// [`read_volume`] would hold there, to the bit (`x as f64`, then
+    /// `x * slope + inter` when scaled — its operations in its order).
+    pub fn value(&self, i: usize) -> f64 {
+        let x = match &self.samples {
+            StoredSamples::U8(v) => v[i] as f64,
+            StoredSamples::I16(v) => v[i] as f64,
+            StoredSamples::U16(v) => v[i] as f64,
+            StoredSamples::F32(v) => v[i] as f64,
+            StoredSamples::F64(v) => v[i],
+        };
+        if self.scaled() {
+            x * self.slope + self.inter
+        } else {
+            x
+        }
+    }
+
+    /// An `f64` volume (a DICOM series, a synthetic image) held as stored
+    /// samples, without a copy.
+    pub fn from_volume(v: Volume) -> StoredVolume {
+        StoredVolume {
+            dims: v.dims,
+            samples: StoredSamples::F64(v.data),
+            slope: 1.0,
+            inter: 0.0,
+            affine: v.affine,
+            voxel_size: v.voxel_size,
+            header: v.header,
+        }
+    }
+}
+
 /// Reads a NIfTI-1 image (`.nii` or `.nii.gz`, single file), converting every
 /// sample to `f64` and applying `scl_slope`/`scl_inter` when set (a slope of 0 or
 /// NaN means "unset", as the standard and nibabel say).
 pub fn read_volume(path: &Path) -> Result<Volume> {
+    let (data, p) = read_nifti(path, read_samples)?;
+    Ok(Volume {
+        dims: p.dims,
+        data,
+        affine: p.affine,
+        voxel_size: p.voxel_size,
+        header: p.header,
+    })
+}
+
+/// Reads a NIfTI-1 image as [`read_volume`] does (same checks, same errors)
+/// but keeps the samples in their stored type when it is uint8, int16,
+/// uint16, float32 or float64, with `scl_slope`/`scl_inter` left to apply per
+/// sample ([`StoredVolume::value`]): a 4-D int16 DWI then takes 2 bytes a
+/// sample in memory instead of 8 (issue 15 §4: the f64 copy and its page
+/// faults were a quarter of `dti fit`'s CPU). Other stored types are converted
+/// to `f64` with the scaling applied, as [`read_volume`] does.
+pub fn read_volume_stored(path: &Path) -> Result<StoredVolume> {
+    let (samples, p) = read_nifti(path, read_stored_samples)?;
+    let header = p.header;
+    // already applied when the samples were widened to f64 here
+    let (slope, inter) = match (&samples, header.stored_type) {
+        (StoredSamples::F64(_), t) if t != StoredType::F64 => (1.0, 0.0),
+        _ => (header.scl_slope, header.scl_inter),
+    };
+    Ok(StoredVolume {
+        dims: p.dims,
+        samples,
+        slope,
+        inter,
+        affine: p.affine,
+        voxel_size: p.voxel_size,
+        header,
+    })
+}
+
+/// What [`read_nifti`] reads besides the samples.
+struct VolumeParts {
+    dims: [usize; 4],
+    affine: Matrix4<f64>,
+    voxel_size: [f64; 3],
+    header: HeaderFacts,
+}
+
+/// The sample reader of [`read_nifti`]: `n` samples of type `t` from the
+/// stream, with the number of bytes read.
+type ReadData<D> =
+    fn(&mut (dyn Read + Send), usize, StoredType, bool, f64, f64) -> std::io::Result<(D, usize)>;
+
+/// Header checks, the data block through `read_data`, the gzip trailer and
+/// the affine: what [`read_volume`] and [`read_volume_stored`] share.
+fn read_nifti<D: Default>(path: &Path, read_data: ReadData<D>) -> Result<(D, VolumeParts)> {
     let name = path.to_string_lossy();
     if !(name.ends_with(".nii") || name.ends_with(".nii.gz")) {
         return Err(FormatError::content(
@@ -286,9 +445,9 @@ pub fn read_volume(path: &Path) -> Result<Volume> {
     let skipped = std::io::copy(&mut (&mut stream).take(skip), &mut std::io::sink())
         .map_err(|e| FormatError::content(path, None, format!("cannot read NIfTI-1: {e}")))?;
     let (data, got) = if skipped < skip {
-        (Vec::new(), 0)
+        (D::default(), 0)
     } else {
-        read_samples(&mut stream, n, stored_type, little, slope, inter).map_err(|e| {
+        read_data(&mut stream, n, stored_type, little, slope, inter).map_err(|e| {
             FormatError::content(path, None, format!("cannot read NIfTI-1 data: {e}"))
         })?
     };
@@ -304,9 +463,8 @@ pub fn read_volume(path: &Path) -> Result<Volume> {
     let description = String::from_utf8_lossy(&h.descrip)
         .trim_end_matches('\0')
         .to_string();
-    Ok(Volume {
+    let parts = VolumeParts {
         dims,
-        data,
         affine,
         voxel_size,
         header: HeaderFacts {
@@ -319,7 +477,8 @@ pub fn read_volume(path: &Path) -> Result<Volume> {
             description,
             little_endian: little,
         },
-    })
+    };
+    Ok((data, parts))
 }
 
 /// Rejects NIfTI-2 and non-NIfTI files with a clear message before the crate
@@ -425,10 +584,6 @@ fn applied_scaling(slope: f32, inter: f32) -> (f64, f64) {
 
 /// Reads `n` samples from `r` and converts them to `f64`, returning them with
 /// the number of bytes read (less than `n · size` if the stream ended early).
-///
-/// Decompression (gzip) is sequential; the conversion and the page faults of
-/// the 8-byte-per-sample output run on the other threads, one chunk behind,
-/// so reading a `.nii.gz` costs about its inflate time alone.
 fn read_samples(
     r: &mut (dyn Read + Send),
     n: usize,
@@ -437,15 +592,68 @@ fn read_samples(
     slope: f64,
     inter: f64,
 ) -> std::io::Result<(Vec<f64>, usize)> {
+    read_pipelined(r, n, t.size(), &|o: &mut [f64], b: &[u8]| {
+        convert_into(o, b, t, little, slope, inter)
+    })
+}
+
+/// As [`read_samples`], but uint8, int16, uint16, float32 and float64 samples
+/// are kept in their type (native byte order, no scaling); the other types
+/// are converted to `f64` with the scaling applied.
+fn read_stored_samples(
+    r: &mut (dyn Read + Send),
+    n: usize,
+    t: StoredType,
+    little: bool,
+    slope: f64,
+    inter: f64,
+) -> std::io::Result<(StoredSamples, usize)> {
+    macro_rules! keep {
+        ($variant:ident, $ty:ty, $n:expr) => {{
+            let (v, got) = read_pipelined(r, n, $n, &|o: &mut [$ty], b: &[u8]| {
+                for (x, c) in o.iter_mut().zip(b.chunks_exact($n)) {
+                    let c: [u8; $n] = c.try_into().unwrap();
+                    *x = if little {
+                        <$ty>::from_le_bytes(c)
+                    } else {
+                        <$ty>::from_be_bytes(c)
+                    };
+                }
+            })?;
+            Ok((StoredSamples::$variant(v), got))
+        }};
+    }
+    match t {
+        StoredType::U8 => keep!(U8, u8, 1),
+        StoredType::I16 => keep!(I16, i16, 2),
+        StoredType::U16 => keep!(U16, u16, 2),
+        StoredType::F32 => keep!(F32, f32, 4),
+        StoredType::F64 => keep!(F64, f64, 8),
+        _ => read_samples(r, n, t, little, slope, inter).map(|(v, g)| (StoredSamples::F64(v), g)),
+    }
+}
+
+/// Reads `n` samples of `size` bytes from `r` into a new vector through
+/// `convert(out_run, bytes)`, returning them with the number of bytes read
+/// (less than `n · size` if the stream ended early).
+///
+/// Decompression (gzip) is sequential; the conversion and the page faults of
+/// the output run on the other threads, one chunk behind, so reading a
+/// `.nii.gz` costs about its inflate time alone.
+fn read_pipelined<T: Copy + Default + Send>(
+    r: &mut (dyn Read + Send),
+    n: usize,
+    size: usize,
+    convert: &(dyn Fn(&mut [T], &[u8]) + Sync),
+) -> std::io::Result<(Vec<T>, usize)> {
     const CHUNK: usize = 1 << 18;
-    let size = t.size();
-    let mut out = vec![0.0f64; n];
+    let mut out = vec![T::default(); n];
     let mut got_total = 0;
     let (give_back, free) = std::sync::mpsc::channel::<Vec<u8>>();
     let mut result = Ok(());
     rayon::scope(|s| {
         let free = free; // moved in: a Receiver is Send but not Sync
-        let mut rest: &mut [f64] = &mut out;
+        let mut rest: &mut [T] = &mut out;
         while !rest.is_empty() {
             let take = rest.len().min(CHUNK);
             // a buffer the converters have finished with, else a new one (never
@@ -465,14 +673,7 @@ fn read_samples(
             let whole = got / size;
             let give_back = give_back.clone();
             s.spawn(move |_| {
-                convert_into(
-                    &mut head[..whole],
-                    &buf[..whole * size],
-                    t,
-                    little,
-                    slope,
-                    inter,
-                );
+                convert(&mut head[..whole], &buf[..whole * size]);
                 let _ = give_back.send(buf);
             });
             if got < take * size {

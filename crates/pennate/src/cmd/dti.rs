@@ -23,7 +23,7 @@ use pennate_dti::fibres::{FibreMaps, FibreOptions, Orientation, fibre_samples};
 use pennate_dti::fit::FitCounts;
 use pennate_dti::gradient_table::GradientTable;
 use pennate_dti::maps::{MAP_NAMES, SCALAR_MAPS, TensorMaps};
-use pennate_dti::mask::{FitMask, S0Threshold, affine_mismatch_mm, and, mask_from_image};
+use pennate_dti::mask::{FitMask, S0Threshold, affines_mismatch_mm, and, mask_from_image};
 use pennate_dti::qa::{QA_PERCENTILES, QaStatistics};
 use pennate_dti::smooth::Neighbourhood;
 use pennate_dti::synth::synthetic_muscle;
@@ -31,13 +31,15 @@ use pennate_dti::track::{TensorField, TrackOptions, seeds_in_mask, seeds_on_grid
 use pennate_dti::world::Frame;
 use pennate_dti::{
     DwiSamples, EigenRule, FitMethod, FitOptions, SliceDone, TensorFit, TensorModel, TensorOrder,
+    stored_source,
 };
 use pennate_io::atomic::commit_all;
 use pennate_io::dti_fit_dir::{FitDir, read_fit_dir, vectors, write_qa};
 use pennate_io::fibre_samples::{write_fibre_csv, write_fibre_exdata, write_fibre_vtp};
 use pennate_io::gradients::{GradientFile, VectorConvention, read_fsl, read_mrtrix};
 use pennate_io::nifti::{
-    Samples, SlabType, SlabWriter, Volume, WriteOptions, read_volume, write_volume,
+    Samples, SlabType, SlabWriter, StoredVolume, WriteOptions, read_volume, read_volume_stored,
+    write_volume,
 };
 use pennate_io::result_set::ResultSet;
 use pennate_io::voxels_csv::write_voxels_csv;
@@ -494,7 +496,8 @@ fn affine_json(a: &Matrix4<f64>) -> Value {
 
 /// Everything `dti fit` reads, checked.
 struct Inputs {
-    dwi: Volume,
+    /// The samples as stored (no f64 copy of the 4-D image).
+    dwi: StoredVolume,
     grad: GradientFile,
     gtab: GradientTable,
     mask: FitMask,
@@ -506,18 +509,18 @@ struct Inputs {
 
 /// The DWI, its gradient table and the files they came from: a NIfTI image
 /// with an FSL or MRtrix table, or a DICOM series (which carries its own).
-fn read_dwi_and_table(a: &FitArgs) -> Result<(Volume, GradientFile, Vec<PathBuf>)> {
+fn read_dwi_and_table(a: &FitArgs) -> Result<(StoredVolume, GradientFile, Vec<PathBuf>)> {
     if let Some(dir) = &a.dicom {
         let series = pennate_io::dicom::read_diffusion_series(dir)?;
         let grad = series.gradient_file(dir);
         let files = series.report.files.clone();
-        return Ok((series.volume, grad, files));
+        return Ok((StoredVolume::from_volume(series.volume), grad, files));
     }
     let path = a
         .dwi
         .as_ref()
         .context("give --dwi IMAGE or --dicom FOLDER")?;
-    let dwi = read_volume(path)?;
+    let dwi = read_volume_stored(path)?;
     let grad = match (&a.bval, &a.bvec, &a.grad) {
         (Some(bv), Some(bc), None) => read_fsl(bv, bc)?,
         (None, None, Some(g)) => read_mrtrix(g)?,
@@ -558,12 +561,7 @@ fn read_fit_inputs(a: &FitArgs) -> Result<Inputs> {
         None => (None, None),
     };
     let s0_rule = s0_rule(a.s0_threshold, a.s0_threshold_frac)?;
-    let mask = FitMask::new(
-        &DwiSamples::from(&dwi),
-        &gtab,
-        image_mask.as_deref(),
-        s0_rule,
-    )?;
+    let mask = FitMask::new(&*stored_source(&dwi), &gtab, image_mask.as_deref(), s0_rule)?;
     Ok(Inputs {
         dwi,
         grad,
@@ -577,9 +575,9 @@ fn read_fit_inputs(a: &FitArgs) -> Result<Inputs> {
 
 /// The --mask image as booleans, and a warning (printed here, kept for
 /// qa.json) when it was not made on the DWI's grid.
-fn read_fit_mask_image(path: &Path, dwi: &Volume) -> Result<(Vec<bool>, Option<String>)> {
+fn read_fit_mask_image(path: &Path, dwi: &StoredVolume) -> Result<(Vec<bool>, Option<String>)> {
     let m = read_volume(path)?;
-    let diff = affine_mismatch_mm(&m, dwi);
+    let diff = affines_mismatch_mm(&m.affine, &dwi.affine);
     let warning = (diff > 1e-3).then(|| {
         format!(
             "mask {}: its affine differs from the DWI's by up to {diff:.4} mm; the mask is applied voxel by voxel, so check that it was made on this image's grid",
@@ -801,9 +799,11 @@ fn fit_and_write(
     let dims3 = [inp.dwi.dims[0], inp.dwi.dims[1], inp.dwi.dims[2]];
     let t0 = Instant::now();
     let progress = LazyProgress::new("fitting");
-    let dwi = DwiSamples::from(&inp.dwi);
+    let dwi = &inp.dwi;
     let (tfit, writers) = if a.compress {
-        let tfit = model.fit_with_progress(&dwi, &inp.mask.mask, &|d, n| progress.tick(d, n))?;
+        let tfit = model.fit_stored_with_slices(dwi, &inp.mask.mask, &|d: SliceDone<'_>| {
+            progress.tick(d.done, d.slices)
+        })?;
         (tfit, Vec::new())
     } else {
         let writers = files
@@ -820,7 +820,7 @@ fn fit_and_write(
             })
             .collect::<Result<Vec<_>>>()?;
         let failed: std::sync::Mutex<Option<anyhow::Error>> = Default::default();
-        let tfit = model.fit_with_slices(&dwi, &inp.mask.mask, &|d: SliceDone<'_>| {
+        let tfit = model.fit_stored_with_slices(dwi, &inp.mask.mask, &|d: SliceDone<'_>| {
             progress.tick(d.done, d.slices);
             if let Err(e) = write_slice(&files, &writers, order, &d) {
                 failed.lock().unwrap().get_or_insert(e);
@@ -1062,7 +1062,7 @@ fn nonlinear_json(a: &FitArgs, tfit: &TensorFit, c: &FitCounts) -> Value {
     })
 }
 
-fn input_json(a: &FitArgs, dwi: &Volume) -> Value {
+fn input_json(a: &FitArgs, dwi: &StoredVolume) -> Value {
     let h = &dwi.header;
     json!({
         "dwi": dwi_source(a),
