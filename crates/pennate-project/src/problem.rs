@@ -974,8 +974,9 @@ impl SolverSpec {
             }
             if self.incompressibility.as_deref() == Some("penalty") {
                 bail!(
-                    "solver.volumetric_stabilisation stabilises the mixed form's pressure: \
-                     remove it, or use incompressibility = \"mixed\" or \"element-pressure\""
+                    "solver.volumetric_stabilisation stabilises the mixed form's pressure; \
+                     incompressibility = \"penalty\" has none: remove it, or use \
+                     incompressibility = \"mixed\" or \"element-pressure\""
                 );
             }
         }
