@@ -30,7 +30,7 @@ use pennate_mesh::{FaceProjector, FaceRef, Field};
 
 use super::forms::face_point;
 use super::mesh_master::MeshSurface;
-use super::{ContactMethod, ContactPoint, ContactReport};
+use super::{ContactMethod, ContactReport};
 use crate::assembly::{Assembled, CONSTRAINED, Pattern};
 use crate::error::MechError;
 use crate::loads::{FaceGauss, FaceSpace};
@@ -355,23 +355,8 @@ impl CoupledForms {
                 let st = self.state(&master, xs);
                 let pn =
                     (self.multipliers[self.offsets[fi] + k] - self.spec.penalty * st.gap).max(0.0);
-                let da = g.weight * norm(cross(a, b));
-                let w0 = g.weight * g.area;
-                for c in 0..3 {
-                    r.force[c] += w0 * pn * st.normal[c];
-                }
-                if pn > 0.0 {
-                    r.contact_area += da;
-                }
-                r.max_penetration = r.max_penetration.max(-st.gap);
-                r.points.push(ContactPoint {
-                    face: fs.face,
-                    gauss_point: k,
-                    position: st.position,
-                    gap: st.gap,
-                    pressure: if da > 0.0 { pn * w0 / da } else { 0.0 },
-                    area: da,
-                });
+                let point = (fs.face, k, st.position, st.gap, st.normal);
+                r.add_point(g, norm(cross(a, b)), pn, point);
             }
         }
         r

@@ -67,6 +67,38 @@ pub struct ContactReport {
     pub points: Vec<ContactPoint>,
 }
 
+impl ContactReport {
+    /// Adds one slave Gauss point `g` of face `face` (index `k` on it) at
+    /// `position` with `gap` and master `normal`, nominal pressure `pn` and
+    /// current area density `jacobian` = |x_s × x_t|: its share of the force,
+    /// the area in contact, the penetration, and the point itself.
+    pub(crate) fn add_point(
+        &mut self,
+        g: &FaceGauss,
+        jacobian: f64,
+        pn: f64,
+        (face, k, position, gap, normal): (FaceRef, usize, [f64; 3], f64, [f64; 3]),
+    ) {
+        let da = g.weight * jacobian;
+        let w0 = g.weight * g.area;
+        for c in 0..3 {
+            self.force[c] += w0 * pn * normal[c];
+        }
+        if pn > 0.0 {
+            self.contact_area += da;
+        }
+        self.max_penetration = self.max_penetration.max(-gap);
+        self.points.push(ContactPoint {
+            face,
+            gauss_point: k,
+            position,
+            gap,
+            pressure: if da > 0.0 { pn * w0 / da } else { 0.0 },
+            area: da,
+        });
+    }
+}
+
 /// Position (mm) and tangents x_s, x_t of a face Gauss point.
 pub(super) fn face_point(
     g: &FaceGauss,
@@ -322,23 +354,8 @@ impl ContactSet {
                     for (k, g) in fs.gauss.iter().enumerate() {
                         let (xp, xs, xt) = face_point(g, el, x);
                         let (gp, pn) = pair.point(fi, k, xp, load);
-                        let da = g.weight * norm(cross(xs, xt));
-                        let w0 = g.weight * g.area;
-                        for c in 0..3 {
-                            r.force[c] += w0 * pn * gp.normal[c];
-                        }
-                        if pn > 0.0 {
-                            r.contact_area += da;
-                        }
-                        r.max_penetration = r.max_penetration.max(-gp.gap);
-                        r.points.push(ContactPoint {
-                            face: fs.face,
-                            gauss_point: k,
-                            position: xp,
-                            gap: gp.gap,
-                            pressure: if da > 0.0 { pn * w0 / da } else { 0.0 },
-                            area: da,
-                        });
+                        let point = (fs.face, k, xp, gp.gap, gp.normal);
+                        r.add_point(g, norm(cross(xs, xt)), pn, point);
                     }
                 }
                 r
