@@ -118,6 +118,14 @@ pub fn fibre_files(
     Ok(files)
 }
 
+/// The mean magnitude of the rest fibres' pennation angles (degrees) of a
+/// `hostmesh fit` folder ([`rest_pennation_deg`]): the one angle a bipennate
+/// map takes from a primitive whose two sides lean by ± the same angle.
+pub fn mean_rest_pennation_deg(path: &Path) -> Result<f64> {
+    let angles = rest_pennation_deg(path)?;
+    Ok(angles.iter().map(|v| v.abs()).sum::<f64>() / angles.len() as f64)
+}
+
 /// The rest fibres' pennation angles (degrees, `rest.fibres[].pennation_deg`)
 /// of a `hostmesh fit` folder's `hostmesh.json` (`path` is the folder or the
 /// file); errors name the file and the key.

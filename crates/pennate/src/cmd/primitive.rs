@@ -337,10 +337,7 @@ fn muscle_axis(s: &str) -> Result<MuscleAxis> {
 fn map(a: &MapArgs) -> Result<()> {
     let t0 = Instant::now();
     let pennation = match &a.from_hostmesh {
-        Some(dir) => {
-            let angles = pennate_io::hostmesh_dir::rest_pennation_deg(dir)?;
-            angles.iter().map(|v| v.abs()).sum::<f64>() / angles.len() as f64
-        }
+        Some(dir) => pennate_io::hostmesh_dir::mean_rest_pennation_deg(dir)?,
         None => a.pennation.unwrap_or(20.0),
     };
     let options = BipennateOptions {
