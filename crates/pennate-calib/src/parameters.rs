@@ -37,6 +37,14 @@ impl Parameter {
         }
     }
 
+    /// Whether `value` sits on a bound: within 1e-9 of the bound interval's
+    /// width. A fitted value there is limited by the bound, not by the data, so
+    /// its linearised standard error does not describe it.
+    pub fn is_at_bound(&self, value: f64) -> bool {
+        let tol = 1e-9 * (self.upper - self.lower);
+        (value - self.lower).abs() <= tol || (self.upper - value).abs() <= tol
+    }
+
     /// Ties another law parameter to this one (`a33 = a22`).
     pub fn tie(mut self, other: &str) -> Parameter {
         self.tied.push(other.to_string());
@@ -222,5 +230,22 @@ impl ParameterMap {
         }
         law.validate()?;
         Ok(Arc::from(law))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Parameter;
+
+    #[test]
+    fn a_value_is_at_a_bound_only_within_a_billionth_of_the_interval() {
+        let p = Parameter::new("k11", 0.5, 2.5, 1.0);
+        // the interval is 2 wide: the tolerance is 2e-9
+        assert!(p.is_at_bound(0.5));
+        assert!(p.is_at_bound(0.5 + 1.5e-9));
+        assert!(!p.is_at_bound(0.5 + 3e-9));
+        assert!(p.is_at_bound(2.5 - 1.5e-9));
+        assert!(!p.is_at_bound(2.5 - 3e-9));
+        assert!(!p.is_at_bound(1.0));
     }
 }

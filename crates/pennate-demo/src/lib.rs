@@ -72,6 +72,19 @@ pub fn truth_parameters() -> Vec<(String, f64)> {
     vec![("k11".into(), 0.05), ("a11".into(), 0.25)]
 }
 
+/// The largest |recovered − true| / |true| over the parameters that were
+/// recovered (`recovered` gives `None` for one the calibration did not report);
+/// 0 when none was.
+pub fn largest_relative_error(
+    truth: &[(String, f64)],
+    recovered: impl Fn(&str) -> Option<f64>,
+) -> f64 {
+    truth
+        .iter()
+        .filter_map(|(name, t)| recovered(name).map(|r| ((r - t) / t).abs()))
+        .fold(0.0, f64::max)
+}
+
 /// The bipennate fibre direction at a reference point: the centre line's tangent
 /// tilted by ±20° towards ±y on either side of the central plane y = 0 (in the
 /// plane itself, along the tangent); the sheet is the in-plane normal x.
@@ -440,4 +453,19 @@ fibres = "truth_muscle.exf"
 "#,
     );
     s
+}
+
+#[cfg(test)]
+mod error_tests {
+    use super::largest_relative_error;
+
+    #[test]
+    fn the_largest_relative_error_skips_unreported_parameters() {
+        let truth = vec![("k11".to_string(), 0.05), ("a11".to_string(), 0.25)];
+        let e = largest_relative_error(&truth, |n| (n == "k11").then_some(0.055));
+        assert!((e - 0.1).abs() < 1e-12);
+        let e = largest_relative_error(&truth, |n| Some(if n == "k11" { 0.05 } else { 0.2 }));
+        assert!((e - 0.2).abs() < 1e-12);
+        assert_eq!(largest_relative_error(&truth, |_| None), 0.0);
+    }
 }

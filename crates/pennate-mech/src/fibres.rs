@@ -52,6 +52,27 @@ pub enum FibreSource {
     },
 }
 
+impl FibreSource {
+    /// Uniform fibres along `direction` (any non-zero length; `None` if it is
+    /// zero or not finite), with a sheet hint that cannot be parallel to it:
+    /// the y axis, or the x axis when the fibre lies within about 25° of y
+    /// (|f_y| ≥ 0.9), so that the Gram–Schmidt step of [`orthonormal_frame`] stays
+    /// well conditioned.
+    pub fn uniform_along(direction: [f64; 3]) -> Option<FibreSource> {
+        let n = direction.iter().map(|c| c * c).sum::<f64>().sqrt();
+        if !(n > 0.0 && n.is_finite()) {
+            return None;
+        }
+        let fibre = direction.map(|c| c / n);
+        let sheet = if fibre[1].abs() < 0.9 {
+            [0.0, 1.0, 0.0]
+        } else {
+            [1.0, 0.0, 0.0]
+        };
+        Some(FibreSource::Uniform { fibre, sheet })
+    }
+}
+
 impl std::fmt::Debug for FibreSource {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -111,4 +132,30 @@ pub fn frame_from_angles(dx_dxi: &Matrix3<f64>, angles: [f64; 3]) -> Option<Matr
     };
     // intrinsic rotations: about local 3 (fibre angle), new 2 (imbrication), new 1 (sheet)
     Some(base * rot(2, angles[0]) * rot(1, -angles[1]) * rot(0, angles[2]))
+}
+
+#[cfg(test)]
+mod uniform_tests {
+    use super::FibreSource;
+
+    fn parts(s: Option<FibreSource>) -> Option<([f64; 3], [f64; 3])> {
+        match s? {
+            FibreSource::Uniform { fibre, sheet } => Some((fibre, sheet)),
+            _ => None,
+        }
+    }
+
+    #[test]
+    fn uniform_along_normalises_and_keeps_the_sheet_hint_off_the_fibre() {
+        let (f, s) = parts(FibreSource::uniform_along([3.0, 0.0, 4.0])).unwrap();
+        assert_eq!(f, [0.6, 0.0, 0.8]);
+        assert_eq!(s, [0.0, 1.0, 0.0]);
+        // within about 25° of y the hint switches to x
+        let (f, s) = parts(FibreSource::uniform_along([0.1, 1.0, 0.0])).unwrap();
+        assert!(f[1] > 0.9);
+        assert_eq!(s, [1.0, 0.0, 0.0]);
+        assert!(parts(FibreSource::uniform_along([0.0; 3])).is_none());
+        assert!(parts(FibreSource::uniform_along([f64::NAN, 1.0, 0.0])).is_none());
+        assert!(parts(FibreSource::uniform_along([f64::INFINITY, 0.0, 0.0])).is_none());
+    }
 }

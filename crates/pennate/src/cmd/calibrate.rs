@@ -474,8 +474,7 @@ fn write_calibration(
     let mut params = serde_json::Map::new();
     for (k, (p, v)) in cal.parameters.iter().zip(&res.values).enumerate() {
         let se = unc.as_ref().map(|u| u.standard_errors[k]);
-        let at_bound = (v - p.lower).abs() <= 1e-9 * (p.upper - p.lower)
-            || (p.upper - v).abs() <= 1e-9 * (p.upper - p.lower);
+        let at_bound = p.is_at_bound(*v);
         params.insert(p.name.clone(), json!({"fitted": v, "standard_error": se, "at_bound": at_bound, "start": p.start, "lower": p.lower, "upper": p.upper, "tied": p.tied}));
     }
     let correlation: Option<Vec<Vec<f64>>> = unc.as_ref().map(|u| {

@@ -36,18 +36,6 @@ pub struct CompareFibresArgs {
     pub out: Option<PathBuf>,
 }
 
-/// The unit vector of `--parallel X,Y,Z`.
-fn parallel_direction(v: &[f64]) -> Result<[f64; 3]> {
-    if v.len() != 3 {
-        bail!("--parallel needs three numbers X,Y,Z, got {}", v.len());
-    }
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if !(n > 0.0) {
-        bail!("--parallel must be a non-zero vector");
-    }
-    Ok([v[0] / n, v[1] / n, v[2] / n])
-}
-
 pub fn run(args: CompareFibresArgs) -> Result<()> {
     let file = ProblemFile::read(&args.problem)?;
     let base = args
@@ -67,17 +55,19 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
     let (built, mb) = file.build(&base)?;
     let mut with_field =
         Solver::new(built.problem.clone()).context("setting up the problem with its fibres")?;
-    let dir = match &args.parallel {
-        Some(v) => parallel_direction(v)?,
+    let dir = match args.parallel.as_deref() {
+        Some([x, y, z]) => [*x, *y, *z],
+        Some(v) => bail!("--parallel needs three numbers X,Y,Z, got {}", v.len()),
         None => with_field.mean_fibre_direction(),
     };
     let mut p2 = built.problem.clone();
-    let sheet = if dir[1].abs() < 0.9 {
-        [0.0, 1.0, 0.0]
-    } else {
-        [1.0, 0.0, 0.0]
+    p2.fibres =
+        FibreSource::uniform_along(dir).context("--parallel must be a finite, non-zero vector")?;
+    // the direction as used (unit length), for compare.json
+    let dir = match &p2.fibres {
+        FibreSource::Uniform { fibre, .. } => *fibre,
+        _ => dir,
     };
-    p2.fibres = FibreSource::Uniform { fibre: dir, sheet };
     let mut parallel = Solver::new(p2).context("setting up the problem with parallel fibres")?;
     if let Some(laws) = &built.body_laws {
         laws.apply(&mut with_field)

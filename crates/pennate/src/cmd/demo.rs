@@ -51,12 +51,10 @@ pub fn run(args: DemoArgs) -> Result<()> {
         });
 
     let mut params = serde_json::Map::new();
-    let mut worst: f64 = 0.0;
+    let fitted = |name: &str| outcome.calibration["parameters"][name]["fitted"].as_f64();
+    let worst = pennate_demo::largest_relative_error(&truth, fitted);
     for (name, t) in &truth {
-        let rec = outcome.calibration["parameters"][name]["fitted"].as_f64();
-        if let Some(r) = rec {
-            worst = worst.max(((r - t) / t).abs());
-        }
+        let rec = fitted(name);
         params.insert(name.clone(), json!({"truth": t, "recovered": rec, "start": outcome.calibration["parameters"][name]["start"]}));
     }
     let mut st = serde_json::Map::new();
