@@ -31,6 +31,7 @@ pub mod primitive;
 pub mod profile;
 pub mod progress;
 pub mod sensitivity;
+pub mod setups;
 pub mod stats;
 
 pub use calibration::{
@@ -47,3 +48,4 @@ pub use progress::{Phase, Progress, ProgressCallback};
 pub use sensitivity::{
     ABSOLUTE_BELOW, ChangeScale, SensitivityRow, SensitivityTable, sensitivity, sensitivity_table,
 };
+pub use setups::{Setups, distinct_setups};

@@ -42,6 +42,7 @@ pub mod newton;
 pub mod post;
 pub mod problem;
 pub mod sequence;
+pub mod setup;
 pub mod solver;
 pub mod space;
 
@@ -58,4 +59,5 @@ pub use law::{
 };
 pub use problem::{Constraint, Incompressibility, Load, Problem, Target};
 pub use sequence::Sequence;
+pub use setup::SolverSetup;
 pub use solver::{Level, NewtonRecord, RateOrigin, Solution, Solver, SolverOptions};

@@ -45,6 +45,8 @@ use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, Par, Side};
 
+use std::sync::{Arc, Mutex};
+
 use crate::error::MechError;
 
 mod amg;
@@ -86,6 +88,38 @@ pub struct LinearSolver {
     pub last: LinearStats,
     /// The iterative path (`None`: the direct one), [`LinearSolver::set_iterative`].
     iterative: Option<Box<iterative::IterativeSolver>>,
+    /// The LDLᵀ's symbolic structure, possibly shared with other solvers of
+    /// the same pattern ([`LinearSolver::set_structure`]).
+    structure: SymbolicStructure,
+}
+
+/// The symbolic LDLᵀ analysis of one tangent pattern (upper part, AMD
+/// ordering, faer's supernodal structure), built on the first solve of any
+/// solver holding it and then shared by all of them: the positions and
+/// finite-difference columns of a calibration have one pattern and differ
+/// only in values (issue 17). Cloning shares; only the numeric factor is each
+/// solver's own. Holding the structure through this type keeps faer's index
+/// type out of the callers.
+#[derive(Clone, Default)]
+pub struct SymbolicStructure(Arc<Mutex<SharedStructure>>);
+
+#[derive(Default)]
+struct SharedStructure {
+    built: Option<Arc<UpperStructure>>,
+    analyses: usize,
+}
+
+impl SymbolicStructure {
+    /// Symbolic analyses run for this structure so far (0 before the first
+    /// solve, then 1 however many solvers share it).
+    pub fn analyses(&self) -> usize {
+        self.0.lock().map_or(0, |s| s.analyses)
+    }
+
+    /// Whether `self` and `other` are one shared structure.
+    pub fn same(&self, other: &SymbolicStructure) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 /// How the LDLᵀ treats a pivot of unexpected sign (module docs).
@@ -100,9 +134,13 @@ enum Pivots {
     OwnSign,
 }
 
-struct UpperPart {
-    /// Whether `l_values` holds a factorisation that may precondition the next solve.
-    factored: bool,
+/// What every solver of one pattern shares: the upper part's pattern, the
+/// map from the full values and the symbolic factorisation.
+struct UpperStructure {
+    /// Rows and stored entries of the full pattern it was built from (the
+    /// check that a shared structure fits: [`LinearSolver::set_structure`]).
+    n: usize,
+    full_nnz: usize,
     pattern: SymbolicSparseColMat<usize>,
     /// For each upper entry, positions of (i, j) and (j, i) in the full values.
     /// u32, not usize: half the memory (45 MB at 58 k unknowns), and the
@@ -112,11 +150,18 @@ struct UpperPart {
     /// where the pattern has none).
     diagonal: Vec<usize>,
     symbolic: SymbolicCholesky<usize>,
-    l_values: Vec<f64>,
-    mem: MemBuffer,
     /// GMRES iterations a reused factor may take before it is refactorised
     /// ([`reuse_budget`]).
     reuse_iterations: usize,
+}
+
+/// A solver's own numeric LDLᵀ on a (possibly shared) [`UpperStructure`].
+struct UpperPart {
+    /// Whether `l_values` holds a factorisation that may precondition the next solve.
+    factored: bool,
+    s: Arc<UpperStructure>,
+    l_values: Vec<f64>,
+    mem: MemBuffer,
 }
 
 /// Floating-point operations of one numeric LDLᵀ factorisation (Σ over the
@@ -190,7 +235,22 @@ impl LinearSolver {
             memory_budget: None,
             last: LinearStats::default(),
             iterative: None,
+            structure: SymbolicStructure::default(),
         }
+    }
+
+    /// This solver's symbolic structure (a handle: clones share it).
+    pub fn structure(&self) -> SymbolicStructure {
+        self.structure.clone()
+    }
+
+    /// Uses `structure` (another solver's, of the same pattern) for the
+    /// LDLᵀ: its symbolic analysis is then run once for all of them. A
+    /// structure built from another pattern is refused at the first solve
+    /// (its size is checked), never used.
+    pub fn set_structure(&mut self, structure: SymbolicStructure) {
+        self.structure = structure;
+        self.upper = None;
     }
 
     /// Limits the factor and its scratch to `bytes`: the first solve refuses,
@@ -201,7 +261,37 @@ impl LinearSolver {
         self.memory_budget = bytes;
     }
 
-    fn build_upper(&self) -> Result<UpperPart, MechError> {
+    /// The shared structure, analysed here if no solver holding it has yet
+    /// (the lock is held meanwhile, so it is analysed once).
+    fn shared_structure(&self) -> Result<Arc<UpperStructure>, MechError> {
+        let mut shared =
+            self.structure.0.lock().map_err(|_| {
+                MechError::Linear("a solver sharing this structure panicked".into())
+            })?;
+        let s = match &shared.built {
+            Some(s) => s.clone(),
+            None => {
+                let s = Arc::new(self.analyse()?);
+                shared.analyses += 1;
+                shared.built = Some(s.clone());
+                s
+            }
+        };
+        let n = self.pattern.nrows();
+        let nnz = self.pattern.col_ptr()[n];
+        if s.n != n || s.full_nnz != nnz {
+            return Err(MechError::Linear(format!(
+                "the shared LDLᵀ structure is of another tangent ({} unknowns, {} nonzeros; this \
+                 one has {n}, {nnz}): give each mesh and boundary-condition layout its own set-up",
+                s.n, s.full_nnz
+            )));
+        }
+        Ok(s)
+    }
+
+    /// The upper pattern, its map from the full values and the symbolic
+    /// analysis (AMD ordering) of this solver's pattern.
+    fn analyse(&self) -> Result<UpperStructure, MechError> {
         let n = self.pattern.nrows();
         let cp = self.pattern.col_ptr();
         let ri = self.pattern.row_idx();
@@ -252,10 +342,6 @@ impl LinearSolver {
             Default::default(),
         )
         .map_err(|e| MechError::Linear(format!("symbolic LDLᵀ failed: {e:?}")))?;
-        // The factor's size is known only now (after AMD): allocate it
-        // fallibly, so a problem too large for the machine is an error that
-        // says how much it needed, not "memory allocation of N bytes failed"
-        // and an abort (issue 16 §3).
         let len = symbolic.len_val();
         let (factor_flops, solve_flops) = factor_costs(&symbolic);
         let reuse_iterations = reuse_budget(factor_flops, solve_flops, cp[n]);
@@ -267,6 +353,25 @@ impl LinearSolver {
             ms = t0.elapsed().as_secs_f64() * 1e3,
             "LDLᵀ symbolic analysis"
         );
+        Ok(UpperStructure {
+            n,
+            full_nnz: cp[n],
+            pattern,
+            pairs,
+            diagonal,
+            symbolic,
+            reuse_iterations,
+        })
+    }
+
+    /// This solver's numeric factor and scratch on `s`, allocated fallibly
+    /// within the memory budget.
+    fn build_upper(&self, s: Arc<UpperStructure>) -> Result<UpperPart, MechError> {
+        let (n, symbolic, len) = (s.n, &s.symbolic, s.symbolic.len_val());
+        // The factor's size is known only now (after AMD): allocate it
+        // fallibly, so a problem too large for the machine is an error that
+        // says how much it needed, not "memory allocation of N bytes failed"
+        // and an abort (issue 16 §3).
         let too_large = |bytes: usize| {
             MechError::Linear(format!(
                 "the LDLᵀ factor of the tangent ({} unknowns) needs {:.1} GB, more than this machine can \
@@ -298,13 +403,9 @@ impl LinearSolver {
         let mem = MemBuffer::try_new(req).map_err(|_| too_large(req.size_bytes()))?;
         Ok(UpperPart {
             factored: false,
-            pattern,
-            pairs,
-            diagonal,
-            symbolic,
+            s,
             l_values,
             mem,
-            reuse_iterations,
         })
     }
 
@@ -391,13 +492,14 @@ impl LinearSolver {
         // 1e-12); a looser target is taken as it is
         let accept = tolerance.max(1e-9);
         if self.upper.is_none() {
-            self.upper = Some(self.build_upper()?);
+            let s = self.shared_structure()?;
+            self.upper = Some(self.build_upper(s)?);
         }
         let pattern = &self.pattern;
         let apply = |v: &[f64]| matvec(pattern, values, v);
         let up = self.upper.as_mut().unwrap();
         if up.factored {
-            let budget = up.reuse_iterations;
+            let budget = up.s.reuse_iterations;
             let mut history = Vec::new();
             let (x, its, rel) = up.gmres(&apply, b, tolerance, budget, 1, &mut |_, r| {
                 history.push(r);
@@ -456,6 +558,7 @@ impl UpperPart {
         pivots: Pivots,
     ) -> bool {
         let mut uv: Vec<f64> = self
+            .s
             .pairs
             .iter()
             .map(|&(k, kt)| 0.5 * (values[k as usize] + values[kt as usize]))
@@ -463,7 +566,7 @@ impl UpperPart {
         let scale = uv.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
         if pivots == Pivots::OwnSign {
             // the pressure block's diagonal shifted by −δ
-            for (&s, &d) in signs.iter().zip(&self.diagonal) {
+            for (&s, &d) in signs.iter().zip(&self.s.diagonal) {
                 if s < 0 && d != usize::MAX {
                     uv[d] -= delta * scale;
                 }
@@ -479,9 +582,9 @@ impl UpperPart {
         };
         self.factored = false;
         let t0 = std::time::Instant::now();
-        let factor = self.symbolic.factorize_numeric_ldlt(
+        let factor = self.s.symbolic.factorize_numeric_ldlt(
             &mut self.l_values,
-            SparseColMatRef::new(self.pattern.as_ref(), &uv),
+            SparseColMatRef::new(self.s.pattern.as_ref(), &uv),
             Side::Upper,
             reg,
             par(),
@@ -508,10 +611,10 @@ impl UpperPart {
     /// pivots ≤ 0 and pressure pivots ≥ 0 (the matrix is quasi-definite only
     /// when both are zero).
     fn wrong_sign_pivots(&self, signs: &[i8]) -> (usize, usize) {
-        let SymbolicCholeskyRaw::Supernodal(sn) = self.symbolic.raw() else {
+        let SymbolicCholeskyRaw::Supernodal(sn) = self.s.symbolic.raw() else {
             return (0, 0);
         };
-        let Some(perm) = self.symbolic.perm() else {
+        let Some(perm) = self.s.symbolic.perm() else {
             return (0, 0);
         };
         let (fwd, _) = perm.arrays();
@@ -549,7 +652,7 @@ impl UpperPart {
         go_on: &mut dyn FnMut(usize, f64) -> bool,
     ) -> (Vec<f64>, usize, f64) {
         let n = b.len();
-        let ldlt = LdltRef::new(&self.symbolic, &self.l_values);
+        let ldlt = LdltRef::new(&self.s.symbolic, &self.l_values);
         let mem = &mut self.mem;
         let mut precond = |v: &[f64]| -> Vec<f64> {
             let mut m = faer::Mat::<f64>::from_fn(n, 1, |i, _| v[i]);

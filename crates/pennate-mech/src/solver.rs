@@ -14,10 +14,12 @@ use crate::assembly::global::{Assembled, Forms};
 use crate::assembly::{CONSTRAINED, Constitutive, Pattern, PreviousState};
 use crate::bc::{Prescribed, prescribed_dofs};
 use crate::error::{GaussPointError, MechError, Rejection};
+use crate::fibres::FibreSource;
 use crate::law::{Law, ParameterError};
 use crate::linear::{LinearSolver, LinearStrategy};
 use crate::loads::ElementLoads;
 use crate::problem::{Incompressibility, Problem};
+use crate::setup::SolverSetup;
 use crate::space::Spaces;
 
 /// Newton and load-stepping controls.
@@ -128,9 +130,11 @@ pub struct Solver {
     /// element uses `law`.
     pub(crate) element_laws: Option<ElementLaws>,
     pub(crate) active: Option<ActiveModel>,
-    pub(crate) spaces: Spaces,
+    /// Element geometry, shared with the solvers of a [`SolverSetup`].
+    pub(crate) spaces: Arc<Spaces>,
     pub(crate) prescribed: Vec<Prescribed>,
-    pub(crate) pattern: Pattern,
+    /// Unknown numbering and tangent pattern, shared as `spaces` is.
+    pub(crate) pattern: Arc<Pattern>,
     pub(crate) linear: LinearSolver,
     pub(crate) loads: ElementLoads,
     pub(crate) penalty: Option<f64>,
@@ -151,6 +155,10 @@ pub struct Solver {
     pub(crate) inexact_newton: bool,
     /// Recycled CSC value buffers.
     buffers: Mutex<Vec<Vec<f64>>>,
+    /// The fibres and quadrature the spaces were built from (kept to check
+    /// a shared set-up against: [`Solver::setup`]).
+    pub(crate) fibres: FibreSource,
+    pub(crate) quadrature: Option<usize>,
 }
 
 impl Solver {
@@ -158,6 +166,16 @@ impl Solver {
     /// conditions (no free rigid motion), builds the spaces, the pattern and
     /// the loads.
     pub fn new(problem: Problem) -> Result<Solver, MechError> {
+        Solver::build(problem, None)
+    }
+
+    /// [`Solver::new`], on `shared`'s spaces, pattern and symbolic
+    /// structure where given (its geometry checked by
+    /// [`Solver::with_setup`]; the constrained unknowns here).
+    pub(crate) fn build(
+        problem: Problem,
+        shared: Option<&SolverSetup>,
+    ) -> Result<Solver, MechError> {
         let Problem {
             mesh,
             reference,
@@ -176,20 +194,32 @@ impl Solver {
             a.validate()?;
         }
         let t0 = Instant::now();
-        let spaces = Spaces::new(&mesh, &reference, &fibres, incompressibility, quadrature)?;
-        tracing::debug!(ms = t0.elapsed().as_secs_f64() * 1e3, "spaces built");
+        let spaces = match shared {
+            Some(s) => s.spaces.clone(),
+            None => Arc::new(Spaces::new(
+                &mesh,
+                &reference,
+                &fibres,
+                incompressibility,
+                quadrature,
+            )?),
+        };
+        tracing::debug!(
+            ms = t0.elapsed().as_secs_f64() * 1e3,
+            shared = shared.is_some(),
+            "spaces built"
+        );
         let prescribed = prescribed_dofs(&mesh, &reference, &constraints)?;
         let constrained =
             constrained_unknowns(&mesh, &reference, &spaces, &prescribed, pressure_datum)?;
-        let pattern = Pattern::new(&spaces.elements, spaces.n_u, spaces.n_p, &constrained);
-        let linear = LinearSolver::new(
-            pattern.symbolic.clone(),
-            pressure_flags(&pattern, spaces.n_u),
-            LinearStrategy::LdltGmres,
-        );
+        let (pattern, linear) = match shared {
+            Some(s) => shared_pattern(s, &constrained)?,
+            None => own_pattern(&spaces, &constrained),
+        };
         tracing::debug!(
             nonzeros = pattern.nnz(),
             ms = t0.elapsed().as_secs_f64() * 1e3,
+            shared = shared.is_some(),
             "pattern built"
         );
         let loads = ElementLoads::new(&reference, &spaces, &loads)?;
@@ -223,6 +253,8 @@ impl Solver {
             rate: None,
             inexact_newton: false,
             buffers: Mutex::new(Vec::new()),
+            fibres,
+            quadrature,
         })
     }
 
@@ -486,6 +518,38 @@ impl Solver {
     }
 }
 
+/// A pattern and linear solver of their own for `spaces` and `constrained`.
+fn own_pattern(spaces: &Spaces, constrained: &[usize]) -> (Arc<Pattern>, LinearSolver) {
+    let pattern = Pattern::new(&spaces.elements, spaces.n_u, spaces.n_p, constrained);
+    let linear = LinearSolver::new(
+        pattern.symbolic.clone(),
+        pressure_flags(&pattern, spaces.n_u),
+        LinearStrategy::LdltGmres,
+    );
+    (Arc::new(pattern), linear)
+}
+
+/// `setup`'s pattern and a linear solver on its symbolic structure, when
+/// `constrained` are the unknowns its pattern leaves out.
+fn shared_pattern(
+    setup: &SolverSetup,
+    constrained: &[usize],
+) -> Result<(Arc<Pattern>, LinearSolver), MechError> {
+    let pattern = setup.pattern.clone();
+    if !crate::setup::leaves_out(&pattern, constrained) {
+        return Err(crate::setup::refused(
+            "other constrained unknowns (a different boundary-condition layout needs its own set-up)",
+        ));
+    }
+    let mut linear = LinearSolver::new(
+        pattern.symbolic.clone(),
+        pressure_flags(&pattern, setup.spaces.n_u),
+        LinearStrategy::LdltGmres,
+    );
+    linear.set_structure(setup.structure.clone());
+    Ok((pattern, linear))
+}
+
 /// Per-element laws: element `e` uses `laws[law_of_element[e]]`.
 pub(crate) struct ElementLaws {
     pub laws: Vec<Arc<dyn Law>>,
@@ -495,7 +559,7 @@ pub(crate) struct ElementLaws {
 /// The constrained unknowns: prescribed displacement parameters and, with a
 /// pressure datum, the first pressure. Refuses boundary conditions that leave a
 /// rigid motion free (the static problem would be singular).
-fn constrained_unknowns(
+pub(crate) fn constrained_unknowns(
     mesh: &Mesh,
     reference: &Field,
     spaces: &Spaces,

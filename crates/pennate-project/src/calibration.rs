@@ -54,7 +54,6 @@ use pennate_calib::{
 };
 use pennate_io::csv_points::CsvPoints;
 use pennate_io::points::PointColumns;
-use pennate_mech::Solver;
 use serde::{Deserialize, Serialize};
 
 use crate::problem::{BoundarySpec, ProblemFile, face_group};
@@ -457,6 +456,9 @@ impl CalibrationFile {
         }
         let mut positions = Vec::new();
         let mut base_law = None;
+        // positions of one mesh and boundary-condition layout share one
+        // element geometry, pattern and symbolic factorisation (issue 17)
+        let mut setups = pennate_calib::Setups::new();
         for (i, p) in self.position.iter().enumerate() {
             let key = format!("position[{i}] (`{}`)", p.name);
             let mut pf = base.clone();
@@ -536,8 +538,9 @@ impl CalibrationFile {
                     "{key}.target: give `points` + `faces`, or `force` / `force_history` + `reaction`"
                 );
             }
-            let mut solver =
-                Solver::new(built.problem).with_context(|| format!("setting up {key}"))?;
+            let mut solver = setups
+                .solver(built.problem)
+                .with_context(|| format!("setting up {key}"))?;
             solver.set_iterative_linear_solver(built.linear);
             positions.push(Position {
                 name: p.name.clone(),

@@ -30,6 +30,11 @@ pub enum End {
 }
 
 pub fn solver(g: &Generated, m: &Arc<dyn Law>, end: &End) -> Solver {
+    Solver::new(problem(g, m, end)).unwrap()
+}
+
+/// The block's problem with law `m` and the tendon end `end`.
+pub fn problem(g: &Generated, m: &Arc<dyn Law>, end: &End) -> Problem {
     let f = |n: &str| g.mesh.group(n).unwrap().faces.clone();
     let mut constraints = vec![Constraint {
         target: Where::Faces(f("x0")),
@@ -47,7 +52,7 @@ pub fn solver(g: &Generated, m: &Arc<dyn Law>, end: &End) -> Solver {
             displacement: [Some((l - 1.0) * 10.0), Some(0.0), Some(0.0)],
         }),
     }
-    Solver::new(Problem {
+    Problem {
         mesh: g.mesh.clone(),
         reference: g.coordinates.clone(),
         law: m.clone(),
@@ -62,8 +67,7 @@ pub fn solver(g: &Generated, m: &Arc<dyn Law>, end: &End) -> Solver {
         quadrature: None,
         pressure_datum: None,
         volumetric_stabilisation: None,
-    })
-    .unwrap()
+    }
 }
 
 pub fn surface_faces(g: &Generated) -> Vec<FaceRef> {

@@ -195,13 +195,13 @@ impl Solver {
             .iter()
             .flat_map(|p| p.spec.couplings())
             .collect();
-        self.pattern = Pattern::with_couplings(
+        self.pattern = std::sync::Arc::new(Pattern::with_couplings(
             &self.spaces.elements,
             self.spaces.n_u,
             self.spaces.n_p,
             &constrained,
             &couplings,
-        );
+        ));
         self.linear = LinearSolver::new(
             self.pattern.symbolic.clone(),
             pressure_flags(&self.pattern, self.spaces.n_u),
