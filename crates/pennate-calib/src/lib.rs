@@ -15,6 +15,9 @@
 //! intervals ([`Calibration::intervals`]), and whether the residuals exceed
 //! the stated measurement noise ([`lack_of_fit`]). Trial parameter values obey the law's own
 //! rules ([`pennate_mech::Law::validate`]) like the values of a problem file.
+//! Positions of one mesh and boundary-condition layout share one solver
+//! set-up — element geometry, pattern, symbolic factorisation — built once
+//! ([`Setups`]; issue 17).
 //!
 //! `examples/two_parameter_calibration.rs` recovers k11 and a11 from synthetic
 //! measurements (`cargo run -p pennate-calib --example two_parameter_calibration`).
