@@ -11,6 +11,13 @@
 //! `[fibres]`, a field file on the body's own mesh) gives its elements their
 //! own fibre source (`pennate_mech::FibreSource::PerElement`); bodies without
 //! one use `[fibres]`.
+//!
+//! A body with `rigid = true` (a bone) is not joined: it has no unknowns, is
+//! given as a volume mesh (`[body.mesh]`, whose boundary faces are its
+//! surface) or a closed triangle surface (`stl`), moves by its prescribed
+//! `motion` (a translation at full load, scaled by the load), and is the
+//! master of the `[[contact]]` pairs that name it (`master_body`): a rigid
+//! master of `pennate_mech::ContactPair` ([`RigidBody`]).
 
 use std::path::Path;
 
@@ -21,7 +28,10 @@ use serde::{Deserialize, Serialize};
 
 use std::sync::Arc;
 
-use pennate_mech::{FibreSource, Law, MechError, Solver};
+use pennate_mech::{
+    ContactReport, FibreSource, Law, MechError, MeshMaster, MeshSurface, RigidSurface, Solver,
+    TriangleMaster, TriangleSurface,
+};
 
 use crate::problem::{FibreSpec, MaterialSpec, MeshBuild, MeshSpec};
 
@@ -42,6 +52,235 @@ pub struct BodySpec {
     /// `[body.fibres]`: the body's own fibres, the keys of `[fibres]` (a
     /// `field` file is a field on the body's own mesh; default: `[fibres]`).
     pub fibres: Option<FibreSpec>,
+    /// `rigid`: true for a rigid body (a bone): no unknowns, not deformed,
+    /// the master of the contact pairs naming it (default false).
+    pub rigid: Option<bool>,
+    /// `motion`: a rigid body's translation at full load (mm, scaled by the
+    /// load; default [0, 0, 0]).
+    pub motion: Option<[f64; 3]>,
+    /// `stl`: a rigid body given as a closed, outward-oriented triangle
+    /// surface (STL file, mm, relative to the problem file) instead of
+    /// `[body.mesh]`.
+    pub stl: Option<String>,
+}
+
+impl BodySpec {
+    /// Whether the body is rigid (`rigid = true`).
+    pub fn is_rigid(&self) -> bool {
+        self.rigid == Some(true)
+    }
+}
+
+/// What a rigid body is made of.
+#[derive(Clone)]
+pub enum RigidShape {
+    /// A volume mesh (translated by the body's offset); its boundary faces
+    /// (or a face group of it) are the master surface.
+    Mesh(Box<MeshBuild>),
+    /// A closed triangle surface (mm, translated by the body's offset).
+    Triangles(Vec<pennate_io::stl::Triangle>),
+}
+
+/// A `[[body]]` with `rigid = true`.
+#[derive(Clone)]
+pub struct RigidBody {
+    /// The body's name.
+    pub name: String,
+    /// Its place among the `[[body]]` tables (for `body[i]` in messages).
+    pub index: usize,
+    /// Translation at full load (mm), scaled by the load.
+    pub motion: [f64; 3],
+    /// Its mesh or triangles in the reference state.
+    pub shape: RigidShape,
+}
+
+impl RigidBody {
+    /// The master surface of a contact pair on this body: the boundary
+    /// faces of its mesh, or the face group `faces` of it (`key` names the
+    /// pair's key in messages), or its triangles.
+    pub fn master_surface(&self, faces: Option<&str>, key: &str) -> Result<RigidSurface> {
+        match &self.shape {
+            RigidShape::Mesh(mb) => {
+                let faces = match faces {
+                    Some(g) => {
+                        crate::problem::face_group(&mb.mesh, g, &format!("{key}.master_faces"))?
+                    }
+                    None => pennate_mesh::external_faces(&mb.mesh, &mb.geometry),
+                };
+                let surface = MeshSurface::new(&mb.mesh, &mb.geometry, &faces)
+                    .map_err(|e| anyhow!("`{key}.master_body` = \"{}\": {e}", self.name))?;
+                Ok(RigidSurface::Mesh(MeshMaster(Arc::new(surface))))
+            }
+            RigidShape::Triangles(t) => {
+                if faces.is_some() {
+                    bail!(
+                        "`{key}.master_faces`: rigid body '{}' is a triangle surface (stl) and has \
+                         no face groups: remove master_faces",
+                        self.name
+                    );
+                }
+                let surface = TriangleSurface::new(t)
+                    .map_err(|e| anyhow!("`{key}.master_body` = \"{}\": {e}", self.name))?;
+                Ok(RigidSurface::Triangles(TriangleMaster(Arc::new(surface))))
+            }
+        }
+    }
+
+    /// The body's displacement at `load` (mm): its motion scaled by the load.
+    pub fn displacement(&self, load: f64) -> [f64; 3] {
+        self.motion.map(|m| m * load)
+    }
+
+    /// The body's mesh moved to `load` (a region with its `coordinates`),
+    /// or `None` for a triangle surface ([`RigidBody::moved_triangles`]).
+    pub fn moved_region(&self, load: f64) -> Option<pennate_mesh::Region> {
+        let RigidShape::Mesh(mb) = &self.shape else {
+            return None;
+        };
+        let mut moved = MeshBuild::clone(mb);
+        translate(&mut moved, self.displacement(load));
+        Some(pennate_mesh::Region {
+            path: "/".into(),
+            mesh: moved.mesh,
+            fields: vec![moved.geometry],
+            datapoints: None,
+        })
+    }
+
+    /// The body's triangles moved to `load`, or `None` for a mesh.
+    pub fn moved_triangles(&self, load: f64) -> Option<Vec<pennate_io::stl::Triangle>> {
+        let RigidShape::Triangles(t) = &self.shape else {
+            return None;
+        };
+        let d = self.displacement(load);
+        Some(
+            t.iter()
+                .map(|tri| tri.map(|v| [v[0] + d[0], v[1] + d[1], v[2] + d[2]]))
+                .collect(),
+        )
+    }
+
+    /// The contact force on the body (N): minus the sum of the forces on the
+    /// slaves of `pairs` (the solver's pair names, in the order of
+    /// `reports`) whose master is this body — what holding it in place
+    /// against the muscle takes, reversed.
+    pub fn contact_force(
+        &self,
+        master_of: &[Option<String>],
+        reports: &[ContactReport],
+    ) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        for (m, r) in master_of.iter().zip(reports) {
+            if m.as_deref() == Some(self.name.as_str()) {
+                for c in 0..3 {
+                    f[c] -= r.force[c];
+                }
+            }
+        }
+        f
+    }
+}
+
+/// The rigid bodies of `bodies` (`base_dir`: mesh and STL files' folder).
+/// Refused naming `body[i].KEY` and the body: a rigid body with a
+/// `[body.material]` or `[body.fibres]`, with neither or both of
+/// `[body.mesh]` and `stl`, a mesh that is not a volume mesh, an STL that
+/// is not closed, a non-finite motion or offset; `motion` or `stl` on a
+/// deformable body; no deformable body at all.
+pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBody>> {
+    let mut out = Vec::new();
+    for (i, b) in bodies.iter().enumerate() {
+        let key = format!("body[{i}]");
+        let name = b.name.clone().unwrap_or_default();
+        if !b.is_rigid() {
+            if b.motion.is_some() || b.stl.is_some() {
+                let k = if b.motion.is_some() { "motion" } else { "stl" };
+                bail!(
+                    "`{key}.{k}`: body '{name}' is deformable; `{k}` is for a rigid body \
+                     (add `rigid = true`, or remove `{k}`)"
+                );
+            }
+            continue;
+        }
+        let rigid_refuse = |what: &str| {
+            anyhow!(
+                "`{key}.{what}`: body '{name}' is rigid (rigid = true) and has no {what}: remove \
+                 [body.{what}]"
+            )
+        };
+        if b.material.is_some() {
+            return Err(rigid_refuse("material"));
+        }
+        if b.fibres.is_some() {
+            return Err(rigid_refuse("fibres"));
+        }
+        let motion = b.motion.unwrap_or([0.0; 3]);
+        if motion.iter().any(|v| !v.is_finite()) {
+            bail!("`{key}.motion` = {motion:?} is not finite (mm)");
+        }
+        let offset = b.offset.unwrap_or([0.0; 3]);
+        if offset.iter().any(|v| !v.is_finite()) {
+            bail!("`{key}.offset` = {offset:?} is not finite (mm)");
+        }
+        let shape = match (&b.mesh, &b.stl) {
+            (Some(_), Some(_)) | (None, None) => bail!(
+                "rigid body '{name}' ({key}): give exactly one of `[body.mesh]` (a volume mesh) \
+                 and `{key}.stl` (a closed triangle surface)"
+            ),
+            (Some(spec), None) => {
+                let mut mb = spec
+                    .build(base_dir)
+                    .with_context(|| format!("`{key}.mesh` (rigid body '{name}')"))?;
+                if mb.mesh.dimension() != 3 {
+                    bail!(
+                        "`{key}.mesh`: rigid body '{name}' has {}-D elements; give a volume mesh \
+                         (its boundary faces are the surface) or an STL surface in `{key}.stl`",
+                        mb.mesh.dimension()
+                    );
+                }
+                translate(&mut mb, offset);
+                RigidShape::Mesh(Box::new(mb))
+            }
+            (None, Some(file)) => {
+                let path = base_dir.join(file);
+                let t = pennate_io::stl::read_stl(&path)
+                    .with_context(|| format!("`{key}.stl` = \"{file}\" (rigid body '{name}')"))?;
+                let t: Vec<_> = (t.iter())
+                    .map(|tri| tri.map(|v| [v[0] + offset[0], v[1] + offset[1], v[2] + offset[2]]))
+                    .collect();
+                TriangleSurface::new(&t)
+                    .map_err(|e| anyhow!("`{key}.stl` = \"{file}\" (rigid body '{name}'): {e}"))?;
+                RigidShape::Triangles(t)
+            }
+        };
+        out.push(RigidBody {
+            name,
+            index: i,
+            motion,
+            shape,
+        });
+    }
+    if !bodies.is_empty() && bodies.iter().all(BodySpec::is_rigid) {
+        bail!("every [[body]] is rigid: add a deformable body (rigid = false, the default)");
+    }
+    Ok(out)
+}
+
+/// Refuses a group name (`a,b` lists several) that belongs to a rigid body
+/// (`BODY` or `BODY.GROUP`): `key` is the key naming it, `role` what it
+/// was meant for.
+pub fn refuse_rigid_group(group: &str, key: &str, rigid: &[RigidBody], role: &str) -> Result<()> {
+    for part in group.split(',').map(str::trim) {
+        let body = part.split('.').next().unwrap_or(part);
+        if let Some(r) = rigid.iter().find(|r| r.name == body) {
+            bail!(
+                "`{key}` = \"{group}\": body '{}' is rigid (body[{}].rigid = true): {role}",
+                r.name,
+                r.index
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The bodies joined into one mesh, with what each body was before joining.
@@ -69,7 +308,8 @@ pub fn body_fibres(
     let n_elements = parts.last().map_or(0, |(_, r)| r.elements.end);
     let mut of_element: Vec<(usize, usize)> = (0..n_elements).map(|e| (0, e)).collect();
     let mut sources = vec![default];
-    for (i, (b, (mb, range))) in bodies.iter().zip(parts).enumerate() {
+    let deformable = bodies.iter().enumerate().filter(|(_, b)| !b.is_rigid());
+    for ((i, b), (mb, range)) in deformable.zip(parts) {
         let Some(spec) = &b.fibres else { continue };
         let name = b.name.as_deref().unwrap_or_default();
         let mesh_spec = b.mesh.clone().unwrap_or_default();
@@ -146,6 +386,7 @@ pub fn build_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<MeshBuild> {
 /// [`build_bodies`], keeping each body's own mesh and element range.
 pub fn join_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<JoinedBodies> {
     let mut names: Vec<String> = Vec::new();
+    let mut rigid_names: Vec<String> = Vec::new();
     let mut builds = Vec::with_capacity(bodies.len());
     for (i, b) in bodies.iter().enumerate() {
         let key = format!("body[{i}]");
@@ -157,8 +398,12 @@ pub fn join_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<JoinedBodies>
         if name.is_empty() || !name.chars().all(ok) {
             bail!("`{key}.name` = \"{name}\": use letters, digits, `_` and `-` only");
         }
-        if names.contains(&name) {
+        if names.contains(&name) || rigid_names.contains(&name) {
             bail!("`{key}.name` = \"{name}\": another [[body]] has that name");
+        }
+        if b.is_rigid() {
+            rigid_names.push(name);
+            continue;
         }
         let spec = b
             .mesh

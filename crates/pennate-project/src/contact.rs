@@ -291,6 +291,47 @@ impl ContactSpec {
         self.surface.as_deref() == Some("body")
     }
 
+    /// `surface = "body"` with a rigid `master_body` ([`crate::body::RigidBody`]):
+    /// a rigid pair whose master is the body's surface (the boundary faces of
+    /// its mesh or `master_faces` of it, or its triangles), moving with the
+    /// body's `motion`. Refused naming the key: keys of an analytic surface
+    /// or a master file, the pair's own `motion` (the body's moves it).
+    pub fn to_rigid_body_pair(
+        &self,
+        index: usize,
+        mesh: &Mesh,
+        master: &crate::body::RigidBody,
+    ) -> Result<ContactPair> {
+        let key = format!("contact[{index}]");
+        if let Some(k) = self
+            .given()
+            .into_iter()
+            .find(|k| !["master_body", "master_faces"].contains(k))
+        {
+            bail!(
+                "`{key}.{k}` is not a key of a pair on a body (its keys: master_body, master_faces): remove it"
+            );
+        }
+        if self.motion.is_some() {
+            bail!(
+                "`{key}.motion`: rigid body '{}' moves by its own `body[{}].motion`: remove the pair's",
+                master.name,
+                master.index
+            );
+        }
+        let (faces, penalty, tolerance) = self.slave_and_scalars(&key, mesh)?;
+        Ok(ContactPair {
+            name: self.name.clone().unwrap_or(key.clone()),
+            faces,
+            surface: master.master_surface(self.master_faces.as_deref(), &key)?,
+            motion: master.motion,
+            penalty,
+            method: self.method(&key)?,
+            tolerance,
+            quadrature: self.quadrature,
+        })
+    }
+
     /// `surface = "body"`: the pair between the body of the slave faces and
     /// `master_body` (one of `bodies`), whose master faces are `master_faces`
     /// (default: every boundary face of the master body). Refused naming the

@@ -355,6 +355,12 @@ impl ProblemFile {
             .iter()
             .filter_map(|b| b.mesh.as_ref()?.file.as_ref());
         files.extend(body_files.map(|f| base.join(f)));
+        files.extend(
+            self.body
+                .iter()
+                .filter_map(|b| b.stl.as_ref())
+                .map(|f| base.join(f)),
+        );
         let fibre_field = self.fibres.as_ref().and_then(|f| f.field.as_ref());
         files.extend(fibre_field.map(|f| base.join(f)));
         let body_fibre_fields =
@@ -578,6 +584,7 @@ impl MaterialSpec {
 }
 
 /// The mesh, geometry and named face/node groups a problem refers to.
+#[derive(Clone)]
 pub struct MeshBuild {
     /// The mesh, with its face and node groups.
     pub mesh: Mesh,
@@ -761,6 +768,11 @@ pub struct BuiltProblem {
     pub sequence: Option<SequencePlan>,
     /// The `[[contact]]` pairs, for `pennate_mech::Solver::add_contact`.
     pub contacts: Vec<pennate_mech::ContactPair>,
+    /// Per pair of `contacts`, the rigid body it presses on (`surface =
+    /// "body"` with a rigid `master_body`), or `None`.
+    pub contact_masters: Vec<Option<String>>,
+    /// The `[[body]]` tables with `rigid = true`, in file order.
+    pub rigid_bodies: Vec<crate::body::RigidBody>,
     /// The `[[contact]]` pairs between bodies (`surface = "body"`), for
     /// `pennate_mech::Solver::add_body_contact`.
     pub body_contacts: Vec<pennate_mech::BodyPair>,
@@ -1147,6 +1159,7 @@ impl ProblemFile {
                  per time (remove output.write_mesh, or the [activation] table)"
             );
         }
+        let rigid = crate::body::rigid_bodies(&self.body, base_dir)?;
         let (mb, parts) = if self.body.is_empty() {
             (self.mesh.build(base_dir)?, None)
         } else if self.mesh != MeshSpec::default() {
@@ -1180,6 +1193,13 @@ impl ProblemFile {
         let mut loads = Vec::new();
         for (i, b) in self.boundary.iter().enumerate() {
             let key = format!("boundary[{i}]");
+            let hold = "a rigid body has no unknowns to hold or load: move it by its `motion`";
+            if let Some(f) = &b.face {
+                crate::body::refuse_rigid_group(f, &format!("{key}.face"), &rigid, hold)?;
+            }
+            if let Some(n) = &b.nodes {
+                crate::body::refuse_rigid_group(n, &format!("{key}.nodes"), &rigid, hold)?;
+            }
             b.apply(&key, &mb.mesh, &mut constraints, &mut loads)?;
             b.apply_field(&key, base_dir, &mb, &mut constraints)?;
         }
@@ -1188,13 +1208,33 @@ impl ProblemFile {
         }
         let incompressibility = self.solver.incompressibility(mb.basis)?;
         let faces = self.probe_faces(&mb.mesh)?;
-        let contacts = (self.contact.iter().enumerate())
-            .filter(|(_, c)| !c.is_body_pair())
-            .map(|(i, c)| c.to_pair(i, &mb.mesh, base_dir))
-            .collect::<Result<Vec<_>>>()?;
-        let bodies: Vec<String> = self.body.iter().filter_map(|b| b.name.clone()).collect();
+        let rigid_master = |c: &crate::contact::ContactSpec| {
+            (rigid.iter()).find(|r| c.is_body_pair() && c.master_body.as_deref() == Some(&r.name))
+        };
+        for (i, c) in self.contact.iter().enumerate() {
+            let slave = "a rigid body cannot be a slave: make it the pair's `master_body` and \
+                         name a face group of the deformable body in `face`";
+            if let Some(f) = &c.face {
+                crate::body::refuse_rigid_group(f, &format!("contact[{i}].face"), &rigid, slave)?;
+            }
+        }
+        let mut contact_masters = Vec::new();
+        let mut contacts = Vec::new();
+        for (i, c) in self.contact.iter().enumerate() {
+            if let Some(r) = rigid_master(c) {
+                contacts.push(c.to_rigid_body_pair(i, &mb.mesh, r)?);
+                contact_masters.push(Some(r.name.clone()));
+            } else if !c.is_body_pair() {
+                contacts.push(c.to_pair(i, &mb.mesh, base_dir)?);
+                contact_masters.push(None);
+            }
+        }
+        let bodies: Vec<String> = (self.body.iter())
+            .filter(|b| !b.is_rigid())
+            .filter_map(|b| b.name.clone())
+            .collect();
         let body_contacts = (self.contact.iter().enumerate())
-            .filter(|(_, c)| c.is_body_pair())
+            .filter(|(_, c)| c.is_body_pair() && rigid_master(c).is_none())
             .map(|(i, c)| c.to_body_pair(i, &mb.mesh, &mb.geometry, &bodies))
             .collect::<Result<Vec<_>>>()?;
         let probes = self.probes(base_dir)?;
@@ -1232,6 +1272,8 @@ impl ProblemFile {
                 faces,
                 sequence,
                 contacts,
+                contact_masters,
+                rigid_bodies: rigid,
                 body_contacts,
                 body_laws,
                 probes,
@@ -1240,6 +1282,23 @@ impl ProblemFile {
             mb,
         ))
     }
+    /// The names of the deformable `[[body]]` tables (those without `rigid =
+    /// true`), in file order: the bodies of the joined mesh.
+    pub fn deformable_body_names(&self) -> Vec<String> {
+        (self.body.iter())
+            .filter(|b| !b.is_rigid())
+            .filter_map(|b| b.name.clone())
+            .collect()
+    }
+
+    /// The names of the rigid `[[body]]` tables, in file order.
+    pub fn rigid_body_names(&self) -> Vec<String> {
+        (self.body.iter())
+            .filter(|b| b.is_rigid())
+            .filter_map(|b| b.name.clone())
+            .collect()
+    }
+
     /// The fibre source of `[fibres]` (default: fibres along x, sheets along y).
     fn fibre_source(&self, base_dir: &Path, mb: &MeshBuild) -> Result<FibreSource> {
         fibre_source_of(self.fibres.as_ref(), &self.mesh, base_dir, mb)

@@ -50,6 +50,58 @@ pub fn region_and_body_files(dir: &Path, stem: &str, bodies: &[String]) -> Vec<s
         .collect()
 }
 
+/// The files of each rigid `[[body]]`'s moved geometry beside `stem`:
+/// `STEM.BODY.exf`/`.vtu` for a body given as a mesh, `STEM.BODY.stl` for
+/// one given as a triangle surface.
+pub fn rigid_body_files(
+    dir: &Path,
+    stem: &str,
+    bodies: &[pennate_project::body::BodySpec],
+) -> Vec<std::path::PathBuf> {
+    let rigid = bodies.iter().filter(|b| b.is_rigid());
+    rigid
+        .flat_map(|b| {
+            let body_stem = format!("{stem}.{}", b.name.as_deref().unwrap_or_default());
+            if b.stl.is_some() {
+                vec![dir.join(format!("{body_stem}.stl"))]
+            } else {
+                region_pair_files(dir, &body_stem).to_vec()
+            }
+        })
+        .collect()
+}
+
+/// Writes each rigid body moved to `load` as [`rigid_body_files`] names
+/// them (a mesh with its coordinates as EX and VTU, triangles as ASCII STL);
+/// returns the files written.
+pub fn write_rigid_bodies(
+    rigid: &[pennate_project::body::RigidBody],
+    load: f64,
+    dir: &Path,
+    stem: &str,
+    resolution: usize,
+) -> Result<Vec<String>> {
+    let mut files = Vec::new();
+    for body in rigid {
+        let body_stem = format!("{stem}.{}", body.name);
+        if let Some(region) = body.moved_region(load) {
+            files.extend(write_region_pair(&region, dir, &body_stem, resolution)?);
+        }
+        if let Some(triangles) = body.moved_triangles(load) {
+            let path = dir.join(format!("{body_stem}.stl"));
+            pennate_io::stl::write_stl(
+                &path,
+                &body.name,
+                &triangles,
+                pennate_io::stl::StlEncoding::Ascii,
+            )
+            .with_context(|| format!("cannot write {}", path.display()))?;
+            files.push(path.display().to_string());
+        }
+    }
+    Ok(files)
+}
+
 /// Writes the deformed mesh with result fields as `deformed.exf`/`.vtu`
 /// and, with several bodies (`bodies`: their names), each body alone as
 /// `deformed.BODY.exf`/`.vtu` (its own region, groups without the body

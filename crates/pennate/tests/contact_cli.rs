@@ -649,3 +649,96 @@ fn a_two_body_sequence_reports_each_body_per_state() {
         );
     }
 }
+
+/// The meshed tibia as a rigid `[[body]]` (benches/contact/
+/// spindle_on_rigid_tibia_body.toml) against the same tibia as a rigid
+/// master of `[[contact]]` (spindle_on_meshed_bone.toml): the same contact
+/// force to the last digit; the tibia in `bodies` with the contact force on
+/// it, which balances the muscle's support reaction; its moved mesh written
+/// as deformed.tibia.exf/.vtu, every node 1.5 mm along −x.
+#[test]
+fn a_rigid_tibia_body_presses_like_the_rigid_master_and_reports_its_force() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benches/contact");
+    let dir = tempfile::tempdir().unwrap();
+    let solve = |name: &str| {
+        let out = dir.path().join(name);
+        ok(&[
+            "solve",
+            s(&root.join(format!("{name}.toml"))),
+            "-q",
+            "--out",
+            s(&out),
+        ]);
+        (read_json(&out.join("result.json")), out)
+    };
+    let (old, _) = solve("spindle_on_meshed_bone");
+    let (new, out) = solve("spindle_on_rigid_tibia_body");
+    assert_eq!(old["contact"][0]["force_N"], new["contact"][0]["force_N"]);
+    assert_eq!(
+        old["contact"][0]["contact_area_mm2"],
+        new["contact"][0]["contact_area_mm2"]
+    );
+    let bodies = new["bodies"].as_array().unwrap();
+    assert_eq!(bodies.len(), 2);
+    assert_eq!(bodies[0]["name"], "muscle");
+    let tibia = &bodies[1];
+    assert_eq!(tibia["name"], "tibia");
+    assert_eq!(tibia["rigid"], true);
+    assert_eq!(tibia["displacement_mm"][0].as_f64(), Some(-1.5));
+    for c in 0..3 {
+        let on_tibia = tibia["contact_force_N"][c].as_f64().unwrap();
+        let on_muscle = new["contact"][0]["force_N"][c].as_f64().unwrap();
+        assert_eq!(on_tibia, -on_muscle);
+        let support = bodies[0]["support_reaction_N"][c].as_f64().unwrap();
+        assert!(
+            (support - on_tibia).abs() < 1e-9,
+            "component {c}: muscle's supports {support}, contact on the tibia {on_tibia}"
+        );
+    }
+    let files: Vec<String> = serde_json::from_value(new["files"].clone()).unwrap_or_default();
+    let moved = out.join("deformed.tibia.exf");
+    assert!(out.join("deformed.tibia.vtu").is_file());
+    assert!(
+        files.iter().any(|f| f.ends_with("deformed.tibia.exf")),
+        "files: {files:?}"
+    );
+    let reference = pennate_io::ex::read_mesh(&root.join("tibia_shell.exf")).unwrap();
+    let moved = pennate_io::ex::read_mesh(&moved).unwrap();
+    let (r, m) = (
+        reference.coordinates().unwrap(),
+        moved.coordinates().unwrap(),
+    );
+    assert_eq!(r.values().len(), m.values().len());
+    for node in 0..reference.mesh.node_count() {
+        for (dof, c, label, _) in r.node_parameters(node) {
+            let shift = if c == 0 && label == pennate_mesh::ValueLabel::Value {
+                -1.5
+            } else {
+                0.0
+            };
+            assert!((m.values()[dof] - r.values()[dof] - shift).abs() < 1e-9);
+        }
+    }
+    // a rigid body as the slave is refused before any output
+    let (_d, path) = write(
+        &std::fs::read_to_string(root.join("spindle_on_rigid_tibia_body.toml"))
+            .unwrap()
+            .replace(
+                "file = \"tibia_shell.exf\"",
+                &format!("file = {:?}", s(&root.join("tibia_shell.exf"))),
+            )
+            .replace("face = \"muscle.surface\"", "face = \"tibia.y1\""),
+    );
+    let err = fails(&["solve", s(&path), "-q"]);
+    assert!(
+        err.contains("contact[0].face") && err.contains("'tibia'"),
+        "{err}"
+    );
+    assert!(
+        !path
+            .parent()
+            .unwrap()
+            .join("out-on-rigid-tibia-body")
+            .exists()
+    );
+}

@@ -107,6 +107,28 @@ pub(crate) fn bodies_json(solver: &Solver, sol: &Solution, bodies: &[String]) ->
     )
 }
 
+/// Per rigid `[[body]]`: its motion at full load and displacement at the
+/// solution's load (mm), and the contact force on it (N: minus the forces
+/// on the slaves of the pairs pressing on it).
+pub(crate) fn rigid_bodies_json(
+    rigid: &[pennate_project::body::RigidBody],
+    masters: &[Option<String>],
+    sol: &Solution,
+    reports: &[pennate_mech::ContactReport],
+) -> Vec<serde_json::Value> {
+    (rigid.iter())
+        .map(|r| {
+            json!({
+                "name": r.name,
+                "rigid": true,
+                "motion_mm": r.motion,
+                "displacement_mm": r.displacement(sol.level.load),
+                "contact_force_N": r.contact_force(masters, reports),
+            })
+        })
+        .collect()
+}
+
 /// Per contact pair: total force on the body (N), largest penetration (mm),
 /// area in contact (mm², current).
 pub(crate) fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value {
@@ -159,12 +181,16 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let out_dir = file.output_dir(&args.problem, args.out.as_deref(), "out");
     // no output may be an input (through links or relative paths): before any work
     let write_mesh = file.output.write_mesh != Some(false);
-    let body_names: Vec<String> = file.body.iter().filter_map(|b| b.name.clone()).collect();
+    // the bodies of the joined mesh; rigid bodies are written apart
+    let body_names = file.deformable_body_names();
+    let rigid_files = crate::io_bridge::rigid_body_files(&out_dir, "deformed", &file.body);
     let mut outputs = vec![out_dir.join("result.json")];
     if write_mesh {
         outputs.splice(
             0..0,
-            crate::io_bridge::region_and_body_files(&out_dir, "deformed", &body_names),
+            crate::io_bridge::region_and_body_files(&out_dir, "deformed", &body_names)
+                .into_iter()
+                .chain(rigid_files.iter().cloned()),
         );
     }
     pennate_io::paths::check_outputs(&file.input_files(&args.problem), &outputs)?;
@@ -245,8 +271,9 @@ pub fn run(args: SolveArgs) -> Result<()> {
     // a run with write_mesh = false leaves no older deformed.* beside it
     set.replaces_previous(&out_dir, "solve")?;
     if write_mesh {
-        for p in crate::io_bridge::region_and_body_files(&out_dir, "deformed", &body_names) {
-            set.stage(&p)?; // a folder in the way is named now, not after the solve
+        let body_files = crate::io_bridge::region_and_body_files(&out_dir, "deformed", &body_names);
+        for p in body_files.iter().chain(&rigid_files) {
+            set.stage(p)?; // a folder in the way is named now, not after the solve
         }
     }
     set.stage(&out_dir.join("result.json"))?;
@@ -261,9 +288,12 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let mesh_files = if write_mesh {
         let resolution = file.output.resolution()?;
         crate::io_bridge::write_solution(&solver, &sol, &staged, resolution, &body_names)?;
+        let (rigid, load) = (&built.rigid_bodies, sol.level.load);
+        crate::io_bridge::write_rigid_bodies(rigid, load, &staged, "deformed", resolution)?;
         // the names the files will have once committed
         crate::io_bridge::region_and_body_files(&out_dir, "deformed", &body_names)
             .iter()
+            .chain(&rigid_files)
             .map(|p| p.display().to_string())
             .collect()
     } else {
@@ -276,6 +306,16 @@ pub fn run(args: SolveArgs) -> Result<()> {
     }
     if !file.body.is_empty() {
         result["bodies"] = bodies_json(&solver, &sol, &body_names);
+        let reports = solver.contact_report(&sol);
+        if let Some(list) = result["bodies"].as_array_mut() {
+            let masters = &built.contact_masters;
+            list.extend(rigid_bodies_json(
+                &built.rigid_bodies,
+                masters,
+                &sol,
+                &reports,
+            ));
+        }
     }
     result["timings_s"] = json!({"setup": setup, "solve": solve_s, "output": output_s, "total": t0.elapsed().as_secs_f64()});
     let path = out_dir.join("result.json");
