@@ -50,6 +50,15 @@ use crate::error::MechError;
 mod amg;
 pub mod iterative;
 
+/// Index type of the direct path's sparse structures: the solver's own copy
+/// of the tangent pattern, its upper (symmetric) part and the symbolic LDLᵀ.
+/// u32, not usize: half their memory (the solver's copy of the pattern alone
+/// is 4 bytes × nonzeros less, ≈ 90 MB at 111 k unknowns; docs/notes/mech.md,
+/// issue 17 sixth session). A tangent past u32::MAX nonzeros is refused at its
+/// first solve. Callers hand the solver a usize pattern and never name this
+/// type: it can change here alone.
+pub type FactorIndex = u32;
+
 /// Which factorisation the solver uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LinearStrategy {
@@ -74,11 +83,18 @@ pub struct LinearStats {
 pub struct LinearSolver {
     /// The strategy in use.
     pub strategy: LinearStrategy,
-    pattern: SymbolicSparseColMat<usize>,
+    /// The tangent's pattern, narrowed to [`FactorIndex`] (empty when it does
+    /// not fit: `oversize`).
+    pattern: SymbolicSparseColMat<FactorIndex>,
+    /// Nonzeros of a pattern too large for [`FactorIndex`] (every solve refuses).
+    oversize: Option<usize>,
+    /// The pattern with usize indices, kept only for the iterative path
+    /// (whose structures are usize).
+    wide: Option<SymbolicSparseColMat<usize>>,
     /// Expected pivot signs (+1 displacement, −1 pressure).
     signs: Vec<i8>,
     upper: Option<UpperPart>,
-    lu_symbolic: Option<SymbolicLu<usize>>,
+    lu_symbolic: Option<SymbolicLu<FactorIndex>>,
     /// Bytes the factor and its scratch may take (None: no limit but the
     /// allocator's).
     memory_budget: Option<u64>,
@@ -103,15 +119,11 @@ enum Pivots {
 struct UpperPart {
     /// Whether `l_values` holds a factorisation that may precondition the next solve.
     factored: bool,
-    pattern: SymbolicSparseColMat<usize>,
-    /// For each upper entry, positions of (i, j) and (j, i) in the full values.
-    /// u32, not usize: half the memory (45 MB at 58 k unknowns), and the
-    /// assembly's element positions are u32 already.
-    pairs: Vec<(u32, u32)>,
+    pattern: SymbolicSparseColMat<FactorIndex>,
     /// Position of each column's diagonal in the upper values (`usize::MAX`
     /// where the pattern has none).
     diagonal: Vec<usize>,
-    symbolic: SymbolicCholesky<usize>,
+    symbolic: SymbolicCholesky<FactorIndex>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     /// GMRES iterations a reused factor may take before it is refactorised
@@ -122,7 +134,7 @@ struct UpperPart {
 /// Floating-point operations of one numeric LDLᵀ factorisation (Σ over the
 /// factor's columns of (entries in the column)²) and of one solve with it
 /// (4 per factor entry: two triangular sweeps), from the symbolic structure.
-fn factor_costs(symbolic: &SymbolicCholesky<usize>) -> (f64, f64) {
+fn factor_costs(symbolic: &SymbolicCholesky<FactorIndex>) -> (f64, f64) {
     let mut factor = 0.0;
     match symbolic.raw() {
         SymbolicCholeskyRaw::Supernodal(sn) => {
@@ -133,16 +145,17 @@ fn factor_costs(symbolic: &SymbolicCholesky<usize>) -> (f64, f64) {
                 .zip(sn.supernode_end())
                 .enumerate()
             {
-                let below = (rows[s + 1] - rows[s]) as f64;
-                for k in 0..(e - b) {
-                    let count = (e - b - k) as f64 + below;
+                let below = (rows[s + 1] as usize - rows[s] as usize) as f64;
+                let width = e as usize - b as usize;
+                for k in 0..width {
+                    let count = (width - k) as f64 + below;
                     factor += count * count;
                 }
             }
         }
         SymbolicCholeskyRaw::Simplicial(sp) => {
             for w in sp.col_ptr().windows(2) {
-                factor += ((w[1] - w[0]) as f64).powi(2);
+                factor += ((w[1] as usize - w[0] as usize) as f64).powi(2);
             }
         }
     }
@@ -167,6 +180,40 @@ fn reuse_budget(factor_flops: f64, solve_flops: f64, matrix_nnz: usize) -> usize
     (0.5 * ratio).clamp(2.0, 40.0) as usize
 }
 
+/// Whether a GMRES preconditioned by a reused factor, at the estimated
+/// relative residuals `history` (one per iteration), will miss `target`
+/// within `budget` iterations: at the mean reduction per iteration of the
+/// last two, reaching it would take more than 1.5 × `budget` iterations (or
+/// the last two made no progress). Asked from the third iteration on (the
+/// first ones are not yet a rate). Such an attempt is stopped and the tangent
+/// refactorised at once instead of after the whole budget: the iterations of
+/// a failed attempt are wasted either way (Land p2 16×12×4: 6 attempts ran
+/// all 14 iterations, then refactorised). The margin 1.5 is because GMRES
+/// often speeds up late (superlinear convergence): replayed on that solve's
+/// 40 residual histories, a margin of 1.0 would have stopped 2–3 attempts
+/// that went on to succeed (each costing a needless refactorisation, ≈ 27
+/// iterations' worth), 1.5 stops none and saves 30–63 of the 84 wasted
+/// iterations (docs/notes/mech.md, issue 17 sixth session). A misjudged stop
+/// costs time, not accuracy: the new factor's solve meets the same tolerance.
+fn predicted_to_miss(history: &[f64], target: f64, budget: usize) -> bool {
+    const MARGIN: f64 = 1.5;
+    let k = history.len();
+    if k < 3 || k >= budget {
+        return false;
+    }
+    let last = history[k - 1];
+    if last <= target {
+        return false;
+    }
+    let rate = (last / history[k - 3]).sqrt();
+    if !(rate < 1.0) {
+        // no decrease over two iterations: stalled on this factor
+        return true;
+    }
+    let needed = (target / last).ln() / rate.ln();
+    k as f64 + needed > MARGIN * budget as f64
+}
+
 fn par() -> Par {
     faer::get_global_parallelism()
 }
@@ -178,9 +225,20 @@ impl LinearSolver {
         is_pressure: Vec<bool>,
         strategy: LinearStrategy,
     ) -> LinearSolver {
+        let (narrow, oversize) = match narrow_pattern(&pattern) {
+            Some(p) => (p, None),
+            None => (
+                SymbolicSparseColMat::new_checked(0, 0, vec![0], None, Vec::new()),
+                Some(pattern.row_idx().len()),
+            ),
+        };
+        // the usize pattern is dropped here: only the narrow copy stays
+        drop(pattern);
         LinearSolver {
             strategy,
-            pattern,
+            pattern: narrow,
+            oversize,
+            wide: None,
             signs: is_pressure
                 .iter()
                 .map(|&p| if p { -1 } else { 1 })
@@ -201,43 +259,47 @@ impl LinearSolver {
         self.memory_budget = bytes;
     }
 
+    /// The error of a pattern too large for [`FactorIndex`].
+    fn oversize_error(&self) -> Option<MechError> {
+        self.oversize.map(|nnz| {
+            MechError::Linear(format!(
+                "the tangent has {nnz} nonzeros, more than the {} this solver indexes; use fewer \
+                 or lower-order elements",
+                FactorIndex::MAX
+            ))
+        })
+    }
+
     fn build_upper(&self) -> Result<UpperPart, MechError> {
         let n = self.pattern.nrows();
         let cp = self.pattern.col_ptr();
         let ri = self.pattern.row_idx();
-        let mut ncp = Vec::with_capacity(n + 1);
-        ncp.push(0usize);
-        let mut nri = Vec::new();
-        if cp[n] > u32::MAX as usize {
-            return Err(MechError::Linear(format!(
-                "the tangent has {} nonzeros, more than the {} this solver indexes; use fewer or \
-                 lower-order elements",
-                cp[n],
-                u32::MAX
-            )));
-        }
-        let mut pairs = Vec::new();
+        let mut ncp: Vec<FactorIndex> = Vec::with_capacity(n + 1);
+        ncp.push(0);
+        let mut nri: Vec<FactorIndex> = Vec::new();
+        // the upper values are symmetrised by a walk that needs the pattern
+        // structurally symmetric ([`UpperPart::symmetric_values`]): checked once here
         for c in 0..n {
-            for k in cp[c]..cp[c + 1] {
-                let r = ri[k];
+            for k in cp[c] as usize..cp[c + 1] as usize {
+                let r = ri[k] as usize;
                 if r <= c {
-                    let kt = cp[r]
-                        + ri[cp[r]..cp[r + 1]].binary_search(&c).map_err(|_| {
-                            MechError::Linear(
-                                "tangent pattern is not structurally symmetric".into(),
-                            )
-                        })?;
-                    nri.push(r);
-                    pairs.push((k as u32, kt as u32));
+                    let col_r = &ri[cp[r] as usize..cp[r + 1] as usize];
+                    if col_r.binary_search(&(c as FactorIndex)).is_err() {
+                        return Err(MechError::Linear(
+                            "tangent pattern is not structurally symmetric".into(),
+                        ));
+                    }
+                    nri.push(r as FactorIndex);
                 }
             }
-            ncp.push(nri.len());
+            ncp.push(nri.len() as FactorIndex);
         }
         // rows are sorted and r ≤ c, so a column's diagonal is its last entry
         let diagonal = (0..n)
             .map(|c| {
-                if ncp[c + 1] > ncp[c] && nri[ncp[c + 1] - 1] == c {
-                    ncp[c + 1] - 1
+                let (b, e) = (ncp[c] as usize, ncp[c + 1] as usize);
+                if e > b && nri[e - 1] as usize == c {
+                    e - 1
                 } else {
                     usize::MAX
                 }
@@ -258,7 +320,7 @@ impl LinearSolver {
         // and an abort (issue 16 §3).
         let len = symbolic.len_val();
         let (factor_flops, solve_flops) = factor_costs(&symbolic);
-        let reuse_iterations = reuse_budget(factor_flops, solve_flops, cp[n]);
+        let reuse_iterations = reuse_budget(factor_flops, solve_flops, cp[n] as usize);
         tracing::debug!(
             factor_entries = len,
             factor_flops,
@@ -299,7 +361,6 @@ impl LinearSolver {
         Ok(UpperPart {
             factored: false,
             pattern,
-            pairs,
             diagonal,
             symbolic,
             l_values,
@@ -312,6 +373,10 @@ impl LinearSolver {
     /// preconditioner, [`iterative`]); `None` returns to the direct path.
     pub fn set_iterative(&mut self, solver: Option<iterative::IterativeSolver>) {
         self.iterative = solver.map(Box::new);
+        self.wide = self
+            .iterative
+            .as_ref()
+            .map(|_| widen_pattern(&self.pattern));
     }
 
     /// Solves A x = b for the matrix with the solver's pattern and `values`
@@ -330,10 +395,13 @@ impl LinearSolver {
         tolerance: f64,
     ) -> Result<Vec<f64>, MechError> {
         let tolerance = tolerance.clamp(1e-12, 1e-4);
-        if let Some(it) = self.iterative.as_mut() {
+        if let Some(e) = self.oversize_error() {
+            return Err(e);
+        }
+        if let (Some(it), Some(wide)) = (self.iterative.as_mut(), self.wide.as_ref()) {
             // the iterative path keeps its own tolerance ([solver] linear_tolerance)
             let is_pressure: Vec<bool> = self.signs.iter().map(|&s| s < 0).collect();
-            let (x, stats) = it.solve(&self.pattern, values, b, &is_pressure)?;
+            let (x, stats) = it.solve(wide, values, b, &is_pressure)?;
             self.last = stats;
             return Ok(x);
         }
@@ -401,11 +469,12 @@ impl LinearSolver {
             let mut history = Vec::new();
             let (x, its, rel) = up.gmres(&apply, b, tolerance, budget, 1, &mut |_, r| {
                 history.push(r);
-                true
+                !predicted_to_miss(&history, accept, budget)
             });
             tracing::debug!(
                 iterations = its,
                 relative_residual = rel,
+                accept,
                 ?history,
                 "gmres with the reused factor"
             );
@@ -422,8 +491,8 @@ impl LinearSolver {
         // signs forced first (the results of every problem that never
         // breaks down stay bit for bit), pivots of their own sign where that
         // breaks down (module docs)
-        if up.factorise(values, &self.signs, 1e-10, 1e-14, Pivots::Forced)
-            || up.factorise(values, &self.signs, 1e-10, 1e-14, Pivots::OwnSign)
+        if up.factorise(pattern, values, &self.signs, 1e-10, 1e-14, Pivots::Forced)
+            || up.factorise(pattern, values, &self.signs, 1e-10, 1e-14, Pivots::OwnSign)
         {
             let (x, its, rel) = up.gmres(&apply, b, tolerance, 60, 4, &mut |_, _| true);
             tracing::debug!(iterations = its, relative_residual = rel, "gmres");
@@ -449,17 +518,14 @@ impl UpperPart {
     /// the factorisation breaks down.
     fn factorise(
         &mut self,
+        full: &SymbolicSparseColMat<FactorIndex>,
         values: &[f64],
         signs: &[i8],
         delta: f64,
         epsilon: f64,
         pivots: Pivots,
     ) -> bool {
-        let mut uv: Vec<f64> = self
-            .pairs
-            .iter()
-            .map(|&(k, kt)| 0.5 * (values[k as usize] + values[kt as usize]))
-            .collect();
+        let mut uv = symmetric_upper(full, values, self.pattern.row_idx().len());
         let scale = uv.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
         if pivots == Pivots::OwnSign {
             // the pressure block's diagonal shifted by −δ
@@ -524,10 +590,11 @@ impl UpperPart {
             .zip(sn.supernode_end())
             .enumerate()
         {
-            let nrows = (e - b) + (rows[s + 1] - rows[s]);
-            for k in 0..(e - b) {
-                let d = self.l_values[vals[s] + k * nrows + k];
-                match signs[fwd[b + k]] {
+            let (b, width) = (b as usize, e as usize - b as usize);
+            let nrows = width + (rows[s + 1] as usize - rows[s] as usize);
+            for k in 0..width {
+                let d = self.l_values[vals[s] as usize + k * nrows + k];
+                match signs[fwd[b + k] as usize] {
                     1 if d <= 0.0 => nu += 1,
                     -1 if d >= 0.0 => pp += 1,
                     _ => {}
@@ -568,7 +635,74 @@ impl UpperPart {
     }
 }
 
-fn matvec(pattern: &SymbolicSparseColMat<usize>, values: &[f64], x: &[f64]) -> Vec<f64> {
+/// The pattern with [`FactorIndex`] indices; `None` when it has more
+/// nonzeros than that type counts.
+fn narrow_pattern(
+    pattern: &SymbolicSparseColMat<usize>,
+) -> Option<SymbolicSparseColMat<FactorIndex>> {
+    let n = pattern.nrows();
+    let cp = pattern.col_ptr();
+    if cp[n] > FactorIndex::MAX as usize || n > FactorIndex::MAX as usize {
+        return None;
+    }
+    let ncp = cp.iter().map(|&k| k as FactorIndex).collect();
+    let nri = pattern
+        .row_idx()
+        .iter()
+        .map(|&r| r as FactorIndex)
+        .collect();
+    Some(SymbolicSparseColMat::new_checked(n, n, ncp, None, nri))
+}
+
+/// The pattern with usize indices again (for the iterative path).
+fn widen_pattern(pattern: &SymbolicSparseColMat<FactorIndex>) -> SymbolicSparseColMat<usize> {
+    let n = pattern.nrows();
+    let cp = pattern.col_ptr().iter().map(|&k| k as usize).collect();
+    let ri = pattern.row_idx().iter().map(|&r| r as usize).collect();
+    SymbolicSparseColMat::new_checked(n, n, cp, None, ri)
+}
+
+/// The upper triangle of the symmetric part ½(A + Aᵀ) of `values` (on the
+/// structurally symmetric `full` pattern), in the upper pattern's order:
+/// column by column, rows r ≤ c. The partner (c, r) of each entry (r, c) is
+/// found by a cursor per column r instead of a stored map: the entries of
+/// column r at rows ≥ r are exactly the columns c ≥ r that hold row r, met in
+/// increasing c by this walk, so each cursor only moves forward. (perf3 kept
+/// a map of both positions per upper entry: 8 bytes each, 90 MB at 111 k
+/// unknowns.)
+fn symmetric_upper(
+    full: &SymbolicSparseColMat<FactorIndex>,
+    values: &[f64],
+    upper_len: usize,
+) -> Vec<f64> {
+    let n = full.nrows();
+    let cp = full.col_ptr();
+    let ri = full.row_idx();
+    // each column's first entry at a row ≥ its own index
+    let mut cursor: Vec<usize> = (0..n)
+        .map(|c| {
+            let col = &ri[cp[c] as usize..cp[c + 1] as usize];
+            cp[c] as usize + col.partition_point(|&r| (r as usize) < c)
+        })
+        .collect();
+    let mut uv = Vec::with_capacity(upper_len);
+    for c in 0..n {
+        for k in cp[c] as usize..cp[c + 1] as usize {
+            let r = ri[k] as usize;
+            if r > c {
+                break;
+            }
+            let kt = cursor[r];
+            debug_assert_eq!(ri[kt] as usize, c);
+            cursor[r] += 1;
+            uv.push(0.5 * (values[k] + values[kt]));
+        }
+    }
+    debug_assert_eq!(uv.len(), upper_len);
+    uv
+}
+
+fn matvec(pattern: &SymbolicSparseColMat<FactorIndex>, values: &[f64], x: &[f64]) -> Vec<f64> {
     let n = pattern.nrows();
     let cp = pattern.col_ptr();
     let ri = pattern.row_idx();
@@ -578,8 +712,8 @@ fn matvec(pattern: &SymbolicSparseColMat<usize>, values: &[f64], x: &[f64]) -> V
         if xc == 0.0 {
             continue;
         }
-        for k in cp[c]..cp[c + 1] {
-            y[ri[k]] += values[k] * xc;
+        for k in cp[c] as usize..cp[c + 1] as usize {
+            y[ri[k] as usize] += values[k] * xc;
         }
     }
     y
@@ -590,7 +724,7 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 fn relative_residual(
-    pattern: &SymbolicSparseColMat<usize>,
+    pattern: &SymbolicSparseColMat<FactorIndex>,
     values: &[f64],
     x: &[f64],
     b: &[f64],
@@ -764,6 +898,59 @@ mod tests {
     }
 
     #[test]
+    fn the_upper_values_are_the_symmetric_part_entry_by_entry() {
+        // the cursor walk against a binary search for each partner (c, r)
+        let (pattern, values, _) = saddle(0.3);
+        let narrow = narrow_pattern(&pattern).unwrap();
+        let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
+        let mut expected = Vec::new();
+        for c in 0..pattern.ncols() {
+            for k in cp[c]..cp[c + 1] {
+                let r = ri[k];
+                if r <= c {
+                    let kt = cp[r] + ri[cp[r]..cp[r + 1]].binary_search(&c).unwrap();
+                    expected.push(0.5 * (values[k] + values[kt]));
+                }
+            }
+        }
+        assert_eq!(symmetric_upper(&narrow, &values, expected.len()), expected);
+        // the skew part is really there, so the walk pairs the right entries
+        assert!(expected.iter().any(|&v| v != 0.0));
+        let skew = (0..pattern.ncols()).any(|c| {
+            (cp[c]..cp[c + 1]).any(|k| {
+                let r = ri[k];
+                let kt = cp[r] + ri[cp[r]..cp[r + 1]].binary_search(&c).unwrap();
+                values[k] != values[kt]
+            })
+        });
+        assert!(skew);
+    }
+
+    #[test]
+    fn a_reused_factor_is_given_up_only_when_its_rate_misses_the_target_by_far() {
+        // 0.5 per iteration from 1e-1: 1e-9 needs ≈ 27 iterations, past 1.5 × 14
+        let slow = [1e-1, 5e-2, 2.5e-2];
+        assert!(predicted_to_miss(&slow, 1e-9, 14));
+        // the same rate reaches 1e-6 in ≈ 17 iterations, within 1.5 × 14
+        assert!(!predicted_to_miss(&slow, 1e-6, 14));
+        // 0.1 per iteration: on course
+        assert!(!predicted_to_miss(&[1e-1, 1e-2, 1e-3], 1e-9, 14));
+        // no decrease over two iterations: stalled
+        assert!(predicted_to_miss(&[1e-1, 1e-2, 1e-2, 1e-2], 1e-9, 14));
+        // too early to tell, or already there
+        assert!(!predicted_to_miss(&slow[..2], 1e-9, 14));
+        assert!(!predicted_to_miss(&[1e-1, 1e-5, 1e-10], 1e-9, 14));
+    }
+
+    #[test]
+    fn the_narrow_pattern_widens_back_to_the_same() {
+        let (pattern, _, _) = saddle(0.0);
+        let back = widen_pattern(&narrow_pattern(&pattern).unwrap());
+        assert_eq!(back.col_ptr(), pattern.col_ptr());
+        assert_eq!(back.row_idx(), pattern.row_idx());
+    }
+
+    #[test]
     fn solve_to_at_1e_12_is_solve_bit_for_bit() {
         let (pattern, values, is_p) = saddle(0.0);
         let b: Vec<f64> = (0..42).map(|i| (i as f64).cos()).collect();
@@ -787,7 +974,7 @@ mod tests {
                 s.solve(&v0, &b).unwrap();
                 // the factor of v0 is tried first on v1
                 let x = s.solve_to(&v1, &b, tolerance).unwrap();
-                let rel = relative_residual(&pattern, &v1, &x, &b);
+                let rel = relative_residual(&narrow_pattern(&pattern).unwrap(), &v1, &x, &b);
                 assert!(rel <= tolerance.max(1e-11), "{scale} {tolerance}: {rel}");
                 assert!(!s.last.used_lu);
             }

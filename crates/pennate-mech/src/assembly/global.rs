@@ -26,11 +26,26 @@ pub struct Pattern {
     pub n_free: usize,
     /// CSC pattern of the free–free block.
     pub symbolic: SymbolicSparseColMat<usize>,
-    /// Per element, for each local (row, col) pair in row-major order, the position
-    /// in the CSC value array, or `u32::MAX` if either is constrained.
-    pub positions: Vec<Vec<u32>>,
+    /// Per element, where each local (row, col) pair's entry lies in the CSC
+    /// value array ([`ElementPositions`]).
+    pub positions: ElementPositions,
     /// Position of each free unknown's diagonal entry.
     pub diagonal: Vec<usize>,
+}
+
+/// Per element, for each local (row, col) pair in row-major order, where its
+/// entry lies in the CSC values of the free–free block.
+pub enum ElementPositions {
+    /// The entry's offset within its column's rows (its position is the
+    /// column's start plus the offset), `u16::MAX` if the row or the column is
+    /// constrained. 2 bytes an entry instead of 4: the table is 89² entries per
+    /// Q2/Q1 element, 127 MB as u32 at 111 k unknowns (docs/notes/mech.md,
+    /// issue 17 sixth session). Used whenever every column has fewer than
+    /// `u16::MAX` entries (a Q2/Q1 column has ≈ 400).
+    Offsets(Vec<Vec<u16>>),
+    /// The position itself, `u32::MAX` if constrained: for patterns with a
+    /// longer column (contact couplings of many elements).
+    Positions(Vec<Vec<u32>>),
 }
 
 /// Global unknown of each local dof of an element (x, y, z blocks, then pressure).
@@ -115,32 +130,7 @@ impl Pattern {
             col_ptr.push(row_idx.len());
         }
         drop(cols);
-        let positions = locals
-            .iter()
-            .map(|loc| {
-                let size = loc.len();
-                let mut pos = vec![u32::MAX; size * size];
-                for (a, &ua) in loc.iter().enumerate() {
-                    let ra = free[ua];
-                    if ra == CONSTRAINED {
-                        continue;
-                    }
-                    for (b, &ub) in loc.iter().enumerate() {
-                        let cb = free[ub];
-                        if cb == CONSTRAINED {
-                            continue;
-                        }
-                        let start = col_ptr[cb];
-                        let end = col_ptr[cb + 1];
-                        let k = row_idx[start..end]
-                            .binary_search(&ra)
-                            .expect("entry in pattern");
-                        pos[a * size + b] = (start + k) as u32;
-                    }
-                }
-                pos
-            })
-            .collect();
+        let positions = element_positions(&locals, &free, &col_ptr, &row_idx);
         let diagonal = (0..n_free)
             .map(|c| {
                 col_ptr[c]
@@ -161,6 +151,38 @@ impl Pattern {
         }
     }
 
+    /// Calls `add(i, position)` for each local pair i (row-major) of element
+    /// `e` (local unknowns `loc`) whose row and column are free, in order.
+    fn for_each_position(&self, e: usize, loc: &[usize], mut add: impl FnMut(usize, usize)) {
+        match &self.positions {
+            ElementPositions::Offsets(offsets) => {
+                let cp = self.symbolic.col_ptr();
+                let starts: Vec<usize> = loc
+                    .iter()
+                    .map(|&u| match self.free[u] {
+                        CONSTRAINED => 0,
+                        f => cp[f],
+                    })
+                    .collect();
+                let size = loc.len();
+                for (a, row) in offsets[e].chunks_exact(size).enumerate() {
+                    for (b, &o) in row.iter().enumerate() {
+                        if o != u16::MAX {
+                            add(a * size + b, starts[b] + o as usize);
+                        }
+                    }
+                }
+            }
+            ElementPositions::Positions(positions) => {
+                for (i, &pk) in positions[e].iter().enumerate() {
+                    if pk != u32::MAX {
+                        add(i, pk as usize);
+                    }
+                }
+            }
+        }
+    }
+
     /// The pattern as a faer reference.
     pub fn symbolic_ref(&self) -> SymbolicSparseColMatRef<'_, usize> {
         self.symbolic.as_ref()
@@ -170,6 +192,61 @@ impl Pattern {
     pub fn nnz(&self) -> usize {
         self.symbolic.row_idx().len()
     }
+}
+
+/// The table of [`ElementPositions`] for elements of local unknowns `locals`.
+fn element_positions(
+    locals: &[Vec<usize>],
+    free: &[usize],
+    col_ptr: &[usize],
+    row_idx: &[usize],
+) -> ElementPositions {
+    // local pair (a, b)'s entry: (its column's start, its offset within it)
+    let entry = |ua: usize, ub: usize| -> Option<(usize, usize)> {
+        let (ra, cb) = (free[ua], free[ub]);
+        if ra == CONSTRAINED || cb == CONSTRAINED {
+            return None;
+        }
+        let (start, end) = (col_ptr[cb], col_ptr[cb + 1]);
+        let k = row_idx[start..end]
+            .binary_search(&ra)
+            .expect("entry in pattern");
+        Some((start, k))
+    };
+    let longest = col_ptr.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+    if longest < u16::MAX as usize {
+        ElementPositions::Offsets(table(locals, u16::MAX, |ua, ub| {
+            entry(ua, ub).map(|(_, k)| k as u16)
+        }))
+    } else {
+        ElementPositions::Positions(table(locals, u32::MAX, |ua, ub| {
+            entry(ua, ub).map(|(start, k)| (start + k) as u32)
+        }))
+    }
+}
+
+/// Per element, `value(row unknown, column unknown)` for each local pair in
+/// row-major order, `sentinel` where it has none.
+fn table<T: Copy>(
+    locals: &[Vec<usize>],
+    sentinel: T,
+    value: impl Fn(usize, usize) -> Option<T>,
+) -> Vec<Vec<T>> {
+    locals
+        .iter()
+        .map(|loc| {
+            let size = loc.len();
+            let mut t = vec![sentinel; size * size];
+            for (a, &ua) in loc.iter().enumerate() {
+                for (b, &ub) in loc.iter().enumerate() {
+                    if let Some(v) = value(ua, ub) {
+                        t[a * size + b] = v;
+                    }
+                }
+            }
+            t
+        })
+        .collect()
 }
 
 /// An assembled state.
@@ -301,11 +378,7 @@ impl Forms<'_> {
         if !tangent {
             return;
         }
-        for (i, &pk) in pattern.positions[e].iter().enumerate() {
-            if pk != u32::MAX {
-                out.values[pk as usize] += ls.tangent[i];
-            }
-        }
+        pattern.for_each_position(e, &loc, |i, pk| out.values[pk] += ls.tangent[i]);
         let Some(inc) = increment else {
             return;
         };
