@@ -278,7 +278,7 @@ impl LinearSolver {
         ncp.push(0);
         let mut nri: Vec<FactorIndex> = Vec::new();
         // the upper values are symmetrised by a walk that needs the pattern
-        // structurally symmetric ([`UpperPart::symmetric_values`]): checked once here
+        // structurally symmetric ([`symmetric_upper`]): checked once here
         for c in 0..n {
             for k in cp[c] as usize..cp[c + 1] as usize {
                 let r = ri[k] as usize;
@@ -313,7 +313,14 @@ impl LinearSolver {
             SymmetricOrdering::Amd,
             Default::default(),
         )
-        .map_err(|e| MechError::Linear(format!("symbolic LDLᵀ failed: {e:?}")))?;
+        .map_err(|e| {
+            // with u32 indices, a factor past u32::MAX entries (≈ 34 GB of
+            // values) ends here rather than at the allocation below
+            MechError::Linear(format!(
+                "symbolic LDLᵀ of the tangent ({n} unknowns) failed: {e:?}; a factor this large \
+                 needs the iterative path ([solver] linear = \"iterative\") or fewer elements"
+            ))
+        })?;
         // The factor's size is known only now (after AMD): allocate it
         // fallibly, so a problem too large for the machine is an error that
         // says how much it needed, not "memory allocation of N bytes failed"
