@@ -21,7 +21,9 @@
 #   -o the CSV to write (default benches/mech/rows.csv)
 #
 # Environment: PENNATE (default target/release/pennate), FENICSX_VENV (default
-# ~/.cache/pennate-peers/fenicsx, built by ../shared/peers/setup.sh).
+# ~/.cache/pennate-peers/fenicsx, built by ../shared/peers/setup.sh),
+# PROFILE_DIR (if set: each pennate run's profile log is kept there as
+# TOOL_FAMILY_MESH.log, e.g. for the iterative path's per-system FGMRES counts).
 #
 # CSV columns: family, mesh, tool, unknowns, wall_s, cpu_s (user + system;
 # the telling figure on a machine shared with other work), peak_rss_mb, then
@@ -146,6 +148,7 @@ for family in $families; do
             -e "s/^dir = .*/dir = \"out_${family}_$mesh\"/" "$src" >"$prob"
         PENNATE_PROFILE=1 /usr/bin/time -v -o "$work/time.txt" \
             "$pennate" solve "$prob" -q 2>"$work/profile.log" >/dev/null
+        [ -z "${PROFILE_DIR:-}" ] || cp "$work/profile.log" "$PROFILE_DIR/${tool}_${family}_$mesh.log"
         t=$(time_fields "$work/time.txt")
         f=$(pennate_fields "$work/out_${family}_$mesh/result.json" "$work/profile.log")
         unknowns=${f%%,*}

@@ -331,9 +331,10 @@ impl LinearSolver {
     ) -> Result<Vec<f64>, MechError> {
         let tolerance = tolerance.clamp(1e-12, 1e-4);
         if let Some(it) = self.iterative.as_mut() {
-            // the iterative path keeps its own tolerance ([solver] linear_tolerance)
+            // the iterative path stops at the larger of its own tolerance
+            // ([solver] linear_tolerance) and Newton's forcing term
             let is_pressure: Vec<bool> = self.signs.iter().map(|&s| s < 0).collect();
-            let (x, stats) = it.solve(&self.pattern, values, b, &is_pressure)?;
+            let (x, stats) = it.solve(&self.pattern, values, b, &is_pressure, tolerance)?;
             self.last = stats;
             return Ok(x);
         }

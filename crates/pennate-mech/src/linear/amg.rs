@@ -89,54 +89,21 @@ impl Csr {
     /// chunks, each chunk with its own dense marker over the result's columns.
     pub fn matmul(&self, other: &Csr) -> Csr {
         let m = self.n_rows();
-        let p = other.n_cols;
         let chunk = m.div_ceil(64).max(1);
         let rows: Vec<Vec<(u32, f64)>> = (0..m.div_ceil(chunk))
             .into_par_iter()
             .flat_map_iter(|c| {
-                let mut marker = vec![u32::MAX; p];
-                let mut out = Vec::new();
-                for i in c * chunk..((c + 1) * chunk).min(m) {
-                    let mut row: Vec<(u32, f64)> = Vec::new();
-                    for k in self.rp[i]..self.rp[i + 1] {
-                        let (j, a) = (self.ci[k] as usize, self.v[k]);
-                        for kk in other.rp[j]..other.rp[j + 1] {
-                            let col = other.ci[kk];
-                            let slot = &mut marker[col as usize];
-                            if *slot == u32::MAX {
-                                *slot = row.len() as u32;
-                                row.push((col, a * other.v[kk]));
-                            } else {
-                                row[*slot as usize].1 += a * other.v[kk];
-                            }
-                        }
-                    }
-                    for &(col, _) in &row {
-                        marker[col as usize] = u32::MAX;
-                    }
-                    row.sort_unstable_by_key(|e| e.0);
-                    out.push(row);
-                }
-                out
+                let mut marker = vec![u32::MAX; other.n_cols];
+                (c * chunk..((c + 1) * chunk).min(m))
+                    .map(|i| {
+                        let mut row = sparse_row_product(self, i, other, &mut marker);
+                        row.sort_unstable_by_key(|e| e.0);
+                        row
+                    })
+                    .collect::<Vec<_>>()
             })
             .collect();
-        let mut rp = Vec::with_capacity(m + 1);
-        rp.push(0);
-        let nnz: usize = rows.iter().map(Vec::len).sum();
-        let (mut ci, mut v) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz));
-        for row in rows {
-            for (c, x) in row {
-                ci.push(c);
-                v.push(x);
-            }
-            rp.push(ci.len());
-        }
-        Csr {
-            n_cols: p,
-            rp,
-            ci,
-            v,
-        }
+        from_rows(rows, other.n_cols)
     }
 }
 
@@ -149,6 +116,9 @@ struct Level {
     rho: f64,
     p: Csr,
     r: Csr,
+    /// The tentative prolongator (kept so that [`Amg::refresh`] can redo the
+    /// smoothing and the Galerkin product for new values on the same aggregates).
+    t: Csr,
 }
 
 /// The multigrid hierarchy; [`Amg::vcycle`] applies one V(2,2)-cycle.
@@ -184,26 +154,53 @@ impl Amg {
         let mut a = a;
         let mut sizes = vec![a.n_rows()];
         while a.n_rows() > COARSEST && levels.len() + 1 < MAX_LEVELS {
-            let inv_diag = inverse_diagonal(&a)?;
-            let rho = spectral_radius(&a, &inv_diag);
             let aggregates = aggregate(&a, &nns);
             let (t, coarse_nns) = tentative(&nns, &aggregates);
             if t.n_cols as f64 > 0.8 * a.n_rows() as f64 {
                 break; // coarsening stalled
             }
-            let p = smooth_prolongator(&a, &inv_diag, rho, &t);
-            let r = p.transpose();
-            let ac = r.matmul(&a.matmul(&p));
+            let (level, ac) = Level::new(a, t)?;
             sizes.push(ac.n_rows());
-            levels.push(Level {
-                a: std::mem::replace(&mut a, ac),
-                inv_diag,
-                rho,
-                p,
-                r,
-            });
+            levels.push(level);
+            a = ac;
             nns = coarse_nns;
         }
+        Ok(Amg::finish(levels, a, sizes))
+    }
+
+    /// The hierarchy of `a` (same pattern as the operator this one was built
+    /// for, new values) on this hierarchy's aggregates and tentative
+    /// prolongators: only the smoothed prolongators, the Galerkin products and
+    /// the coarsest factor are redone — the strength graph, the aggregation and
+    /// the local QRs (which depend only weakly on the values along a Newton
+    /// solve) are kept (PyAMG's "reuse the aggregation" for a sequence of
+    /// related matrices).
+    pub fn refresh(&self, a: Csr) -> Result<Amg, String> {
+        let mut levels = Vec::with_capacity(self.levels.len());
+        let mut a = a;
+        let mut sizes = vec![a.n_rows()];
+        for old in &self.levels {
+            let (level, ac) = Level::new(a, old.t.clone())?;
+            sizes.push(ac.n_rows());
+            levels.push(level);
+            a = ac;
+        }
+        Ok(Amg::finish(levels, a, sizes))
+    }
+
+    /// Bytes held by the hierarchy (operators, prolongators, restrictions,
+    /// tentatives and the coarsest dense factor), for the notes' per-unknown figures.
+    pub fn bytes(&self) -> usize {
+        let csr = |m: &Csr| m.rp.len() * 8 + m.ci.len() * 4 + m.v.len() * 8;
+        let levels: usize = self
+            .levels
+            .iter()
+            .map(|l| csr(&l.a) + csr(&l.p) + csr(&l.r) + csr(&l.t) + l.inv_diag.len() * 8)
+            .sum();
+        levels + self.coarse_n * self.coarse_n * 8
+    }
+
+    fn finish(levels: Vec<Level>, a: Csr, sizes: Vec<usize>) -> Amg {
         let n = a.n_rows();
         let mut dense = faer::Mat::<f64>::zeros(n, n);
         for i in 0..n {
@@ -212,12 +209,12 @@ impl Amg {
             }
         }
         let coarse = dense.as_ref().partial_piv_lu();
-        Ok(Amg {
+        Amg {
             levels,
             coarse,
             coarse_n: n,
             sizes,
-        })
+        }
     }
 
     /// One V-cycle from a zero initial guess: an approximation of A⁻¹ b,
@@ -245,6 +242,107 @@ impl Amg {
         chebyshev(lv, b, &mut x);
         x
     }
+}
+
+impl Level {
+    /// The level of operator `a` with tentative prolongator `t`, and the next
+    /// coarser operator Pᵀ A P.
+    fn new(a: Csr, t: Csr) -> Result<(Level, Csr), String> {
+        let inv_diag = inverse_diagonal(&a)?;
+        let rho = spectral_radius(&a, &inv_diag);
+        let p = smooth_prolongator(&a, &inv_diag, rho, &t);
+        let r = p.transpose();
+        let ac = galerkin(&r, &a, &p);
+        let level = Level {
+            a,
+            inv_diag,
+            rho,
+            p,
+            r,
+            t,
+        };
+        Ok((level, ac))
+    }
+}
+
+/// R A P row by row (each coarse row i: the sparse row (R A)_i, then times P),
+/// rows in parallel chunks with their own dense markers: the product A P —
+/// for smoothed aggregation the largest intermediate, n × (about 150) entries —
+/// is never held whole, only one row of R A per thread.
+fn galerkin(r: &Csr, a: &Csr, p: &Csr) -> Csr {
+    let m = r.n_rows();
+    let (n, nc) = (a.n_cols, p.n_cols);
+    let chunk = m.div_ceil(64).max(1);
+    let rows: Vec<Vec<(u32, f64)>> = (0..m.div_ceil(chunk))
+        .into_par_iter()
+        .flat_map_iter(|c| {
+            let mut mark_fine = vec![u32::MAX; n];
+            let mut mark_coarse = vec![u32::MAX; nc];
+            let mut out = Vec::new();
+            for i in c * chunk..((c + 1) * chunk).min(m) {
+                let ra = sparse_row_product(r, i, a, &mut mark_fine);
+                let mut row: Vec<(u32, f64)> = Vec::new();
+                for &(j, x) in &ra {
+                    for kk in p.rp[j as usize]..p.rp[j as usize + 1] {
+                        let col = p.ci[kk];
+                        let slot = &mut mark_coarse[col as usize];
+                        if *slot == u32::MAX {
+                            *slot = row.len() as u32;
+                            row.push((col, x * p.v[kk]));
+                        } else {
+                            row[*slot as usize].1 += x * p.v[kk];
+                        }
+                    }
+                }
+                for &(col, _) in &row {
+                    mark_coarse[col as usize] = u32::MAX;
+                }
+                row.sort_unstable_by_key(|e| e.0);
+                out.push(row);
+            }
+            out
+        })
+        .collect();
+    from_rows(rows, nc)
+}
+
+/// Row `i` of `left · right` (unsorted), with `marker` (all `u32::MAX` on
+/// entry and on return) over the result's columns.
+fn sparse_row_product(left: &Csr, i: usize, right: &Csr, marker: &mut [u32]) -> Vec<(u32, f64)> {
+    let mut row: Vec<(u32, f64)> = Vec::new();
+    for k in left.rp[i]..left.rp[i + 1] {
+        let (j, x) = (left.ci[k] as usize, left.v[k]);
+        for kk in right.rp[j]..right.rp[j + 1] {
+            let col = right.ci[kk];
+            let slot = &mut marker[col as usize];
+            if *slot == u32::MAX {
+                *slot = row.len() as u32;
+                row.push((col, x * right.v[kk]));
+            } else {
+                row[*slot as usize].1 += x * right.v[kk];
+            }
+        }
+    }
+    for &(col, _) in &row {
+        marker[col as usize] = u32::MAX;
+    }
+    row
+}
+
+/// A CSR matrix from its rows (each sorted by column).
+fn from_rows(rows: Vec<Vec<(u32, f64)>>, n_cols: usize) -> Csr {
+    let mut rp = Vec::with_capacity(rows.len() + 1);
+    rp.push(0);
+    let nnz: usize = rows.iter().map(Vec::len).sum();
+    let (mut ci, mut v) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz));
+    for row in rows {
+        for (c, x) in row {
+            ci.push(c);
+            v.push(x);
+        }
+        rp.push(ci.len());
+    }
+    Csr { n_cols, rp, ci, v }
 }
 
 fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {

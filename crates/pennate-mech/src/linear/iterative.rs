@@ -6,23 +6,30 @@
 //!   P = [ Â   K_up ]      Â⁻¹: one V-cycle of smoothed-aggregation AMG on the
 //!       [ 0    Ŝ   ]           symmetric part of the displacement block, with
 //!                              the six rigid-body modes as near-nullspace (amg.rs)
-//!                         Ŝ:   diag(K_pp) − diag(K_pu D_A⁻¹ K_up)
+//!                         Ŝ:   −W^½ M W^½, M the consistent pressure mass matrix,
+//!                              W_ii = −Ŝ_ii / M_ii with Ŝ_ii = (K_pp − K_pu D_A⁻¹ K_up)_ii
 //! ```
 //!
 //! (Elman, Silvester & Wathen, *Finite Elements and Fast Iterative Solvers*,
-//! ch. 9: with exact blocks GMRES converges in two iterations.) Ŝ stands for
-//! the pressure Schur complement K_pp − K_pu A⁻¹ K_up. The textbook choice is the
-//! pressure mass matrix scaled by 1/μ; diag(K_pu D_A⁻¹ K_up) is built from the
-//! tangent alone, has the same scaling (entries of K_pu ~ h², of D_A ~ μ h, so
-//! ~ h³/μ like the lumped pressure mass over μ) on shape-regular meshes, and
-//! carries the law's current stiffness at every Gauss point without asking the
-//! law for a shear modulus. FGMRES (the crate's [`super::gmres`], which keeps
-//! the preconditioned vectors) tolerates the inexact blocks.
+//! 2nd ed. 2014, ch. 9: with exact blocks GMRES converges in two iterations;
+//! with the pressure mass matrix for the Schur complement the count is
+//! bounded independently of h.) Ŝ stands for S = K_pp − K_pu A⁻¹ K_up: the
+//! textbook choice is the pressure mass matrix over the shear modulus; the
+//! diagonal W, read from the tangent (entries of K_pu ~ h², of D_A ~ μ h, so
+//! diag(K_pu D_A⁻¹ K_up) ~ h³/μ like M's diagonal over μ), carries the law's
+//! current tangent stiffness at each pressure node without asking the law for
+//! a shear modulus. M⁻¹ is applied by Jacobi-preconditioned CG. FGMRES (the
+//! crate's [`super::gmres`], which keeps the preconditioned vectors) tolerates
+//! the inexact blocks.
+//!
+//! Across the Newton systems of one solve the AMG hierarchy is kept while it
+//! converges and refreshed on its aggregates when it slows ([`Reuse`]); each
+//! solve stops at the larger of the linear tolerance and Newton's forcing term.
 //!
 //! Memory: the tangent, the AMG hierarchy (its finest operator is a copy of the
-//! displacement block with u32 indices) and 2 × `restart` Krylov vectors; no
-//! factor. Contact problems rebuild the linear solver with their couplings and
-//! use the direct path.
+//! displacement block with u32 indices), K_up, the pressure mass matrix and
+//! 2 × `restart` Krylov vectors; no factor. Contact problems rebuild the linear
+//! solver with their couplings and use the direct path.
 
 use faer::sparse::SymbolicSparseColMat;
 use rayon::prelude::*;
@@ -42,7 +49,7 @@ pub struct IterativeOptions {
     /// Most FGMRES iterations per linear solve (default 1000); a solve that
     /// does not reach the tolerance within them is an error.
     pub max_iterations: usize,
-    /// Krylov vectors kept before a restart (default 100; each restart cycle
+    /// Krylov vectors kept before a restart (default 40; each restart cycle
     /// holds 2 × restart vectors of the system's size).
     pub restart: usize,
 }
@@ -52,7 +59,7 @@ impl Default for IterativeOptions {
         IterativeOptions {
             tolerance: 1e-10,
             max_iterations: 1000,
-            restart: 100,
+            restart: 40,
         }
     }
 }
@@ -67,6 +74,10 @@ pub struct DofGeometry {
     component: Vec<u8>,
     /// Per node: reference coordinates (mm).
     coords: Vec<[f64; 3]>,
+    /// The consistent pressure mass matrix M_ij = ∫ ψ_i ψ_j dV over the
+    /// reference volume (mm³) between free pressure unknowns (free indices),
+    /// sorted by (row, column), each pair once.
+    pressure_mass: Vec<(u32, u32, f64)>,
 }
 
 impl DofGeometry {
@@ -107,8 +118,46 @@ impl DofGeometry {
             node,
             component,
             coords,
+            pressure_mass: pressure_mass(elements, free, reference.len()),
         }
     }
+}
+
+/// The consistent pressure mass matrix between free pressures (pressure k of
+/// the pressure vector is unknown `n_u + k` of the free numbering `free`),
+/// from each element's Gauss points: M_e,ab = Σ_g w_g ψ_a(ξ_g) ψ_b(ξ_g) with
+/// w_g the reference volume the point stands for (exact for Q1 pressures at
+/// the quadratic elements' 3 × 3 × 3 rule on affine elements).
+fn pressure_mass(elements: &[ElementSpace], free: &[usize], n_u: usize) -> Vec<(u32, u32, f64)> {
+    let mut triplets: Vec<(u32, u32, f64)> = elements
+        .par_iter()
+        .flat_map_iter(|el| {
+            let f: Vec<usize> = el.p_dofs.iter().map(|&k| free[n_u + k]).collect();
+            let mut out = Vec::with_capacity(f.len() * f.len());
+            for (a, &fa) in f.iter().enumerate() {
+                for (b, &fb) in f.iter().enumerate() {
+                    if fa != CONSTRAINED && fb != CONSTRAINED {
+                        let m: f64 = el
+                            .gauss
+                            .iter()
+                            .map(|g| g.weight * g.psi[a] * g.psi[b])
+                            .sum();
+                        out.push((fa as u32, fb as u32, m));
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    triplets.par_sort_unstable_by_key(|t| (t.0, t.1));
+    let mut merged: Vec<(u32, u32, f64)> = Vec::with_capacity(triplets.len() / 4);
+    for t in triplets {
+        match merged.last_mut() {
+            Some(last) if (last.0, last.1) == (t.0, t.1) => last.2 += t.2,
+            _ => merged.push(t),
+        }
+    }
+    merged
 }
 
 /// The tangent's pattern split into its displacement and pressure blocks
@@ -122,14 +171,74 @@ struct Layout {
     /// For each position k of the CSC values (row r, column c), the position
     /// of (c, r): the transposed entry.
     transpose: Vec<u32>,
+    /// The pressure mass matrix in the pressure block's numbering.
+    mass: Csr,
 }
+
+/// How the pressure Schur complement S = K_pp − K_pu A⁻¹ K_up is approximated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum SchurApproximation {
+    /// Ŝ = diag(K_pp) − diag(K_pu D_A⁻¹ K_up) (the first branch's; kept
+    /// for the tests' before/after comparison).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Diagonal,
+    /// Ŝ = −W^½ M W^½, M the consistent pressure mass matrix and W the
+    /// diagonal that gives Ŝ the diagonal above: w_i = −Ŝ_ii / M_ii. With a
+    /// uniform law w_i = 1/(c μ) (entries of K_up ~ h², of D_A ~ μ h), so Ŝ is
+    /// the textbook −M/μ (Elman, Silvester & Wathen 2014, §9.2: the pressure
+    /// mass matrix is spectrally equivalent to the Schur complement, with
+    /// bounds set by the inf–sup constant, independent of h); W carries the
+    /// law's current tangent stiffness per pressure node instead of one
+    /// scalar. Applied with Jacobi-preconditioned CG ([`MASS_CG_TOLERANCE`]):
+    /// D_M⁻¹M has its spectrum in [1/8, 27/8] for trilinear hexahedra
+    /// (Wathen 1987), so a few iterations suffice at any h.
+    PressureMass,
+}
+
+/// Relative residual at which the pressure-mass CG stops (a few iterations:
+/// FGMRES tolerates the inexact, slightly nonlinear inner solve).
+const MASS_CG_TOLERANCE: f64 = 1e-4;
+/// Most pressure-mass CG iterations per application.
+const MASS_CG_MAX: usize = 40;
 
 /// FGMRES with the block preconditioner (module docs).
 pub struct IterativeSolver {
     options: IterativeOptions,
     geometry: DofGeometry,
     layout: Option<Layout>,
+    schur: SchurApproximation,
+    /// The hierarchy of an earlier Newton system of this solve, kept while
+    /// it still converges ([`Reuse`]).
+    kept: Option<Kept>,
 }
+
+/// A kept AMG hierarchy and the convergence it gave when it was built.
+struct Kept {
+    amg: Amg,
+    /// ln(relative residual) per FGMRES iteration in the first solve with it.
+    rate: f64,
+    /// Whether a later solve converged markedly more slowly with it: the
+    /// next system refreshes it.
+    stale: bool,
+}
+
+/// What the next Newton system does with the kept hierarchy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Reuse {
+    /// No hierarchy yet: strength, aggregation, tentative prolongators, all.
+    Build,
+    /// Same aggregates and tentative prolongators, new smoothed prolongators
+    /// and Galerkin products ([`Amg::refresh`]).
+    Refresh,
+    /// The kept hierarchy as it is (only the pressure blocks are new).
+    Keep,
+}
+
+/// A kept hierarchy is refreshed once its convergence rate per iteration
+/// (ln of the relative residual over the iterations) falls below this
+/// fraction of the rate it gave when built (at most 1/0.6 ≈ 1.7× the
+/// iterations of a fresh hierarchy).
+const KEEP_RATE_FRACTION: f64 = 0.6;
 
 impl IterativeSolver {
     /// A solver with `options` for the unknowns described by `geometry`.
@@ -138,34 +247,85 @@ impl IterativeSolver {
             options,
             geometry,
             layout: None,
+            schur: SchurApproximation::PressureMass,
+            kept: None,
         }
     }
 
-    /// Solves K x = b for the tangent of `pattern` with `values`;
-    /// `is_pressure` flags the pressure unknowns.
+    /// Chooses the Schur complement approximation (tests compare them).
+    #[cfg(test)]
+    pub(crate) fn with_schur(mut self, schur: SchurApproximation) -> IterativeSolver {
+        self.schur = schur;
+        self
+    }
+
+    /// Solves K x = b for the tangent of `pattern` with `values` to the
+    /// larger of the options' tolerance and `forcing` (Newton's forcing term,
+    /// [`crate::newton`]; 1e-12 when Newton wants an exact step);
+    /// `is_pressure` flags the pressure unknowns. The AMG hierarchy of an
+    /// earlier system is kept while it converges ([`Reuse`]); a kept one that
+    /// fails is refreshed and the solve repeated once.
     pub(crate) fn solve(
         &mut self,
         pattern: &SymbolicSparseColMat<usize>,
         values: &[f64],
         b: &[f64],
         is_pressure: &[bool],
+        forcing: f64,
     ) -> Result<(Vec<f64>, LinearStats), MechError> {
-        let t0 = std::time::Instant::now();
         if self.layout.is_none() {
-            self.layout = Some(Layout::new(pattern, is_pressure)?);
+            self.layout = Some(Layout::new(pattern, is_pressure, &self.geometry)?);
         }
-        let layout = self.layout.as_ref().unwrap();
-        let blocks = Blocks::new(pattern, values, layout, &self.geometry)?;
-        let amg = Amg::new(blocks.a, blocks.nns).map_err(MechError::Linear)?;
+        let tolerance = self.options.tolerance.max(forcing);
+        let reuse = match &self.kept {
+            None => Reuse::Build,
+            Some(k) if k.stale => Reuse::Refresh,
+            Some(_) => Reuse::Keep,
+        };
+        match self.attempt(pattern, values, b, tolerance, reuse)? {
+            Ok(done) => Ok(done),
+            Err(_) if reuse == Reuse::Keep => {
+                match self.attempt(pattern, values, b, tolerance, Reuse::Refresh)? {
+                    Ok(done) => Ok(done),
+                    Err(e) => Err(e),
+                }
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// One FGMRES solve with the hierarchy `reuse` says; the inner error is
+    /// a solve that did not reach `tolerance`.
+    fn attempt(
+        &mut self,
+        pattern: &SymbolicSparseColMat<usize>,
+        values: &[f64],
+        b: &[f64],
+        tolerance: f64,
+        reuse: Reuse,
+    ) -> Result<Result<(Vec<f64>, LinearStats), MechError>, MechError> {
+        let t0 = std::time::Instant::now();
+        let layout = self.layout.as_ref().expect("layout built");
+        let mut blocks = Blocks::new(pattern, values, layout, self.schur, reuse)?;
+        let a = blocks.a.take();
+        let kept = match (reuse, self.kept.take()) {
+            (Reuse::Keep, Some(k)) => k,
+            (Reuse::Refresh, Some(k)) => {
+                let a = a.expect("displacement block built");
+                fresh(k.amg.refresh(a).map_err(MechError::Linear)?)
+            }
+            (_, _) => {
+                let a = a.expect("displacement block built");
+                let nns = rigid_body_modes(layout, &self.geometry);
+                fresh(Amg::new(a, nns).map_err(MechError::Linear)?)
+            }
+        };
         let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let amg = &kept.amg;
         let apply = |x: &[f64]| full_product(pattern, values, &layout.transpose, x);
         let mut precond = |v: &[f64]| -> Vec<f64> {
-            let zp: Vec<f64> = layout
-                .p_free
-                .iter()
-                .zip(&blocks.schur)
-                .map(|(&f, s)| v[f] / s)
-                .collect();
+            let vp: Vec<f64> = layout.p_free.iter().map(|&f| v[f]).collect();
+            let zp = blocks.schur_solve(&layout.mass, &vp);
             let kz = blocks.k_up.mul(&zp);
             let vu: Vec<f64> = layout
                 .u_free
@@ -186,31 +346,64 @@ impl IterativeSolver {
         let o = self.options;
         let restart = o.restart.clamp(1, o.max_iterations.max(1));
         let cycles = o.max_iterations.div_ceil(restart).max(1);
-        let (x, iterations, rel) = gmres(&apply, &mut precond, b, o.tolerance, restart, cycles);
+        let (x, iterations, rel) = gmres(&apply, &mut precond, b, tolerance, restart, cycles);
         tracing::debug!(
             iterations,
             relative_residual = rel,
+            tolerance,
+            reuse = ?reuse,
             levels = ?amg.sizes,
+            amg_bytes = amg.bytes(),
             setup_ms,
             ms = t0.elapsed().as_secs_f64() * 1e3,
-            "iterative solve (FGMRES, AMG + Schur diagonal)"
+            "iterative solve (FGMRES, AMG + pressure Schur approximation)"
         );
-        if !(rel <= o.tolerance) || x.iter().any(|v| !v.is_finite()) {
-            return Err(MechError::Linear(format!(
+        if !(rel <= tolerance) || x.iter().any(|v| !v.is_finite()) {
+            self.kept = Some(Kept {
+                stale: true,
+                ..kept
+            });
+            return Ok(Err(MechError::Linear(format!(
                 "the iterative linear solve reached a relative residual of {rel:.3e} after \
                  {iterations} FGMRES iterations, not solver.linear_tolerance = {:e}; raise \
                  solver.linear_max_iterations or use solver.linear = \"direct\"",
-                o.tolerance
-            )));
+                tolerance
+            ))));
         }
-        Ok((
+        self.kept = Some(kept.after(reuse, rel, iterations));
+        Ok(Ok((
             x,
             LinearStats {
                 gmres_iterations: iterations,
                 relative_residual: rel,
                 used_lu: false,
             },
-        ))
+        )))
+    }
+}
+
+fn fresh(amg: Amg) -> Kept {
+    Kept {
+        amg,
+        rate: 0.0,
+        stale: false,
+    }
+}
+
+impl Kept {
+    /// After a converged solve: a new or refreshed hierarchy records its
+    /// rate; a kept one whose rate fell below [`KEEP_RATE_FRACTION`] of it
+    /// is marked stale.
+    fn after(mut self, reuse: Reuse, rel: f64, iterations: usize) -> Kept {
+        // ln(residual reduction) per iteration: negative, larger = slower
+        let rate = rel.max(1e-300).ln() / iterations.max(1) as f64;
+        if reuse == Reuse::Keep {
+            self.stale = rate > KEEP_RATE_FRACTION * self.rate;
+        } else {
+            self.rate = rate;
+            self.stale = false;
+        }
+        self
     }
 }
 
@@ -218,6 +411,7 @@ impl Layout {
     fn new(
         pattern: &SymbolicSparseColMat<usize>,
         is_pressure: &[bool],
+        geometry: &DofGeometry,
     ) -> Result<Layout, MechError> {
         let n = pattern.nrows();
         let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
@@ -246,25 +440,64 @@ impl Layout {
             ));
         }
         let u_free = (0..n).filter(|&i| !is_pressure[i]).collect();
-        let p_free = (0..n).filter(|&i| is_pressure[i]).collect();
+        let p_free: Vec<usize> = (0..n).filter(|&i| is_pressure[i]).collect();
+        let mass = mass_block(&geometry.pressure_mass, &p_free, n);
         Ok(Layout {
             u_free,
             p_free,
             is_pressure: is_pressure.to_vec(),
             transpose,
+            mass,
         })
+    }
+}
+
+/// The pressure mass matrix (free-index triplets, sorted) renumbered into
+/// the pressure block (`p_free`: the free index of each pressure).
+fn mass_block(triplets: &[(u32, u32, f64)], p_free: &[usize], n_free: usize) -> Csr {
+    let mut local = vec![u32::MAX; n_free];
+    for (i, &f) in p_free.iter().enumerate() {
+        local[f] = i as u32;
+    }
+    let mut rows: Vec<Vec<(u32, f64)>> = vec![Vec::new(); p_free.len()];
+    for &(r, c, m) in triplets {
+        let (lr, lc) = (local[r as usize], local[c as usize]);
+        if lr != u32::MAX && lc != u32::MAX {
+            rows[lr as usize].push((lc, m));
+        }
+    }
+    // free indices ascend with the block's, so each row is already sorted
+    let mut rp = vec![0usize];
+    let (mut ci, mut v) = (Vec::new(), Vec::new());
+    for row in rows {
+        for (c, m) in row {
+            ci.push(c);
+            v.push(m);
+        }
+        rp.push(ci.len());
+    }
+    Csr {
+        n_cols: p_free.len(),
+        rp,
+        ci,
+        v,
     }
 }
 
 /// The blocks the preconditioner needs, from one tangent's values.
 struct Blocks {
-    /// Symmetric part of the displacement block.
-    a: Csr,
-    nns: NearNullspace,
+    /// Symmetric part of the displacement block (`None` when the kept
+    /// hierarchy is used as it is).
+    a: Option<Csr>,
     /// K_up: displacement rows, pressure columns.
     k_up: Csr,
     /// Ŝ's diagonal (negative).
     schur: Vec<f64>,
+    /// How Ŝ is applied.
+    kind: SchurApproximation,
+    /// For [`SchurApproximation::PressureMass`]: diag(M) and W^½.
+    m_diag: Vec<f64>,
+    w_half: Vec<f64>,
 }
 
 impl Blocks {
@@ -272,7 +505,8 @@ impl Blocks {
         pattern: &SymbolicSparseColMat<usize>,
         values: &[f64],
         layout: &Layout,
-        geometry: &DofGeometry,
+        kind: SchurApproximation,
+        reuse: Reuse,
     ) -> Result<Blocks, MechError> {
         let n = pattern.nrows();
         let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
@@ -307,13 +541,25 @@ impl Blocks {
             }
             (rp, ci, v)
         };
-        let (rp, ci, v) = block(&layout.u_free, false, true);
-        let a = Csr {
-            n_cols: layout.u_free.len(),
-            rp,
-            ci,
-            v,
-        };
+        // the displacement block's diagonal, read in place
+        let diag_a: Vec<f64> = layout
+            .u_free
+            .iter()
+            .map(|&c| {
+                (cp[c]..cp[c + 1])
+                    .find(|&k| ri[k] == c)
+                    .map_or(0.0, |k| values[k])
+            })
+            .collect();
+        let a = (reuse != Reuse::Keep).then(|| {
+            let (rp, ci, v) = block(&layout.u_free, false, true);
+            Csr {
+                n_cols: layout.u_free.len(),
+                rp,
+                ci,
+                v,
+            }
+        });
         let (rp, ci, v) = block(&layout.u_free, true, false);
         let k_up = Csr {
             n_cols: layout.p_free.len(),
@@ -321,7 +567,6 @@ impl Blocks {
             ci,
             v,
         };
-        let diag_a = a.diagonal();
         let mut schur = Vec::with_capacity(layout.p_free.len());
         for &c in &layout.p_free {
             let mut s = 0.0;
@@ -344,14 +589,73 @@ impl Blocks {
             }
             schur.push(s);
         }
-        let nns = rigid_body_modes(layout, geometry);
+        let m_diag = layout.mass.diagonal();
+        let w_half = schur
+            .iter()
+            .zip(&m_diag)
+            .map(|(s, m)| (-s / m).sqrt())
+            .collect();
+        if kind == SchurApproximation::PressureMass && m_diag.iter().any(|m| !(*m > 0.0)) {
+            return Err(MechError::Linear(
+                "a free pressure has no pressure mass (no Gauss point of its elements sees \
+                 it); use solver.linear = \"direct\""
+                    .into(),
+            ));
+        }
         Ok(Blocks {
             a,
-            nns,
             k_up,
             schur,
+            kind,
+            m_diag,
+            w_half,
         })
     }
+
+    /// z_p = Ŝ⁻¹ v_p ([`SchurApproximation`]).
+    fn schur_solve(&self, mass: &Csr, v: &[f64]) -> Vec<f64> {
+        match self.kind {
+            SchurApproximation::Diagonal => v.iter().zip(&self.schur).map(|(x, s)| x / s).collect(),
+            SchurApproximation::PressureMass => {
+                // Ŝ = −W^½ M W^½, W_ii = −s_i / M_ii: Ŝ⁻¹ v = −W^-½ M⁻¹ W^-½ v
+                let rhs: Vec<f64> = v.iter().zip(&self.w_half).map(|(x, w)| x / w).collect();
+                let y = jacobi_cg(mass, &self.m_diag, &rhs, MASS_CG_TOLERANCE, MASS_CG_MAX);
+                y.iter().zip(&self.w_half).map(|(x, w)| -x / w).collect()
+            }
+        }
+    }
+}
+
+/// Jacobi-preconditioned conjugate gradients for the SPD `m` (diagonal
+/// `diag`) from zero to relative residual `tol` or `max` iterations
+/// (Saad, *Iterative Methods*, Alg. 9.1).
+fn jacobi_cg(m: &Csr, diag: &[f64], b: &[f64], tol: f64, max: usize) -> Vec<f64> {
+    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
+    let mut x = vec![0.0; b.len()];
+    let mut r = b.to_vec();
+    let b_norm = dot(b, b).sqrt();
+    if b_norm == 0.0 {
+        return x;
+    }
+    let mut z: Vec<f64> = r.iter().zip(diag).map(|(a, d)| a / d).collect();
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    for _ in 0..max {
+        let mp = m.mul(&p);
+        let alpha = rz / dot(&p, &mp);
+        x.iter_mut().zip(&p).for_each(|(xi, pi)| *xi += alpha * pi);
+        r.iter_mut().zip(&mp).for_each(|(ri, a)| *ri -= alpha * a);
+        if dot(&r, &r).sqrt() <= tol * b_norm {
+            break;
+        }
+        z = r.iter().zip(diag).map(|(a, d)| a / d).collect();
+        let rz_new = dot(&r, &z);
+        p.iter_mut()
+            .zip(&z)
+            .for_each(|(pi, zi)| *pi = zi + rz_new / rz * *pi);
+        rz = rz_new;
+    }
+    x
 }
 
 /// The six rigid-body modes (3 translations, 3 rotations about the centroid)
@@ -477,7 +781,7 @@ pub(super) mod tests {
             DofGeometry::new(&s.spaces.elements, &s.pattern.free, n, s.reference.values());
         let mut it = IterativeSolver::new(IterativeOptions::default(), geometry);
         let (x, stats) = it
-            .solve(&s.pattern.symbolic, &sys.values, &b, &is_pressure)
+            .solve(&s.pattern.symbolic, &sys.values, &b, &is_pressure, 1e-12)
             .unwrap();
         let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let diff = x
@@ -498,41 +802,285 @@ pub(super) mod tests {
 mod refinement {
     use super::tests::block;
     use super::*;
-    use crate::Level;
+    use crate::{Level, Solver};
+
+    /// The block's tangent at the reference state, a fixed right-hand side
+    /// and the pressure flags.
+    fn reference_system(s: &Solver) -> (Vec<f64>, Vec<f64>, Vec<bool>) {
+        let level = Level {
+            load: 1.0,
+            activation: 0.0,
+        };
+        let (x0, p0) = (s.reference.values().to_vec(), vec![0.0; s.spaces.n_p]);
+        let sys = s.assemble(&x0, &p0, level, true, true, None).unwrap();
+        let n = s.pattern.n_free;
+        let b: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.731).sin()).collect();
+        let is_pressure = crate::solver::pressure_flags(&s.pattern, s.spaces.n_u);
+        (sys.values, b, is_pressure)
+    }
+
+    fn geometry(s: &Solver) -> DofGeometry {
+        DofGeometry::new(
+            &s.spaces.elements,
+            &s.pattern.free,
+            s.pattern.n_free,
+            s.reference.values(),
+        )
+    }
 
     /// FGMRES iterations to 1e-10 on the tangent at the reference state of
-    /// the block at three mesh sizes (h = 1/2, 1/3, 1/4 mm): they grow more
-    /// slowly than 1/h (a mesh-independent preconditioner keeps them flat;
-    /// Jacobi or ILU(0) would make them grow like 1/h).
+    /// the block at three mesh sizes (h = 1/2, 1/3, 1/4 mm), with the
+    /// pressure-mass Schur approximation (the default) and the diagonal one
+    /// of the first branch: the mass matrix needs fewer iterations at every
+    /// size and they grow more slowly than 1/h (a mesh-independent
+    /// preconditioner keeps them flat; Jacobi or ILU(0) would make them grow
+    /// like 1/h, n^(1/3) here).
     #[test]
     fn iteration_counts_stay_bounded_under_refinement() {
         let mut counts = Vec::new();
         for c in [[8usize, 2, 2], [12, 3, 3], [16, 4, 4]] {
             let s = block(c);
-            let level = Level {
-                load: 1.0,
-                activation: 0.0,
-            };
-            let (x0, p0) = (s.reference.values().to_vec(), vec![0.0; s.spaces.n_p]);
-            let sys = s.assemble(&x0, &p0, level, true, true, None).unwrap();
-            let n = s.pattern.n_free;
-            let b: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.731).sin()).collect();
-            let is_pressure = crate::solver::pressure_flags(&s.pattern, s.spaces.n_u);
-            let geometry =
-                DofGeometry::new(&s.spaces.elements, &s.pattern.free, n, s.reference.values());
-            let mut it = IterativeSolver::new(IterativeOptions::default(), geometry);
-            let (_, stats) = it
-                .solve(&s.pattern.symbolic, &sys.values, &b, &is_pressure)
-                .unwrap();
-            counts.push((n, stats.gmres_iterations));
+            let (values, b, is_pressure) = reference_system(&s);
+            let mut its = [0usize; 2];
+            for (slot, kind) in [
+                SchurApproximation::PressureMass,
+                SchurApproximation::Diagonal,
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let mut it = IterativeSolver::new(IterativeOptions::default(), geometry(&s))
+                    .with_schur(kind);
+                let (_, stats) = it
+                    .solve(&s.pattern.symbolic, &values, &b, &is_pressure, 1e-12)
+                    .unwrap();
+                its[slot] = stats.gmres_iterations;
+            }
+            counts.push((s.pattern.n_free, its[0], its[1]));
         }
-        eprintln!("unknowns, FGMRES iterations to 1e-10: {counts:?}");
-        // measured: 49, 68, 80 (with an exact displacement solve instead of
-        // the V-cycle: 49, 65, 74, so the growth is the Schur diagonal's);
-        // iterations ∝ n^0.2 between the two finest, where 1/h growth would
-        // be n^(1/3)
+        eprintln!("unknowns, FGMRES iterations to 1e-10 (pressure mass, diagonal): {counts:?}");
+        for &(_, mass, diagonal) in &counts {
+            assert!(mass < diagonal, "{counts:?}");
+        }
         let growth = (counts[2].1 as f64 / counts[1].1 as f64).ln()
             / (counts[2].0 as f64 / counts[1].0 as f64).ln();
-        assert!(growth < 0.25, "{counts:?}: iterations ∝ n^{growth:.2}");
+        assert!(growth < 0.2, "{counts:?}: iterations ∝ n^{growth:.2}");
+    }
+
+    /// The exact pressure Schur complement S = K_pp − K_pu A⁻¹ K_up of the
+    /// block's reference tangent (dense, h = 1/2 and 1/3 mm) against its two
+    /// approximations: the generalised eigenvalues of (S, Ŝ) lie in a band
+    /// [λ_min, λ_max] whose ratio κ is what the block-triangular
+    /// preconditioner's GMRES count follows (Elman et al. 2014, Thm 9.7).
+    /// The pressure mass matrix's κ is smaller than the diagonal's and does
+    /// not grow under refinement (spectral equivalence).
+    #[test]
+    fn the_pressure_mass_schur_approximation_is_spectrally_closer_and_mesh_independent() {
+        let mut kappas = Vec::new();
+        for c in [[8usize, 2, 2], [12, 3, 3]] {
+            let s = block(c);
+            let (values, _, is_pressure) = reference_system(&s);
+            let g = geometry(&s);
+            let layout = Layout::new(&s.pattern.symbolic, &is_pressure, &g).unwrap();
+            let exact = exact_schur(&s.pattern.symbolic, &values, &layout);
+            let mut k = [0.0; 2];
+            for (slot, kind) in [
+                SchurApproximation::PressureMass,
+                SchurApproximation::Diagonal,
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let blocks =
+                    Blocks::new(&s.pattern.symbolic, &values, &layout, kind, Reuse::Keep).unwrap();
+                let approx = dense_approximation(&blocks, &layout.mass);
+                let (lo, hi) = generalised_range(&exact, &approx);
+                assert!(lo > 0.0, "{kind:?}: S and Ŝ of one sign");
+                k[slot] = hi / lo;
+            }
+            kappas.push((s.pattern.n_free, k[0], k[1]));
+        }
+        eprintln!("unknowns, κ(Ŝ⁻¹S) (pressure mass, diagonal): {kappas:?}");
+        for &(_, mass, diagonal) in &kappas {
+            assert!(mass < diagonal, "{kappas:?}");
+        }
+        assert!(kappas[1].1 < 1.25 * kappas[0].1, "{kappas:?}");
+    }
+
+    /// −S, dense (n_p × n_p).
+    fn exact_schur(
+        pattern: &SymbolicSparseColMat<usize>,
+        values: &[f64],
+        layout: &Layout,
+    ) -> nalgebra::DMatrix<f64> {
+        let (nu, np) = (layout.u_free.len(), layout.p_free.len());
+        let n = pattern.nrows();
+        let mut local = vec![0usize; n];
+        layout
+            .u_free
+            .iter()
+            .enumerate()
+            .for_each(|(i, &f)| local[f] = i);
+        layout
+            .p_free
+            .iter()
+            .enumerate()
+            .for_each(|(i, &f)| local[f] = i);
+        let mut a = faer::Mat::<f64>::zeros(nu, nu);
+        let mut kup = faer::Mat::<f64>::zeros(nu, np);
+        let mut kpp = nalgebra::DMatrix::<f64>::zeros(np, np);
+        let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
+        for c in 0..n {
+            for k in cp[c]..cp[c + 1] {
+                let r = ri[k];
+                let (lr, lc) = (local[r], local[c]);
+                match (layout.is_pressure[r], layout.is_pressure[c]) {
+                    (false, false) => a[(lr, lc)] += 0.5 * values[k],
+                    (false, true) => kup[(lr, lc)] = values[k],
+                    (true, true) => kpp[(lr, lc)] = values[k],
+                    (true, false) => {}
+                }
+            }
+        }
+        for i in 0..nu {
+            for j in 0..i {
+                let m = a[(i, j)] + a[(j, i)];
+                a[(i, j)] = m;
+                a[(j, i)] = m;
+            }
+            a[(i, i)] *= 2.0;
+        }
+        use faer::prelude::Solve;
+        let x = a.as_ref().partial_piv_lu().solve(&kup);
+        let prod = kup.transpose() * &x;
+        nalgebra::DMatrix::from_fn(np, np, |i, j| prod[(i, j)] - kpp[(i, j)])
+    }
+
+    /// −Ŝ, dense.
+    fn dense_approximation(blocks: &Blocks, mass: &Csr) -> nalgebra::DMatrix<f64> {
+        let np = blocks.schur.len();
+        let mut m = nalgebra::DMatrix::<f64>::zeros(np, np);
+        match blocks.kind {
+            SchurApproximation::Diagonal => (0..np).for_each(|i| m[(i, i)] = -blocks.schur[i]),
+            SchurApproximation::PressureMass => {
+                for i in 0..np {
+                    for k in mass.rp[i]..mass.rp[i + 1] {
+                        let j = mass.ci[k] as usize;
+                        m[(i, j)] = blocks.w_half[i] * mass.v[k] * blocks.w_half[j];
+                    }
+                }
+            }
+        }
+        m
+    }
+
+    /// The smallest and largest λ of S x = λ Ŝ x (both given negated, Ŝ SPD).
+    fn generalised_range(
+        s: &nalgebra::DMatrix<f64>,
+        approx: &nalgebra::DMatrix<f64>,
+    ) -> (f64, f64) {
+        let e = approx.clone().symmetric_eigen();
+        let inv_half = &e.eigenvectors
+            * nalgebra::DMatrix::from_diagonal(&e.eigenvalues.map(|l| 1.0 / l.sqrt()))
+            * e.eigenvectors.transpose();
+        let c = &inv_half * s * &inv_half;
+        let c = 0.5 * (&c + c.transpose());
+        let l = c.symmetric_eigen().eigenvalues;
+        (l.min(), l.max())
+    }
+
+    /// A hierarchy kept from the reference tangent still solves the tangent
+    /// of a deformed state (the converged, stretched block) to the direct
+    /// solution, but slowly — so the policy marks it stale — and the
+    /// hierarchy refreshed on the kept aggregates converges as fast as a
+    /// fresh one (measured at 12 × 3 × 3: kept 583, refreshed 149, fresh 156
+    /// iterations to 1e-10).
+    #[test]
+    fn a_kept_or_refreshed_hierarchy_solves_a_later_newton_system() {
+        let mut s = block([12, 3, 3]);
+        let (values0, b, is_pressure) = reference_system(&s);
+        let sol = s.solve(&Default::default()).unwrap();
+        let level = Level {
+            load: 1.0,
+            activation: 0.0,
+        };
+        let sys = s.assemble(&sol.x, &sol.p, level, true, true, None).unwrap();
+        let direct = s.linear.solve(&sys.values, &b).unwrap();
+        let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let pattern = &s.pattern.symbolic;
+        let mut it = IterativeSolver::new(IterativeOptions::default(), geometry(&s));
+        it.solve(pattern, &values0, &b, &is_pressure, 1e-12)
+            .unwrap();
+        let mut runs = Vec::new();
+        for reuse in [Reuse::Keep, Reuse::Refresh] {
+            let (x, stats) = it
+                .attempt(pattern, &sys.values, &b, 1e-10, reuse)
+                .unwrap()
+                .unwrap();
+            let diff = x
+                .iter()
+                .zip(&direct)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(diff <= 1e-8 * scale, "{reuse:?}: {diff:e} of {scale:e}");
+            let stale = it.kept.as_ref().unwrap().stale;
+            runs.push((reuse, stats.gmres_iterations, stale));
+        }
+        let mut fresh = IterativeSolver::new(IterativeOptions::default(), geometry(&s));
+        let (_, stats) = fresh
+            .solve(pattern, &sys.values, &b, &is_pressure, 1e-12)
+            .unwrap();
+        eprintln!(
+            "(reuse, iterations, stale after): {runs:?}, fresh: {}",
+            stats.gmres_iterations
+        );
+        assert!(
+            runs[0].2,
+            "the slowed kept hierarchy is marked stale: {runs:?}"
+        );
+        assert!(!runs[1].2, "the refreshed one is not: {runs:?}");
+        assert!(
+            runs[1].1 as f64 <= 1.2 * stats.gmres_iterations as f64 + 5.0,
+            "{runs:?}, fresh {}",
+            stats.gmres_iterations
+        );
+    }
+
+    /// The pressure mass matrix of one box element 4 × 1 × 1 mm (Q2
+    /// displacements, Q1 pressure, 3 × 3 × 3 Gauss points) against the closed
+    /// form: the trilinear element mass is the tensor product of the 1-D
+    /// linear ones, (h/6) [[2, 1], [1, 2]] per axis, so its eigenvalues are
+    /// V/216 · {27, 9, 9, 9, 3, 3, 3, 1}; the entries of a 2-element mesh sum
+    /// to its volume (the constants are reproduced).
+    #[test]
+    fn the_pressure_mass_matrix_is_the_trilinear_element_mass() {
+        let s = block([1, 1, 1]);
+        let n = s.pattern.n_free;
+        let is_pressure = crate::solver::pressure_flags(&s.pattern, s.spaces.n_u);
+        let p_free: Vec<usize> = (0..n).filter(|&i| is_pressure[i]).collect();
+        assert_eq!(p_free.len(), 8, "every pressure of the element is free");
+        let m = mass_block(&geometry(&s).pressure_mass, &p_free, n);
+        let dense = nalgebra::DMatrix::from_fn(8, 8, |i, j| {
+            (m.rp[i]..m.rp[i + 1])
+                .find(|&k| m.ci[k] as usize == j)
+                .map_or(0.0, |k| m.v[k])
+        });
+        let mut eig: Vec<f64> = dense
+            .symmetric_eigen()
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
+        eig.sort_by(f64::total_cmp);
+        let volume = 4.0;
+        let expected = [1.0, 3.0, 3.0, 3.0, 9.0, 9.0, 9.0, 27.0].map(|k| k * volume / 216.0);
+        for (got, want) in eig.iter().zip(expected) {
+            assert!(
+                (got - want).abs() <= 1e-12 * volume,
+                "{eig:?} against {expected:?}"
+            );
+        }
+        let s2 = block([2, 1, 1]);
+        let total: f64 = geometry(&s2).pressure_mass.iter().map(|t| t.2).sum();
+        assert!((total - volume).abs() <= 1e-12 * volume, "{total}");
     }
 }
