@@ -307,7 +307,7 @@ pub struct SolverSpec {
     /// `linear_max_iterations`: FGMRES iterations per linear solve (default 1000).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear_max_iterations: Option<usize>,
-    /// `linear_restart`: Krylov vectors kept before FGMRES restarts (default 100).
+    /// `linear_restart`: Krylov vectors kept before FGMRES restarts (default 40).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear_restart: Option<usize>,
 }

@@ -46,6 +46,34 @@ impl Csr {
             .collect()
     }
 
+    /// y = Aᵀ x without forming Aᵀ: eight fixed row chunks in parallel,
+    /// each scattering into its own accumulator, summed in chunk order (the
+    /// same sums in the same order on any thread count). The restriction
+    /// Pᵀ is applied this way so the hierarchy does not hold R = Pᵀ, as
+    /// large as P (a third of the hierarchy's bytes at 58 k unknowns).
+    pub fn mul_transpose(&self, x: &[f64]) -> Vec<f64> {
+        const CHUNKS: usize = 8;
+        let m = self.n_rows();
+        let chunk = m.div_ceil(CHUNKS).max(1);
+        let parts: Vec<Vec<f64>> = (0..m.div_ceil(chunk))
+            .into_par_iter()
+            .map(|c| {
+                let mut y = vec![0.0; self.n_cols];
+                for i in c * chunk..((c + 1) * chunk).min(m) {
+                    for k in self.rp[i]..self.rp[i + 1] {
+                        y[self.ci[k] as usize] += self.v[k] * x[i];
+                    }
+                }
+                y
+            })
+            .collect();
+        let mut y = vec![0.0; self.n_cols];
+        for part in parts {
+            y.iter_mut().zip(part).for_each(|(a, b)| *a += b);
+        }
+        y
+    }
+
     pub fn diagonal(&self) -> Vec<f64> {
         (0..self.n_rows())
             .map(|i| {
@@ -108,14 +136,14 @@ impl Csr {
 }
 
 /// One level of the hierarchy: its operator, the prolongator to it from the
-/// next coarser level and its transpose, and the smoother's data.
+/// next coarser level (its transpose applied by [`Csr::mul_transpose`]), and
+/// the smoother's data.
 struct Level {
     a: Csr,
     inv_diag: Vec<f64>,
     /// Estimate of ρ(D⁻¹A).
     rho: f64,
     p: Csr,
-    r: Csr,
     /// The tentative prolongator (kept so that [`Amg::refresh`] can redo the
     /// smoothing and the Galerkin product for new values on the same aggregates).
     t: Csr,
@@ -189,13 +217,13 @@ impl Amg {
     }
 
     /// Bytes held by the hierarchy (operators, prolongators, restrictions,
-    /// tentatives and the coarsest dense factor), for the notes' per-unknown figures.
+    /// tentatives and the coarsest dense factor; R = Pᵀ is not held), for the notes' per-unknown figures.
     pub fn bytes(&self) -> usize {
         let csr = |m: &Csr| m.rp.len() * 8 + m.ci.len() * 4 + m.v.len() * 8;
         let levels: usize = self
             .levels
             .iter()
-            .map(|l| csr(&l.a) + csr(&l.p) + csr(&l.r) + csr(&l.t) + l.inv_diag.len() * 8)
+            .map(|l| csr(&l.a) + csr(&l.p) + csr(&l.t) + l.inv_diag.len() * 8)
             .sum();
         levels + self.coarse_n * self.coarse_n * 8
     }
@@ -235,7 +263,7 @@ impl Amg {
         chebyshev(lv, b, &mut x);
         let ax = lv.a.mul(&x);
         let res: Vec<f64> = b.iter().zip(&ax).map(|(bi, ai)| bi - ai).collect();
-        let ec = self.cycle(l + 1, &lv.r.mul(&res));
+        let ec = self.cycle(l + 1, &lv.p.mul_transpose(&res));
         for (xi, e) in x.iter_mut().zip(lv.p.mul(&ec)) {
             *xi += e;
         }
@@ -251,14 +279,13 @@ impl Level {
         let inv_diag = inverse_diagonal(&a)?;
         let rho = spectral_radius(&a, &inv_diag);
         let p = smooth_prolongator(&a, &inv_diag, rho, &t);
-        let r = p.transpose();
-        let ac = galerkin(&r, &a, &p);
+        // R = Pᵀ only while the Galerkin product needs its rows
+        let ac = galerkin(&p.transpose(), &a, &p);
         let level = Level {
             a,
             inv_diag,
             rho,
             p,
-            r,
             t,
         };
         Ok((level, ac))
@@ -634,6 +661,43 @@ fn smooth_prolongator(a: &Csr, inv_diag: &[f64], rho: f64, t: &Csr) -> Csr {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Aᵀ x applied by scattering equals the product with the formed
+    /// transpose (to rounding: the sums are associated differently), and
+    /// the row-by-row Galerkin product equals R (A P) formed in two steps.
+    #[test]
+    fn the_transposed_product_and_the_row_galerkin_product_match_the_formed_ones() {
+        // a 50 × 7 prolongator-like matrix and a 50 × 50 sparse symmetric one
+        let entry = |i: usize, j: usize| ((i * 31 + j * 17) as f64 * 0.37).sin();
+        let csr = |n_rows: usize, n_cols: usize, keep: &dyn Fn(usize, usize) -> bool| {
+            let mut rp = vec![0];
+            let (mut ci, mut v) = (Vec::new(), Vec::new());
+            for i in 0..n_rows {
+                for j in (0..n_cols).filter(|&j| keep(i, j)) {
+                    ci.push(j as u32);
+                    v.push(entry(i.min(j), i.max(j)));
+                }
+                rp.push(ci.len());
+            }
+            Csr { n_cols, rp, ci, v }
+        };
+        let p = csr(50, 7, &|i, j| (i / 8).abs_diff(j) <= 1);
+        let a = csr(50, 50, &|i, j| i.abs_diff(j) <= 3);
+        let x: Vec<f64> = (0..50).map(|i| (i as f64 * 0.9).cos()).collect();
+        let formed = p.transpose().mul(&x);
+        for (s, f) in p.mul_transpose(&x).iter().zip(&formed) {
+            assert!((s - f).abs() <= 1e-14 * (1.0 + f.abs()), "{s} against {f}");
+        }
+        let two_step = p.transpose().matmul(&a.matmul(&p));
+        let rows = galerkin(&p.transpose(), &a, &p);
+        assert_eq!(
+            (rows.rp.clone(), rows.ci.clone()),
+            (two_step.rp, two_step.ci)
+        );
+        for (s, f) in rows.v.iter().zip(&two_step.v) {
+            assert!((s - f).abs() <= 1e-13 * (1.0 + f.abs()), "{s} against {f}");
+        }
+    }
 
     /// The 1-D Laplacian (one unknown per node, constants as the
     /// near-nullspace): one V-cycle reduces the residual by a factor that does not grow with

@@ -365,9 +365,10 @@ impl IterativeSolver {
             });
             return Ok(Err(MechError::Linear(format!(
                 "the iterative linear solve reached a relative residual of {rel:.3e} after \
-                 {iterations} FGMRES iterations, not solver.linear_tolerance = {:e}; raise \
+                 {iterations} FGMRES iterations, not the {tolerance:e} asked (the larger of \
+                 solver.linear_tolerance = {:e} and Newton's forcing term); raise \
                  solver.linear_max_iterations or use solver.linear = \"direct\"",
-                tolerance
+                o.tolerance
             ))));
         }
         self.kept = Some(kept.after(reuse, rel, iterations));
@@ -873,7 +874,8 @@ mod refinement {
     /// [λ_min, λ_max] whose ratio κ is what the block-triangular
     /// preconditioner's GMRES count follows (Elman et al. 2014, Thm 9.7).
     /// The pressure mass matrix's κ is smaller than the diagonal's and does
-    /// not grow under refinement (spectral equivalence).
+    /// not grow under refinement (spectral equivalence). At the block's
+    /// stretched state S is indefinite (see the assertion's comment).
     #[test]
     fn the_pressure_mass_schur_approximation_is_spectrally_closer_and_mesh_independent() {
         let mut kappas = Vec::new();
@@ -900,9 +902,43 @@ mod refinement {
             }
             kappas.push((s.pattern.n_free, k[0], k[1]));
         }
-        eprintln!("unknowns, κ(Ŝ⁻¹S) (pressure mass, diagonal): {kappas:?}");
+        // the deformed state (the converged, stretched 8 × 2 × 2 block)
+        let mut s = block([8, 2, 2]);
+        let sol = s.solve(&Default::default()).unwrap();
+        let level = Level {
+            load: 1.0,
+            activation: 0.0,
+        };
+        let sys = s.assemble(&sol.x, &sol.p, level, true, true, None).unwrap();
+        let is_pressure = crate::solver::pressure_flags(&s.pattern, s.spaces.n_u);
+        let layout = Layout::new(&s.pattern.symbolic, &is_pressure, &geometry(&s)).unwrap();
+        let exact = exact_schur(&s.pattern.symbolic, &sys.values, &layout);
+        let mut deformed = Vec::new();
+        for kind in [
+            SchurApproximation::PressureMass,
+            SchurApproximation::Diagonal,
+        ] {
+            let blocks =
+                Blocks::new(&s.pattern.symbolic, &sys.values, &layout, kind, Reuse::Keep).unwrap();
+            deformed.push(generalised_range(
+                &exact,
+                &dense_approximation(&blocks, &layout.mass),
+            ));
+        }
+        eprintln!(
+            "unknowns, κ(Ŝ⁻¹S) (pressure mass, diagonal): reference {kappas:?}; deformed \
+             (8 × 2 × 2, λ = 1.2) eigenvalue ranges (pressure mass, diagonal) {deformed:?}"
+        );
         for &(_, mass, diagonal) in &kappas {
             assert!(mass < diagonal, "{kappas:?}");
+        }
+        // measured: at the stretched state S is indefinite — eigenvalues of
+        // both signs against either definite Ŝ (the symmetric displacement
+        // block there is not positive definite) — so no definite Ŝ is
+        // spectrally equivalent to it: why the deformed states need 3–5× the
+        // reference state's iterations (docs/notes/iterative.md, iter2)
+        for &(lo, hi) in &deformed {
+            assert!(lo < 0.0 && hi > 0.0, "{deformed:?}");
         }
         assert!(kappas[1].1 < 1.25 * kappas[0].1, "{kappas:?}");
     }
