@@ -507,9 +507,10 @@ impl LinearSolver {
             return Err(e);
         }
         if let (Some(it), Some(wide)) = (self.iterative.as_mut(), self.wide.as_ref()) {
-            // the iterative path keeps its own tolerance ([solver] linear_tolerance)
+            // the iterative path stops at the larger of its own tolerance
+            // ([solver] linear_tolerance) and Newton's forcing term
             let is_pressure: Vec<bool> = self.signs.iter().map(|&s| s < 0).collect();
-            let (x, stats) = it.solve(wide, values, b, &is_pressure)?;
+            let (x, stats) = it.solve(wide, values, b, &is_pressure, tolerance)?;
             self.last = stats;
             return Ok(x);
         }

@@ -46,6 +46,34 @@ impl Csr {
             .collect()
     }
 
+    /// y = Aᵀ x without forming Aᵀ: eight fixed row chunks in parallel,
+    /// each scattering into its own accumulator, summed in chunk order (the
+    /// same sums in the same order on any thread count). The restriction
+    /// Pᵀ is applied this way so the hierarchy does not hold R = Pᵀ, as
+    /// large as P (a third of the hierarchy's bytes at 58 k unknowns).
+    pub fn mul_transpose(&self, x: &[f64]) -> Vec<f64> {
+        const CHUNKS: usize = 8;
+        let m = self.n_rows();
+        let chunk = m.div_ceil(CHUNKS).max(1);
+        let parts: Vec<Vec<f64>> = (0..m.div_ceil(chunk))
+            .into_par_iter()
+            .map(|c| {
+                let mut y = vec![0.0; self.n_cols];
+                for i in c * chunk..((c + 1) * chunk).min(m) {
+                    for k in self.rp[i]..self.rp[i + 1] {
+                        y[self.ci[k] as usize] += self.v[k] * x[i];
+                    }
+                }
+                y
+            })
+            .collect();
+        let mut y = vec![0.0; self.n_cols];
+        for part in parts {
+            y.iter_mut().zip(part).for_each(|(a, b)| *a += b);
+        }
+        y
+    }
+
     pub fn diagonal(&self) -> Vec<f64> {
         (0..self.n_rows())
             .map(|i| {
@@ -89,66 +117,36 @@ impl Csr {
     /// chunks, each chunk with its own dense marker over the result's columns.
     pub fn matmul(&self, other: &Csr) -> Csr {
         let m = self.n_rows();
-        let p = other.n_cols;
         let chunk = m.div_ceil(64).max(1);
         let rows: Vec<Vec<(u32, f64)>> = (0..m.div_ceil(chunk))
             .into_par_iter()
             .flat_map_iter(|c| {
-                let mut marker = vec![u32::MAX; p];
-                let mut out = Vec::new();
-                for i in c * chunk..((c + 1) * chunk).min(m) {
-                    let mut row: Vec<(u32, f64)> = Vec::new();
-                    for k in self.rp[i]..self.rp[i + 1] {
-                        let (j, a) = (self.ci[k] as usize, self.v[k]);
-                        for kk in other.rp[j]..other.rp[j + 1] {
-                            let col = other.ci[kk];
-                            let slot = &mut marker[col as usize];
-                            if *slot == u32::MAX {
-                                *slot = row.len() as u32;
-                                row.push((col, a * other.v[kk]));
-                            } else {
-                                row[*slot as usize].1 += a * other.v[kk];
-                            }
-                        }
-                    }
-                    for &(col, _) in &row {
-                        marker[col as usize] = u32::MAX;
-                    }
-                    row.sort_unstable_by_key(|e| e.0);
-                    out.push(row);
-                }
-                out
+                let mut marker = vec![u32::MAX; other.n_cols];
+                (c * chunk..((c + 1) * chunk).min(m))
+                    .map(|i| {
+                        let mut row = sparse_row_product(self, i, other, &mut marker);
+                        row.sort_unstable_by_key(|e| e.0);
+                        row
+                    })
+                    .collect::<Vec<_>>()
             })
             .collect();
-        let mut rp = Vec::with_capacity(m + 1);
-        rp.push(0);
-        let nnz: usize = rows.iter().map(Vec::len).sum();
-        let (mut ci, mut v) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz));
-        for row in rows {
-            for (c, x) in row {
-                ci.push(c);
-                v.push(x);
-            }
-            rp.push(ci.len());
-        }
-        Csr {
-            n_cols: p,
-            rp,
-            ci,
-            v,
-        }
+        from_rows(rows, other.n_cols)
     }
 }
 
 /// One level of the hierarchy: its operator, the prolongator to it from the
-/// next coarser level and its transpose, and the smoother's data.
+/// next coarser level (its transpose applied by [`Csr::mul_transpose`]), and
+/// the smoother's data.
 struct Level {
     a: Csr,
     inv_diag: Vec<f64>,
     /// Estimate of ρ(D⁻¹A).
     rho: f64,
     p: Csr,
-    r: Csr,
+    /// The tentative prolongator (kept so that [`Amg::refresh`] can redo the
+    /// smoothing and the Galerkin product for new values on the same aggregates).
+    t: Csr,
 }
 
 /// The multigrid hierarchy; [`Amg::vcycle`] applies one V(2,2)-cycle.
@@ -184,26 +182,53 @@ impl Amg {
         let mut a = a;
         let mut sizes = vec![a.n_rows()];
         while a.n_rows() > COARSEST && levels.len() + 1 < MAX_LEVELS {
-            let inv_diag = inverse_diagonal(&a)?;
-            let rho = spectral_radius(&a, &inv_diag);
             let aggregates = aggregate(&a, &nns);
             let (t, coarse_nns) = tentative(&nns, &aggregates);
             if t.n_cols as f64 > 0.8 * a.n_rows() as f64 {
                 break; // coarsening stalled
             }
-            let p = smooth_prolongator(&a, &inv_diag, rho, &t);
-            let r = p.transpose();
-            let ac = r.matmul(&a.matmul(&p));
+            let (level, ac) = Level::new(a, t)?;
             sizes.push(ac.n_rows());
-            levels.push(Level {
-                a: std::mem::replace(&mut a, ac),
-                inv_diag,
-                rho,
-                p,
-                r,
-            });
+            levels.push(level);
+            a = ac;
             nns = coarse_nns;
         }
+        Ok(Amg::finish(levels, a, sizes))
+    }
+
+    /// The hierarchy of `a` (same pattern as the operator this one was built
+    /// for, new values) on this hierarchy's aggregates and tentative
+    /// prolongators: only the smoothed prolongators, the Galerkin products and
+    /// the coarsest factor are redone — the strength graph, the aggregation and
+    /// the local QRs (which depend only weakly on the values along a Newton
+    /// solve) are kept (PyAMG's "reuse the aggregation" for a sequence of
+    /// related matrices).
+    pub fn refresh(&self, a: Csr) -> Result<Amg, String> {
+        let mut levels = Vec::with_capacity(self.levels.len());
+        let mut a = a;
+        let mut sizes = vec![a.n_rows()];
+        for old in &self.levels {
+            let (level, ac) = Level::new(a, old.t.clone())?;
+            sizes.push(ac.n_rows());
+            levels.push(level);
+            a = ac;
+        }
+        Ok(Amg::finish(levels, a, sizes))
+    }
+
+    /// Bytes held by the hierarchy (operators, prolongators, restrictions,
+    /// tentatives and the coarsest dense factor; R = Pᵀ is not held), for the notes' per-unknown figures.
+    pub fn bytes(&self) -> usize {
+        let csr = |m: &Csr| m.rp.len() * 8 + m.ci.len() * 4 + m.v.len() * 8;
+        let levels: usize = self
+            .levels
+            .iter()
+            .map(|l| csr(&l.a) + csr(&l.p) + csr(&l.t) + l.inv_diag.len() * 8)
+            .sum();
+        levels + self.coarse_n * self.coarse_n * 8
+    }
+
+    fn finish(levels: Vec<Level>, a: Csr, sizes: Vec<usize>) -> Amg {
         let n = a.n_rows();
         let mut dense = faer::Mat::<f64>::zeros(n, n);
         for i in 0..n {
@@ -212,12 +237,12 @@ impl Amg {
             }
         }
         let coarse = dense.as_ref().partial_piv_lu();
-        Ok(Amg {
+        Amg {
             levels,
             coarse,
             coarse_n: n,
             sizes,
-        })
+        }
     }
 
     /// One V-cycle from a zero initial guess: an approximation of A⁻¹ b,
@@ -238,13 +263,113 @@ impl Amg {
         chebyshev(lv, b, &mut x);
         let ax = lv.a.mul(&x);
         let res: Vec<f64> = b.iter().zip(&ax).map(|(bi, ai)| bi - ai).collect();
-        let ec = self.cycle(l + 1, &lv.r.mul(&res));
+        let ec = self.cycle(l + 1, &lv.p.mul_transpose(&res));
         for (xi, e) in x.iter_mut().zip(lv.p.mul(&ec)) {
             *xi += e;
         }
         chebyshev(lv, b, &mut x);
         x
     }
+}
+
+impl Level {
+    /// The level of operator `a` with tentative prolongator `t`, and the next
+    /// coarser operator Pᵀ A P.
+    fn new(a: Csr, t: Csr) -> Result<(Level, Csr), String> {
+        let inv_diag = inverse_diagonal(&a)?;
+        let rho = spectral_radius(&a, &inv_diag);
+        let p = smooth_prolongator(&a, &inv_diag, rho, &t);
+        // R = Pᵀ only while the Galerkin product needs its rows
+        let ac = galerkin(&p.transpose(), &a, &p);
+        let level = Level {
+            a,
+            inv_diag,
+            rho,
+            p,
+            t,
+        };
+        Ok((level, ac))
+    }
+}
+
+/// R A P row by row (each coarse row i: the sparse row (R A)_i, then times P),
+/// rows in parallel chunks with their own dense markers: the product A P —
+/// for smoothed aggregation the largest intermediate, n × (about 150) entries —
+/// is never held whole, only one row of R A per thread.
+fn galerkin(r: &Csr, a: &Csr, p: &Csr) -> Csr {
+    let m = r.n_rows();
+    let (n, nc) = (a.n_cols, p.n_cols);
+    let chunk = m.div_ceil(64).max(1);
+    let rows: Vec<Vec<(u32, f64)>> = (0..m.div_ceil(chunk))
+        .into_par_iter()
+        .flat_map_iter(|c| {
+            let mut mark_fine = vec![u32::MAX; n];
+            let mut mark_coarse = vec![u32::MAX; nc];
+            let mut out = Vec::new();
+            for i in c * chunk..((c + 1) * chunk).min(m) {
+                let ra = sparse_row_product(r, i, a, &mut mark_fine);
+                let mut row: Vec<(u32, f64)> = Vec::new();
+                for &(j, x) in &ra {
+                    for kk in p.rp[j as usize]..p.rp[j as usize + 1] {
+                        let col = p.ci[kk];
+                        let slot = &mut mark_coarse[col as usize];
+                        if *slot == u32::MAX {
+                            *slot = row.len() as u32;
+                            row.push((col, x * p.v[kk]));
+                        } else {
+                            row[*slot as usize].1 += x * p.v[kk];
+                        }
+                    }
+                }
+                for &(col, _) in &row {
+                    mark_coarse[col as usize] = u32::MAX;
+                }
+                row.sort_unstable_by_key(|e| e.0);
+                out.push(row);
+            }
+            out
+        })
+        .collect();
+    from_rows(rows, nc)
+}
+
+/// Row `i` of `left · right` (unsorted), with `marker` (all `u32::MAX` on
+/// entry and on return) over the result's columns.
+fn sparse_row_product(left: &Csr, i: usize, right: &Csr, marker: &mut [u32]) -> Vec<(u32, f64)> {
+    let mut row: Vec<(u32, f64)> = Vec::new();
+    for k in left.rp[i]..left.rp[i + 1] {
+        let (j, x) = (left.ci[k] as usize, left.v[k]);
+        for kk in right.rp[j]..right.rp[j + 1] {
+            let col = right.ci[kk];
+            let slot = &mut marker[col as usize];
+            if *slot == u32::MAX {
+                *slot = row.len() as u32;
+                row.push((col, x * right.v[kk]));
+            } else {
+                row[*slot as usize].1 += x * right.v[kk];
+            }
+        }
+    }
+    for &(col, _) in &row {
+        marker[col as usize] = u32::MAX;
+    }
+    row
+}
+
+/// A CSR matrix from its rows (each sorted by column).
+fn from_rows(rows: Vec<Vec<(u32, f64)>>, n_cols: usize) -> Csr {
+    let mut rp = Vec::with_capacity(rows.len() + 1);
+    rp.push(0);
+    let nnz: usize = rows.iter().map(Vec::len).sum();
+    let (mut ci, mut v) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz));
+    for row in rows {
+        for (c, x) in row {
+            ci.push(c);
+            v.push(x);
+        }
+        rp.push(ci.len());
+    }
+    Csr { n_cols, rp, ci, v }
 }
 
 fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {
@@ -536,6 +661,43 @@ fn smooth_prolongator(a: &Csr, inv_diag: &[f64], rho: f64, t: &Csr) -> Csr {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Aᵀ x applied by scattering equals the product with the formed
+    /// transpose (to rounding: the sums are associated differently), and
+    /// the row-by-row Galerkin product equals R (A P) formed in two steps.
+    #[test]
+    fn the_transposed_product_and_the_row_galerkin_product_match_the_formed_ones() {
+        // a 50 × 7 prolongator-like matrix and a 50 × 50 sparse symmetric one
+        let entry = |i: usize, j: usize| ((i * 31 + j * 17) as f64 * 0.37).sin();
+        let csr = |n_rows: usize, n_cols: usize, keep: &dyn Fn(usize, usize) -> bool| {
+            let mut rp = vec![0];
+            let (mut ci, mut v) = (Vec::new(), Vec::new());
+            for i in 0..n_rows {
+                for j in (0..n_cols).filter(|&j| keep(i, j)) {
+                    ci.push(j as u32);
+                    v.push(entry(i.min(j), i.max(j)));
+                }
+                rp.push(ci.len());
+            }
+            Csr { n_cols, rp, ci, v }
+        };
+        let p = csr(50, 7, &|i, j| (i / 8).abs_diff(j) <= 1);
+        let a = csr(50, 50, &|i, j| i.abs_diff(j) <= 3);
+        let x: Vec<f64> = (0..50).map(|i| (i as f64 * 0.9).cos()).collect();
+        let formed = p.transpose().mul(&x);
+        for (s, f) in p.mul_transpose(&x).iter().zip(&formed) {
+            assert!((s - f).abs() <= 1e-14 * (1.0 + f.abs()), "{s} against {f}");
+        }
+        let two_step = p.transpose().matmul(&a.matmul(&p));
+        let rows = galerkin(&p.transpose(), &a, &p);
+        assert_eq!(
+            (rows.rp.clone(), rows.ci.clone()),
+            (two_step.rp, two_step.ci)
+        );
+        for (s, f) in rows.v.iter().zip(&two_step.v) {
+            assert!((s - f).abs() <= 1e-13 * (1.0 + f.abs()), "{s} against {f}");
+        }
+    }
 
     /// The 1-D Laplacian (one unknown per node, constants as the
     /// near-nullspace): one V-cycle reduces the residual by a factor that does not grow with
