@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# External-reader checks: files written by pennate are opened by cmlibs.zinc (EX)
-# and meshio (VTU) with the expected counts and values.
+# External-reader checks: files written by pennate are opened by cmlibs.zinc (EX),
+# meshio (VTU) and, with vtk installed, VTK (tract VTP; VTK-written surfaces read
+# back by pennate) with the expected counts and values.
 #
 #   .ci/external_readers.sh
 #
@@ -43,6 +44,13 @@ echo "== cmlibs.zinc reads pennate's EX files"
 "$VENV/bin/python" "$ROOT/tests/external/check_zinc.py" --pennate "$BIN" --shared "$SHARED" --keep "$WORK/zinc" || status=1
 echo "== meshio reads pennate's VTU files"
 "$VENV/bin/python" "$ROOT/tests/external/check_meshio.py" --pennate "$BIN" --keep "$WORK/meshio" || status=1
+# the tract VTPs (base64, raw, ascii) and VTK-written surfaces: needs vtk
+if "$VENV/bin/python" -c "import vtk" 2>/dev/null; then
+    echo "== VTK reads pennate's tract VTP files; pennate reads VTK's surfaces"
+    "$VENV/bin/python" "$ROOT/tests/external/check_vtp.py" --pennate "$BIN" --keep "$WORK/vtp" || status=1
+else
+    echo "== VTP checks skipped: vtk not installed (PENNATE_CI_VTK=1 installs it)"
+fi
 if [ "$status" -ne 0 ]; then
     echo "external reader checks FAILED" >&2
 fi

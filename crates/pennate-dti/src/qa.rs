@@ -45,11 +45,23 @@ impl QaStatistics {
     /// The statistics of the mask's FA, MD (mm²/s) and RMS residual values,
     /// one of each per voxel of the mask (0 for a voxel not fitted).
     pub fn of_values(fa: &[f64], md: &[f64], residual: &[f64]) -> QaStatistics {
+        // three independent selections over up to millions of values, serial
+        // after the fit (≈ 9 % of `dti fit`'s time on the bench volume): run
+        // side by side, each as before, so the numbers are the same
+        let ((fa_percentiles, md_percentiles), residual_median) = rayon::join(
+            || {
+                rayon::join(
+                    || percentiles(fa, &QA_PERCENTILES),
+                    || percentiles(md, &QA_PERCENTILES),
+                )
+            },
+            || percentiles(residual, &[50.0]).map(|p| p[0]),
+        );
         QaStatistics {
             fa_above_threshold: fa.iter().filter(|f| **f > DEFAULT_FA_THRESHOLD).count(),
-            fa_percentiles: percentiles(fa, &QA_PERCENTILES),
-            md_percentiles: percentiles(md, &QA_PERCENTILES),
-            residual_median: percentiles(residual, &[50.0]).map(|p| p[0]),
+            fa_percentiles,
+            md_percentiles,
+            residual_median,
         }
     }
 }

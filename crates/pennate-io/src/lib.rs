@@ -30,6 +30,7 @@ pub mod fibre_samples;
 pub mod format_error;
 pub mod g9;
 pub mod gradients;
+mod gunzip;
 pub mod hostmesh_dir;
 pub mod landmarks;
 pub mod machine;

@@ -5,7 +5,8 @@
 //! written from `u8`, RGB, integer or float samples.
 //!
 //! Reading uses the `nifti` crate for the header (byte order, fields) and
-//! flate2 (zlib-rs) for gzip. Written by hand, and why:
+//! libdeflate (whole file) or flate2 on zlib-rs (streaming) for gzip
+//! (`gunzip.rs` says which when). Written by hand, and why:
 //! - the data: the crate reads the whole raw block and converts it through an
 //!   `ndarray` and a per-element rescaler. Here the samples are decoded,
 //!   converted to `f64` and scaled chunk by chunk on other threads while the
@@ -357,10 +358,8 @@ fn read_nifti<D: Default>(path: &Path, read_data: ReadData<D>) -> Result<(D, Vol
     check_magic(path)?;
     let file = std::fs::File::open(path).map_err(|e| FormatError::os(path, e))?;
     let mut stream: Box<dyn Read + Send> = if name.ends_with(".gz") {
-        // multi-member streams too (bgzip writes them)
-        Box::new(flate2::read::MultiGzDecoder::new(
-            std::io::BufReader::with_capacity(1 << 16, file),
-        ))
+        // whole-buffer libdeflate when safe, else streaming (crate::gunzip)
+        crate::gunzip::gz_reader(file).map_err(|e| FormatError::os(path, e))?
     } else {
         Box::new(std::io::BufReader::with_capacity(1 << 16, file))
     };
@@ -1022,6 +1021,25 @@ impl SlabWriter {
         self.file
             .write_at(offset, bytes)
             .map_err(|e| FormatError::os(self.file.path(), e))
+    }
+
+    /// [`SlabWriter::write`] of float32 values: `values` in the file's byte
+    /// order (little-endian, as [`write_volume`] writes), into `scratch`
+    /// (reused between calls, so a slice costs no allocation).
+    pub fn write_f32(
+        &self,
+        component: usize,
+        first_voxel: usize,
+        values: &[f32],
+        scratch: &mut Vec<u8>,
+    ) -> Result<()> {
+        scratch.clear();
+        scratch.resize(4 * values.len(), 0);
+        // chunk by chunk, not `extend` per value: the loop becomes a copy
+        for (b, x) in scratch.chunks_exact_mut(4).zip(values) {
+            b.copy_from_slice(&x.to_le_bytes());
+        }
+        self.write(component, first_voxel, scratch)
     }
 
     /// The temporary file, for [`crate::atomic::commit_all`].

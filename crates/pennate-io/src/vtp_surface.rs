@@ -13,10 +13,13 @@
 //! (polygons of three points) and of `Strips` (a strip of n points gives the
 //! n − 2 triangles `(p_i, p_i+1, p_i+2)`, every second one reversed so that all
 //! keep the strip's orientation, as VTK does). `Verts`, `Lines`, point and cell
-//! data are ignored. Data arrays must be `format="ascii"` (ParaView: *Save
-//! Data*, Data Mode *Ascii*); binary and appended data are refused with that
-//! advice, and so are polygons of more than three points (ParaView: *Filters ›
-//! Triangulate*).
+//! data are ignored. Data arrays may be `format="ascii"`, `"binary"` (inline
+//! base64) or `"appended"` (an `<AppendedData>` block, `encoding="base64"` or
+//! `"raw"`: ParaView's *Save Data* default and VTK's writer default), with a
+//! UInt32 (VTK's default) or UInt64 `header_type`, either `byte_order`, and
+//! any integer or float `type`; compressed data (a `compressor` attribute) is
+//! refused with the advice to save it uncompressed, and so are polygons of
+//! more than three points (ParaView: *Filters › Triangulate*).
 //!
 //! A complete file (one square as two triangles, 10 mm × 10 mm in z = 0):
 //!
@@ -75,7 +78,20 @@ pub fn read_triangle_surface(path: &Path) -> Result<Vec<Triangle>> {
 /// Reads the triangles (of `Polys` and `Strips`) of an ASCII VTK XML PolyData
 /// file.
 pub fn read_vtp_triangles(path: &Path) -> Result<Vec<Triangle>> {
-    let text = std::fs::read_to_string(path).map_err(|e| FormatError::os(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| FormatError::os(path, e))?;
+    let (text, raw) = split_raw_appended(&bytes);
+    let text = std::str::from_utf8(text).map_err(|e| {
+        FormatError::content(
+            path,
+            None,
+            format!("not UTF-8 text before the appended data: {e}"),
+        )
+    })?;
+    let text = match raw {
+        // the XML with the raw block cut out, closed again (line numbers kept)
+        Some(_) => format!("{text}\n</AppendedData>\n</VTKFile>\n"),
+        None => text.to_string(),
+    };
     let doc = Document::parse(&text).map_err(|e| {
         FormatError::content(
             path,
@@ -83,8 +99,16 @@ pub fn read_vtp_triangles(path: &Path) -> Result<Vec<Triangle>> {
             format!("not well-formed XML: {e}"),
         )
     })?;
-    let reader = Reader { path, doc: &doc };
     let root = doc.root_element();
+    let appended = appended_block(path, &doc, raw)?;
+    let reader = Reader {
+        path,
+        doc: &doc,
+        little: root.attribute("byte_order") != Some("BigEndian"),
+        header_u64: root.attribute("header_type") == Some("UInt64"),
+        compressed: root.attribute("compressor").is_some(),
+        appended,
+    };
     if root.tag_name().name() != "VTKFile" || root.attribute("type") != Some("PolyData") {
         return Err(reader.err(
             root,
@@ -116,6 +140,83 @@ fn child<'a, 'i>(node: Node<'a, 'i>, name: &str) -> Option<Node<'a, 'i>> {
 struct Reader<'a, 'i> {
     path: &'a Path,
     doc: &'a Document<'i>,
+    /// `byte_order` is `LittleEndian` (the default here as in VTK).
+    little: bool,
+    /// `header_type="UInt64"` (VTK's default is UInt32).
+    header_u64: bool,
+    /// The file names a `compressor` (not read).
+    compressed: bool,
+    /// The appended data after its `_`, base64 text or raw bytes.
+    appended: Option<Appended<'a>>,
+}
+
+/// The `<AppendedData>` block after its leading `_`.
+enum Appended<'a> {
+    /// `encoding="base64"`: text, each array a separate base64 run.
+    Base64(String),
+    /// `encoding="raw"`: the bytes themselves.
+    Raw(&'a [u8]),
+}
+
+/// A raw `<AppendedData>` block is not XML: the file is split at the `_`
+/// that starts it (kept in the text part) and the block runs to the last
+/// `</AppendedData>`, as VTK's parser reads it. Other files are all text.
+fn split_raw_appended(bytes: &[u8]) -> (&[u8], Option<&[u8]>) {
+    let find = |hay: &[u8], needle: &[u8]| hay.windows(needle.len()).position(|w| w == needle);
+    let Some(start) = find(bytes, b"<AppendedData") else {
+        return (bytes, None);
+    };
+    let Some(close) = find(&bytes[start..], b">").map(|k| start + k) else {
+        return (bytes, None);
+    };
+    let tag = String::from_utf8_lossy(&bytes[start..close]);
+    if !tag.contains("encoding=\"raw\"") {
+        return (bytes, None);
+    }
+    let Some(underscore) = find(&bytes[close..], b"_").map(|k| close + k) else {
+        return (bytes, None);
+    };
+    let end = bytes
+        .windows(15)
+        .rposition(|w| w == b"</AppendedData>")
+        .filter(|&e| e > underscore)
+        .unwrap_or(bytes.len());
+    (&bytes[..underscore + 1], Some(&bytes[underscore + 1..end]))
+}
+
+/// The appended block of `doc` (base64: its text after `_`; raw: the bytes
+/// [`split_raw_appended`] cut out).
+fn appended_block<'a>(
+    path: &Path,
+    doc: &Document,
+    raw: Option<&'a [u8]>,
+) -> Result<Option<Appended<'a>>> {
+    if let Some(r) = raw {
+        return Ok(Some(Appended::Raw(r)));
+    }
+    let Some(node) = doc.descendants().find(|n| n.has_tag_name("AppendedData")) else {
+        return Ok(None);
+    };
+    let line = doc.text_pos_at(node.range().start).row as usize;
+    match node.attribute("encoding").unwrap_or("raw") {
+        "base64" => {
+            let text = node.text().unwrap_or("");
+            let Some(k) = text.find('_') else {
+                return Err(FormatError::content(
+                    path,
+                    Some(line),
+                    "<AppendedData>: the data does not start with '_'",
+                ));
+            };
+            let body: String = text[k + 1..].split_ascii_whitespace().collect();
+            Ok(Some(Appended::Base64(body)))
+        }
+        other => Err(FormatError::content(
+            path,
+            Some(line),
+            format!("<AppendedData>: encoding=\"{other}\" is not read (base64 or raw)"),
+        )),
+    }
 }
 
 impl Reader<'_, '_> {
@@ -273,23 +374,38 @@ impl Reader<'_, '_> {
         Ok((connectivity, offsets))
     }
 
-    /// The whitespace-separated values of an ASCII data array (`what`: what
-    /// each must be, for the error), `expected` of them when given.
-    fn numbers<T: std::str::FromStr>(
+    /// The values of a data array (`what`: what each must be, for the
+    /// error), `expected` of them when given: ASCII text, inline base64 or
+    /// appended data.
+    fn numbers<T: Number>(
         &self,
         array: Node,
         what: &str,
         expected: Option<usize>,
     ) -> Result<Vec<T>> {
-        let format = array.attribute("format").unwrap_or("ascii");
-        if format != "ascii" {
-            return Err(self.err(
+        let values = match array.attribute("format").unwrap_or("ascii") {
+            "ascii" => self.ascii(array, what, expected)?,
+            format @ ("binary" | "appended") => {
+                let bytes = self.binary_bytes(array, format)?;
+                self.decode(array, &bytes, what)?
+            }
+            format => {
+                return Err(self.err(
+                    array,
+                    format!("format=\"{format}\" is not a VTK data array format (ascii, binary or appended)"),
+                ));
+            }
+        };
+        match expected {
+            Some(n) if values.len() != n => Err(self.err(
                 array,
-                format!(
-                    "format=\"{format}\": only ASCII data arrays are read; save the surface with Data Mode Ascii (ParaView: File › Save Data)"
-                ),
-            ));
+                format!("holds {} values; expected {n}", values.len()),
+            )),
+            _ => Ok(values),
         }
+    }
+
+    fn ascii<T: Number>(&self, array: Node, what: &str, expected: Option<usize>) -> Result<Vec<T>> {
         let text = array.text().unwrap_or("");
         let mut values = Vec::with_capacity(expected.unwrap_or(0).min(1 << 24));
         for (i, word) in text.split_ascii_whitespace().enumerate() {
@@ -298,12 +414,150 @@ impl Reader<'_, '_> {
                 .map_err(|_| self.err(array, format!("value {i} ('{word}') is not {what}")))?;
             values.push(v);
         }
-        match expected {
-            Some(n) if values.len() != n => Err(self.err(
+        Ok(values)
+    }
+
+    /// The bytes of a binary array (without its byte-count header): inline
+    /// base64 text, or its run of the appended block at `offset`.
+    fn binary_bytes(&self, array: Node, format: &str) -> Result<Vec<u8>> {
+        use base64::Engine as _;
+        if self.compressed {
+            return Err(self.err(
                 array,
-                format!("holds {} values; expected {n}", values.len()),
-            )),
-            _ => Ok(values),
+                "compressed binary data is not read; save the surface uncompressed (ParaView: File › Save Data, Compressor Type None) or as ASCII",
+            ));
         }
+        let header: usize = if self.header_u64 { 8 } else { 4 };
+        let b64 = base64::engine::general_purpose::STANDARD;
+        let bad = |m: &str| self.err(array, m);
+        // base64 text of a run: its header's characters first, then the
+        // whole run, as VTK encodes header and values together
+        let from_base64 = |text: &[u8]| -> Result<Vec<u8>> {
+            let head_chars = header.div_ceil(3) * 4;
+            let head = b64
+                .decode(
+                    text.get(..head_chars)
+                        .ok_or_else(|| bad("base64 data shorter than its header"))?,
+                )
+                .map_err(|e| bad(&format!("bad base64 data: {e}")))?;
+            let n = self.byte_count(&head[..header]);
+            let chars = (header as u64 + n).div_ceil(3) * 4;
+            let run = text
+                .get(..usize::try_from(chars).unwrap_or(usize::MAX))
+                .ok_or_else(|| bad(&format!("base64 data shorter than its byte count {n}")))?;
+            let mut bytes = b64
+                .decode(run)
+                .map_err(|e| bad(&format!("bad base64 data: {e}")))?;
+            bytes.drain(..header);
+            bytes.truncate(n as usize);
+            Ok(bytes)
+        };
+        if format == "binary" {
+            let text: String = array
+                .text()
+                .unwrap_or("")
+                .split_ascii_whitespace()
+                .collect();
+            return from_base64(text.as_bytes());
+        }
+        let offset: usize = self.count(array, "offset", true)?;
+        match &self.appended {
+            None => Err(bad(
+                "format=\"appended\" but the file has no <AppendedData>",
+            )),
+            Some(Appended::Base64(text)) => from_base64(
+                text.as_bytes()
+                    .get(offset..)
+                    .ok_or_else(|| bad("offset past the appended data"))?,
+            ),
+            Some(Appended::Raw(raw)) => {
+                let run = raw
+                    .get(offset..)
+                    .ok_or_else(|| bad("offset past the appended data"))?;
+                let head = run
+                    .get(..header)
+                    .ok_or_else(|| bad("appended data shorter than its header"))?;
+                let n = self.byte_count(head);
+                run.get(header..)
+                    .and_then(|r| r.get(..usize::try_from(n).ok()?))
+                    .map(<[u8]>::to_vec)
+                    .ok_or_else(|| bad(&format!("appended data shorter than its byte count {n}")))
+            }
+        }
+    }
+
+    /// A UInt32 or UInt64 byte count in the file's byte order.
+    fn byte_count(&self, b: &[u8]) -> u64 {
+        let mut w = [0u8; 8];
+        let k = b.len();
+        if self.little {
+            w[..k].copy_from_slice(b);
+            u64::from_le_bytes(w)
+        } else {
+            w[8 - k..].copy_from_slice(b);
+            u64::from_be_bytes(w)
+        }
+    }
+
+    /// The values of `bytes` in the array's `type`.
+    fn decode<T: Number>(&self, array: Node, bytes: &[u8], what: &str) -> Result<Vec<T>> {
+        let ty = array.attribute("type").unwrap_or("");
+        let size = match ty {
+            "Int8" | "UInt8" => 1,
+            "Int16" | "UInt16" => 2,
+            "Int32" | "UInt32" | "Float32" => 4,
+            "Int64" | "UInt64" | "Float64" => 8,
+            _ => return Err(self.err(array, format!("type=\"{ty}\" is not a numeric VTK type"))),
+        };
+        if !bytes.len().is_multiple_of(size) {
+            return Err(self.err(
+                array,
+                format!("{} bytes are not whole {ty} values", bytes.len()),
+            ));
+        }
+        let little = self.little;
+        bytes
+            .chunks_exact(size)
+            .enumerate()
+            .map(|(i, c)| {
+                let mut w = [0u8; 8];
+                if little {
+                    w[..size].copy_from_slice(c);
+                } else {
+                    for (k, &b) in c.iter().rev().enumerate() {
+                        w[k] = b;
+                    }
+                }
+                let v = match ty {
+                    "Float32" => f32::from_le_bytes(w[..4].try_into().unwrap()) as f64,
+                    "Float64" => f64::from_le_bytes(w),
+                    "Int8" => w[0] as i8 as f64,
+                    "Int16" => i16::from_le_bytes([w[0], w[1]]) as f64,
+                    "Int32" => i32::from_le_bytes(w[..4].try_into().unwrap()) as f64,
+                    "Int64" => i64::from_le_bytes(w) as f64,
+                    _ => u64::from_le_bytes(w) as f64,
+                };
+                T::from_f64(v)
+                    .ok_or_else(|| self.err(array, format!("value {i} ({v}) is not {what}")))
+            })
+            .collect()
+    }
+}
+
+/// A value type read from a data array: parsed from text, or converted from
+/// a binary value (`None` when it does not fit: a negative or fractional index).
+trait Number: std::str::FromStr {
+    fn from_f64(v: f64) -> Option<Self>;
+}
+
+impl Number for f64 {
+    fn from_f64(v: f64) -> Option<f64> {
+        Some(v)
+    }
+}
+
+impl Number for usize {
+    fn from_f64(v: f64) -> Option<usize> {
+        (v >= 0.0 && v.fract() == 0.0 && v < 2f64.powi(53)).then_some(v as usize)
     }
 }

@@ -148,7 +148,7 @@ fn malformed_files_are_refused_naming_the_file_line_and_element() {
     // no triangles: no piece, or only an empty piece
     refuse(&vtk(""), &["no triangle"]);
     refuse(&vtk(&piece(SQUARE, 4, None, None)), &["no triangle"]);
-    // points: count, components, values, non-finite, binary encoding
+    // points: count, components, values, non-finite, text in a binary array
     refuse(
         &vtk(&piece(SQUARE, 5, good_polys, None)),
         &["bad.vtp:6:", "<DataArray>", "holds 12 values; expected 15"],
@@ -169,7 +169,7 @@ fn malformed_files_are_refused_naming_the_file_line_and_element() {
     refuse(
         &vtk(&piece(SQUARE, 4, good_polys, None)
             .replace("format=\"ascii\">0 0 0", "format=\"binary\">0 0 0")),
-        &["format=\"binary\"", "Data Mode Ascii"],
+        &["<DataArray>", "base64 data shorter than its byte count"],
     );
     refuse(
         &vtk(&piece(SQUARE, 4, good_polys, None)
@@ -217,5 +217,195 @@ fn malformed_files_are_refused_naming_the_file_line_and_element() {
             "<Piece>",
             "NumberOfPolys=\"1\" but the piece has no <Polys>",
         ],
+    );
+}
+
+/// One run of VTK binary data: the byte count (UInt32 or UInt64) then the
+/// values, in the given byte order (as vtkXMLWriter writes it).
+fn run(values: &[u8], header_u64: bool, little: bool) -> Vec<u8> {
+    let n = values.len() as u64;
+    let mut out = match (header_u64, little) {
+        (true, true) => n.to_le_bytes().to_vec(),
+        (true, false) => n.to_be_bytes().to_vec(),
+        (false, true) => (n as u32).to_le_bytes().to_vec(),
+        (false, false) => (n as u32).to_be_bytes().to_vec(),
+    };
+    out.extend_from_slice(values);
+    out
+}
+
+fn b64(b: &[u8]) -> String {
+    use base64::Engine as _;
+    base64::engine::general_purpose::STANDARD.encode(b)
+}
+
+/// The square of SQUARE as Float32 points and Int32 cells, in the byte order.
+fn square_arrays(little: bool) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
+    let f: Vec<u8> = [0.0f32, 0., 0., 10., 0., 0., 10., 10., 0., 0., 10., 0.]
+        .iter()
+        .flat_map(|x| {
+            if little {
+                x.to_le_bytes()
+            } else {
+                x.to_be_bytes()
+            }
+        })
+        .collect();
+    let i = |v: &[i32]| -> Vec<u8> {
+        v.iter()
+            .flat_map(|x| {
+                if little {
+                    x.to_le_bytes()
+                } else {
+                    x.to_be_bytes()
+                }
+            })
+            .collect()
+    };
+    (f, i(&[0, 1, 2, 0, 2, 3]), i(&[3, 6]))
+}
+
+/// Inline base64 (`format="binary"`) and appended data (base64 and raw), with
+/// UInt32 and UInt64 headers, in both byte orders: the same two triangles as
+/// the ASCII square; compressed data and bad offsets are refused by name.
+#[test]
+fn binary_and_appended_arrays_give_the_ascii_triangles() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join("square.vtp");
+    std::fs::write(
+        &p,
+        vtk(&piece(SQUARE, 4, Some(("0 1 2  0 2 3", "3 6", 2)), None)),
+    )
+    .unwrap();
+    let expect = read_vtp_triangles(&p).unwrap();
+    let head = |little: bool, u64h: bool| {
+        format!(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"{}\" header_type=\"{}\">\n<PolyData>\n<Piece NumberOfPoints=\"4\" NumberOfPolys=\"2\">\n",
+            if little { "LittleEndian" } else { "BigEndian" },
+            if u64h { "UInt64" } else { "UInt32" }
+        )
+    };
+    let arrays = |fmt: &str, offs: [usize; 3]| {
+        let a = |ty: &str, extra: &str, k: usize| {
+            format!(
+                "<DataArray type=\"{ty}\"{extra} format=\"{fmt}\" offset=\"{}\"/>\n",
+                offs[k]
+            )
+        };
+        format!(
+            "<Points>\n{}</Points>\n<Polys>\n{}{}</Polys>\n</Piece>\n</PolyData>\n",
+            a("Float32", " NumberOfComponents=\"3\"", 0),
+            a("Int32", " Name=\"connectivity\"", 1),
+            a("Int32", " Name=\"offsets\"", 2)
+        )
+    };
+    for little in [true, false] {
+        for u64h in [true, false] {
+            let (pts, conn, offs) = square_arrays(little);
+            let runs = [
+                run(&pts, u64h, little),
+                run(&conn, u64h, little),
+                run(&offs, u64h, little),
+            ];
+            // inline base64
+            let inline = |ty: &str, extra: &str, r: &[u8]| {
+                format!(
+                    "<DataArray type=\"{ty}\"{extra} format=\"binary\">\n  {}\n</DataArray>\n",
+                    b64(r)
+                )
+            };
+            let text = format!(
+                "{}<Points>\n{}</Points>\n<Polys>\n{}{}</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n",
+                head(little, u64h),
+                inline("Float32", " NumberOfComponents=\"3\"", &runs[0]),
+                inline("Int32", " Name=\"connectivity\"", &runs[1]),
+                inline("Int32", " Name=\"offsets\"", &runs[2])
+            );
+            std::fs::write(&p, text).unwrap();
+            assert_eq!(
+                read_vtp_triangles(&p).unwrap(),
+                expect,
+                "binary {little} {u64h}"
+            );
+            // appended base64: each run encoded on its own, offsets in characters
+            let enc: Vec<String> = runs.iter().map(|r| b64(r)).collect();
+            let o = [0, enc[0].len(), enc[0].len() + enc[1].len()];
+            let text = format!(
+                "{}{}<AppendedData encoding=\"base64\">\n   _{}\n</AppendedData>\n</VTKFile>\n",
+                head(little, u64h),
+                arrays("appended", o),
+                enc.concat()
+            );
+            std::fs::write(&p, text).unwrap();
+            assert_eq!(
+                read_vtp_triangles(&p).unwrap(),
+                expect,
+                "base64 {little} {u64h}"
+            );
+            // appended raw: offsets in bytes
+            let o = [0, runs[0].len(), runs[0].len() + runs[1].len()];
+            let mut bytes = format!(
+                "{}{}<AppendedData encoding=\"raw\">\n   _",
+                head(little, u64h),
+                arrays("appended", o)
+            )
+            .into_bytes();
+            bytes.extend(runs.concat());
+            bytes.extend_from_slice(b"\n</AppendedData>\n</VTKFile>\n");
+            std::fs::write(&p, &bytes).unwrap();
+            assert_eq!(
+                read_vtp_triangles(&p).unwrap(),
+                expect,
+                "raw {little} {u64h}"
+            );
+        }
+    }
+    // refused: compressed data, an offset past the block, no <AppendedData>
+    let (pts, conn, offs) = square_arrays(true);
+    let runs = [
+        run(&pts, true, true),
+        run(&conn, true, true),
+        run(&offs, true, true),
+    ];
+    let enc: Vec<String> = runs.iter().map(|r| b64(r)).collect();
+    let good = format!(
+        "{}{}<AppendedData encoding=\"base64\">\n_{}\n</AppendedData>\n</VTKFile>\n",
+        head(true, true),
+        arrays("appended", [0, enc[0].len(), enc[0].len() + enc[1].len()]),
+        enc.concat()
+    );
+    let refuse = |text: String, words: &[&str]| {
+        std::fs::write(&p, text).unwrap();
+        let e = read_vtp_triangles(&p).unwrap_err().to_string();
+        for w in words {
+            assert!(
+                e.contains(w) && e.contains("square.vtp"),
+                "'{w}' missing from: {e}"
+            );
+        }
+    };
+    refuse(
+        good.replace(
+            "header_type=\"UInt64\"",
+            "header_type=\"UInt64\" compressor=\"vtkZLibDataCompressor\"",
+        ),
+        &[
+            "square.vtp:6:",
+            "compressed binary data is not read",
+            "Compressor Type None",
+        ],
+    );
+    refuse(
+        good.replace("offset=\"0\"", "offset=\"9999\""),
+        &["offset past the appended data"],
+    );
+    let cut = good.find("<AppendedData").unwrap();
+    refuse(
+        format!("{}</VTKFile>\n", &good[..cut]),
+        &["has no <AppendedData>"],
+    );
+    refuse(
+        good.replace("encoding=\"base64\"", "encoding=\"hex\""),
+        &["encoding=\"hex\" is not read"],
     );
 }

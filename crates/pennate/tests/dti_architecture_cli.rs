@@ -540,7 +540,7 @@ fn seeded_by_spacing_on_a_vtp_surface_through_a_fit() {
     refuse(
         &good.replace("format=\"ascii\">", "format=\"appended\">"),
         &[],
-        "Data Mode Ascii",
+        "<DataArray>: has no offset attribute",
     );
     refuse(&good, &["--seed-spacing", "0"], "positive distance in mm");
     refuse(&good[..good.len() / 2], &[], "not well-formed XML");

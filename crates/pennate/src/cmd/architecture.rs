@@ -17,7 +17,7 @@ use pennate_dti::track::{TensorField, TrackOptions};
 use pennate_dti::world::Frame;
 use pennate_io::dti_fit_dir::read_fit_dir;
 use pennate_io::tracts_csv::{TractRow, write_tracts_csv};
-use pennate_io::vtk_poly::{PointArray, PolyData, write_vtp};
+use pennate_io::vtk_poly::{PointArray, PolyData, write_vtp_encoded};
 use pennate_math::Summary;
 
 /// Arguments of `pennate dti architecture` (see docs/dti-architecture.md).
@@ -130,6 +130,10 @@ pub struct ArchitectureArgs {
     /// scalar files length_mm.tsf, pennation_deg.tsf, curvature_per_m.tsf.
     #[arg(long)]
     pub out: PathBuf,
+    /// How tracts.vtp stores its arrays: base64 (appended binary, VTK's
+    /// writer default), raw (appended bytes) or ascii (numbers as text).
+    #[arg(long, value_enum, default_value = "base64")]
+    pub vtp_format: super::dti::VtpFormatArg,
 }
 
 /// Runs `pennate dti architecture`.
@@ -458,7 +462,7 @@ fn write_outputs(
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     pennate_io::atomic::write_atomic_bytes(&paths[1], text.as_bytes())
         .with_context(|| format!("cannot write {}", paths[1].display()))?;
-    write_vtp(&paths[2], &poly_data(arch))?;
+    write_vtp_encoded(&paths[2], &poly_data(arch), a.vtp_format.encoding())?;
     use pennate_report::plots::histogram;
     histogram(&paths[3], "Fascicle length", "length (mm)", &len, 30)?;
     histogram(

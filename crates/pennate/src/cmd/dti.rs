@@ -318,6 +318,34 @@ pub struct TrackArgs {
     /// it (folders are created).
     #[arg(long)]
     pub out: PathBuf,
+    /// How the .vtp stores its arrays: base64 (appended binary, VTK's writer
+    /// default; exact, about half the size of ascii), raw (appended bytes,
+    /// smallest) or ascii (numbers as text).
+    #[arg(long, value_enum, default_value = "base64")]
+    pub vtp_format: VtpFormatArg,
+}
+
+/// `--vtp-format` of the tract outputs (`pennate_io::vtk_poly::VtpEncoding`).
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+pub enum VtpFormatArg {
+    /// Appended binary data, base64-encoded (valid XML; VTK's default).
+    Base64,
+    /// Appended binary data, raw bytes (smallest; not plain XML).
+    Raw,
+    /// Numbers as text, in each data array.
+    Ascii,
+}
+
+impl VtpFormatArg {
+    /// The library's encoding.
+    pub fn encoding(self) -> pennate_io::vtk_poly::VtpEncoding {
+        use pennate_io::vtk_poly::VtpEncoding;
+        match self {
+            VtpFormatArg::Base64 => VtpEncoding::Base64,
+            VtpFormatArg::Raw => VtpEncoding::Raw,
+            VtpFormatArg::Ascii => VtpEncoding::Ascii,
+        }
+    }
 }
 
 #[derive(Args)]
@@ -925,11 +953,7 @@ fn write_slice(
             }
             name => {
                 for (c, plane) in maps.plane(name).chunks(n.max(1)).enumerate() {
-                    bytes.clear();
-                    for x in plane {
-                        bytes.extend_from_slice(&x.to_le_bytes());
-                    }
-                    w.write(c, d.first_voxel, &bytes)?;
+                    w.write_f32(c, d.first_voxel, plane, &mut bytes)?;
                 }
             }
         }
@@ -1434,7 +1458,7 @@ fn write_tracks(
         pd.points.extend_from_slice(l);
         pd.lines.push((start..pd.points.len()).collect());
     }
-    pennate_io::vtk_poly::write_vtp(vtp, &pd)?;
+    pennate_io::vtk_poly::write_vtp_encoded(vtp, &pd, a.vtp_format.encoding())?;
     Ok(())
 }
 

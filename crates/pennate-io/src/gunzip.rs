@@ -1,0 +1,210 @@
+//! Reading a `.gz` file for the NIfTI reader: the whole file inflated at once
+//! by libdeflate when that is safe, else the streaming decoder (flate2 on
+//! zlib-rs), with the same bytes either way.
+//!
+//! Why two decoders: libdeflate inflates a whole buffer about twice as fast as
+//! zlib-rs streams it (the 26 MB bench DWI of `docs/notes/dti.md`: 0.105 s
+//! against ≈ 0.20 s of CPU, and the inflate is serial, so it is wall time in
+//! `dti fit`), but it decodes one gzip member into an output buffer whose size
+//! must be known. The streaming decoder stays for everything else:
+//! - multi-member streams (bgzip, `cat a.gz b.gz`): libdeflate stops after the
+//!   first member;
+//! - a trailer whose ISIZE (the uncompressed length mod 2³², RFC 1952 §2.3.1)
+//!   does not give the length: files of 4 GiB or more, or a wrong ISIZE;
+//! - files too large to hold twice: whole-buffer decoding holds the compressed
+//!   file and its inflated bytes at once, so it is used only up to
+//!   [`WHOLE_LIMIT`] inflated bytes;
+//! - corrupt data: the streaming decoder then reports the error it always did
+//!   (the first bad byte, a CRC mismatch, a truncated stream).
+//!
+//! The whole-buffer result is accepted only when it fills exactly ISIZE bytes
+//! and its CRC-32 is the one in the file's last trailer: a file of one member
+//! ends with that member's trailer, so both hold; a multi-member file's last
+//! trailer is another member's, whose CRC matches the first member's bytes
+//! only by chance (2⁻³²) or when the members are identical copies.
+
+use std::io::{Read, Seek, SeekFrom};
+
+/// Largest inflated size (bytes) decoded as one buffer: beyond it the
+/// compressed file and a second copy of the data would both be in memory at
+/// once, so the streaming decoder is used.
+pub(crate) const WHOLE_LIMIT: u64 = 1 << 30;
+
+/// A reader over the inflated bytes of the gzip file `file` (at its start):
+/// the whole file inflated by libdeflate when [`inflate_whole`] accepts it,
+/// else a streaming multi-member decoder.
+pub(crate) fn gz_reader(mut file: std::fs::File) -> std::io::Result<Box<dyn Read + Send>> {
+    let len = file.metadata()?.len();
+    if let Some(isize) = trailer_isize(&mut file, len)?
+        && isize <= WHOLE_LIMIT
+        && len <= WHOLE_LIMIT
+    {
+        let mut compressed = Vec::with_capacity(len as usize);
+        file.read_to_end(&mut compressed)?;
+        if let Some(bytes) = inflate_whole(&compressed) {
+            return Ok(Box::new(std::io::Cursor::new(bytes)));
+        }
+        return Ok(streaming(std::io::Cursor::new(compressed)));
+    }
+    file.seek(SeekFrom::Start(0))?;
+    Ok(streaming(std::io::BufReader::with_capacity(1 << 16, file)))
+}
+
+fn streaming<R: Read + Send + 'static>(r: R) -> Box<dyn Read + Send> {
+    // multi-member streams too (bgzip writes them)
+    Box::new(flate2::read::MultiGzDecoder::new(r))
+}
+
+/// The last trailer's ISIZE, with the file left at its start; `None` for a
+/// file too short to be gzip (the streaming decoder then says why).
+fn trailer_isize(file: &mut std::fs::File, len: u64) -> std::io::Result<Option<u64>> {
+    if len < 18 {
+        return Ok(None);
+    }
+    file.seek(SeekFrom::Start(len - 4))?;
+    let mut b = [0u8; 4];
+    file.read_exact(&mut b)?;
+    file.seek(SeekFrom::Start(0))?;
+    Ok(Some(u32::from_le_bytes(b) as u64))
+}
+
+/// The inflated bytes of `gz` when it is one gzip member that libdeflate
+/// decodes into exactly its trailer's ISIZE bytes with its trailer's CRC-32;
+/// `None` otherwise (the caller streams instead).
+pub(crate) fn inflate_whole(gz: &[u8]) -> Option<Vec<u8>> {
+    let n = gz.len();
+    if n < 18 {
+        return None;
+    }
+    let crc = u32::from_le_bytes(gz[n - 8..n - 4].try_into().ok()?);
+    let isize = u32::from_le_bytes(gz[n - 4..].try_into().ok()?) as usize;
+    // deflate gives at most 1032 bytes out per byte in: a larger ISIZE is a
+    // corrupt or truncated trailer, not a size to allocate
+    if isize as u64 > WHOLE_LIMIT || isize as u64 > n as u64 * 1032 {
+        return None;
+    }
+    // one byte more than ISIZE: a first member longer than the last trailer
+    // says fails with "insufficient space" instead of filling the buffer
+    let mut out = vec![0u8; isize + 1];
+    let got = libdeflater::Decompressor::new()
+        .gzip_decompress(gz, &mut out)
+        .ok()?;
+    if got != isize || libdeflater::crc32(&out[..got]) != crc {
+        return None;
+    }
+    out.truncate(got);
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    fn gzip(data: &[u8], level: u32) -> Vec<u8> {
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::new(level));
+        e.write_all(data).unwrap();
+        e.finish().unwrap()
+    }
+
+    fn stream_all(gz: &[u8]) -> std::io::Result<Vec<u8>> {
+        let mut out = Vec::new();
+        flate2::read::MultiGzDecoder::new(gz).read_to_end(&mut out)?;
+        Ok(out)
+    }
+
+    /// Through [`gz_reader`], as the NIfTI reader reads a file.
+    fn read_file(gz: &[u8]) -> std::io::Result<Vec<u8>> {
+        let mut f = tempfile::tempfile().unwrap();
+        f.write_all(gz).unwrap();
+        f.seek(SeekFrom::Start(0)).unwrap();
+        let mut out = Vec::new();
+        gz_reader(f)?.read_to_end(&mut out)?;
+        Ok(out)
+    }
+
+    /// Pseudo-random bytes with runs, like image data (compressible, not trivially).
+    fn data(n: usize, seed: u64) -> Vec<u8> {
+        let mut s = seed;
+        (0..n)
+            .map(|i| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                if (i / 64) % 3 == 0 {
+                    (i % 7) as u8
+                } else {
+                    (s >> 56) as u8
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn one_member_is_inflated_whole_with_the_streaming_bytes() {
+        for (n, level) in [(0, 6), (1, 6), (1000, 1), (300_000, 6), (1 << 21, 9)] {
+            let d = data(n, n as u64 + 3);
+            let gz = gzip(&d, level);
+            assert_eq!(inflate_whole(&gz).as_deref(), Some(&d[..]), "n = {n}");
+            assert_eq!(read_file(&gz).unwrap(), d);
+            assert_eq!(stream_all(&gz).unwrap(), d);
+        }
+    }
+
+    #[test]
+    fn multi_member_streams_fall_back_and_read_every_member() {
+        let (a, b) = (data(70_000, 1), data(50_000, 2));
+        let mut both = gzip(&a, 6);
+        both.extend(gzip(&b, 6));
+        // bgzip's end-of-file marker: an empty member
+        let mut bgzip_like = both.clone();
+        bgzip_like.extend(gzip(&[], 6));
+        // two members of the same length: ISIZE alone would accept the first
+        let c = data(50_000, 9);
+        let mut same_len = gzip(&c, 6);
+        same_len.extend(gzip(&b, 6));
+        for (gz, name) in [
+            (both, "two"),
+            (bgzip_like, "bgzip"),
+            (same_len, "same length"),
+        ] {
+            assert_eq!(inflate_whole(&gz), None, "{name}");
+            assert_eq!(read_file(&gz).unwrap(), stream_all(&gz).unwrap(), "{name}");
+        }
+        let mut expect = c.clone();
+        expect.extend(&b);
+        let mut same_len = gzip(&c, 6);
+        same_len.extend(gzip(&b, 6));
+        assert_eq!(read_file(&same_len).unwrap(), expect);
+    }
+
+    #[test]
+    fn a_wrong_isize_or_crc_falls_back_to_the_streaming_error() {
+        let d = data(100_000, 5);
+        let good = gzip(&d, 6);
+        let n = good.len();
+        let mut wrong_isize = good.clone();
+        wrong_isize[n - 4] ^= 1;
+        let mut wrong_crc = good.clone();
+        wrong_crc[n - 8] ^= 1;
+        let mut corrupt = good.clone();
+        corrupt[n / 2] ^= 0x55;
+        let truncated = good[..n - 100].to_vec();
+        for (gz, name) in [
+            (wrong_isize, "ISIZE"),
+            (wrong_crc, "CRC"),
+            (corrupt, "corrupt"),
+            (truncated, "truncated"),
+        ] {
+            assert_eq!(inflate_whole(&gz), None, "{name}");
+            let whole = read_file(&gz).map_err(|e| e.to_string());
+            let stream = stream_all(&gz).map_err(|e| e.to_string());
+            assert!(stream.is_err(), "{name}: the streaming decoder accepts it");
+            assert_eq!(whole, stream, "{name}");
+        }
+        assert_eq!(
+            read_file(&[0x1f, 0x8b]).is_err(),
+            stream_all(&[0x1f, 0x8b]).is_err()
+        );
+    }
+}
