@@ -141,17 +141,28 @@ def main():
     ap.add_argument("--pennate", required=True)
     ap.add_argument("--keep")
     a = ap.parse_args()
-    d = a.keep or tempfile.mkdtemp(prefix="pennate-vtp-")
-    os.makedirs(d, exist_ok=True)
+    if a.keep:
+        os.makedirs(a.keep, exist_ok=True)
+        checks(a.pennate, a.keep)
+    else:
+        with tempfile.TemporaryDirectory(prefix="pennate-vtp-") as d:
+            checks(a.pennate, d)
+    if FAILURES:
+        print("%d VTP check(s) FAILED" % len(FAILURES))
+        sys.exit(1)
+    print("VTP checks passed (VTK %s)" % vtk.vtkVersion.GetVTKVersion())
+
+
+def checks(pennate, d):
     phantom(d)
     fit = os.path.join(d, "fit")
-    run(a.pennate, "dti", "fit", "--dwi", os.path.join(d, "dwi.nii"), "--bval",
+    run(pennate, "dti", "fit", "--dwi", os.path.join(d, "dwi.nii"), "--bval",
         os.path.join(d, "dwi.bval"), "--bvec", os.path.join(d, "dwi.bvec"), "--out", fit)
 
     tracks = {}
     for fmt in ["base64", "raw", "ascii"]:
         tck = os.path.join(d, fmt, "tracks.tck")
-        run(a.pennate, "dti", "track", "--fit", fit, "--out", tck, "--min-length", "5",
+        run(pennate, "dti", "track", "--fit", fit, "--out", tck, "--min-length", "5",
             "--vtp-format", fmt)
         tracks[fmt] = contents(read_vtp(tck[:-4] + ".vtp"))
         n = len(tracks[fmt]["points"])
@@ -168,7 +179,7 @@ def main():
     arch = {}
     for fmt in ["base64", "raw", "ascii"]:
         out = os.path.join(d, "arch-" + fmt)
-        run(a.pennate, "dti", "architecture", "--tracks", os.path.join(d, "ascii", "tracks.tck"),
+        run(pennate, "dti", "architecture", "--tracks", os.path.join(d, "ascii", "tracks.tck"),
             "--aponeurosis-plane", "0,0,0,0,0,1", "--min-length", "5", "--vtp-format", fmt,
             "--out", out)
         arch[fmt] = contents(read_vtp(os.path.join(out, "tracts.vtp")))
@@ -188,7 +199,7 @@ def main():
         path = os.path.join(d, "surface-%s.vtp" % name)
         surface(path, mode, header64, encode)
         out = os.path.join(d, "seeded-" + name)
-        run(a.pennate, "dti", "architecture", "--fit", fit, "--aponeurosis-surface", path,
+        run(pennate, "dti", "architecture", "--fit", fit, "--aponeurosis-surface", path,
             "--seed-spacing", "4", "--min-length", "5", "--out", out)
         with open(os.path.join(out, "tracts.csv")) as f:
             results[name] = f.read()
@@ -198,11 +209,6 @@ def main():
         check(text == ref, "surface %s: tracts.csv differs from the ASCII surface's" % name)
     print("dti architecture --aponeurosis-surface: %d VTK-written surfaces, %d tracts each"
           % (len(results), ref.count("\n") - 1))
-
-    if FAILURES:
-        print("%d VTP check(s) FAILED" % len(FAILURES))
-        sys.exit(1)
-    print("VTP checks passed (VTK %s)" % vtk.vtkVersion.GetVTKVersion())
 
 
 if __name__ == "__main__":

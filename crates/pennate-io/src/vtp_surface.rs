@@ -70,7 +70,7 @@ pub fn read_triangle_surface(path: &Path) -> Result<Vec<Triangle>> {
         _ => Err(FormatError::content(
             path,
             None,
-            "unknown surface format: expected a .stl (ASCII or binary STL) or .vtp (VTK XML PolyData, ASCII) file",
+            "unknown surface format: expected a .stl (ASCII or binary STL) or .vtp (VTK XML PolyData) file",
         )),
     }
 }

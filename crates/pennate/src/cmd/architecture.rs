@@ -60,8 +60,8 @@ pub struct ArchitectureArgs {
     #[arg(long, requires = "aponeurosis_faces", value_name = "MESH.exf")]
     pub aponeurosis_mesh: Option<PathBuf>,
     /// The aponeurosis as a triangle surface (STL, ASCII or binary, or VTK XML
-    /// PolyData .vtp, ASCII; scanner mm; as 3D Slicer, ITK-SNAP or ParaView
-    /// export a segmentation), sampled on a regular grid of --seed-spacing mm
+    /// PolyData .vtp, ASCII, binary or appended, uncompressed; scanner mm;
+    /// as 3D Slicer, ITK-SNAP or ParaView export a segmentation), sampled on a regular grid of --seed-spacing mm
     /// over the surface, or of --seeds-per-face² points per triangle (the
     /// centroids of its sub-triangles): the seeds with --fit, and the points
     /// of its local planes.
