@@ -39,7 +39,12 @@ pub(crate) fn gz_reader(mut file: std::fs::File) -> std::io::Result<Box<dyn Read
         && isize <= WHOLE_LIMIT
         && len <= WHOLE_LIMIT
     {
-        let mut compressed = Vec::with_capacity(len as usize);
+        // fallible: a machine short of memory streams instead of aborting
+        let mut compressed = Vec::new();
+        if compressed.try_reserve_exact(len as usize).is_err() {
+            file.seek(SeekFrom::Start(0))?;
+            return Ok(streaming(std::io::BufReader::with_capacity(1 << 16, file)));
+        }
         file.read_to_end(&mut compressed)?;
         if let Some(bytes) = inflate_whole(&compressed) {
             return Ok(Box::new(std::io::Cursor::new(bytes)));
@@ -85,7 +90,10 @@ pub(crate) fn inflate_whole(gz: &[u8]) -> Option<Vec<u8>> {
     }
     // one byte more than ISIZE: a first member longer than the last trailer
     // says fails with "insufficient space" instead of filling the buffer
-    let mut out = vec![0u8; isize + 1];
+    // (fallible: without the memory the caller streams instead of aborting)
+    let mut out = Vec::new();
+    out.try_reserve_exact(isize + 1).ok()?;
+    out.resize(isize + 1, 0u8);
     let got = libdeflater::Decompressor::new()
         .gzip_decompress(gz, &mut out)
         .ok()?;
@@ -202,9 +210,8 @@ mod tests {
             assert!(stream.is_err(), "{name}: the streaming decoder accepts it");
             assert_eq!(whole, stream, "{name}");
         }
-        assert_eq!(
-            read_file(&[0x1f, 0x8b]).is_err(),
-            stream_all(&[0x1f, 0x8b]).is_err()
-        );
+        // too short to hold a trailer: streamed, and refused by the stream
+        assert!(read_file(&[0x1f, 0x8b]).is_err());
+        assert!(stream_all(&[0x1f, 0x8b]).is_err());
     }
 }

@@ -12,7 +12,7 @@
 //!   into one `<AppendedData encoding="base64">` block after `_`, each array
 //!   there the base64 of a little-endian UInt64 byte count followed by its
 //!   little-endian values (count and values encoded as one run, as VTK writes
-//!   them); valid XML, about a third of the ASCII size for streamlines;
+//!   them); valid XML, about two-thirds of the ASCII size for streamlines;
 //! - `raw`: the same with the bytes themselves after `_` (smallest, fastest;
 //!   not XML that a plain XML parser accepts, which VTK reads all the same).
 

@@ -15,7 +15,8 @@
 //! keep the strip's orientation, as VTK does). `Verts`, `Lines`, point and cell
 //! data are ignored. Data arrays may be `format="ascii"`, `"binary"` (inline
 //! base64) or `"appended"` (an `<AppendedData>` block, `encoding="base64"` or
-//! `"raw"`: ParaView's *Save Data* default and VTK's writer default), with a
+//! `"raw"`: what ParaView's *Save Data* and VTK's writers produce with the
+//! compressor set to none — their default compresses with zlib), with a
 //! UInt32 (VTK's default) or UInt64 `header_type`, either `byte_order`, and
 //! any integer or float `type`; compressed data (a `compressor` attribute) is
 //! refused with the advice to save it uncompressed, and so are polygons of
@@ -75,8 +76,8 @@ pub fn read_triangle_surface(path: &Path) -> Result<Vec<Triangle>> {
     }
 }
 
-/// Reads the triangles (of `Polys` and `Strips`) of an ASCII VTK XML PolyData
-/// file.
+/// Reads the triangles (of `Polys` and `Strips`) of a VTK XML PolyData file
+/// with ASCII, inline binary or appended (base64 or raw) arrays, uncompressed.
 pub fn read_vtp_triangles(path: &Path) -> Result<Vec<Triangle>> {
     let bytes = std::fs::read(path).map_err(|e| FormatError::os(path, e))?;
     let (text, raw) = split_raw_appended(&bytes);
@@ -198,7 +199,16 @@ fn appended_block<'a>(
         return Ok(None);
     };
     let line = doc.text_pos_at(node.range().start).row as usize;
-    match node.attribute("encoding").unwrap_or("raw") {
+    // raw data was split off before parsing (`raw` above); what is left
+    // must say how it is encoded
+    let Some(encoding) = node.attribute("encoding") else {
+        return Err(FormatError::content(
+            path,
+            Some(line),
+            "<AppendedData> has no encoding attribute (base64 or raw)",
+        ));
+    };
+    match encoding {
         "base64" => {
             let text = node.text().unwrap_or("");
             let Some(k) = text.find('_') else {
@@ -211,6 +221,12 @@ fn appended_block<'a>(
             let body: String = text[k + 1..].split_ascii_whitespace().collect();
             Ok(Some(Appended::Base64(body)))
         }
+        // raw data is cut out before parsing; here it had no '_' to start at
+        "raw" => Err(FormatError::content(
+            path,
+            Some(line),
+            "<AppendedData encoding=\"raw\">: the data does not start with '_'",
+        )),
         other => Err(FormatError::content(
             path,
             Some(line),
@@ -440,11 +456,20 @@ impl Reader<'_, '_> {
                         .ok_or_else(|| bad("base64 data shorter than its header"))?,
                 )
                 .map_err(|e| bad(&format!("bad base64 data: {e}")))?;
-            let n = self.byte_count(&head[..header]);
-            let chars = (header as u64 + n).div_ceil(3) * 4;
-            let run = text
-                .get(..usize::try_from(chars).unwrap_or(usize::MAX))
-                .ok_or_else(|| bad(&format!("base64 data shorter than its byte count {n}")))?;
+            // the header's characters may decode to fewer bytes than the
+            // header (padding): refused, not sliced past the end
+            let n = self.byte_count(
+                head.get(..header)
+                    .ok_or_else(|| bad("base64 data shorter than its header"))?,
+            );
+            let short = || bad(&format!("base64 data shorter than its byte count {n}"));
+            // a byte count near u64::MAX cannot be there: checked, not wrapped
+            let chars = n
+                .checked_add(header as u64)
+                .and_then(|t| t.div_ceil(3).checked_mul(4))
+                .and_then(|c| usize::try_from(c).ok())
+                .ok_or_else(short)?;
+            let run = text.get(..chars).ok_or_else(short)?;
             let mut bytes = b64
                 .decode(run)
                 .map_err(|e| bad(&format!("bad base64 data: {e}")))?;

@@ -408,4 +408,19 @@ fn binary_and_appended_arrays_give_the_ascii_triangles() {
         good.replace("encoding=\"base64\"", "encoding=\"hex\""),
         &["encoding=\"hex\" is not read"],
     );
+    refuse(
+        good.replace("<AppendedData encoding=\"base64\">", "<AppendedData>"),
+        &["has no encoding attribute"],
+    );
+    // a UInt64 header whose 12 characters decode to 7 bytes (padding), and
+    // a byte count of u64::MAX: refused, not a slice or an overflow panic
+    let first = format!("_{}", enc[0]);
+    refuse(
+        good.replace(&first, "_AAAAAAAAAA=="),
+        &["base64 data shorter than its header"],
+    );
+    refuse(
+        good.replace(&first, "_//////////8="),
+        &["base64 data shorter than its byte count 18446744073709551615"],
+    );
 }

@@ -157,6 +157,9 @@ struct UpperStructure {
     /// check that a shared structure fits: [`LinearSolver::set_structure`]).
     n: usize,
     full_nnz: usize,
+    /// [`fingerprint`] of that pattern: a pattern of the same size but other
+    /// entries is refused too (its upper part was never checked symmetric).
+    fingerprint: u64,
     pattern: SymbolicSparseColMat<FactorIndex>,
     /// Position of each column's diagonal in the upper values (`usize::MAX`
     /// where the pattern has none).
@@ -259,6 +262,18 @@ fn predicted_to_miss(history: &[f64], target: f64, budget: usize) -> bool {
     k as f64 + needed > MARGIN * budget as f64
 }
 
+/// A hash of a pattern's column pointers and row indices (std's SipHash: a
+/// collision between two real patterns is not a concern; once per solver, at
+/// its first solve, ≈ 0.1 s at 22 M nonzeros).
+fn fingerprint(pattern: &SymbolicSparseColMat<FactorIndex>) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    pattern.nrows().hash(&mut h);
+    pattern.col_ptr().hash(&mut h);
+    pattern.row_idx().hash(&mut h);
+    h.finish()
+}
+
 fn par() -> Par {
     faer::get_global_parallelism()
 }
@@ -305,7 +320,7 @@ impl LinearSolver {
     /// Uses `structure` (another solver's, of the same pattern) for the
     /// LDLᵀ: its symbolic analysis is then run once for all of them. A
     /// structure built from another pattern is refused at the first solve
-    /// (its size is checked), never used.
+    /// (its size and a hash of its entries are checked), never used.
     pub fn set_structure(&mut self, structure: SymbolicStructure) {
         self.structure = structure;
         self.upper = None;
@@ -348,7 +363,7 @@ impl LinearSolver {
         };
         let n = self.pattern.nrows();
         let nnz = self.pattern.col_ptr()[n] as usize;
-        if s.n != n || s.full_nnz != nnz {
+        if s.n != n || s.full_nnz != nnz || s.fingerprint != fingerprint(&self.pattern) {
             return Err(MechError::Linear(format!(
                 "the shared LDLᵀ structure is of another tangent ({} unknowns, {} nonzeros; this \
                  one has {n}, {nnz}): give each mesh and boundary-condition layout its own set-up",
@@ -425,6 +440,7 @@ impl LinearSolver {
         Ok(UpperStructure {
             n,
             full_nnz: cp[n] as usize,
+            fingerprint: fingerprint(&self.pattern),
             pattern,
             diagonal,
             symbolic,

@@ -152,5 +152,19 @@ fn a_linear_solver_refuses_a_shared_structure_of_another_pattern() {
     b.set_structure(a.structure());
     let e = b.solve(&v6, &[1.0; 6]).unwrap_err().to_string();
     assert!(e.contains("another tangent"), "{e}");
+    // the same size and count of entries (13), other entries: the 3–4
+    // coupling of the tridiagonal replaced by 0–4
+    let other = SymbolicSparseColMat::new_checked(
+        5,
+        5,
+        vec![0usize, 3, 6, 9, 11, 13],
+        None,
+        vec![0usize, 1, 4, 0, 1, 2, 1, 2, 3, 2, 3, 0, 4],
+    );
+    assert_eq!(other.row_idx().len(), v5.len());
+    let mut c = LinearSolver::new(other, vec![false; 5], LinearStrategy::LdltGmres);
+    c.set_structure(a.structure());
+    let e = c.solve(&[4.0; 13], &[1.0; 5]).unwrap_err().to_string();
+    assert!(e.contains("another tangent"), "{e}");
     assert_eq!(a.structure().analyses(), 1);
 }

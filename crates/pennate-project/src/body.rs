@@ -42,9 +42,10 @@ pub struct BodySpec {
     /// `name`: the body's name (required; letters, digits, `_`, `-`), the
     /// prefix of its groups.
     pub name: Option<String>,
-    /// `[body.mesh]`: the body's mesh, the keys of `[mesh]` (required).
+    /// `[body.mesh]`: the body's mesh, the keys of `[mesh]` (required unless
+    /// the body is rigid and given by `stl`).
     pub mesh: Option<MeshSpec>,
-    /// `offset`: translation of the body's mesh (mm, default [0, 0, 0]).
+    /// `offset`: translation of the body's mesh or STL (mm, default [0, 0, 0]).
     pub offset: Option<[f64; 3]>,
     /// `[body.material]`: the body's own law, the keys of `[material]`
     /// (default: `[material]`).

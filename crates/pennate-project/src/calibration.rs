@@ -466,6 +466,9 @@ impl CalibrationFile {
             let (built, mb) = pf
                 .build(problem_dir)
                 .with_context(|| format!("building {key}"))?;
+            built
+                .refuse_contact("calibration")
+                .with_context(|| key.clone())?;
             if built.body_laws.is_some() {
                 // a trial law replaces the solver's one law (Solver::set_law)
                 bail!(

@@ -788,6 +788,28 @@ pub struct BuiltProblem {
     pub linear: Option<IterativeOptions>,
 }
 
+impl BuiltProblem {
+    /// Refuses a problem with contact — `[[contact]]` pairs, with a rigid
+    /// surface or between bodies, or a rigid `[[body]]` (it acts only through
+    /// contact) — for `command`, which solves without it: silently dropping
+    /// the bone would give another answer than `pennate solve`.
+    pub fn refuse_contact(&self, command: &str) -> Result<()> {
+        if let Some(b) = self.rigid_bodies.first() {
+            bail!(
+                "{command} does not solve contact, and body `{}` is rigid (it acts only through                  [[contact]]): solve this problem with `pennate solve`, or remove the rigid body                  and its pairs",
+                b.name
+            );
+        }
+        if !self.contacts.is_empty() || !self.body_contacts.is_empty() {
+            bail!(
+                "{command} does not solve contact, and the problem has {} [[contact]] pair(s):                  solve it with `pennate solve`, or remove the [[contact]] tables",
+                self.contacts.len() + self.body_contacts.len()
+            );
+        }
+        Ok(())
+    }
+}
+
 /// One probe of result.json.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Probe {

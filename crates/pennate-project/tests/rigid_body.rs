@@ -336,3 +336,23 @@ fn bad_rigid_bodies_are_refused_naming_the_key_and_the_body() {
     let only_rigid = "[[body]]\nname = \"slab\"\nrigid = true\nstl = \"slab.stl\"\n[material]\nlaw = \"neo-hookean\"\nc1 = 0.01\n";
     refused(only_rigid, d, &["every [[body]] is rigid"]);
 }
+
+/// Commands that solve without contact (calibration, compare-fibres) refuse a
+/// problem with a rigid body or a `[[contact]]` pair, naming what they found.
+#[test]
+fn commands_without_contact_refuse_a_rigid_body_or_a_contact_pair() {
+    let file = ProblemFile::parse(&spindle(NEW_MESH)).unwrap();
+    let (built, _) = file.build(&bench_dir()).unwrap();
+    let e = built.refuse_contact("calibration").unwrap_err().to_string();
+    assert!(
+        e.contains("calibration does not solve contact") && e.contains("body `tibia` is rigid"),
+        "{e}"
+    );
+    let file = ProblemFile::parse(&spindle(OLD_MESH)).unwrap();
+    let (mut built, _) = file.build(&bench_dir()).unwrap();
+    assert!(built.rigid_bodies.is_empty());
+    let e = built.refuse_contact("calibration").unwrap_err().to_string();
+    assert!(e.contains("1 [[contact]] pair(s)"), "{e}");
+    built.contacts.clear();
+    built.refuse_contact("calibration").unwrap();
+}

@@ -742,3 +742,18 @@ fn a_rigid_tibia_body_presses_like_the_rigid_master_and_reports_its_force() {
             .exists()
     );
 }
+
+/// `compare-fibres` solves without contact: a problem with `[[contact]]` is
+/// refused before anything is written, not compared without its floor.
+#[test]
+fn compare_fibres_refuses_a_problem_with_contact_and_writes_nothing() {
+    let (dir, p) = write(BLOCK);
+    let out = dir.path().join("cmp");
+    let (success, _, err) = outcome(&["compare-fibres", s(&p), "--out", s(&out)]);
+    assert!(!success, "compare-fibres accepted a contact problem");
+    assert!(
+        err.contains("compare-fibres does not solve contact") && err.contains("[[contact]]"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

@@ -216,8 +216,9 @@ impl Amg {
         Ok(Amg::finish(levels, a, sizes))
     }
 
-    /// Bytes held by the hierarchy (operators, prolongators, restrictions,
-    /// tentatives and the coarsest dense factor; R = Pᵀ is not held), for the notes' per-unknown figures.
+    /// Bytes held by the hierarchy (operators, prolongators, tentatives and
+    /// the coarsest dense factor; R = Pᵀ is not held), for the notes'
+    /// per-unknown figures.
     pub fn bytes(&self) -> usize {
         let csr = |m: &Csr| m.rp.len() * 8 + m.ci.len() * 4 + m.v.len() * 8;
         let levels: usize = self

@@ -22,8 +22,10 @@
 //! crate's [`super::gmres`], which keeps the preconditioned vectors) tolerates
 //! the inexact blocks.
 //!
-//! Across the Newton systems of one solve the AMG hierarchy is kept while it
-//! converges and refreshed on its aggregates when it slows ([`Reuse`]); each
+//! From one Newton system to the next — also across the solves of one solver
+//! (load steps, sequence states, calibration trials) — the AMG hierarchy is
+//! kept while it converges and refreshed on its aggregates when it slows
+//! ([`Reuse`]); each
 //! solve stops at the larger of the linear tolerance and Newton's forcing term.
 //!
 //! Memory: the tangent, the AMG hierarchy (its finest operator is a copy of the
@@ -207,8 +209,8 @@ pub struct IterativeSolver {
     geometry: DofGeometry,
     layout: Option<Layout>,
     schur: SchurApproximation,
-    /// The hierarchy of an earlier Newton system of this solve, kept while
-    /// it still converges ([`Reuse`]).
+    /// The hierarchy of an earlier Newton system (of this or an earlier solve
+    /// of the same solver), kept while it still converges ([`Reuse`]).
     kept: Option<Kept>,
 }
 

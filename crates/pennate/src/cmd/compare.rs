@@ -53,6 +53,7 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
         .collect();
     pennate_io::paths::check_outputs(&file.input_files(&args.problem), &outputs)?;
     let (built, mb) = file.build(&base)?;
+    built.refuse_contact("compare-fibres")?;
     let mut with_field =
         Solver::new(built.problem.clone()).context("setting up the problem with its fibres")?;
     let dir = match args.parallel.as_deref() {

@@ -319,7 +319,7 @@ pub struct TrackArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// How the .vtp stores its arrays: base64 (appended binary, VTK's writer
-    /// default; exact, about half the size of ascii), raw (appended bytes,
+    /// default; exact, about two-thirds the size of ascii), raw (appended bytes,
     /// smallest) or ascii (numbers as text).
     #[arg(long, value_enum, default_value = "base64")]
     pub vtp_format: VtpFormatArg,
