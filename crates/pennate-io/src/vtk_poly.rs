@@ -59,18 +59,6 @@ pub enum VtpEncoding {
     Raw,
 }
 
-impl VtpEncoding {
-    /// The encoding named `ascii`, `base64` or `raw` (command-line values).
-    pub fn from_name(name: &str) -> Option<VtpEncoding> {
-        match name {
-            "ascii" => Some(VtpEncoding::Ascii),
-            "base64" => Some(VtpEncoding::Base64),
-            "raw" => Some(VtpEncoding::Raw),
-            _ => None,
-        }
-    }
-}
-
 fn check(path: &Path, pd: &PolyData) -> Result<()> {
     let n = pd.points.len();
     for a in &pd.point_data {

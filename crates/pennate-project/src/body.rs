@@ -153,12 +153,7 @@ impl RigidBody {
         let RigidShape::Triangles(t) = &self.shape else {
             return None;
         };
-        let d = self.displacement(load);
-        Some(
-            t.iter()
-                .map(|tri| tri.map(|v| [v[0] + d[0], v[1] + d[1], v[2] + d[2]]))
-                .collect(),
-        )
+        Some(translated(t, self.displacement(load)))
     }
 
     /// The contact force on the body (N): minus the sum of the forces on the
@@ -246,9 +241,7 @@ pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBod
                 let path = base_dir.join(file);
                 let t = pennate_io::stl::read_stl(&path)
                     .with_context(|| format!("`{key}.stl` = \"{file}\" (rigid body '{name}')"))?;
-                let t: Vec<_> = (t.iter())
-                    .map(|tri| tri.map(|v| [v[0] + offset[0], v[1] + offset[1], v[2] + offset[2]]))
-                    .collect();
+                let t = translated(&t, offset);
                 TriangleSurface::new(&t)
                     .map_err(|e| anyhow!("`{key}.stl` = \"{file}\" (rigid body '{name}'): {e}"))?;
                 RigidShape::Triangles(t)
@@ -463,4 +456,14 @@ fn translate(mb: &mut MeshBuild, offset: [f64; 3]) {
             }
         }
     }
+}
+
+/// `triangles` moved by `d` (mm).
+fn translated(
+    triangles: &[pennate_io::stl::Triangle],
+    d: [f64; 3],
+) -> Vec<pennate_io::stl::Triangle> {
+    (triangles.iter())
+        .map(|tri| tri.map(|v| [v[0] + d[0], v[1] + d[1], v[2] + d[2]]))
+        .collect()
 }

@@ -1251,10 +1251,7 @@ impl ProblemFile {
                 contact_masters.push(None);
             }
         }
-        let bodies: Vec<String> = (self.body.iter())
-            .filter(|b| !b.is_rigid())
-            .filter_map(|b| b.name.clone())
-            .collect();
+        let bodies = self.deformable_body_names();
         let body_contacts = (self.contact.iter().enumerate())
             .filter(|(_, c)| c.is_body_pair() && rigid_master(c).is_none())
             .map(|(i, c)| c.to_body_pair(i, &mb.mesh, &mb.geometry, &bodies))
