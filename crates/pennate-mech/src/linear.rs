@@ -334,6 +334,11 @@ impl LinearSolver {
         self.memory_budget = bytes;
     }
 
+    /// The memory budget set (so a rebuilt solver keeps it).
+    pub(crate) fn memory_budget(&self) -> Option<u64> {
+        self.memory_budget
+    }
+
     /// The error of a pattern too large for [`FactorIndex`].
     fn oversize_error(&self) -> Option<MechError> {
         self.oversize.map(|nnz| {

@@ -84,6 +84,7 @@ fn pair(g: &Generated, penalty: f64, method: ContactMethod, tolerance: f64) -> B
         method,
         tolerance,
         quadrature: None,
+        reach: None,
     }
 }
 

@@ -69,6 +69,11 @@ pub struct ContactSpec {
     pub stl: Option<String>,
     /// `master_body`: with `surface = "body"`, the [[body]] pressed on.
     pub master_body: Option<String>,
+    /// `reach`: with `surface = "body"`, how far (mm, in the reference
+    /// state) a slave face may be from a master face for the pair's tangent
+    /// blocks to be reserved (default: the largest face size of the pair,
+    /// [`pennate_mech::BodyPair::reach`]).
+    pub reach: Option<f64>,
 }
 
 fn finite3(v: Option<[f64; 3]>, key: &str, what: &str) -> Result<[f64; 3]> {
@@ -109,6 +114,7 @@ impl ContactSpec {
             ("master_faces", self.master_faces.is_some()),
             ("stl", self.stl.is_some()),
             ("master_body", self.master_body.is_some()),
+            ("reach", self.reach.is_some()),
         ]
         .iter()
         .filter(|(_, on)| *on)
@@ -354,11 +360,17 @@ impl ContactSpec {
         if let Some(k) = self
             .given()
             .into_iter()
-            .find(|k| !["master_body", "master_faces"].contains(k))
+            .find(|k| !["master_body", "master_faces", "reach"].contains(k))
         {
             bail!(
-                "`{key}.{k}` is not a key of a body pair (its keys: master_body, master_faces): remove it"
+                "`{key}.{k}` is not a key of a body pair (its keys: master_body, master_faces, \
+                 reach): remove it"
             );
+        }
+        if let Some(r) = self.reach
+            && !(r.is_finite() && r >= 0.0)
+        {
+            bail!("`{key}.reach` = {r} must be a finite length ≥ 0 (mm)");
         }
         if self.motion.is_some() {
             bail!(
@@ -417,6 +429,7 @@ impl ContactSpec {
             method: self.method(&key)?,
             tolerance,
             quadrature: self.quadrature,
+            reach: self.reach,
         })
     }
 }

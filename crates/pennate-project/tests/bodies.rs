@@ -95,6 +95,28 @@ fn two_bodies_in_a_problem_file_pass_the_patch_test() {
     }
 }
 
+/// `reach` (mm) reaches the library's pair; without it the default (the
+/// largest face box diagonal: the 2 × 2 master's 0.5 × 0.5 faces) is used,
+/// and the patch test's force is the same either way.
+#[test]
+fn a_body_pair_s_reach_is_the_key_or_the_largest_face_size() {
+    let mut forces = Vec::new();
+    for (pair, want) in [
+        (PAIR.to_string(), 0.5f64.sqrt()),
+        (
+            PAIR.replace("penalty = 10.0", "penalty = 10.0\nreach = 0.25"),
+            0.25,
+        ),
+    ] {
+        let (mut s, opts) = build(&format!("{TWO_BLOCKS}{pair}")).unwrap();
+        assert_eq!(s.body_contact_pairs()[0].reach.is_some(), want == 0.25);
+        assert!((s.body_contact_reach()[0] - want).abs() < 1e-9);
+        let sol = s.solve(&opts).unwrap();
+        forces.push(s.contact_report(&sol)[0].force[2]);
+    }
+    assert!((forces[0] / forces[1] - 1.0).abs() < 1e-9, "{forces:?}");
+}
+
 #[test]
 fn bad_bodies_and_body_pairs_are_refused_naming_the_key() {
     let err = |text: String| format!("{:#}", build(&text).err().expect("refused"));
@@ -159,6 +181,14 @@ fn bad_bodies_and_body_pairs_are_refused_naming_the_key() {
     ));
     assert!(
         e.contains("`contact[0].radius` is not a key of a body pair"),
+        "{e}"
+    );
+    let e = err(format!(
+        "{TWO_BLOCKS}{}",
+        PAIR.replace("penalty = 10.0", "penalty = 10.0\nreach = -1.0")
+    ));
+    assert!(
+        e.contains("`contact[0].reach` = -1 must be a finite length ≥ 0 (mm)"),
         "{e}"
     );
     let single = "[mesh]\ngenerator = \"box\"\nsize = [1.0, 1.0, 1.0]\nelements = [1, 1, 1]\n\

@@ -141,6 +141,42 @@ impl BoxTree {
         }
         best
     }
+
+    /// Every item whose box lies within `reach` (mm, Euclidean box-to-box
+    /// distance) of the box `query`, in ascending order: the subtrees
+    /// farther than `reach` are skipped, so a query costs O(log n + found).
+    pub(crate) fn within(&self, query: &Aabb, reach: f64) -> Vec<usize> {
+        let r2 = reach * reach;
+        let mut found = Vec::new();
+        let mut stack = if self.nodes.is_empty() {
+            vec![]
+        } else {
+            vec![0usize]
+        };
+        while let Some(i) = stack.pop() {
+            let node = &self.nodes[i];
+            if box_box_distance2(&(node.lo, node.hi), query) > r2 {
+                continue;
+            }
+            match node.children {
+                Some((l, r)) => stack.extend([l, r]),
+                None => found.extend(
+                    self.order[node.range.0..node.range.1]
+                        .iter()
+                        .filter(|&&k| box_box_distance2(&self.boxes[k], query) <= r2),
+                ),
+            }
+        }
+        found.sort_unstable();
+        found
+    }
+}
+
+/// Squared distance between two boxes (0 if they overlap).
+fn box_box_distance2((alo, ahi): &Aabb, (blo, bhi): &Aabb) -> f64 {
+    (0..3)
+        .map(|i| (alo[i] - bhi[i]).max(blo[i] - ahi[i]).max(0.0).powi(2))
+        .sum()
 }
 
 #[cfg(test)]
@@ -183,5 +219,35 @@ mod tests {
                 .nearest(&[0.0; 3], |k| (0.0, k))
                 .is_none()
         );
+    }
+
+    /// The range query returns exactly the brute-force set of boxes within
+    /// the reach of the query box.
+    #[test]
+    fn the_boxes_within_reach_are_the_brute_force_ones() {
+        let boxes: Vec<Aabb> = (0..300)
+            .map(|k| {
+                let t = k as f64;
+                let c = [(t * 0.37).sin() * 10.0, (t * 0.71).cos() * 10.0, t * 0.05];
+                (c, [c[0] + 0.3, c[1] + 0.2, c[2] + 0.1])
+            })
+            .collect();
+        let tree = BoxTree::new(boxes.clone());
+        for (q, reach) in [
+            (([0.0; 3], [1.0; 3]), 0.5),
+            (([3.0, -2.0, 5.0], [3.5, -1.0, 6.0]), 2.0),
+            (([40.0; 3], [41.0; 3]), 1.0),
+            (([-20.0; 3], [20.0; 3]), 0.0),
+        ] {
+            let brute: Vec<usize> = (0..boxes.len())
+                .filter(|&k| box_box_distance2(&boxes[k], &q) <= reach * reach)
+                .collect();
+            assert_eq!(tree.within(&q, reach), brute);
+        }
+        assert_eq!(
+            tree.within(&([40.0; 3], [41.0; 3]), 1.0),
+            Vec::<usize>::new()
+        );
+        assert_eq!(tree.within(&([-20.0; 3], [20.0; 3]), 0.0).len(), 300);
     }
 }

@@ -19,17 +19,26 @@
 //! master (δa = 0) it is the Hessian of [`super::mesh_master`]. The residual
 //! and tangent are those of the rigid pairs with ∂g over both bodies' dofs:
 //! `R = −w p_N ∂g`, `K = w (ε ∂g ∂gᵀ − p_N ∂²g)` — entries that couple a slave
-//! element with a master element, outside the element pattern, so the
-//! pattern holds every (slave element, master element) block of the pair
-//! ([`BodyPair::couplings`]).
+//! element with a master element, outside the element pattern.
+//!
+//! The pattern reserves only the (slave element, master element) blocks
+//! whose faces lie within the pair's reach ([`BodyPair::reach`]) in the
+//! reference state, found through the face-box tree (n log n), so a pair
+//! that is never in contact adds no nonzeros. Should a pressed point's
+//! closest master face leave the reserved blocks during the solve, the
+//! tangent entries it would need are not scattered, the element pair is
+//! recorded ([`CoupledForms::take_escapes`]) and the solver reserves it,
+//! rebuilds the pattern (a new symbolic analysis) and repeats the increment
+//! (`contact/solve.rs`).
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use pennate_math::vec3::{cross, dot, norm, sub};
 use pennate_mesh::{FaceProjector, FaceRef, Field};
 
+use super::box_tree::{Aabb, BoxTree};
 use super::forms::face_point;
-use super::mesh_master::MeshSurface;
+use super::mesh_master::{MeshSurface, bernstein_box};
 use super::{ContactMethod, ContactReport};
 use crate::assembly::{Assembled, CONSTRAINED, Pattern};
 use crate::error::MechError;
@@ -59,6 +68,14 @@ pub struct BodyPair {
     /// Gauss points per direction on each slave face (default: as many as
     /// the element's volume rule has).
     pub quadrature: Option<usize>,
+    /// Reach (mm): a slave and a master element are coupled in the sparsity
+    /// pattern when the boxes of their pair faces lie within this distance
+    /// of each other in the reference state. Default (`None`): the largest
+    /// diagonal of the pair's reference face boxes (one element size). A
+    /// contact that slides farther is still solved: the pattern is then
+    /// rebuilt (see the module doc), at the cost of a symbolic analysis and
+    /// a repeated increment; raise the reach to avoid that.
+    pub reach: Option<f64>,
 }
 
 impl BodyPair {
@@ -78,18 +95,66 @@ impl BodyPair {
             ..self.clone()
         }
     }
+}
 
-    /// The (slave element, master element) pairs whose dofs the contact couples.
-    pub(crate) fn couplings(&self) -> Vec<(usize, usize)> {
-        let mut s: Vec<usize> = self.slave.iter().map(|f| f.element).collect();
-        let mut m: Vec<usize> = self.master.iter().map(|f| f.element).collect();
-        s.sort_unstable();
-        s.dedup();
-        m.sort_unstable();
-        m.dedup();
-        s.iter()
-            .flat_map(|&a| m.iter().map(move |&b| (a, b)))
+/// The (slave element, master element) pairs whose faces' reference boxes
+/// lie within `reach` mm (`None`: the largest face box diagonal), sorted,
+/// and the reach used. One tree query per slave face over the master face
+/// boxes ([`BoxTree::within`]): O(n log n + pairs found).
+fn reserved_couplings(
+    reference: &Field,
+    spec: &BodyPair,
+) -> Result<(f64, Vec<(usize, usize)>), MechError> {
+    let boxes = |faces: &[FaceRef]| -> Vec<(usize, Aabb)> {
+        let projector = FaceProjector::new(reference, faces);
+        (0..projector.faces().len())
+            .map(|k| {
+                let b = bernstein_box(projector.face_poly(k));
+                (projector.faces()[k].element, b)
+            })
             .collect()
+    };
+    let (slave, master) = (boxes(&spec.slave), boxes(&spec.master));
+    let diagonal = |(lo, hi): &Aabb| norm(sub(*hi, *lo));
+    let reach = match spec.reach {
+        Some(r) => r,
+        None => slave
+            .iter()
+            .chain(&master)
+            .map(|(_, b)| diagonal(b))
+            .fold(0.0, f64::max),
+    };
+    if !(reach.is_finite() && reach >= 0.0) {
+        return Err(MechError::Setup(format!(
+            "contact pair '{}': reach = {reach} must be finite and ≥ 0 (mm)",
+            spec.name
+        )));
+    }
+    let tree = BoxTree::new(master.iter().map(|(_, b)| *b).collect());
+    let mut pairs: Vec<(usize, usize)> = slave
+        .iter()
+        .flat_map(|(e, b)| tree.within(b, reach).into_iter().map(|k| (*e, master[k].0)))
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    Ok((reach, pairs))
+}
+
+/// Element pairs a pressed point needed outside the reserved pattern
+/// (recorded during a tangent assembly, which holds the forms shared).
+#[derive(Debug, Default)]
+struct Escapes(Mutex<Vec<(usize, usize)>>);
+
+impl Clone for Escapes {
+    fn clone(&self) -> Escapes {
+        Escapes(Mutex::new(self.lock().clone()))
+    }
+}
+
+impl Escapes {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<(usize, usize)>> {
+        // a panic elsewhere cannot leave the list inconsistent: take it
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
     }
 }
 
@@ -103,6 +168,11 @@ pub(crate) struct CoupledForms {
     pub(crate) multipliers: Vec<f64>,
     /// Outward sign of each master face (from the reference state).
     orientation: Vec<f64>,
+    /// The reach used (mm; [`BodyPair::reach`] or its default).
+    pub(crate) reach: f64,
+    /// The (slave element, master element) blocks the pattern holds, sorted.
+    reserved: Vec<(usize, usize)>,
+    escapes: Escapes,
 }
 
 /// One dof's part in δu and δa_α at a contact point: global unknown,
@@ -156,6 +226,7 @@ impl CoupledForms {
             n += fs.gauss.len();
             faces.push(fs);
         }
+        let (reach, reserved) = reserved_couplings(reference, &spec)?;
         Ok(CoupledForms {
             spec,
             reference: Arc::new(reference.clone()),
@@ -163,7 +234,31 @@ impl CoupledForms {
             offsets,
             multipliers: vec![0.0; n],
             orientation,
+            reach,
+            reserved,
+            escapes: Escapes::default(),
         })
+    }
+
+    /// The (slave element, master element) pairs the pattern couples.
+    pub(crate) fn couplings(&self) -> &[(usize, usize)] {
+        &self.reserved
+    }
+
+    /// The element pairs pressed points needed outside [`Self::couplings`]
+    /// since the last call (sorted, each once); the list is emptied.
+    pub(crate) fn take_escapes(&self) -> Vec<(usize, usize)> {
+        let mut found = std::mem::take(&mut *self.escapes.lock());
+        found.sort_unstable();
+        found.dedup();
+        found
+    }
+
+    /// Reserves `pairs` too (the pattern must then be rebuilt).
+    pub(crate) fn reserve(&mut self, pairs: &[(usize, usize)]) {
+        self.reserved.extend_from_slice(pairs);
+        self.reserved.sort_unstable();
+        self.reserved.dedup();
     }
 
     /// The master surface at state `x` (positions in the reference field's layout).
@@ -283,6 +378,12 @@ impl CoupledForms {
                     out.residual[t.unknown] -= w * pn * d;
                 }
                 if !tangent {
+                    continue;
+                }
+                let blocks = (fs.face.element, self.spec.master[st.master_face].element);
+                if self.reserved.binary_search(&blocks).is_err() {
+                    // outside the pattern: recorded, the solver rebuilds it
+                    self.escapes.lock().push(blocks);
                     continue;
                 }
                 let hessian = gap_hessian(&terms, &st);
@@ -417,8 +518,8 @@ fn gap_hessian(terms: &[DofTerm], st: &PointState) -> Vec<f64> {
     h
 }
 
-/// Position of free entry (row, col) in the CSC values; the pattern holds
-/// every coupling of the pair ([`BodyPair::couplings`]).
+/// Position of free entry (row, col) in the CSC values; the caller has
+/// checked that the pattern reserves the point's element pair.
 fn position(pattern: &Pattern, row: usize, col: usize) -> usize {
     let sym = pattern.symbolic_ref();
     let (start, end) = (sym.col_ptr()[col], sym.col_ptr()[col + 1]);

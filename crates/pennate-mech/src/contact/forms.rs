@@ -33,6 +33,8 @@ pub(crate) struct ContactSet {
     by_element: Vec<Vec<(usize, usize)>>,
     /// Pairs between deformable bodies ([`super::coupled`]).
     pub(crate) coupled: Vec<CoupledForms>,
+    /// Pattern rebuilds so far (a body pair's contact left its reach).
+    pub(crate) pattern_rebuilds: usize,
 }
 
 /// The contact state at one slave Gauss point.

@@ -205,7 +205,7 @@ impl MeshSurface {
 /// bulge between samples, and an inflated box prunes a search poorly: the
 /// faces visited would grow as √n for points off a plane). Monomial to
 /// Bernstein of degree 3: b_i = Σ_{k ≤ i} C(i,k)/C(3,k) a_k, per direction.
-fn bernstein_box(poly: &pennate_mesh::poly::FacePoly) -> ([f64; 3], [f64; 3]) {
+pub(crate) fn bernstein_box(poly: &pennate_mesh::poly::FacePoly) -> ([f64; 3], [f64; 3]) {
     const M: [[f64; 4]; 4] = [
         [1.0, 0.0, 0.0, 0.0],
         [1.0, 1.0 / 3.0, 0.0, 0.0],

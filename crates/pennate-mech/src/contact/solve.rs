@@ -184,7 +184,9 @@ impl Solver {
         Ok(())
     }
 
-    /// Rebuilds the pattern and the linear solver with every body pair's couplings.
+    /// Rebuilds the pattern and the linear solver with every body pair's
+    /// reserved couplings (within its reach; [`super::BodyPair::reach`]).
+    /// The memory budget and the strategy are kept.
     fn rebuild_pattern(&mut self) {
         let constrained: Vec<usize> = (0..self.pattern.n_total)
             .filter(|&u| self.pattern.free[u] == CONSTRAINED)
@@ -193,7 +195,7 @@ impl Solver {
             .contact
             .coupled
             .iter()
-            .flat_map(|p| p.spec.couplings())
+            .flat_map(|p| p.couplings().iter().copied())
             .collect();
         self.pattern = std::sync::Arc::new(Pattern::with_couplings(
             &self.spaces.elements,
@@ -202,11 +204,44 @@ impl Solver {
             &constrained,
             &couplings,
         ));
+        let budget = self.linear.memory_budget();
         self.linear = LinearSolver::new(
             self.pattern.symbolic.clone(),
             pressure_flags(&self.pattern, self.spaces.n_u),
             self.linear.strategy,
         );
+        self.linear.set_memory_budget(budget);
+    }
+
+    /// The reach (mm) each body pair's pattern was reserved with (its
+    /// [`super::BodyPair::reach`] or the default), in the order added.
+    pub fn body_contact_reach(&self) -> Vec<f64> {
+        self.contact.coupled.iter().map(|p| p.reach).collect()
+    }
+
+    /// How many times the solves so far rebuilt the pattern because a body
+    /// pair's contact left its reserved blocks ([`super::BodyPair::reach`]).
+    pub fn contact_pattern_rebuilds(&self) -> usize {
+        self.contact.pattern_rebuilds
+    }
+
+    /// Reserves the element pairs pressed points needed outside the pattern
+    /// during the last increment; `true` if there were any (the pattern was
+    /// then rebuilt).
+    fn reserve_escapes(&mut self) -> bool {
+        let mut any = false;
+        for pair in &mut self.contact.coupled {
+            let escaped = pair.take_escapes();
+            if !escaped.is_empty() {
+                pair.reserve(&escaped);
+                any = true;
+            }
+        }
+        if any {
+            self.contact.pattern_rebuilds += 1;
+            self.rebuild_pattern();
+        }
+        any
     }
 
     /// Refuses a face of `faces` that is not on the mesh's boundary.
@@ -248,7 +283,43 @@ impl Solver {
     /// are checked again. So the state returned meets both tolerances, as
     /// before, and the passes between updates skip their last quadratic
     /// iterations (their digits would be thrown away by the next update).
+    ///
+    /// When a body pair's pressed point needed tangent blocks outside the
+    /// pattern ([`super::BodyPair::reach`]), those blocks are reserved, the
+    /// pattern rebuilt and the increment repeated from its start (state and
+    /// multipliers), so the result is that of a pattern reserving them from
+    /// the outset; the Newton records of the discarded attempt are dropped.
     pub(crate) fn contact_increment(
+        &mut self,
+        x: &mut Vec<f64>,
+        p: &mut Vec<f64>,
+        load: f64,
+        level: Level,
+        number: usize,
+        opts: &SolverOptions,
+    ) -> Result<Attempt, MechError> {
+        if self.contact.coupled.is_empty() {
+            return self.uzawa_increment(x, p, load, level, number, opts);
+        }
+        // escapes of assemblies outside an increment (a tangent asked for
+        // by a caller) are no part of this increment's contact set
+        for pair in &self.contact.coupled {
+            pair.take_escapes();
+        }
+        let start = (x.clone(), p.clone(), self.contact.multipliers());
+        loop {
+            let attempt = self.uzawa_increment(x, p, load, level, number, opts)?;
+            if !self.reserve_escapes() {
+                return Ok(attempt);
+            }
+            x.clone_from(&start.0);
+            p.clone_from(&start.1);
+            self.contact.restore(start.2.clone());
+        }
+    }
+
+    /// [`Self::contact_increment`] within a fixed pattern.
+    fn uzawa_increment(
         &mut self,
         x: &mut Vec<f64>,
         p: &mut Vec<f64>,
