@@ -48,8 +48,8 @@ pub mod space;
 
 pub use active::{ActiveModel, ActiveTension, FibreRate, HillMuscle};
 pub use contact::{
-    BodyPair, ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidSurface,
-    TriangleMaster, TriangleSurface,
+    BodyPair, ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidRotation,
+    RigidSurface, TriangleMaster, TriangleSurface,
 };
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;

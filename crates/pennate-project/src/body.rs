@@ -15,7 +15,8 @@
 //! A body with `rigid = true` (a bone) is not joined: it has no unknowns, is
 //! given as a volume mesh (`[body.mesh]`, whose boundary faces are its
 //! surface) or a closed triangle surface (`stl`), moves by its prescribed
-//! `motion` (a translation at full load, scaled by the load), and is the
+//! `motion` (a translation at full load, scaled by the load) after an
+//! optional `rotation_deg` about `centre` (scaled by the load), and is the
 //! master of the `[[contact]]` pairs that name it (`master_body`): a rigid
 //! master of `pennate_mech::ContactPair` ([`RigidBody`]).
 
@@ -29,8 +30,8 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 use pennate_mech::{
-    ContactReport, FibreSource, Law, MechError, MeshMaster, MeshSurface, RigidSurface, Solver,
-    TriangleMaster, TriangleSurface,
+    ContactReport, FibreSource, Law, MechError, MeshMaster, MeshSurface, RigidRotation,
+    RigidSurface, Solver, TriangleMaster, TriangleSurface,
 };
 
 use crate::problem::{FibreSpec, MaterialSpec, MeshBuild, MeshSpec};
@@ -63,6 +64,14 @@ pub struct BodySpec {
     /// surface (STL file, mm, relative to the problem file) instead of
     /// `[body.mesh]`.
     pub stl: Option<String>,
+    /// `rotation_deg`: a rigid body's rotation at full load, a rotation
+    /// vector (axis × angle, degrees, right-handed), scaled by the load,
+    /// about `centre`; applied before the translation `motion`
+    /// ([`pennate_mech::RigidRotation`]). Default: none.
+    pub rotation_deg: Option<[f64; 3]>,
+    /// `centre`: the centre of `rotation_deg` (mm, in the problem's frame at
+    /// load 0, after `offset`; required with `rotation_deg`).
+    pub centre: Option<[f64; 3]>,
 }
 
 impl BodySpec {
@@ -91,6 +100,9 @@ pub struct RigidBody {
     pub index: usize,
     /// Translation at full load (mm), scaled by the load.
     pub motion: [f64; 3],
+    /// Rotation at full load (rad) about its centre, scaled by the load and
+    /// applied before the translation; `None` without `rotation_deg`.
+    pub rotation: Option<RigidRotation>,
     /// Its mesh or triangles in the reference state.
     pub shape: RigidShape,
 }
@@ -110,7 +122,7 @@ impl RigidBody {
                 };
                 let surface = MeshSurface::new(&mb.mesh, &mb.geometry, &faces)
                     .map_err(|e| anyhow!("`{key}.master_body` = \"{}\": {e}", self.name))?;
-                Ok(RigidSurface::Mesh(MeshMaster(Arc::new(surface))))
+                Ok(self.turned(RigidSurface::Mesh(MeshMaster(Arc::new(surface)))))
             }
             RigidShape::Triangles(t) => {
                 if faces.is_some() {
@@ -122,7 +134,31 @@ impl RigidBody {
                 }
                 let surface = TriangleSurface::new(t)
                     .map_err(|e| anyhow!("`{key}.master_body` = \"{}\": {e}", self.name))?;
-                Ok(RigidSurface::Triangles(TriangleMaster(Arc::new(surface))))
+                Ok(self.turned(RigidSurface::Triangles(TriangleMaster(Arc::new(surface)))))
+            }
+        }
+    }
+
+    /// `surface` with the body's rotation, if it has one (without, the
+    /// surface itself: the pair is then the translation-only one, bit for bit).
+    fn turned(&self, surface: RigidSurface) -> RigidSurface {
+        match self.rotation {
+            Some(rotation) => RigidSurface::Rotated {
+                surface: Box::new(surface),
+                rotation,
+            },
+            None => surface,
+        }
+    }
+
+    /// Where the body's point `p` (mm, load 0) is at `load`: turned about
+    /// the centre, then translated ([`RigidRotation::place`]).
+    fn place(&self, p: [f64; 3], load: f64) -> [f64; 3] {
+        match self.rotation {
+            Some(r) => r.place(p, self.motion, load),
+            None => {
+                let d = self.displacement(load);
+                [p[0] + d[0], p[1] + d[1], p[2] + d[2]]
             }
         }
     }
@@ -139,7 +175,10 @@ impl RigidBody {
             return None;
         };
         let mut moved = MeshBuild::clone(mb);
-        translate(&mut moved, self.displacement(load));
+        match self.rotation {
+            Some(r) => rotate(&mut moved, &r, self.motion, load),
+            None => translate(&mut moved, self.displacement(load)),
+        }
         Some(pennate_mesh::Region {
             path: "/".into(),
             mesh: moved.mesh,
@@ -153,7 +192,11 @@ impl RigidBody {
         let RigidShape::Triangles(t) = &self.shape else {
             return None;
         };
-        Some(translated(t, self.displacement(load)))
+        Some(
+            t.iter()
+                .map(|tri| tri.map(|v| self.place(v, load)))
+                .collect(),
+        )
     }
 
     /// The contact force on the body (N): minus the sum of the forces on the
@@ -189,8 +232,13 @@ pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBod
         let key = format!("body[{i}]");
         let name = b.name.clone().unwrap_or_default();
         if !b.is_rigid() {
-            if b.motion.is_some() || b.stl.is_some() {
-                let k = if b.motion.is_some() { "motion" } else { "stl" };
+            let rigid_only = [
+                ("motion", b.motion.is_some()),
+                ("stl", b.stl.is_some()),
+                ("rotation_deg", b.rotation_deg.is_some()),
+                ("centre", b.centre.is_some()),
+            ];
+            if let Some((k, _)) = rigid_only.iter().find(|(_, given)| *given) {
                 bail!(
                     "`{key}.{k}`: body '{name}' is deformable; `{k}` is for a rigid body \
                      (add `rigid = true`, or remove `{k}`)"
@@ -218,6 +266,7 @@ pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBod
         if offset.iter().any(|v| !v.is_finite()) {
             bail!("`{key}.offset` = {offset:?} is not finite (mm)");
         }
+        let rotation = rigid_rotation(b, &key, &name)?;
         let shape = match (&b.mesh, &b.stl) {
             (Some(_), Some(_)) | (None, None) => bail!(
                 "rigid body '{name}' ({key}): give exactly one of `[body.mesh]` (a volume mesh) \
@@ -251,6 +300,7 @@ pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBod
             name,
             index: i,
             motion,
+            rotation,
             shape,
         });
     }
@@ -454,6 +504,76 @@ fn translate(mb: &mut MeshBuild, offset: [f64; 3]) {
             if label == ValueLabel::Value {
                 mb.geometry.values_mut()[dof] += offset[c];
             }
+        }
+    }
+}
+
+/// A rigid body's `rotation_deg` about `centre`, checked: both or neither
+/// given, finite (`key` = `body[i]`, `name` the body's, for messages).
+fn rigid_rotation(b: &BodySpec, key: &str, name: &str) -> Result<Option<RigidRotation>> {
+    let (deg, centre) = match (b.rotation_deg, b.centre) {
+        (None, None) => return Ok(None),
+        (Some(_), None) => bail!(
+            "missing key `{key}.centre`: rigid body '{name}' has `rotation_deg`; give the \
+             centre of the rotation (mm, [x, y, z])"
+        ),
+        (None, Some(_)) => bail!(
+            "`{key}.centre`: rigid body '{name}' has no `rotation_deg`; give the rotation or \
+             remove the centre"
+        ),
+        (Some(d), Some(c)) => (d, c),
+    };
+    if deg.iter().any(|v| !v.is_finite()) {
+        bail!("`{key}.rotation_deg` = {deg:?} of rigid body '{name}' is not finite (degrees)");
+    }
+    if centre.iter().any(|v| !v.is_finite()) {
+        bail!("`{key}.centre` = {centre:?} of rigid body '{name}' is not finite (mm)");
+    }
+    Ok(Some(RigidRotation {
+        rotation: deg.map(f64::to_radians),
+        centre,
+    }))
+}
+
+/// One vector of a node's parameters: its label and version.
+type NodeVector = (ValueLabel, u16);
+
+/// Turns and moves every node of `mb` as [`RigidRotation::place`] does at
+/// `load` with the translation `motion`: position values are placed, each
+/// derivative (a vector of the three components' parameters of one label
+/// and version) is turned. A label a node holds for fewer than three
+/// components cannot be turned as a vector and is left (no generator or
+/// EX file of this project writes one).
+fn rotate(mb: &mut MeshBuild, rotation: &RigidRotation, motion: [f64; 3], load: f64) {
+    let r = rotation.matrix(load);
+    let origin = rotation.place([0.0; 3], [0.0; 3], load);
+    for node in 0..mb.mesh.node_count() {
+        let mut vectors: Vec<(NodeVector, [Option<usize>; 3])> = Vec::new();
+        for (dof, c, label, version) in mb.geometry.node_parameters(node) {
+            let k = (label, version);
+            match vectors.iter_mut().find(|(key, _)| *key == k) {
+                Some((_, dofs)) => dofs[c] = Some(dof),
+                None => {
+                    let mut dofs = [None; 3];
+                    dofs[c] = Some(dof);
+                    vectors.push((k, dofs));
+                }
+            }
+        }
+        let values = mb.geometry.values_mut();
+        for ((label, _), dofs) in vectors {
+            let [Some(a), Some(b), Some(c)] = dofs else {
+                continue;
+            };
+            let v = [values[a], values[b], values[c]];
+            let turned = r.map(|row| row[0] * v[0] + row[1] * v[1] + row[2] * v[2]);
+            let w = if label == ValueLabel::Value {
+                // c + R(p − c) + L t = R p + (c − R c) + L t
+                [0, 1, 2].map(|i| turned[i] + origin[i] + load * motion[i])
+            } else {
+                turned
+            };
+            (values[a], values[b], values[c]) = (w[0], w[1], w[2]);
         }
     }
 }

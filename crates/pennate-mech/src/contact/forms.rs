@@ -121,14 +121,13 @@ pub(super) fn face_point(
 }
 
 impl PairForms {
-    fn shift(&self, load: f64) -> [f64; 3] {
-        self.spec.motion.map(|m| m * load)
-    }
-
     /// Gap and nominal pressure ⟨λ − ε g⟩ (MPa per reference area) at Gauss
     /// point `k` of face `f`.
     fn point(&self, f: usize, k: usize, x_point: [f64; 3], load: f64) -> (GapPoint, f64) {
-        let gp = self.spec.surface.gap(x_point, self.shift(load));
+        let gp = self
+            .spec
+            .surface
+            .gap_at_load(x_point, self.spec.motion, load);
         let lambda = self.multipliers[self.offsets[f] + k];
         let pn = (lambda - self.spec.penalty * gp.gap).max(0.0);
         (gp, pn)
@@ -194,7 +193,7 @@ impl ContactSet {
     /// The signed gap (mm) of point `x` to pair `pair`'s master at load `load`.
     pub(crate) fn gap(&self, pair: usize, x: [f64; 3], load: f64) -> f64 {
         let p = &self.pairs[pair];
-        p.spec.surface.gap(x, p.shift(load)).gap
+        p.spec.surface.gap_at_load(x, p.spec.motion, load).gap
     }
 
     /// Whether any pair uses the augmented Lagrangian.

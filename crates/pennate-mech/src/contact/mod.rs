@@ -52,7 +52,7 @@ pub use coupled::BodyPair;
 pub(crate) use forms::ContactSet;
 pub use forms::{ContactPoint, ContactReport};
 pub use mesh_master::{MeshMaster, MeshSurface};
-pub use surface::{GapPoint, RigidSurface};
+pub use surface::{GapPoint, RigidRotation, RigidSurface};
 pub use triangles::{TriangleMaster, TriangleSurface};
 
 use pennate_mesh::FaceRef;

@@ -48,6 +48,59 @@ pub enum RigidSurface {
     /// A closed, outward-oriented triangle surface (an STL bone); the body
     /// lies outside it ([`super::triangles`]).
     Triangles(TriangleMaster),
+    /// `surface` turned with the load about a point ([`RigidRotation`]; a
+    /// bone rotating about its joint), then translated by the pair's motion.
+    Rotated {
+        /// The surface at load 0 (not itself `Rotated`).
+        surface: Box<RigidSurface>,
+        /// The rotation at full load and its centre.
+        rotation: RigidRotation,
+    },
+}
+
+/// A rigid rotation ramped with the load: the rotation vector `rotation`
+/// (rad; axis × angle, right-handed) at full load, scaled by the load, about
+/// `centre` (mm, at load 0). With a translation t (the pair's motion), a
+/// point p of the body moves to c + R(L ω)(p − c) + L t at load L: the
+/// rotation first, about the body's own (material) centre, then the
+/// translation, which carries the centre along — so the centre is where the
+/// body's joint is at rest, and its path is the translation alone (the
+/// convention of a bone turning about its joint while the joint moves).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidRotation {
+    /// Rotation vector at full load (rad).
+    pub rotation: [f64; 3],
+    /// Centre of rotation at load 0 (mm).
+    pub centre: [f64; 3],
+}
+
+impl RigidRotation {
+    /// The rotation matrix at `load` (Rodrigues' formula, by nalgebra).
+    pub fn matrix(&self, load: f64) -> [[f64; 3]; 3] {
+        let w = self.rotation.map(|v| v * load);
+        let r = nalgebra::Rotation3::new(nalgebra::Vector3::new(w[0], w[1], w[2]));
+        let m = r.matrix();
+        [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[(i, j)]))
+    }
+
+    /// Where point `p` (mm, at load 0) of the body is at `load` with the
+    /// translation `motion` (mm at full load): c + R (p − c) + load·motion.
+    pub fn place(&self, p: [f64; 3], motion: [f64; 3], load: f64) -> [f64; 3] {
+        let r = self.matrix(load);
+        let d = sub(p, self.centre);
+        let rd = mat_vec(&r, d);
+        [0, 1, 2].map(|i| self.centre[i] + rd[i] + load * motion[i])
+    }
+}
+
+/// `m v`.
+fn mat_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
+    m.map(|row| dot(row, v))
+}
+
+/// `mᵀ v`.
+fn mat_t_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|j| m[0][j] * v[0] + m[1][j] * v[1] + m[2][j] * v[2])
 }
 
 /// Gap, normal and curvature of a surface at one point.
@@ -74,6 +127,7 @@ impl RigidSurface {
             RigidSurface::Sphere { .. } => "sphere",
             RigidSurface::Mesh(_) => "mesh",
             RigidSurface::Triangles(_) => "stl",
+            RigidSurface::Rotated { surface, .. } => surface.kind(),
         }
     }
 
@@ -128,13 +182,59 @@ impl RigidSurface {
             }
             // checked when it was built (MeshSurface::new)
             RigidSurface::Mesh(_) | RigidSurface::Triangles(_) => Ok(()),
+            RigidSurface::Rotated {
+                ref surface,
+                rotation,
+            } => {
+                finite("rotation", &rotation.rotation)?;
+                finite("rotation centre", &rotation.centre)?;
+                if matches!(**surface, RigidSurface::Rotated { .. }) {
+                    return Err("a rotated surface is rotated once: combine the rotations".into());
+                }
+                surface.validate()
+            }
+        }
+    }
+
+    /// Gap, normal and Hessian at point `x` (mm) at load `load` of a pair
+    /// whose surface moves by `motion` (mm at full load): translated by
+    /// load·motion, and a [`RigidSurface::Rotated`] turned first
+    /// ([`RigidRotation`]). The point is taken into the surface's load-0
+    /// frame, X = c + Rᵀ(x − load·motion − c), and the surface's normal and
+    /// Hessian there turned back: n = R n₀, H = R H₀ Rᵀ (the gap is a
+    /// distance, unchanged by the rigid motion).
+    pub fn gap_at_load(&self, x: [f64; 3], motion: [f64; 3], load: f64) -> GapPoint {
+        let shift = motion.map(|m| m * load);
+        let RigidSurface::Rotated { surface, rotation } = self else {
+            return self.gap(x, shift);
+        };
+        let r = rotation.matrix(load);
+        let d = mat_t_vec(&r, sub(sub(x, shift), rotation.centre));
+        let local = [0, 1, 2].map(|i| rotation.centre[i] + d[i]);
+        let g0 = surface.gap(local, [0.0; 3]);
+        let mut hessian = ZERO3;
+        for (i, row) in hessian.iter_mut().enumerate() {
+            for (j, h) in row.iter_mut().enumerate() {
+                for k in 0..3 {
+                    for l in 0..3 {
+                        *h += r[i][k] * g0.hessian[k][l] * r[j][l];
+                    }
+                }
+            }
+        }
+        GapPoint {
+            gap: g0.gap,
+            normal: mat_vec(&r, g0.normal),
+            hessian,
         }
     }
 
     /// Gap, normal and Hessian at point `x` (mm) with the surface translated
-    /// by `shift` (mm).
+    /// by `shift` (mm); a [`RigidSurface::Rotated`] unturned (its load-0
+    /// position; [`Self::gap_at_load`] turns it).
     pub fn gap(&self, x: [f64; 3], shift: [f64; 3]) -> GapPoint {
         match *self {
+            RigidSurface::Rotated { ref surface, .. } => surface.gap(x, shift),
             RigidSurface::Mesh(ref m) => m.0.gap(sub(x, shift)),
             RigidSurface::Triangles(ref t) => t.0.gap(sub(x, shift)),
             RigidSurface::Plane { point, normal } => {
@@ -256,6 +356,96 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A rotated cylinder (axis and point turned in closed form) is the
+    /// cylinder whose axis and point are turned and translated: gap, normal
+    /// and Hessian to 1e-12 at loads 1 and 0.4; the rotation matrix is the
+    /// closed-form one for 90° about z; a sphere turned about its own
+    /// centre is unchanged; non-finite rotations are refused.
+    #[test]
+    fn a_rotated_surface_is_the_surface_moved_in_closed_form() {
+        let rot = RigidRotation {
+            rotation: [0.3, -0.5, 0.9],
+            centre: [1.0, 2.0, -0.5],
+        };
+        let motion = [0.2, -0.1, 0.4];
+        let (point, axis) = ([0.1, 0.3, 0.0], [0.6, 0.0, 0.8]);
+        let base = RigidSurface::Cylinder {
+            point,
+            axis,
+            radius: 0.7,
+        };
+        let turned = RigidSurface::Rotated {
+            surface: Box::new(base.clone()),
+            rotation: rot,
+        };
+        for load in [1.0, 0.4] {
+            let r = rot.matrix(load);
+            let moved = RigidSurface::Cylinder {
+                point: rot.place(point, motion, load),
+                axis: mat_vec(&r, axis),
+                radius: 0.7,
+            };
+            for x in [[0.9, 0.4, -0.3], [2.0, 1.0, 1.5], [-1.0, 0.5, 0.2]] {
+                let (a, b) = (turned.gap_at_load(x, motion, load), moved.gap(x, [0.0; 3]));
+                assert!((a.gap - b.gap).abs() < 1e-12, "{load}: {a:?} {b:?}");
+                for i in 0..3 {
+                    assert!((a.normal[i] - b.normal[i]).abs() < 1e-12);
+                    for j in 0..3 {
+                        assert!((a.hessian[i][j] - b.hessian[i][j]).abs() < 1e-12);
+                    }
+                }
+            }
+        }
+        let quarter = RigidRotation {
+            rotation: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+            centre: [0.0; 3],
+        };
+        let m = quarter.matrix(1.0);
+        let want = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((m[i][j] - want[i][j]).abs() < 1e-15);
+            }
+        }
+        let sphere = RigidSurface::Sphere {
+            centre: rot.centre,
+            radius: 0.5,
+        };
+        let spun = RigidSurface::Rotated {
+            surface: Box::new(sphere.clone()),
+            rotation: rot,
+        };
+        let x = [1.3, 2.2, -0.1];
+        let (a, b) = (spun.gap_at_load(x, motion, 1.0), sphere.gap(x, motion));
+        assert!(
+            (a.gap - b.gap).abs() < 1e-14
+                && (0..3).all(|i| (a.normal[i] - b.normal[i]).abs() < 1e-14)
+        );
+        assert_eq!(turned.kind(), "cylinder");
+        assert!(turned.validate().is_ok());
+        for bad in [
+            RigidRotation {
+                rotation: [f64::NAN, 0.0, 0.0],
+                ..rot
+            },
+            RigidRotation {
+                centre: [0.0, f64::INFINITY, 0.0],
+                ..rot
+            },
+        ] {
+            let s = RigidSurface::Rotated {
+                surface: Box::new(base.clone()),
+                rotation: bad,
+            };
+            assert!(s.validate().unwrap_err().contains("rotation"), "{bad:?}");
+        }
+        let twice = RigidSurface::Rotated {
+            surface: Box::new(turned.clone()),
+            rotation: rot,
+        };
+        assert!(twice.validate().is_err());
     }
 
     #[test]

@@ -118,13 +118,19 @@ pub(crate) fn rigid_bodies_json(
 ) -> Vec<serde_json::Value> {
     (rigid.iter())
         .map(|r| {
-            json!({
+            let mut entry = json!({
                 "name": r.name,
                 "rigid": true,
                 "motion_mm": r.motion,
                 "displacement_mm": r.displacement(sol.level.load),
                 "contact_force_N": r.contact_force(masters, reports),
-            })
+            });
+            // only with a rotation, so translation-only outputs stay as they were
+            if let Some(rot) = r.rotation {
+                entry["rotation_deg"] = json!(rot.rotation.map(f64::to_degrees));
+                entry["rotation_centre_mm"] = json!(rot.centre);
+            }
+            entry
         })
         .collect()
 }
