@@ -79,6 +79,36 @@ impl BodySpec {
     pub fn is_rigid(&self) -> bool {
         self.rigid == Some(true)
     }
+
+    /// A rigid body's moved-geometry files beside `stem` in `dir`, named as
+    /// [`RigidBody::output_files`] names them (known before the body is
+    /// built, for the output-is-input guard); none for a deformable body.
+    pub fn rigid_output_files(&self, dir: &Path, stem: &str) -> Vec<std::path::PathBuf> {
+        if !self.is_rigid() {
+            return Vec::new();
+        }
+        let name = self.name.as_deref().unwrap_or_default();
+        rigid_output_files(dir, stem, name, self.stl.is_some())
+    }
+}
+
+/// The one naming rule of a rigid body's moved geometry: `STEM.BODY.exf` and
+/// `STEM.BODY.vtu` (in that order) for a mesh, `STEM.BODY.stl` for triangles.
+fn rigid_output_files(
+    dir: &Path,
+    stem: &str,
+    name: &str,
+    triangles: bool,
+) -> Vec<std::path::PathBuf> {
+    let body_stem = format!("{stem}.{name}");
+    if triangles {
+        vec![dir.join(format!("{body_stem}.stl"))]
+    } else {
+        vec![
+            dir.join(format!("{body_stem}.exf")),
+            dir.join(format!("{body_stem}.vtu")),
+        ]
+    }
 }
 
 /// What a rigid body is made of.
@@ -161,6 +191,15 @@ impl RigidBody {
                 [p[0] + d[0], p[1] + d[1], p[2] + d[2]]
             }
         }
+    }
+
+    /// The files its moved geometry is written to beside `stem` in `dir`:
+    /// `STEM.BODY.exf` and `STEM.BODY.vtu` (a mesh: EX, then VTU) or
+    /// `STEM.BODY.stl` (triangles) — the one rule the CLI's listing and its
+    /// writer both use ([`BodySpec::rigid_output_files`]).
+    pub fn output_files(&self, dir: &Path, stem: &str) -> Vec<std::path::PathBuf> {
+        let triangles = matches!(self.shape, RigidShape::Triangles(_));
+        rigid_output_files(dir, stem, &self.name, triangles)
     }
 
     /// The body's displacement at `load` (mm): its motion scaled by the load.

@@ -50,30 +50,24 @@ pub fn region_and_body_files(dir: &Path, stem: &str, bodies: &[String]) -> Vec<s
         .collect()
 }
 
-/// The files of each rigid `[[body]]`'s moved geometry beside `stem`:
-/// `STEM.BODY.exf`/`.vtu` for a body given as a mesh, `STEM.BODY.stl` for
-/// one given as a triangle surface.
+/// The files of each rigid `[[body]]`'s moved geometry beside `stem`
+/// (`pennate_project::body::BodySpec::rigid_output_files`: the names
+/// [`write_rigid_bodies`] writes).
 pub fn rigid_body_files(
     dir: &Path,
     stem: &str,
     bodies: &[pennate_project::body::BodySpec],
 ) -> Vec<std::path::PathBuf> {
-    let rigid = bodies.iter().filter(|b| b.is_rigid());
-    rigid
-        .flat_map(|b| {
-            let body_stem = format!("{stem}.{}", b.name.as_deref().unwrap_or_default());
-            if b.stl.is_some() {
-                vec![dir.join(format!("{body_stem}.stl"))]
-            } else {
-                region_pair_files(dir, &body_stem).to_vec()
-            }
-        })
+    bodies
+        .iter()
+        .flat_map(|b| b.rigid_output_files(dir, stem))
         .collect()
 }
 
-/// Writes each rigid body moved to `load` as [`rigid_body_files`] names
-/// them (a mesh with its coordinates as EX and VTU, triangles as ASCII STL);
-/// returns the files written.
+/// Writes each rigid body moved to `load` to the files
+/// `pennate_project::body::RigidBody::output_files` names (a mesh with its
+/// coordinates as EX and VTU, triangles as ASCII STL); returns the files
+/// written.
 pub fn write_rigid_bodies(
     rigid: &[pennate_project::body::RigidBody],
     load: f64,
@@ -83,21 +77,26 @@ pub fn write_rigid_bodies(
 ) -> Result<Vec<String>> {
     let mut files = Vec::new();
     for body in rigid {
-        let body_stem = format!("{stem}.{}", body.name);
-        if let Some(region) = body.moved_region(load) {
-            files.extend(write_region_pair(&region, dir, &body_stem, resolution)?);
+        let paths = body.output_files(dir, stem);
+        if let (Some(region), [ex, vtu]) = (body.moved_region(load), paths.as_slice()) {
+            pennate_io::ex::write_region(ex, &region)
+                .with_context(|| format!("cannot write {}", ex.display()))?;
+            let opts = VtuOptions {
+                resolution: resolution.max(1),
+            };
+            write_mesh_vtu(vtu, &region, &opts)
+                .with_context(|| format!("cannot write {}", vtu.display()))?;
         }
-        if let Some(triangles) = body.moved_triangles(load) {
-            let path = dir.join(format!("{body_stem}.stl"));
+        if let (Some(triangles), [path]) = (body.moved_triangles(load), paths.as_slice()) {
             pennate_io::stl::write_stl(
-                &path,
+                path,
                 &body.name,
                 &triangles,
                 pennate_io::stl::StlEncoding::Ascii,
             )
             .with_context(|| format!("cannot write {}", path.display()))?;
-            files.push(path.display().to_string());
         }
+        files.extend(paths.iter().map(|p| p.display().to_string()));
     }
     Ok(files)
 }

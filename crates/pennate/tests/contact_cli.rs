@@ -702,6 +702,20 @@ fn a_rigid_tibia_body_presses_like_the_rigid_master_and_reports_its_force() {
         files.iter().any(|f| f.ends_with("deformed.tibia.exf")),
         "files: {files:?}"
     );
+    // the paths listed are the files written: every one exists, and every
+    // file in the folder is listed (result.json lists the others; the
+    // output set's hidden marker is no output)
+    let mut listed: Vec<std::path::PathBuf> = files.iter().map(std::path::PathBuf::from).collect();
+    listed.push(out.join("result.json"));
+    listed.sort();
+    listed.dedup();
+    let mut written: Vec<std::path::PathBuf> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with('.'))
+        .collect();
+    written.sort();
+    assert_eq!(listed, written);
     let reference = pennate_io::ex::read_mesh(&root.join("tibia_shell.exf")).unwrap();
     let moved = pennate_io::ex::read_mesh(&moved).unwrap();
     let (r, m) = (
