@@ -5,7 +5,9 @@
 //! analytic plane, and a meshed slab of 64 × 64 faces, 5 mm below), and with
 //! the block's underside pressed 0.2 mm by a rising floor (analytic plane
 //! against the meshed slab), all through [`Solver::solve`]; and the search
-//! alone, 1000 gap queries on the 64 × 64 slab.
+//! alone, 1000 gap queries on the 64 × 64 slab. Group `body pair pattern`:
+//! two deformable blocks (144 slave against 128 master faces), touching and
+//! 5 mm apart, with the reach-limited pattern and the full one.
 //!
 //! Run: `cargo bench -p pennate-mech --bench contact` (or with
 //! `--profile dev` to reuse the test build).
@@ -15,10 +17,11 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use pennate_mech::{
-    Constraint, ContactMethod, ContactPair, FibreSource, Incompressibility, MeshMaster,
+    BodyPair, Constraint, ContactMethod, ContactPair, FibreSource, Incompressibility, MeshMaster,
     MeshSurface, NeoHookean, Problem, RigidSurface, Solver, SolverOptions, Target,
 };
 use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
+use pennate_mesh::union::{UnionPart, disjoint_union};
 
 fn held(faces: &[pennate_mesh::FaceRef], d: [Option<f64>; 3]) -> Constraint {
     Constraint {
@@ -147,5 +150,100 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// Two trilinear blocks, one mesh: `lower` [0, 20] × [0, 10] × [0, 2] mm
+/// (16 × 8 × 1 elements) and `upper` [5, 15] × [0, 10] × [2 + gap, 4 + gap]
+/// (12 × 12 × 1), the upper block's top pressed 0.05 mm down (touching
+/// blocks, `gap` = 0) or held (`gap` = 5: never in contact); the upper
+/// block's bottom is the slave, the lower block's top the master.
+fn two_blocks(gap: f64, reach: Option<f64>) -> Solver {
+    let a = generate_box([20.0, 10.0, 2.0], [16, 8, 1], BoxBasis::LinearLagrange);
+    let mut b = generate_box([10.0, 10.0, 2.0], [12, 12, 1], BoxBasis::LinearLagrange);
+    for node in 0..b.mesh.node_count() {
+        for (dof, c, label, _) in b.coordinates.node_parameters(node) {
+            if label == pennate_mesh::ValueLabel::Value {
+                b.coordinates.values_mut()[dof] += [5.0, 0.0, 2.0 + gap][c];
+            }
+        }
+    }
+    let parts = [
+        UnionPart {
+            name: "lower",
+            mesh: &a.mesh,
+            coordinates: &a.coordinates,
+        },
+        UnionPart {
+            name: "upper",
+            mesh: &b.mesh,
+            coordinates: &b.coordinates,
+        },
+    ];
+    let g = disjoint_union(&parts).unwrap().0;
+    let faces = |n: &str| g.mesh.group(n).unwrap().faces.clone();
+    let top = if gap == 0.0 { -0.05 } else { 0.0 };
+    let problem = Problem {
+        mesh: g.mesh.clone(),
+        reference: g.coordinates.clone(),
+        law: Arc::new(NeoHookean { c1: 0.01 }),
+        fibres: FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        },
+        active: None,
+        incompressibility: Incompressibility::ElementPressure,
+        constraints: vec![
+            held(&faces("lower.z0"), [Some(0.0); 3]),
+            held(&faces("upper.z1"), [Some(0.0), Some(0.0), Some(top)]),
+        ],
+        loads: vec![],
+        quadrature: None,
+        pressure_datum: None,
+        volumetric_stabilisation: None,
+    };
+    let mut s = Solver::new(problem).unwrap();
+    s.add_body_contact(BodyPair {
+        name: "interface".into(),
+        slave_body: "upper".into(),
+        master_body: "lower".into(),
+        slave: faces("upper.z0"),
+        master: faces("lower.z1"),
+        penalty: 1.0,
+        method: ContactMethod::Penalty,
+        tolerance: 1e-3,
+        quadrature: None,
+        reach,
+    })
+    .unwrap();
+    s
+}
+
+/// The reach-limited pattern of a body pair against the full one (every
+/// slave element with every master element: the reach of the sessions
+/// before), touching and distant blocks: set-up (pattern, symbolic
+/// analysis) and solve.
+fn body_pair_pattern(c: &mut Criterion) {
+    let mut group = c.benchmark_group("body pair pattern");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(20));
+    let opts = SolverOptions {
+        load_steps: 1,
+        ..Default::default()
+    };
+    for (gap, case) in [(0.0, "touching"), (5.0, "distant")] {
+        for (reach, name) in [(None, "reach-limited"), (Some(1e9), "full")] {
+            eprintln!(
+                "{case}, {name}: {} nonzeros",
+                two_blocks(gap, reach).nonzeros()
+            );
+            group.bench_function(format!("{case}, {name}"), |b| {
+                b.iter(|| {
+                    let mut s = two_blocks(gap, reach);
+                    s.solve(&opts).unwrap().history.len()
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, body_pair_pattern);
 criterion_main!(benches);
