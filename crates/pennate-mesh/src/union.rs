@@ -29,6 +29,11 @@ pub struct BodyRange {
     pub nodes: std::ops::Range<usize>,
     /// Element indices of the union that are the body's.
     pub elements: std::ops::Range<usize>,
+    /// The body's own node identifiers (as its input numbered them), one per
+    /// node of `nodes`, in order.
+    pub node_ids: Vec<u32>,
+    /// The body's own element identifiers, one per element of `elements`.
+    pub element_ids: Vec<u32>,
 }
 
 /// The disjoint union of `parts` (in order): node and element identifiers are
@@ -87,6 +92,8 @@ pub fn disjoint_union(parts: &[UnionPart]) -> Result<(Generated, Vec<BodyRange>)
             name: part.name.to_string(),
             nodes: node0..mesh.node_count(),
             elements: element0..mesh.element_count(),
+            node_ids: part.mesh.node_ids().to_vec(),
+            element_ids: part.mesh.elements().iter().map(|e| e.id).collect(),
         });
     }
     Ok((Generated { mesh, coordinates }, ranges))
@@ -100,6 +107,56 @@ pub fn disjoint_union(parts: &[UnionPart]) -> Result<(Generated, Vec<BodyRange>)
 /// Zinc or ParaView user loads to see one body alone. Refused: no element
 /// group `body`.
 pub fn body_region(region: &Region, body: &str) -> Result<Region, MeshError> {
+    // 1.. in union order
+    sub_region(region, body, |i, _| (i + 1) as u32, |i, _| (i + 1) as u32)
+}
+
+/// [`body_region`] of the body `range` describes, its nodes and elements
+/// numbered as the body's input numbered them ([`BodyRange::node_ids`]), so
+/// that a body read from an EX file numbered from 101 is written back with
+/// 101.. (what a user comparing with the input, or with Zinc, expects).
+/// Refused: `range` is not a body of this region's union.
+pub fn body_region_as_input(region: &Region, range: &BodyRange) -> Result<Region, MeshError> {
+    let input_node =
+        |n: usize| (range.nodes.contains(&n)).then(|| range.node_ids.get(n - range.nodes.start));
+    let input_element = |e: usize| {
+        (range.elements.contains(&e)).then(|| range.element_ids.get(e - range.elements.start))
+    };
+    let whole = (region.mesh.group(&range.name)).ok_or_else(|| {
+        MeshError::Invalid(format!(
+            "no body '{}' (an element group of that name)",
+            range.name
+        ))
+    })?;
+    // disjoint_union keeps group BODY inside the body's ranges; anything
+    // else is another mesh's range, refused rather than numbered wrongly
+    let inside = whole.elements.iter().all(|&e| {
+        input_element(e).flatten().is_some()
+            && (region.mesh.element(e).nodes.iter()).all(|&n| input_node(n).flatten().is_some())
+    });
+    if !inside {
+        return Err(MeshError::Invalid(format!(
+            "body '{}': its elements or nodes lie outside its range in the union",
+            range.name
+        )));
+    }
+    sub_region(
+        region,
+        &range.name,
+        |_, n| input_node(n).flatten().copied().unwrap_or_default(),
+        |_, e| input_element(e).flatten().copied().unwrap_or_default(),
+    )
+}
+
+/// The sub-region of element group `body` (see [`body_region`]): its node
+/// `i`, union node `n`, identified by `node_id(i, n)`; its element `i`,
+/// union element `e`, by `element_id(i, e)`.
+fn sub_region(
+    region: &Region,
+    body: &str,
+    node_id: impl Fn(usize, usize) -> u32,
+    element_id: impl Fn(usize, usize) -> u32,
+) -> Result<Region, MeshError> {
     let whole = (region.mesh.group(body)).ok_or_else(|| {
         MeshError::Invalid(format!("no body '{body}' (an element group of that name)"))
     })?;
@@ -118,7 +175,7 @@ pub fn body_region(region: &Region, body: &str) -> Result<Region, MeshError> {
     nodes.sort_unstable();
     let mut mesh = Mesh::new(region.mesh.dimension());
     for (i, &n) in nodes.iter().enumerate() {
-        node_of[n] = mesh.add_node((i + 1) as u32)?;
+        node_of[n] = mesh.add_node(node_id(i, n))?;
     }
     let mut element_of = vec![usize::MAX; region.mesh.element_count()];
     for (i, &e) in elements.iter().enumerate() {
@@ -129,7 +186,7 @@ pub fn body_region(region: &Region, body: &str) -> Result<Region, MeshError> {
             .iter()
             .map(|&n| node_of[n])
             .collect();
-        element_of[e] = mesh.add_element((i + 1) as u32, local)?;
+        element_of[e] = mesh.add_element(element_id(i, e), local)?;
     }
     let prefix = format!("{body}.");
     for g in &region.mesh.groups {
@@ -252,5 +309,67 @@ mod tests {
             );
         }
         assert!(body_region(&region, "c").is_err());
+    }
+
+    #[test]
+    fn a_body_comes_back_with_the_identifiers_its_input_gave_it() {
+        let a = generate_box([1.0, 1.0, 1.0], [2, 2, 1], BoxBasis::LinearLagrange);
+        let b = generate_box([1.0, 2.0, 1.0], [3, 1, 2], BoxBasis::QuadraticLagrange);
+        // body b as an EX file numbering nodes from 101 and elements from 501
+        let mut numbered = Mesh::new(3);
+        for n in 0..b.mesh.node_count() {
+            numbered.add_node(101 + n as u32).unwrap();
+        }
+        for (e, el) in b.mesh.elements().iter().enumerate() {
+            numbered
+                .add_element(501 + e as u32, el.nodes.clone())
+                .unwrap();
+        }
+        let (u, ranges) = disjoint_union(&[
+            UnionPart {
+                name: "a",
+                mesh: &a.mesh,
+                coordinates: &a.coordinates,
+            },
+            UnionPart {
+                name: "b",
+                mesh: &numbered,
+                coordinates: &b.coordinates,
+            },
+        ])
+        .unwrap();
+        // the union itself numbers 1.. (one system of identifiers)
+        assert_eq!(
+            u.mesh.node_id(a.mesh.node_count()),
+            a.mesh.node_count() as u32 + 1
+        );
+        let region = Region {
+            path: "/".into(),
+            mesh: u.mesh.clone(),
+            fields: vec![u.coordinates.clone()],
+            datapoints: None,
+        };
+        let back = body_region_as_input(&region, &ranges[1]).unwrap();
+        let expect: Vec<u32> = (101..101 + b.mesh.node_count() as u32).collect();
+        assert_eq!(back.mesh.node_ids(), &expect[..]);
+        let ids: Vec<u32> = back.mesh.elements().iter().map(|e| e.id).collect();
+        assert_eq!(ids, (501..507).collect::<Vec<u32>>());
+        // the same region as body_region's but for the identifiers
+        let plain = body_region(&region, "b").unwrap();
+        assert_eq!(back.fields[0].values(), plain.fields[0].values());
+        for e in 0..plain.mesh.element_count() {
+            assert_eq!(back.mesh.element(e).nodes, plain.mesh.element(e).nodes);
+        }
+        assert_eq!(plain.mesh.node_id(0), 1);
+        // body a, numbered 1.. by its generator, stays 1..
+        let a_back = body_region_as_input(&region, &ranges[0]).unwrap();
+        assert_eq!(a_back.mesh.node_ids(), a.mesh.node_ids());
+        // a range that is not the named body's is refused
+        let mut wrong = ranges[0].clone();
+        wrong.name = "b".into();
+        let err = body_region_as_input(&region, &wrong)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("body 'b'") && err.contains("outside"), "{err}");
     }
 }

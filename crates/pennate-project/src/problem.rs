@@ -780,6 +780,11 @@ pub struct BuiltProblem {
     /// `pennate_mech::Solver::set_element_laws` ([`crate::body::BodyLaws::apply`]);
     /// `None`: every element uses `problem.law`.
     pub body_laws: Option<crate::body::BodyLaws>,
+    /// Where each deformable `[[body]]` lies in the joined mesh, with its
+    /// input's own node and element identifiers (per-body files are written
+    /// with them: `pennate_mesh::union::body_region_as_input`); empty
+    /// without `[[body]]` tables.
+    pub body_ranges: Vec<pennate_mesh::union::BodyRange>,
     /// The `[[probe]]` tables in file order, each `points` file expanded into
     /// its points.
     pub probes: Vec<Probe>,
@@ -1295,6 +1300,9 @@ impl ProblemFile {
                 rigid_bodies: rigid,
                 body_contacts,
                 body_laws,
+                body_ranges: (parts.iter().flatten())
+                    .map(|(_, range)| range.clone())
+                    .collect(),
                 probes,
                 linear,
             },

@@ -5,6 +5,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use pennate_io::vtu::{VtuOptions, write_mesh_vtu};
 use pennate_mesh::Region;
+use pennate_mesh::union::BodyRange;
 
 /// The two files [`write_region_pair`] writes, for the output-is-input guard.
 pub fn region_pair_files(dir: &Path, stem: &str) -> [std::path::PathBuf; 2] {
@@ -39,7 +40,12 @@ pub fn write_region_pair(
 /// The stems of the per-body files of `stem` (`STEM.BODY`, one per name in
 /// `bodies`; none for one body).
 pub fn body_stems(stem: &str, bodies: &[String]) -> Vec<String> {
-    bodies.iter().map(|b| format!("{stem}.{b}")).collect()
+    bodies.iter().map(|b| body_stem(stem, b)).collect()
+}
+
+/// The stem of body `body`'s own files beside `stem`: `STEM.BODY`.
+fn body_stem(stem: &str, body: &str) -> String {
+    format!("{stem}.{body}")
 }
 
 /// [`region_pair_files`] of `stem` and of its per-body stems.
@@ -102,21 +108,23 @@ pub fn write_rigid_bodies(
 }
 
 /// Writes the deformed mesh with result fields as `deformed.exf`/`.vtu`
-/// and, with several bodies (`bodies`: their names), each body alone as
-/// `deformed.BODY.exf`/`.vtu` (its own region, groups without the body
-/// prefix, so that Zinc and ParaView open one body by itself); returns the
-/// files written.
+/// and, with several bodies (`bodies`: where each lies in the joined mesh),
+/// each body alone as `deformed.BODY.exf`/`.vtu` (its own region with its
+/// input's node and element identifiers, groups without the body prefix, so
+/// that Zinc and ParaView open one body by itself); returns the files
+/// written.
 pub fn write_solution(
     solver: &pennate_mech::Solver,
     sol: &pennate_mech::Solution,
     dir: &Path,
     resolution: usize,
-    bodies: &[String],
+    bodies: &[BodyRange],
 ) -> Result<Vec<String>> {
     let region = solver.solution_region(sol)?;
     let mut files = write_region_pair(&region, dir, "deformed", resolution)?;
-    for (body, stem) in bodies.iter().zip(body_stems("deformed", bodies)) {
-        let part = pennate_mesh::union::body_region(&region, body)?;
+    for body in bodies {
+        let part = pennate_mesh::union::body_region_as_input(&region, body)?;
+        let stem = body_stem("deformed", &body.name);
         files.extend(write_region_pair(&part, dir, &stem, resolution)?);
     }
     Ok(files)
@@ -136,15 +144,16 @@ pub fn write_state(
     index: usize,
     time: f64,
     resolution: usize,
-    bodies: &[String],
+    bodies: &[BodyRange],
 ) -> Result<Vec<String>> {
     let mut region = solver.solution_region(sol)?;
     region.fields.push(solver.time_field(time)?);
     let mut files = write_region_at_time(&region, dir, stem, resolution, time)?;
-    for (body, body_stem) in bodies.iter().zip(body_stems(stem, bodies)) {
-        let part = pennate_mesh::union::body_region(&region, body)?;
+    for body in bodies {
+        let part = pennate_mesh::union::body_region_as_input(&region, body)?;
+        let part_stem = body_stem(stem, &body.name);
         files.extend(write_region_at_time(
-            &part, dir, &body_stem, resolution, time,
+            &part, dir, &part_stem, resolution, time,
         )?);
     }
     let state = dir.join(format!("{stem}.state"));

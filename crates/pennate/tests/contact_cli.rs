@@ -771,3 +771,67 @@ fn compare_fibres_refuses_a_problem_with_contact_and_writes_nothing() {
     );
     assert!(!out.exists());
 }
+
+/// The upper body of [`TWO_BODIES`] read from an EX file that numbers its
+/// nodes from 101 and its elements from 501: `deformed.upper.exf` numbers
+/// them so again (the joined `deformed.exf` keeps one numbering, 1..), and
+/// the solution is the generated body's bit for bit.
+#[test]
+fn a_body_read_from_ex_keeps_its_own_node_and_element_identifiers() {
+    use pennate_mesh::generate::{BoxBasis, generate_box};
+    let g = generate_box([1.0, 1.0, 1.0], [3, 3, 1], BoxBasis::LinearLagrange);
+    let mut mesh = pennate_mesh::Mesh::new(3);
+    for n in 0..g.mesh.node_count() {
+        mesh.add_node(101 + n as u32).unwrap();
+    }
+    for (e, el) in g.mesh.elements().iter().enumerate() {
+        mesh.add_element(501 + e as u32, el.nodes.clone()).unwrap();
+    }
+    mesh.groups = g.mesh.groups.clone();
+    let region = pennate_mesh::Region {
+        path: "/".into(),
+        mesh,
+        fields: vec![g.coordinates.clone()],
+        datapoints: None,
+    };
+    let (dir, p) = write(TWO_BODIES);
+    pennate_io::ex::write_region(&dir.path().join("upper.exf"), &region).unwrap();
+    let generated = "[body.mesh]\ngenerator = \"box\"\nsize = [1.0, 1.0, 1.0]\nelements = [3, 3, 1]\n\
+                     basis = \"linear-lagrange\"\n[material]";
+    assert!(TWO_BODIES.contains(generated));
+    let from_file = TWO_BODIES.replace(
+        generated,
+        "[body.mesh]\nfile = \"upper.exf\"\nbasis = \"linear-lagrange\"\n[material]",
+    );
+    let q = dir.path().join("from_file.toml");
+    std::fs::write(&q, from_file.replace("dir = \"out\"", "dir = \"out_file\"")).unwrap();
+    for problem in [&p, &q] {
+        let (success, _, err) = outcome(&["solve", s(problem), "--quiet"]);
+        assert!(success, "{err}");
+    }
+    let upper = |out: &str| {
+        pennate_io::ex::read_file(&dir.path().join(format!("{out}/deformed.upper.exf"))).unwrap()
+    };
+    let (plain, numbered) = (upper("out"), upper("out_file"));
+    let ids: Vec<u32> = (101..133).collect();
+    assert_eq!(numbered.mesh.node_ids(), &ids[..]);
+    let elements: Vec<u32> = numbered.mesh.elements().iter().map(|e| e.id).collect();
+    assert_eq!(elements, (501..510).collect::<Vec<u32>>());
+    assert_eq!(plain.mesh.node_id(0), 1);
+    // the same deformed body, the same groups, only numbered otherwise
+    assert_eq!(plain.fields[0].values(), numbered.fields[0].values());
+    for g in ["z0", "z1", "x0"] {
+        let (a, b) = (
+            plain.mesh.group(g).unwrap(),
+            numbered.mesh.group(g).unwrap(),
+        );
+        assert_eq!((&a.nodes, &a.faces), (&b.nodes, &b.faces), "{g}");
+    }
+    let joined = pennate_io::ex::read_file(&dir.path().join("out_file/deformed.exf")).unwrap();
+    let n = joined.mesh.node_count() as u32;
+    assert_eq!(joined.mesh.node_ids(), &(1..=n).collect::<Vec<u32>>()[..]);
+    let force = |out: &str| {
+        read_json(&dir.path().join(format!("{out}/result.json")))["contact"][0]["force_N"].clone()
+    };
+    assert_eq!(force("out"), force("out_file"));
+}

@@ -204,6 +204,9 @@ pub struct SeriesRun<'a> {
     /// The `[[body]]` names (empty for one body): each state then has
     /// `bodies` as a static solve's result.json has it.
     pub bodies: &'a [String],
+    /// Where each of `bodies` lies in the joined mesh, with its input's
+    /// identifiers (its own files are numbered with them).
+    pub body_ranges: &'a [pennate_mesh::union::BodyRange],
 }
 
 /// Solves and writes the sequence; returns result.json's content (without
@@ -310,7 +313,7 @@ impl Writer<'_> {
             k,
             time,
             r.resolution,
-            r.bodies,
+            r.body_ranges,
         )?;
         if !r.quiet {
             progress(k, self.last, time, sol, &values);

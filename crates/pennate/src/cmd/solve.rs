@@ -262,6 +262,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
             restart: args.restart.as_deref(),
             quiet: args.quiet,
             bodies: &body_names,
+            body_ranges: &built.body_ranges,
         };
         return run_series(&mut solver, &run, setup, t0);
     }
@@ -293,7 +294,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let v = solver.deformed_volume(&sol);
     let mesh_files = if write_mesh {
         let resolution = file.output.resolution()?;
-        crate::io_bridge::write_solution(&solver, &sol, &staged, resolution, &body_names)?;
+        crate::io_bridge::write_solution(&solver, &sol, &staged, resolution, &built.body_ranges)?;
         let (rigid, load) = (&built.rigid_bodies, sol.level.load);
         crate::io_bridge::write_rigid_bodies(rigid, load, &staged, "deformed", resolution)?;
         // the names the files will have once committed
