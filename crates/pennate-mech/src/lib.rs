@@ -45,6 +45,7 @@ pub mod sequence;
 pub mod setup;
 pub mod solver;
 pub mod space;
+pub mod stability;
 
 pub use active::{ActiveModel, ActiveTension, FibreRate, HillMuscle};
 pub use contact::{
@@ -61,3 +62,4 @@ pub use problem::{Constraint, Incompressibility, Load, Problem, Target};
 pub use sequence::Sequence;
 pub use setup::SolverSetup;
 pub use solver::{Level, NewtonRecord, RateOrigin, Solution, Solver, SolverOptions};
+pub use stability::Stability;

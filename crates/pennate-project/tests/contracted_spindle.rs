@@ -1,0 +1,204 @@
+//! The contracted spindle on bone (`benches/contact/spindle_contracted_on_bone.toml`,
+//! docs/notes/contact.md, seventh session): with the plain neo-Hookean form
+//! W = c1 (I1 − 3) every discrete equilibrium of this 4 × 1 × 4 tricubic
+//! Hermite / trilinear pressure mesh is a saddle (the reduced tangent,
+//! [`pennate_mech::Stability`], has negative eigenvalues from the unloaded
+//! reference on) and Newton stalls at load 0.52 once the tibia presses; with
+//! the isochoric form (the same law at J = 1) the reduced tangent is positive
+//! definite and the case reaches full load.
+
+use std::path::Path;
+
+use pennate_mech::{Level, Solution, Solver, SolverOptions, Stability};
+use pennate_project::problem::{BuiltProblem, ProblemFile};
+
+fn bench_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benches/contact")
+}
+
+/// The bench as shipped (`isochoric = true`) or in the plain form, with or
+/// without its contact pair and active term.
+fn contracted(isochoric: bool, contact: bool, active: bool) -> (Solver, BuiltProblem) {
+    let dir = bench_dir();
+    let mut text = std::fs::read_to_string(dir.join("spindle_contracted_on_bone.toml")).unwrap();
+    assert!(
+        text.contains("\nisochoric = true\n"),
+        "the bench is isochoric"
+    );
+    if !isochoric {
+        text = text.replace("\nisochoric = true\n", "\n");
+    }
+    let (mut built, _) = ProblemFile::parse(&text).unwrap().build(&dir).unwrap();
+    if !active {
+        built.problem.active = None;
+    }
+    let mut s = Solver::new(built.problem.clone()).unwrap();
+    if contact {
+        for pair in built.contacts.clone() {
+            s.add_contact(pair).unwrap();
+        }
+    }
+    (s, built)
+}
+
+/// The unloaded reference (load 0) and its reduced spectrum.
+fn unloaded(isochoric: bool) -> Stability {
+    let (mut s, built) = contracted(isochoric, false, false);
+    let sol = s.solve_to(Level::default(), &built.options).unwrap();
+    s.stability(&sol.x, &sol.p, sol.level).unwrap()
+}
+
+/// At the unloaded reference the plain form's mixed tangent carries the
+/// hydrostatic stress in p = 2c1, which leaves the displacement block the
+/// linear-elastic one with μ = 2c1 and λ = −2c1: negative on the tricubic
+/// Hermite modes whose divergence the trilinear pressure does not test (the
+/// probe below: 9 negative of 479, the softest mode mostly D123 and D13
+/// parameters). The isochoric form's block there is 2μ|dev ε|², positive
+/// semi-definite on every displacement, so no reduced eigenvalue can be
+/// negative (the closed-form reason, independent of the eigensolver).
+#[test]
+fn the_plain_form_is_a_discrete_saddle_at_the_reference_and_the_isochoric_form_is_not() {
+    let plain = unloaded(false);
+    let iso = unloaded(true);
+    // 504 free displacement unknowns, 25 pressures of full rank
+    assert_eq!(plain.dimension, 479);
+    assert_eq!(iso.dimension, 479);
+    assert!(plain.negative >= 5, "{plain:?}");
+    assert!(
+        plain.smallest_scaled[0] < -0.1,
+        "{:?}",
+        plain.smallest_scaled
+    );
+    // Sylvester: the raw and the Jacobi-scaled spectra have one inertia
+    assert!(plain.smallest[0] < 0.0);
+    assert_eq!(iso.negative, 0, "{:?}", iso.smallest_scaled);
+    assert!(iso.smallest[0] > 0.0 && iso.smallest_scaled[0] > 0.0);
+    assert!(iso.is_stable() && !plain.is_stable());
+}
+
+fn ends_and_contact(s: &Solver, built: &BuiltProblem, sol: &Solution) -> ([f64; 3], [f64; 3]) {
+    let origin = s.reaction(sol, &built.faces["origin"]);
+    let insertion = s.reaction(sol, &built.faces["insertion"]);
+    let ends = std::array::from_fn(|c| origin[c] + insertion[c]);
+    let contact = s.contact_report(sol).first().map_or([0.0; 3], |r| r.force);
+    (ends, contact)
+}
+
+/// The shipped bench reaches full load and full activation: no penetration
+/// beyond the pair's tolerance (1e-3 mm), volume kept, the end reactions
+/// balancing the contact force, and a stable final state.
+#[test]
+fn the_contracted_spindle_reaches_full_load_against_the_tibia() {
+    let (mut s, built) = contracted(true, true, true);
+    let sol = s.solve(&built.options).unwrap();
+    assert_eq!(sol.level, s.ramp_level(1.0));
+    assert_eq!(sol.level.activation, 1.0);
+    let r = &s.contact_report(&sol)[0];
+    assert!(r.force[0] < -0.01, "the tibia pushes in −x: {:?}", r.force);
+    assert!(r.max_penetration <= 1e-3, "{}", r.max_penetration);
+    assert!(r.contact_area > 1.0, "{}", r.contact_area);
+    let v0 = s.reference_volume();
+    let dv = (s.deformed_volume(&sol) - v0) / v0;
+    assert!(dv.abs() < 1e-9, "volume change {dv:e}");
+    let (ends, contact) = ends_and_contact(&s, &built, &sol);
+    for c in 0..3 {
+        let balance = ends[c] + contact[c];
+        assert!(balance.abs() < 1e-9, "component {c}: {ends:?} {contact:?}");
+    }
+    let st = s.stability(&sol.x, &sol.p, sol.level).unwrap();
+    assert!(st.is_stable(), "{:?}", st.smallest_scaled);
+}
+
+/// The cost of contact on the contracted case, in Newton iterations
+/// (deterministic, unlike time). Measured: 20 with the tibia against 8
+/// without (2.5×: the issue's 2× is **not** met here — the augmented
+/// Lagrangian's multipliers converge by a factor ≈ 0.35 per update at
+/// ε = 0.05 MPa/mm, and each update costs one Newton iteration;
+/// docs/notes/contact.md, seventh session). A guard against regressions at
+/// the measured cost, not the issue's criterion.
+#[test]
+fn contact_costs_at_most_the_measured_iterations_of_the_contracted_spindle() {
+    let (mut free, built) = contracted(true, false, true);
+    let n_free = free.solve(&built.options).unwrap().history.len();
+    let (mut pressed, built) = contracted(true, true, true);
+    let n_contact = pressed.solve(&built.options).unwrap().history.len();
+    assert!(
+        n_contact <= 20 && n_free <= 8,
+        "{n_contact} Newton iterations with contact, {n_free} without"
+    );
+}
+
+/// Which kinds of nodal parameter carry most of the softest mode.
+fn mode_kind(s: &Solver, st: &Stability) -> String {
+    let r = s.reference();
+    let mut by_label = [0.0f64; 8];
+    for n in 0..s.mesh().node_count() {
+        for (dof, _c, label, _v) in r.node_parameters(n) {
+            by_label[label as usize] += st.softest_mode[dof].powi(2);
+        }
+    }
+    let names = ["value", "D1", "D2", "D12", "D3", "D13", "D23", "D123"];
+    let mut k: Vec<usize> = (0..8).collect();
+    k.sort_by(|a, b| by_label[*b].total_cmp(&by_label[*a]));
+    format!(
+        "{} {:.2}, {} {:.2}",
+        names[k[0]], by_label[k[0]], names[k[1]], by_label[k[1]]
+    )
+}
+
+fn report(s: &Solver, sol: &Solution, tag: &str) {
+    let st = s.stability(&sol.x, &sol.p, sol.level).unwrap();
+    println!(
+        "{tag} load {:.4}: negative {} of {}, smallest raw {:.3e} {:.3e} {:.3e} (largest {:.3e}), \
+         scaled {:.3e} {:.3e} {:.3e} (largest {:.3e}); softest mode {}",
+        sol.level.load,
+        st.negative,
+        st.dimension,
+        st.smallest[0],
+        st.smallest[1],
+        st.smallest[2],
+        st.largest,
+        st.smallest_scaled[0],
+        st.smallest_scaled[1],
+        st.smallest_scaled[2],
+        st.largest_scaled,
+        mode_kind(s, &st)
+    );
+}
+
+/// The reduced spectrum along the load path (the numbers of the notes):
+/// each form, with and without the tibia and the Hill term, stepped by
+/// `solve_next` through the loads below.
+#[test]
+#[ignore = "probe: prints the spectrum along the load path (minutes)"]
+fn probe_the_reduced_spectrum_along_the_load_path() {
+    let loads = [
+        0.0, 0.1, 0.2, 0.3, 0.4, 0.45, 0.5, 0.51, 0.515, 0.519, 0.52, 0.53, 0.6, 0.8, 1.0,
+    ];
+    let forms = [true, false];
+    for isochoric in forms {
+        for (contact, active) in [(true, true), (false, true), (true, false), (false, false)] {
+            let (mut s, built) = contracted(isochoric, contact, active);
+            let opts: SolverOptions = built.options.clone();
+            let tag = format!("isochoric {isochoric} contact {contact} active {active}");
+            let mut prev: Option<Solution> = None;
+            for &l in &loads {
+                let level = s.ramp_level(l);
+                let sol = match &prev {
+                    None => s.solve_to(level, &opts),
+                    Some(p) => s.solve_next(p, level, &opts),
+                };
+                match sol {
+                    Ok(sol) => {
+                        report(&s, &sol, &tag);
+                        prev = Some(sol);
+                    }
+                    Err(e) => {
+                        println!("{tag} load {l}: failed: {e}");
+                        break;
+                    }
+                }
+            }
+        }
+    }
+}
