@@ -36,8 +36,9 @@ impl std::fmt::Display for PointFailure {
 pub struct GaussPointLocation {
     /// Element identifier (as in the mesh file).
     pub element: u32,
-    /// Gauss point index within the element.
-    pub gauss_point: usize,
+    /// Gauss point index within the element (u32: keeps [`MechError`]
+    /// below clippy's large-error size with `StepFailed`'s `unstable`).
+    pub gauss_point: u32,
     /// Its element coordinates ξ.
     pub xi: [f64; 3],
     /// Its reference position (mm).
@@ -235,7 +236,8 @@ pub enum MechError {
     #[error(
         "no load step succeeded at load {load:.4} (step {step:.2e} below the minimum; \
          the last try, towards load {attempted:.4}, failed): {reason:#}. \
-         Try more load steps, a smaller load, or check the boundary conditions"
+         Try more load steps, a smaller load, or check the boundary conditions{}",
+        .unstable.as_ref().map_or(String::new(), |u| format!(". {u}"))
     )]
     StepFailed {
         /// The last converged load fraction.
@@ -246,5 +248,9 @@ pub enum MechError {
         attempted: f64,
         /// Why the last try failed.
         reason: Rejection,
+        /// The last converged state when it is not a stable equilibrium
+        /// ([`crate::Stability`]); `None` when it is, or when the problem is
+        /// too large or has no pressure unknowns to check.
+        unstable: Option<Box<crate::stability::UnstableState>>,
     },
 }

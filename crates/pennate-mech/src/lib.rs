@@ -62,4 +62,4 @@ pub use problem::{Constraint, Incompressibility, Load, Problem, Target};
 pub use sequence::Sequence;
 pub use setup::SolverSetup;
 pub use solver::{Level, NewtonRecord, RateOrigin, Solution, Solver, SolverOptions};
-pub use stability::Stability;
+pub use stability::{Stability, UnstableState};

@@ -247,11 +247,13 @@ impl Solver {
                     p = ps;
                     step *= 0.5;
                     if step < opts.min_step {
+                        let unstable = self.unstable_state(&x, &p, path.at(self, load));
                         return Err(MechError::StepFailed {
                             load,
                             step,
                             attempted: target,
                             reason,
+                            unstable,
                         });
                     }
                     cut_reasons.push(reason);

@@ -31,6 +31,16 @@ use crate::solver::{Level, Solver, pressure_flags};
 /// this size takes seconds).
 pub const STABILITY_MAX_UNKNOWNS: usize = 3000;
 
+/// The most free unknowns for which a failed continuation checks its last
+/// converged state ([`MechError::StepFailed`]'s `stability`): a dense
+/// eigensolve of 1000 unknowns takes well under a second.
+const FAILURE_CHECK_MAX_UNKNOWNS: usize = 1000;
+
+/// An eigenvalue of the scaled reduced tangent counts as negative below
+/// −1e-8 times the largest: the Hermite cross-derivative modes of a stable
+/// state lie near +1e-7 of the largest (raw), so round-off must not count.
+const NEGATIVE_RELATIVE: f64 = 1e-8;
+
 /// The reduced spectrum of a state ([`Solver::stability`]).
 #[derive(Clone, Debug)]
 pub struct Stability {
@@ -53,6 +63,33 @@ pub struct Stability {
     /// The eigenvector of the smallest scaled eigenvalue, unscaled, over the
     /// geometry unknowns (0 at constrained ones), unit Euclidean norm.
     pub softest_mode: Vec<f64>,
+}
+
+/// A converged state that is not a stable equilibrium, as a failed
+/// continuation reports it ([`MechError::StepFailed`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnstableState {
+    /// Its load fraction.
+    pub load: f64,
+    /// Negative eigenvalues of its reduced tangent ([`Stability::negative`]).
+    pub negative: usize,
+    /// The smallest, Jacobi-scaled.
+    pub smallest_scaled: f64,
+}
+
+impl std::fmt::Display for UnstableState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "The last converged state (load {:.4}) is not a stable equilibrium: its tangent on \
+             the incompressible subspace has {} negative eigenvalue(s) (smallest {:.3e}, \
+             Jacobi-scaled), so it is a saddle of the discrete energy and Newton may cycle past \
+             it. If the law is not isochoric, an isochoric law (`isochoric = true`) or a \
+             volumetric stabilisation (`solver.volumetric_stabilisation`) makes the discrete \
+             problem stable; else the loading itself may be past a limit point",
+            self.load, self.negative, self.smallest_scaled
+        )
+    }
 }
 
 impl Stability {
@@ -108,7 +145,14 @@ impl Solver {
             }
         }
         Ok(Stability {
-            negative: scaled.values.iter().filter(|v| **v < 0.0).count(),
+            negative: {
+                let top = scaled.values.last().copied().unwrap_or(0.0).abs();
+                scaled
+                    .values
+                    .iter()
+                    .filter(|v| **v < -NEGATIVE_RELATIVE * top)
+                    .count()
+            },
             dimension: scaled.values.len(),
             smallest: raw.values.iter().take(8).copied().collect(),
             largest: raw.values.last().copied().unwrap_or(f64::NAN),
@@ -116,6 +160,30 @@ impl Solver {
             largest_scaled: scaled.values.last().copied().unwrap_or(f64::NAN),
             softest_mode,
         })
+    }
+
+    /// The last converged state of a failed continuation
+    /// ([`MechError::StepFailed`]'s `unstable`) when it is checkable (mixed
+    /// form, at most [`FAILURE_CHECK_MAX_UNKNOWNS`] free unknowns) and not a
+    /// stable equilibrium; else `None`, so a failure on a stable state reads
+    /// as before.
+    pub(crate) fn unstable_state(
+        &self,
+        x: &[f64],
+        p: &[f64],
+        level: Level,
+    ) -> Option<Box<UnstableState>> {
+        if self.spaces.n_p == 0 || self.pattern.n_free > FAILURE_CHECK_MAX_UNKNOWNS {
+            return None;
+        }
+        match self.stability(x, p, level) {
+            Ok(st) if !st.is_stable() => Some(Box::new(UnstableState {
+                load: level.load,
+                negative: st.negative,
+                smallest_scaled: st.smallest_scaled[0],
+            })),
+            _ => None,
+        }
     }
 
     /// The free–free tangent as a dense symmetric matrix.

@@ -76,6 +76,45 @@ fn the_plain_form_is_a_discrete_saddle_at_the_reference_and_the_isochoric_form_i
     assert!(iso.is_stable() && !plain.is_stable());
 }
 
+/// A failed continuation says whether its last converged state was a saddle:
+/// from the state at load 0.25 (converged), a step to full load allowed one
+/// Newton iteration fails; the plain form's message names the negative
+/// eigenvalues and the remedy, the isochoric form's carries no such note.
+#[test]
+fn a_failed_step_from_a_saddle_says_so() {
+    let tight = |opts: &SolverOptions| SolverOptions {
+        max_iterations: 1,
+        min_step: 0.3,
+        ..opts.clone()
+    };
+    let mut messages = Vec::new();
+    for isochoric in [false, true] {
+        let (mut s, built) = contracted(isochoric, false, false);
+        let start = s.solve_to(s.ramp_level(0.25), &built.options).unwrap();
+        let err = s
+            .solve_next(&start, s.ramp_level(1.0), &tight(&built.options))
+            .unwrap_err();
+        let pennate_mech::MechError::StepFailed { unstable, .. } = &err else {
+            panic!("expected a failed step: {err}");
+        };
+        messages.push((unstable.as_ref().map(|u| u.to_string()), err.to_string()));
+    }
+    let (plain, plain_msg) = &messages[0];
+    let plain = plain
+        .as_deref()
+        .unwrap_or_else(|| panic!("no note: {plain_msg}"));
+    assert!(plain.contains("not a stable equilibrium"), "{plain_msg}");
+    assert!(plain.contains("negative eigenvalue"), "{plain_msg}");
+    assert!(plain.contains("isochoric = true"), "{plain_msg}");
+    assert!(plain_msg.ends_with(plain), "{plain_msg}");
+    let (iso, iso_msg) = &messages[1];
+    assert!(iso.is_none(), "{iso_msg}");
+    assert!(
+        iso_msg.ends_with("check the boundary conditions"),
+        "{iso_msg}"
+    );
+}
+
 fn ends_and_contact(s: &Solver, built: &BuiltProblem, sol: &Solution) -> ([f64; 3], [f64; 3]) {
     let origin = s.reaction(sol, &built.faces["origin"]);
     let insertion = s.reaction(sol, &built.faces["insertion"]);

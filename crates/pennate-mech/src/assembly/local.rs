@@ -299,7 +299,7 @@ fn element_system_impl(
             .map_err(|failure| GaussPointError {
                 at: GaussPointLocation {
                     element: element_id,
-                    gauss_point: g,
+                    gauss_point: g as u32,
                     xi: gp.xi,
                     position: gp.position,
                 },
