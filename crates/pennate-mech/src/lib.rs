@@ -20,7 +20,8 @@
 //! [`loads`]), the discretised problem ([`solver`]), the nonlinear solver
 //! ([`newton`]) — with fenris's local/global split of assembly
 //! ([`assembly::local`] vs [`assembly::global`]); [`diagnostics`] holds the
-//! tangent checks the tests use.
+//! tangent checks the tests use, [`stability`] the spectrum of the tangent on
+//! the discrete incompressible subspace (a stable equilibrium or a saddle).
 //!
 //! `examples/uniaxial_pole_zero.rs` builds, solves and checks a pole-zero block
 //! against its closed form (`cargo run -p pennate-mech --example uniaxial_pole_zero`).
