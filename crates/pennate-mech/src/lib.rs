@@ -20,7 +20,8 @@
 //! [`loads`]), the discretised problem ([`solver`]), the nonlinear solver
 //! ([`newton`]) — with fenris's local/global split of assembly
 //! ([`assembly::local`] vs [`assembly::global`]); [`diagnostics`] holds the
-//! tangent checks the tests use.
+//! tangent checks the tests use, [`stability`] the spectrum of the tangent on
+//! the discrete incompressible subspace (a stable equilibrium or a saddle).
 //!
 //! `examples/uniaxial_pole_zero.rs` builds, solves and checks a pole-zero block
 //! against its closed form (`cargo run -p pennate-mech --example uniaxial_pole_zero`).
@@ -45,6 +46,7 @@ pub mod sequence;
 pub mod setup;
 pub mod solver;
 pub mod space;
+pub mod stability;
 
 pub use active::{ActiveModel, ActiveTension, FibreRate, HillMuscle};
 pub use contact::{
@@ -61,3 +63,4 @@ pub use problem::{Constraint, Incompressibility, Load, Problem, Target};
 pub use sequence::Sequence;
 pub use setup::SolverSetup;
 pub use solver::{Level, NewtonRecord, RateOrigin, Solution, Solver, SolverOptions};
+pub use stability::{Stability, UnstableState};
