@@ -10,7 +10,7 @@
 # the log-log plot (`cargo run --release -p pennate-report --example
 # mech_scaling -- CSV PNG`).
 #
-#   benches/mech/run.sh [-s "small medium"] [-f "bipennate ellipsoid"] [-p] [-l iterative] [-o rows.csv]
+#   benches/mech/run.sh [-s "small medium"] [-f "bipennate ellipsoid"] [-p] [-l iterative] [-r amd] [-o rows.csv]
 #
 #   -s sizes: small (≈3 k unknowns), medium (≈20 k), large (≈60 k), xlarge (≈100 k);
 #      bipennate only: b300k (56x14x14, ≈300 k), b500k (68x17x17), b1m (84x21x21, ≈1 M)
@@ -18,6 +18,9 @@
 #   -p skip the peer runs (pennate only)
 #   -l iterative: pennate with [solver] linear = "iterative" (its rows' tool is
 #      pennate-iterative); default direct
+#   -r ordering: pennate with [solver] ordering = "amd" | "nested_dissection"
+#      (its rows' tool is pennate-amd / pennate-nested_dissection); default
+#      the solver's own choice ("auto")
 #   -o the CSV to write (default benches/mech/rows.csv)
 #
 # Environment: PENNATE (default target/release/pennate), FENICSX_VENV (default
@@ -46,15 +49,17 @@ sizes="small medium"
 families="bipennate ellipsoid"
 peer=1
 linear=direct
+ordering=auto
 csv=$here/rows.csv
-while getopts "s:f:pl:o:" opt; do
+while getopts "s:f:pl:r:o:" opt; do
     case $opt in
         s) sizes=$OPTARG ;;
         f) families=$OPTARG ;;
         p) peer=0 ;;
         l) linear=$OPTARG ;;
+        r) ordering=$OPTARG ;;
         o) csv=$OPTARG ;;
-        *) sed -n '2,30p' "$0"; exit 2 ;;
+        *) sed -n '2,33p' "$0"; exit 2 ;;
     esac
 done
 [ -x "$pennate" ] || { echo "no pennate binary at $pennate: cargo build --release -p pennate" >&2; exit 1; }
@@ -141,6 +146,10 @@ for family in $families; do
         if [ "$linear" = iterative ]; then
             tool=pennate-iterative
             solver_keys='linear = "iterative"\n'
+        fi
+        if [ "$ordering" != auto ]; then
+            tool=$tool-$ordering
+            solver_keys="${solver_keys}ordering = \"$ordering\"\n"
         fi
         sed -e "s/^elements = .*/elements = $elements/" \
             -e "s/^\[output\]/[output]\nwrite_mesh = false/" \

@@ -37,6 +37,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::perm::PermRef;
 use faer::prelude::Solve;
 use faer::sparse::linalg::cholesky::{
     LdltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
@@ -51,6 +52,9 @@ use crate::error::MechError;
 
 mod amg;
 pub mod iterative;
+pub mod ordering;
+
+pub use ordering::Ordering;
 
 /// Index type of the direct path's sparse structures: the solver's own copy
 /// of the tangent pattern, its upper (symmetric) part and the symbolic LDLᵀ.
@@ -107,6 +111,11 @@ pub struct LinearSolver {
     /// The LDLᵀ's symbolic structure, possibly shared with other solvers of
     /// the same pattern ([`LinearSolver::set_structure`]).
     structure: SymbolicStructure,
+    /// The fill-reducing ordering of the LDLᵀ ([`LinearSolver::set_ordering`]).
+    ordering: Ordering,
+    /// Each unknown's reference position (mm), for nested dissection's
+    /// coordinate cuts ([`LinearSolver::set_positions`]).
+    positions: Option<Arc<Vec<[f64; 3]>>>,
 }
 
 /// The symbolic LDLᵀ analysis of one tangent pattern (upper part, AMD
@@ -309,7 +318,40 @@ impl LinearSolver {
             last: LinearStats::default(),
             iterative: None,
             structure: SymbolicStructure::default(),
+            ordering: Ordering::default(),
+            positions: None,
         }
+    }
+
+    /// The LDLᵀ's fill-reducing ordering (default [`Ordering::Auto`]: AMD
+    /// below [`ordering::AUTO_NESTED_DISSECTION_UNKNOWNS`] unknowns, nested
+    /// dissection from there when [`LinearSolver::set_positions`] gave the
+    /// unknowns' positions, AMD without them). Set it before the first solve: it is used by
+    /// the symbolic analysis, which runs once per structure, so a structure
+    /// already analysed — by this solver or by another sharing it
+    /// ([`LinearSolver::set_structure`]) — keeps the ordering it was
+    /// analysed with.
+    pub fn set_ordering(&mut self, ordering: Ordering) {
+        self.ordering = ordering;
+    }
+
+    /// The fill-reducing ordering this solver's next analysis uses.
+    pub fn ordering(&self) -> Ordering {
+        self.ordering
+    }
+
+    /// Each unknown's reference position (mm; one per row of the pattern),
+    /// with which nested dissection cuts by coordinate planes
+    /// ([`ordering::nested_dissection`]); `None` (or a wrong length): by the
+    /// graph's breadth-first levels. Like the ordering, used at the first
+    /// analysis only.
+    pub fn set_positions(&mut self, positions: Option<Arc<Vec<[f64; 3]>>>) {
+        self.positions = positions;
+    }
+
+    /// The positions given by [`LinearSolver::set_positions`].
+    pub fn positions(&self) -> Option<Arc<Vec<[f64; 3]>>> {
+        self.positions.clone()
     }
 
     /// This solver's symbolic structure (a handle: clones share it).
@@ -374,7 +416,8 @@ impl LinearSolver {
     }
 
     /// The upper pattern, its map from the full values and the symbolic
-    /// analysis (AMD ordering) of this solver's pattern.
+    /// analysis (AMD or nested-dissection ordering: [`Ordering`]) of this
+    /// solver's pattern.
     fn analyse(&self) -> Result<UpperStructure, MechError> {
         let n = self.pattern.nrows();
         let cp = self.pattern.col_ptr();
@@ -412,10 +455,27 @@ impl LinearSolver {
             .collect();
         let pattern = SymbolicSparseColMat::new_checked(n, n, ncp, None, nri);
         let t0 = std::time::Instant::now();
+        // Auto takes nested dissection only with positions: its level-set
+        // cuts alone give more fill than AMD on a mesh (ordering.rs tests)
+        let nested = self.ordering.uses_nested_dissection(n)
+            && (self.ordering == Ordering::NestedDissection || self.positions.is_some());
+        let perm: Option<(Vec<FactorIndex>, Vec<FactorIndex>)> = nested.then(|| {
+            let forward = ordering::nested_dissection(
+                pattern.as_ref(),
+                self.positions.as_deref().map(|p| &p[..]),
+            );
+            let inverse = ordering::inverse(&forward);
+            let narrow = |v: Vec<usize>| v.into_iter().map(|k| k as FactorIndex).collect();
+            (narrow(forward), narrow(inverse))
+        });
+        let ms_ordering = t0.elapsed().as_secs_f64() * 1e3;
         let symbolic = factorize_symbolic_cholesky(
             pattern.as_ref(),
             Side::Upper,
-            SymmetricOrdering::Amd,
+            match &perm {
+                Some((f, i)) => SymmetricOrdering::Custom(PermRef::new_checked(f, i, n)),
+                None => SymmetricOrdering::Amd,
+            },
             Default::default(),
         )
         .map_err(|e| {
@@ -430,6 +490,8 @@ impl LinearSolver {
         let (factor_flops, solve_flops) = factor_costs(&symbolic);
         let reuse_iterations = reuse_budget(factor_flops, solve_flops, cp[n] as usize);
         tracing::debug!(
+            ordering = if nested { "nested dissection" } else { "AMD" },
+            ms_ordering,
             factor_entries = len,
             factor_flops,
             solve_flops,
@@ -452,7 +514,7 @@ impl LinearSolver {
     /// within the memory budget.
     fn build_upper(&self, s: Arc<UpperStructure>) -> Result<UpperPart, MechError> {
         let (n, symbolic, len) = (s.n, &s.symbolic, s.symbolic.len_val());
-        // The factor's size is known only now (after AMD): allocate it
+        // The factor's size is known only now (after the ordering): allocate it
         // fallibly, so a problem too large for the machine is an error that
         // says how much it needed, not "memory allocation of N bytes failed"
         // and an abort (issue 16 §3).
@@ -472,8 +534,8 @@ impl LinearSolver {
             && needed as u64 > budget
         {
             return Err(MechError::Linear(format!(
-                "the LDLᵀ factor of the tangent ({n} unknowns, {len} factor entries after AMD \
-                 ordering) needs {:.2} GB with its scratch; {:.2} GB are available; use fewer or \
+                "the LDLᵀ factor of the tangent ({n} unknowns, {len} factor entries after its \
+                 fill-reducing ordering) needs {:.2} GB with its scratch; {:.2} GB are available; use fewer or \
                  lower-order elements",
                 needed as f64 / 1e9,
                 budget as f64 / 1e9
@@ -1105,5 +1167,49 @@ mod tests {
                 assert!(!s.last.used_lu);
             }
         }
+    }
+
+    #[test]
+    fn a_nested_dissection_solve_matches_amds() {
+        // a 12×6×6 grid of hexahedra, 3 unknowns a node (2 k unknowns, past
+        // a leaf), values: a diagonally dominant matrix with a skew part
+        let (nx, ny, nz) = (12, 6, 6);
+        let pattern = ordering::tests::grid_pattern(nx, ny, nz, 3);
+        let n = pattern.nrows();
+        let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
+        let mut values = vec![0.0; ri.len()];
+        for c in 0..n {
+            for k in cp[c]..cp[c + 1] {
+                let r = ri[k];
+                values[k] = if r == c {
+                    (cp[c + 1] - cp[c]) as f64 + 1.0
+                } else {
+                    -0.9 + 0.05 * (r as f64 - c as f64).signum() + 0.01 * ((r + c) % 7) as f64
+                };
+            }
+        }
+        let b: Vec<f64> = (0..n).map(|i| (0.37 * i as f64).sin() + 0.5).collect();
+        let mut amd = LinearSolver::new(pattern.clone(), vec![false; n], LinearStrategy::LdltGmres);
+        amd.set_ordering(Ordering::Amd);
+        let mut nd = LinearSolver::new(pattern.clone(), vec![false; n], LinearStrategy::LdltGmres);
+        nd.set_ordering(Ordering::NestedDissection);
+        nd.set_positions(Some(Arc::new(ordering::tests::grid_positions(
+            nx, ny, 3, n,
+        ))));
+        let xa = amd.solve(&values, &b).unwrap();
+        let xn = nd.solve(&values, &b).unwrap();
+        let scale = xa.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = xa
+            .iter()
+            .zip(&xn)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(scale > 0.0 && diff <= 1e-10 * scale, "{diff} of {scale}");
+        // and the two analyses did use different orderings
+        let (sa, sn) = (
+            amd.shared_structure().unwrap(),
+            nd.shared_structure().unwrap(),
+        );
+        let perm = |s: &UpperStructure| s.symbolic.perm().unwrap().arrays().0.to_vec();
+        assert_ne!(perm(&sa), perm(&sn));
     }
 }

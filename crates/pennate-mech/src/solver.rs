@@ -212,10 +212,15 @@ impl Solver {
         let prescribed = prescribed_dofs(&mesh, &reference, &constraints)?;
         let constrained =
             constrained_unknowns(&mesh, &reference, &spaces, &prescribed, pressure_datum)?;
-        let (pattern, linear) = match shared {
+        let (pattern, mut linear) = match shared {
             Some(s) => shared_pattern(s, &constrained)?,
             None => own_pattern(&spaces, &constrained),
         };
+        if linear.ordering().uses_nested_dissection(pattern.n_free) {
+            // nested dissection cuts by the unknowns' positions (linear/ordering.rs)
+            let x = pattern.unknown_positions(&spaces.elements, reference.values());
+            linear.set_positions(Some(Arc::new(x)));
+        }
         tracing::debug!(
             nonzeros = pattern.nnz(),
             ms = t0.elapsed().as_secs_f64() * 1e3,
@@ -394,6 +399,21 @@ impl Solver {
     /// Chooses the linear solver strategy (default: LDLᵀ + GMRES with LU fallback).
     pub fn set_linear_strategy(&mut self, s: LinearStrategy) {
         self.linear.strategy = s;
+    }
+
+    /// The direct path's fill-reducing ordering ([`crate::linear::Ordering`];
+    /// default `Auto`: AMD for small tangents, nested dissection for large
+    /// ones). Set it before the first solve; contact pairs that rebuild the
+    /// linear solver keep it.
+    pub fn set_linear_ordering(&mut self, ordering: crate::linear::Ordering) {
+        self.linear.set_ordering(ordering);
+        if ordering.uses_nested_dissection(self.pattern.n_free) && self.linear.positions().is_none()
+        {
+            let x = self
+                .pattern
+                .unknown_positions(&self.spaces.elements, self.reference.values());
+            self.linear.set_positions(Some(Arc::new(x)));
+        }
     }
 
     /// Solves the Newton systems with FGMRES and a block preconditioner

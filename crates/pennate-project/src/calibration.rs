@@ -545,6 +545,7 @@ impl CalibrationFile {
                 .solver(built.problem)
                 .with_context(|| format!("setting up {key}"))?;
             solver.set_iterative_linear_solver(built.linear);
+            solver.set_linear_ordering(built.ordering);
             positions.push(Position {
                 name: p.name.clone(),
                 solver,

@@ -310,6 +310,11 @@ pub struct SolverSpec {
     /// `linear_restart`: Krylov vectors kept before FGMRES restarts (default 40).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear_restart: Option<usize>,
+    /// `ordering`: the direct path's fill-reducing ordering, "amd",
+    /// "nested_dissection" or "auto" (default: AMD below 50 000 unknowns,
+    /// nested dissection from there).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ordering: Option<String>,
 }
 
 /// `[[probe]]`: exactly one of `point`, `points` or `reaction`.
@@ -786,6 +791,8 @@ pub struct BuiltProblem {
     /// `solver.linear = "iterative"`: the options for
     /// `pennate_mech::Solver::set_iterative_linear_solver`; `None`: direct.
     pub linear: Option<IterativeOptions>,
+    /// `solver.ordering`, for `pennate_mech::Solver::set_linear_ordering`.
+    pub ordering: pennate_mech::linear::Ordering,
 }
 
 impl BuiltProblem {
@@ -1115,7 +1122,30 @@ impl SolverSpec {
             }
         }
         self.iterative()?;
+        self.ordering()?;
         Ok(())
+    }
+
+    /// The direct path's fill-reducing ordering (`ordering`; default auto);
+    /// refused beside `linear = "iterative"`, which has no factor to order.
+    pub fn ordering(&self) -> Result<pennate_mech::linear::Ordering> {
+        use pennate_mech::linear::Ordering;
+        let Some(name) = self.ordering.as_deref() else {
+            return Ok(Ordering::Auto);
+        };
+        let Some(ordering) = Ordering::from_name(name) else {
+            bail!(
+                "solver.ordering = `{name}`: expected `auto` (default), `amd` or \
+                 `nested_dissection`"
+            );
+        };
+        if self.linear.as_deref() == Some("iterative") {
+            bail!(
+                "solver.ordering orders the direct path's factor; solver.linear = \"iterative\" \
+                 has none: remove one of them"
+            );
+        }
+        Ok(ordering)
     }
 
     /// The iterative linear solver's options (`linear = "iterative"`), or
@@ -1258,6 +1288,7 @@ impl ProblemFile {
             .collect::<Result<Vec<_>>>()?;
         let probes = self.probes(base_dir)?;
         let linear = self.solver.iterative()?;
+        let ordering = self.solver.ordering()?;
         if linear.is_some() && !self.contact.is_empty() {
             bail!(
                 "solver.linear = \"iterative\" does not handle [[contact]] pairs (their \
@@ -1297,6 +1328,7 @@ impl ProblemFile {
                 body_laws,
                 probes,
                 linear,
+                ordering,
             },
             mb,
         ))

@@ -91,47 +91,14 @@ impl Pattern {
                 n_free += 1;
             }
         }
-        // column lists
-        let mut cols: Vec<Vec<usize>> = vec![Vec::new(); n_free];
-        let locals: Vec<Vec<usize>> = elements.iter().map(|e| local_unknowns(e, n_u)).collect();
-        for loc in &locals {
-            let fr: Vec<usize> = loc
-                .iter()
-                .map(|&u| free[u])
-                .filter(|&f| f != CONSTRAINED)
-                .collect();
-            for &c in &fr {
-                cols[c].extend_from_slice(&fr);
-            }
-        }
-        let free_of = |e: usize| -> Vec<usize> {
-            locals[e]
-                .iter()
-                .map(|&u| free[u])
-                .filter(|&f| f != CONSTRAINED)
-                .collect()
-        };
-        for &(a, b) in couplings {
-            let (fa, fb) = (free_of(a), free_of(b));
-            for &c in &fa {
-                cols[c].extend_from_slice(&fb);
-            }
-            for &c in &fb {
-                cols[c].extend_from_slice(&fa);
-            }
-        }
-        let mut col_ptr = Vec::with_capacity(n_free + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0usize);
-        for c in cols.iter_mut() {
-            c.sort_unstable();
-            c.dedup();
-            row_idx.extend_from_slice(c);
-            col_ptr.push(row_idx.len());
-        }
-        drop(cols);
+        let locals: Vec<Vec<usize>> = elements
+            .par_iter()
+            .map(|e| local_unknowns(e, n_u))
+            .collect();
+        let (col_ptr, row_idx) = columns(&locals, &free, n_free, elements.len(), couplings);
         let positions = element_positions(&locals, &free, &col_ptr, &row_idx);
         let diagonal = (0..n_free)
+            .into_par_iter()
             .map(|c| {
                 col_ptr[c]
                     + row_idx[col_ptr[c]..col_ptr[c + 1]]
@@ -183,6 +150,49 @@ impl Pattern {
         }
     }
 
+    /// Each free unknown's reference position (mm), from the geometry
+    /// parameters `reference` (a Lagrange basis: nodal values): a
+    /// displacement unknown's node, a pressure the mean of the centroids of
+    /// the elements holding it (near its vertex). For nested dissection's
+    /// coordinate cuts, where only rough positions matter (Hermite
+    /// derivative parameters get their values as positions: poorer cuts,
+    /// the same results).
+    pub fn unknown_positions(&self, elements: &[ElementSpace], reference: &[f64]) -> Vec<[f64; 3]> {
+        let mut x = vec![[0.0; 3]; self.n_free];
+        let mut count = vec![0u32; self.n_free];
+        for el in elements {
+            let nloc = el.nloc().max(1);
+            let node = |k: usize| [0, 1, 2].map(|c| reference[el.u_dofs[c][k]]);
+            let mut centroid = [0.0; 3];
+            for k in 0..el.nloc() {
+                let p = node(k);
+                for c in 0..3 {
+                    centroid[c] += p[c] / nloc as f64;
+                    let f = self.free[el.u_dofs[c][k]];
+                    if f != CONSTRAINED {
+                        x[f] = p;
+                        count[f] = 1;
+                    }
+                }
+            }
+            for &q in &el.p_dofs {
+                let f = self.free[self.n_u + q];
+                if f != CONSTRAINED {
+                    for c in 0..3 {
+                        x[f][c] += centroid[c];
+                    }
+                    count[f] += 1;
+                }
+            }
+        }
+        for (xi, &n) in x.iter_mut().zip(&count) {
+            if n > 1 {
+                xi.iter_mut().for_each(|v| *v /= n as f64);
+            }
+        }
+        x
+    }
+
     /// The pattern as a faer reference.
     pub fn symbolic_ref(&self) -> SymbolicSparseColMatRef<'_, usize> {
         self.symbolic.as_ref()
@@ -192,6 +202,104 @@ impl Pattern {
     pub fn nnz(&self) -> usize {
         self.symbolic.row_idx().len()
     }
+}
+
+/// The CSC column pointers and sorted row indices of the free–free block of
+/// elements with local unknowns `locals` (free numbering `free`), each element
+/// pair of `couplings` coupled both ways.
+///
+/// Built column by column in parallel (rayon): each column's rows are the free
+/// unknowns of the elements holding it and of their coupled partners, gathered
+/// once each with a marker array and then sorted. A set has one sorted list,
+/// so the pattern is the serial build's bit for bit
+/// (`tests::the_parallel_pattern_is_the_serial_one`). The serial build pushed
+/// every element's whole list into each of its columns and sorted the
+/// duplicates away: 140 s of wall at 295 k unknowns (docs/notes/mech.md,
+/// issue 17 sixth session).
+fn columns(
+    locals: &[Vec<usize>],
+    free: &[usize],
+    n_free: usize,
+    n_elements: usize,
+    couplings: &[(usize, usize)],
+) -> (Vec<usize>, Vec<usize>) {
+    let free_lists: Vec<Vec<usize>> = locals
+        .par_iter()
+        .map(|loc| {
+            loc.iter()
+                .map(|&u| free[u])
+                .filter(|&f| f != CONSTRAINED)
+                .collect()
+        })
+        .collect();
+    let elements_of = incidence(&free_lists, n_free);
+    let mut partner_lists: Vec<Vec<usize>> = vec![Vec::new(); n_elements];
+    for &(a, b) in couplings {
+        partner_lists[a].push(b);
+        partner_lists[b].push(a);
+    }
+    const CHUNK: usize = 512;
+    let chunks: Vec<(Vec<usize>, Vec<usize>)> = (0..n_free.div_ceil(CHUNK))
+        .into_par_iter()
+        .map_init(
+            || vec![usize::MAX; n_free],
+            |mark, k| {
+                let (mut rows, mut lengths) = (Vec::new(), Vec::new());
+                for c in k * CHUNK..((k + 1) * CHUNK).min(n_free) {
+                    let start = rows.len();
+                    let (b, e) = (elements_of.0[c], elements_of.0[c + 1]);
+                    for &el in &elements_of.1[b..e] {
+                        let partners = partner_lists[el].iter().map(|&p| &free_lists[p]);
+                        for list in std::iter::once(&free_lists[el]).chain(partners) {
+                            for &r in list {
+                                if mark[r] != c {
+                                    mark[r] = c;
+                                    rows.push(r);
+                                }
+                            }
+                        }
+                    }
+                    rows[start..].sort_unstable();
+                    lengths.push(rows.len() - start);
+                }
+                (rows, lengths)
+            },
+        )
+        .collect();
+    let nnz = chunks.iter().map(|(r, _)| r.len()).sum();
+    let mut col_ptr = Vec::with_capacity(n_free + 1);
+    let mut row_idx = Vec::with_capacity(nnz);
+    col_ptr.push(0usize);
+    for (rows, lengths) in chunks {
+        row_idx.extend_from_slice(&rows);
+        for l in lengths {
+            col_ptr.push(col_ptr.last().unwrap() + l);
+        }
+    }
+    (col_ptr, row_idx)
+}
+
+/// For each free unknown, the elements whose `free_lists` hold it (CSR:
+/// pointers, element indices in increasing order).
+fn incidence(free_lists: &[Vec<usize>], n_free: usize) -> (Vec<usize>, Vec<usize>) {
+    let mut ptr = vec![0usize; n_free + 1];
+    for list in free_lists {
+        for &f in list {
+            ptr[f + 1] += 1;
+        }
+    }
+    for i in 0..n_free {
+        ptr[i + 1] += ptr[i];
+    }
+    let mut next = ptr.clone();
+    let mut elements = vec![0usize; ptr[n_free]];
+    for (e, list) in free_lists.iter().enumerate() {
+        for &f in list {
+            elements[next[f]] = e;
+            next[f] += 1;
+        }
+    }
+    (ptr, elements)
 }
 
 /// The table of [`ElementPositions`] for elements of local unknowns `locals`.
@@ -227,13 +335,13 @@ fn element_positions(
 
 /// Per element, `value(row unknown, column unknown)` for each local pair in
 /// row-major order, `sentinel` where it has none.
-fn table<T: Copy>(
+fn table<T: Copy + Send + Sync>(
     locals: &[Vec<usize>],
     sentinel: T,
-    value: impl Fn(usize, usize) -> Option<T>,
+    value: impl Fn(usize, usize) -> Option<T> + Sync,
 ) -> Vec<Vec<T>> {
     locals
-        .iter()
+        .par_iter()
         .map(|loc| {
             let size = loc.len();
             let mut t = vec![sentinel; size * size];
@@ -396,5 +504,110 @@ impl Forms<'_> {
             }
             out.predictor[fa] += s;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The serial build this file had before issue 17's seventh session
+    /// (every element's list pushed into each of its columns, then sorted and
+    /// deduplicated): the reference the parallel build must equal.
+    fn serial_columns(
+        locals: &[Vec<usize>],
+        free: &[usize],
+        n_free: usize,
+        couplings: &[(usize, usize)],
+    ) -> (Vec<usize>, Vec<usize>) {
+        let free_of = |e: usize| -> Vec<usize> {
+            locals[e]
+                .iter()
+                .map(|&u| free[u])
+                .filter(|&f| f != CONSTRAINED)
+                .collect()
+        };
+        let mut cols: Vec<Vec<usize>> = vec![Vec::new(); n_free];
+        for e in 0..locals.len() {
+            let fr = free_of(e);
+            for &c in &fr {
+                cols[c].extend_from_slice(&fr);
+            }
+        }
+        for &(a, b) in couplings {
+            let (fa, fb) = (free_of(a), free_of(b));
+            for &c in &fa {
+                cols[c].extend_from_slice(&fb);
+            }
+            for &c in &fb {
+                cols[c].extend_from_slice(&fa);
+            }
+        }
+        let (mut col_ptr, mut row_idx) = (vec![0usize], Vec::new());
+        for c in cols.iter_mut() {
+            c.sort_unstable();
+            c.dedup();
+            row_idx.extend_from_slice(c);
+            col_ptr.push(row_idx.len());
+        }
+        (col_ptr, row_idx)
+    }
+
+    /// Elements of a 1-D chain of `n` cells of `nodes` nodes (shared end
+    /// nodes), 3 displacement dofs per node from `first_node` on and
+    /// `pressures` pressure unknowns per cell from `first_p` on.
+    fn chain(
+        n: usize,
+        nodes: usize,
+        pressures: usize,
+        first_node: usize,
+        n_nodes_total: usize,
+        first_p: usize,
+    ) -> Vec<ElementSpace> {
+        (0..n)
+            .map(|e| {
+                let ids: Vec<usize> = (0..nodes)
+                    .map(|k| first_node + e * (nodes - 1) + k)
+                    .collect();
+                ElementSpace {
+                    u_dofs: std::array::from_fn(|c| {
+                        ids.iter().map(|&i| c * n_nodes_total + i).collect()
+                    }),
+                    p_dofs: (0..pressures)
+                        .map(|k| first_p + e * pressures / 2 + k)
+                        .collect(),
+                    gauss: Vec::new(),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_parallel_pattern_is_the_serial_one() {
+        // two bodies of different element types (27-node cells with 8
+        // pressures; 8-node cells with 1), some unknowns constrained, contact
+        // couplings between the bodies and a repeated pair
+        let body_a_nodes = 40 * 26 + 1;
+        let body_b_nodes = 300 * 7 + 1;
+        let n_nodes = body_a_nodes + body_b_nodes;
+        let n_u = 3 * n_nodes;
+        let mut elements = chain(40, 27, 8, 0, n_nodes, 0);
+        let p_b = 40 * 4 + 8;
+        elements.extend(chain(300, 8, 1, body_a_nodes, n_nodes, p_b));
+        let n_p = p_b + 300 / 2 + 1;
+        let constrained: Vec<usize> = (0..n_u + n_p).filter(|u| u % 7 == 3).collect();
+        let couplings = vec![(3, 45), (3, 46), (39, 339), (10, 200), (3, 45)];
+        let pattern = Pattern::with_couplings(&elements, n_u, n_p, &constrained, &couplings);
+        let locals: Vec<Vec<usize>> = elements.iter().map(|e| local_unknowns(e, n_u)).collect();
+        let (cp, ri) = serial_columns(&locals, &pattern.free, pattern.n_free, &couplings);
+        assert!(pattern.n_free > 5_000, "{}", pattern.n_free);
+        assert_eq!(pattern.symbolic.col_ptr(), &cp[..]);
+        assert_eq!(pattern.symbolic.row_idx(), &ri[..]);
+        // and without couplings
+        let plain = Pattern::new(&elements, n_u, n_p, &constrained);
+        let (cp, ri) = serial_columns(&locals, &plain.free, plain.n_free, &[]);
+        assert_eq!(plain.symbolic.col_ptr(), &cp[..]);
+        assert_eq!(plain.symbolic.row_idx(), &ri[..]);
+        assert!(plain.nnz() < pattern.nnz());
     }
 }

@@ -202,11 +202,15 @@ impl Solver {
             &constrained,
             &couplings,
         ));
+        let (ordering, positions) = (self.linear.ordering(), self.linear.positions());
         self.linear = LinearSolver::new(
             self.pattern.symbolic.clone(),
             pressure_flags(&self.pattern, self.spaces.n_u),
             self.linear.strategy,
         );
+        // the same free numbering (the constrained unknowns are the old ones)
+        self.linear.set_ordering(ordering);
+        self.linear.set_positions(positions);
     }
 
     /// Refuses a face of `faces` that is not on the mesh's boundary.

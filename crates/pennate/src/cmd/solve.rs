@@ -215,6 +215,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
     // the factor is refused before it is computed if it would not fit
     solver.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
     solver.set_iterative_linear_solver(built.linear);
+    solver.set_linear_ordering(built.ordering);
     for (i, pair) in built.contacts.into_iter().enumerate() {
         solver.add_contact(pair).with_context(|| {
             format!(
