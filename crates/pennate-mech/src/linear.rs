@@ -6,7 +6,8 @@
 //!
 //! - faer's sparse LU with partial pivoting (its COLAMD ordering works on the
 //!   AᵀA structure): robust, but 2.9 s per factorisation there;
-//! - faer's supernodal LDLᵀ of the symmetric part, AMD-ordered, without
+//! - faer's supernodal LDLᵀ of the symmetric part, AMD-ordered (nested
+//!   dissection on large meshes: [`ordering`]), without
 //!   pivoting, with dynamic regularisation of the pivots by their expected sign
 //!   (+ for displacements, − for pressures; δ = 1e-10 of the largest entry):
 //!   0.34 s per factorisation. Its inexactness (the skew load stiffness,
