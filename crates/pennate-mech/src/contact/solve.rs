@@ -205,12 +205,16 @@ impl Solver {
             &couplings,
         ));
         let budget = self.linear.memory_budget();
+        let (ordering, positions) = (self.linear.ordering(), self.linear.positions());
         self.linear = LinearSolver::new(
             self.pattern.symbolic.clone(),
             pressure_flags(&self.pattern, self.spaces.n_u),
             self.linear.strategy,
         );
         self.linear.set_memory_budget(budget);
+        // the same free numbering (the constrained unknowns are the old ones)
+        self.linear.set_ordering(ordering);
+        self.linear.set_positions(positions);
     }
 
     /// The reach (mm) each body pair's pattern was reserved with (its
