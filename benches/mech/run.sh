@@ -10,7 +10,7 @@
 # the log-log plot (`cargo run --release -p pennate-report --example
 # mech_scaling -- CSV PNG`).
 #
-#   benches/mech/run.sh [-s "small medium"] [-f "bipennate ellipsoid"] [-p] [-l iterative] [-o rows.csv]
+#   benches/mech/run.sh [-s "small medium"] [-f "bipennate ellipsoid"] [-p] [-l iterative] [-k 'key = value'] [-o rows.csv]
 #
 #   -s sizes: small (≈3 k unknowns), medium (≈20 k), large (≈60 k), xlarge (≈100 k);
 #      bipennate only: b300k (56x14x14, ≈300 k), b500k (68x17x17), b1m (84x21x21, ≈1 M)
@@ -18,6 +18,8 @@
 #   -p skip the peer runs (pennate only)
 #   -l iterative: pennate with [solver] linear = "iterative" (its rows' tool is
 #      pennate-iterative); default direct
+#   -k extra [solver] lines for pennate, e.g. -k 'linear_restart = 20' (each
+#      -k adds one line; the rows' tool gets no tag: use a separate -o)
 #   -o the CSV to write (default benches/mech/rows.csv)
 #
 # Environment: PENNATE (default target/release/pennate), FENICSX_VENV (default
@@ -47,12 +49,14 @@ families="bipennate ellipsoid"
 peer=1
 linear=direct
 csv=$here/rows.csv
-while getopts "s:f:pl:o:" opt; do
+extra_keys=""
+while getopts "s:f:pl:k:o:" opt; do
     case $opt in
         s) sizes=$OPTARG ;;
         f) families=$OPTARG ;;
         p) peer=0 ;;
         l) linear=$OPTARG ;;
+        k) extra_keys="$extra_keys$OPTARG\n" ;;
         o) csv=$OPTARG ;;
         *) sed -n '2,30p' "$0"; exit 2 ;;
     esac
@@ -142,6 +146,7 @@ for family in $families; do
             tool=pennate-iterative
             solver_keys='linear = "iterative"\n'
         fi
+        solver_keys="$solver_keys$extra_keys"
         sed -e "s/^elements = .*/elements = $elements/" \
             -e "s/^\[output\]/[output]\nwrite_mesh = false/" \
             -e "s/^\[solver\]/[solver]\n$solver_keys/" \

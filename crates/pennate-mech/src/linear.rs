@@ -90,9 +90,6 @@ pub struct LinearSolver {
     pattern: SymbolicSparseColMat<FactorIndex>,
     /// Nonzeros of a pattern too large for [`FactorIndex`] (every solve refuses).
     oversize: Option<usize>,
-    /// The pattern with usize indices, kept only for the iterative path
-    /// (whose structures are usize).
-    wide: Option<SymbolicSparseColMat<usize>>,
     /// Expected pivot signs (+1 displacement, −1 pressure).
     signs: Vec<i8>,
     upper: Option<UpperPart>,
@@ -298,7 +295,6 @@ impl LinearSolver {
             strategy,
             pattern: narrow,
             oversize,
-            wide: None,
             signs: is_pressure
                 .iter()
                 .map(|&p| if p { -1 } else { 1 })
@@ -497,10 +493,6 @@ impl LinearSolver {
     /// preconditioner, [`iterative`]); `None` returns to the direct path.
     pub fn set_iterative(&mut self, solver: Option<iterative::IterativeSolver>) {
         self.iterative = solver.map(Box::new);
-        self.wide = self
-            .iterative
-            .as_ref()
-            .map(|_| widen_pattern(&self.pattern));
     }
 
     /// Solves A x = b for the matrix with the solver's pattern and `values`
@@ -522,11 +514,11 @@ impl LinearSolver {
         if let Some(e) = self.oversize_error() {
             return Err(e);
         }
-        if let (Some(it), Some(wide)) = (self.iterative.as_mut(), self.wide.as_ref()) {
+        if let Some(it) = self.iterative.as_mut() {
             // the iterative path stops at the larger of its own tolerance
             // ([solver] linear_tolerance) and Newton's forcing term
             let is_pressure: Vec<bool> = self.signs.iter().map(|&s| s < 0).collect();
-            let (x, stats) = it.solve(wide, values, b, &is_pressure, tolerance)?;
+            let (x, stats) = it.solve(&self.pattern, values, b, &is_pressure, tolerance)?;
             self.last = stats;
             return Ok(x);
         }
@@ -778,14 +770,6 @@ fn narrow_pattern(
         .map(|&r| r as FactorIndex)
         .collect();
     Some(SymbolicSparseColMat::new_checked(n, n, ncp, None, nri))
-}
-
-/// The pattern with usize indices again (for the iterative path).
-fn widen_pattern(pattern: &SymbolicSparseColMat<FactorIndex>) -> SymbolicSparseColMat<usize> {
-    let n = pattern.nrows();
-    let cp = pattern.col_ptr().iter().map(|&k| k as usize).collect();
-    let ri = pattern.row_idx().iter().map(|&r| r as usize).collect();
-    SymbolicSparseColMat::new_checked(n, n, cp, None, ri)
 }
 
 /// The upper triangle of the symmetric part ½(A + Aᵀ) of `values` (on the
@@ -1069,11 +1053,12 @@ mod tests {
     }
 
     #[test]
-    fn the_narrow_pattern_widens_back_to_the_same() {
+    fn the_narrow_pattern_holds_the_same_entries() {
         let (pattern, _, _) = saddle(0.0);
-        let back = widen_pattern(&narrow_pattern(&pattern).unwrap());
-        assert_eq!(back.col_ptr(), pattern.col_ptr());
-        assert_eq!(back.row_idx(), pattern.row_idx());
+        let narrow = narrow_pattern(&pattern).unwrap();
+        let widen = |v: &[FactorIndex]| v.iter().map(|&k| k as usize).collect::<Vec<_>>();
+        assert_eq!(widen(narrow.col_ptr()), pattern.col_ptr());
+        assert_eq!(widen(narrow.row_idx()), pattern.row_idx());
     }
 
     #[test]

@@ -310,6 +310,11 @@ pub struct SolverSpec {
     /// `linear_restart`: Krylov vectors kept before FGMRES restarts (default 40).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear_restart: Option<usize>,
+    /// `linear_augmentation`: γ of the augmented-Lagrangian preconditioner
+    /// (dimensionless, ≥ 0; 0 turns it off; default
+    /// `IterativeOptions::default().augmentation`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linear_augmentation: Option<f64>,
 }
 
 /// `[[probe]]`: exactly one of `point`, `points` or `reaction`.
@@ -1129,6 +1134,7 @@ impl SolverSpec {
                 self.linear_max_iterations.is_some(),
             ),
             ("linear_restart", self.linear_restart.is_some()),
+            ("linear_augmentation", self.linear_augmentation.is_some()),
         ];
         match self.linear.as_deref() {
             None | Some("direct") => {
@@ -1146,7 +1152,15 @@ impl SolverSpec {
                     tolerance: self.linear_tolerance.unwrap_or(d.tolerance),
                     max_iterations: self.linear_max_iterations.unwrap_or(d.max_iterations),
                     restart: self.linear_restart.unwrap_or(d.restart),
+                    augmentation: self.linear_augmentation.unwrap_or(d.augmentation),
                 };
+                if !(o.augmentation.is_finite() && o.augmentation >= 0.0) {
+                    bail!(
+                        "solver.linear_augmentation = {}: expected γ ≥ 0 (0: off; default {})",
+                        o.augmentation,
+                        d.augmentation
+                    );
+                }
                 if !(o.tolerance.is_finite() && o.tolerance > 0.0 && o.tolerance < 1.0) {
                     bail!(
                         "solver.linear_tolerance = {}: expected a relative residual between 0 \

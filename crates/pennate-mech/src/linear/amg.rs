@@ -113,6 +113,34 @@ impl Csr {
         }
     }
 
+    /// self + other (same shape, rows sorted by column in both).
+    pub fn add(&self, other: &Csr) -> Csr {
+        let rows: Vec<Vec<(u32, f64)>> = (0..self.n_rows())
+            .into_par_iter()
+            .map(|i| {
+                let (mut a, mut b) = (self.rp[i], other.rp[i]);
+                let (ae, be) = (self.rp[i + 1], other.rp[i + 1]);
+                let mut row = Vec::with_capacity(ae - a + be - b);
+                while a < ae || b < be {
+                    let ca = if a < ae { self.ci[a] } else { u32::MAX };
+                    let cb = if b < be { other.ci[b] } else { u32::MAX };
+                    if ca == cb {
+                        row.push((ca, self.v[a] + other.v[b]));
+                        (a, b) = (a + 1, b + 1);
+                    } else if ca < cb {
+                        row.push((ca, self.v[a]));
+                        a += 1;
+                    } else {
+                        row.push((cb, other.v[b]));
+                        b += 1;
+                    }
+                }
+                row
+            })
+            .collect();
+        from_rows(rows, self.n_cols)
+    }
+
     /// self · other (Gustavson's row-by-row product), rows in parallel
     /// chunks, each chunk with its own dense marker over the result's columns.
     pub fn matmul(&self, other: &Csr) -> Csr {
@@ -154,6 +182,9 @@ pub(crate) struct Amg {
     levels: Vec<Level>,
     coarse: faer::linalg::solvers::PartialPivLu<f64>,
     coarse_n: usize,
+    /// Whether level 0 still holds its operator ([`Amg::release_finest`]).
+    finest_held: bool,
+    options: AmgOptions,
     /// Unknowns per level, finest first (diagnostics).
     pub sizes: Vec<usize>,
 }
@@ -170,6 +201,25 @@ pub(crate) struct NearNullspace {
     pub k: usize,
 }
 
+/// Controls of the hierarchy: PyAMG's defaults unless a study varies them
+/// (the rate study of docs/notes/iterative.md, iter3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct AmgOptions {
+    /// Strength threshold θ of [`strength`].
+    pub strength_theta: f64,
+    /// Degree of the Chebyshev smoother (matrix products per sweep).
+    pub chebyshev_degree: usize,
+}
+
+impl Default for AmgOptions {
+    fn default() -> Self {
+        AmgOptions {
+            strength_theta: STRENGTH_THETA,
+            chebyshev_degree: CHEBYSHEV_DEGREE,
+        }
+    }
+}
+
 const STRENGTH_THETA: f64 = 0.08;
 const COARSEST: usize = 1500;
 const MAX_LEVELS: usize = 12;
@@ -177,12 +227,22 @@ const CHEBYSHEV_DEGREE: usize = 3;
 
 impl Amg {
     /// Builds the hierarchy of the symmetric positive (semi)definite `a`.
-    pub fn new(a: Csr, mut nns: NearNullspace) -> Result<Amg, String> {
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub fn new(a: Csr, nns: NearNullspace) -> Result<Amg, String> {
+        Amg::with_options(a, nns, AmgOptions::default())
+    }
+
+    /// [`Amg::new`] with `options`.
+    pub fn with_options(
+        a: Csr,
+        mut nns: NearNullspace,
+        options: AmgOptions,
+    ) -> Result<Amg, String> {
         let mut levels = Vec::new();
         let mut a = a;
         let mut sizes = vec![a.n_rows()];
         while a.n_rows() > COARSEST && levels.len() + 1 < MAX_LEVELS {
-            let aggregates = aggregate(&a, &nns);
+            let aggregates = aggregate(&a, &nns, options.strength_theta);
             let (t, coarse_nns) = tentative(&nns, &aggregates);
             if t.n_cols as f64 > 0.8 * a.n_rows() as f64 {
                 break; // coarsening stalled
@@ -193,7 +253,7 @@ impl Amg {
             a = ac;
             nns = coarse_nns;
         }
-        Ok(Amg::finish(levels, a, sizes))
+        Ok(Amg::finish(levels, a, sizes, options))
     }
 
     /// The hierarchy of `a` (same pattern as the operator this one was built
@@ -213,23 +273,32 @@ impl Amg {
             levels.push(level);
             a = ac;
         }
-        Ok(Amg::finish(levels, a, sizes))
+        Ok(Amg::finish(levels, a, sizes, self.options))
     }
 
     /// Bytes held by the hierarchy (operators, prolongators, tentatives and
     /// the coarsest dense factor; R = Pᵀ is not held), for the notes'
     /// per-unknown figures.
     pub fn bytes(&self) -> usize {
-        let csr = |m: &Csr| m.rp.len() * 8 + m.ci.len() * 4 + m.v.len() * 8;
-        let levels: usize = self
-            .levels
-            .iter()
-            .map(|l| csr(&l.a) + csr(&l.p) + csr(&l.t) + l.inv_diag.len() * 8)
-            .sum();
-        levels + self.coarse_n * self.coarse_n * 8
+        self.bytes_by_part().iter().map(|(_, b)| b).sum()
     }
 
-    fn finish(levels: Vec<Level>, a: Csr, sizes: Vec<usize>) -> Amg {
+    /// [`Amg::bytes`] by part, finest level first: ("A0", …), ("P0", …),
+    /// ("T0", …), … and ("coarse LU", …) (the smoother's diagonals go with
+    /// their level's A).
+    pub fn bytes_by_part(&self) -> Vec<(String, usize)> {
+        let csr = |m: &Csr| m.rp.len() * 8 + m.ci.len() * 4 + m.v.len() * 8;
+        let mut parts = Vec::new();
+        for (l, lv) in self.levels.iter().enumerate() {
+            parts.push((format!("A{l}"), csr(&lv.a) + lv.inv_diag.len() * 8));
+            parts.push((format!("P{l}"), csr(&lv.p)));
+            parts.push((format!("T{l}"), csr(&lv.t)));
+        }
+        parts.push(("coarse LU".into(), self.coarse_n * self.coarse_n * 8));
+        parts
+    }
+
+    fn finish(levels: Vec<Level>, a: Csr, sizes: Vec<usize>, options: AmgOptions) -> Amg {
         let n = a.n_rows();
         let mut dense = faer::Mat::<f64>::zeros(n, n);
         for i in 0..n {
@@ -242,17 +311,47 @@ impl Amg {
             levels,
             coarse,
             coarse_n: n,
+            finest_held: true,
+            options,
             sizes,
         }
     }
 
     /// One V-cycle from a zero initial guess: an approximation of A⁻¹ b,
     /// a fixed symmetric linear operator (same smoother before and after).
+    /// Needs the finest operator held ([`Amg::release_finest`] not called).
+    #[cfg_attr(not(test), allow(dead_code))]
     pub fn vcycle(&self, b: &[f64]) -> Vec<f64> {
-        self.cycle(0, b)
+        assert!(self.finest_held, "the finest operator was released");
+        self.cycle(0, b, &|x: &[f64]| self.levels[0].a.mul(x))
     }
 
-    fn cycle(&self, l: usize, b: &[f64]) -> Vec<f64> {
+    /// [`Amg::vcycle`] with the finest level's products y = A x taken by
+    /// `fine` instead of the held copy: the caller applies A through the
+    /// tangent's own values, so the hierarchy need not keep the finest
+    /// operator (the largest single item of it: ≈ 2 kB per unknown for Q2
+    /// displacements).
+    pub fn vcycle_with(&self, b: &[f64], fine: &(dyn Fn(&[f64]) -> Vec<f64> + Sync)) -> Vec<f64> {
+        self.cycle(0, b, fine)
+    }
+
+    /// Drops the finest level's operator once the hierarchy is built (its
+    /// diagonal, ρ, prolongators and coarser levels stay); later cycles must
+    /// come through [`Amg::vcycle_with`].
+    pub fn release_finest(mut self) -> Amg {
+        if let Some(l0) = self.levels.first_mut() {
+            l0.a = Csr {
+                n_cols: 0,
+                rp: vec![0],
+                ci: Vec::new(),
+                v: Vec::new(),
+            };
+            self.finest_held = false;
+        }
+        self
+    }
+
+    fn cycle(&self, l: usize, b: &[f64], fine: &(dyn Fn(&[f64]) -> Vec<f64> + Sync)) -> Vec<f64> {
         if l == self.levels.len() {
             use faer::prelude::Solve;
             let rhs = faer::Col::<f64>::from_fn(self.coarse_n, |i| b[i]);
@@ -260,15 +359,17 @@ impl Amg {
             return (0..self.coarse_n).map(|i| x[i]).collect();
         }
         let lv = &self.levels[l];
+        let own = |x: &[f64]| lv.a.mul(x);
+        let op: &dyn Fn(&[f64]) -> Vec<f64> = if l == 0 { fine } else { &own };
         let mut x = vec![0.0; b.len()];
-        chebyshev(lv, b, &mut x);
-        let ax = lv.a.mul(&x);
+        chebyshev(lv, op, self.options.chebyshev_degree, b, &mut x);
+        let ax = op(&x);
         let res: Vec<f64> = b.iter().zip(&ax).map(|(bi, ai)| bi - ai).collect();
-        let ec = self.cycle(l + 1, &lv.p.mul_transpose(&res));
+        let ec = self.cycle(l + 1, &lv.p.mul_transpose(&res), fine);
         for (xi, e) in x.iter_mut().zip(lv.p.mul(&ec)) {
             *xi += e;
         }
-        chebyshev(lv, b, &mut x);
+        chebyshev(lv, op, self.options.chebyshev_degree, b, &mut x);
         x
     }
 }
@@ -405,25 +506,26 @@ fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
     1.05 * lambda
 }
 
-/// Chebyshev relaxation of degree [`CHEBYSHEV_DEGREE`] on D⁻¹A over
-/// [1.1ρ/30, 1.1ρ] (Saad, Iterative Methods, Alg. 12.1), updating `x`.
-fn chebyshev(lv: &Level, b: &[f64], x: &mut [f64]) {
+/// Chebyshev relaxation of degree `degree` on D⁻¹A over
+/// [1.1ρ/30, 1.1ρ] (Saad, Iterative Methods, Alg. 12.1), updating `x`;
+/// `a` applies the level's operator.
+fn chebyshev(lv: &Level, a: &dyn Fn(&[f64]) -> Vec<f64>, degree: usize, b: &[f64], x: &mut [f64]) {
     let hi = 1.1 * lv.rho;
     let lo = hi / 30.0;
     let (theta, delta) = (0.5 * (hi + lo), 0.5 * (hi - lo));
     let sigma = theta / delta;
     let mut rho = 1.0 / sigma;
-    let ax = lv.a.mul(x);
+    let ax = a(x);
     let mut r: Vec<f64> = (0..b.len())
         .map(|i| (b[i] - ax[i]) * lv.inv_diag[i])
         .collect();
     let mut d: Vec<f64> = r.iter().map(|v| v / theta).collect();
-    for k in 0..CHEBYSHEV_DEGREE {
+    for k in 0..degree {
         x.iter_mut().zip(&d).for_each(|(xi, di)| *xi += di);
-        if k + 1 == CHEBYSHEV_DEGREE {
+        if k + 1 == degree {
             break;
         }
-        let ad = lv.a.mul(&d);
+        let ad = a(&d);
         r.iter_mut()
             .zip(&ad)
             .zip(&lv.inv_diag)
@@ -437,7 +539,7 @@ fn chebyshev(lv: &Level, b: &[f64], x: &mut [f64]) {
 }
 
 /// Strong node neighbours: ‖A_IJ‖_F ≥ θ √(‖A_II‖_F ‖A_JJ‖_F).
-fn strength(a: &Csr, nns: &NearNullspace) -> Vec<Vec<u32>> {
+fn strength(a: &Csr, nns: &NearNullspace, theta: f64) -> Vec<Vec<u32>> {
     let mut dofs = vec![Vec::new(); nns.n_nodes];
     for (i, &nd) in nns.node.iter().enumerate() {
         dofs[nd as usize].push(i);
@@ -475,7 +577,7 @@ fn strength(a: &Csr, nns: &NearNullspace) -> Vec<Vec<u32>> {
                 for &j in touched.iter() {
                     let s = marker[j as usize].sqrt();
                     if j as usize != nd
-                        && s >= STRENGTH_THETA * (self_norm[nd] * self_norm[j as usize]).sqrt()
+                        && s >= theta * (self_norm[nd] * self_norm[j as usize]).sqrt()
                     {
                         strong.push(j);
                     }
@@ -491,8 +593,8 @@ fn strength(a: &Csr, nns: &NearNullspace) -> Vec<Vec<u32>> {
 
 /// Standard aggregation (Vaněk et al. 1996, phases 1–3) on the strong node
 /// graph: the aggregate of each node (`u32::MAX` never remains).
-fn aggregate(a: &Csr, nns: &NearNullspace) -> Vec<u32> {
-    let strong = strength(a, nns);
+fn aggregate(a: &Csr, nns: &NearNullspace, theta: f64) -> Vec<u32> {
+    let strong = strength(a, nns, theta);
     let n = nns.n_nodes;
     let mut agg = vec![u32::MAX; n];
     let mut count = 0u32;

@@ -36,11 +36,18 @@
 use faer::sparse::SymbolicSparseColMat;
 use rayon::prelude::*;
 
-use super::amg::{Amg, Csr, NearNullspace};
-use super::{LinearStats, gmres};
+use super::amg::{Amg, AmgOptions, Csr, NearNullspace};
+use super::{FactorIndex, LinearStats};
 use crate::assembly::global::CONSTRAINED;
 use crate::error::MechError;
 use crate::space::ElementSpace;
+use augmented::Augmentation;
+use krylov::{fgmres, krylov_bytes};
+
+mod augmented;
+mod krylov;
+#[cfg(test)]
+mod rate;
 
 /// Controls of the iterative linear solver (problem file `[solver]`
 /// `linear = "iterative"`, docs/problem-file.md).
@@ -54,6 +61,10 @@ pub struct IterativeOptions {
     /// Krylov vectors kept before a restart (default 40; each restart cycle
     /// holds 2 × restart vectors of the system's size).
     pub restart: usize,
+    /// γ of the augmented-Lagrangian preconditioner (dimensionless: the
+    /// system is multiplied by T = [I K_up Γ; 0 I], Γ = γ/|Ŝ_ii|, Benzi &
+    /// Olshanskii 2006; iterative/augmented.rs); 0 turns it off.
+    pub augmentation: f64,
 }
 
 impl Default for IterativeOptions {
@@ -62,9 +73,15 @@ impl Default for IterativeOptions {
             tolerance: 1e-10,
             max_iterations: 1000,
             restart: 40,
+            augmentation: DEFAULT_AUGMENTATION,
         }
     }
 }
+
+/// The augmentation γ by default: on the stretched bipennate block γ = 1
+/// cut the FGMRES iterations 2.3× at 3.7 k unknowns where 10 and 100 did
+/// less or worse (docs/notes/iterative.md, iter3).
+const DEFAULT_AUGMENTATION: f64 = 1.0;
 
 /// Where each free displacement unknown sits: its node, and the node's
 /// reference position (mm) — what the rigid-body modes need.
@@ -170,6 +187,8 @@ struct Layout {
     p_free: Vec<usize>,
     /// Per free unknown: whether it is a pressure.
     is_pressure: Vec<bool>,
+    /// Per free unknown: its index within its block (displacement or pressure).
+    local: Vec<u32>,
     /// For each position k of the CSC values (row r, column c), the position
     /// of (c, r): the transposed entry.
     transpose: Vec<u32>,
@@ -212,6 +231,10 @@ pub struct IterativeSolver {
     /// The hierarchy of an earlier Newton system (of this or an earlier solve
     /// of the same solver), kept while it still converges ([`Reuse`]).
     kept: Option<Kept>,
+    /// γ of the augmented-Lagrangian variant ([`Augmentation`]); `None`:
+    /// the plain block preconditioner.
+    augmentation: Option<f64>,
+    amg_options: AmgOptions,
 }
 
 /// A kept AMG hierarchy and the convergence it gave when it was built.
@@ -251,7 +274,23 @@ impl IterativeSolver {
             layout: None,
             schur: SchurApproximation::PressureMass,
             kept: None,
+            augmentation: (options.augmentation > 0.0).then_some(options.augmentation),
+            amg_options: AmgOptions::default(),
         }
+    }
+
+    /// Solves the augmented-Lagrangian system with weight `gamma`
+    /// (dimensionless, [`Augmentation`]); `None`: the plain system.
+    pub fn with_augmentation(mut self, gamma: Option<f64>) -> IterativeSolver {
+        self.augmentation = gamma;
+        self
+    }
+
+    /// The AMG's controls (the rate study varies them).
+    #[cfg(test)]
+    pub(crate) fn with_amg_options(mut self, options: AmgOptions) -> IterativeSolver {
+        self.amg_options = options;
+        self
     }
 
     /// Chooses the Schur complement approximation (tests compare them).
@@ -269,7 +308,7 @@ impl IterativeSolver {
     /// fails is refreshed and the solve repeated once.
     pub(crate) fn solve(
         &mut self,
-        pattern: &SymbolicSparseColMat<usize>,
+        pattern: &SymbolicSparseColMat<FactorIndex>,
         values: &[f64],
         b: &[f64],
         is_pressure: &[bool],
@@ -300,7 +339,7 @@ impl IterativeSolver {
     /// a solve that did not reach `tolerance`.
     fn attempt(
         &mut self,
-        pattern: &SymbolicSparseColMat<usize>,
+        pattern: &SymbolicSparseColMat<FactorIndex>,
         values: &[f64],
         b: &[f64],
         tolerance: f64,
@@ -309,46 +348,51 @@ impl IterativeSolver {
         let t0 = std::time::Instant::now();
         let layout = self.layout.as_ref().expect("layout built");
         let mut blocks = Blocks::new(pattern, values, layout, self.schur, reuse)?;
-        let a = blocks.a.take();
+        let aug = self
+            .augmentation
+            .map(|gamma| Augmentation::new(gamma, pattern, values, layout, &blocks));
+        let a = blocks.a.take().map(|a| match &aug {
+            Some(al) => al.augment_block(&a, &blocks.k_up),
+            None => a,
+        });
         let kept = match (reuse, self.kept.take()) {
             (Reuse::Keep, Some(k)) => k,
             (Reuse::Refresh, Some(k)) => {
                 let a = a.expect("displacement block built");
-                fresh(k.amg.refresh(a).map_err(MechError::Linear)?)
+                fresh(
+                    k.amg
+                        .refresh(a)
+                        .map_err(MechError::Linear)?
+                        .release_finest(),
+                )
             }
             (_, _) => {
                 let a = a.expect("displacement block built");
                 let nns = rigid_body_modes(layout, &self.geometry);
-                fresh(Amg::new(a, nns).map_err(MechError::Linear)?)
+                let amg = Amg::with_options(a, nns, self.amg_options);
+                fresh(amg.map_err(MechError::Linear)?.release_finest())
             }
         };
         let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
         let amg = &kept.amg;
-        let apply = |x: &[f64]| full_product(pattern, values, &layout.transpose, x);
-        let mut precond = |v: &[f64]| -> Vec<f64> {
-            let vp: Vec<f64> = layout.p_free.iter().map(|&f| v[f]).collect();
-            let zp = blocks.schur_solve(&layout.mass, &vp);
-            let kz = blocks.k_up.mul(&zp);
-            let vu: Vec<f64> = layout
-                .u_free
-                .iter()
-                .zip(&kz)
-                .map(|(&f, k)| v[f] - k)
-                .collect();
-            let zu = amg.vcycle(&vu);
-            let mut z = vec![0.0; v.len()];
-            for (&f, x) in layout.u_free.iter().zip(zu) {
-                z[f] = x;
-            }
-            for (&f, x) in layout.p_free.iter().zip(zp) {
-                z[f] = x;
-            }
-            z
+        let system = System {
+            pattern,
+            values,
+            layout,
+            blocks: &blocks,
+            amg,
+            aug: aug.as_ref(),
         };
         let o = self.options;
         let restart = o.restart.clamp(1, o.max_iterations.max(1));
         let cycles = o.max_iterations.div_ceil(restart).max(1);
-        let (x, iterations, rel) = gmres(&apply, &mut precond, b, tolerance, restart, cycles);
+        let (x, iterations, rel) = system.solve(b, tolerance, restart, cycles);
+        if reuse != Reuse::Keep {
+            tracing::debug!(
+                bytes = %self.memory(pattern, &blocks, amg, restart),
+                "iterative solver memory (bytes per part)"
+            );
+        }
         tracing::debug!(
             iterations,
             relative_residual = rel,
@@ -385,6 +429,45 @@ impl IterativeSolver {
     }
 }
 
+impl IterativeSolver {
+    /// What the iterative path holds for one system, by part, in bytes
+    /// ("part=bytes" pairs; docs/notes/iterative.md, iter3): the tangent's
+    /// values and its u32 pattern (shared with the direct path's
+    /// [`super::LinearSolver`]), the transpose map and block numbering, K_up,
+    /// the pressure mass matrix, the AMG hierarchy by part and the Krylov
+    /// buffers. The assembly's own tables (its usize pattern, element
+    /// positions) and the element geometry are outside this solver.
+    fn memory(
+        &self,
+        pattern: &SymbolicSparseColMat<FactorIndex>,
+        blocks: &Blocks,
+        amg: &Amg,
+        restart: usize,
+    ) -> String {
+        let layout = self.layout.as_ref().expect("layout built");
+        let csr = |m: &Csr| m.rp.len() * 8 + m.ci.len() * 4 + m.v.len() * 8;
+        let n = pattern.nrows();
+        let nnz = pattern.row_idx().len();
+        let mut parts = vec![
+            ("values".to_string(), nnz * 8),
+            ("pattern".into(), (nnz + n + 1) * 4),
+            ("transpose".into(), layout.transpose.len() * 4),
+            (
+                "numbering".into(),
+                (layout.u_free.len() + layout.p_free.len()) * 8 + n * 5,
+            ),
+            ("K_up".into(), csr(&blocks.k_up)),
+            ("mass".into(), csr(&layout.mass)),
+        ];
+        parts.extend(amg.bytes_by_part());
+        parts.push(("krylov".into(), krylov_bytes(n, restart)));
+        let total: usize = parts.iter().map(|p| p.1).sum();
+        let mut out: Vec<String> = parts.iter().map(|(k, b)| format!("{k}={b}")).collect();
+        out.push(format!("total={total} per_unknown={}", total / n.max(1)));
+        out.join(" ")
+    }
+}
+
 fn fresh(amg: Amg) -> Kept {
     Kept {
         amg,
@@ -412,27 +495,22 @@ impl Kept {
 
 impl Layout {
     fn new(
-        pattern: &SymbolicSparseColMat<usize>,
+        pattern: &SymbolicSparseColMat<FactorIndex>,
         is_pressure: &[bool],
         geometry: &DofGeometry,
     ) -> Result<Layout, MechError> {
         let n = pattern.nrows();
         let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
-        if cp[n] > u32::MAX as usize {
-            return Err(MechError::Linear(format!(
-                "the tangent has {} nonzeros, more than the {} the iterative solver indexes",
-                cp[n],
-                u32::MAX
-            )));
-        }
+        // the pattern's u32 positions bound the transpose map's (the direct
+        // path narrows it to FactorIndex or refuses the solve)
         let transpose: Vec<u32> = (0..n)
             .into_par_iter()
             .flat_map_iter(|c| {
-                (cp[c]..cp[c + 1]).map(move |k| {
-                    let r = ri[k];
-                    let kt = ri[cp[r]..cp[r + 1]]
-                        .binary_search(&c)
-                        .map(|p| (cp[r] + p) as u32);
+                column(cp, c).map(move |k| {
+                    let r = ri[k] as usize;
+                    let kt = ri[column(cp, r)]
+                        .binary_search(&(c as FactorIndex))
+                        .map(|p| cp[r] + p as u32);
                     kt.unwrap_or(u32::MAX)
                 })
             })
@@ -442,13 +520,21 @@ impl Layout {
                 "tangent pattern is not structurally symmetric".into(),
             ));
         }
-        let u_free = (0..n).filter(|&i| !is_pressure[i]).collect();
+        let u_free: Vec<usize> = (0..n).filter(|&i| !is_pressure[i]).collect();
         let p_free: Vec<usize> = (0..n).filter(|&i| is_pressure[i]).collect();
+        let mut local = vec![0u32; n];
+        for (i, &f) in u_free.iter().enumerate() {
+            local[f] = i as u32;
+        }
+        for (i, &f) in p_free.iter().enumerate() {
+            local[f] = i as u32;
+        }
         let mass = mass_block(&geometry.pressure_mass, &p_free, n);
         Ok(Layout {
             u_free,
             p_free,
             is_pressure: is_pressure.to_vec(),
+            local,
             transpose,
             mass,
         })
@@ -492,6 +578,9 @@ struct Blocks {
     /// Symmetric part of the displacement block (`None` when the kept
     /// hierarchy is used as it is).
     a: Option<Csr>,
+    /// Whether the displacement block is exactly symmetric (dead loads): its
+    /// symmetric part is then its own values ([`DisplacementBlock`]).
+    symmetric: bool,
     /// K_up: displacement rows, pressure columns.
     k_up: Csr,
     /// Ŝ's diagonal (negative).
@@ -505,33 +594,29 @@ struct Blocks {
 
 impl Blocks {
     fn new(
-        pattern: &SymbolicSparseColMat<usize>,
+        pattern: &SymbolicSparseColMat<FactorIndex>,
         values: &[f64],
         layout: &Layout,
         kind: SchurApproximation,
         reuse: Reuse,
     ) -> Result<Blocks, MechError> {
-        let n = pattern.nrows();
         let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
-        // block-local index of each free unknown
-        let mut local = vec![0u32; n];
-        for (i, &f) in layout.u_free.iter().enumerate() {
-            local[f] = i as u32;
-        }
-        for (i, &f) in layout.p_free.iter().enumerate() {
-            local[f] = i as u32;
-        }
+        let local = &layout.local;
         let is_p = |f: usize| layout.is_pressure[f];
         // row i of a block = column i of the CSC (symmetric pattern); the
         // entry K[i, r] sits at the transposed position
         let t = &layout.transpose;
+        let symmetric = layout.u_free.par_iter().all(|&c| {
+            column(cp, c).all(|k| is_p(ri[k] as usize) || values[k] == values[t[k] as usize])
+        });
         let block = |rows: &[usize], want_p: bool, sym: bool| {
             let mut rp = vec![0usize];
             let (mut ci, mut v) = (Vec::new(), Vec::new());
             for &c in rows {
-                for k in cp[c]..cp[c + 1] {
-                    if is_p(ri[k]) == want_p {
-                        ci.push(local[ri[k]]);
+                for k in column(cp, c) {
+                    let r = ri[k] as usize;
+                    if is_p(r) == want_p {
+                        ci.push(local[r]);
                         let kt = t[k] as usize;
                         v.push(if sym {
                             0.5 * (values[k] + values[kt])
@@ -549,8 +634,8 @@ impl Blocks {
             .u_free
             .iter()
             .map(|&c| {
-                (cp[c]..cp[c + 1])
-                    .find(|&k| ri[k] == c)
+                column(cp, c)
+                    .find(|&k| ri[k] as usize == c)
                     .map_or(0.0, |k| values[k])
             })
             .collect();
@@ -573,8 +658,8 @@ impl Blocks {
         let mut schur = Vec::with_capacity(layout.p_free.len());
         for &c in &layout.p_free {
             let mut s = 0.0;
-            for k in cp[c]..cp[c + 1] {
-                let r = ri[k];
+            for k in column(cp, c) {
+                let r = ri[k] as usize;
                 if r == c {
                     s += values[k];
                 } else if !is_p(r) {
@@ -607,6 +692,7 @@ impl Blocks {
         }
         Ok(Blocks {
             a,
+            symmetric,
             k_up,
             schur,
             kind,
@@ -691,10 +777,159 @@ fn rigid_body_modes(layout: &Layout, g: &DofGeometry) -> NearNullspace {
     }
 }
 
+/// One Newton system with its preconditioner's parts, ready for FGMRES.
+struct System<'a> {
+    pattern: &'a SymbolicSparseColMat<FactorIndex>,
+    values: &'a [f64],
+    layout: &'a Layout,
+    blocks: &'a Blocks,
+    amg: &'a Amg,
+    aug: Option<&'a Augmentation>,
+}
+
+impl System<'_> {
+    /// K x, or T K x for the augmented system ([`Augmentation`]).
+    fn apply(&self, x: &[f64]) -> Vec<f64> {
+        let mut y = full_product(self.pattern, self.values, &self.layout.transpose, x);
+        if let Some(al) = self.aug {
+            al.apply_t(&self.blocks.k_up, self.layout, &mut y);
+        }
+        y
+    }
+
+    /// The finest level's operator: the displacement block through the
+    /// tangent's values, plus the augmentation's K_up W⁻¹ K_upᵀ.
+    fn fine(&self, x: &[f64]) -> Vec<f64> {
+        let fine = DisplacementBlock {
+            pattern: self.pattern,
+            values: self.values,
+            layout: self.layout,
+            symmetric: self.blocks.symmetric,
+        };
+        let mut y = fine.mul(x);
+        if let Some(al) = self.aug {
+            al.add_gram(&self.blocks.k_up, x, &mut y);
+        }
+        y
+    }
+
+    /// z = P⁻¹ v, P = [Â K_up; 0 Ŝ] (module docs; with the augmentation
+    /// [Â_γ K_up'; 0 Ŝ_γ]): first the pressure, then the displacement.
+    fn precondition(&self, v: &[f64]) -> Vec<f64> {
+        let (layout, blocks) = (self.layout, self.blocks);
+        let vp: Vec<f64> = layout.p_free.iter().map(|&f| v[f]).collect();
+        let mut zp = blocks.schur_solve(&layout.mass, &vp);
+        if let Some(al) = self.aug {
+            al.correct_schur(&vp, &mut zp);
+        }
+        let mut kz = blocks.k_up.mul(&zp);
+        if let Some(al) = self.aug {
+            al.add_upper(&blocks.k_up, &zp, &mut kz);
+        }
+        let vu: Vec<f64> = layout
+            .u_free
+            .iter()
+            .zip(&kz)
+            .map(|(&f, k)| v[f] - k)
+            .collect();
+        let fine = |x: &[f64]| self.fine(x);
+        let zu = self.amg.vcycle_with(&vu, &fine);
+        let mut z = vec![0.0; v.len()];
+        for (&f, x) in layout.u_free.iter().zip(zu) {
+            z[f] = x;
+        }
+        for (&f, x) in layout.p_free.iter().zip(zp) {
+            z[f] = x;
+        }
+        z
+    }
+
+    /// FGMRES on K x = b to `tol` (x, iterations, true relative residual).
+    /// The augmented system T K x = T b has K's solution; its residual is
+    /// T's, so the true one is checked and the correction solved again (at
+    /// most three rounds, iterative refinement) until it is below `tol`.
+    fn solve(&self, b: &[f64], tol: f64, restart: usize, cycles: usize) -> (Vec<f64>, usize, f64) {
+        let apply = |x: &[f64]| self.apply(x);
+        let mut precond = |v: &[f64]| self.precondition(v);
+        let Some(al) = self.aug else {
+            return fgmres(&apply, &mut precond, b, tol, restart, cycles);
+        };
+        let b_norm = norm2(b).max(1e-300);
+        let mut x = vec![0.0; b.len()];
+        let mut r = b.to_vec();
+        let (mut total, mut rel) = (0, 1.0);
+        for _ in 0..3 {
+            let mut tr = r.clone();
+            al.apply_t(&self.blocks.k_up, self.layout, &mut tr);
+            let goal = tol * b_norm / norm2(&r).max(1e-300);
+            let (dx, its, _) = fgmres(&apply, &mut precond, &tr, goal, restart, cycles);
+            total += its;
+            x.iter_mut().zip(&dx).for_each(|(a, d)| *a += d);
+            let kx = full_product(self.pattern, self.values, &self.layout.transpose, &x);
+            r = b.iter().zip(&kx).map(|(a, c)| a - c).collect();
+            rel = norm2(&r) / b_norm;
+            if rel <= tol || !rel.is_finite() {
+                break;
+            }
+        }
+        (x, total, rel)
+    }
+}
+
+fn norm2(v: &[f64]) -> f64 {
+    v.iter().map(|a| a * a).sum::<f64>().sqrt()
+}
+
+/// The symmetric part ½(K_uu + K_uuᵀ) of the tangent's displacement block,
+/// applied through the tangent's own CSC values: the AMG's finest level uses
+/// it instead of a copy of the block ([`Amg::release_finest`]; the copy was
+/// ≈ 2 kB per unknown, docs/notes/iterative.md, iter3). The sums run in the
+/// copy's order (the column's entries, pressures skipped), so the products
+/// are the copy's bit for bit; with an exactly symmetric block (dead loads)
+/// the entry itself is ½(a + a) = a.
+struct DisplacementBlock<'a> {
+    pattern: &'a SymbolicSparseColMat<FactorIndex>,
+    values: &'a [f64],
+    layout: &'a Layout,
+    symmetric: bool,
+}
+
+impl DisplacementBlock<'_> {
+    /// y = ½(K_uu + K_uuᵀ) x, x and y in the displacement block's numbering.
+    fn mul(&self, x: &[f64]) -> Vec<f64> {
+        let (cp, ri) = (self.pattern.col_ptr(), self.pattern.row_idx());
+        let (l, v) = (self.layout, self.values);
+        l.u_free
+            .par_iter()
+            .with_min_len(256)
+            .map(|&c| {
+                let mut s = 0.0;
+                for k in column(cp, c) {
+                    let r = ri[k] as usize;
+                    if !l.is_pressure[r] {
+                        let a = if self.symmetric {
+                            v[k]
+                        } else {
+                            0.5 * (v[k] + v[l.transpose[k] as usize])
+                        };
+                        s += a * x[l.local[r] as usize];
+                    }
+                }
+                s
+            })
+            .collect()
+    }
+}
+
+/// The positions of column `c` in a CSC pattern with u32 column pointers.
+fn column(cp: &[FactorIndex], c: usize) -> std::ops::Range<usize> {
+    cp[c] as usize..cp[c + 1] as usize
+}
+
 /// K x with K's CSC values, rows in parallel (row i of K is column i of the
 /// symmetric pattern, its values at the transposed positions).
 fn full_product(
-    pattern: &SymbolicSparseColMat<usize>,
+    pattern: &SymbolicSparseColMat<FactorIndex>,
     values: &[f64],
     transpose: &[u32],
     x: &[f64],
@@ -704,8 +939,8 @@ fn full_product(
         .into_par_iter()
         .with_min_len(256)
         .map(|i| {
-            (cp[i]..cp[i + 1])
-                .map(|k| values[transpose[k] as usize] * x[ri[k]])
+            column(cp, i)
+                .map(|k| values[transpose[k] as usize] * x[ri[k] as usize])
                 .sum()
         })
         .collect()
@@ -763,6 +998,12 @@ pub(super) mod tests {
         Solver::new(problem).unwrap()
     }
 
+    /// The solver's tangent pattern with the direct path's u32 indices (what
+    /// [`crate::linear::LinearSolver`] hands the iterative path).
+    pub(super) fn narrow(s: &Solver) -> SymbolicSparseColMat<FactorIndex> {
+        crate::linear::narrow_pattern(&s.pattern.symbolic).expect("pattern fits u32")
+    }
+
     /// The tangent at a deformed state (the converged cantilever), solved
     /// directly (LDLᵀ + GMRES to 1e-12) and iteratively (to 1e-10): the
     /// solutions agree to 1e-8 relative (the tolerance times the system's
@@ -784,7 +1025,7 @@ pub(super) mod tests {
             DofGeometry::new(&s.spaces.elements, &s.pattern.free, n, s.reference.values());
         let mut it = IterativeSolver::new(IterativeOptions::default(), geometry);
         let (x, stats) = it
-            .solve(&s.pattern.symbolic, &sys.values, &b, &is_pressure, 1e-12)
+            .solve(&narrow(&s), &sys.values, &b, &is_pressure, 1e-12)
             .unwrap();
         let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let diff = x
@@ -803,7 +1044,7 @@ pub(super) mod tests {
 
 #[cfg(test)]
 mod refinement {
-    use super::tests::block;
+    use super::tests::{block, narrow};
     use super::*;
     use crate::{Level, Solver};
 
@@ -852,10 +1093,12 @@ mod refinement {
             .into_iter()
             .enumerate()
             {
+                // without the augmentation: the Schur approximations alone
                 let mut it = IterativeSolver::new(IterativeOptions::default(), geometry(&s))
-                    .with_schur(kind);
+                    .with_schur(kind)
+                    .with_augmentation(None);
                 let (_, stats) = it
-                    .solve(&s.pattern.symbolic, &values, &b, &is_pressure, 1e-12)
+                    .solve(&narrow(&s), &values, &b, &is_pressure, 1e-12)
                     .unwrap();
                 its[slot] = stats.gmres_iterations;
             }
@@ -885,8 +1128,8 @@ mod refinement {
             let s = block(c);
             let (values, _, is_pressure) = reference_system(&s);
             let g = geometry(&s);
-            let layout = Layout::new(&s.pattern.symbolic, &is_pressure, &g).unwrap();
-            let exact = exact_schur(&s.pattern.symbolic, &values, &layout);
+            let layout = Layout::new(&narrow(&s), &is_pressure, &g).unwrap();
+            let exact = exact_schur(&narrow(&s), &values, &layout);
             let mut k = [0.0; 2];
             for (slot, kind) in [
                 SchurApproximation::PressureMass,
@@ -895,8 +1138,7 @@ mod refinement {
             .into_iter()
             .enumerate()
             {
-                let blocks =
-                    Blocks::new(&s.pattern.symbolic, &values, &layout, kind, Reuse::Keep).unwrap();
+                let blocks = Blocks::new(&narrow(&s), &values, &layout, kind, Reuse::Keep).unwrap();
                 let approx = dense_approximation(&blocks, &layout.mass);
                 let (lo, hi) = generalised_range(&exact, &approx);
                 assert!(lo > 0.0, "{kind:?}: S and Ŝ of one sign");
@@ -913,15 +1155,14 @@ mod refinement {
         };
         let sys = s.assemble(&sol.x, &sol.p, level, true, true, None).unwrap();
         let is_pressure = crate::solver::pressure_flags(&s.pattern, s.spaces.n_u);
-        let layout = Layout::new(&s.pattern.symbolic, &is_pressure, &geometry(&s)).unwrap();
-        let exact = exact_schur(&s.pattern.symbolic, &sys.values, &layout);
+        let layout = Layout::new(&narrow(&s), &is_pressure, &geometry(&s)).unwrap();
+        let exact = exact_schur(&narrow(&s), &sys.values, &layout);
         let mut deformed = Vec::new();
         for kind in [
             SchurApproximation::PressureMass,
             SchurApproximation::Diagonal,
         ] {
-            let blocks =
-                Blocks::new(&s.pattern.symbolic, &sys.values, &layout, kind, Reuse::Keep).unwrap();
+            let blocks = Blocks::new(&narrow(&s), &sys.values, &layout, kind, Reuse::Keep).unwrap();
             deformed.push(generalised_range(
                 &exact,
                 &dense_approximation(&blocks, &layout.mass),
@@ -947,7 +1188,7 @@ mod refinement {
 
     /// −S, dense (n_p × n_p).
     fn exact_schur(
-        pattern: &SymbolicSparseColMat<usize>,
+        pattern: &SymbolicSparseColMat<FactorIndex>,
         values: &[f64],
         layout: &Layout,
     ) -> nalgebra::DMatrix<f64> {
@@ -969,8 +1210,8 @@ mod refinement {
         let mut kpp = nalgebra::DMatrix::<f64>::zeros(np, np);
         let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
         for c in 0..n {
-            for k in cp[c]..cp[c + 1] {
-                let r = ri[k];
+            for k in column(cp, c) {
+                let r = ri[k] as usize;
                 let (lr, lc) = (local[r], local[c]);
                 match (layout.is_pressure[r], layout.is_pressure[c]) {
                     (false, false) => a[(lr, lc)] += 0.5 * values[k],
@@ -1045,8 +1286,9 @@ mod refinement {
         let sys = s.assemble(&sol.x, &sol.p, level, true, true, None).unwrap();
         let direct = s.linear.solve(&sys.values, &b).unwrap();
         let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let pattern = &s.pattern.symbolic;
-        let mut it = IterativeSolver::new(IterativeOptions::default(), geometry(&s));
+        let pattern = &narrow(&s);
+        let mut it =
+            IterativeSolver::new(IterativeOptions::default(), geometry(&s)).with_augmentation(None);
         it.solve(pattern, &values0, &b, &is_pressure, 1e-12)
             .unwrap();
         let mut runs = Vec::new();
@@ -1063,7 +1305,8 @@ mod refinement {
             let stale = it.kept.as_ref().unwrap().stale;
             runs.push((reuse, stats.gmres_iterations, stale));
         }
-        let mut fresh = IterativeSolver::new(IterativeOptions::default(), geometry(&s));
+        let mut fresh =
+            IterativeSolver::new(IterativeOptions::default(), geometry(&s)).with_augmentation(None);
         let (_, stats) = fresh
             .solve(pattern, &sys.values, &b, &is_pressure, 1e-12)
             .unwrap();
