@@ -335,6 +335,17 @@ impl Amg {
         self.cycle(0, b, fine)
     }
 
+    /// Re-estimates the finest level's ρ(D⁻¹A) for the operator `fine`
+    /// applies: a kept hierarchy smooths a later tangent, and a Chebyshev
+    /// interval that does not cover the new spectrum amplifies its top
+    /// (measured: a reference-state hierarchy on the stretched 12 × 3 × 3
+    /// block stalled at 2.7e-2 after 1 000 iterations without this).
+    pub fn retune_finest(&mut self, fine: &dyn Fn(&[f64]) -> Vec<f64>) {
+        if let Some(l0) = self.levels.first_mut() {
+            l0.rho = spectral_radius_of(fine, &l0.inv_diag);
+        }
+    }
+
     /// Drops the finest level's operator once the hierarchy is built (its
     /// diagonal, ρ, prolongators and coarser levels stay); later cycles must
     /// come through [`Amg::vcycle_with`].
@@ -493,13 +504,18 @@ fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {
 /// ρ(D⁻¹A) by 15 power iterations from a fixed start (deterministic),
 /// 5 % added as PyAMG does for a lower estimate's safety.
 fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
-    let n = a.n_rows();
+    spectral_radius_of(&|x: &[f64]| a.mul(x), inv_diag)
+}
+
+/// [`spectral_radius`] of the operator `a` applies.
+fn spectral_radius_of(a: &dyn Fn(&[f64]) -> Vec<f64>, inv_diag: &[f64]) -> f64 {
+    let n = inv_diag.len();
     let mut x: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.618).sin() + 1.1).collect();
     let mut lambda = 1.0;
     for _ in 0..15 {
         let nx = x.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
         x.iter_mut().for_each(|v| *v /= nx);
-        let y: Vec<f64> = a.mul(&x).iter().zip(inv_diag).map(|(v, d)| v * d).collect();
+        let y: Vec<f64> = a(&x).iter().zip(inv_diag).map(|(v, d)| v * d).collect();
         lambda = y.iter().map(|v| v * v).sum::<f64>().sqrt();
         x = y;
     }

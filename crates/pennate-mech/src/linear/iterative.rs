@@ -28,9 +28,16 @@
 //! ([`Reuse`]); each
 //! solve stops at the larger of the linear tolerance and Newton's forcing term.
 //!
-//! Memory: the tangent, the AMG hierarchy (its finest operator is a copy of the
-//! displacement block with u32 indices), K_up, the pressure mass matrix and
-//! 2 × `restart` Krylov vectors; no factor. Contact problems rebuild the linear
+//! With `augmentation` γ > 0 (the default, γ = 1) the system is solved in its
+//! augmented-Lagrangian form (iterative/augmented.rs; Benzi & Olshanskii
+//! 2006), which on the stretched bipennate block needs 2.3–2.7× fewer
+//! iterations (docs/notes/iterative.md, iter3).
+//!
+//! Memory: the tangent and its u32 pattern (the direct path's), a transpose
+//! map, the AMG hierarchy (its finest level applied through the tangent's own
+//! values: [`DisplacementBlock`]), K_up, the pressure mass matrix and
+//! 2 × `restart` + 1 Krylov vectors in one buffer (iterative/krylov.rs); no
+//! factor. Contact problems rebuild the linear
 //! solver with their couplings and use the direct path.
 
 use faer::sparse::SymbolicSparseColMat;
@@ -356,7 +363,12 @@ impl IterativeSolver {
             None => a,
         });
         let kept = match (reuse, self.kept.take()) {
-            (Reuse::Keep, Some(k)) => k,
+            (Reuse::Keep, Some(mut k)) => {
+                let fine =
+                    |x: &[f64]| fine_product(pattern, values, layout, &blocks, aug.as_ref(), x);
+                k.amg.retune_finest(&fine);
+                k
+            }
             (Reuse::Refresh, Some(k)) => {
                 let a = a.expect("displacement block built");
                 fresh(
@@ -800,17 +812,14 @@ impl System<'_> {
     /// The finest level's operator: the displacement block through the
     /// tangent's values, plus the augmentation's K_up W⁻¹ K_upᵀ.
     fn fine(&self, x: &[f64]) -> Vec<f64> {
-        let fine = DisplacementBlock {
-            pattern: self.pattern,
-            values: self.values,
-            layout: self.layout,
-            symmetric: self.blocks.symmetric,
-        };
-        let mut y = fine.mul(x);
-        if let Some(al) = self.aug {
-            al.add_gram(&self.blocks.k_up, x, &mut y);
-        }
-        y
+        fine_product(
+            self.pattern,
+            self.values,
+            self.layout,
+            self.blocks,
+            self.aug,
+            x,
+        )
     }
 
     /// z = P⁻¹ v, P = [Â K_up; 0 Ŝ] (module docs; with the augmentation
@@ -874,6 +883,28 @@ impl System<'_> {
         }
         (x, total, rel)
     }
+}
+
+/// The AMG's finest operator applied to `x` ([`System::fine`]).
+fn fine_product(
+    pattern: &SymbolicSparseColMat<FactorIndex>,
+    values: &[f64],
+    layout: &Layout,
+    blocks: &Blocks,
+    aug: Option<&Augmentation>,
+    x: &[f64],
+) -> Vec<f64> {
+    let fine = DisplacementBlock {
+        pattern,
+        values,
+        layout,
+        symmetric: blocks.symmetric,
+    };
+    let mut y = fine.mul(x);
+    if let Some(al) = aug {
+        al.add_gram(&blocks.k_up, x, &mut y);
+    }
+    y
 }
 
 fn norm2(v: &[f64]) -> f64 {
