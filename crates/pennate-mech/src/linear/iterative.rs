@@ -397,8 +397,7 @@ impl IterativeSolver {
         };
         let o = self.options;
         let restart = o.restart.clamp(1, o.max_iterations.max(1));
-        let cycles = o.max_iterations.div_ceil(restart).max(1);
-        let (x, iterations, rel) = system.solve(b, tolerance, restart, cycles);
+        let (x, iterations, rel) = system.solve(b, tolerance, restart, o.max_iterations.max(1));
         if reuse != Reuse::Keep {
             tracing::debug!(
                 bytes = %self.memory(pattern, &blocks, amg, restart),
@@ -856,11 +855,19 @@ impl System<'_> {
     /// FGMRES on K x = b to `tol` (x, iterations, true relative residual).
     /// The augmented system T K x = T b has K's solution; its residual is
     /// T's, so the true one is checked and the correction solved again (at
-    /// most three rounds, iterative refinement) until it is below `tol`.
-    fn solve(&self, b: &[f64], tol: f64, restart: usize, cycles: usize) -> (Vec<f64>, usize, f64) {
+    /// most three rounds, iterative refinement) until it is below `tol`;
+    /// `max_iterations` bounds all rounds together.
+    fn solve(
+        &self,
+        b: &[f64],
+        tol: f64,
+        restart: usize,
+        max_iterations: usize,
+    ) -> (Vec<f64>, usize, f64) {
         let apply = |x: &[f64]| self.apply(x);
         let mut precond = |v: &[f64]| self.precondition(v);
         let Some(al) = self.aug else {
+            let cycles = max_iterations.div_ceil(restart).max(1);
             return fgmres(&apply, &mut precond, b, tol, restart, cycles);
         };
         let b_norm = norm2(b).max(1e-300);
@@ -871,7 +878,13 @@ impl System<'_> {
             let mut tr = r.clone();
             al.apply_t(&self.blocks.k_up, self.layout, &mut tr);
             let goal = tol * b_norm / norm2(&r).max(1e-300);
-            let (dx, its, _) = fgmres(&apply, &mut precond, &tr, goal, restart, cycles);
+            let left = max_iterations.saturating_sub(total);
+            if left == 0 {
+                break;
+            }
+            let round_restart = restart.min(left);
+            let cycles = left / round_restart;
+            let (dx, its, _) = fgmres(&apply, &mut precond, &tr, goal, round_restart, cycles);
             total += its;
             x.iter_mut().zip(&dx).for_each(|(a, d)| *a += d);
             let kx = full_product(self.pattern, self.values, &self.layout.transpose, &x);
