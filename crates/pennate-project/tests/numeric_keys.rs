@@ -55,6 +55,7 @@ linear = "iterative"
 linear_tolerance = 1e-10
 linear_max_iterations = 1000
 linear_restart = 100
+linear_augmentation = 1.0
 [[probe]]
 point = [10.0, 0.5, 1.0]
 [output]
