@@ -10,7 +10,7 @@
 # the log-log plot (`cargo run --release -p pennate-report --example
 # mech_scaling -- CSV PNG`).
 #
-#   benches/mech/run.sh [-s "small medium"] [-f "bipennate ellipsoid"] [-p] [-l iterative] [-r amd] [-o rows.csv]
+#   benches/mech/run.sh [-s "small medium"] [-f "bipennate ellipsoid"] [-p] [-l iterative] [-r amd] [-k 'key = value'] [-o rows.csv]
 #
 #   -s sizes: small (≈3 k unknowns), medium (≈20 k), large (≈60 k), xlarge (≈100 k);
 #      bipennate only: b300k (56x14x14, ≈300 k), b500k (68x17x17), b1m (84x21x21, ≈1 M)
@@ -21,6 +21,8 @@
 #   -r ordering: pennate with [solver] ordering = "amd" | "nested_dissection"
 #      (its rows' tool is pennate-amd / pennate-nested_dissection); default
 #      the solver's own choice ("auto")
+#   -k extra [solver] lines for pennate, e.g. -k 'linear_restart = 20' (each
+#      -k adds one line; the rows' tool gets no tag: use a separate -o)
 #   -o the CSV to write (default benches/mech/rows.csv)
 #
 # Environment: PENNATE (default target/release/pennate), FENICSX_VENV (default
@@ -51,15 +53,17 @@ peer=1
 linear=direct
 ordering=auto
 csv=$here/rows.csv
-while getopts "s:f:pl:r:o:" opt; do
+extra_keys=""
+while getopts "s:f:pl:r:k:o:" opt; do
     case $opt in
         s) sizes=$OPTARG ;;
         f) families=$OPTARG ;;
         p) peer=0 ;;
         l) linear=$OPTARG ;;
         r) ordering=$OPTARG ;;
+        k) extra_keys="$extra_keys$OPTARG\n" ;;
         o) csv=$OPTARG ;;
-        *) sed -n '2,33p' "$0"; exit 2 ;;
+        *) sed -n '2,31p' "$0"; exit 2 ;;
     esac
 done
 [ -x "$pennate" ] || { echo "no pennate binary at $pennate: cargo build --release -p pennate" >&2; exit 1; }
@@ -151,6 +155,7 @@ for family in $families; do
             tool=$tool-$ordering
             solver_keys="${solver_keys}ordering = \"$ordering\"\n"
         fi
+        solver_keys="$solver_keys$extra_keys"
         sed -e "s/^elements = .*/elements = $elements/" \
             -e "s/^\[output\]/[output]\nwrite_mesh = false/" \
             -e "s/^\[solver\]/[solver]\n$solver_keys/" \
