@@ -160,3 +160,92 @@ impl TensorModel {
         with_stored_dwi!(v, src => self.fit_streamed(src, mask, on_slice))
     }
 }
+
+/// The `voxels.csv` values of a streamed fit, kept slice by slice as the
+/// slices are handed over ([`VoxelRows::record`] from `on_slice`): the
+/// eigenvalues and the signed principal eigenvector, 48 bytes a voxel against
+/// the 128 of a [`VoxelTensor`] (FA and MD are recomputed from the
+/// eigenvalues when a row is asked for, by the same functions). The table
+/// itself cannot be written while the fit runs: its rows are in C order of
+/// (i, j, k), k fastest, so its first row needs every z slice.
+#[derive(Debug)]
+pub struct VoxelRows {
+    slice: usize,
+    slices: Vec<std::sync::Mutex<SliceRows>>,
+}
+
+/// One slice's values: per voxel `[λ1, λ2, λ3, e1x, e1y, e1z]`, and its mask.
+#[derive(Debug, Default)]
+struct SliceRows {
+    values: Vec<[f64; 6]>,
+    mask: Vec<bool>,
+}
+
+impl VoxelRows {
+    /// Room for a `dims` grid (nothing is allocated until a slice comes).
+    pub fn new(dims: [usize; 3]) -> VoxelRows {
+        let [nx, ny, nz] = dims;
+        VoxelRows {
+            slice: nx * ny,
+            slices: (0..nz).map(|_| Default::default()).collect(),
+        }
+    }
+
+    /// Keeps the values of the slice just fitted (any thread).
+    pub fn record(&self, d: &SliceDone<'_>) {
+        let values = d
+            .voxels
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.evals;
+                let [x, y, z] = crate::metrics::canonical_sign(t.evecs[0]);
+                [a, b, c, x, y, z]
+            })
+            .collect();
+        let mut s = self.slices[d.z].lock().unwrap_or_else(|e| e.into_inner());
+        *s = SliceRows {
+            values,
+            mask: d.mask.to_vec(),
+        };
+    }
+
+    /// The finished table: `row(v)` as [`TensorFit::voxel_row`](crate::TensorFit::voxel_row)
+    /// gives it for the same fit.
+    pub fn into_table(self) -> VoxelTable {
+        VoxelTable {
+            slice: self.slice,
+            slices: self
+                .slices
+                .into_iter()
+                .map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner()))
+                .collect(),
+        }
+    }
+}
+
+/// The recorded values of every slice ([`VoxelRows::into_table`]).
+#[derive(Debug)]
+pub struct VoxelTable {
+    slice: usize,
+    slices: Vec<SliceRows>,
+}
+
+impl VoxelTable {
+    /// The `voxels.csv` row of voxel `v` (NIfTI order), `None` outside the
+    /// mask or in a slice never recorded.
+    pub fn row(&self, v: usize) -> Option<pennate_io::voxels_csv::VoxelRow> {
+        let s = &self.slices[v / self.slice];
+        let i = v % self.slice;
+        if !s.mask.get(i).copied().unwrap_or(false) {
+            return None;
+        }
+        let [l1, l2, l3, x, y, z] = s.values[i];
+        let evals = [l1, l2, l3];
+        Some(pennate_io::voxels_csv::VoxelRow {
+            fa: crate::metrics::fa(&evals),
+            md: crate::metrics::md(&evals),
+            evals,
+            e1: [x, y, z],
+        })
+    }
+}

@@ -2,13 +2,15 @@
 //! keeps no per-voxel array but hands over the same slices and returns the
 //! counts and QA statistics of the whole-array fit to the bit: every method,
 //! masks with holes, an empty slice, an empty mask; a NaN inside the mask is
-//! the same error; a uniform field gives its closed-form FA and MD.
+//! the same error; a uniform field gives its closed-form FA and MD; the
+//! voxels.csv rows kept while streaming (`VoxelRows`) are the whole fit's.
 
 use std::sync::Mutex;
 
 use pennate_dti::mask::{FitMask, S0Threshold};
 use pennate_dti::metrics;
 use pennate_dti::qa::QA_PERCENTILES;
+use pennate_dti::stream::VoxelRows;
 use pennate_dti::synth::{signal, synthetic_muscle, tensor_from_axes};
 use pennate_dti::{DwiSamples, FitMethod, GradientTable, SliceDone, TensorModel, VoxelTensor};
 use pennate_io::gradients::VectorConvention;
@@ -68,7 +70,13 @@ fn streamed_fit_hands_over_the_slices_and_statistics_of_the_whole_fit() {
             let model = TensorModel::new(gtab.clone(), method).unwrap();
             let whole = model.fit(&dwi, mask).unwrap();
             let got = Collected::new(nvox, 5);
-            let s = model.fit_streamed(&dwi, mask, &|d| got.take(d)).unwrap();
+            let rows = VoxelRows::new([12, 10, 5]);
+            let s = model
+                .fit_streamed(&dwi, mask, &|d| {
+                    rows.record(&d);
+                    got.take(d)
+                })
+                .unwrap();
             let at = format!("{what} {method:?}");
             assert_eq!(
                 *got.seen.lock().unwrap(),
@@ -78,6 +86,12 @@ fn streamed_fit_hands_over_the_slices_and_statistics_of_the_whole_fit() {
             let streamed = got.voxels.into_inner().unwrap();
             for (i, (x, y)) in whole.voxels.iter().zip(&streamed).enumerate() {
                 assert_eq!(format!("{x:?}"), format!("{y:?}"), "{at}: voxel {i}");
+            }
+            // the voxels.csv rows kept while streaming are the whole fit's, bit for bit
+            let rows = rows.into_table();
+            for v in 0..nvox {
+                let (a, b) = (whole.voxel_row(v), rows.row(v));
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{at}: row {v}");
             }
             assert_eq!(s.counts, whole.counts(), "{at}: counts");
             assert_eq!(s.qa, whole.qa_statistics(), "{at}: QA statistics");

@@ -31,6 +31,7 @@ pub mod format_error;
 pub mod g9;
 pub mod gradients;
 mod gunzip;
+pub mod gz_stream;
 pub mod hostmesh_dir;
 pub mod landmarks;
 pub mod machine;

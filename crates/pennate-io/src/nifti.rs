@@ -830,8 +830,8 @@ impl Samples<'_> {
         // a 100 MB map is not copied whole.
         macro_rules! put {
             ($d:expr, $n:expr) => {{
-                let mut buf = Vec::with_capacity(8192 * $n);
-                for chunk in $d.chunks(8192) {
+                let mut buf = Vec::with_capacity(WRITE_RUN * $n);
+                for chunk in $d.chunks(WRITE_RUN) {
                     buf.clear();
                     for v in chunk {
                         buf.extend_from_slice(&v.to_le_bytes());
@@ -851,6 +851,11 @@ impl Samples<'_> {
         }
     }
 }
+
+/// Samples per write of [`write_volume`] for types it converts (uint8 and
+/// RGB24 go in one write): a `.nii.gz` [`SlabWriter`] feeds its encoder in
+/// the same writes, so that the bytes are the same.
+const WRITE_RUN: usize = 8192;
 
 /// What to write besides the samples.
 #[derive(Debug, Clone)]
@@ -936,18 +941,34 @@ pub fn write_volume(
     .map_err(|e| FormatError::os(path, e))
 }
 
-/// An uncompressed NIfTI-1 image written slab by slab while its samples are
-/// computed (`pennate dti fit` writes each slice as soon as it is fitted):
-/// the header first, then [`SlabWriter::write`] puts runs of voxels of one
-/// component at their place, from any thread. The bytes are those
-/// [`write_volume`] writes for the same samples (parts never written read
-/// as zero); the file appears at [`crate::atomic::commit_all`].
+/// A NIfTI-1 image written slab by slab while its samples are computed
+/// (`pennate dti fit` writes each slice as soon as it is fitted): the header
+/// first, then [`SlabWriter::write`] puts runs of voxels of one component at
+/// their place, from any thread. The bytes are those [`write_volume`] writes
+/// for the same samples — for a `.nii.gz` name too, gzipped in file order as
+/// the runs arrive ([`crate::gz_stream::OrderedGz`]) — and the file appears at
+/// [`crate::atomic::commit_all`] of what [`SlabWriter::finish`] returns. In an
+/// uncompressed file, parts never written read as zero; a `.nii.gz` with parts
+/// missing is an error at [`SlabWriter::finish`].
 #[derive(Debug)]
 pub struct SlabWriter {
-    file: crate::atomic::PositionalFile,
+    target: SlabTarget,
     voxels: usize,
     components: usize,
     stored: StoredType,
+}
+
+/// Where a [`SlabWriter`]'s bytes go.
+#[derive(Debug)]
+enum SlabTarget {
+    /// `.nii`: written in place (`pwrite`).
+    Plain(crate::atomic::PositionalFile),
+    /// `.nii.gz`: compressed in file order (boxed: its locks and buffers
+    /// are much larger than a file handle).
+    Gzip {
+        path: std::path::PathBuf,
+        gz: Box<crate::gz_stream::OrderedGz>,
+    },
 }
 
 /// The stored types a [`SlabWriter`] writes.
@@ -962,7 +983,8 @@ pub enum SlabType {
 }
 
 impl SlabWriter {
-    /// Creates `path` (which must end in `.nii`) for a `dims` image.
+    /// Creates `path` (`.nii`, or `.nii.gz` for a gzipped file at
+    /// [`write_volume`]'s level) for a `dims` image.
     pub fn create(
         path: &Path,
         dims: [usize; 4],
@@ -974,30 +996,53 @@ impl SlabWriter {
             SlabType::U8 => StoredType::U8,
             SlabType::Rgb24 => StoredType::Rgb24,
         };
-        if path.to_string_lossy().ends_with(".gz")
-            || dims.iter().any(|&d| d == 0 || d > i16::MAX as usize)
-        {
+        if dims.iter().any(|&d| d == 0 || d > i16::MAX as usize) {
             return Err(FormatError::content(
                 path,
                 None,
-                format!(
-                    "internal: a slab writer needs an uncompressed .nii of 1..=32767 per axis (dims {dims:?})"
-                ),
+                format!("internal: a slab writer needs 1..=32767 voxels per axis (dims {dims:?})"),
             ));
         }
         let n: usize = dims.iter().product();
         let header = header_bytes(dims, stored, opt);
         let len = (header.len() + n * stored.size()) as u64;
-        let file = crate::atomic::PositionalFile::create(path, len)
-            .map_err(|e| FormatError::os(path, e))?;
-        file.write_at(0, &header)
-            .map_err(|e| FormatError::os(path, e))?;
+        let os = |e| FormatError::os(path, e);
+        let target = if path.to_string_lossy().ends_with(".gz") {
+            // write_volume's writes: the header, then runs of WRITE_RUN float32
+            // samples, or all the uint8 / RGB24 bytes at once
+            let writes = crate::gz_stream::Writes {
+                first: header.len(),
+                then: match stored {
+                    StoredType::U8 | StoredType::Rgb24 => usize::MAX,
+                    t => WRITE_RUN * t.size(),
+                },
+            };
+            let gz =
+                crate::gz_stream::OrderedGz::create(path, len, flate2::Compression::fast(), writes)
+                    .map_err(os)?;
+            gz.put(0, header).map_err(os)?;
+            SlabTarget::Gzip {
+                path: path.to_path_buf(),
+                gz: Box::new(gz),
+            }
+        } else {
+            let file = crate::atomic::PositionalFile::create(path, len).map_err(os)?;
+            file.write_at(0, &header).map_err(os)?;
+            SlabTarget::Plain(file)
+        };
         Ok(SlabWriter {
-            file,
+            target,
             voxels: dims[0] * dims[1] * dims[2],
             components: dims[3],
             stored,
         })
+    }
+
+    fn path(&self) -> &Path {
+        match &self.target {
+            SlabTarget::Plain(f) => f.path(),
+            SlabTarget::Gzip { path, .. } => path,
+        }
     }
 
     /// Writes `bytes` (little-endian samples of the stored type) of component
@@ -1009,7 +1054,7 @@ impl SlabWriter {
             || first_voxel + bytes.len() / size > self.voxels
         {
             return Err(FormatError::content(
-                self.file.path(),
+                self.path(),
                 None,
                 format!(
                     "internal: slab of {} bytes at component {component}, voxel {first_voxel}",
@@ -1018,9 +1063,11 @@ impl SlabWriter {
             ));
         }
         let offset = 352 + ((component * self.voxels + first_voxel) * size) as u64;
-        self.file
-            .write_at(offset, bytes)
-            .map_err(|e| FormatError::os(self.file.path(), e))
+        match &self.target {
+            SlabTarget::Plain(f) => f.write_at(offset, bytes),
+            SlabTarget::Gzip { gz, .. } => gz.put(offset, bytes.to_vec()),
+        }
+        .map_err(|e| FormatError::os(self.path(), e))
     }
 
     /// [`SlabWriter::write`] of float32 values: `values` in the file's byte
@@ -1042,9 +1089,14 @@ impl SlabWriter {
         self.write(component, first_voxel, scratch)
     }
 
-    /// The temporary file, for [`crate::atomic::commit_all`].
-    pub fn into_file(self) -> crate::atomic::PositionalFile {
-        self.file
+    /// The temporary file, for [`crate::atomic::commit_all`]: a `.nii.gz`'s
+    /// stream is ended here, and refused (its temporary file removed) if a
+    /// part of the image was never written.
+    pub fn finish(self) -> Result<crate::atomic::PositionalFile> {
+        match self.target {
+            SlabTarget::Plain(f) => Ok(f),
+            SlabTarget::Gzip { path, gz } => gz.finish().map_err(|e| FormatError::os(&path, e)),
+        }
     }
 }
 

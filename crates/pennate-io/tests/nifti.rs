@@ -340,8 +340,9 @@ fn big_endian_file_reads_like_little_endian() {
 
 /// A file written slab by slab (any order, as `dti fit`'s workers do) is byte
 /// for byte the file `write_volume` writes for the same samples, for every
-/// type the slab writer knows; unwritten parts read as zero; a bad slab is
-/// refused and nothing appears without the commit.
+/// type the slab writer knows, `.nii` and `.nii.gz`; a bad slab is refused
+/// and nothing appears without the commit; a `.nii.gz` with a slab missing
+/// is refused at `finish` and leaves no file.
 #[test]
 fn slab_written_files_equal_write_volume_files() {
     use pennate_io::atomic::commit_all;
@@ -367,36 +368,51 @@ fn slab_written_files_equal_write_volume_files() {
         (SlabType::U8, 1, u8s.clone(), Samples::U8(&u8s)),
         (SlabType::Rgb24, 1, rgb.clone(), Samples::Rgb24(&rgb)),
     ] {
-        let dims = [dims3[0], dims3[1], dims3[2], comps];
-        let whole = dir.path().join(format!("whole{comps}{kind:?}.nii"));
-        write_volume(&whole, dims, samples, &o).unwrap();
-        let slab = dir.path().join(format!("slab{comps}{kind:?}.nii"));
-        let w = SlabWriter::create(&slab, dims, kind, &o).unwrap();
-        let size = bytes.len() / (n * comps);
-        let slice = 20; // voxels per slice
-        for z in [2usize, 0, 1] {
-            for c in 0..comps {
-                let at = (c * n + z * slice) * size;
-                w.write(c, z * slice, &bytes[at..at + slice * size])
-                    .unwrap();
+        for ext in ["nii", "nii.gz"] {
+            let dims = [dims3[0], dims3[1], dims3[2], comps];
+            let whole = dir.path().join(format!("whole{comps}{kind:?}.{ext}"));
+            write_volume(&whole, dims, samples, &o).unwrap();
+            let slab = dir.path().join(format!("slab{comps}{kind:?}.{ext}"));
+            let w = SlabWriter::create(&slab, dims, kind, &o).unwrap();
+            let size = bytes.len() / (n * comps);
+            let slice = 20; // voxels per slice
+            for z in [2usize, 0, 1] {
+                for c in 0..comps {
+                    let at = (c * n + z * slice) * size;
+                    w.write(c, z * slice, &bytes[at..at + slice * size])
+                        .unwrap();
+                }
             }
+            assert!(
+                w.write(comps, 0, &bytes[..size]).is_err(),
+                "component out of range"
+            );
+            assert!(
+                w.write(0, n - 1, &bytes[..2 * size]).is_err(),
+                "past the end"
+            );
+            assert!(!slab.exists(), "nothing before the commit");
+            commit_all(vec![w.finish().unwrap()]).unwrap();
+            assert_eq!(
+                std::fs::read(&slab).unwrap(),
+                std::fs::read(&whole).unwrap(),
+                "{kind:?} {ext}"
+            );
         }
-        assert!(
-            w.write(comps, 0, &bytes[..size]).is_err(),
-            "component out of range"
-        );
-        assert!(
-            w.write(0, n - 1, &bytes[..2 * size]).is_err(),
-            "past the end"
-        );
-        assert!(!slab.exists(), "nothing before the commit");
-        commit_all(vec![w.into_file()]).unwrap();
-        assert_eq!(
-            std::fs::read(&slab).unwrap(),
-            std::fs::read(&whole).unwrap(),
-            "{kind:?}"
-        );
     }
+    // a gzipped map with its last slice never written
+    let part = dir.path().join("part.nii.gz");
+    let w = SlabWriter::create(&part, [5, 4, 3, 1], SlabType::U8, &o).unwrap();
+    w.write(0, 0, &u8s[..40]).unwrap();
+    let e = w.finish().unwrap_err().to_string();
+    assert!(e.contains("part.nii.gz") && e.contains("incomplete"), "{e}");
+    assert!(!part.exists());
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "no temporary file left: {left:?}");
 }
 
 /// Found by the `nifti_header` fuzz target: a qform quaternion whose

@@ -1398,3 +1398,34 @@ fn an_output_that_cannot_be_written_is_named_and_the_old_set_kept() {
         listing(&out)
     );
 }
+
+/// `--compress` maps and voxels.csv are written while the fit runs; a fit
+/// that fails after some slices were written (a NaN sample inside the mask
+/// of the last slice) leaves no file in a new folder, no folder at all, and
+/// in a folder holding an earlier fit that fit's set byte for byte, with no
+/// temporary file beside it.
+#[test]
+fn a_fit_failing_midway_leaves_no_half_written_gzip_or_csv_set() {
+    let good = write_case(|_, _, _| {});
+    // voxel (5, 0, 3): the last slice of 6 x 5 x 4; volume 4
+    let bad = write_case(|data, _, _| data[5 + 30 * 3 + 120 * 4] = f64::NAN);
+    let extra = ["--with", "all", "--compress"];
+    must_fail(&bad, &extra, &["NaN", "(5, 0, 3)", "volume 4"]);
+    let out = good.dir.path().join("old");
+    let mut a = fit_args(&good, &out);
+    a.extend_from_slice(&extra);
+    ok(&a);
+    let old = fit_set(&out);
+    assert!(old.contains_key("FA.nii.gz") && old.contains_key("voxels.csv"));
+    let mut a = fit_args(&bad, &out);
+    a.extend_from_slice(&extra);
+    a.extend(["--method", "wls"]);
+    let e = fails(&a);
+    assert!(e.contains("NaN"), "{e}");
+    assert_eq!(fit_set(&out), old, "the earlier set must stay whole");
+    assert!(
+        listing(&out).iter().all(|n| !is_leftover(n)),
+        "{:?}",
+        listing(&out)
+    );
+}

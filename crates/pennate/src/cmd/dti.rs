@@ -24,14 +24,15 @@ use pennate_dti::fit::FitCounts;
 use pennate_dti::gradient_table::GradientTable;
 use pennate_dti::maps::{MAP_NAMES, SCALAR_MAPS, TensorMaps};
 use pennate_dti::mask::{FitMask, S0Threshold, affines_mismatch_mm, and, mask_from_image};
-use pennate_dti::qa::{QA_PERCENTILES, QaStatistics};
+use pennate_dti::qa::QA_PERCENTILES;
 use pennate_dti::smooth::Neighbourhood;
+use pennate_dti::stream::VoxelRows;
 use pennate_dti::synth::synthetic_muscle;
 use pennate_dti::track::{TensorField, TrackOptions, seeds_in_mask, seeds_on_grid};
 use pennate_dti::world::Frame;
 use pennate_dti::{
-    DwiSamples, EigenRule, FitMethod, FitOptions, FitSummary, SliceDone, TensorFit, TensorModel,
-    TensorOrder, stored_source,
+    DwiSamples, EigenRule, FitMethod, FitOptions, FitSummary, SliceDone, TensorModel, TensorOrder,
+    stored_source,
 };
 use pennate_io::atomic::commit_all;
 use pennate_io::dti_fit_dir::{FitDir, read_fit_dir, vectors, write_qa};
@@ -175,7 +176,8 @@ pub struct FitArgs {
     /// Tolerance on | |g| - 1 | before a non-unit vector is reported (it is then normalised).
     #[arg(long, default_value_t = 1e-3)]
     pub unit_tolerance: f64,
-    /// Write .nii.gz instead of .nii (slower).
+    /// Write .nii.gz instead of .nii (gzip level 1, as nibabel writes them;
+    /// slower: each map is compressed, in file order, while the fit runs).
     #[arg(long)]
     pub compress: bool,
     /// Exactly these outputs instead of the defaults (FA, MD, L1, L2, L3, V1,
@@ -798,12 +800,13 @@ fn map_extension(a: &FitArgs) -> &'static str {
     if a.compress { "nii.gz" } else { "nii" }
 }
 
-/// Fits and writes the selected outputs: uncompressed maps slice by slice
-/// while the fit runs (each worker writes the slice it has just fitted),
-/// `.nii.gz` maps after it; then voxels.csv (on request) beside the QA
-/// statistics. Only `.nii.gz` maps and voxels.csv need every voxel's result
-/// at once (`TensorFit`); otherwise the fit keeps none
-/// (`TensorModel::fit_stored_streamed`). Every map appears at once at the
+/// Fits and writes the selected outputs while the fit runs: each worker
+/// writes the slice it has just fitted into every map (`.nii` in place,
+/// `.nii.gz` gzipped in file order: `SlabWriter`), and keeps its
+/// voxels.csv values if the table is asked for (`VoxelRows`, 48 bytes a
+/// voxel); the table is written after the fit (its rows run k fastest, so
+/// the first needs every slice). No per-voxel tensor array is kept
+/// (`TensorModel::fit_stored_streamed`). Every file appears at once at the
 /// end, or none. Returns the fit's counts and statistics and the seconds the
 /// fit (with the streamed writes) took.
 fn fit_and_write(
@@ -818,43 +821,39 @@ fn fit_and_write(
     let files = selected_map_files(inp, model, order, &wanted);
     let t0 = Instant::now();
     let progress = LazyProgress::new("fitting");
-    let writers = if a.compress {
-        Vec::new()
-    } else {
-        slab_writers(out, inp, &files)?
-    };
+    let writers = slab_writers(a, out, inp, &files)?;
+    let [nx, ny, nz, _] = inp.dwi.dims;
+    let rows = wanted("voxels.csv").then(|| VoxelRows::new([nx, ny, nz]));
     let failed: std::sync::Mutex<Option<anyhow::Error>> = Default::default();
     let on_slice = |d: SliceDone<'_>| {
         progress.tick(d.done, d.slices);
-        if !a.compress
-            && let Err(e) = write_slice(&files, &writers, order, &d)
-        {
+        if let Some(r) = &rows {
+            r.record(&d);
+        }
+        if let Err(e) = write_slice(&files, &writers, order, &d) {
             failed.lock().unwrap().get_or_insert(e);
         }
     };
     let (dwi, mask) = (&inp.dwi, &inp.mask.mask);
-    let result = if a.compress || wanted("voxels.csv") {
-        let tfit = model.fit_stored_with_slices(dwi, mask, &on_slice)?;
-        let fit_s = t0.elapsed().as_secs_f64();
-        if let Some(e) = failed.into_inner().unwrap() {
-            return Err(e);
-        }
-        progress.finish();
-        let qa = write_whole_fit(a, out, inp, &tfit, order, &files, &wanted)?;
-        (FitSummary::of_fit(&tfit, qa), fit_s)
-    } else {
-        let summary = model.fit_stored_streamed(dwi, mask, &on_slice)?;
-        if let Some(e) = failed.into_inner().unwrap() {
-            return Err(e);
-        }
-        progress.finish();
-        (summary, t0.elapsed().as_secs_f64())
-    };
-    if let Err(e) = commit_all(writers.into_iter().map(SlabWriter::into_file).collect()) {
+    let summary = model.fit_stored_streamed(dwi, mask, &on_slice)?;
+    if let Some(e) = failed.into_inner().unwrap() {
+        return Err(e);
+    }
+    progress.finish();
+    let fit_s = t0.elapsed().as_secs_f64();
+    let maps = writers
+        .into_iter()
+        .map(SlabWriter::finish)
+        .collect::<pennate_io::Result<Vec<_>>>()?;
+    if let Some(rows) = rows {
+        let table = rows.into_table();
+        write_voxels_csv(&out.join("voxels.csv"), [nx, ny, nz], |v| table.row(v))?;
+    }
+    if let Err(e) = commit_all(maps) {
         let _ = std::fs::remove_file(out.join("voxels.csv"));
         return Err(e.into());
     }
-    Ok(result)
+    Ok((summary, fit_s))
 }
 
 /// The selected outputs' map files.
@@ -876,13 +875,19 @@ fn selected_map_files(
         .collect()
 }
 
-/// One slab writer per uncompressed map file, in `files` order.
-fn slab_writers(out: &Path, inp: &Inputs, files: &[MapFile]) -> Result<Vec<SlabWriter>> {
+/// One slab writer per map file (`.nii`, or `.nii.gz` with --compress), in
+/// `files` order.
+fn slab_writers(
+    a: &FitArgs,
+    out: &Path,
+    inp: &Inputs,
+    files: &[MapFile],
+) -> Result<Vec<SlabWriter>> {
     let [nx, ny, nz, _] = inp.dwi.dims;
     files
         .iter()
         .map(|f| {
-            let path = out.join(format!("{}.nii", f.name));
+            let path = out.join(format!("{}.{}", f.name, map_extension(a)));
             let kind = match f.name {
                 "colorFA" => SlabType::Rgb24,
                 "mask" => SlabType::U8,
@@ -892,44 +897,6 @@ fn slab_writers(out: &Path, inp: &Inputs, files: &[MapFile]) -> Result<Vec<SlabW
             Ok(SlabWriter::create(&path, dims, kind, &map_options(inp, f))?)
         })
         .collect()
-}
-
-/// What needs the whole fit: voxels.csv (on request) and the `.nii.gz` maps,
-/// written in parallel beside the QA statistics, which it returns.
-fn write_whole_fit(
-    a: &FitArgs,
-    out: &Path,
-    inp: &Inputs,
-    tfit: &TensorFit,
-    order: TensorOrder,
-    files: &[MapFile],
-    wanted: &(dyn Fn(&str) -> bool + Sync),
-) -> Result<QaStatistics> {
-    let csv_path = out.join("voxels.csv");
-    let (csv, (maps, stats)) = rayon::join(
-        || {
-            if wanted("voxels.csv") {
-                write_voxels_csv(&csv_path, tfit.dims, |v| tfit.voxel_row(v))
-            } else {
-                Ok(())
-            }
-        },
-        || {
-            rayon::join(
-                || {
-                    if a.compress {
-                        write_maps(a, out, inp, tfit, order, files, wanted)
-                    } else {
-                        Ok(())
-                    }
-                },
-                || tfit.qa_statistics(),
-            )
-        },
-    );
-    csv?;
-    maps?;
-    Ok(stats)
 }
 
 /// Writes the maps of one fitted slice into their files.
@@ -1001,25 +968,6 @@ fn map_files(order: TensorOrder, note: &str) -> Vec<MapFile> {
     v
 }
 
-/// Computes the wanted maps in one pass and writes one file per map, in
-/// parallel (the `.nii.gz` path: gzip needs the whole map).
-fn write_maps(
-    a: &FitArgs,
-    out: &Path,
-    inp: &Inputs,
-    tfit: &TensorFit,
-    order: TensorOrder,
-    files: &[MapFile],
-    wanted: &(dyn Fn(&str) -> bool + Sync),
-) -> Result<()> {
-    let maps = tfit.maps(order, wanted);
-    files
-        .par_iter()
-        .map(|f| write_map(a, out, inp, tfit, &maps, f))
-        .collect::<Result<Vec<()>>>()?;
-    Ok(())
-}
-
 /// The header fields of a map file: the DWI's affine and codes, the file's
 /// intent and description.
 fn map_options(inp: &Inputs, f: &MapFile) -> WriteOptions {
@@ -1034,30 +982,6 @@ fn map_options(inp: &Inputs, f: &MapFile) -> WriteOptions {
         intent_code: f.intent_code,
         intent_name: String::new(),
     }
-}
-
-fn write_map(
-    a: &FitArgs,
-    out: &Path,
-    inp: &Inputs,
-    tfit: &TensorFit,
-    maps: &TensorMaps,
-    f: &MapFile,
-) -> Result<()> {
-    let o = map_options(inp, f);
-    let [nx, ny, nz] = tfit.dims;
-    let dims = [nx, ny, nz, f.components];
-    let path = out.join(format!("{}.{}", f.name, map_extension(a)));
-    let mask: Vec<u8>;
-    let samples = match f.name {
-        "colorFA" => Samples::Rgb24(maps.color_fa()),
-        "mask" => {
-            mask = tfit.mask.iter().map(|&b| b as u8).collect();
-            Samples::U8(&mask)
-        }
-        name => Samples::F32(maps.plane(name)),
-    };
-    Ok(write_volume(&path, dims, samples, &o)?)
 }
 
 /// The qa.json report (documented in `pennate_io::dti_fit_dir`).
