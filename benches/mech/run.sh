@@ -61,11 +61,16 @@ while getopts "s:f:pl:r:k:o:" opt; do
         p) peer=0 ;;
         l) linear=$OPTARG ;;
         r) ordering=$OPTARG ;;
-        k) extra_keys="$extra_keys$OPTARG\n" ;;
+        # escaped for the sed replacement below: '/', '&' and '\' are literal
+        k) key=${OPTARG//\\/\\\\}; key=${key//\//\\/}; key=${key//&/\\&}
+           extra_keys="$extra_keys$key\n" ;;
         o) csv=$OPTARG ;;
         *) sed -n '2,31p' "$0"; exit 2 ;;
     esac
 done
+if [ "$linear" = iterative ] && [ "$ordering" != auto ]; then
+    echo "-r orders the direct path's factor: it does not go with -l iterative" >&2; exit 2
+fi
 [ -x "$pennate" ] || { echo "no pennate binary at $pennate: cargo build --release -p pennate" >&2; exit 1; }
 if [ "$peer" = 1 ] && [ ! -x "$venv/bin/python" ]; then
     echo "no FEniCSx venv at $venv (../shared/peers/setup.sh builds it; -p skips the peers)" >&2

@@ -126,14 +126,18 @@ impl OrderedGz {
         if bytes.is_empty() {
             return Ok(());
         }
-        if offset + bytes.len() as u64 > self.total {
+        if offset.checked_add(bytes.len() as u64).is_none_or(|end| end > self.total) {
             return Err(io::Error::other(format!(
                 "internal: {} bytes at {offset} past the content's {} bytes",
                 bytes.len(),
                 self.total
             )));
         }
-        lock(&self.waiting).insert(offset, bytes);
+        if lock(&self.waiting).insert(offset, bytes).is_some() {
+            return Err(io::Error::other(format!(
+                "internal: two pieces of gzip content at byte {offset}"
+            )));
+        }
         self.drain()
     }
 
@@ -177,6 +181,14 @@ impl OrderedGz {
             return Err(io::Error::other(format!(
                 "internal: gzip content incomplete ({} of {} bytes in order)",
                 enc.next, self.total
+            )));
+        }
+        // complete, yet a piece waits: it started inside content compressed
+        let stray = lock(&self.waiting).keys().next().copied();
+        if let Some(at) = stray {
+            return Err(io::Error::other(format!(
+                "internal: gzip content overlaps at byte {at} (compressed up to {})",
+                enc.next
             )));
         }
         let gz = enc.gz.take().expect("open until finished");
@@ -307,8 +319,20 @@ mod tests {
         gz.put(0, vec![1; 6]).unwrap();
         gz.put(4, vec![2; 6]).unwrap(); // overlaps: never next
         assert!(gz.finish().is_err());
+        // complete, and a stray piece inside it; two pieces at one offset
+        let gz = OrderedGz::create(&p, 10, flate2::Compression::fast(), w).unwrap();
+        gz.put(0, vec![1; 10]).unwrap();
+        gz.put(4, vec![2; 2]).unwrap();
+        let e = gz.finish().unwrap_err().to_string();
+        assert!(e.contains("overlaps at byte 4"), "{e}");
+        let gz = OrderedGz::create(&p, 10, flate2::Compression::fast(), w).unwrap();
+        gz.put(6, vec![1; 4]).unwrap();
+        let e = gz.put(6, vec![2; 4]).unwrap_err().to_string();
+        assert!(e.contains("two pieces of gzip content at byte 6"), "{e}");
+        drop(gz);
         let gz = OrderedGz::create(&p, 10, flate2::Compression::fast(), w).unwrap();
         assert!(gz.put(8, vec![0; 4]).is_err(), "past the end");
+        assert!(gz.put(u64::MAX, vec![0; 4]).is_err(), "past the end, overflowing");
         drop(gz);
         assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
     }

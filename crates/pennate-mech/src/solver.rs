@@ -218,7 +218,8 @@ impl Solver {
         };
         if linear.ordering().uses_nested_dissection(pattern.n_free) {
             // nested dissection cuts by the unknowns' positions (linear/ordering.rs)
-            let x = pattern.unknown_positions(&spaces.elements, reference.values());
+            let at = crate::assembly::global::parameter_positions(&reference, mesh.node_count());
+            let x = pattern.unknown_positions(&spaces.elements, &at);
             linear.set_positions(Some(Arc::new(x)));
         }
         tracing::debug!(
@@ -409,9 +410,11 @@ impl Solver {
         self.linear.set_ordering(ordering);
         if ordering.uses_nested_dissection(self.pattern.n_free) && self.linear.positions().is_none()
         {
-            let x = self
-                .pattern
-                .unknown_positions(&self.spaces.elements, self.reference.values());
+            let at = crate::assembly::global::parameter_positions(
+                &self.reference,
+                self.mesh.node_count(),
+            );
+            let x = self.pattern.unknown_positions(&self.spaces.elements, &at);
             self.linear.set_positions(Some(Arc::new(x)));
         }
     }

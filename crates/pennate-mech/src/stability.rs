@@ -106,6 +106,19 @@ impl Solver {
     /// not admissible, and for a problem without pressure unknowns (the whole
     /// tangent is then the Hessian: use `smallest` of that — not built here).
     pub fn stability(&self, x: &[f64], p: &[f64], level: Level) -> Result<Stability, MechError> {
+        self.spectrum(x, p, level, true)
+    }
+
+    /// [`Solver::stability`]; without `raw`, only the scaled spectrum is
+    /// computed (`smallest` empty, `largest` NaN): one dense eigensolve,
+    /// what a failed step's check needs.
+    fn spectrum(
+        &self,
+        x: &[f64],
+        p: &[f64],
+        level: Level,
+        raw: bool,
+    ) -> Result<Stability, MechError> {
         let n = self.pattern.n_free;
         if n > STABILITY_MAX_UNKNOWNS {
             return Err(MechError::Setup(format!(
@@ -121,7 +134,7 @@ impl Solver {
         let ip: Vec<usize> = (0..n).filter(|&i| is_p[i]).collect();
         let k = dense.select_rows(&iu).select_columns(&iu);
         let b = dense.select_rows(&ip).select_columns(&iu);
-        let raw = reduced_spectrum(&k, &b, None);
+        let raw = raw.then(|| reduced_spectrum(&k, &b, None));
         let d: Vec<f64> = (0..iu.len())
             .map(|i| {
                 let v = k[(i, i)].abs();
@@ -154,8 +167,8 @@ impl Solver {
                     .count()
             },
             dimension: scaled.values.len(),
-            smallest: raw.values.iter().take(8).copied().collect(),
-            largest: raw.values.last().copied().unwrap_or(f64::NAN),
+            smallest: (raw.iter().flat_map(|r| r.values.iter().take(8)).copied()).collect(),
+            largest: (raw.as_ref().and_then(|r| r.values.last().copied())).unwrap_or(f64::NAN),
             smallest_scaled: scaled.values.iter().take(8).copied().collect(),
             largest_scaled: scaled.values.last().copied().unwrap_or(f64::NAN),
             softest_mode,
@@ -176,7 +189,7 @@ impl Solver {
         if self.spaces.n_p == 0 || self.pattern.n_free > FAILURE_CHECK_MAX_UNKNOWNS {
             return None;
         }
-        match self.stability(x, p, level) {
+        match self.spectrum(x, p, level, false) {
             Ok(st) if !st.is_stable() => Some(Box::new(UnstableState {
                 load: level.load,
                 negative: st.negative,

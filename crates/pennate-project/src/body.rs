@@ -133,6 +133,9 @@ pub struct RigidBody {
     /// Rotation at full load (rad) about its centre, scaled by the load and
     /// applied before the translation; `None` without `rotation_deg`.
     pub rotation: Option<RigidRotation>,
+    /// The rotation as the file gave it (`rotation_deg`, degrees), for
+    /// result.json: the user's numbers back, not a round trip via radians.
+    pub rotation_deg: Option<[f64; 3]>,
     /// Its mesh or triangles in the reference state.
     pub shape: RigidShape,
 }
@@ -340,6 +343,7 @@ pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBod
             index: i,
             motion,
             rotation,
+            rotation_deg: rotation.and(b.rotation_deg),
             shape,
         });
     }

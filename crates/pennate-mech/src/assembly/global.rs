@@ -3,7 +3,7 @@
 //! scatters them into the free–free block (global; no physics here).
 
 use faer::sparse::{SymbolicSparseColMat, SymbolicSparseColMatRef};
-use pennate_mesh::Mesh;
+use pennate_mesh::{Field, Mesh, ValueLabel};
 use rayon::prelude::*;
 
 use super::local::{Constitutive, LocalSystem, element_system};
@@ -150,19 +150,21 @@ impl Pattern {
         }
     }
 
-    /// Each free unknown's reference position (mm), from the geometry
-    /// parameters `reference` (a Lagrange basis: nodal values): a
-    /// displacement unknown's node, a pressure the mean of the centroids of
-    /// the elements holding it (near its vertex). For nested dissection's
-    /// coordinate cuts, where only rough positions matter (Hermite
-    /// derivative parameters get their values as positions: poorer cuts,
-    /// the same results).
-    pub fn unknown_positions(&self, elements: &[ElementSpace], reference: &[f64]) -> Vec<[f64; 3]> {
+    /// Each free unknown's reference position (mm), from `parameters`, the
+    /// position of each geometry parameter's node ([`parameter_positions`]):
+    /// a displacement unknown's node, a pressure the mean of the centroids
+    /// of the elements holding it (near its vertex). For nested dissection's
+    /// coordinate cuts, where only rough positions matter.
+    pub fn unknown_positions(
+        &self,
+        elements: &[ElementSpace],
+        parameters: &[[f64; 3]],
+    ) -> Vec<[f64; 3]> {
         let mut x = vec![[0.0; 3]; self.n_free];
         let mut count = vec![0u32; self.n_free];
         for el in elements {
             let nloc = el.nloc().max(1);
-            let node = |k: usize| [0, 1, 2].map(|c| reference[el.u_dofs[c][k]]);
+            let node = |k: usize| parameters[el.u_dofs[0][k]];
             let mut centroid = [0.0; 3];
             for k in 0..el.nloc() {
                 let p = node(k);
@@ -507,6 +509,29 @@ impl Forms<'_> {
     }
 }
 
+/// The position (mm) of each parameter's node in the geometry field
+/// `reference`, one entry per parameter: a node's value parameters give
+/// the position, and every parameter of the node (a cubic Hermite node's
+/// derivatives too, whose own values are not positions) gets it. For a
+/// Lagrange basis, each parameter's node is where its values say.
+pub fn parameter_positions(reference: &Field, node_count: usize) -> Vec<[f64; 3]> {
+    let values = reference.values();
+    let mut out = vec![[0.0; 3]; values.len()];
+    for n in 0..node_count {
+        let parameters = reference.node_parameters(n);
+        let mut p = [0.0; 3];
+        for &(dof, c, label, version) in &parameters {
+            if label == ValueLabel::Value && version == 0 && c < 3 {
+                p[c] = values[dof];
+            }
+        }
+        for &(dof, ..) in &parameters {
+            out[dof] = p;
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -609,5 +634,35 @@ mod tests {
         assert_eq!(plain.symbolic.col_ptr(), &cp[..]);
         assert_eq!(plain.symbolic.row_idx(), &ri[..]);
         assert!(plain.nnz() < pattern.nnz());
+    }
+
+    /// A cubic Hermite node's parameters (values and derivatives) all get
+    /// the node's position, not their own values (a derivative ∂x/∂ξ is
+    /// not a place); a Lagrange node's parameters get their values.
+    #[test]
+    fn every_parameter_of_a_node_is_placed_at_the_node() {
+        use pennate_mesh::generate::{BoxBasis, generate_box};
+        for basis in [BoxBasis::CubicHermite, BoxBasis::QuadraticLagrange] {
+            let g = generate_box([4.0, 2.0, 1.0], [2, 1, 1], basis);
+            let at = parameter_positions(&g.coordinates, g.mesh.node_count());
+            assert_eq!(at.len(), g.coordinates.values().len());
+            let mut derivatives = 0;
+            for n in 0..g.mesh.node_count() {
+                let value = |c| {
+                    (g.coordinates.node_value(n, c, ValueLabel::Value, 0)).unwrap()
+                };
+                let node = [value(0), value(1), value(2)];
+                for (dof, _, label, _) in g.coordinates.node_parameters(n) {
+                    assert_eq!(at[dof], node, "{basis:?} node {n} parameter {dof}");
+                    derivatives += usize::from(label != ValueLabel::Value);
+                }
+            }
+            // the Hermite box has 7 derivatives per component and node
+            let expect = match basis {
+                BoxBasis::CubicHermite => 7 * 3 * g.mesh.node_count(),
+                _ => 0,
+            };
+            assert_eq!(derivatives, expect, "{basis:?}");
+        }
     }
 }

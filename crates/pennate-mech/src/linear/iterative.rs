@@ -854,9 +854,10 @@ impl System<'_> {
 
     /// FGMRES on K x = b to `tol` (x, iterations, true relative residual).
     /// The augmented system T K x = T b has K's solution; its residual is
-    /// T's, so the true one is checked and the correction solved again (at
-    /// most three rounds, iterative refinement) until it is below `tol`;
-    /// `max_iterations` bounds all rounds together.
+    /// T's, so the true one is checked and the correction solved again
+    /// (iterative refinement) until it is below `tol`; `max_iterations`
+    /// bounds all rounds together (a round that takes no iteration ends
+    /// them: it cannot improve on the last).
     fn solve(
         &self,
         b: &[f64],
@@ -874,7 +875,7 @@ impl System<'_> {
         let mut x = vec![0.0; b.len()];
         let mut r = b.to_vec();
         let (mut total, mut rel) = (0, 1.0);
-        for _ in 0..3 {
+        loop {
             let mut tr = r.clone();
             al.apply_t(&self.blocks.k_up, self.layout, &mut tr);
             let goal = tol * b_norm / norm2(&r).max(1e-300);
@@ -890,7 +891,7 @@ impl System<'_> {
             let kx = full_product(self.pattern, self.values, &self.layout.transpose, &x);
             r = b.iter().zip(&kx).map(|(a, c)| a - c).collect();
             rel = norm2(&r) / b_norm;
-            if rel <= tol || !rel.is_finite() {
+            if rel <= tol || !rel.is_finite() || its == 0 {
                 break;
             }
         }

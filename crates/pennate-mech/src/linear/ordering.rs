@@ -13,13 +13,18 @@
 //! project avoids), `feral-metis`/`feral-scotch` are months-old 0.x pure-Rust
 //! ports, and scirs2-sparse's BFS dissection sits in a large dependency tree.
 //!
-//! The separators are level sets of a breadth-first search from a
+//! The graph is that of supervariables (unknowns with the same closed
+//! neighbourhood: a node's x, y, z displacements), a third of the size.
+//! With the unknowns' reference positions (what `Solver` hands it), each
+//! part is cut by a coordinate plane across its longest extent at the
+//! weighted median, and the separator is the graph's vertices that touch
+//! both sides, thinned: a plane of nodes across the mesh. Without positions
+//! the separators are level sets of a breadth-first search from a
 //! pseudo-peripheral vertex (George & Liu's automatic nested dissection),
-//! thinned to the vertices that touch both sides, on the graph of
-//! supervariables (unknowns with the same closed neighbourhood: a node's
-//! x, y, z displacements) so that each search is a third of the size. On a
-//! hexahedral mesh such a level set is a layer of nodes across the mesh: a
-//! plane separator on a slab, an L-shaped one from a corner. The leaves (up
+//! thinned the same way; on a hexahedral mesh a level set from a corner is
+//! an L-shaped shell, and the fill was 1.275 × AMD's (docs/notes/mech.md,
+//! issue 17 seventh session), so `auto` uses nested dissection only with
+//! positions. The leaves (up
 //! to [`LEAF`] supervariables) are ordered by faer's AMD. Everything here is
 //! deterministic (the two parts are ordered in parallel, and concatenated in
 //! a fixed order), so results do not depend on the thread count.

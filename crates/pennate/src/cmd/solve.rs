@@ -126,8 +126,8 @@ pub(crate) fn rigid_bodies_json(
                 "contact_force_N": r.contact_force(masters, reports),
             });
             // only with a rotation, so translation-only outputs stay as they were
-            if let Some(rot) = r.rotation {
-                entry["rotation_deg"] = json!(rot.rotation.map(f64::to_degrees));
+            if let (Some(rot), Some(deg)) = (r.rotation, r.rotation_deg) {
+                entry["rotation_deg"] = json!(deg);
                 entry["rotation_centre_mm"] = json!(rot.centre);
             }
             entry
@@ -212,7 +212,8 @@ pub fn run(args: SolveArgs) -> Result<()> {
             )
         })?;
     }
-    // before the memory budget: a pair between bodies rebuilds the linear solver
+    // body pairs reserve their tangent blocks in the pattern (a rebuild
+    // keeps the memory budget, ordering and positions set below)
     for pair in built.body_contacts {
         solver
             .add_body_contact(pair)
@@ -311,6 +312,9 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let mut result = result_json(&solver, &sol, probes.clone(), mesh_files);
     if solver.has_contact() {
         result["contact"] = contact_json(&solver, &sol);
+        if !solver.body_contact_pairs().is_empty() {
+            result["contact_pattern_rebuilds"] = json!(solver.contact_pattern_rebuilds());
+        }
     }
     if !file.body.is_empty() {
         result["bodies"] = bodies_json(&solver, &sol, &body_names);

@@ -263,23 +263,27 @@ fn measure(counts: [usize; 3], options: AmgOptions) -> Rate {
     }
 }
 
-/// The study itself (three sizes, release build: `cargo test --release -p
-/// pennate-mech rate -- --ignored --nocapture`); its figures are in the
-/// notes.
+/// The study (three sizes; its figures are in docs/notes/iterative.md,
+/// third session: `cargo test -p pennate-mech --lib rate -- --ignored
+/// --nocapture`), and its finding checked: on the stretched bipennate
+/// tangent the augmentation γ = 1 needs at least a third fewer FGMRES
+/// iterations than the plain system (measured 2.3–2.7× fewer). The AMG
+/// levers (strength θ, Chebyshev degree) were studied by hand with
+/// [`measure`]'s `options`; only θ = 0 was run (worse at every size).
 #[test]
 #[ignore = "a study of minutes (three bipennate sizes); .ci/run runs it"]
 fn where_the_rate_is_lost_on_the_bipennate_block() {
     for counts in [[12usize, 3, 3], [16, 4, 4], [20, 5, 5]] {
         let r = measure(counts, AmgOptions::default());
         eprintln!("{counts:?} {r:?}");
-    }
-    // the AMG's levers at the middle size: strength θ and smoothing degree
-    for (theta, degree) in [(0.0, 3), (0.02, 3), (0.25, 3), (0.08, 2), (0.08, 5)] {
-        let options = AmgOptions {
-            strength_theta: theta,
-            chebyshev_degree: degree,
-        };
-        let r = measure([16, 4, 4], options);
-        eprintln!("θ = {theta}, degree {degree}: {r:?}");
+        let (plain, augmented) = (r.full_al[0], r.full_al[1]);
+        assert_eq!((plain.0, augmented.0), (0.0, 1.0));
+        assert!(
+            // usize::MAX marks a solve that failed: compared as f64, no overflow
+            (augmented.1 as f64) < (plain.1 as f64) * 2.0 / 3.0,
+            "{counts:?}: γ = 1 took {} iterations against {} without",
+            augmented.1,
+            plain.1
+        );
     }
 }
