@@ -126,7 +126,10 @@ impl OrderedGz {
         if bytes.is_empty() {
             return Ok(());
         }
-        if offset.checked_add(bytes.len() as u64).is_none_or(|end| end > self.total) {
+        if offset
+            .checked_add(bytes.len() as u64)
+            .is_none_or(|end| end > self.total)
+        {
             return Err(io::Error::other(format!(
                 "internal: {} bytes at {offset} past the content's {} bytes",
                 bytes.len(),
@@ -332,7 +335,10 @@ mod tests {
         drop(gz);
         let gz = OrderedGz::create(&p, 10, flate2::Compression::fast(), w).unwrap();
         assert!(gz.put(8, vec![0; 4]).is_err(), "past the end");
-        assert!(gz.put(u64::MAX, vec![0; 4]).is_err(), "past the end, overflowing");
+        assert!(
+            gz.put(u64::MAX, vec![0; 4]).is_err(),
+            "past the end, overflowing"
+        );
         drop(gz);
         assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
     }

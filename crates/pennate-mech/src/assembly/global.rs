@@ -648,9 +648,7 @@ mod tests {
             assert_eq!(at.len(), g.coordinates.values().len());
             let mut derivatives = 0;
             for n in 0..g.mesh.node_count() {
-                let value = |c| {
-                    (g.coordinates.node_value(n, c, ValueLabel::Value, 0)).unwrap()
-                };
+                let value = |c| (g.coordinates.node_value(n, c, ValueLabel::Value, 0)).unwrap();
                 let node = [value(0), value(1), value(2)];
                 for (dof, _, label, _) in g.coordinates.node_parameters(n) {
                     assert_eq!(at[dof], node, "{basis:?} node {n} parameter {dof}");
