@@ -835,3 +835,49 @@ fn a_body_read_from_ex_keeps_its_own_node_and_element_identifiers() {
     };
     assert_eq!(force("out"), force("out_file"));
 }
+
+/// The rigid tibia of `spindle_on_rigid_tibia_body.toml` turned 0.3° about
+/// its own axis (y, through (16.5, ·, 20) mm): result.json's tibia entry
+/// gives back the file's `rotation_deg` and `centre` exactly, and the
+/// contact force is the unturned one's within the shell's interpolation
+/// (measured 1.5e-6 relative; the same turn about the origin instead moves
+/// the force by 12 %).
+#[test]
+fn a_rigid_body_turned_about_its_axis_reports_the_rotation_as_given() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benches/contact");
+    let text = std::fs::read_to_string(root.join("spindle_on_rigid_tibia_body.toml"))
+        .unwrap()
+        .replace(
+            "file = \"tibia_shell.exf\"",
+            &format!("file = {:?}", s(&root.join("tibia_shell.exf"))),
+        );
+    let turned = text.replace(
+        "motion = [-1.5, 0.0, 0.0]",
+        "motion = [-1.5, 0.0, 0.0]\nrotation_deg = [0.0, 0.3, 0.0]\ncentre = [16.5, 0.0, 20.0]",
+    );
+    assert_ne!(turned, text);
+    let (dir, plain) = write(&text);
+    let rotated = dir.path().join("turned.toml");
+    std::fs::write(&rotated, turned).unwrap();
+    let solve = |p: &std::path::Path, out: &str| {
+        let out = dir.path().join(out);
+        ok(&["solve", s(p), "-q", "--out", s(&out)]);
+        read_json(&out.join("result.json"))
+    };
+    let (a, b) = (solve(&plain, "plain"), solve(&rotated, "turned"));
+    let tibia = &b["bodies"][1];
+    assert_eq!(tibia["name"], "tibia");
+    assert_eq!(tibia["rotation_deg"], serde_json::json!([0.0, 0.3, 0.0]));
+    assert_eq!(
+        tibia["rotation_centre_mm"],
+        serde_json::json!([16.5, 0.0, 20.0])
+    );
+    assert!(a["bodies"][1].get("rotation_deg").is_none());
+    let force = |r: &serde_json::Value| r["contact"][0]["force_N"][0].as_f64().unwrap();
+    let (fa, fb) = (force(&a), force(&b));
+    assert!(fa.abs() > 1e-6, "the tibia presses: {fa}");
+    assert!(
+        (fb / fa - 1.0).abs() < 1e-4,
+        "turned {fb} N, unturned {fa} N"
+    );
+}
