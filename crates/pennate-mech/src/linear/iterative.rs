@@ -1053,9 +1053,20 @@ pub(super) mod tests {
     /// directly (LDLᵀ + GMRES to 1e-12) and iteratively (to 1e-10): the
     /// solutions agree to 1e-8 relative (the tolerance times the system's
     /// condition, which the direct residual bounds here).
-    #[test]
-    fn the_preconditioned_solver_agrees_with_the_direct_solve_on_an_assembled_tangent() {
-        let mut s = block([8, 2, 2]);
+    /// The tangent of a neo-Hookean block (`counts` elements) at its
+    /// converged, stretched state (load 1), a fixed right-hand side, the
+    /// direct solve of it (LDLᵀ + GMRES to 1e-12) and the pressure flags:
+    /// what the iterative solvers are checked against.
+    pub(super) struct StretchedSystem {
+        pub s: Solver,
+        pub values: Vec<f64>,
+        pub b: Vec<f64>,
+        pub direct: Vec<f64>,
+        pub is_pressure: Vec<bool>,
+    }
+
+    pub(super) fn stretched_system(counts: [usize; 3]) -> StretchedSystem {
+        let mut s = block(counts);
         let sol = s.solve(&Default::default()).unwrap();
         let level = Level {
             load: 1.0,
@@ -1066,11 +1077,30 @@ pub(super) mod tests {
         let b: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.731).sin()).collect();
         let direct = s.linear.solve(&sys.values, &b).unwrap();
         let is_pressure = crate::solver::pressure_flags(&s.pattern, s.spaces.n_u);
+        StretchedSystem {
+            s,
+            values: sys.values,
+            b,
+            direct,
+            is_pressure,
+        }
+    }
+
+    #[test]
+    fn the_preconditioned_solver_agrees_with_the_direct_solve_on_an_assembled_tangent() {
+        let StretchedSystem {
+            s,
+            values,
+            b,
+            direct,
+            is_pressure,
+        } = stretched_system([8, 2, 2]);
+        let n = s.pattern.n_free;
         let geometry =
             DofGeometry::new(&s.spaces.elements, &s.pattern.free, n, s.reference.values());
         let mut it = IterativeSolver::new(IterativeOptions::default(), geometry);
         let (x, stats) = it
-            .solve(&narrow(&s), &sys.values, &b, &is_pressure, 1e-12)
+            .solve(&narrow(&s), &values, &b, &is_pressure, 1e-12)
             .unwrap();
         let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let diff = x

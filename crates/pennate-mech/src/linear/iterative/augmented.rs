@@ -113,9 +113,8 @@ impl Augmentation {
 
 #[cfg(test)]
 mod tests {
-    use super::super::tests::{block, narrow};
+    use super::super::tests::{StretchedSystem, narrow, stretched_system};
     use super::super::{DofGeometry, IterativeOptions, IterativeSolver};
-    use crate::Level;
 
     /// At the converged, stretched 12 × 3 × 3 neo-Hookean block (3 435
     /// unknowns, two AMG levels) the augmented solve (γ = 1 and 10) gives
@@ -124,17 +123,14 @@ mod tests {
     /// asked) and the solutions agree to 1e-8 of the largest entry.
     #[test]
     fn the_augmented_solve_gives_the_unaugmented_solution() {
-        let mut s = block([12, 3, 3]);
-        let sol = s.solve(&Default::default()).unwrap();
-        let level = Level {
-            load: 1.0,
-            activation: 0.0,
-        };
-        let sys = s.assemble(&sol.x, &sol.p, level, true, true, None).unwrap();
+        let StretchedSystem {
+            s,
+            values,
+            b,
+            direct,
+            is_pressure,
+        } = stretched_system([12, 3, 3]);
         let n = s.pattern.n_free;
-        let b: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.731).sin()).collect();
-        let direct = s.linear.solve(&sys.values, &b).unwrap();
-        let is_pressure = crate::solver::pressure_flags(&s.pattern, s.spaces.n_u);
         let pattern = narrow(&s);
         let scale = direct.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut counts = Vec::new();
@@ -144,7 +140,7 @@ mod tests {
             let mut it = IterativeSolver::new(IterativeOptions::default(), geometry)
                 .with_augmentation(gamma);
             let (x, stats) = it
-                .solve(&pattern, &sys.values, &b, &is_pressure, 1e-12)
+                .solve(&pattern, &values, &b, &is_pressure, 1e-12)
                 .unwrap();
             let diff = x
                 .iter()
