@@ -281,6 +281,6 @@ pub fn write_primitive_demo(
         dir.join("primitive-problem.toml"),
         problem_toml(1.0, PennatePrimitive::thesis_like().pennation_deg).into_bytes(),
     ));
-    pennate_io::atomic::write_all_or_none(&files)?;
+    pennate_io::result_set::write_all_or_none(&files)?;
     Ok(out)
 }

@@ -1,6 +1,6 @@
 //! The files `pennate hostmesh fit` writes into its `--out` folder, rendered in
 //! memory so that the command writes them all together
-//! ([`crate::atomic::write_all_or_none`]):
+//! ([`crate::result_set::write_all_or_none`]):
 //!
 //! - `NAME.exf` / `NAME.vtu`: a host geometry (`coordinates`, mm) and, for a
 //!   deformed stage, the rest host beside it as `reference_coordinates` (so that

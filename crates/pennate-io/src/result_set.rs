@@ -689,9 +689,69 @@ pub fn at(path: &Path) -> impl FnOnce(io::Error) -> FormatError + '_ {
     move |e| FormatError::io(path, e)
 }
 
+/// Writes several files that belong together (a mesh, its VTU, its report)
+/// as one [`ResultSet`]: their folders are created and
+/// locked, every file is staged, and all replace the old files of those
+/// names at once; if one fails, none is replaced and the old set stays as it
+/// was. The error names the file.
+pub fn write_all_or_none(files: &[(PathBuf, Vec<u8>)]) -> crate::Result<()> {
+    write_set(ResultSet::new(), files)
+}
+
+/// [`write_all_or_none`] for a command whose set in `dir` varies from run to
+/// run (one file per stage): the files of the previous set of `kind` that
+/// this one does not write are removed with it
+/// ([`ResultSet::replaces_previous`]).
+pub fn write_all_or_none_replacing(
+    files: &[(PathBuf, Vec<u8>)],
+    dir: &Path,
+    kind: &str,
+) -> crate::Result<()> {
+    let mut set = ResultSet::in_folder(dir)?;
+    set.replaces_previous(dir, kind)?;
+    write_set(set, files)
+}
+
+fn write_set(mut set: ResultSet, files: &[(PathBuf, Vec<u8>)]) -> crate::Result<()> {
+    for (path, _) in files {
+        set.stage(path)?; // a folder in the way is refused before any write
+    }
+    for (path, bytes) in files {
+        set.write(path, bytes)?;
+    }
+    set.commit()?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_failed_file_of_a_set_keeps_the_old_set() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.exf");
+        let bad = dir.path().join("b.vtu");
+        fs::create_dir(&bad).unwrap(); // "Is a directory (os error 21)"
+        let e = write_all_or_none(&[(a.clone(), b"a".to_vec()), (bad.clone(), b"b".to_vec())]);
+        assert!(e.unwrap_err().to_string().contains("b.vtu"));
+        assert!(!a.exists(), "the first file is not written either");
+        fs::remove_dir(&bad).unwrap();
+        write_all_or_none(&[(a.clone(), b"old".to_vec()), (bad.clone(), b"old".to_vec())]).unwrap();
+        fs::create_dir(dir.path().join("c.txt")).unwrap();
+        let e = write_all_or_none(&[
+            (a.clone(), b"new".to_vec()),
+            (dir.path().join("c.txt"), b"new".to_vec()),
+        ]);
+        assert!(e.unwrap_err().to_string().contains("c.txt"));
+        assert_eq!(fs::read(&a).unwrap(), b"old", "the old set stays whole");
+        let mut names: Vec<_> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["a.exf", "b.vtu", "c.txt"], "no temporary file left");
+    }
 
     fn names(dir: &Path) -> Vec<String> {
         let mut v: Vec<String> = fs::read_dir(dir)

@@ -112,7 +112,7 @@ pub fn write_vtp_encoded(path: &Path, pd: &PolyData, encoding: VtpEncoding) -> R
 }
 
 /// The `.vtp` bytes [`write_vtp`] writes, rendered in memory (for outputs
-/// written together with `atomic::write_all_or_none`); `path` names the file in
+/// written together with `result_set::write_all_or_none`); `path` names the file in
 /// errors.
 pub fn vtp_bytes(path: &Path, pd: &PolyData) -> Result<Vec<u8>> {
     check(path, pd)?;

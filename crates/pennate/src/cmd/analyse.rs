@@ -306,7 +306,7 @@ fn run_rigor(a: RigorArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
-    pennate_io::atomic::write_all_or_none(&files)?;
+    pennate_io::result_set::write_all_or_none(&files)?;
     if !a.quiet {
         eprint!("{}", analysis.summary_table());
         for p in &analysis.positions {
@@ -424,7 +424,7 @@ fn run_tension_length(a: TensionLengthArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
-    pennate_io::atomic::write_all_or_none(&files)?;
+    pennate_io::result_set::write_all_or_none(&files)?;
     if !a.quiet {
         eprint!("{}", analysis.summary_table());
         for f in &analysis.fits {

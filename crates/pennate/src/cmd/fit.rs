@@ -453,7 +453,7 @@ fn finish(
                 .with_context(|| format!("cannot create {}", dir.display()))?;
         }
     }
-    pennate_io::atomic::write_all_or_none(&files)?;
+    pennate_io::result_set::write_all_or_none(&files)?;
     Ok(files.into_iter().map(|(p, _)| p).collect())
 }
 

@@ -457,7 +457,7 @@ pub fn fit(a: FitArgs) -> Result<Vec<PathBuf>> {
     pennate_io::paths::check_outputs(&inputs, &outputs)?;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     // a rerun with fewer target files leaves no older stage-K files beside it
-    pennate_io::atomic::write_all_or_none_replacing(&files, dir, "hostmesh-fit")?;
+    pennate_io::result_set::write_all_or_none_replacing(&files, dir, "hostmesh-fit")?;
     let written: Vec<PathBuf> = files.into_iter().map(|(p, _)| p).collect();
     if !a.quiet {
         for p in &written {

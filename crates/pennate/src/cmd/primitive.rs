@@ -406,7 +406,7 @@ fn map(a: &MapArgs) -> Result<()> {
     pennate_io::paths::check_outputs(&inputs, &paths)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
-    pennate_io::atomic::write_all_or_none(&files)?;
+    pennate_io::result_set::write_all_or_none(&files)?;
     if !a.quiet {
         eprintln!(
             "fibres at {pennation}° to the line of action on {pos} + {neg} nodes, {on} on the tendon"
