@@ -34,28 +34,41 @@ pub(crate) const WHOLE_LIMIT: u64 = 1 << 30;
 /// the whole file inflated by libdeflate when [`inflate_whole`] accepts it,
 /// else a streaming multi-member decoder.
 pub(crate) fn gz_reader(mut file: std::fs::File) -> std::io::Result<Box<dyn Read + Send>> {
+    let Some(compressed) = read_for_whole(&mut file)? else {
+        return Ok(streaming_file(file));
+    };
+    if let Some(bytes) = inflate_whole(&compressed) {
+        return Ok(Box::new(std::io::Cursor::new(bytes)));
+    }
+    Ok(streaming(std::io::Cursor::new(compressed)))
+}
+
+/// The compressed bytes of the gzip file `file` (at its start), read whole,
+/// when its last trailer's ISIZE and its length allow a whole-buffer inflate
+/// and the memory is there; `None` (the file back at its start) to stream.
+pub(crate) fn read_for_whole(file: &mut std::fs::File) -> std::io::Result<Option<Vec<u8>>> {
     let len = file.metadata()?.len();
-    if let Some(isize) = trailer_isize(&mut file, len)?
+    if let Some(isize) = trailer_isize(file, len)?
         && isize <= WHOLE_LIMIT
         && len <= WHOLE_LIMIT
     {
         // fallible: a machine short of memory streams instead of aborting
         let mut compressed = Vec::new();
-        if compressed.try_reserve_exact(len as usize).is_err() {
-            file.seek(SeekFrom::Start(0))?;
-            return Ok(streaming(std::io::BufReader::with_capacity(1 << 16, file)));
+        if compressed.try_reserve_exact(len as usize).is_ok() {
+            file.read_to_end(&mut compressed)?;
+            return Ok(Some(compressed));
         }
-        file.read_to_end(&mut compressed)?;
-        if let Some(bytes) = inflate_whole(&compressed) {
-            return Ok(Box::new(std::io::Cursor::new(bytes)));
-        }
-        return Ok(streaming(std::io::Cursor::new(compressed)));
     }
     file.seek(SeekFrom::Start(0))?;
-    Ok(streaming(std::io::BufReader::with_capacity(1 << 16, file)))
+    Ok(None)
 }
 
-fn streaming<R: Read + Send + 'static>(r: R) -> Box<dyn Read + Send> {
+/// The streaming decoder over a file at its start.
+pub(crate) fn streaming_file(file: std::fs::File) -> Box<dyn Read + Send> {
+    streaming(std::io::BufReader::with_capacity(1 << 16, file))
+}
+
+pub(crate) fn streaming<R: Read + Send + 'static>(r: R) -> Box<dyn Read + Send> {
     // multi-member streams too (bgzip writes them)
     Box::new(flate2::read::MultiGzDecoder::new(r))
 }
@@ -77,6 +90,17 @@ fn trailer_isize(file: &mut std::fs::File, len: u64) -> std::io::Result<Option<u
 /// decodes into exactly its trailer's ISIZE bytes with its trailer's CRC-32;
 /// `None` otherwise (the caller streams instead).
 pub(crate) fn inflate_whole(gz: &[u8]) -> Option<Vec<u8>> {
+    let (mut out, got) = inflate_whole_into::<u8>(gz)?;
+    out.truncate(got);
+    Some(out)
+}
+
+/// As [`inflate_whole`], but the inflated bytes fill a vector of `T` (its
+/// first `got` bytes, returned with it; the rest of it zero): a NIfTI's
+/// samples can then be moved into place in the vector that keeps them,
+/// instead of being inflated into bytes and copied into a second array
+/// (issue 15 §4: that copy and its fresh pages were a fifth of `dti fit`).
+pub(crate) fn inflate_whole_into<T: Plain>(gz: &[u8]) -> Option<(Vec<T>, usize)> {
     let n = gz.len();
     if n < 18 {
         return None;
@@ -91,17 +115,61 @@ pub(crate) fn inflate_whole(gz: &[u8]) -> Option<Vec<u8>> {
     // one byte more than ISIZE: a first member longer than the last trailer
     // says fails with "insufficient space" instead of filling the buffer
     // (fallible: without the memory the caller streams instead of aborting)
-    let mut out = Vec::new();
-    out.try_reserve_exact(isize + 1).ok()?;
-    out.resize(isize + 1, 0u8);
+    let mut out = try_zeroed_vec::<T>((isize + 1).div_ceil(std::mem::size_of::<T>()))?;
+    let bytes = as_bytes_mut(&mut out);
     let got = libdeflater::Decompressor::new()
-        .gzip_decompress(gz, &mut out)
+        .gzip_decompress(gz, bytes)
         .ok()?;
-    if got != isize || libdeflater::crc32(&out[..got]) != crc {
+    if got != isize || libdeflater::crc32(&bytes[..got]) != crc {
         return None;
     }
-    out.truncate(got);
-    Some(out)
+    Some((out, got))
+}
+
+/// Sample types of which every byte pattern is a value and which have no
+/// padding, so that a vector of them may be filled as bytes.
+///
+/// # Safety
+/// Implement only for such types (plain integers and floats).
+pub(crate) unsafe trait Plain: Copy + Send + Sync + 'static {}
+// SAFETY: integers and IEEE floats: no padding, every bit pattern a value
+unsafe impl Plain for u8 {}
+// SAFETY: as above
+unsafe impl Plain for i16 {}
+// SAFETY: as above
+unsafe impl Plain for u16 {}
+// SAFETY: as above
+unsafe impl Plain for f32 {}
+// SAFETY: as above
+unsafe impl Plain for f64 {}
+
+/// A vector of `len` zeros, allocated fallibly and zeroed by the allocator
+/// (fresh pages from the kernel come zeroed, so nothing is written twice —
+/// `resize(len, 0)` faulted every page in a serial memset first). Written
+/// here because bytemuck's `try_zeroed_vec` needs its `extern_crate_alloc`
+/// feature, which would rebuild faer (its only user here).
+pub(crate) fn try_zeroed_vec<T: Plain>(len: usize) -> Option<Vec<T>> {
+    let layout = std::alloc::Layout::array::<T>(len).ok()?;
+    if layout.size() == 0 {
+        return Some(Vec::new());
+    }
+    // SAFETY: the layout's size is not zero; all-zero bytes are a `T` (Plain)
+    let ptr = unsafe { std::alloc::alloc_zeroed(layout) }.cast::<T>();
+    if ptr.is_null() {
+        return None;
+    }
+    // SAFETY: allocated by the global allocator with the layout of `len` `T`s,
+    // every one initialised (zero)
+    Some(unsafe { Vec::from_raw_parts(ptr, len, len) })
+}
+
+/// The bytes of a slice of plain samples.
+pub(crate) fn as_bytes_mut<T: Plain>(v: &mut [T]) -> &mut [u8] {
+    let n = std::mem::size_of_val(v);
+    // SAFETY: `T` has no padding and every byte pattern is a `T` (Plain), so
+    // the same memory is `n` initialised bytes, writable as any; u8 has
+    // alignment 1; the borrow of `v` is held for the result's lifetime
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<u8>(), n) }
 }
 
 #[cfg(test)]

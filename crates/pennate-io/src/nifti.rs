@@ -289,7 +289,7 @@ impl StoredVolume {
 /// sample to `f64` and applying `scl_slope`/`scl_inter` when set (a slope of 0 or
 /// NaN means "unset", as the standard and nibabel say).
 pub fn read_volume(path: &Path) -> Result<Volume> {
-    let (data, p) = read_nifti(path, read_samples)?;
+    let (data, p) = read_nifti(path, open_gz_stream, read_samples)?;
     Ok(Volume {
         dims: p.dims,
         data,
@@ -307,7 +307,7 @@ pub fn read_volume(path: &Path) -> Result<Volume> {
 /// faults were a quarter of `dti fit`'s CPU). Other stored types are converted
 /// to `f64` with the scaling applied, as [`read_volume`] does.
 pub fn read_volume_stored(path: &Path) -> Result<StoredVolume> {
-    let (samples, p) = read_nifti(path, read_stored_samples)?;
+    let (samples, p) = read_nifti(path, open_gz_stored, read_stored_samples)?;
     let header = p.header;
     // already applied when the samples were widened to f64 here
     let (slope, inter) = match (&samples, header.stored_type) {
@@ -338,9 +338,111 @@ struct VolumeParts {
 type ReadData<D> =
     fn(&mut (dyn Read + Send), usize, StoredType, bool, f64, f64) -> std::io::Result<(D, usize)>;
 
-/// Header checks, the data block through `read_data`, the gzip trailer and
-/// the affine: what [`read_volume`] and [`read_volume_stored`] share.
-fn read_nifti<D: Default>(path: &Path, read_data: ReadData<D>) -> Result<(D, VolumeParts)> {
+/// What [`read_nifti`] reads from: the file as a stream, or (a whole-buffer
+/// inflated `.nii.gz`) its header bytes as a stream and its data already in
+/// place.
+enum Input<D> {
+    /// Header, extensions and data, in file order.
+    Stream(Box<dyn Read + Send>),
+    /// The file's bytes up to `vox_offset` (or fewer, for a short file) and
+    /// its samples with the number of data bytes they hold, at most those the
+    /// header announces (a short file: fewer).
+    Decoded(std::io::Cursor<Vec<u8>>, D, usize),
+}
+
+/// A `.nii.gz` for [`read_volume`]: whole-buffer libdeflate when safe, else
+/// streaming (crate::gunzip).
+fn open_gz_stream<D>(path: &Path, file: std::fs::File) -> Result<Input<D>> {
+    let stream = crate::gunzip::gz_reader(file).map_err(|e| FormatError::os(path, e))?;
+    Ok(Input::Stream(stream))
+}
+
+/// A `.nii.gz` for [`read_volume_stored`]: inflated by libdeflate straight
+/// into the vector of its stored type when [`decode_stored_whole`] can,
+/// else as [`open_gz_stream`] reads it (from the bytes already read).
+fn open_gz_stored(path: &Path, mut file: std::fs::File) -> Result<Input<StoredSamples>> {
+    let os = |e| FormatError::os(path, e);
+    let Some(compressed) = crate::gunzip::read_for_whole(&mut file).map_err(os)? else {
+        return Ok(Input::Stream(crate::gunzip::streaming_file(file)));
+    };
+    if let Some(decoded) = decode_stored_whole(&compressed) {
+        return Ok(decoded);
+    }
+    if let Some(bytes) = crate::gunzip::inflate_whole(&compressed) {
+        return Ok(Input::Stream(Box::new(std::io::Cursor::new(bytes))));
+    }
+    Ok(Input::Stream(crate::gunzip::streaming(
+        std::io::Cursor::new(compressed),
+    )))
+}
+
+/// The samples of a one-member `.nii.gz` (`gz`, read whole) inflated into a
+/// vector of their stored type (uint8, int16, uint16, float32, float64, in
+/// the machine's byte order) and moved down over the header to their place,
+/// as [`read_stored_samples`] would give them; `None` for anything else
+/// (another type or byte order, a header that does not parse, a multi-member
+/// or corrupt stream), which [`read_nifti`] then streams and judges.
+fn decode_stored_whole(gz: &[u8]) -> Option<Input<StoredSamples>> {
+    let mut head = [0u8; 348];
+    if read_full(&mut flate2::read::GzDecoder::new(gz), &mut head).ok()? < 348 {
+        return None;
+    }
+    let h = nifti::NiftiHeader::from_reader(&head[..]).ok()?;
+    let native = if cfg!(target_endian = "little") {
+        nifti::Endianness::Little
+    } else {
+        nifti::Endianness::Big
+    };
+    let dim = h.dim().ok()?;
+    if h.endianness != native || dim.is_empty() || dim.len() > 4 {
+        return None;
+    }
+    let n = dim
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d as usize))?;
+    // as read_nifti skips to the data (at least 352 in a single file)
+    let offset = usize::try_from((h.vox_offset as u64).max(352)).ok()?;
+    Some(match StoredType::from_nifti(h.data_type().ok()?)? {
+        StoredType::U8 => decoded_at(gz, offset, n, StoredSamples::U8)?,
+        StoredType::I16 => decoded_at(gz, offset, n, StoredSamples::I16)?,
+        StoredType::U16 => decoded_at(gz, offset, n, StoredSamples::U16)?,
+        StoredType::F32 => decoded_at(gz, offset, n, StoredSamples::F32)?,
+        StoredType::F64 => decoded_at(gz, offset, n, StoredSamples::F64)?,
+        _ => return None,
+    })
+}
+
+/// `gz` inflated into a vector of `T`, its first `offset` bytes (the header
+/// and extensions) taken out and the next `n` samples moved down to the
+/// vector's start (`copy_within`: no second array, no new pages).
+fn decoded_at<T: crate::gunzip::Plain>(
+    gz: &[u8],
+    offset: usize,
+    n: usize,
+    wrap: fn(Vec<T>) -> StoredSamples,
+) -> Option<Input<StoredSamples>> {
+    let (mut v, got) = crate::gunzip::inflate_whole_into::<T>(gz)?;
+    let bytes = crate::gunzip::as_bytes_mut(&mut v);
+    let head = bytes[..got.min(offset)].to_vec();
+    let size = std::mem::size_of::<T>();
+    let data_bytes = got.saturating_sub(offset).min(n.checked_mul(size)?);
+    bytes.copy_within(offset.min(got)..offset.min(got) + data_bytes, 0);
+    v.truncate(data_bytes / size);
+    Some(Input::Decoded(
+        std::io::Cursor::new(head),
+        wrap(v),
+        data_bytes,
+    ))
+}
+
+/// Header checks, the data block through `read_data` (or as `open_gz`
+/// decoded it), the gzip trailer and the affine: what [`read_volume`] and
+/// [`read_volume_stored`] share.
+fn read_nifti<D: Default>(
+    path: &Path,
+    open_gz: fn(&Path, std::fs::File) -> Result<Input<D>>,
+    read_data: ReadData<D>,
+) -> Result<(D, VolumeParts)> {
     let name = path.to_string_lossy();
     if !(name.ends_with(".nii") || name.ends_with(".nii.gz")) {
         return Err(FormatError::content(
@@ -357,11 +459,14 @@ fn read_nifti<D: Default>(path: &Path, read_data: ReadData<D>) -> Result<(D, Vol
     }
     check_magic(path)?;
     let file = std::fs::File::open(path).map_err(|e| FormatError::os(path, e))?;
-    let mut stream: Box<dyn Read + Send> = if name.ends_with(".gz") {
-        // whole-buffer libdeflate when safe, else streaming (crate::gunzip)
-        crate::gunzip::gz_reader(file).map_err(|e| FormatError::os(path, e))?
+    let input = if name.ends_with(".gz") {
+        open_gz(path, file)?
     } else {
-        Box::new(std::io::BufReader::with_capacity(1 << 16, file))
+        Input::Stream(Box::new(std::io::BufReader::with_capacity(1 << 16, file)))
+    };
+    let (mut stream, mut decoded): (Box<dyn Read + Send>, _) = match input {
+        Input::Stream(s) => (s, None),
+        Input::Decoded(head, data, got) => (Box::new(head), Some((data, got))),
     };
     let h = nifti::NiftiHeader::from_reader(&mut stream)
         .map_err(|e| FormatError::content(path, None, format!("cannot read NIfTI-1: {e}")))?;
@@ -445,6 +550,8 @@ fn read_nifti<D: Default>(path: &Path, read_data: ReadData<D>) -> Result<(D, Vol
         .map_err(|e| FormatError::content(path, None, format!("cannot read NIfTI-1: {e}")))?;
     let (data, got) = if skipped < skip {
         (D::default(), 0)
+    } else if let Some(d) = decoded.take() {
+        d
     } else {
         read_data(&mut stream, n, stored_type, little, slope, inter).map_err(|e| {
             FormatError::content(path, None, format!("cannot read NIfTI-1 data: {e}"))
@@ -1193,5 +1300,51 @@ mod header_dim_tests {
             assert!(e.contains(words) && e.contains("a.nii"), "{words}: {e}");
         }
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[cfg(test)]
+mod in_place_tests {
+    use super::*;
+    use std::io::Write;
+
+    fn gz(raw: &[u8]) -> Vec<u8> {
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::new(6));
+        e.write_all(raw).unwrap();
+        e.finish().unwrap()
+    }
+
+    /// Which `.nii.gz` files take the in-place inflate: one member of a kept
+    /// type in this machine's byte order does (the samples at the vector's
+    /// start, the header bytes kept for the header parse); int32, a
+    /// multi-member stream and a corrupt one do not (they are streamed, and
+    /// `tests/nifti_stored.rs` checks what they give).
+    #[test]
+    fn only_one_member_of_a_kept_type_is_inflated_in_place() {
+        let dir = tempfile::tempdir().unwrap();
+        let dims = [4, 3, 2, 2];
+        let i16s: Vec<i16> = (0..48).map(|i| i * 301 - 7000).collect();
+        let i32s: Vec<i32> = (0..48).map(|i| i * 301 - 7000).collect();
+        let o = WriteOptions::new(Matrix4::identity());
+        let (a, b) = (dir.path().join("a.nii"), dir.path().join("b.nii"));
+        write_volume(&a, dims, Samples::I16(&i16s), &o).unwrap();
+        write_volume(&b, dims, Samples::I32(&i32s), &o).unwrap();
+        let (a, b) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        match decode_stored_whole(&gz(&a)) {
+            Some(Input::Decoded(head, StoredSamples::I16(v), got)) => {
+                assert_eq!(v, i16s);
+                assert_eq!(got, 96);
+                assert_eq!(head.get_ref()[..], a[..352]);
+            }
+            _ => panic!("one int16 member is not inflated in place"),
+        }
+        assert!(decode_stored_whole(&gz(&b)).is_none(), "int32");
+        let mut two = gz(&a[..200]);
+        two.extend(gz(&a[200..]));
+        assert!(decode_stored_whole(&two).is_none(), "two members");
+        let mut corrupt = gz(&a);
+        let k = corrupt.len() - 8;
+        corrupt[k] ^= 1;
+        assert!(decode_stored_whole(&corrupt).is_none(), "wrong CRC");
     }
 }

@@ -164,3 +164,105 @@ fn an_f64_volume_is_held_without_scaling() {
         assert_eq!(s.value(i).to_bits(), x.to_bits(), "sample {i}");
     }
 }
+
+/// The `.nii.gz` of `raw` (a whole `.nii`'s bytes) in `members` gzip members.
+fn gzip_members(raw: &[u8], members: usize) -> Vec<u8> {
+    use std::io::Write;
+    let cut = raw.len() / members;
+    let mut out = Vec::new();
+    for m in 0..members {
+        let end = if m + 1 == members {
+            raw.len()
+        } else {
+            (m + 1) * cut
+        };
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::new(6));
+        e.write_all(&raw[m * cut..end]).unwrap();
+        out.extend(e.finish().unwrap());
+    }
+    out
+}
+
+/// `raw` with `ext` bytes of extension between header and data: the
+/// extender says one extension follows and `vox_offset` moves past it
+/// (`vox_offset` need not be a multiple of the sample size: 353 is read).
+fn with_extension(raw: &[u8], ext: usize) -> Vec<u8> {
+    let mut b = raw[..352].to_vec();
+    b[348] = 1;
+    b.extend((0..ext).map(|k| (k * 13 % 251) as u8));
+    b[108..112].copy_from_slice(&((352 + ext) as f32).to_le_bytes());
+    b.extend(&raw[352..]);
+    b
+}
+
+/// A `.nii.gz` read by `read_volume_stored` — inflated straight into the
+/// stored type when it is one member in this machine's byte order, else
+/// streamed — gives the samples written and `read_volume`'s values, for every
+/// kept type, after extensions of any length, with bytes after the data, in
+/// several members; a file whose data stops short is refused with
+/// `read_volume`'s error.
+#[test]
+fn gzipped_samples_inflated_in_place_are_the_samples_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let dims = [9, 7, 5, 3];
+    let n: usize = dims.iter().product();
+    let u8s: Vec<u8> = (0..n).map(|i| (i * 7 % 256) as u8).collect();
+    let i16s: Vec<i16> = (0..n).map(|i| (i as i32 * 97 - 20000) as i16).collect();
+    let u16s: Vec<u16> = (0..n).map(|i| (i * 151 % 65536) as u16).collect();
+    let f32s: Vec<f32> = (0..n).map(|i| i as f32 * 0.3 - 11.0).collect();
+    let f64s: Vec<f64> = (0..n).map(|i| (i as f64).sqrt() * 1e-3 + 1e-9).collect();
+    let cases: Vec<(&str, Samples, usize)> = vec![
+        ("u8", Samples::U8(&u8s), 1),
+        ("i16", Samples::I16(&i16s), 2),
+        ("u16", Samples::U16(&u16s), 2),
+        ("f32", Samples::F32(&f32s), 4),
+        ("f64", Samples::F64(&f64s), 8),
+    ];
+    for (name, samples, size) in cases {
+        let plain = dir.path().join(format!("{name}.nii"));
+        write_volume(&plain, dims, samples, &WriteOptions::new(affine())).unwrap();
+        let raw = std::fs::read(&plain).unwrap();
+        let mut trailing = raw.clone();
+        trailing.extend([0xAB; 37]);
+        let variants: Vec<(&str, Vec<u8>)> = vec![
+            ("plain", gzip_members(&raw, 1)),
+            ("extension 16", gzip_members(&with_extension(&raw, 16), 1)),
+            ("extension 1", gzip_members(&with_extension(&raw, 1), 1)),
+            (
+                "extension 4000",
+                gzip_members(&with_extension(&raw, 4000), 1),
+            ),
+            ("bytes after the data", gzip_members(&trailing, 1)),
+            ("three members", gzip_members(&raw, 3)),
+        ];
+        for (what, gz) in variants {
+            let p = dir.path().join(format!("{name} {what}.nii.gz"));
+            std::fs::write(&p, gz).unwrap();
+            let s = assert_same_values(&p, &format!("{name} {what}"));
+            let bytes: Vec<u8> = match &s.samples {
+                StoredSamples::U8(v) => v.clone(),
+                StoredSamples::I16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                StoredSamples::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                StoredSamples::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                StoredSamples::F64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            };
+            assert!(bytes == raw[352..352 + n * size], "{name} {what}: samples");
+        }
+        // the data stops 3 samples short, in a valid one-member stream
+        let p = dir.path().join(format!("{name} short.nii.gz"));
+        std::fs::write(&p, gzip_members(&raw[..raw.len() - 3 * size], 1)).unwrap();
+        let a = read_volume(&p).unwrap_err().to_string();
+        let s = read_volume_stored(&p).unwrap_err().to_string();
+        assert_eq!(a, s, "{name} short");
+        assert!(
+            s.contains("short.nii.gz") && s.contains("does not match"),
+            "{s}"
+        );
+        // nothing but the header and part of the extensions
+        let p = dir.path().join(format!("{name} header only.nii.gz"));
+        std::fs::write(&p, gzip_members(&with_extension(&raw, 64)[..380], 1)).unwrap();
+        let a = read_volume(&p).unwrap_err().to_string();
+        let s = read_volume_stored(&p).unwrap_err().to_string();
+        assert_eq!(a, s, "{name} header only");
+    }
+}
