@@ -423,7 +423,10 @@ fn decoded_at<T: crate::gunzip::Plain>(
 ) -> Option<Input<StoredSamples>> {
     let (mut v, got) = crate::gunzip::inflate_whole_into::<T>(gz)?;
     let bytes = crate::gunzip::as_bytes_mut(&mut v);
-    let head = bytes[..got.min(offset)].to_vec();
+    // fallible: a corrupt vox_offset must not abort on a second large copy
+    let mut head = Vec::new();
+    head.try_reserve_exact(got.min(offset)).ok()?;
+    head.extend_from_slice(&bytes[..got.min(offset)]);
     let size = std::mem::size_of::<T>();
     let data_bytes = got.saturating_sub(offset).min(n.checked_mul(size)?);
     bytes.copy_within(offset.min(got)..offset.min(got) + data_bytes, 0);
