@@ -570,15 +570,16 @@ impl LinearSolver {
     }
 
     /// As [`LinearSolver::solve`], GMRES stopping at `tolerance` relative
-    /// residual (clamped to 1e-12 … 1e-4): a Newton step needs no more than
-    /// its forcing term (inexact Newton; docs/notes/mech.md, issue 17 fifth session).
+    /// residual (clamped to 1e-12 … 1e-3): a Newton step needs no more than
+    /// its forcing term (inexact Newton; docs/notes/mech.md, issue 17 fifth
+    /// and eighth sessions). The iterative path keeps its 1e-4 bound.
     pub fn solve_to(
         &mut self,
         values: &[f64],
         b: &[f64],
         tolerance: f64,
     ) -> Result<Vec<f64>, MechError> {
-        let tolerance = tolerance.clamp(1e-12, 1e-4);
+        let tolerance = tolerance.clamp(1e-12, 1e-3);
         if let Some(e) = self.oversize_error() {
             return Err(e);
         }
@@ -586,7 +587,8 @@ impl LinearSolver {
             // the iterative path stops at the larger of its own tolerance
             // ([solver] linear_tolerance) and Newton's forcing term
             let is_pressure: Vec<bool> = self.signs.iter().map(|&s| s < 0).collect();
-            let (x, stats) = it.solve(&self.pattern, values, b, &is_pressure, tolerance)?;
+            let forcing = tolerance.min(1e-4);
+            let (x, stats) = it.solve(&self.pattern, values, b, &is_pressure, forcing)?;
             self.last = stats;
             return Ok(x);
         }
@@ -1147,7 +1149,7 @@ mod tests {
         let b: Vec<f64> = (0..42).map(|i| (0.3 * i as f64).cos()).collect();
         for scale in [0.02, 0.3] {
             let (_, v1, _) = saddle(scale);
-            for tolerance in [1e-12, 1e-5, 1e-4] {
+            for tolerance in [1e-12, 1e-5, 1e-4, 1e-3] {
                 let mut s =
                     LinearSolver::new(pattern.clone(), is_p.clone(), LinearStrategy::LdltGmres);
                 s.solve(&v0, &b).unwrap();

@@ -49,15 +49,18 @@ struct Iterate<'a> {
 /// The relative residual a Newton step's linear solve must reach, from the
 /// state's relative residual `relative` (force and volume residuals over
 /// their scales, as the convergence test): η = 10⁻² · relative, between 1e-12
-/// and 1e-4. A forcing term η_k = O(‖F_k‖) keeps Newton's q-quadratic
+/// and 1e-3. A forcing term η_k = O(‖F_k‖) keeps Newton's q-quadratic
 /// convergence (Dembo, Eisenstat & Steihaug 1982, Thm 3.3; Eisenstat &
 /// Walker 1996), while the early iterations of a load step, far from the
 /// solution, stop GMRES after a few iterations instead of at 1e-12 (issue 17,
 /// fifth session: the reused factor's GMRES was half the 16×12×4 ellipsoid's
-/// time).
+/// time). The cap 1e-3 (eighth session; 1e-4 before) bounds the first steps
+/// of a load increment, where a reused factor's GMRES converges at 0.3–0.6
+/// per iteration; 1e-2 cost the ellipsoid two Newton iterations (perf5).
 pub(crate) fn forcing_term(relative: f64) -> f64 {
+    const FORCING_CAP: f64 = 1e-3;
     if relative.is_finite() {
-        (1e-2 * relative).clamp(1e-12, 1e-4)
+        (1e-2 * relative).clamp(1e-12, FORCING_CAP)
     } else {
         1e-12
     }
@@ -574,7 +577,8 @@ mod forcing_tests {
     #[test]
     fn the_forcing_term_is_a_hundredth_of_the_residual_within_its_bounds() {
         assert_eq!(forcing_term(1e-6), 1e-2 * 1e-6);
-        assert_eq!(forcing_term(0.5), 1e-4);
+        assert_eq!(forcing_term(0.5), 1e-3);
+        assert_eq!(forcing_term(0.05), 1e-2 * 0.05);
         assert_eq!(forcing_term(1e-13), 1e-12);
         assert_eq!(forcing_term(f64::NAN), 1e-12);
     }
