@@ -50,8 +50,8 @@ pub mod stability;
 
 pub use active::{ActiveModel, ActiveTension, FibreRate, HillMuscle};
 pub use contact::{
-    BodyPair, ContactMethod, ContactPair, ContactReport, MeshMaster, MeshSurface, RigidRotation,
-    RigidSurface, TriangleMaster, TriangleSurface,
+    BodyPair, ContactMethod, ContactPair, ContactRelaxation, ContactReport, MeshMaster,
+    MeshSurface, RigidRotation, RigidSurface, TriangleMaster, TriangleSurface,
 };
 pub use error::{GaussPointLocation, MechError, Rejection};
 pub use fibres::FibreSource;

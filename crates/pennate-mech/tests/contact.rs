@@ -7,8 +7,8 @@ mod common;
 
 use common::{faces, law, reaction};
 use pennate_mech::{
-    Constraint, ContactMethod, ContactPair, FibreSource, Load, NeoHookean, Problem, Rejection,
-    RigidSurface, Solver, SolverOptions, Target,
+    Constraint, ContactMethod, ContactPair, ContactRelaxation, FibreSource, Load, NeoHookean,
+    Problem, Rejection, RigidSurface, Solver, SolverOptions, Target,
 };
 use pennate_mesh::ValueLabel::Value;
 use pennate_mesh::generate::{BoxBasis, Generated, generate_box};
@@ -321,11 +321,14 @@ fn distant_pair_changes_nothing() {
 
 /// An increment whose multipliers do not settle within `max_updates` is cut
 /// and retried like any failed increment, the reason recorded; with no
-/// update allowed at all the solve fails naming the contact.
+/// update allowed at all the solve fails naming the contact. Three plain
+/// Uzawa updates do not reach the 1e-6 mm tolerance here (so the plain
+/// update is set); Aitken's relaxation (the default) does — the uniform
+/// block's gap error is one mode, which the second relaxed update removes
+/// (`relax.rs`) — so the same pair then solves with no cut.
 #[test]
 fn unsettled_augmentation_cuts_the_step_and_says_why() {
     let (g, problem) = block([1, 1, 1], BoxBasis::LinearLagrange);
-    let mut s = Solver::new(problem.clone()).unwrap();
     let mut pair = plane_pair(
         &g,
         0.2,
@@ -333,6 +336,13 @@ fn unsettled_augmentation_cuts_the_step_and_says_why() {
         ContactMethod::AugmentedLagrangian { max_updates: 3 },
     );
     pair.tolerance = 1e-6;
+    let mut relaxed = Solver::new(problem.clone()).unwrap();
+    relaxed.add_contact(pair.clone()).unwrap();
+    let sol = relaxed.solve(&options(1)).unwrap();
+    assert_eq!(sol.cuts, 0, "{:?}", sol.cut_reasons);
+    assert!(relaxed.contact_report(&sol)[0].max_penetration <= 1e-6);
+    let mut s = Solver::new(problem.clone()).unwrap();
+    s.set_contact_relaxation(ContactRelaxation::None);
     s.add_contact(pair.clone()).unwrap();
     let sol = s.solve(&options(1)).unwrap();
     assert!(!sol.cut_reasons.is_empty());

@@ -320,6 +320,11 @@ pub struct SolverSpec {
     /// `IterativeOptions::default().augmentation`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub linear_augmentation: Option<f64>,
+    /// `contact_relaxation`: how the augmented Lagrangian's multiplier
+    /// updates are relaxed, "aitken" (default) or "none" (the plain Uzawa
+    /// update); `pennate_mech::ContactRelaxation`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_relaxation: Option<String>,
 }
 
 /// `[[probe]]`: exactly one of `point`, `points` or `reaction`.
@@ -803,6 +808,9 @@ pub struct BuiltProblem {
     pub linear: Option<IterativeOptions>,
     /// `solver.ordering`, for `pennate_mech::Solver::set_linear_ordering`.
     pub ordering: pennate_mech::linear::Ordering,
+    /// `solver.contact_relaxation`, for
+    /// `pennate_mech::Solver::set_contact_relaxation`.
+    pub contact_relaxation: pennate_mech::ContactRelaxation,
 }
 
 impl BuiltProblem {
@@ -1133,7 +1141,21 @@ impl SolverSpec {
         }
         self.iterative()?;
         self.ordering()?;
+        self.contact_relaxation()?;
         Ok(())
+    }
+
+    /// The relaxation of the augmented Lagrangian's multiplier updates
+    /// (`contact_relaxation`; default Aitken's).
+    pub fn contact_relaxation(&self) -> Result<pennate_mech::ContactRelaxation> {
+        use pennate_mech::ContactRelaxation;
+        match self.contact_relaxation.as_deref() {
+            None | Some("aitken") => Ok(ContactRelaxation::Aitken),
+            Some("none") => Ok(ContactRelaxation::None),
+            Some(other) => bail!(
+                "solver.contact_relaxation = `{other}`: expected `aitken` (default) or `none`"
+            ),
+        }
     }
 
     /// The direct path's fill-reducing ordering (`ordering`; default auto);
@@ -1308,6 +1330,7 @@ impl ProblemFile {
         let probes = self.probes(base_dir)?;
         let linear = self.solver.iterative()?;
         let ordering = self.solver.ordering()?;
+        let contact_relaxation = self.solver.contact_relaxation()?;
         if linear.is_some() && !self.contact.is_empty() {
             bail!(
                 "solver.linear = \"iterative\" does not handle [[contact]] pairs (their \
@@ -1351,6 +1374,7 @@ impl ProblemFile {
                 probes,
                 linear,
                 ordering,
+                contact_relaxation,
             },
             mb,
         ))

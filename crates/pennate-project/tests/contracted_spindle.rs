@@ -9,7 +9,7 @@
 
 use std::path::Path;
 
-use pennate_mech::{Level, Solution, Solver, SolverOptions, Stability};
+use pennate_mech::{ContactRelaxation, Level, Solution, Solver, SolverOptions, Stability};
 use pennate_project::problem::{BuiltProblem, ProblemFile};
 
 fn bench_dir() -> std::path::PathBuf {
@@ -149,12 +149,13 @@ fn the_contracted_spindle_reaches_full_load_against_the_tibia() {
 }
 
 /// The cost of contact on the contracted case, in Newton iterations
-/// (deterministic, unlike time). Measured: 20 with the tibia against 8
-/// without (2.5×: the issue's 2× is **not** met here — the augmented
-/// Lagrangian's multipliers converge by a factor ≈ 0.35 per update at
-/// ε = 0.05 MPa/mm, and each update costs one Newton iteration;
-/// docs/notes/contact.md, seventh session). A guard against regressions at
-/// the measured cost, not the issue's criterion.
+/// (deterministic, unlike time). Measured: 18 with the tibia against 8
+/// without (2.25×: the issue's 2× is **not** met here). Aitken's relaxation
+/// of the multiplier updates took the plain Uzawa loop's 20 to 18; what is
+/// left is the contact-onset pass of the second load step (6 iterations)
+/// and one full-tolerance pass per step (docs/notes/contact.md, eighth
+/// session). A guard against regressions at the measured cost, not the
+/// issue's criterion.
 #[test]
 fn contact_costs_at_most_the_measured_iterations_of_the_contracted_spindle() {
     let (mut free, built) = contracted(true, false, true);
@@ -162,9 +163,56 @@ fn contact_costs_at_most_the_measured_iterations_of_the_contracted_spindle() {
     let (mut pressed, built) = contracted(true, true, true);
     let n_contact = pressed.solve(&built.options).unwrap().history.len();
     assert!(
-        n_contact <= 20 && n_free <= 8,
+        n_contact <= 18 && n_free <= 8,
         "{n_contact} Newton iterations with contact, {n_free} without"
     );
+}
+
+/// The shipped bench solved with `relaxation` of the Uzawa updates: the
+/// solution, its contact force (N), penetration (mm) and the balance error
+/// of the end reactions against the contact force (N, largest component).
+fn solved_with(relaxation: ContactRelaxation) -> (Solution, [f64; 3], f64, f64) {
+    let (mut s, built) = contracted(true, true, true);
+    s.set_contact_relaxation(relaxation);
+    let sol = s.solve(&built.options).unwrap();
+    let r = &s.contact_report(&sol)[0];
+    let (ends, contact) = ends_and_contact(&s, &built, &sol);
+    let balance = (0..3).fold(0.0f64, |m, c| m.max((ends[c] + contact[c]).abs()));
+    let v0 = s.reference_volume();
+    assert!(((s.deformed_volume(&sol) - v0) / v0).abs() < 1e-9);
+    (sol, r.force, r.max_penetration, balance)
+}
+
+/// Aitken's relaxation of the multiplier updates (the default) reaches the
+/// fixed point plain Uzawa reaches — the same stopping test, so the contact
+/// forces agree to what the gap tolerance leaves free — in fewer Newton
+/// iterations; both keep the penetration within the pair's 1e-3 mm and
+/// balance the reactions.
+#[test]
+fn aitken_relaxation_reaches_plain_uzawas_contact_in_fewer_iterations() {
+    let (plain, f_plain, pen_plain, bal_plain) = solved_with(ContactRelaxation::None);
+    let (aitken, f_aitken, pen_aitken, bal_aitken) = solved_with(ContactRelaxation::Aitken);
+    eprintln!(
+        "plain {} iterations {f_plain:?} N pen {pen_plain:e}; aitken {} iterations \
+         {f_aitken:?} N pen {pen_aitken:e}",
+        plain.history.len(),
+        aitken.history.len()
+    );
+    assert!(pen_plain <= 1e-3 && pen_aitken <= 1e-3);
+    assert!(
+        bal_plain < 1e-9 && bal_aitken < 1e-9,
+        "{bal_plain:e} {bal_aitken:e}"
+    );
+    let size = f_plain.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let diff = (0..3)
+        .map(|c| (f_plain[c] - f_aitken[c]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    // a pressed point's gap may be anywhere within ±1e-3 mm at either stop:
+    // at ε = 0.05 MPa/mm that is ±5e-5 MPa on ~11 mm² of contact, ≲ 6e-4 N
+    // summed with one sign (1 % of the force); measured far less
+    assert!(diff < 1e-2 * size, "{f_plain:?} vs {f_aitken:?}");
+    assert!(aitken.history.len() < plain.history.len());
 }
 
 /// Which kinds of nodal parameter carry most of the softest mode.
@@ -240,4 +288,117 @@ fn probe_the_reduced_spectrum_along_the_load_path() {
             }
         }
     }
+}
+
+/// The shipped bench (isochoric, tibia, Hill) on `along × 1 × around`
+/// elements.
+fn refined(along: usize, around: usize) -> (Solver, BuiltProblem) {
+    let dir = bench_dir();
+    let text = std::fs::read_to_string(dir.join("spindle_contracted_on_bone.toml")).unwrap();
+    assert!(text.contains("\nelements = [4, 1, 4]\n"));
+    let text = text.replace(
+        "\nelements = [4, 1, 4]\n",
+        &format!("\nelements = [{along}, 1, {around}]\n"),
+    );
+    let (built, _) = ProblemFile::parse(&text).unwrap().build(&dir).unwrap();
+    let mut s = Solver::new(built.problem.clone()).unwrap();
+    for pair in built.contacts.clone() {
+        s.add_contact(pair).unwrap();
+    }
+    (s, built)
+}
+
+/// The refined spindle (default 8 × 1 × 8; `SPINDLE_SIZES=4x4,6x6,8x8`)
+/// stepped by `solve_next` in load steps of 0.05 (`SPINDLE_STEP`) reaches
+/// full load with no step cut: before Aitken's relaxation of the multiplier
+/// updates the 8 × 1 × 8 mesh ran out of its 25 updates four times in each
+/// of the steps to 0.70 and 0.75 (the gap stuck at 1.2e-3 mm against the
+/// tolerance 1e-3 mm; docs/notes/contact.md, eighth session). At full load:
+/// penetration within the tolerance, volume kept, reactions balancing the
+/// contact force. Prints each load's iterations, contact and volume change
+/// (`SPINDLE_SPECTRUM`: the reduced spectrum too).
+#[test]
+#[ignore = "the contracted spindle under refinement (minutes)"]
+fn the_refined_contracted_spindle_reaches_full_load_without_a_cut() {
+    let sizes: Vec<(usize, usize)> = std::env::var("SPINDLE_SIZES")
+        .unwrap_or_else(|_| "8x8".into())
+        .split(',')
+        .map(|s| {
+            let (a, b) = s.split_once('x').unwrap();
+            (a.parse().unwrap(), b.parse().unwrap())
+        })
+        .collect();
+    let step: f64 = std::env::var("SPINDLE_STEP").map_or(0.05, |s| s.parse().unwrap());
+    let spectrum = std::env::var("SPINDLE_SPECTRUM").is_ok();
+    for (along, around) in sizes {
+        let (mut s, built) = refined(along, around);
+        let opts = built.options.clone();
+        let tag = format!("{along}x1x{around} ({} unknowns)", s.unknowns());
+        let mut prev = s.solve_to(Level::default(), &opts).unwrap();
+        let mut load = 0.0;
+        while load < 1.0 - 1e-12 {
+            load = (load + step).min(1.0);
+            let sol = s
+                .solve_next(&prev, s.ramp_level(load), &opts)
+                .unwrap_or_else(|e| panic!("{tag} load {load:.3}: {e}"));
+            let r = &s.contact_report(&sol)[0];
+            let v0 = s.reference_volume();
+            let dv = (s.deformed_volume(&sol) - v0) / v0;
+            println!(
+                "{tag} load {load:.3}: {} iterations, {} cuts; force {:?} N, penetration \
+                 {:.3e} mm, area {:.3} mm², dV/V {dv:.1e}",
+                sol.history.len(),
+                sol.cuts,
+                r.force,
+                r.max_penetration,
+                r.contact_area,
+            );
+            assert_eq!(sol.cuts, 0, "{tag} load {load:.3}: {:?}", sol.cut_reasons);
+            if spectrum {
+                report(&s, &sol, &tag);
+            }
+            prev = sol;
+        }
+        let r = &s.contact_report(&prev)[0];
+        assert!(r.max_penetration <= 1e-3, "{tag}: {}", r.max_penetration);
+        let v0 = s.reference_volume();
+        assert!(((s.deformed_volume(&prev) - v0) / v0).abs() < 1e-9);
+        let (ends, contact) = ends_and_contact(&s, &built, &prev);
+        for c in 0..3 {
+            assert!(
+                (ends[c] + contact[c]).abs() < 1e-9,
+                "{tag}: {ends:?} {contact:?}"
+            );
+        }
+    }
+}
+
+/// `[solver] contact_relaxation`: read (default Aitken), and a misspelt
+/// value refused with the key named.
+#[test]
+fn the_contact_relaxation_key_is_read_and_checked() {
+    let dir = bench_dir();
+    let text = std::fs::read_to_string(dir.join("spindle_contracted_on_bone.toml")).unwrap();
+    let with = |value: &str| {
+        let t = text.replace(
+            "[solver]\n",
+            &format!("[solver]\ncontact_relaxation = \"{value}\"\n"),
+        );
+        ProblemFile::parse(&t).and_then(|p| p.build(&dir))
+    };
+    let default = ProblemFile::parse(&text).unwrap().build(&dir).unwrap().0;
+    assert_eq!(default.contact_relaxation, ContactRelaxation::Aitken);
+    assert_eq!(
+        with("none").unwrap().0.contact_relaxation,
+        ContactRelaxation::None
+    );
+    assert_eq!(
+        with("aitken").unwrap().0.contact_relaxation,
+        ContactRelaxation::Aitken
+    );
+    let err = match with("fast") {
+        Ok(_) => panic!("`fast` was accepted"),
+        Err(e) => format!("{e:#}"),
+    };
+    assert!(err.contains("solver.contact_relaxation = `fast`"), "{err}");
 }

@@ -35,6 +35,8 @@ pub(crate) struct ContactSet {
     pub(crate) coupled: Vec<CoupledForms>,
     /// Pattern rebuilds so far (a body pair's contact left its reach).
     pub(crate) pattern_rebuilds: usize,
+    /// How the Uzawa updates are relaxed.
+    pub(crate) relaxation: super::ContactRelaxation,
 }
 
 /// The contact state at one slave Gauss point.

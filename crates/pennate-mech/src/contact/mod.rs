@@ -44,6 +44,7 @@ pub mod coupled;
 mod fields;
 mod forms;
 pub mod mesh_master;
+mod relax;
 mod solve;
 pub mod surface;
 pub mod triangles;
@@ -83,6 +84,32 @@ impl ContactMethod {
         match self {
             ContactMethod::Penalty => "penalty",
             ContactMethod::AugmentedLagrangian { .. } => "augmented-lagrangian",
+        }
+    }
+}
+
+/// How the augmented Lagrangian's Uzawa updates approach the multipliers'
+/// fixed point ([`crate::Solver::set_contact_relaxation`]); either way the
+/// loop stops on the same test (every pressed point's gap within its pair's
+/// tolerance after a converged Newton pass).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ContactRelaxation {
+    /// Aitken's dynamic relaxation of each update of the rigid-master pairs
+    /// (Irons & Tuck 1969; `relax.rs`): the default, fewer updates where the
+    /// gap contracts slowly and uniformly. Pairs between bodies keep the
+    /// plain update (their multipliers are not unique).
+    #[default]
+    Aitken,
+    /// The plain update λ ← ⟨λ − ε g⟩.
+    None,
+}
+
+impl ContactRelaxation {
+    /// `aitken` or `none`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ContactRelaxation::Aitken => "aitken",
+            ContactRelaxation::None => "none",
         }
     }
 }

@@ -8,7 +8,8 @@ use pennate_mesh::faces::external_faces;
 use pennate_mesh::FaceRef;
 
 use super::coupled::CoupledForms;
-use super::{BodyPair, ContactPair, ContactReport, MeshSurface};
+use super::relax::Aitken;
+use super::{BodyPair, ContactPair, ContactRelaxation, ContactReport, MeshSurface};
 use crate::assembly::{CONSTRAINED, Pattern};
 use crate::error::{MechError, Rejection};
 use crate::linear::LinearSolver;
@@ -100,6 +101,13 @@ impl Solver {
         }
         self.contact = trial;
         Ok(())
+    }
+
+    /// How the augmented Lagrangian's multiplier updates are relaxed
+    /// (default [`ContactRelaxation::Aitken`]). The solution meets the same
+    /// gap and residual tolerances either way; its digits below them differ.
+    pub fn set_contact_relaxation(&mut self, relaxation: ContactRelaxation) {
+        self.contact.relaxation = relaxation;
     }
 
     /// The contact pairs, in the order they were added.
@@ -288,6 +296,11 @@ impl Solver {
     /// before, and the passes between updates skip their last quadratic
     /// iterations (their digits would be thrown away by the next update).
     ///
+    /// Each update of the rigid-master pairs is relaxed by Aitken's factor
+    /// ([`ContactRelaxation`], `relax.rs`) unless the solver was set to the
+    /// plain update; pairs between bodies keep the plain one
+    /// ([`Self::relax_rigid_pairs`]).
+    ///
     /// When a body pair's pressed point needed tangent blocks outside the
     /// pattern ([`super::BodyPair::reach`]), those blocks are reserved, the
     /// pattern rebuilt and the increment repeated from its start (state and
@@ -322,6 +335,23 @@ impl Solver {
         }
     }
 
+    /// Relaxes the last Uzawa update of the rigid-master pairs by Aitken's
+    /// factor (`before`: every pair's multipliers before it). Pairs between
+    /// bodies keep the plain update: their multipliers are not unique (more
+    /// slave points than the master surface has independent dofs, and two
+    /// passes press the same interface), so the update residual has null
+    /// modes on which the secant factor is not defined; on the non-matching
+    /// patch test (`tests/contact_bodies.rs`) the relaxed loop stopped 1.07e-8
+    /// mm off the uniform state against the test's 1e-8 mm, the plain one
+    /// within it.
+    fn relax_rigid_pairs(&mut self, aitken: &mut Aitken, before: &[Vec<f64>]) {
+        let rigid = self.contact.specs().count();
+        let mut updated = self.contact.multipliers();
+        let relaxed = aitken.relax(&before[..rigid], updated[..rigid].to_vec());
+        updated.splice(..rigid, relaxed);
+        self.contact.restore(updated);
+    }
+
     /// [`Self::contact_increment`] within a fixed pattern.
     fn uzawa_increment(
         &mut self,
@@ -343,6 +373,7 @@ impl Solver {
         let mut tight = loose.tolerance == opts.tolerance;
         let mut records = Vec::new();
         let mut depth = 0.0;
+        let mut aitken = Aitken::default();
         for update in 0..=max_updates {
             // past half the updates allowed, every pass is a full one (as
             // before the inexact passes), so a slowly converging Uzawa loop
@@ -352,7 +383,11 @@ impl Solver {
             match self.increment(x, p, load, level, number, pass)? {
                 Attempt::Converged(r) => {
                     records.extend(r);
+                    let before = self.contact.multipliers();
                     depth = self.contact.augment(&self.spaces, x, level.load);
+                    if depth > 0.0 && self.contact.relaxation == ContactRelaxation::Aitken {
+                        self.relax_rigid_pairs(&mut aitken, &before);
+                    }
                     if depth == 0.0 && full {
                         return Ok(Attempt::Converged(records));
                     }

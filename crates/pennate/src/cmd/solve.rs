@@ -223,6 +223,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
     solver.set_memory_budget(Some(pennate_io::machine::memory_budget_bytes()));
     solver.set_iterative_linear_solver(built.linear);
     solver.set_linear_ordering(built.ordering);
+    solver.set_contact_relaxation(built.contact_relaxation);
     for (i, pair) in built.contacts.into_iter().enumerate() {
         solver.add_contact(pair).with_context(|| {
             format!(
