@@ -62,6 +62,12 @@ impl Aitken {
             .zip(&plain)
             .flat_map(|(b, u)| b.iter().zip(u).map(|(b, u)| u - b))
             .collect();
+        if residual.iter().all(|&r| r == 0.0) {
+            // no rigid pair was updated: nothing to relax, and a zero
+            // residual would make the next secant factor 0 — start afresh
+            *self = Aitken::default();
+            return before.to_vec();
+        }
         if let Some(prev) = &self.previous
             && prev.len() == residual.len()
         {
@@ -140,6 +146,20 @@ mod tests {
         let err = |v: &[f64]| ((v[0] - fixed[0]).powi(2) + (v[1] - fixed[1]).powi(2)).sqrt();
         assert!(err(&plain) > 1e-2, "{plain:?}");
         assert!(err(&l[0]) < 1e-2 * err(&plain), "{:?} vs {plain:?}", l[0]);
+    }
+
+    /// An update that changed nothing (every pair within tolerance) starts
+    /// the relaxation afresh: the next update is the plain one (ω = 1), not
+    /// one scaled by a factor computed against a zero residual.
+    #[test]
+    fn a_zero_residual_restarts_the_relaxation() {
+        let mut relax = Aitken::default();
+        let l = relax.relax(&[vec![1.0]], vec![vec![2.0]]);
+        let l = relax.relax(&l, vec![l[0].clone()]);
+        assert_eq!(l, vec![vec![2.0]]);
+        let l = relax.relax(&l, vec![vec![3.0]]);
+        assert_eq!(relax.omega(), 1.0);
+        assert_eq!(l, vec![vec![3.0]]);
     }
 
     /// The multipliers stay ≥ 0 however far ω extrapolates.
