@@ -20,45 +20,74 @@ fn root() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// (negative eigenvalues, dimension, smallest scaled) at rest and at full
-/// load (no contact), or why not.
-fn survey(rel: &str) -> String {
+/// The reduced spectrum at rest of the bench `rel` (its text changed by
+/// `edit`), and the line printed for it: at rest and at full load (no
+/// contact).
+fn survey(rel: &str, edit: impl Fn(&str) -> String) -> (pennate_mech::Stability, String) {
     let path = root().join(rel);
     let dir = path.parent().unwrap();
-    let text = std::fs::read_to_string(&path).unwrap();
+    let text = edit(&std::fs::read_to_string(&path).unwrap());
     let (built, _) = ProblemFile::parse(&text).unwrap().build(dir).unwrap();
     let mut s = Solver::new(built.problem.clone()).unwrap();
     if let Some(laws) = &built.body_laws {
         laws.apply(&mut s).unwrap();
     }
     let rest = s.solve_to(Level::default(), &built.options).unwrap();
-    let at = |s: &Solver, sol: &pennate_mech::Solution| match s.stability(&sol.x, &sol.p, sol.level)
-    {
-        Ok(st) => format!(
+    let at_rest = s.stability(&rest.x, &rest.p, rest.level).unwrap();
+    let show = |st: &pennate_mech::Stability| {
+        format!(
             "{} negative of {} (smallest scaled {:.3e})",
             st.negative, st.dimension, st.smallest_scaled[0]
-        ),
-        Err(e) => format!("not checked: {e}"),
+        )
     };
-    let mut line = format!("{rel}: {} unknowns; rest {}", s.unknowns(), at(&s, &rest));
+    let mut line = format!("{rel}: {} unknowns; rest {}", s.unknowns(), show(&at_rest));
     match s.solve(&built.options) {
-        Ok(full) => line += &format!("; full load (no contact) {}", at(&s, &full)),
+        Ok(full) => match s.stability(&full.x, &full.p, full.level) {
+            Ok(st) => line += &format!("; full load (no contact) {}", show(&st)),
+            Err(e) => line += &format!("; full load not checked: {e}"),
+        },
         Err(e) => line += &format!("; full load failed: {e}"),
     }
-    line
+    (at_rest, line)
 }
 
+const PLAIN_FORM_BENCHES: [&str; 6] = [
+    "benches/contact/spindle_free.toml",
+    "benches/contact/spindle_on_bone.toml",
+    "benches/contact/spindle_on_meshed_bone.toml",
+    "benches/contact/spindle_on_rigid_tibia_body.toml",
+    "benches/contraction/passive.toml",
+    "benches/contraction/quasi_static.toml",
+];
+
+/// The plain form's saddle at rest is the discrete artefact the module doc
+/// derives: every plain-form bench has negative reduced eigenvalues at rest
+/// (measured: 9 of 479 on the spindles, 12 of 1 652 on the contraction
+/// blocks), and the same bench with `isochoric = true` has none.
 #[test]
-#[ignore = "probe: prints the reduced spectrum of every plain-form bench (a minute)"]
-fn probe_the_plain_form_benches_for_saddles_at_rest() {
-    for rel in [
-        "benches/contact/spindle_free.toml",
-        "benches/contact/spindle_on_bone.toml",
-        "benches/contact/spindle_on_meshed_bone.toml",
-        "benches/contact/spindle_on_rigid_tibia_body.toml",
-        "benches/contraction/passive.toml",
-        "benches/contraction/quasi_static.toml",
-    ] {
-        println!("{}", survey(rel));
+#[ignore = "the reduced spectrum of every plain-form bench, plain and isochoric (a minute)"]
+fn the_plain_form_benches_are_saddles_at_rest_and_their_isochoric_twins_are_not() {
+    for rel in PLAIN_FORM_BENCHES {
+        let (plain, line) = survey(rel, str::to_string);
+        println!("{line}");
+        assert!(
+            plain.negative > 0,
+            "{rel}: the plain form is not a saddle at rest"
+        );
+        let (iso, line) = survey(rel, |t| {
+            assert!(
+                t.contains("law = \"neo-hookean\"\n"),
+                "{rel}: no neo-Hookean law line"
+            );
+            t.replace(
+                "law = \"neo-hookean\"\n",
+                "law = \"neo-hookean\"\nisochoric = true\n",
+            )
+        });
+        println!("isochoric: {line}");
+        assert_eq!(
+            iso.negative, 0,
+            "{rel}: the isochoric form is a saddle at rest"
+        );
     }
 }
