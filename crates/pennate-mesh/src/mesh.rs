@@ -185,6 +185,15 @@ impl FaceRef {
             face: (2 * axis + side) as u8,
         }
     }
+    /// A 2-D element as a face of itself: the ξ3 = 0 face of an element that
+    /// has no ξ3 (the basis is constant along it), so the face coordinates
+    /// (s, t) are (ξ1, ξ2) and x_s × x_t is the element's ξ1 × ξ2 normal. For
+    /// projecting onto the elements of a surface mesh (a bone exported from
+    /// Zinc as 2-D elements) with the faces' machinery
+    /// ([`crate::FaceProjector`]).
+    pub fn surface_element(element: usize) -> FaceRef {
+        FaceRef::new(element, 2, 0)
+    }
     /// The ξ direction held fixed on this face.
     pub fn axis(self) -> usize {
         (self.face / 2) as usize

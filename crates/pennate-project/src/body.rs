@@ -14,7 +14,9 @@
 //!
 //! A body with `rigid = true` (a bone) is not joined: it has no unknowns, is
 //! given as a volume mesh (`[body.mesh]`, whose boundary faces are its
-//! surface) or a closed triangle surface (`stl`), moves by its prescribed
+//! surface), a 2-D surface mesh (`[body.mesh]` of 2-D elements, which are
+//! the surface; outward along each element's x_ξ1 × x_ξ2, or reversed by
+//! `flip_normals`) or a closed triangle surface (`stl`), moves by its prescribed
 //! `motion` (a translation at full load, scaled by the load) after an
 //! optional `rotation_deg` about `centre` (scaled by the load), and is the
 //! master of the `[[contact]]` pairs that name it (`master_body`): a rigid
@@ -72,6 +74,10 @@ pub struct BodySpec {
     /// `centre`: the centre of `rotation_deg` (mm, in the problem's frame at
     /// load 0, after `offset`; required with `rotation_deg`).
     pub centre: Option<[f64; 3]>,
+    /// `flip_normals`: a rigid 2-D surface mesh's outward side is against
+    /// its elements' x_ξ1 × x_ξ2 (default false: along it;
+    /// `pennate_mech::MeshSurface::of_surface_mesh`).
+    pub flip_normals: Option<bool>,
 }
 
 impl BodySpec {
@@ -119,6 +125,14 @@ pub enum RigidShape {
     Mesh(Box<MeshBuild>),
     /// A closed triangle surface (mm, translated by the body's offset).
     Triangles(Vec<pennate_io::stl::Triangle>),
+    /// A 2-D surface mesh (translated by the body's offset) and the master
+    /// surface of its elements, checked and oriented when the body was built.
+    Surface {
+        /// The mesh and its geometry.
+        mesh: Box<MeshBuild>,
+        /// Its elements as a master surface (outward as `flip_normals` said).
+        master: MeshMaster,
+    },
 }
 
 /// A `[[body]]` with `rigid = true`.
@@ -169,6 +183,16 @@ impl RigidBody {
                     .map_err(|e| anyhow!("`{key}.master_body` = \"{}\": {e}", self.name))?;
                 Ok(self.turned(RigidSurface::Triangles(TriangleMaster(Arc::new(surface)))))
             }
+            RigidShape::Surface { master, .. } => {
+                if faces.is_some() {
+                    bail!(
+                        "`{key}.master_faces`: rigid body '{}' is a 2-D surface mesh, whose \
+                         elements are all its surface: remove master_faces",
+                        self.name
+                    );
+                }
+                Ok(self.turned(RigidSurface::Mesh(master.clone())))
+            }
         }
     }
 
@@ -213,7 +237,7 @@ impl RigidBody {
     /// The body's mesh moved to `load` (a region with its `coordinates`),
     /// or `None` for a triangle surface ([`RigidBody::moved_triangles`]).
     pub fn moved_region(&self, load: f64) -> Option<pennate_mesh::Region> {
-        let RigidShape::Mesh(mb) = &self.shape else {
+        let (RigidShape::Mesh(mb) | RigidShape::Surface { mesh: mb, .. }) = &self.shape else {
             return None;
         };
         let mut moved = MeshBuild::clone(mb);
@@ -265,7 +289,10 @@ impl RigidBody {
 /// The rigid bodies of `bodies` (`base_dir`: mesh and STL files' folder).
 /// Refused naming `body[i].KEY` and the body: a rigid body with a
 /// `[body.material]` or `[body.fibres]`, with neither or both of
-/// `[body.mesh]` and `stl`, a mesh that is not a volume mesh, an STL that
+/// `[body.mesh]` and `stl`, a mesh that is neither a volume nor a 2-D
+/// surface mesh, a surface mesh that is not finite or not consistently
+/// oriented (or a closed one inside out), `flip_normals` on anything but a
+/// 2-D surface mesh, an STL that
 /// is not closed, a non-finite motion or offset; `motion` or `stl` on a
 /// deformable body; no deformable body at all.
 pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBody>> {
@@ -279,6 +306,7 @@ pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBod
                 ("stl", b.stl.is_some()),
                 ("rotation_deg", b.rotation_deg.is_some()),
                 ("centre", b.centre.is_some()),
+                ("flip_normals", b.flip_normals.is_some()),
             ];
             if let Some((k, _)) = rigid_only.iter().find(|(_, given)| *given) {
                 bail!(
@@ -311,23 +339,20 @@ pub fn rigid_bodies(bodies: &[BodySpec], base_dir: &Path) -> Result<Vec<RigidBod
         let rotation = rigid_rotation(b, &key, &name)?;
         let shape = match (&b.mesh, &b.stl) {
             (Some(_), Some(_)) | (None, None) => bail!(
-                "rigid body '{name}' ({key}): give exactly one of `[body.mesh]` (a volume mesh) \
-                 and `{key}.stl` (a closed triangle surface)"
+                "rigid body '{name}' ({key}): give exactly one of `[body.mesh]` (a volume or \
+                 2-D surface mesh) and `{key}.stl` (a closed triangle surface)"
             ),
             (Some(spec), None) => {
                 let mut mb = spec
                     .build(base_dir)
                     .with_context(|| format!("`{key}.mesh` (rigid body '{name}')"))?;
-                if mb.mesh.dimension() != 3 {
-                    bail!(
-                        "`{key}.mesh`: rigid body '{name}' has {}-D elements; give a volume mesh \
-                         (its boundary faces are the surface) or an STL surface in `{key}.stl`",
-                        mb.mesh.dimension()
-                    );
-                }
                 translate(&mut mb, offset);
-                RigidShape::Mesh(Box::new(mb))
+                rigid_mesh_shape(mb, b.flip_normals, &key, &name)?
             }
+            (None, Some(_)) if b.flip_normals.is_some() => bail!(
+                "`{key}.flip_normals`: rigid body '{name}' is an STL surface, outward by its \
+                 triangles' vertex order: remove flip_normals"
+            ),
             (None, Some(file)) => {
                 let path = base_dir.join(file);
                 let t = pennate_io::stl::read_stl(&path)
@@ -548,6 +573,39 @@ fn translate(mb: &mut MeshBuild, offset: [f64; 3]) {
                 mb.geometry.values_mut()[dof] += offset[c];
             }
         }
+    }
+}
+
+/// A rigid body's mesh `mb` (moved by its offset) as its shape: a volume
+/// mesh, or a 2-D surface mesh checked and oriented now
+/// (`MeshSurface::of_surface_mesh`, `flip_normals`), so that a bad one is
+/// refused before any solve; `key` = `body[i]`, `name` the body's.
+fn rigid_mesh_shape(
+    mb: MeshBuild,
+    flip_normals: Option<bool>,
+    key: &str,
+    name: &str,
+) -> Result<RigidShape> {
+    match mb.mesh.dimension() {
+        3 if flip_normals.is_some() => bail!(
+            "`{key}.flip_normals`: rigid body '{name}' is a volume mesh, outward away from its \
+             elements: flip_normals is for a 2-D surface mesh; remove it"
+        ),
+        3 => Ok(RigidShape::Mesh(Box::new(mb))),
+        2 => {
+            let surface =
+                MeshSurface::of_surface_mesh(&mb.mesh, &mb.geometry, flip_normals == Some(true))
+                    .map_err(|e| anyhow!("`{key}.mesh` (rigid body '{name}'): {e}"))?;
+            Ok(RigidShape::Surface {
+                mesh: Box::new(mb),
+                master: MeshMaster(Arc::new(surface)),
+            })
+        }
+        d => bail!(
+            "`{key}.mesh`: rigid body '{name}' has {d}-D elements; give a volume mesh (its \
+             boundary faces are the surface), a 2-D surface mesh (its elements are) or an STL \
+             surface in `{key}.stl`"
+        ),
     }
 }
 

@@ -292,7 +292,8 @@ fn bad_rigid_bodies_are_refused_naming_the_key_and_the_body() {
         d,
         &["contact[1].face", "'slab'", "cannot be a slave"],
     );
-    // neither or both of mesh and stl, a 2-D mesh, an open STL, non-finite motion
+    // neither or both of mesh and stl, an open STL, non-finite motion (bad 2-D
+    // surface meshes: surface_body.rs)
     refused(
         &block(&NEW_STL.replace("stl = \"slab.stl\"\n", "")),
         d,

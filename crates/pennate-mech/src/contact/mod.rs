@@ -1,6 +1,7 @@
 //! Frictionless contact of a slave face group of the body against a rigid
 //! master surface ([`RigidSurface`]: plane, cylinder, sphere, boundary
-//! faces of a rigid mesh, [`MeshSurface`], or a closed triangle surface,
+//! faces of a rigid mesh or the elements of a 2-D surface mesh,
+//! [`MeshSurface`], or a closed triangle surface,
 //! [`TriangleSurface`]), with an optional
 //! prescribed rigid translation of the surface scaled by the load.
 //!
@@ -46,6 +47,7 @@ mod forms;
 pub mod mesh_master;
 mod solve;
 pub mod surface;
+mod surface_mesh;
 pub mod triangles;
 
 pub use coupled::BodyPair;
