@@ -881,3 +881,109 @@ fn a_rigid_body_turned_about_its_axis_reports_the_rotation_as_given() {
         "turned {fb} N, unturned {fa} N"
     );
 }
+
+/// The plane z = 0 as a rigid 2-D surface mesh (3 × 3 bilinear elements
+/// over [−1, 2]², element ids 11.., normal +z along x_ξ1 × x_ξ2) lifts the
+/// block 0.2 mm through `pennate solve`: the exact force 2c₁(λ⁻² − λ) at
+/// λ = 0.8, the body's moved geometry written as 2-D `deformed.bone.exf`
+/// (every node +0.2 mm in z, the file's element ids) and `.vtu`, and
+/// result.json's `files` plus result.json are the folder.
+#[test]
+fn a_2d_surface_mesh_body_lifts_the_block_and_is_written_moved() {
+    use pennate_mesh::{
+        Basis, Basis1D, ElementFieldDef, ElementFieldTemplate, Field, Mesh, NodeFieldTemplate,
+        Region, ValueLabel,
+    };
+    use std::sync::Arc;
+    let mut mesh = Mesh::new(2);
+    let mut field = Field::coordinates(3);
+    let nt = Arc::new(NodeFieldTemplate::uniform(3, &[ValueLabel::Value]));
+    for j in 0..4 {
+        for i in 0..4 {
+            let n = mesh.add_node(1 + i + 4 * j).unwrap();
+            field.define_node(n, nt.clone());
+            field.set_node_value(n, 0, ValueLabel::Value, 0, i as f64 - 1.0);
+            field.set_node_value(n, 1, ValueLabel::Value, 0, j as f64 - 1.0);
+            field.set_node_value(n, 2, ValueLabel::Value, 0, 0.0);
+        }
+    }
+    let eft = Arc::new(ElementFieldTemplate::standard(Arc::new(Basis::uniform(
+        Basis1D::LinearLagrange,
+        2,
+    ))));
+    for j in 0..3 {
+        for i in 0..3 {
+            let nodes = vec![
+                i + 4 * j,
+                i + 1 + 4 * j,
+                i + 4 * (j + 1),
+                i + 1 + 4 * (j + 1),
+            ];
+            let e = mesh.add_element(11 + (i + 3 * j) as u32, nodes).unwrap();
+            field
+                .define_element(&mesh, e, ElementFieldDef::uniform(eft.clone(), 3))
+                .unwrap();
+        }
+    }
+    let plane = Region {
+        path: "/".into(),
+        mesh,
+        fields: vec![field],
+        datapoints: None,
+    };
+    let (dir, _) = write("");
+    pennate_io::ex::write_region(&dir.path().join("plane.exf"), &plane).unwrap();
+    let text = BLOCK
+        .replace(
+            "[mesh]\ngenerator",
+            "[[body]]\nname = \"block\"\n[body.mesh]\ngenerator",
+        )
+        .replace("face = \"x0\"", "face = \"block.x0\"")
+        .replace("face = \"y0\"", "face = \"block.y0\"")
+        .replace("face = \"z1\"", "face = \"block.z1\"")
+        .replace(
+            "face = \"z0\"\nsurface = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 2.0]\nmotion = [0.0, 0.0, 0.2]",
+            "face = \"block.z0\"\nsurface = \"body\"\nmaster_body = \"bone\"",
+        )
+        + "[[body]]\nname = \"bone\"\nrigid = true\nmotion = [0.0, 0.0, 0.2]\n[body.mesh]\nfile = \"plane.exf\"\n";
+    let p = dir.path().join("problem.toml");
+    std::fs::write(&p, text).unwrap();
+    let (success, _, err) = outcome(&["solve", s(&p)]);
+    assert!(success, "{err}");
+    let out = dir.path().join("out");
+    let r = read_json(&out.join("result.json"));
+    let exact = 0.02 * (0.8f64.powi(-2) - 0.8);
+    let fz = r["contact"][0]["force_N"][2].as_f64().unwrap();
+    assert!((fz - exact).abs() < 1e-8 * exact, "{fz} vs {exact}");
+    let moved = pennate_io::ex::read_mesh(&out.join("deformed.bone.exf")).unwrap();
+    assert_eq!(moved.mesh.dimension(), 2);
+    assert_eq!(moved.mesh.element(0).id, 11);
+    let (g0, g1) = (&plane.fields[0], moved.coordinates().unwrap());
+    for n in 0..plane.mesh.node_count() {
+        let m = moved.mesh.node_index(plane.mesh.node_id(n)).unwrap();
+        for c in 0..3 {
+            let (a, b) = (
+                g0.node_value(n, c, ValueLabel::Value, 0).unwrap(),
+                g1.node_value(m, c, ValueLabel::Value, 0).unwrap(),
+            );
+            let want = a + if c == 2 { 0.2 } else { 0.0 };
+            assert!((b - want).abs() < 1e-12, "node {n} {c}: {b} {want}");
+        }
+    }
+    assert!(out.join("deformed.bone.vtu").is_file());
+    let mut listed: Vec<String> = (r["files"].as_array().unwrap().iter())
+        .map(|f| {
+            let f = std::path::PathBuf::from(f.as_str().unwrap());
+            f.file_name().unwrap().to_string_lossy().into_owned()
+        })
+        .chain(["result.json".to_string()])
+        .collect();
+    listed.sort();
+    // the result set's own marker (`.pennate-set.solve`) is not a result
+    let mut present: Vec<String> = (std::fs::read_dir(&out).unwrap())
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| !f.starts_with('.'))
+        .collect();
+    present.sort();
+    assert_eq!(listed, present);
+}
