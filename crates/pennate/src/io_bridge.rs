@@ -121,11 +121,26 @@ pub fn write_solution(
     bodies: &[BodyRange],
 ) -> Result<Vec<String>> {
     let region = solver.solution_region(sol)?;
-    let mut files = write_region_pair(&region, dir, "deformed", resolution)?;
+    write_region_and_bodies(&region, dir, "deformed", resolution, bodies)
+}
+
+/// Writes `region` as `STEM.exf`/`.vtu` and, with several bodies
+/// (`bodies`: where each lies in the joined mesh), each body alone as
+/// `STEM.BODY.exf`/`.vtu` (`pennate_mesh::union::body_region_as_input`:
+/// the input's identifiers, groups without the body prefix) — the names
+/// [`region_and_body_files`] lists; returns the files written.
+pub fn write_region_and_bodies(
+    region: &Region,
+    dir: &Path,
+    stem: &str,
+    resolution: usize,
+    bodies: &[BodyRange],
+) -> Result<Vec<String>> {
+    let mut files = write_region_pair(region, dir, stem, resolution)?;
     for body in bodies {
-        let part = pennate_mesh::union::body_region_as_input(&region, body)?;
-        let stem = body_stem("deformed", &body.name);
-        files.extend(write_region_pair(&part, dir, &stem, resolution)?);
+        let part = pennate_mesh::union::body_region_as_input(region, body)?;
+        let part_stem = body_stem(stem, &body.name);
+        files.extend(write_region_pair(&part, dir, &part_stem, resolution)?);
     }
     Ok(files)
 }

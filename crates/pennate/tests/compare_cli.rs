@@ -76,3 +76,92 @@ force = [3.0, 0.0, 0.0]
         assert!(dir.path().join("compare-fibres").join(f).exists());
     }
 }
+
+/// Two bodies side by side (`[[body]]`, not touching), each held at its
+/// x0/y0/z0 faces and pulled along x: `compare-fibres` writes each body
+/// alone beside both joined solutions (`STEM.BODY.exf`/`.vtu`, the files
+/// `solve` writes for a body), and compare.json's `files` plus compare.json
+/// are exactly the files in the output folder; each body's file holds its
+/// own mesh (8 nodes of a 1 × 1 × 1 trilinear cube, not the joined 16).
+#[test]
+fn a_two_body_problem_writes_each_body_s_files_and_lists_exactly_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = |name: &str, offset: &str| {
+        format!(
+            "[[body]]\nname = \"{name}\"\noffset = {offset}\n[body.mesh]\ngenerator = \"box\"\n\
+             size = [1.0, 1.0, 1.0]\nelements = [1, 1, 1]\nbasis = \"linear-lagrange\"\n"
+        )
+    };
+    let text = format!(
+        "{}{}{}",
+        body("left", "[0.0, 0.0, 0.0]"),
+        body("right", "[0.0, 2.0, 0.0]"),
+        r#"
+[material]
+law = "neo-hookean"
+c1 = 0.01
+[[boundary]]
+face = "left.x0,right.x0"
+fix = ["x"]
+[[boundary]]
+face = "left.y0,right.y0"
+fix = ["y"]
+[[boundary]]
+face = "left.z0,right.z0"
+fix = ["z"]
+[[boundary]]
+face = "left.x1"
+force = [0.01, 0.0, 0.0]
+[[boundary]]
+face = "right.x1"
+force = [0.02, 0.0, 0.0]
+"#
+    );
+    std::fs::write(dir.path().join("p.toml"), text).unwrap();
+    let out_dir = dir.path().join("cmp");
+    let out = pennate()
+        .args(["compare-fibres"])
+        .arg(dir.path().join("p.toml"))
+        .args(["--parallel", "1,0,0", "--out"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("compare.json")).unwrap())
+            .unwrap();
+    let mut listed: Vec<String> = v["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            let p = std::path::PathBuf::from(f.as_str().unwrap());
+            p.file_name().unwrap().to_string_lossy().into_owned()
+        })
+        .chain(["compare.json".to_string()])
+        .collect();
+    listed.sort();
+    let mut present: Vec<String> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    present.sort();
+    assert_eq!(listed, present);
+    for stem in ["with_fibre_field", "parallel_fibres"] {
+        for body in ["left", "right"] {
+            for ext in ["exf", "vtu"] {
+                let name = format!("{stem}.{body}.{ext}");
+                assert!(present.contains(&name), "{name} missing: {present:?}");
+            }
+            let part =
+                pennate_io::ex::read_mesh(&out_dir.join(format!("{stem}.{body}.exf"))).unwrap();
+            assert_eq!(part.mesh.node_count(), 8, "{stem}.{body}");
+            assert_eq!(part.mesh.element_count(), 1, "{stem}.{body}");
+        }
+    }
+    assert_eq!(present.len(), 2 * 2 * 3 + 1);
+}

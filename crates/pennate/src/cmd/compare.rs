@@ -10,7 +10,7 @@ use pennate_mech::{FibreSource, Solver};
 use pennate_mesh::external_faces;
 use serde_json::json;
 
-use crate::io_bridge::{region_pair_files, write_region_pair};
+use crate::io_bridge::{region_and_body_files, write_region_and_bodies};
 use pennate_project::ProblemFile;
 
 /// Solve a problem twice — with its fibre field and with parallel fibres — and
@@ -18,12 +18,13 @@ use pennate_project::ProblemFile;
 ///
 /// The problem file is that of `pennate solve` (docs/problem-file.md). Writes
 /// OUT/compare.json (the parallel direction and the surface difference) and both
-/// deformed meshes (with_fibre_field and parallel_fibres, EX and VTU); OUT is
+/// deformed meshes (with_fibre_field and parallel_fibres, EX and VTU; with
+/// [[body]] tables also each body alone, STEM.BODY.exf/.vtu, as `solve`); OUT is
 /// --out, else the problem file's [output].dir, else `compare-fibres` beside the
 /// problem file.
 #[derive(Args, Debug)]
 #[command(
-    after_help = "The problem file is that of `pennate solve`: docs/problem-file.md. Writes OUT/compare.json and the two deformed meshes (with_fibre_field, parallel_fibres; EX and VTU); OUT is --out, else [output].dir, else `compare-fibres` beside the problem file."
+    after_help = "The problem file is that of `pennate solve`: docs/problem-file.md. Writes OUT/compare.json and the two deformed meshes (with_fibre_field, parallel_fibres; EX and VTU; with [[body]] tables also each body alone, OUT/with_fibre_field.BODY.exf/.vtu and OUT/parallel_fibres.BODY.exf/.vtu); OUT is --out, else [output].dir, else `compare-fibres` beside the problem file."
 )]
 pub struct CompareFibresArgs {
     /// Problem file whose [fibres] gives a field (or any fibres).
@@ -36,6 +37,9 @@ pub struct CompareFibresArgs {
     pub out: Option<PathBuf>,
 }
 
+/// The stems of the two solutions' files.
+const STEMS: [&str; 2] = ["with_fibre_field", "parallel_fibres"];
+
 pub fn run(args: CompareFibresArgs) -> Result<()> {
     let file = ProblemFile::read(&args.problem)?;
     let base = args
@@ -45,10 +49,11 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
         .unwrap_or_default();
     let out = file.output_dir(&args.problem, args.out.as_deref(), "compare-fibres");
     // no output may be an input (issue 16 §1): the problem file, its mesh
-    // and fibre field against the four meshes and compare.json
-    let outputs: Vec<PathBuf> = ["with_fibre_field", "parallel_fibres"]
+    // and fibre field against the meshes (and each body's) and compare.json
+    let bodies = file.deformable_body_names();
+    let outputs: Vec<PathBuf> = STEMS
         .iter()
-        .flat_map(|stem| region_pair_files(&out, stem))
+        .flat_map(|stem| region_and_body_files(&out, stem, &bodies))
         .chain([out.join("compare.json")])
         .collect();
     pennate_io::paths::check_outputs(&file.input_files(&args.problem), &outputs)?;
@@ -89,16 +94,16 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
     let (da, db) = (with_field.deformed_field(&sa), parallel.deformed_field(&sb));
     let d = surface_difference(&da, &db, &faces);
     let (rms, max) = (d.rms, d.max);
-    // the four meshes and compare.json replace an earlier run's together
+    // the meshes and compare.json replace an earlier run's together
     let mut set = pennate_io::result_set::ResultSet::in_folder(&out)?;
     let staged = set.folder(&out)?;
     let mut files = Vec::new();
-    for (stem, solver, sol) in [
-        ("with_fibre_field", &with_field, &sa),
-        ("parallel_fibres", &parallel, &sb),
-    ] {
-        write_region_pair(&solver.solution_region(sol)?, &staged, stem, 3)?;
-        files.extend(region_pair_files(&out, stem).map(|p| p.display().to_string()));
+    for (stem, solver, sol) in [(STEMS[0], &with_field, &sa), (STEMS[1], &parallel, &sb)] {
+        let region = solver.solution_region(sol)?;
+        write_region_and_bodies(&region, &staged, stem, 3, &built.body_ranges)?;
+        // the names the files will have once committed
+        let listed = region_and_body_files(&out, stem, &bodies);
+        files.extend(listed.iter().map(|p| p.display().to_string()));
     }
     let v = json!({"parallel_direction": dir, "surface_difference_mm": {"rms": rms, "max": max}, "files": files});
     let json_path = out.join("compare.json");
