@@ -25,16 +25,16 @@ type Jet = [[f64; 3]; 4];
 /// factors). Nodes 1.. along u fastest, elements 1.. likewise, each with
 /// local nodes (0,0), (1,0), (0,1), (1,1) so that x_ξ1 × x_ξ2 = x_u × x_v.
 fn surface_mesh(counts: [usize; 2], map: &dyn Fn(f64, f64) -> Jet, hermite: bool) -> Region {
-    surface_mesh_turning(counts, map, hermite, None)
+    surface_mesh_turning(counts, map, hermite, &[])
 }
 
-/// [`surface_mesh`] with the element of identifier `turned` (bilinear only)
-/// given its nodes with ξ1 and ξ2 swapped: its x_ξ1 × x_ξ2 reversed.
+/// [`surface_mesh`] with the elements of identifiers `turned` (bilinear
+/// only) given their nodes with ξ1 and ξ2 swapped: x_ξ1 × x_ξ2 reversed.
 fn surface_mesh_turning(
     counts: [usize; 2],
     map: &dyn Fn(f64, f64) -> Jet,
     hermite: bool,
-    turned: Option<u32>,
+    turned: &[u32],
 ) -> Region {
     let (nu, nv) = (counts[0] + 1, counts[1] + 1);
     let h = [1.0 / counts[0] as f64, 1.0 / counts[1] as f64];
@@ -77,7 +77,7 @@ fn surface_mesh_turning(
             let node = |a: usize, b: usize| (ei + a) + nu * (ej + b);
             let id = (ei + counts[0] * ej + 1) as u32;
             let mut nodes = vec![node(0, 0), node(1, 0), node(0, 1), node(1, 1)];
-            if turned == Some(id) {
+            if turned.contains(&id) {
                 nodes.swap(1, 2);
             }
             let e = mesh.add_element(id, nodes).unwrap();
@@ -521,7 +521,7 @@ fn bad_surface_meshes_are_refused_naming_the_key_the_body_and_the_element() {
     write_ex(
         d,
         "turned.exf",
-        &surface_mesh_turning([3, 3], &plane, false, Some(5)),
+        &surface_mesh_turning([3, 3], &plane, false, &[5]),
     );
     // the writer refuses non-finite values, so node 6's z is made `nan` in
     // the text (as a hand-edited or foreign export would have it)
@@ -690,7 +690,7 @@ fn the_surface_master_itself_refuses_non_finite_nodes_naming_node_and_element() 
     let line = line_mesh();
     let err = MeshSurface::of_surface_mesh(&line.mesh, &line.fields[0], false).unwrap_err();
     assert!(err.contains("1-D"), "{err}");
-    let turned = surface_mesh_turning([3, 3], &plane, false, Some(1));
+    let turned = surface_mesh_turning([3, 3], &plane, false, &[1]);
     let err = MeshSurface::of_surface_mesh(&turned.mesh, &turned.fields[0], true).unwrap_err();
     assert!(err.contains("element 1 is oriented against"), "{err}");
     let good = surface_mesh([3, 3], &plane, false);
@@ -700,4 +700,128 @@ fn the_surface_master_itself_refuses_non_finite_nodes_naming_node_and_element() 
     assert!((ok.gap([0.5, 0.5, 0.3]).gap - 0.3).abs() < 1e-14);
     let flipped = MeshSurface::of_surface_mesh(&good.mesh, &good.fields[0], true).unwrap();
     assert!((flipped.gap([0.5, 0.5, 0.3]).gap + 0.3).abs() < 1e-14);
+}
+
+/// A bilinear 2-D mesh of the elements `corners` (per element its four
+/// corner points in local order (0,0), (1,0), (0,1), (1,1)), nodes welded
+/// where points coincide exactly, elements numbered 1.. .
+fn quads(corners: &[[[f64; 3]; 4]]) -> Region {
+    let mut mesh = Mesh::new(2);
+    let mut field = Field::coordinates(3);
+    let nt = Arc::new(NodeFieldTemplate::uniform(3, &[ValueLabel::Value]));
+    let eft = Arc::new(ElementFieldTemplate::standard(Arc::new(Basis::uniform(
+        Basis1D::LinearLagrange,
+        2,
+    ))));
+    let mut points: Vec<[f64; 3]> = Vec::new();
+    for (k, quad) in corners.iter().enumerate() {
+        let mut nodes = Vec::new();
+        for p in quad {
+            let n = match points.iter().position(|q| q == p) {
+                Some(n) => n,
+                None => {
+                    let n = mesh.add_node(points.len() as u32 + 1).unwrap();
+                    field.define_node(n, nt.clone());
+                    for c in 0..3 {
+                        field.set_node_value(n, c, ValueLabel::Value, 0, p[c]);
+                    }
+                    points.push(*p);
+                    n
+                }
+            };
+            nodes.push(n);
+        }
+        let e = mesh.add_element(k as u32 + 1, nodes).unwrap();
+        field
+            .define_element(&mesh, e, ElementFieldDef::uniform(eft.clone(), 3))
+            .unwrap();
+    }
+    Region {
+        path: "/".into(),
+        mesh,
+        fields: vec![field],
+        datapoints: None,
+    }
+}
+
+/// The six faces of the cube [o, o + a]³ with x_ξ1 × x_ξ2 outward (or
+/// inward, `inside_out`), as corner quadruples for [`quads`].
+fn cube_faces(o: [f64; 3], a: f64, inside_out: bool) -> Vec<[[f64; 3]; 4]> {
+    let c = |i: u8, j: u8, k: u8| [o[0] + a * i as f64, o[1] + a * j as f64, o[2] + a * k as f64];
+    // per face its corners (0,0), (1,0), (0,1), (1,1): z0 (ξ1 y, ξ2 x: −z),
+    // z1 (x, y), y0 (x, z: −y), y1 (z, x), x0 (z, y: −x), x1 (y, z)
+    let mut faces = vec![
+        [c(0, 0, 0), c(0, 1, 0), c(1, 0, 0), c(1, 1, 0)],
+        [c(0, 0, 1), c(1, 0, 1), c(0, 1, 1), c(1, 1, 1)],
+        [c(0, 0, 0), c(1, 0, 0), c(0, 0, 1), c(1, 0, 1)],
+        [c(0, 1, 0), c(0, 1, 1), c(1, 1, 0), c(1, 1, 1)],
+        [c(0, 0, 0), c(0, 0, 1), c(0, 1, 0), c(0, 1, 1)],
+        [c(1, 0, 0), c(1, 1, 0), c(1, 0, 1), c(1, 1, 1)],
+    ];
+    if inside_out {
+        for f in &mut faces {
+            f.swap(1, 2);
+        }
+    }
+    faces
+}
+
+/// An element with a collapsed edge (corners (0,1) and (1,1) on one node,
+/// as at a Zinc bone's pole, where x_ξ1 × x_ξ2 = 0 and a projected point
+/// would get a NaN normal and gap) is refused naming the element and the
+/// fix, though its centre has a normal.
+#[test]
+fn a_surface_element_with_a_collapsed_edge_is_refused_naming_it() {
+    use pennate_mech::MeshSurface;
+    let (p, q, r) = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    let mesh = quads(&[
+        [[2.0, 0.0, 0.0], [3.0, 0.0, 0.0], [2.0, 1.0, 0.0], [3.0, 1.0, 0.0]],
+        [p, q, r, r],
+    ]);
+    let err = MeshSurface::of_surface_mesh(&mesh.mesh, &mesh.fields[0], false).unwrap_err();
+    assert!(
+        err.contains("element 2 has a collapsed edge")
+            && err.contains("split the pole")
+            && err.contains("STL"),
+        "{err}"
+    );
+}
+
+/// Closedness and orientation are judged per connected piece: two closed
+/// cubes (a tibia and a fibula in one file) pass when both point out, and
+/// when the smaller is inside out — its enclosed volume negative though
+/// the sum is positive — it is refused naming its lowest element (7).
+#[test]
+fn an_inside_out_closed_piece_is_refused_though_the_summed_volume_is_positive() {
+    use pennate_mech::MeshSurface;
+    let big = cube_faces([0.0; 3], 1.0, false);
+    let both_out = quads(&[big.clone(), cube_faces([3.0, 0.0, 0.0], 0.5, false)].concat());
+    MeshSurface::of_surface_mesh(&both_out.mesh, &both_out.fields[0], false).unwrap();
+    let one_in = quads(&[big, cube_faces([3.0, 0.0, 0.0], 0.5, true)].concat());
+    let err = MeshSurface::of_surface_mesh(&one_in.mesh, &one_in.fields[0], false).unwrap_err();
+    assert!(
+        err.contains("closed piece of the surface with element 7 (6 elements)")
+            && err.contains("point")
+            && err.contains("-1.2500e-1 mm³"),
+        "{err}"
+    );
+}
+
+/// The orientation refusal names an element of the smaller side that has a
+/// neighbour on the other side, and that neighbour: elements 1, 2, 4, 5 of
+/// 3 × 3 turned, element 1 touches only turned ones, so element 2 and its
+/// neighbour 3 are named; the message gives the Hermite-safe fix.
+#[test]
+fn the_orientation_refusal_names_an_element_against_a_real_neighbour() {
+    use pennate_mech::MeshSurface;
+    let plane = plane_map(-1.0, 2.0, 0.0, false);
+    let turned = surface_mesh_turning([3, 3], &plane, false, &[1, 2, 4, 5]);
+    let err = MeshSurface::of_surface_mesh(&turned.mesh, &turned.fields[0], false).unwrap_err();
+    assert!(
+        err.contains("element 2 is oriented against its neighbour element 3")
+            && err.contains("(4 of the 9 elements")
+            && err.contains("d/ds1 and d/ds2")
+            && err.contains("flip_normals"),
+        "{err}"
+    );
 }

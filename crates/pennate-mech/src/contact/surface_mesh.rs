@@ -15,10 +15,17 @@
 //! that disagrees is refused by name rather than silently turned: for an
 //! open surface nothing but the user's data says which side the muscle is
 //! on, and a turned element in an export is more often a meshing error to
-//! be seen than one to be guessed. A closed surface (every edge shared by
-//! two elements) must moreover enclose a positive volume with its normals —
-//! they point out of the bone, as for an STL — so an inside-out closed
-//! surface is refused naming `flip_normals` too.
+//! be seen than one to be guessed. Each connected piece is checked on its
+//! own (a tibia and a fibula in one file are two pieces): a closed piece
+//! (every edge of its elements shared by two of them) must enclose a
+//! positive volume with its normals — they point out of the bone, as for
+//! an STL — so an inside-out closed piece is refused, naming its lowest
+//! element. An open piece has no inside, so which side of it the muscle is
+//! on is the user's to give (the elements' orientation, or `flip_normals`).
+//!
+//! An element with a collapsed edge (two corners on one node, as at the
+//! pole of a sphere-like Zinc export) is refused: along that edge
+//! x_ξ1 × x_ξ2 = 0, so a point projecting there has no normal and no gap.
 
 use std::collections::{HashMap, VecDeque};
 
@@ -47,10 +54,10 @@ impl MeshSurface {
     /// x_ξ1 × x_ξ2, or its reverse with `flip_normals` (see the module doc).
     /// Refused, naming the element or node by its identifier: a mesh that is
     /// not 2-D, no elements, geometry that is not 3-component or not finite,
-    /// an element without geometry or without a normal, an edge shared by
-    /// more than two elements, an element oriented against its neighbours (or
-    /// a surface that cannot be oriented), a closed surface whose normals
-    /// point inwards.
+    /// an element without geometry or without a normal, an element with a
+    /// collapsed edge, an edge shared by more than two elements, an element
+    /// oriented against its neighbours (or a surface that cannot be
+    /// oriented), a closed piece whose normals point inwards.
     pub fn of_surface_mesh(
         mesh: &Mesh,
         geometry: &Field,
@@ -79,24 +86,9 @@ impl MeshSurface {
             }
         }
         let uses = edge_uses(mesh, geometry)?;
-        check_orientation(mesh, &uses)?;
+        let pieces = check_orientation(mesh, &uses)?;
         let sign = if flip_normals { -1.0 } else { 1.0 };
-        if uses.values().all(|u| u.len() == 2) {
-            let volume = sign * enclosed_volume(&projector);
-            if !(volume > 0.0) {
-                let fix = if flip_normals {
-                    "remove flip_normals"
-                } else {
-                    "set flip_normals = true"
-                };
-                return Err(format!(
-                    "the surface is closed and its normals ({}x_ξ1 × x_ξ2) point into the \
-                     volume it encloses ({volume:.4e} mm³): a closed master's normals point out \
-                     of the bone; {fix}",
-                    if flip_normals { "−" } else { "" }
-                ));
-            }
-        }
+        check_closed_pieces(mesh, &projector, &uses, &pieces, sign)?;
         Ok(MeshSurface::with_orientation(
             projector,
             vec![sign; faces.len()],
@@ -139,8 +131,9 @@ fn check_surface_geometry(mesh: &Mesh, geometry: &Field) -> Result<(), String> {
     Ok(())
 }
 
-/// Every element's boundary edges (collapsed ones left out) with the
-/// direction it runs them; an edge of more than two elements is refused.
+/// Every element's boundary edges with the direction it runs them; an
+/// element with a collapsed edge, or an edge of more than two elements, is
+/// refused.
 fn edge_uses(mesh: &Mesh, geometry: &Field) -> Result<EdgeUses, String> {
     let mut uses: EdgeUses = HashMap::new();
     for e in 0..mesh.element_count() {
@@ -149,11 +142,12 @@ fn edge_uses(mesh: &Mesh, geometry: &Field) -> Result<EdgeUses, String> {
             .ok_or_else(|| format!("element {} has no corner nodes", mesh.element(e).id))?;
         for (a, b) in LOOP {
             let (na, nb) = (corners[a], corners[b]);
-            if na != nb {
-                uses.entry((na.min(nb), na.max(nb)))
-                    .or_default()
-                    .push((e, na < nb));
+            if na == nb {
+                return Err(collapsed_edge(mesh, e, na));
             }
+            uses.entry((na.min(nb), na.max(nb)))
+                .or_default()
+                .push((e, na < nb));
         }
     }
     // the lowest such edge, so that the message does not depend on the
@@ -177,14 +171,28 @@ fn edge_uses(mesh: &Mesh, geometry: &Field) -> Result<EdgeUses, String> {
     Ok(uses)
 }
 
+/// The refusal of element `e`, two of whose corners are node `node`.
+fn collapsed_edge(mesh: &Mesh, e: usize, node: usize) -> String {
+    format!(
+        "element {} has a collapsed edge (two of its corners are node {}, as at a pole): \
+         its normal x_ξ1 × x_ξ2 vanishes along that edge, so a point projecting there has \
+         no gap; split the pole into triangles of distinct nodes in the mesher, or give the \
+         bone as an STL",
+        mesh.element(e).id,
+        mesh.node_id(node)
+    )
+}
+
 /// Refuses an element whose x_ξ1 × x_ξ2 disagrees with its neighbours'
 /// (by a breadth-first walk over shared edges, the elements of each
 /// connected piece split into the two orientations; the smaller side is
-/// the one named), or a piece that cannot be oriented at all.
-fn check_orientation(mesh: &Mesh, uses: &EdgeUses) -> Result<(), String> {
+/// the one named), or a piece that cannot be oriented at all. Returns the
+/// connected pieces (element indices).
+fn check_orientation(mesh: &Mesh, uses: &EdgeUses) -> Result<Vec<Vec<usize>>, String> {
     let n = mesh.element_count();
     let next = neighbours(n, uses);
     let mut parity: Vec<Option<bool>> = vec![None; n];
+    let mut pieces = Vec::new();
     for root in 0..n {
         if parity[root].is_some() {
             continue;
@@ -227,6 +235,46 @@ fn check_orientation(mesh: &Mesh, uses: &EdgeUses) -> Result<(), String> {
         if !turned.is_empty() {
             return Err(disagreement(mesh, &piece, &turned, &parity, &next));
         }
+        pieces.push(piece);
+    }
+    Ok(pieces)
+}
+
+/// Refuses a closed piece (every edge of its elements shared by two of
+/// them) whose normals, `sign` · x_ξ1 × x_ξ2, enclose a non-positive
+/// volume: they point into the bone. Open pieces are left as given.
+fn check_closed_pieces(
+    mesh: &Mesh,
+    projector: &FaceProjector,
+    uses: &EdgeUses,
+    pieces: &[Vec<usize>],
+    sign: f64,
+) -> Result<(), String> {
+    let mut open = vec![false; mesh.element_count()];
+    for list in uses.values().filter(|l| l.len() == 1) {
+        open[list[0].0] = true;
+    }
+    for piece in pieces.iter().filter(|p| !p.iter().any(|&e| open[e])) {
+        let volume = sign * enclosed_volume(projector, piece);
+        if volume > 0.0 {
+            continue;
+        }
+        let lowest = piece.iter().map(|&e| mesh.element(e).id).min().unwrap_or(0);
+        let fix = if pieces.len() > 1 {
+            "reverse that piece's elements' ξ1/ξ2 in the exporter (for Hermite, swap the \
+             d/ds1 and d/ds2 derivatives too), or, if every piece is so, toggle flip_normals"
+        } else if sign < 0.0 {
+            "remove flip_normals"
+        } else {
+            "set flip_normals = true"
+        };
+        return Err(format!(
+            "the closed piece of the surface with element {lowest} ({} elements) has its \
+             normals ({}x_ξ1 × x_ξ2) pointing into the volume it encloses ({volume:.4e} mm³): \
+             a closed master's normals point out of the bone; {fix}",
+            piece.len(),
+            if sign < 0.0 { "−" } else { "" }
+        ));
     }
     Ok(())
 }
@@ -248,8 +296,9 @@ fn neighbours(n: usize, uses: &EdgeUses) -> Vec<Vec<Neighbour>> {
 }
 
 /// The message for a piece `piece` of which `turned` are oriented against
-/// its first element: names the first element of the smaller side and a
-/// neighbour on the other side.
+/// its first element: names the first element of the smaller side that has
+/// a neighbour on the other side (the piece is connected, so one has), and
+/// that neighbour.
 fn disagreement(
     mesh: &Mesh,
     piece: &[usize],
@@ -261,17 +310,16 @@ fn disagreement(
     let side = |e: usize| (parity[e] == Some(true)) == minority;
     let mut named: Vec<usize> = piece.iter().copied().filter(|&e| side(e)).collect();
     named.sort_unstable();
-    let e = named[0];
-    let (o, _, edge) = next[e]
+    let (e, (o, _, edge)) = named
         .iter()
-        .find(|(o, _, _)| !side(*o))
-        .copied()
-        .unwrap_or((e, true, (0, 0)));
+        .find_map(|&e| next[e].iter().find(|(o, _, _)| !side(*o)).map(|n| (e, *n)))
+        .expect("a connected piece with two sides has an edge between them");
     format!(
         "element {} is oriented against its neighbour element {}: both run the edge from \
          node {} to node {} the same way, so their x_ξ1 × x_ξ2 normals point to opposite sides \
-         ({} of the {} elements of that connected surface are turned so); renumber its nodes \
-         (swap its ξ1 and ξ2) so that every element's normal points to one side",
+         ({} of the {} elements of that connected surface are turned so); reverse the \
+         element's ξ1/ξ2 in the exporter (for Hermite, swap the d/ds1 and d/ds2 derivatives \
+         too) or set flip_normals, so that every element's normal points to one side",
         mesh.element(e).id,
         mesh.element(o).id,
         mesh.node_id(edge.0),
@@ -281,13 +329,14 @@ fn disagreement(
     )
 }
 
-/// The volume the faces enclose with their x_s × x_t normals (mm³),
+/// The volume the faces `faces` enclose with their x_s × x_t normals (mm³),
 /// V = ⅓ ∮ x·n dA (divergence theorem), by 6 × 6 Gauss points per face
-/// (exact for bicubic faces: x·(x_s × x_t) has degree ≤ 9 per direction).
-fn enclosed_volume(projector: &FaceProjector) -> f64 {
+/// (exact for bicubic faces: x·(x_s × x_t) has degree ≤ 3 + 2 + 3 = 8 per
+/// direction, and 6 points integrate degree 11).
+fn enclosed_volume(projector: &FaceProjector, faces: &[usize]) -> f64 {
     let (points, weights) = pennate_mesh::quadrature::gauss_legendre(6);
     let mut volume = 0.0;
-    for k in 0..projector.faces().len() {
+    for &k in faces {
         let poly = projector.face_poly(k);
         for (s, ws) in points.iter().zip(&weights) {
             for (t, wt) in points.iter().zip(&weights) {
