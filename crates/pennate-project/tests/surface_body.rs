@@ -406,9 +406,11 @@ fn indented(master: &str, analytic: bool) -> String {
 const ANALYTIC_CYLINDER: &str = "[[contact]]\nname = \"floor\"\nface = \"block.z0\"\nsurface = \"cylinder\"\npoint = [0.0, 0.0, -2.0]\naxis = [1.0, 0.0, 0.0]\nradius = 2.0\nmotion = [0.0, 0.0, 0.05]\npenalty = 1.0\ntolerance = 1e-9\n";
 
 /// The Hermite cylinder as a rigid 2-D mesh body indents the block as the
-/// analytic cylinder does: force within 1e-3 relative and largest
-/// penetration within 1e-6 mm (the bicubic Hermite circle's interpolation
-/// error at 15° per element, a few 1e-5 mm in radius, is what is left).
+/// analytic cylinder does: force within 1e-3 relative (the bicubic Hermite
+/// circle's interpolation error at 15° per element, a few 1e-5 mm in
+/// radius, is what is left). The penetrations are printed, not compared:
+/// under the augmented Lagrangian's 1e-6 mm gap tolerance both are below
+/// it, so a comparison could not fail.
 #[test]
 fn a_hermite_cylinder_given_as_a_2d_mesh_indents_the_block_as_the_analytic_one() {
     let dir = tempfile::tempdir().unwrap();
@@ -420,14 +422,13 @@ fn a_hermite_cylinder_given_as_a_2d_mesh_indents_the_block_as_the_analytic_one()
     eprintln!("analytic {fa:?} {pa:e}; 2-D mesh {fm:?} {pm:e}; relative {rel:.3e}");
     assert!(fa[2] > 1e-4, "the block is pressed: {fa:?}");
     assert!(rel < 1e-3, "{rel:e}");
-    assert!((pm - pa).abs() < 1e-6, "{pm:e} {pa:e}");
 }
 
 /// The same Hermite cylinder as an STL of its own points (m × m cells per
 /// element, closed below by a skirt far from the contact) converges to the
-/// 2-D mesh's force as m grows (m = 2, 4, 8: the facets' sag falls as
-/// 1/m²); the errors are printed and must fall at each refinement, the
-/// last below 2 %.
+/// 2-D mesh's force as m grows (m = 2, 4, 8); the errors are printed and
+/// must fall by at least 2.5 at each halving of the cells (measured:
+/// 8.1e-2, 2.7e-2, 5.4e-4, ratios 3.0 and 50), the last below 2 %.
 #[test]
 fn the_hermite_cylinder_as_a_refined_stl_converges_to_the_2d_mesh() {
     let dir = tempfile::tempdir().unwrap();
@@ -445,7 +446,9 @@ fn the_hermite_cylinder_as_a_refined_stl_converges_to_the_2d_mesh() {
     }
     let shown: Vec<String> = errors.iter().map(|e| format!("{e:.3e}")).collect();
     eprintln!("STL against the 2-D mesh, m = 2, 4, 8: {shown:?}");
-    assert!(errors[0] > errors[1] && errors[1] > errors[2], "{errors:?}");
+    for k in 0..2 {
+        assert!(errors[k] >= 2.5 * errors[k + 1], "{errors:?}");
+    }
     assert!(errors[2] < 2e-2, "{errors:?}");
 }
 
