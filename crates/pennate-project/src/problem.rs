@@ -813,13 +813,16 @@ impl BuiltProblem {
     pub fn refuse_contact(&self, command: &str) -> Result<()> {
         if let Some(b) = self.rigid_bodies.first() {
             bail!(
-                "{command} does not solve contact, and body `{}` is rigid (it acts only through                  [[contact]]): solve this problem with `pennate solve`, or remove the rigid body                  and its pairs",
+                "{command} does not solve contact, and body `{}` is rigid (it acts only through \
+                 [[contact]]): solve this problem with `pennate solve`, or remove the rigid body \
+                 and its pairs",
                 b.name
             );
         }
         if !self.contacts.is_empty() || !self.body_contacts.is_empty() {
             bail!(
-                "{command} does not solve contact, and the problem has {} [[contact]] pair(s):                  solve it with `pennate solve`, or remove the [[contact]] tables",
+                "{command} does not solve contact, and the problem has {} [[contact]] pair(s): \
+                 solve it with `pennate solve`, or remove the [[contact]] tables",
                 self.contacts.len() + self.body_contacts.len()
             );
         }

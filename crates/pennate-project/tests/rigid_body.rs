@@ -349,11 +349,20 @@ fn commands_without_contact_refuse_a_rigid_body_or_a_contact_pair() {
         e.contains("calibration does not solve contact") && e.contains("body `tibia` is rigid"),
         "{e}"
     );
+    // one sentence, not the run of spaces a string continuation without `\`
+    // leaves
+    assert!(
+        e.contains("only through [[contact]]): solve") && !e.contains("  "),
+        "{e}"
+    );
     let file = ProblemFile::parse(&spindle(OLD_MESH)).unwrap();
     let (mut built, _) = file.build(&bench_dir()).unwrap();
     assert!(built.rigid_bodies.is_empty());
     let e = built.refuse_contact("calibration").unwrap_err().to_string();
-    assert!(e.contains("1 [[contact]] pair(s)"), "{e}");
+    assert!(
+        e.contains("1 [[contact]] pair(s): solve it") && !e.contains("  "),
+        "{e}"
+    );
     built.contacts.clear();
     built.refuse_contact("calibration").unwrap();
 }
