@@ -81,21 +81,52 @@ force = [3.0, 0.0, 0.0]
 /// x0/y0/z0 faces and pulled along x: `compare-fibres` writes each body
 /// alone beside both joined solutions (`STEM.BODY.exf`/`.vtu`, the files
 /// `solve` writes for a body), and compare.json's `files` plus compare.json
-/// are exactly the files in the output folder; each body's file holds its
-/// own mesh (8 nodes of a 1 × 1 × 1 trilinear cube, not the joined 16).
+/// are exactly the files in the output folder (its `.pennate-set.*`
+/// marker aside); each body's file holds its own mesh (8 nodes of a
+/// 1 × 1 × 1 trilinear cube, not the joined 16). A second run into the same
+/// folder with `right` renamed `far` leaves only the new set: no
+/// `*.right.*` of the first run beside it.
 #[test]
 fn a_two_body_problem_writes_each_body_s_files_and_lists_exactly_them() {
     let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("cmp");
+    let text = two_bodies("right");
+    let present = compare_listing_exactly(dir.path(), &text, &out_dir);
+    for stem in ["with_fibre_field", "parallel_fibres"] {
+        for body in ["left", "right"] {
+            for ext in ["exf", "vtu"] {
+                let name = format!("{stem}.{body}.{ext}");
+                assert!(present.contains(&name), "{name} missing: {present:?}");
+            }
+            let part =
+                pennate_io::ex::read_mesh(&out_dir.join(format!("{stem}.{body}.exf"))).unwrap();
+            assert_eq!(part.mesh.node_count(), 8, "{stem}.{body}");
+            assert_eq!(part.mesh.element_count(), 1, "{stem}.{body}");
+        }
+    }
+    assert_eq!(present.len(), 2 * 2 * 3 + 1);
+    let present = compare_listing_exactly(dir.path(), &two_bodies("far"), &out_dir);
+    assert!(
+        present.iter().all(|f| !f.contains(".right.")),
+        "the first run's files are left: {present:?}"
+    );
+    assert!(present.contains(&"parallel_fibres.far.vtu".to_string()));
+    assert_eq!(present.len(), 2 * 2 * 3 + 1);
+}
+
+/// The problem of two bodies `left` and `second` side by side, each held
+/// at its x0/y0/z0 faces and pulled along x.
+fn two_bodies(second: &str) -> String {
     let body = |name: &str, offset: &str| {
         format!(
             "[[body]]\nname = \"{name}\"\noffset = {offset}\n[body.mesh]\ngenerator = \"box\"\n\
              size = [1.0, 1.0, 1.0]\nelements = [1, 1, 1]\nbasis = \"linear-lagrange\"\n"
         )
     };
-    let text = format!(
+    format!(
         "{}{}{}",
         body("left", "[0.0, 0.0, 0.0]"),
-        body("right", "[0.0, 2.0, 0.0]"),
+        body(second, "[0.0, 2.0, 0.0]"),
         r#"
 [material]
 law = "neo-hookean"
@@ -116,14 +147,21 @@ force = [0.01, 0.0, 0.0]
 face = "right.x1"
 force = [0.02, 0.0, 0.0]
 "#
-    );
-    std::fs::write(dir.path().join("p.toml"), text).unwrap();
-    let out_dir = dir.path().join("cmp");
+    )
+    .replace("right.", &format!("{second}."))
+}
+
+/// Runs `compare-fibres` on `text` (written as p.toml in `dir`) into
+/// `out_dir`; checks that compare.json's `files` plus compare.json are
+/// exactly the folder's files (the result set's `.pennate-set.*` marker
+/// aside) and returns those, sorted.
+fn compare_listing_exactly(dir: &std::path::Path, text: &str, out_dir: &std::path::Path) -> Vec<String> {
+    std::fs::write(dir.join("p.toml"), text).unwrap();
     let out = pennate()
         .args(["compare-fibres"])
-        .arg(dir.path().join("p.toml"))
+        .arg(dir.join("p.toml"))
         .args(["--parallel", "1,0,0", "--out"])
-        .arg(&out_dir)
+        .arg(out_dir)
         .output()
         .unwrap();
     assert!(
@@ -145,23 +183,12 @@ force = [0.02, 0.0, 0.0]
         .chain(["compare.json".to_string()])
         .collect();
     listed.sort();
-    let mut present: Vec<String> = std::fs::read_dir(&out_dir)
+    let mut present: Vec<String> = std::fs::read_dir(out_dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|name| !name.starts_with(".pennate-set."))
         .collect();
     present.sort();
     assert_eq!(listed, present);
-    for stem in ["with_fibre_field", "parallel_fibres"] {
-        for body in ["left", "right"] {
-            for ext in ["exf", "vtu"] {
-                let name = format!("{stem}.{body}.{ext}");
-                assert!(present.contains(&name), "{name} missing: {present:?}");
-            }
-            let part =
-                pennate_io::ex::read_mesh(&out_dir.join(format!("{stem}.{body}.exf"))).unwrap();
-            assert_eq!(part.mesh.node_count(), 8, "{stem}.{body}");
-            assert_eq!(part.mesh.element_count(), 1, "{stem}.{body}");
-        }
-    }
-    assert_eq!(present.len(), 2 * 2 * 3 + 1);
+    present
 }

@@ -96,6 +96,9 @@ pub fn run(args: CompareFibresArgs) -> Result<()> {
     let (rms, max) = (d.rms, d.max);
     // the meshes and compare.json replace an earlier run's together
     let mut set = pennate_io::result_set::ResultSet::in_folder(&out)?;
+    // an earlier run's files this one does not write (a body since renamed
+    // or removed) go too, as for `solve`
+    set.replaces_previous(&out, "compare-fibres")?;
     let staged = set.folder(&out)?;
     let mut files = Vec::new();
     for (stem, solver, sol) in [(STEMS[0], &with_field, &sa), (STEMS[1], &parallel, &sb)] {
