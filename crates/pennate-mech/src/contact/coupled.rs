@@ -367,7 +367,7 @@ impl CoupledForms {
                 let (xs, _, _) = face_point(g, el, x);
                 let st = self.state(&master, xs);
                 let lambda = self.multipliers[self.offsets[fi] + k];
-                let pn = (lambda - eps * st.gap).max(0.0);
+                let pn = super::forms::normal_pressure(lambda, eps, st.gap);
                 if pn <= 0.0 {
                     continue;
                 }
@@ -423,7 +423,8 @@ impl CoupledForms {
                 let (xs, _, _) = face_point(g, el, x);
                 let st = self.state(&master, xs);
                 let i = self.offsets[fi] + k;
-                let pn = (self.multipliers[i] - self.spec.penalty * st.gap).max(0.0);
+                let pn =
+                    super::forms::normal_pressure(self.multipliers[i], self.spec.penalty, st.gap);
                 if pn > 0.0 {
                     depth = depth.max(st.gap.abs());
                 }
@@ -454,8 +455,11 @@ impl CoupledForms {
             for (k, g) in fs.gauss.iter().enumerate() {
                 let (xs, a, b) = face_point(g, el, x);
                 let st = self.state(&master, xs);
-                let pn =
-                    (self.multipliers[self.offsets[fi] + k] - self.spec.penalty * st.gap).max(0.0);
+                let pn = super::forms::normal_pressure(
+                    self.multipliers[self.offsets[fi] + k],
+                    self.spec.penalty,
+                    st.gap,
+                );
                 let point = (fs.face, k, st.position, st.gap, st.normal);
                 r.add_point(g, norm(cross(a, b)), pn, point);
             }

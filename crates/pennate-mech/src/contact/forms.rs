@@ -120,6 +120,20 @@ pub(super) fn face_point(
     (xp, xs, xt)
 }
 
+/// The nominal pressure ⟨λ − ε g⟩ (MPa) of multiplier `lambda`, penalty
+/// `penalty` and gap `gap` (mm). A non-finite gap (a degenerate master
+/// point with no normal) gives NaN, not 0: `f64::max` would turn NaN into
+/// "no contact" silently, where NaN makes the residual non-finite and the
+/// Newton step is rejected.
+pub(super) fn normal_pressure(lambda: f64, penalty: f64, gap: f64) -> f64 {
+    let trial = lambda - penalty * gap;
+    if trial.is_nan() {
+        f64::NAN
+    } else {
+        trial.max(0.0)
+    }
+}
+
 impl PairForms {
     /// Gap and nominal pressure ⟨λ − ε g⟩ (MPa per reference area) at Gauss
     /// point `k` of face `f`.
@@ -129,7 +143,7 @@ impl PairForms {
             .surface
             .gap_at_load(x_point, self.spec.motion, load);
         let lambda = self.multipliers[self.offsets[f] + k];
-        let pn = (lambda - self.spec.penalty * gp.gap).max(0.0);
+        let pn = normal_pressure(lambda, self.spec.penalty, gp.gap);
         (gp, pn)
     }
 }
@@ -384,5 +398,20 @@ impl ContactSet {
                 worst
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::normal_pressure;
+
+    /// ⟨λ − ε g⟩ for finite gaps (closed form), NaN for a NaN gap rather
+    /// than the silent 0 of `f64::max`.
+    #[test]
+    fn the_normal_pressure_keeps_a_nan_gap_visible() {
+        assert_eq!(normal_pressure(0.0, 2.0, -0.5), 1.0);
+        assert_eq!(normal_pressure(0.5, 2.0, 0.5), 0.0);
+        assert_eq!(normal_pressure(1.0, 2.0, 0.25), 0.5);
+        assert!(normal_pressure(0.0, 2.0, f64::NAN).is_nan());
     }
 }
