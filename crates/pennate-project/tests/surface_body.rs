@@ -750,7 +750,13 @@ fn quads(corners: &[[[f64; 3]; 4]]) -> Region {
 /// The six faces of the cube [o, o + a]³ with x_ξ1 × x_ξ2 outward (or
 /// inward, `inside_out`), as corner quadruples for [`quads`].
 fn cube_faces(o: [f64; 3], a: f64, inside_out: bool) -> Vec<[[f64; 3]; 4]> {
-    let c = |i: u8, j: u8, k: u8| [o[0] + a * i as f64, o[1] + a * j as f64, o[2] + a * k as f64];
+    let c = |i: u8, j: u8, k: u8| {
+        [
+            o[0] + a * i as f64,
+            o[1] + a * j as f64,
+            o[2] + a * k as f64,
+        ]
+    };
     // per face its corners (0,0), (1,0), (0,1), (1,1): z0 (ξ1 y, ξ2 x: −z),
     // z1 (x, y), y0 (x, z: −y), y1 (z, x), x0 (z, y: −x), x1 (y, z)
     let mut faces = vec![
@@ -778,7 +784,12 @@ fn a_surface_element_with_a_collapsed_edge_is_refused_naming_it() {
     use pennate_mech::MeshSurface;
     let (p, q, r) = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
     let mesh = quads(&[
-        [[2.0, 0.0, 0.0], [3.0, 0.0, 0.0], [2.0, 1.0, 0.0], [3.0, 1.0, 0.0]],
+        [
+            [2.0, 0.0, 0.0],
+            [3.0, 0.0, 0.0],
+            [2.0, 1.0, 0.0],
+            [3.0, 1.0, 0.0],
+        ],
         [p, q, r, r],
     ]);
     let err = MeshSurface::of_surface_mesh(&mesh.mesh, &mesh.fields[0], false).unwrap_err();

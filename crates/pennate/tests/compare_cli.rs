@@ -155,7 +155,11 @@ force = [0.02, 0.0, 0.0]
 /// `out_dir`; checks that compare.json's `files` plus compare.json are
 /// exactly the folder's files (the result set's `.pennate-set.*` marker
 /// aside) and returns those, sorted.
-fn compare_listing_exactly(dir: &std::path::Path, text: &str, out_dir: &std::path::Path) -> Vec<String> {
+fn compare_listing_exactly(
+    dir: &std::path::Path,
+    text: &str,
+    out_dir: &std::path::Path,
+) -> Vec<String> {
     std::fs::write(dir.join("p.toml"), text).unwrap();
     let out = pennate()
         .args(["compare-fibres"])
