@@ -400,8 +400,7 @@ fn decode_stored_whole(gz: &[u8]) -> Option<Input<StoredSamples>> {
     let n = dim
         .iter()
         .try_fold(1usize, |a, &d| a.checked_mul(d as usize))?;
-    // as read_nifti skips to the data (at least 352 in a single file)
-    let offset = usize::try_from((h.vox_offset as u64).max(352)).ok()?;
+    let offset = usize::try_from(data_offset(&h)).ok()?;
     Some(match StoredType::from_nifti(h.data_type().ok()?)? {
         StoredType::U8 => decoded_at(gz, offset, n, StoredSamples::U8)?,
         StoredType::I16 => decoded_at(gz, offset, n, StoredSamples::I16)?,
@@ -410,6 +409,13 @@ fn decode_stored_whole(gz: &[u8]) -> Option<Input<StoredSamples>> {
         StoredType::F64 => decoded_at(gz, offset, n, StoredSamples::F64)?,
         _ => return None,
     })
+}
+
+/// Where a single-file NIfTI-1's samples start: `vox_offset`, at least 352
+/// (the header and the 4-byte extender), as the `nifti` crate also reads it;
+/// the one rule the streamed and the in-place reads share.
+fn data_offset(h: &nifti::NiftiHeader) -> u64 {
+    (h.vox_offset as u64).max(352)
 }
 
 /// `gz` inflated into a vector of `T`, its first `offset` bytes (the header
@@ -513,8 +519,8 @@ fn read_nifti<D: Default>(
     let (slope, inter) = applied_scaling(h.scl_slope, h.scl_inter);
     let little = h.endianness == nifti::Endianness::Little;
     // the 4-byte extender and any extensions lie between the header and
-    // vox_offset (at least 352 in a single file, as the crate also reads it)
-    let skip = (h.vox_offset as u64).max(352) - 348;
+    // the data
+    let skip = data_offset(&h) - 348;
     let size_mismatch = |got: u64, n: u128| {
         FormatError::content(
             path,
@@ -1349,5 +1355,50 @@ mod in_place_tests {
         let k = corrupt.len() - 8;
         corrupt[k] ^= 1;
         assert!(decode_stored_whole(&corrupt).is_none(), "wrong CRC");
+    }
+
+    /// Every kept type takes the in-place path, with its data at 352 and at
+    /// an odd offset (353: the samples are moved down unaligned), and gives
+    /// the samples written.
+    #[test]
+    fn every_kept_type_is_inflated_in_place_at_any_offset() {
+        let dir = tempfile::tempdir().unwrap();
+        let dims = [4, 3, 2, 2];
+        let u8s: Vec<u8> = (0..48).map(|i| (i * 5) as u8).collect();
+        let i16s: Vec<i16> = (0..48).map(|i| i * 301 - 7000).collect();
+        let u16s: Vec<u16> = (0..48).map(|i| i * 1301).collect();
+        let f32s: Vec<f32> = (0..48).map(|i| i as f32 * 0.37 - 3.0).collect();
+        let f64s: Vec<f64> = (0..48).map(|i| i as f64 * 0.37e-3 - 3.0).collect();
+        let o = WriteOptions::new(Matrix4::identity());
+        let cases: [(&str, Samples); 5] = [
+            ("u8", Samples::U8(&u8s)),
+            ("i16", Samples::I16(&i16s)),
+            ("u16", Samples::U16(&u16s)),
+            ("f32", Samples::F32(&f32s)),
+            ("f64", Samples::F64(&f64s)),
+        ];
+        for (name, samples) in cases {
+            let path = dir.path().join(format!("{name}.nii"));
+            write_volume(&path, dims, samples, &o).unwrap();
+            let at_352 = std::fs::read(&path).unwrap();
+            // vox_offset (float32 at byte 108) 353, one byte more before the data
+            let mut at_353 = at_352.clone();
+            at_353[108..112].copy_from_slice(&353f32.to_le_bytes());
+            at_353.insert(352, 0);
+            for (offset, bytes) in [(352, &at_352), (353, &at_353)] {
+                let Some(Input::Decoded(_, got, n)) = decode_stored_whole(&gz(bytes)) else {
+                    panic!("{name} at {offset}: not inflated in place");
+                };
+                let same = match got {
+                    StoredSamples::U8(v) => v == u8s,
+                    StoredSamples::I16(v) => v == i16s,
+                    StoredSamples::U16(v) => v == u16s,
+                    StoredSamples::F32(v) => v == f32s,
+                    StoredSamples::F64(v) => v == f64s,
+                };
+                assert!(same, "{name} at {offset}: other samples");
+                assert_eq!(n, bytes.len() - offset, "{name} at {offset}");
+            }
+        }
     }
 }

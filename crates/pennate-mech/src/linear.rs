@@ -285,6 +285,15 @@ fn par() -> Par {
     faer::get_global_parallelism()
 }
 
+/// The loosest relative residual a Newton step's direct-path GMRES is asked
+/// for (inexact Newton's forcing term cap; `newton::forcing_term`; 1e-4
+/// before the eighth session, docs/notes/mech.md).
+pub(crate) const FORCING_CAP: f64 = 1e-3;
+
+/// The iterative path's cap on the forcing term: it keeps the 1e-4 its
+/// rate study was measured with (docs/notes/iterative.md).
+pub(crate) const ITERATIVE_FORCING_CAP: f64 = 1e-4;
+
 impl LinearSolver {
     /// A solver for matrices of `pattern`; `is_pressure` flags the pressure unknowns (negative pivots).
     pub fn new(
@@ -579,7 +588,7 @@ impl LinearSolver {
         b: &[f64],
         tolerance: f64,
     ) -> Result<Vec<f64>, MechError> {
-        let tolerance = tolerance.clamp(1e-12, 1e-3);
+        let tolerance = tolerance.clamp(1e-12, FORCING_CAP);
         if let Some(e) = self.oversize_error() {
             return Err(e);
         }
@@ -587,7 +596,7 @@ impl LinearSolver {
             // the iterative path stops at the larger of its own tolerance
             // ([solver] linear_tolerance) and Newton's forcing term
             let is_pressure: Vec<bool> = self.signs.iter().map(|&s| s < 0).collect();
-            let forcing = tolerance.min(1e-4);
+            let forcing = tolerance.min(ITERATIVE_FORCING_CAP);
             let (x, stats) = it.solve(&self.pattern, values, b, &is_pressure, forcing)?;
             self.last = stats;
             return Ok(x);

@@ -58,9 +58,8 @@ struct Iterate<'a> {
 /// of a load increment, where a reused factor's GMRES converges at 0.3–0.6
 /// per iteration; 1e-2 cost the ellipsoid two Newton iterations (perf5).
 pub(crate) fn forcing_term(relative: f64) -> f64 {
-    const FORCING_CAP: f64 = 1e-3;
     if relative.is_finite() {
-        (1e-2 * relative).clamp(1e-12, FORCING_CAP)
+        (1e-2 * relative).clamp(1e-12, crate::linear::FORCING_CAP)
     } else {
         1e-12
     }

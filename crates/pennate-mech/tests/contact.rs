@@ -342,7 +342,7 @@ fn unsettled_augmentation_cuts_the_step_and_says_why() {
     assert_eq!(sol.cuts, 0, "{:?}", sol.cut_reasons);
     assert!(relaxed.contact_report(&sol)[0].max_penetration <= 1e-6);
     let mut s = Solver::new(problem.clone()).unwrap();
-    s.set_contact_relaxation(ContactRelaxation::None);
+    s.set_contact_relaxation(ContactRelaxation::Plain);
     s.add_contact(pair.clone()).unwrap();
     let sol = s.solve(&options(1)).unwrap();
     assert!(!sol.cut_reasons.is_empty());

@@ -1153,11 +1153,12 @@ impl SolverSpec {
     pub fn contact_relaxation(&self) -> Result<pennate_mech::ContactRelaxation> {
         use pennate_mech::ContactRelaxation;
         match self.contact_relaxation.as_deref() {
-            None | Some("aitken") => Ok(ContactRelaxation::Aitken),
-            Some("none") => Ok(ContactRelaxation::None),
-            Some(other) => bail!(
-                "solver.contact_relaxation = `{other}`: expected `aitken` (default) or `none`"
-            ),
+            None => Ok(ContactRelaxation::Aitken),
+            Some(name) => ContactRelaxation::from_name(name).ok_or_else(|| {
+                anyhow!(
+                    "solver.contact_relaxation = `{name}`: expected `aitken` (default) or `none`"
+                )
+            }),
         }
     }
 

@@ -190,7 +190,7 @@ fn solved_with(relaxation: ContactRelaxation) -> (Solution, [f64; 3], f64, f64) 
 /// balance the reactions.
 #[test]
 fn aitken_relaxation_reaches_plain_uzawas_contact_in_fewer_iterations() {
-    let (plain, f_plain, pen_plain, bal_plain) = solved_with(ContactRelaxation::None);
+    let (plain, f_plain, pen_plain, bal_plain) = solved_with(ContactRelaxation::Plain);
     let (aitken, f_aitken, pen_aitken, bal_aitken) = solved_with(ContactRelaxation::Aitken);
     eprintln!(
         "plain {} iterations {f_plain:?} N pen {pen_plain:e}; aitken {} iterations \
@@ -390,7 +390,7 @@ fn the_contact_relaxation_key_is_read_and_checked() {
     assert_eq!(default.contact_relaxation, ContactRelaxation::Aitken);
     assert_eq!(
         with("none").unwrap().0.contact_relaxation,
-        ContactRelaxation::None
+        ContactRelaxation::Plain
     );
     assert_eq!(
         with("aitken").unwrap().0.contact_relaxation,

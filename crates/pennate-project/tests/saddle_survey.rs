@@ -21,9 +21,13 @@ fn root() -> std::path::PathBuf {
 }
 
 /// The reduced spectrum at rest of the bench `rel` (its text changed by
-/// `edit`), and the line printed for it: at rest and at full load (no
-/// contact).
-fn survey(rel: &str, edit: impl Fn(&str) -> String) -> (pennate_mech::Stability, String) {
+/// `edit`), and the line printed for it: at rest and, with `full_load`, at
+/// full load without contact (printed for the notes, not asserted).
+fn survey(
+    rel: &str,
+    edit: impl Fn(&str) -> String,
+    full_load: bool,
+) -> (pennate_mech::Stability, String) {
     let path = root().join(rel);
     let dir = path.parent().unwrap();
     let text = edit(&std::fs::read_to_string(&path).unwrap());
@@ -41,6 +45,9 @@ fn survey(rel: &str, edit: impl Fn(&str) -> String) -> (pennate_mech::Stability,
         )
     };
     let mut line = format!("{rel}: {} unknowns; rest {}", s.unknowns(), show(&at_rest));
+    if !full_load {
+        return (at_rest, line);
+    }
     match s.solve(&built.options) {
         Ok(full) => match s.stability(&full.x, &full.p, full.level) {
             Ok(st) => line += &format!("; full load (no contact) {}", show(&st)),
@@ -65,10 +72,10 @@ const PLAIN_FORM_BENCHES: [&str; 6] = [
 /// (measured: 9 of 479 on the spindles, 12 of 1 652 on the contraction
 /// blocks), and the same bench with `isochoric = true` has none.
 #[test]
-#[ignore = "the reduced spectrum of every plain-form bench, plain and isochoric (a minute)"]
+#[ignore = "the reduced spectrum of every plain-form bench, plain and isochoric (minutes)"]
 fn the_plain_form_benches_are_saddles_at_rest_and_their_isochoric_twins_are_not() {
     for rel in PLAIN_FORM_BENCHES {
-        let (plain, line) = survey(rel, str::to_string);
+        let (plain, line) = survey(rel, str::to_string, true);
         println!("{line}");
         assert!(
             plain.negative > 0,
@@ -83,7 +90,7 @@ fn the_plain_form_benches_are_saddles_at_rest_and_their_isochoric_twins_are_not(
                 "law = \"neo-hookean\"\n",
                 "law = \"neo-hookean\"\nisochoric = true\n",
             )
-        });
+        }, false);
         println!("isochoric: {line}");
         assert_eq!(
             iso.negative, 0,

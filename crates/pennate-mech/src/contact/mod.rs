@@ -102,8 +102,8 @@ pub enum ContactRelaxation {
     /// plain update (their multipliers are not unique).
     #[default]
     Aitken,
-    /// The plain update λ ← ⟨λ − ε g⟩.
-    None,
+    /// The plain update λ ← ⟨λ − ε g⟩ (`none` in a problem file).
+    Plain,
 }
 
 impl ContactRelaxation {
@@ -111,8 +111,15 @@ impl ContactRelaxation {
     pub fn name(&self) -> &'static str {
         match self {
             ContactRelaxation::Aitken => "aitken",
-            ContactRelaxation::None => "none",
+            ContactRelaxation::Plain => "none",
         }
+    }
+
+    /// The relaxation a problem file names (`aitken`, `none`), if any.
+    pub fn from_name(name: &str) -> Option<ContactRelaxation> {
+        [ContactRelaxation::Aitken, ContactRelaxation::Plain]
+            .into_iter()
+            .find(|r| r.name() == name)
     }
 }
 
