@@ -81,16 +81,20 @@ fn the_plain_form_benches_are_saddles_at_rest_and_their_isochoric_twins_are_not(
             plain.negative > 0,
             "{rel}: the plain form is not a saddle at rest"
         );
-        let (iso, line) = survey(rel, |t| {
-            assert!(
-                t.contains("law = \"neo-hookean\"\n"),
-                "{rel}: no neo-Hookean law line"
-            );
-            t.replace(
-                "law = \"neo-hookean\"\n",
-                "law = \"neo-hookean\"\nisochoric = true\n",
-            )
-        }, false);
+        let (iso, line) = survey(
+            rel,
+            |t| {
+                assert!(
+                    t.contains("law = \"neo-hookean\"\n"),
+                    "{rel}: no neo-Hookean law line"
+                );
+                t.replace(
+                    "law = \"neo-hookean\"\n",
+                    "law = \"neo-hookean\"\nisochoric = true\n",
+                )
+            },
+            false,
+        );
         println!("isochoric: {line}");
         assert_eq!(
             iso.negative, 0,
