@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use serde_json::{Value, json};
 
 use pennate_dti::architecture::{
@@ -133,7 +133,7 @@ pub struct ArchitectureArgs {
     /// How tracts.vtp stores its arrays: base64 (appended binary, VTK's
     /// writer default), raw (appended bytes) or ascii (numbers as text).
     #[arg(long, value_enum, default_value = "base64")]
-    pub vtp_format: super::dti::VtpFormatArg,
+    pub vtp_format: VtpFormatArg,
 }
 
 /// Runs `pennate dti architecture`.
@@ -530,4 +530,27 @@ fn regions_json(rows: &[TractRow], groups: &[pennate_dti::architecture::RegionSu
             })
         })
         .collect()
+}
+
+/// `--vtp-format` of the tract outputs (`pennate_io::vtk_poly::VtpEncoding`).
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+pub enum VtpFormatArg {
+    /// Appended binary data, base64-encoded (valid XML; VTK's default).
+    Base64,
+    /// Appended binary data, raw bytes (smallest; not plain XML).
+    Raw,
+    /// Numbers as text, in each data array.
+    Ascii,
+}
+
+impl VtpFormatArg {
+    /// The library's encoding.
+    pub fn encoding(self) -> pennate_io::vtk_poly::VtpEncoding {
+        use pennate_io::vtk_poly::VtpEncoding;
+        match self {
+            VtpFormatArg::Base64 => VtpEncoding::Base64,
+            VtpFormatArg::Raw => VtpEncoding::Raw,
+            VtpFormatArg::Ascii => VtpEncoding::Ascii,
+        }
+    }
 }

@@ -324,30 +324,7 @@ pub struct TrackArgs {
     /// default; exact, about two-thirds the size of ascii), raw (appended bytes,
     /// smallest) or ascii (numbers as text).
     #[arg(long, value_enum, default_value = "base64")]
-    pub vtp_format: VtpFormatArg,
-}
-
-/// `--vtp-format` of the tract outputs (`pennate_io::vtk_poly::VtpEncoding`).
-#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
-pub enum VtpFormatArg {
-    /// Appended binary data, base64-encoded (valid XML; VTK's default).
-    Base64,
-    /// Appended binary data, raw bytes (smallest; not plain XML).
-    Raw,
-    /// Numbers as text, in each data array.
-    Ascii,
-}
-
-impl VtpFormatArg {
-    /// The library's encoding.
-    pub fn encoding(self) -> pennate_io::vtk_poly::VtpEncoding {
-        use pennate_io::vtk_poly::VtpEncoding;
-        match self {
-            VtpFormatArg::Base64 => VtpEncoding::Base64,
-            VtpFormatArg::Raw => VtpEncoding::Raw,
-            VtpFormatArg::Ascii => VtpEncoding::Ascii,
-        }
-    }
+    pub vtp_format: super::architecture::VtpFormatArg,
 }
 
 #[derive(Args)]
