@@ -9,6 +9,10 @@ use pennate_io::stl::{StlEncoding, write_stl};
 use pennate_mech::Solver;
 use pennate_project::problem::ProblemFile;
 
+#[path = "common/shapes.rs"]
+mod shapes;
+use shapes::box_triangles;
+
 const BLOCK: &str = r#"
 [mesh]
 generator = "box"
@@ -36,29 +40,6 @@ motion = [0.0, 0.0, 0.2]
 penalty = 1.0
 tolerance = 1e-9
 "#;
-
-/// The box [lo, hi] as 12 outward triangles.
-fn box_triangles(lo: [f64; 3], hi: [f64; 3]) -> Vec<[[f64; 3]; 3]> {
-    let v = |i: usize| {
-        [
-            if i & 1 == 1 { hi[0] } else { lo[0] },
-            if i & 2 == 2 { hi[1] } else { lo[1] },
-            if i & 4 == 4 { hi[2] } else { lo[2] },
-        ]
-    };
-    let quads = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    quads
-        .iter()
-        .flat_map(|q| [[v(q[0]), v(q[1]), v(q[2])], [v(q[0]), v(q[2]), v(q[3])]])
-        .collect()
-}
 
 /// Solves the block with the surface keys `surface`; returns (x, force z).
 fn solve(dir: &Path, surface: &str) -> anyhow::Result<(Vec<f64>, f64)> {

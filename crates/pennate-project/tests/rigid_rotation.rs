@@ -11,6 +11,10 @@ use pennate_io::stl::{StlEncoding, write_stl};
 use pennate_mech::Solver;
 use pennate_project::problem::ProblemFile;
 
+#[path = "common/shapes.rs"]
+mod shapes;
+use shapes::box_triangles;
+
 /// The unit block (2 × 2 × 1 trilinear) on symmetry planes, its top held,
 /// lifted by the rigid body of `master` (a `[[body]]` and its pair).
 fn block(master: &str) -> String {
@@ -62,29 +66,6 @@ fn mesh_slab(extra: &str) -> String {
         "[[body]]\nname = \"slab\"\nrigid = true\noffset = [-1.0, -1.0, -1.0]\nmotion = [0.0, 0.0, 0.2]\n{extra}\n\
          [body.mesh]\ngenerator = \"box\"\nsize = [3.0, 3.0, 1.0]\nelements = [3, 3, 1]\nbasis = \"linear-lagrange\"\n"
     )
-}
-
-/// The box [lo, hi] as 12 outward triangles.
-fn box_triangles(lo: [f64; 3], hi: [f64; 3]) -> Vec<[[f64; 3]; 3]> {
-    let v = |i: usize| {
-        [
-            if i & 1 == 1 { hi[0] } else { lo[0] },
-            if i & 2 == 2 { hi[1] } else { lo[1] },
-            if i & 4 == 4 { hi[2] } else { lo[2] },
-        ]
-    };
-    let quads = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    quads
-        .iter()
-        .flat_map(|q| [[v(q[0]), v(q[1]), v(q[2])], [v(q[0]), v(q[2]), v(q[3])]])
-        .collect()
 }
 
 fn slab_dir() -> tempfile::TempDir {

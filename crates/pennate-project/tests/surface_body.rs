@@ -16,6 +16,10 @@ use pennate_mesh::{
 };
 use pennate_project::problem::ProblemFile;
 
+#[path = "common/shapes.rs"]
+mod shapes;
+use shapes::box_triangles;
+
 /// A point and its derivatives ∂/∂u, ∂/∂v, ∂²/∂u∂v of a surface map.
 type Jet = [[f64; 3]; 4];
 
@@ -188,29 +192,6 @@ fn surface_body(file: &str, extra: &str) -> String {
 
 fn write_ex(dir: &Path, name: &str, region: &Region) {
     pennate_io::ex::write_region(&dir.join(name), region).unwrap();
-}
-
-/// The box [lo, hi] as 12 outward triangles.
-fn box_triangles(lo: [f64; 3], hi: [f64; 3]) -> Vec<Triangle> {
-    let v = |i: usize| {
-        [
-            if i & 1 == 1 { hi[0] } else { lo[0] },
-            if i & 2 == 2 { hi[1] } else { lo[1] },
-            if i & 4 == 4 { hi[2] } else { lo[2] },
-        ]
-    };
-    let quads = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    quads
-        .iter()
-        .flat_map(|q| [[v(q[0]), v(q[1]), v(q[2])], [v(q[0]), v(q[2]), v(q[3])]])
-        .collect()
 }
 
 /// The plane z = 0 lifts the unit block by 0.2 mm (λ = 0.8, force
