@@ -37,10 +37,17 @@ pub(crate) fn gz_reader(mut file: std::fs::File) -> std::io::Result<Box<dyn Read
     let Some(compressed) = read_for_whole(&mut file)? else {
         return Ok(streaming_file(file));
     };
-    if let Some(bytes) = inflate_whole(&compressed) {
-        return Ok(Box::new(std::io::Cursor::new(bytes)));
+    Ok(whole_or_streaming(compressed))
+}
+
+/// The decoder of a gzip file read whole (`compressed`): the bytes inflated
+/// by libdeflate when [`inflate_whole`] accepts them, else a streaming
+/// multi-member decoder over them.
+pub(crate) fn whole_or_streaming(compressed: Vec<u8>) -> Box<dyn Read + Send> {
+    match inflate_whole(&compressed) {
+        Some(bytes) => Box::new(std::io::Cursor::new(bytes)),
+        None => streaming(std::io::Cursor::new(compressed)),
     }
-    Ok(streaming(std::io::Cursor::new(compressed)))
 }
 
 /// The compressed bytes of the gzip file `file` (at its start), read whole,

@@ -368,12 +368,7 @@ fn open_gz_stored(path: &Path, mut file: std::fs::File) -> Result<Input<StoredSa
     if let Some(decoded) = decode_stored_whole(&compressed) {
         return Ok(decoded);
     }
-    if let Some(bytes) = crate::gunzip::inflate_whole(&compressed) {
-        return Ok(Input::Stream(Box::new(std::io::Cursor::new(bytes))));
-    }
-    Ok(Input::Stream(crate::gunzip::streaming(
-        std::io::Cursor::new(compressed),
-    )))
+    Ok(Input::Stream(crate::gunzip::whole_or_streaming(compressed)))
 }
 
 /// The samples of a one-member `.nii.gz` (`gz`, read whole) inflated into a
