@@ -136,11 +136,24 @@ pub fn write_region_and_bodies(
     resolution: usize,
     bodies: &[BodyRange],
 ) -> Result<Vec<String>> {
-    let mut files = write_region_pair(region, dir, stem, resolution)?;
+    with_bodies(region, stem, bodies, |r, s| {
+        write_region_pair(r, dir, s, resolution)
+    })
+}
+
+/// `write(region, stem)` and, for each of `bodies`, `write` of that body
+/// alone (the input's identifiers) under `STEM.BODY`: the one per-body loop
+/// of the solution and state writers; returns the files written.
+fn with_bodies(
+    region: &Region,
+    stem: &str,
+    bodies: &[BodyRange],
+    mut write: impl FnMut(&Region, &str) -> Result<Vec<String>>,
+) -> Result<Vec<String>> {
+    let mut files = write(region, stem)?;
     for body in bodies {
         let part = pennate_mesh::union::body_region_as_input(region, body)?;
-        let part_stem = body_stem(stem, &body.name);
-        files.extend(write_region_pair(&part, dir, &part_stem, resolution)?);
+        files.extend(write(&part, &body_stem(stem, &body.name))?);
     }
     Ok(files)
 }
@@ -163,14 +176,9 @@ pub fn write_state(
 ) -> Result<Vec<String>> {
     let mut region = solver.solution_region(sol)?;
     region.fields.push(solver.time_field(time)?);
-    let mut files = write_region_at_time(&region, dir, stem, resolution, time)?;
-    for body in bodies {
-        let part = pennate_mesh::union::body_region_as_input(&region, body)?;
-        let part_stem = body_stem(stem, &body.name);
-        files.extend(write_region_at_time(
-            &part, dir, &part_stem, resolution, time,
-        )?);
-    }
+    let mut files = with_bodies(&region, stem, bodies, |r, s| {
+        write_region_at_time(r, dir, s, resolution, time)
+    })?;
     let state = dir.join(format!("{stem}.state"));
     pennate_io::series::StateFile {
         index,
