@@ -9,6 +9,7 @@ use crate::solver::{Solver, pressure_flags};
 impl Solver {
     /// The free–free tangent at the reference state (load 1), for solver
     /// experiments and diagnostics: (pattern, values, unknown is pressure).
+    /// The pattern is a usize copy of the solver's u32 one.
     pub fn reference_tangent(&self) -> (SymbolicSparseColMat<usize>, Vec<f64>, Vec<bool>) {
         let x = self.reference.values().to_vec();
         let p = vec![0.0; self.spaces.n_p];
@@ -16,7 +17,16 @@ impl Solver {
             .assemble(&x, &p, self.ramp_level(1.0), true, true, None)
             .expect("admissible reference");
         let is_p = pressure_flags(&self.pattern, self.spaces.n_u);
-        (self.pattern.symbolic.clone(), a.values, is_p)
+        let s = &self.pattern.symbolic;
+        let widen = |v: &[crate::linear::FactorIndex]| v.iter().map(|&k| k as usize).collect();
+        let pattern = SymbolicSparseColMat::new_checked(
+            s.nrows(),
+            s.ncols(),
+            widen(s.col_ptr()),
+            None,
+            widen(s.row_idx()),
+        );
+        (pattern, a.values, is_p)
     }
 
     /// Finite-difference check of the assembled tangent at state (x, p, load):
@@ -26,15 +36,13 @@ impl Solver {
         let a = self
             .assemble(x, p, self.ramp_level(load), true, true, None)
             .expect("admissible state");
-        let cp = self.pattern.symbolic.col_ptr();
-        let ri = self.pattern.symbolic.row_idx();
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;
         for &col in columns {
             let fd = self.fd_column(x, p, load, col, h);
             let mut k = vec![0.0; self.pattern.n_free];
-            for q in cp[col]..cp[col + 1] {
-                k[ri[q]] = a.values[q];
+            for q in self.pattern.column_range(col) {
+                k[self.pattern.row_of(q)] = a.values[q];
             }
             for i in 0..k.len() {
                 worst = worst.max((fd[i] - k[i]).abs());

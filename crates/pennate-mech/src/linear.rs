@@ -62,8 +62,10 @@ pub use ordering::Ordering;
 /// u32, not usize: half their memory (the solver's copy of the pattern alone
 /// is 4 bytes × nonzeros less, ≈ 90 MB at 111 k unknowns; docs/notes/mech.md,
 /// issue 17 sixth session). A tangent past u32::MAX nonzeros is refused at its
-/// first solve. Callers hand the solver a usize pattern and never name this
-/// type: it can change here alone.
+/// first solve. The assembly's pattern ([`crate::assembly::Pattern`]) is built
+/// in this type so that the solver shares it instead of copying it
+/// ([`LinearSolver::with_shared_pattern`]; ninth session); other callers hand
+/// the solver a usize pattern ([`LinearSolver::new`]).
 pub type FactorIndex = u32;
 
 /// Which factorisation the solver uses.
@@ -90,9 +92,9 @@ pub struct LinearStats {
 pub struct LinearSolver {
     /// The strategy in use.
     pub strategy: LinearStrategy,
-    /// The tangent's pattern, narrowed to [`FactorIndex`] (empty when it does
-    /// not fit: `oversize`).
-    pattern: SymbolicSparseColMat<FactorIndex>,
+    /// The tangent's pattern in [`FactorIndex`] (empty when it does not fit:
+    /// `oversize`), possibly shared with the assembly.
+    pattern: Arc<SymbolicSparseColMat<FactorIndex>>,
     /// Nonzeros of a pattern too large for [`FactorIndex`] (every solve refuses).
     oversize: Option<usize>,
     /// Expected pivot signs (+1 displacement, −1 pressure).
@@ -310,10 +312,24 @@ impl LinearSolver {
         };
         // the usize pattern is dropped here: only the narrow copy stays
         drop(pattern);
+        let mut solver = LinearSolver::with_shared_pattern(Arc::new(narrow), is_pressure, strategy);
+        solver.oversize = oversize;
+        solver
+    }
+
+    /// As [`LinearSolver::new`], on a pattern already in [`FactorIndex`],
+    /// shared and not copied (the assembly's own: [`crate::assembly::Pattern`]'s
+    /// `symbolic`; 4 bytes a nonzero less than a copy, ≈ 228 MiB at 295 k
+    /// unknowns).
+    pub fn with_shared_pattern(
+        pattern: Arc<SymbolicSparseColMat<FactorIndex>>,
+        is_pressure: Vec<bool>,
+        strategy: LinearStrategy,
+    ) -> LinearSolver {
         LinearSolver {
             strategy,
-            pattern: narrow,
-            oversize,
+            pattern,
+            oversize: None,
             signs: is_pressure
                 .iter()
                 .map(|&p| if p { -1 } else { 1 })
@@ -616,10 +632,10 @@ impl LinearSolver {
     }
 
     fn solve_lu(&mut self, values: &[f64], b: &[f64]) -> Result<Vec<f64>, MechError> {
-        let mat = SparseColMatRef::new(self.pattern.as_ref(), values);
+        let mat = SparseColMatRef::new(SymbolicSparseColMat::as_ref(&self.pattern), values);
         if self.lu_symbolic.is_none() {
             self.lu_symbolic = Some(
-                SymbolicLu::try_new(self.pattern.as_ref())
+                SymbolicLu::try_new(SymbolicSparseColMat::as_ref(&self.pattern))
                     .map_err(|e| MechError::Linear(format!("symbolic LU failed: {e:?}")))?,
             );
         }
@@ -832,21 +848,21 @@ impl UpperPart {
     }
 }
 
-/// The pattern with [`FactorIndex`] indices; `None` when it has more
-/// nonzeros than that type counts.
-fn narrow_pattern(
-    pattern: &SymbolicSparseColMat<usize>,
+/// The pattern (of any faer index type) with [`FactorIndex`] indices;
+/// `None` when it has more nonzeros than that type counts.
+fn narrow_pattern<I: faer::Index>(
+    pattern: &SymbolicSparseColMat<I>,
 ) -> Option<SymbolicSparseColMat<FactorIndex>> {
     let n = pattern.nrows();
     let cp = pattern.col_ptr();
-    if cp[n] > FactorIndex::MAX as usize || n > FactorIndex::MAX as usize {
+    if cp[n].zx() > FactorIndex::MAX as usize || n > FactorIndex::MAX as usize {
         return None;
     }
-    let ncp = cp.iter().map(|&k| k as FactorIndex).collect();
+    let ncp = cp.iter().map(|&k| k.zx() as FactorIndex).collect();
     let nri = pattern
         .row_idx()
         .iter()
-        .map(|&r| r as FactorIndex)
+        .map(|&r| r.zx() as FactorIndex)
         .collect();
     Some(SymbolicSparseColMat::new_checked(n, n, ncp, None, nri))
 }

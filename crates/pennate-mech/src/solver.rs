@@ -214,7 +214,7 @@ impl Solver {
             constrained_unknowns(&mesh, &reference, &spaces, &prescribed, pressure_datum)?;
         let (pattern, mut linear) = match shared {
             Some(s) => shared_pattern(s, &constrained)?,
-            None => own_pattern(&spaces, &constrained),
+            None => own_pattern(&spaces, &constrained)?,
         };
         if linear.ordering().uses_nested_dissection(pattern.n_free) {
             // nested dissection cuts by the unknowns' positions (linear/ordering.rs)
@@ -541,15 +541,19 @@ impl Solver {
     }
 }
 
-/// A pattern and linear solver of their own for `spaces` and `constrained`.
-fn own_pattern(spaces: &Spaces, constrained: &[usize]) -> (Arc<Pattern>, LinearSolver) {
-    let pattern = Pattern::new(&spaces.elements, spaces.n_u, spaces.n_p, constrained);
-    let linear = LinearSolver::new(
+/// A pattern and linear solver of their own for `spaces` and `constrained`
+/// (the solver shares the pattern's indices).
+fn own_pattern(
+    spaces: &Spaces,
+    constrained: &[usize],
+) -> Result<(Arc<Pattern>, LinearSolver), MechError> {
+    let pattern = Pattern::new(&spaces.elements, spaces.n_u, spaces.n_p, constrained)?;
+    let linear = LinearSolver::with_shared_pattern(
         pattern.symbolic.clone(),
         pressure_flags(&pattern, spaces.n_u),
         LinearStrategy::LdltGmres,
     );
-    (Arc::new(pattern), linear)
+    Ok((Arc::new(pattern), linear))
 }
 
 /// `setup`'s pattern and a linear solver on its symbolic structure, when
@@ -564,7 +568,7 @@ fn shared_pattern(
             "other constrained unknowns (a different boundary-condition layout needs its own set-up)",
         ));
     }
-    let mut linear = LinearSolver::new(
+    let mut linear = LinearSolver::with_shared_pattern(
         pattern.symbolic.clone(),
         pressure_flags(&pattern, setup.spaces.n_u),
         LinearStrategy::LdltGmres,

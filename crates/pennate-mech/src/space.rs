@@ -22,12 +22,14 @@ pub struct GaussPoint {
     pub xi: [f64; 3],
     /// Quadrature weight × det(∂X/∂ξ): the reference volume it represents (mm³).
     pub weight: f64,
-    /// Displacement basis values, one per local dof.
-    pub n: Vec<f64>,
+    /// Displacement basis values, one per local dof. Shared by every Gauss
+    /// point of the mesh with the same values bit for bit (the same element
+    /// type at the same ξ: [`share_basis_values`]).
+    pub n: Arc<[f64]>,
     /// ∂N/∂X' in the local fibre frame (X' = Qᵀ X).
     pub dndx: Vec<[f64; 3]>,
-    /// Pressure basis values.
-    pub psi: Vec<f64>,
+    /// Pressure basis values (shared as `n` is).
+    pub psi: Arc<[f64]>,
     /// Q = [f s n]: fibre, sheet, normal (reference configuration).
     pub frame: Matrix3<f64>,
     /// Reference position (mm).
@@ -295,13 +297,66 @@ impl Spaces {
                 )
             })
             .collect();
+        let mut elements = elements?;
+        share_basis_values(&mut elements);
         Ok(Spaces {
             n_u: reference.dof_count(),
             n_p,
-            elements: elements?,
+            elements,
             pressure_field,
             incompressibility,
         })
+    }
+}
+
+/// A Gauss point's basis values as a set key: equal when bit for bit equal.
+struct BitsKey(Arc<[f64]>);
+
+impl PartialEq for BitsKey {
+    fn eq(&self, other: &BitsKey) -> bool {
+        self.0.len() == other.0.len()
+            && self
+                .0
+                .iter()
+                .zip(other.0.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+}
+
+impl Eq for BitsKey {}
+
+impl std::hash::Hash for BitsKey {
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        self.0.len().hash(h);
+        for v in self.0.iter() {
+            v.to_bits().hash(h);
+        }
+    }
+}
+
+/// Makes every Gauss point's `n` and `psi` one shared allocation per
+/// distinct set of values (compared bit for bit, so no value changes).
+/// They are reference-element values: in a mesh of one Lagrange element
+/// type they repeat at each quadrature point of every element, and stored
+/// per point they were ≈ 100 MiB of the Gauss data at 295 k unknowns
+/// (docs/notes/mech.md, issue 17 eighth and ninth sessions). Values scaled
+/// per element (a Hermite mesh's scale factors) stay one each.
+fn share_basis_values(elements: &mut [ElementSpace]) {
+    let mut seen: std::collections::HashSet<BitsKey> = Default::default();
+    let mut share = |v: &mut Arc<[f64]>| {
+        let key = BitsKey(v.clone());
+        match seen.get(&key) {
+            Some(k) => *v = k.0.clone(),
+            None => {
+                seen.insert(key);
+            }
+        }
+    };
+    for el in elements.iter_mut() {
+        for g in el.gauss.iter_mut() {
+            share(&mut g.n);
+            share(&mut g.psi);
+        }
     }
 }
 
@@ -422,9 +477,9 @@ fn gauss_point(
     Ok(GaussPoint {
         xi: *xi,
         weight: w * det,
-        n,
+        n: n.into(),
         dndx,
-        psi,
+        psi: psi.into(),
         frame,
         position: pos,
     })

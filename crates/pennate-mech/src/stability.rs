@@ -202,16 +202,15 @@ impl Solver {
     /// The free–free tangent as a dense symmetric matrix.
     fn dense_free(&self, values: &[f64]) -> DMatrix<f64> {
         let n = self.pattern.n_free;
-        let cp = self.pattern.symbolic.col_ptr();
-        let ri = self.pattern.symbolic.row_idx();
+        let pattern = &self.pattern;
         let mut m = DMatrix::<f64>::zeros(n, n);
         for c in 0..n {
-            for q in cp[c]..cp[c + 1] {
-                m[(ri[q], c)] = values[q];
+            for q in pattern.column_range(c) {
+                m[(pattern.row_of(q), c)] = values[q];
             }
         }
         // the tangent is symmetric; a stored half is mirrored
-        let lower_only = (0..n).all(|c| (cp[c]..cp[c + 1]).all(|q| ri[q] >= c));
+        let lower_only = (0..n).all(|c| pattern.column_range(c).all(|q| pattern.row_of(q) >= c));
         if lower_only {
             m.fill_upper_triangle_with_lower_triangle();
         }

@@ -2,12 +2,15 @@
 //! and the parallel loop that computes element systems ([`super::local`]) and
 //! scatters them into the free–free block (global; no physics here).
 
+use std::sync::Arc;
+
 use faer::sparse::{SymbolicSparseColMat, SymbolicSparseColMatRef};
 use pennate_mesh::{Field, Mesh, ValueLabel};
 use rayon::prelude::*;
 
 use super::local::{Constitutive, LocalSystem, element_system};
-use crate::error::GaussPointError;
+use crate::error::{GaussPointError, MechError};
+use crate::linear::FactorIndex;
 use crate::loads::ElementLoads;
 use crate::space::{ElementSpace, Spaces};
 
@@ -24,8 +27,13 @@ pub struct Pattern {
     pub free: Vec<usize>,
     /// Free unknowns (the size of the linear systems).
     pub n_free: usize,
-    /// CSC pattern of the free–free block.
-    pub symbolic: SymbolicSparseColMat<usize>,
+    /// CSC pattern of the free–free block, in the direct path's index type
+    /// ([`FactorIndex`], u32) and shared with the linear solver
+    /// ([`crate::linear::LinearSolver::with_shared_pattern`]): one copy of
+    /// 4 bytes a nonzero instead of a usize pattern here and a u32 copy in
+    /// the solver (≈ 456 MiB less at 295 k unknowns; docs/notes/mech.md,
+    /// issue 17 ninth session).
+    pub symbolic: Arc<SymbolicSparseColMat<FactorIndex>>,
     /// Per element, where each local (row, col) pair's entry lies in the CSC
     /// value array ([`ElementPositions`]).
     pub positions: ElementPositions,
@@ -60,13 +68,14 @@ pub fn local_unknowns(el: &ElementSpace, n_u: usize) -> Vec<usize> {
 
 impl Pattern {
     /// Numbers the unknowns of `elements` (`n_u` displacement and `n_p`
-    /// pressure unknowns, `constrained` removed) and builds the pattern.
+    /// pressure unknowns, `constrained` removed) and builds the pattern;
+    /// refuses a free–free block of more nonzeros than [`FactorIndex`] counts.
     pub fn new(
         elements: &[ElementSpace],
         n_u: usize,
         n_p: usize,
         constrained: &[usize],
-    ) -> Pattern {
+    ) -> Result<Pattern, MechError> {
         Pattern::with_couplings(elements, n_u, n_p, constrained, &[])
     }
 
@@ -78,7 +87,7 @@ impl Pattern {
         n_p: usize,
         constrained: &[usize],
         couplings: &[(usize, usize)],
-    ) -> Pattern {
+    ) -> Result<Pattern, MechError> {
         let n_total = n_u + n_p;
         let mut free = vec![0usize; n_total];
         for &c in constrained {
@@ -95,27 +104,28 @@ impl Pattern {
             .par_iter()
             .map(|e| local_unknowns(e, n_u))
             .collect();
-        let (col_ptr, row_idx) = columns(&locals, &free, n_free, elements.len(), couplings);
+        let (col_ptr, row_idx) = columns(&locals, &free, n_free, elements.len(), couplings)?;
         let positions = element_positions(&locals, &free, &col_ptr, &row_idx);
         let diagonal = (0..n_free)
             .into_par_iter()
             .map(|c| {
-                col_ptr[c]
-                    + row_idx[col_ptr[c]..col_ptr[c + 1]]
-                        .binary_search(&c)
+                let (start, end) = (col_ptr[c] as usize, col_ptr[c + 1] as usize);
+                start
+                    + row_idx[start..end]
+                        .binary_search(&(c as FactorIndex))
                         .unwrap_or(0)
             })
             .collect();
         let symbolic = SymbolicSparseColMat::new_checked(n_free, n_free, col_ptr, None, row_idx);
-        Pattern {
+        Ok(Pattern {
             n_total,
             n_u,
             free,
             n_free,
-            symbolic,
+            symbolic: Arc::new(symbolic),
             positions,
             diagonal,
-        }
+        })
     }
 
     /// Calls `add(i, position)` for each local pair i (row-major) of element
@@ -128,7 +138,7 @@ impl Pattern {
                     .iter()
                     .map(|&u| match self.free[u] {
                         CONSTRAINED => 0,
-                        f => cp[f],
+                        f => cp[f] as usize,
                     })
                     .collect();
                 let size = loc.len();
@@ -196,8 +206,19 @@ impl Pattern {
     }
 
     /// The pattern as a faer reference.
-    pub fn symbolic_ref(&self) -> SymbolicSparseColMatRef<'_, usize> {
-        self.symbolic.as_ref()
+    pub fn symbolic_ref(&self) -> SymbolicSparseColMatRef<'_, FactorIndex> {
+        SymbolicSparseColMat::as_ref(&self.symbolic)
+    }
+
+    /// The range of column `col`'s entries in the CSC values.
+    pub fn column_range(&self, col: usize) -> std::ops::Range<usize> {
+        let cp = self.symbolic.col_ptr();
+        cp[col] as usize..cp[col + 1] as usize
+    }
+
+    /// The row (free unknown) of the CSC entry at `position`.
+    pub fn row_of(&self, position: usize) -> usize {
+        self.symbolic.row_idx()[position] as usize
     }
 
     /// Stored entries of the free–free block.
@@ -217,14 +238,18 @@ impl Pattern {
 /// (`tests::the_parallel_pattern_is_the_serial_one`). The serial build pushed
 /// every element's whole list into each of its columns and sorted the
 /// duplicates away: 140 s of wall at 295 k unknowns (docs/notes/mech.md,
-/// issue 17 sixth session).
+/// issue 17 sixth session). Indices are [`FactorIndex`]: a block of more
+/// unknowns or nonzeros than it counts is refused.
 fn columns(
     locals: &[Vec<usize>],
     free: &[usize],
     n_free: usize,
     n_elements: usize,
     couplings: &[(usize, usize)],
-) -> (Vec<usize>, Vec<usize>) {
+) -> Result<(Vec<FactorIndex>, Vec<FactorIndex>), MechError> {
+    if n_free > FactorIndex::MAX as usize {
+        return Err(too_many(format!("{n_free} free unknowns")));
+    }
     let free_lists: Vec<Vec<usize>> = locals
         .par_iter()
         .map(|loc| {
@@ -241,7 +266,7 @@ fn columns(
         partner_lists[b].push(a);
     }
     const CHUNK: usize = 512;
-    let chunks: Vec<(Vec<usize>, Vec<usize>)> = (0..n_free.div_ceil(CHUNK))
+    let chunks: Vec<(Vec<FactorIndex>, Vec<usize>)> = (0..n_free.div_ceil(CHUNK))
         .into_par_iter()
         .map_init(
             || vec![usize::MAX; n_free],
@@ -256,7 +281,8 @@ fn columns(
                             for &r in list {
                                 if mark[r] != c {
                                     mark[r] = c;
-                                    rows.push(r);
+                                    // r < n_free ≤ FactorIndex::MAX (checked above)
+                                    rows.push(r as FactorIndex);
                                 }
                             }
                         }
@@ -268,17 +294,31 @@ fn columns(
             },
         )
         .collect();
-    let nnz = chunks.iter().map(|(r, _)| r.len()).sum();
+    let nnz: usize = chunks.iter().map(|(r, _)| r.len()).sum();
+    if nnz > FactorIndex::MAX as usize {
+        return Err(too_many(format!("{nnz} nonzeros")));
+    }
     let mut col_ptr = Vec::with_capacity(n_free + 1);
     let mut row_idx = Vec::with_capacity(nnz);
-    col_ptr.push(0usize);
+    col_ptr.push(0 as FactorIndex);
     for (rows, lengths) in chunks {
         row_idx.extend_from_slice(&rows);
         for l in lengths {
-            col_ptr.push(col_ptr.last().unwrap() + l);
+            // every partial sum ≤ nnz ≤ FactorIndex::MAX (checked above)
+            col_ptr.push(col_ptr.last().unwrap() + l as FactorIndex);
         }
     }
-    (col_ptr, row_idx)
+    Ok((col_ptr, row_idx))
+}
+
+/// The refusal of a free–free block larger than [`FactorIndex`] indexes
+/// (`what`: its count).
+fn too_many(what: String) -> MechError {
+    MechError::Linear(format!(
+        "the tangent has {what}, more than the {} the solver indexes; use fewer or lower-order \
+         elements",
+        FactorIndex::MAX
+    ))
 }
 
 /// For each free unknown, the elements whose `free_lists` hold it (CSR:
@@ -308,8 +348,8 @@ fn incidence(free_lists: &[Vec<usize>], n_free: usize) -> (Vec<usize>, Vec<usize
 fn element_positions(
     locals: &[Vec<usize>],
     free: &[usize],
-    col_ptr: &[usize],
-    row_idx: &[usize],
+    col_ptr: &[FactorIndex],
+    row_idx: &[FactorIndex],
 ) -> ElementPositions {
     // local pair (a, b)'s entry: (its column's start, its offset within it)
     let entry = |ua: usize, ub: usize| -> Option<(usize, usize)> {
@@ -317,13 +357,17 @@ fn element_positions(
         if ra == CONSTRAINED || cb == CONSTRAINED {
             return None;
         }
-        let (start, end) = (col_ptr[cb], col_ptr[cb + 1]);
+        let (start, end) = (col_ptr[cb] as usize, col_ptr[cb + 1] as usize);
         let k = row_idx[start..end]
-            .binary_search(&ra)
+            .binary_search(&(ra as FactorIndex))
             .expect("entry in pattern");
         Some((start, k))
     };
-    let longest = col_ptr.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+    let longest = col_ptr
+        .windows(2)
+        .map(|w| (w[1] - w[0]) as usize)
+        .max()
+        .unwrap_or(0);
     if longest < u16::MAX as usize {
         ElementPositions::Offsets(table(locals, u16::MAX, |ua, ub| {
             entry(ua, ub).map(|(_, k)| k as u16)
@@ -622,17 +666,23 @@ mod tests {
         let n_p = p_b + 300 / 2 + 1;
         let constrained: Vec<usize> = (0..n_u + n_p).filter(|u| u % 7 == 3).collect();
         let couplings = vec![(3, 45), (3, 46), (39, 339), (10, 200), (3, 45)];
-        let pattern = Pattern::with_couplings(&elements, n_u, n_p, &constrained, &couplings);
+        let pattern =
+            Pattern::with_couplings(&elements, n_u, n_p, &constrained, &couplings).unwrap();
         let locals: Vec<Vec<usize>> = elements.iter().map(|e| local_unknowns(e, n_u)).collect();
         let (cp, ri) = serial_columns(&locals, &pattern.free, pattern.n_free, &couplings);
+        let widen = |v: &[FactorIndex]| v.iter().map(|&k| k as usize).collect::<Vec<_>>();
         assert!(pattern.n_free > 5_000, "{}", pattern.n_free);
-        assert_eq!(pattern.symbolic.col_ptr(), &cp[..]);
-        assert_eq!(pattern.symbolic.row_idx(), &ri[..]);
+        assert_eq!(widen(pattern.symbolic.col_ptr()), cp);
+        assert_eq!(widen(pattern.symbolic.row_idx()), ri);
         // and without couplings
-        let plain = Pattern::new(&elements, n_u, n_p, &constrained);
+        let plain = Pattern::new(&elements, n_u, n_p, &constrained).unwrap();
         let (cp, ri) = serial_columns(&locals, &plain.free, plain.n_free, &[]);
-        assert_eq!(plain.symbolic.col_ptr(), &cp[..]);
-        assert_eq!(plain.symbolic.row_idx(), &ri[..]);
+        assert_eq!(widen(plain.symbolic.col_ptr()), cp);
+        assert_eq!(widen(plain.symbolic.row_idx()), ri);
+        // each column's range and rows through the accessors
+        let c = plain.n_free / 2;
+        let rows: Vec<usize> = plain.column_range(c).map(|q| plain.row_of(q)).collect();
+        assert_eq!(rows, ri[cp[c]..cp[c + 1]]);
         assert!(plain.nnz() < pattern.nnz());
     }
 

@@ -525,10 +525,9 @@ fn gap_hessian(terms: &[DofTerm], st: &PointState) -> Vec<f64> {
 /// Position of free entry (row, col) in the CSC values; the caller has
 /// checked that the pattern reserves the point's element pair.
 fn position(pattern: &Pattern, row: usize, col: usize) -> usize {
-    let sym = pattern.symbolic_ref();
-    let (start, end) = (sym.col_ptr()[col], sym.col_ptr()[col + 1]);
-    let k = sym.row_idx()[start..end]
-        .binary_search(&row)
+    let range = pattern.column_range(col);
+    let k = pattern.symbolic.row_idx()[range.clone()]
+        .binary_search(&(row as crate::linear::FactorIndex))
         .expect("contact coupling in the pattern");
-    start + k
+    range.start + k
 }

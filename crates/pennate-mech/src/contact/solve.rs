@@ -188,14 +188,14 @@ impl Solver {
             )));
         }
         self.contact.coupled.push(forms);
-        self.rebuild_pattern();
-        Ok(())
+        self.rebuild_pattern()
     }
 
     /// Rebuilds the pattern and the linear solver with every body pair's
     /// reserved couplings (within its reach; [`super::BodyPair::reach`]).
-    /// The memory budget and the strategy are kept.
-    fn rebuild_pattern(&mut self) {
+    /// The memory budget and the strategy are kept. A pattern too large
+    /// for the solver's index type is refused (the old one kept).
+    fn rebuild_pattern(&mut self) -> Result<(), MechError> {
         let constrained: Vec<usize> = (0..self.pattern.n_total)
             .filter(|&u| self.pattern.free[u] == CONSTRAINED)
             .collect();
@@ -211,10 +211,10 @@ impl Solver {
             self.spaces.n_p,
             &constrained,
             &couplings,
-        ));
+        )?);
         let budget = self.linear.memory_budget();
         let (ordering, positions) = (self.linear.ordering(), self.linear.positions());
-        self.linear = LinearSolver::new(
+        self.linear = LinearSolver::with_shared_pattern(
             self.pattern.symbolic.clone(),
             pressure_flags(&self.pattern, self.spaces.n_u),
             self.linear.strategy,
@@ -223,6 +223,7 @@ impl Solver {
         // the same free numbering (the constrained unknowns are the old ones)
         self.linear.set_ordering(ordering);
         self.linear.set_positions(positions);
+        Ok(())
     }
 
     /// The reach (mm) each body pair's pattern was reserved with (its
@@ -240,7 +241,7 @@ impl Solver {
     /// Reserves the element pairs pressed points needed outside the pattern
     /// during the last increment; `true` if there were any (the pattern was
     /// then rebuilt).
-    fn reserve_escapes(&mut self) -> bool {
+    fn reserve_escapes(&mut self) -> Result<bool, MechError> {
         let mut any = false;
         for pair in &mut self.contact.coupled {
             let escaped = pair.take_escapes();
@@ -251,9 +252,9 @@ impl Solver {
         }
         if any {
             self.contact.pattern_rebuilds += 1;
-            self.rebuild_pattern();
+            self.rebuild_pattern()?;
         }
-        any
+        Ok(any)
     }
 
     /// Refuses a face of `faces` that is not on the mesh's boundary.
@@ -326,7 +327,7 @@ impl Solver {
         let start = (x.clone(), p.clone(), self.contact.multipliers());
         loop {
             let attempt = self.uzawa_increment(x, p, load, level, number, opts)?;
-            if !self.reserve_escapes() {
+            if !self.reserve_escapes()? {
                 return Ok(attempt);
             }
             x.clone_from(&start.0);
