@@ -484,3 +484,46 @@ fn gauss_point(
         position: pos,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pennate_mesh::generate::{BoxBasis, generate_box};
+
+    /// On a box of one element type, Gauss point k of every element shares
+    /// one allocation of basis values (`n`, `psi`), and holds exactly what
+    /// `dof_basis` gives at that element: the sharing changes no value.
+    #[test]
+    fn basis_values_are_shared_and_unchanged() {
+        let g = generate_box([4.0, 2.0, 1.0], [3, 2, 2], BoxBasis::QuadraticLagrange);
+        let fibres = FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        };
+        let incompressibility = Incompressibility::TrilinearPressure;
+        let s = Spaces::new(&g.mesh, &g.coordinates, &fibres, incompressibility, None).unwrap();
+        let pressure = s.pressure_field.as_ref().unwrap();
+        let first = &s.elements[0];
+        assert_eq!(s.elements.len(), 12);
+        for (e, el) in s.elements.iter().enumerate() {
+            assert_eq!(el.gauss.len(), 27);
+            for (k, gp) in el.gauss.iter().enumerate() {
+                assert!(
+                    Arc::ptr_eq(&gp.n, &first.gauss[k].n),
+                    "element {e} point {k}"
+                );
+                assert!(
+                    Arc::ptr_eq(&gp.psi, &first.gauss[k].psi),
+                    "element {e} point {k}"
+                );
+                let n = dof_basis(&g.coordinates, e, 0, &gp.xi).0;
+                let psi = dof_basis(pressure, e, 0, &gp.xi).0;
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&gp.n), bits(&n), "element {e} point {k}");
+                assert_eq!(bits(&gp.psi), bits(&psi), "element {e} point {k}");
+            }
+        }
+        // the points of one element differ (no false sharing)
+        assert!(!Arc::ptr_eq(&first.gauss[0].n, &first.gauss[1].n));
+    }
+}
