@@ -22,12 +22,14 @@ pub struct GaussPoint {
     pub xi: [f64; 3],
     /// Quadrature weight × det(∂X/∂ξ): the reference volume it represents (mm³).
     pub weight: f64,
-    /// Displacement basis values, one per local dof.
-    pub n: Vec<f64>,
+    /// Displacement basis values, one per local dof. Shared by every Gauss
+    /// point of the mesh with the same values bit for bit (the same element
+    /// type at the same ξ: [`share_basis_values`]).
+    pub n: Arc<[f64]>,
     /// ∂N/∂X' in the local fibre frame (X' = Qᵀ X).
     pub dndx: Vec<[f64; 3]>,
-    /// Pressure basis values.
-    pub psi: Vec<f64>,
+    /// Pressure basis values (shared as `n` is).
+    pub psi: Arc<[f64]>,
     /// Q = [f s n]: fibre, sheet, normal (reference configuration).
     pub frame: Matrix3<f64>,
     /// Reference position (mm).
@@ -295,13 +297,66 @@ impl Spaces {
                 )
             })
             .collect();
+        let mut elements = elements?;
+        share_basis_values(&mut elements);
         Ok(Spaces {
             n_u: reference.dof_count(),
             n_p,
-            elements: elements?,
+            elements,
             pressure_field,
             incompressibility,
         })
+    }
+}
+
+/// A Gauss point's basis values as a set key: equal when bit for bit equal.
+struct BitsKey(Arc<[f64]>);
+
+impl PartialEq for BitsKey {
+    fn eq(&self, other: &BitsKey) -> bool {
+        self.0.len() == other.0.len()
+            && self
+                .0
+                .iter()
+                .zip(other.0.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+}
+
+impl Eq for BitsKey {}
+
+impl std::hash::Hash for BitsKey {
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        self.0.len().hash(h);
+        for v in self.0.iter() {
+            v.to_bits().hash(h);
+        }
+    }
+}
+
+/// Makes every Gauss point's `n` and `psi` one shared allocation per
+/// distinct set of values (compared bit for bit, so no value changes).
+/// They are reference-element values: in a mesh of one Lagrange element
+/// type they repeat at each quadrature point of every element, and stored
+/// per point they were ≈ 100 MiB of the Gauss data at 295 k unknowns
+/// (docs/notes/mech.md, issue 17 eighth and ninth sessions). Values scaled
+/// per element (a Hermite mesh's scale factors) stay one each.
+fn share_basis_values(elements: &mut [ElementSpace]) {
+    let mut seen: std::collections::HashSet<BitsKey> = Default::default();
+    let mut share = |v: &mut Arc<[f64]>| {
+        let key = BitsKey(v.clone());
+        match seen.get(&key) {
+            Some(k) => *v = k.0.clone(),
+            None => {
+                seen.insert(key);
+            }
+        }
+    };
+    for el in elements.iter_mut() {
+        for g in el.gauss.iter_mut() {
+            share(&mut g.n);
+            share(&mut g.psi);
+        }
     }
 }
 
@@ -422,10 +477,53 @@ fn gauss_point(
     Ok(GaussPoint {
         xi: *xi,
         weight: w * det,
-        n,
+        n: n.into(),
         dndx,
-        psi,
+        psi: psi.into(),
         frame,
         position: pos,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pennate_mesh::generate::{BoxBasis, generate_box};
+
+    /// On a box of one element type, Gauss point k of every element shares
+    /// one allocation of basis values (`n`, `psi`), and holds exactly what
+    /// `dof_basis` gives at that element: the sharing changes no value.
+    #[test]
+    fn basis_values_are_shared_and_unchanged() {
+        let g = generate_box([4.0, 2.0, 1.0], [3, 2, 2], BoxBasis::QuadraticLagrange);
+        let fibres = FibreSource::Uniform {
+            fibre: [1.0, 0.0, 0.0],
+            sheet: [0.0, 1.0, 0.0],
+        };
+        let incompressibility = Incompressibility::TrilinearPressure;
+        let s = Spaces::new(&g.mesh, &g.coordinates, &fibres, incompressibility, None).unwrap();
+        let pressure = s.pressure_field.as_ref().unwrap();
+        let first = &s.elements[0];
+        assert_eq!(s.elements.len(), 12);
+        for (e, el) in s.elements.iter().enumerate() {
+            assert_eq!(el.gauss.len(), 27);
+            for (k, gp) in el.gauss.iter().enumerate() {
+                assert!(
+                    Arc::ptr_eq(&gp.n, &first.gauss[k].n),
+                    "element {e} point {k}"
+                );
+                assert!(
+                    Arc::ptr_eq(&gp.psi, &first.gauss[k].psi),
+                    "element {e} point {k}"
+                );
+                let n = dof_basis(&g.coordinates, e, 0, &gp.xi).0;
+                let psi = dof_basis(pressure, e, 0, &gp.xi).0;
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&gp.n), bits(&n), "element {e} point {k}");
+                assert_eq!(bits(&gp.psi), bits(&psi), "element {e} point {k}");
+            }
+        }
+        // the points of one element differ (no false sharing)
+        assert!(!Arc::ptr_eq(&first.gauss[0].n, &first.gauss[1].n));
+    }
 }
