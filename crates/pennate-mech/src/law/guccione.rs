@@ -68,6 +68,14 @@ impl Law for Guccione {
     fn derivatives(&self, e: &[f64; 6]) -> Result<LawDerivatives, PoleViolation> {
         Ok(self.hand_derivatives(e))
     }
+    /// The tangent's gradient formula without its Hessian (the residual's share).
+    fn gradient(&self, e: &[f64; 6]) -> Result<[f64; 6], PoleViolation> {
+        let q = self.q();
+        let big_q: f64 = (0..6).map(|i| q[i] * e[i] * e[i]).sum();
+        let ex = big_q.exp();
+        let half_c = 0.5 * self.c;
+        Ok(std::array::from_fn(|i| half_c * ex * (2.0 * q[i] * e[i])))
+    }
 }
 
 impl Guccione {
