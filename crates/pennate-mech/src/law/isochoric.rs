@@ -5,10 +5,10 @@
 //! multiple of C⁻¹, which the pressure absorbs); discretely, where J = 1 holds
 //! only weakly, the plain form can soften and localise (Land problem 2 stalls
 //! with it, in pennate and in FEniCSx alike). Derivatives by the chain rule
-//! through Ē, written by hand ([`chain_rule`]) on the inner law's own
+//! through Ē, written by hand (`chain_rule`) on the inner law's own
 //! derivatives; the hyper-dual automatic differentiation of the composite,
-//! which they replace (a third of a tangent assembly's time on Land problem
-//! 2, issue 17 ninth session), stays as the tests' reference.
+//! which they replace (≈ 20 % of the whole Land problem 2 solve's CPU at
+//! 16×12×4, issue 17 ninth session), stays as the tests' reference.
 
 use num_dual::DualNum;
 
