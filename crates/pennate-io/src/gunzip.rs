@@ -54,6 +54,25 @@ pub(crate) fn whole_or_streaming(compressed: Vec<u8>) -> Box<dyn Read + Send> {
 /// when its last trailer's ISIZE and its length allow a whole-buffer inflate
 /// and the memory is there; `None` (the file back at its start) to stream.
 pub(crate) fn read_for_whole(file: &mut std::fs::File) -> std::io::Result<Option<Vec<u8>>> {
+    Ok(read_for_whole_with(file, |_, _| ())?.map(|(compressed, ())| compressed))
+}
+
+/// Compressed bytes read before the rest of the file in
+/// [`read_for_whole_with`]: a NIfTI header (348 bytes) deflates into far
+/// fewer, so `prepare` can decode it from these.
+pub(crate) const HEAD_BYTES: usize = 1 << 16;
+
+/// As [`read_for_whole`], and while the rest of the file is read, `prepare`
+/// runs on a second thread with the file's first bytes (up to
+/// [`HEAD_BYTES`]) and the last trailer's ISIZE; its result comes back with
+/// the bytes. Why: the NIfTI reader allocates and faults in the inflate's
+/// destination there (`prefaulted_zeroed_vec`), kernel work that otherwise
+/// follows the read on one core (issue 15 §4: ≈ 0.024 s of the OLS bench's
+/// 0.29 s wall, with the other core idle).
+pub(crate) fn read_for_whole_with<P: Send>(
+    file: &mut std::fs::File,
+    prepare: impl FnOnce(&[u8], u64) -> P + Send,
+) -> std::io::Result<Option<(Vec<u8>, P)>> {
     let len = file.metadata()?.len();
     if let Some(isize) = trailer_isize(file, len)?
         && isize <= WHOLE_LIMIT
@@ -62,8 +81,18 @@ pub(crate) fn read_for_whole(file: &mut std::fs::File) -> std::io::Result<Option
         // fallible: a machine short of memory streams instead of aborting
         let mut compressed = Vec::new();
         if compressed.try_reserve_exact(len as usize).is_ok() {
-            file.read_to_end(&mut compressed)?;
-            return Ok(Some(compressed));
+            file.by_ref()
+                .take(HEAD_BYTES as u64)
+                .read_to_end(&mut compressed)?;
+            let head = compressed.clone();
+            let (read, prepared) = std::thread::scope(|s| {
+                let prepared = s.spawn(|| prepare(&head, isize));
+                let read = file.read_to_end(&mut compressed);
+                (read, prepared.join())
+            });
+            read?;
+            let prepared = prepared.unwrap_or_else(|p| std::panic::resume_unwind(p));
+            return Ok(Some((compressed, prepared)));
         }
     }
     file.seek(SeekFrom::Start(0))?;
@@ -97,7 +126,7 @@ fn trailer_isize(file: &mut std::fs::File, len: u64) -> std::io::Result<Option<u
 /// decodes into exactly its trailer's ISIZE bytes with its trailer's CRC-32;
 /// `None` otherwise (the caller streams instead).
 pub(crate) fn inflate_whole(gz: &[u8]) -> Option<Vec<u8>> {
-    let (mut out, got) = inflate_whole_into::<u8>(gz)?;
+    let (mut out, got) = inflate_whole_into::<u8>(gz, None)?;
     out.truncate(got);
     Some(out)
 }
@@ -107,30 +136,60 @@ pub(crate) fn inflate_whole(gz: &[u8]) -> Option<Vec<u8>> {
 /// samples can then be moved into place in the vector that keeps them,
 /// instead of being inflated into bytes and copied into a second array
 /// (issue 15 §4: that copy and its fresh pages were a fifth of `dti fit`).
-pub(crate) fn inflate_whole_into<T: Plain>(gz: &[u8]) -> Option<(Vec<T>, usize)> {
+pub(crate) fn inflate_whole_into<T: Plain>(
+    gz: &[u8],
+    prepared: Option<Vec<T>>,
+) -> Option<(Vec<T>, usize)> {
     let n = gz.len();
     if n < 18 {
         return None;
     }
     let crc = u32::from_le_bytes(gz[n - 8..n - 4].try_into().ok()?);
-    let isize = u32::from_le_bytes(gz[n - 4..].try_into().ok()?) as usize;
-    // deflate gives at most 1032 bytes out per byte in: a larger ISIZE is a
-    // corrupt or truncated trailer, not a size to allocate
-    if isize as u64 > WHOLE_LIMIT || isize as u64 > n as u64 * 1032 {
-        return None;
-    }
-    // one byte more than ISIZE: a first member longer than the last trailer
-    // says fails with "insufficient space" instead of filling the buffer
-    // (fallible: without the memory the caller streams instead of aborting)
-    let mut out = try_zeroed_vec::<T>((isize + 1).div_ceil(std::mem::size_of::<T>()))?;
+    let isize = u32::from_le_bytes(gz[n - 4..].try_into().ok()?) as u64;
+    let len = whole_len::<T>(n as u64, isize)?;
+    // a buffer made ahead for this file ([`prefaulted_zeroed_vec`]) when its
+    // length is this one, else a fresh one
+    let mut out = match prepared {
+        Some(v) if v.len() == len => v,
+        _ => try_zeroed_vec::<T>(len)?,
+    };
     let bytes = as_bytes_mut(&mut out);
     let got = libdeflater::Decompressor::new()
         .gzip_decompress(gz, bytes)
         .ok()?;
-    if got != isize || libdeflater::crc32(&bytes[..got]) != crc {
+    if got as u64 != isize || libdeflater::crc32(&bytes[..got]) != crc {
         return None;
     }
     Some((out, got))
+}
+
+/// The length of the vector of `T` that [`inflate_whole_into`] inflates a
+/// gzip file of `gz_len` bytes and trailer ISIZE `isize` into; `None` when
+/// that file is not inflated whole.
+pub(crate) fn whole_len<T>(gz_len: u64, isize: u64) -> Option<usize> {
+    // deflate gives at most 1032 bytes out per byte in: a larger ISIZE is a
+    // corrupt or truncated trailer, not a size to allocate
+    if gz_len < 18 || isize > WHOLE_LIMIT || isize > gz_len * 1032 {
+        return None;
+    }
+    // one byte more than ISIZE: a first member longer than the last trailer
+    // says fails with "insufficient space" instead of filling the buffer
+    Some((isize as usize + 1).div_ceil(std::mem::size_of::<T>()))
+}
+
+/// As [`try_zeroed_vec`], with every page of it written once (a zero over
+/// a zero), so that the kernel maps and clears them now, on the calling
+/// thread, rather than inside the inflate that fills them later.
+pub(crate) fn prefaulted_zeroed_vec<T: Plain>(len: usize) -> Option<Vec<T>> {
+    let mut v = try_zeroed_vec::<T>(len)?;
+    let bytes = as_bytes_mut(&mut v);
+    for page in bytes.chunks_mut(4096) {
+        // volatile: the compiler knows the bytes are zero and would drop a
+        // plain store of zero
+        // SAFETY: `page` is a non-empty, writable slice of initialised bytes
+        unsafe { std::ptr::write_volatile(page.as_mut_ptr(), 0) };
+    }
+    Some(v)
 }
 
 /// Sample types of which every byte pattern is a value and which have no
@@ -183,6 +242,7 @@ pub(crate) fn as_bytes_mut<T: Plain>(v: &mut [T]) -> &mut [u8] {
 mod tests {
     use super::*;
     use std::io::Write;
+    use std::sync::atomic::Ordering;
 
     fn gzip(data: &[u8], level: u32) -> Vec<u8> {
         let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::new(level));
@@ -231,6 +291,43 @@ mod tests {
             assert_eq!(inflate_whole(&gz).as_deref(), Some(&d[..]), "n = {n}");
             assert_eq!(read_file(&gz).unwrap(), d);
             assert_eq!(stream_all(&gz).unwrap(), d);
+        }
+    }
+
+    /// `prepare` sees the file's first [`HEAD_BYTES`] bytes and its ISIZE,
+    /// and the bytes read are the whole file; a file too short for a
+    /// trailer is not read whole and `prepare` does not run.
+    #[test]
+    fn the_reader_hands_the_head_and_isize_to_prepare_and_reads_everything() {
+        let d = data(1 << 20, 11);
+        let gz = gzip(&d, 1);
+        assert!(gz.len() > HEAD_BYTES);
+        let mut f = tempfile::tempfile().unwrap();
+        f.write_all(&gz).unwrap();
+        f.seek(SeekFrom::Start(0)).unwrap();
+        let (bytes, (head, isize)) = read_for_whole_with(&mut f, |h, i| (h.to_vec(), i))
+            .unwrap()
+            .expect("read whole");
+        assert_eq!(bytes, gz);
+        assert_eq!(head, gz[..HEAD_BYTES]);
+        assert_eq!(isize, d.len() as u64);
+        let mut short = tempfile::tempfile().unwrap();
+        short.write_all(&gz[..10]).unwrap();
+        short.seek(SeekFrom::Start(0)).unwrap();
+        let ran = std::sync::atomic::AtomicBool::new(false);
+        let got = read_for_whole_with(&mut short, |_, _| ran.store(true, Ordering::Relaxed));
+        assert!(got.unwrap().is_none());
+        assert!(!ran.load(Ordering::Relaxed));
+    }
+
+    /// A prefaulted vector is zero, of the length asked, also for lengths
+    /// that are not a whole number of pages.
+    #[test]
+    fn prefaulted_vectors_are_zero() {
+        for len in [0, 1, 4095, 4097, 100_000] {
+            let v = prefaulted_zeroed_vec::<i16>(len).unwrap();
+            assert_eq!(v.len(), len);
+            assert!(v.iter().all(|&x| x == 0));
         }
     }
 

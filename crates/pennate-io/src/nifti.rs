@@ -359,25 +359,29 @@ fn open_gz_stream<D>(path: &Path, file: std::fs::File) -> Result<Input<D>> {
 
 /// A `.nii.gz` for [`read_volume_stored`]: inflated by libdeflate straight
 /// into the vector of its stored type when [`decode_stored_whole`] can,
-/// else as [`open_gz_stream`] reads it (from the bytes already read).
+/// else as [`open_gz_stream`] reads it (from the bytes already read). The
+/// vector is made and faulted in on a second thread while the file is read
+/// ([`prepare_stored`]).
 fn open_gz_stored(path: &Path, mut file: std::fs::File) -> Result<Input<StoredSamples>> {
     let os = |e| FormatError::os(path, e);
-    let Some(compressed) = crate::gunzip::read_for_whole(&mut file).map_err(os)? else {
+    let len = file.metadata().map_err(os)?.len();
+    let prepare = |head: &[u8], isize| prepare_stored(head, len, isize);
+    let Some((compressed, prepared)) =
+        crate::gunzip::read_for_whole_with(&mut file, prepare).map_err(os)?
+    else {
         return Ok(Input::Stream(crate::gunzip::streaming_file(file)));
     };
-    if let Some(decoded) = decode_stored_whole(&compressed) {
+    if let Some(decoded) = decode_stored_whole(&compressed, prepared) {
         return Ok(decoded);
     }
     Ok(Input::Stream(crate::gunzip::whole_or_streaming(compressed)))
 }
 
-/// The samples of a one-member `.nii.gz` (`gz`, read whole) inflated into a
-/// vector of their stored type (uint8, int16, uint16, float32, float64, in
-/// the machine's byte order) and moved down over the header to their place,
-/// as [`read_stored_samples`] would give them; `None` for anything else
-/// (another type or byte order, a header that does not parse, a multi-member
-/// or corrupt stream), which [`read_nifti`] then streams and judges.
-fn decode_stored_whole(gz: &[u8]) -> Option<Input<StoredSamples>> {
+/// The stored type, sample count and data offset of a `.nii.gz` whose
+/// samples [`decode_stored_whole`] inflates in place, from its first
+/// compressed bytes `gz` (the whole file or its start); `None` for anything
+/// else (another type or byte order, a header that does not parse).
+fn stored_layout(gz: &[u8]) -> Option<(StoredType, usize, usize)> {
     let mut head = [0u8; 348];
     if read_full(&mut flate2::read::GzDecoder::new(gz), &mut head).ok()? < 348 {
         return None;
@@ -396,12 +400,59 @@ fn decode_stored_whole(gz: &[u8]) -> Option<Input<StoredSamples>> {
         .iter()
         .try_fold(1usize, |a, &d| a.checked_mul(d as usize))?;
     let offset = usize::try_from(data_offset(&h)).ok()?;
-    Some(match StoredType::from_nifti(h.data_type().ok()?)? {
-        StoredType::U8 => decoded_at(gz, offset, n, StoredSamples::U8)?,
-        StoredType::I16 => decoded_at(gz, offset, n, StoredSamples::I16)?,
-        StoredType::U16 => decoded_at(gz, offset, n, StoredSamples::U16)?,
-        StoredType::F32 => decoded_at(gz, offset, n, StoredSamples::F32)?,
-        StoredType::F64 => decoded_at(gz, offset, n, StoredSamples::F64)?,
+    let t = StoredType::from_nifti(h.data_type().ok()?)?;
+    Some((t, n, offset))
+}
+
+/// The vector a `.nii.gz` of `gz_len` bytes and trailer ISIZE `isize` will
+/// be inflated into by [`decoded_at`], zeroed and faulted in
+/// ([`crate::gunzip::prefaulted_zeroed_vec`]), its type read from the
+/// header in the file's first bytes `head`; `None` when that file is not
+/// inflated in place, or the header is not within `head`.
+fn prepare_stored(head: &[u8], gz_len: u64, isize: u64) -> Option<StoredSamples> {
+    use crate::gunzip::{prefaulted_zeroed_vec as zeroed, whole_len};
+    let (t, _, _) = stored_layout(head)?;
+    Some(match t {
+        StoredType::U8 => StoredSamples::U8(zeroed(whole_len::<u8>(gz_len, isize)?)?),
+        StoredType::I16 => StoredSamples::I16(zeroed(whole_len::<i16>(gz_len, isize)?)?),
+        StoredType::U16 => StoredSamples::U16(zeroed(whole_len::<u16>(gz_len, isize)?)?),
+        StoredType::F32 => StoredSamples::F32(zeroed(whole_len::<f32>(gz_len, isize)?)?),
+        StoredType::F64 => StoredSamples::F64(zeroed(whole_len::<f64>(gz_len, isize)?)?),
+        _ => return None,
+    })
+}
+
+/// The samples of a one-member `.nii.gz` (`gz`, read whole) inflated into a
+/// vector of their stored type (uint8, int16, uint16, float32, float64, in
+/// the machine's byte order) — `prepared` when it is one of that type — and
+/// moved down over the header to their place, as [`read_stored_samples`]
+/// would give them; `None` for anything else (another type or byte order, a
+/// header that does not parse, a multi-member or corrupt stream), which
+/// [`read_nifti`] then streams and judges.
+fn decode_stored_whole(gz: &[u8], prepared: Option<StoredSamples>) -> Option<Input<StoredSamples>> {
+    use StoredSamples as S;
+    let (t, n, offset) = stored_layout(gz)?;
+    // the prepared vector when it is of this type, and the variant to wrap in
+    macro_rules! at {
+        ($v:ident) => {
+            decoded_at(
+                gz,
+                offset,
+                n,
+                match prepared {
+                    Some(S::$v(v)) => Some(v),
+                    _ => None,
+                },
+                S::$v,
+            )?
+        };
+    }
+    Some(match t {
+        StoredType::U8 => at!(U8),
+        StoredType::I16 => at!(I16),
+        StoredType::U16 => at!(U16),
+        StoredType::F32 => at!(F32),
+        StoredType::F64 => at!(F64),
         _ => return None,
     })
 }
@@ -420,9 +471,10 @@ fn decoded_at<T: crate::gunzip::Plain>(
     gz: &[u8],
     offset: usize,
     n: usize,
+    prepared: Option<Vec<T>>,
     wrap: fn(Vec<T>) -> StoredSamples,
 ) -> Option<Input<StoredSamples>> {
-    let (mut v, got) = crate::gunzip::inflate_whole_into::<T>(gz)?;
+    let (mut v, got) = crate::gunzip::inflate_whole_into::<T>(gz, prepared)?;
     let bytes = crate::gunzip::as_bytes_mut(&mut v);
     // fallible: a corrupt vox_offset must not abort on a second large copy
     let mut head = Vec::new();
@@ -1334,7 +1386,7 @@ mod in_place_tests {
         write_volume(&a, dims, Samples::I16(&i16s), &o).unwrap();
         write_volume(&b, dims, Samples::I32(&i32s), &o).unwrap();
         let (a, b) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
-        match decode_stored_whole(&gz(&a)) {
+        match decode_stored_whole(&gz(&a), None) {
             Some(Input::Decoded(head, StoredSamples::I16(v), got)) => {
                 assert_eq!(v, i16s);
                 assert_eq!(got, 96);
@@ -1342,14 +1394,75 @@ mod in_place_tests {
             }
             _ => panic!("one int16 member is not inflated in place"),
         }
-        assert!(decode_stored_whole(&gz(&b)).is_none(), "int32");
+        assert!(decode_stored_whole(&gz(&b), None).is_none(), "int32");
         let mut two = gz(&a[..200]);
         two.extend(gz(&a[200..]));
-        assert!(decode_stored_whole(&two).is_none(), "two members");
+        assert!(decode_stored_whole(&two, None).is_none(), "two members");
         let mut corrupt = gz(&a);
         let k = corrupt.len() - 8;
         corrupt[k] ^= 1;
-        assert!(decode_stored_whole(&corrupt).is_none(), "wrong CRC");
+        assert!(decode_stored_whole(&corrupt, None).is_none(), "wrong CRC");
+    }
+
+    /// The vector made from the file's first compressed bytes (on the
+    /// second thread while the rest is read) is the one the samples are
+    /// inflated into; one of another type or length is not used, and the
+    /// samples are the same either way; a head without the whole header, or
+    /// of a type not kept, prepares nothing.
+    #[test]
+    fn a_vector_prepared_from_the_first_bytes_is_the_one_inflated_into() {
+        use crate::gunzip::{HEAD_BYTES, whole_len};
+        let dir = tempfile::tempdir().unwrap();
+        let dims = [40, 30, 20, 3];
+        let i16s: Vec<i16> = (0..72_000)
+            .map(|i| ((i * 7919) % 65_521 - 32_000) as i16)
+            .collect();
+        let i32s: Vec<i32> = (0..48).collect();
+        let o = WriteOptions::new(Matrix4::identity());
+        let (a, b) = (dir.path().join("a.nii"), dir.path().join("b.nii"));
+        write_volume(&a, dims, Samples::I16(&i16s), &o).unwrap();
+        write_volume(&b, [4, 3, 2, 2], Samples::I32(&i32s), &o).unwrap();
+        let (a, b) = (
+            gz(&std::fs::read(&a).unwrap()),
+            gz(&std::fs::read(&b).unwrap()),
+        );
+        assert!(
+            a.len() > HEAD_BYTES,
+            "the test file must be longer than the head"
+        );
+        let isize = u32::from_le_bytes(a[a.len() - 4..].try_into().unwrap()) as u64;
+        let prepared = prepare_stored(&a[..HEAD_BYTES], a.len() as u64, isize);
+        let Some(StoredSamples::I16(v)) = prepared else {
+            panic!("no int16 vector prepared");
+        };
+        assert_eq!(v.len(), whole_len::<i16>(a.len() as u64, isize).unwrap());
+        assert!(v.iter().all(|&x| x == 0));
+        let ptr = v.as_ptr();
+        match decode_stored_whole(&a, Some(StoredSamples::I16(v))) {
+            Some(Input::Decoded(_, StoredSamples::I16(got), _)) => {
+                assert_eq!(got, i16s);
+                assert_eq!(got.as_ptr(), ptr, "the prepared vector was not used");
+            }
+            _ => panic!("not inflated in place with a prepared vector"),
+        }
+        for other in [
+            StoredSamples::U8(vec![0; 10]),
+            StoredSamples::I16(vec![0; 10]),
+        ] {
+            match decode_stored_whole(&a, Some(other)) {
+                Some(Input::Decoded(_, StoredSamples::I16(got), _)) => assert_eq!(got, i16s),
+                _ => panic!("not inflated in place beside an unfit vector"),
+            }
+        }
+        assert!(
+            prepare_stored(&a[..20], a.len() as u64, isize).is_none(),
+            "short head"
+        );
+        let isize_b = u32::from_le_bytes(b[b.len() - 4..].try_into().unwrap()) as u64;
+        assert!(
+            prepare_stored(&b, b.len() as u64, isize_b).is_none(),
+            "int32"
+        );
     }
 
     /// Every kept type takes the in-place path, with its data at 352 and at
@@ -1381,7 +1494,7 @@ mod in_place_tests {
             at_353[108..112].copy_from_slice(&353f32.to_le_bytes());
             at_353.insert(352, 0);
             for (offset, bytes) in [(352, &at_352), (353, &at_353)] {
-                let Some(Input::Decoded(_, got, n)) = decode_stored_whole(&gz(bytes)) else {
+                let Some(Input::Decoded(_, got, n)) = decode_stored_whole(&gz(bytes), None) else {
                     panic!("{name} at {offset}: not inflated in place");
                 };
                 let same = match got {
