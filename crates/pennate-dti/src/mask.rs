@@ -11,6 +11,7 @@
 //! [`FitMask::new`] applies the fit rule and counts what each step kept.
 
 use pennate_io::nifti::Volume;
+use rayon::prelude::*;
 
 use crate::error::{DtiError, Result};
 use crate::fit::SampleSource;
@@ -33,20 +34,25 @@ pub fn mean_b0<S: SampleSource + ?Sized>(dwi: &S, gtab: &GradientTable) -> Optio
     if b0.is_empty() || dims[3] != gtab.len() {
         return None;
     }
-    let mut m = vec![0.0; nvox];
-    // one run of samples at a time (a dynamic source costs one call a run)
-    let mut run = vec![0.0; nvox.min(1 << 14)];
-    for &t in &b0 {
-        for (k, part) in m.chunks_mut(run.len().max(1)).enumerate() {
-            let run = &mut run[..part.len()];
-            dwi.copy_run(t * nvox + k * (1 << 14), run);
-            for (a, &s) in part.iter_mut().zip(run.iter()) {
-                *a += s;
-            }
-        }
-    }
+    const RUN: usize = 1 << 14;
     let inv = 1.0 / b0.len() as f64;
-    m.iter_mut().for_each(|a| *a *= inv);
+    let mut m = vec![0.0; nvox];
+    // one run of samples at a time (a dynamic source costs one call a run),
+    // runs in parallel: this is serial time between the read and the fit
+    // (≈ 3 % of the bench's `dti fit`); each voxel's sum is still taken over
+    // the b0 volumes in order, so the mean is the same to the bit
+    m.par_chunks_mut(RUN)
+        .enumerate()
+        .for_each_init(Vec::new, |run, (k, part)| {
+            run.resize(part.len(), 0.0);
+            for &t in &b0 {
+                dwi.copy_run(t * nvox + k * RUN, run);
+                for (a, &s) in part.iter_mut().zip(run.iter()) {
+                    *a += s;
+                }
+            }
+            part.iter_mut().for_each(|a| *a *= inv);
+        });
     Some(m)
 }
 
@@ -201,4 +207,47 @@ impl FitMask {
 /// Element-wise AND.
 pub fn and(a: &[bool], b: &[bool]) -> Vec<bool> {
     a.iter().zip(b).map(|(x, y)| *x && *y).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::DwiSamples;
+    use pennate_io::gradients::VectorConvention;
+
+    /// Over several runs of voxels (they are averaged in parallel) and three
+    /// b0 volumes among nine, the mean is the sum in volume order times
+    /// 1/3, to the bit, for every voxel.
+    #[test]
+    fn mean_b0_is_the_in_order_mean_of_every_voxel() {
+        let (nvox, nt) = (50 * 41 * 20, 9);
+        let dims = [50, 41, 20, nt];
+        let s = 0.5f64.sqrt();
+        let dirs = [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [s, s, 0.0],
+            [s, 0.0, s],
+            [0.0, s, s],
+        ];
+        let b0_at = [0, 4, 8];
+        let (mut bvals, mut bvecs, mut d) = (Vec::new(), Vec::new(), dirs.iter());
+        for t in 0..nt {
+            let b0 = b0_at.contains(&t);
+            bvals.push(if b0 { 5.0 * t as f64 } else { 1000.0 });
+            bvecs.push(if b0 { [0.0; 3] } else { *d.next().unwrap() });
+        }
+        let gtab = GradientTable::new(&bvals, &bvecs, 50.0, 1e-3, VectorConvention::FslImage, "t")
+            .unwrap();
+        let data: Vec<f64> = (0..nvox * nt)
+            .map(|i| ((i * 7919) % 10_007) as f64 * 0.1 + 1.0 / 3.0)
+            .collect();
+        let m = mean_b0(&DwiSamples { dims, data: &data }, &gtab).unwrap();
+        assert_eq!(m.len(), nvox);
+        for (v, &got) in m.iter().enumerate() {
+            let sum = 0.0 + data[v] + data[4 * nvox + v] + data[8 * nvox + v];
+            assert_eq!(got.to_bits(), (sum * (1.0 / 3.0)).to_bits(), "voxel {v}");
+        }
+    }
 }
