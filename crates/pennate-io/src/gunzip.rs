@@ -54,7 +54,30 @@ pub(crate) fn whole_or_streaming(compressed: Vec<u8>) -> Box<dyn Read + Send> {
 /// when its last trailer's ISIZE and its length allow a whole-buffer inflate
 /// and the memory is there; `None` (the file back at its start) to stream.
 pub(crate) fn read_for_whole(file: &mut std::fs::File) -> std::io::Result<Option<Vec<u8>>> {
-    Ok(read_for_whole_with(file, |_, _| ())?.map(|(compressed, ())| compressed))
+    let Some((mut compressed, _)) = reserve_for_whole(file)? else {
+        return Ok(None);
+    };
+    file.read_to_end(&mut compressed)?;
+    Ok(Some(compressed))
+}
+
+/// An empty vector with room for the whole gzip file `file` (at its start)
+/// and the last trailer's ISIZE, when they allow a whole-buffer inflate and
+/// the memory is there; `None` (the file back at its start) to stream.
+fn reserve_for_whole(file: &mut std::fs::File) -> std::io::Result<Option<(Vec<u8>, u64)>> {
+    let len = file.metadata()?.len();
+    if let Some(isize) = trailer_isize(file, len)?
+        && isize <= WHOLE_LIMIT
+        && len <= WHOLE_LIMIT
+    {
+        // fallible: a machine short of memory streams instead of aborting
+        let mut compressed = Vec::new();
+        if compressed.try_reserve_exact(len as usize).is_ok() {
+            return Ok(Some((compressed, isize)));
+        }
+    }
+    file.seek(SeekFrom::Start(0))?;
+    Ok(None)
 }
 
 /// Compressed bytes read before the rest of the file in
@@ -71,32 +94,29 @@ pub(crate) const HEAD_BYTES: usize = 1 << 16;
 /// 0.29 s wall, with the other core idle).
 pub(crate) fn read_for_whole_with<P: Send>(
     file: &mut std::fs::File,
-    prepare: impl FnOnce(&[u8], u64) -> P + Send,
+    prepare: impl Fn(&[u8], u64) -> P + Sync,
 ) -> std::io::Result<Option<(Vec<u8>, P)>> {
-    let len = file.metadata()?.len();
-    if let Some(isize) = trailer_isize(file, len)?
-        && isize <= WHOLE_LIMIT
-        && len <= WHOLE_LIMIT
-    {
-        // fallible: a machine short of memory streams instead of aborting
-        let mut compressed = Vec::new();
-        if compressed.try_reserve_exact(len as usize).is_ok() {
-            file.by_ref()
-                .take(HEAD_BYTES as u64)
-                .read_to_end(&mut compressed)?;
-            let head = compressed.clone();
-            let (read, prepared) = std::thread::scope(|s| {
-                let prepared = s.spawn(|| prepare(&head, isize));
-                let read = file.read_to_end(&mut compressed);
-                (read, prepared.join())
-            });
-            read?;
-            let prepared = prepared.unwrap_or_else(|p| std::panic::resume_unwind(p));
-            return Ok(Some((compressed, prepared)));
-        }
-    }
-    file.seek(SeekFrom::Start(0))?;
-    Ok(None)
+    let Some((mut compressed, isize)) = reserve_for_whole(file)? else {
+        return Ok(None);
+    };
+    file.by_ref()
+        .take(HEAD_BYTES as u64)
+        .read_to_end(&mut compressed)?;
+    let head = compressed.clone();
+    let (head, prepare) = (&head, &prepare);
+    let (read, prepared) = std::thread::scope(|s| {
+        let thread = std::thread::Builder::new().spawn_scoped(s, move || prepare(head, isize));
+        let read = file.read_to_end(&mut compressed);
+        let prepared = match thread {
+            Ok(t) => t.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+            // no second thread (the OS refused one: a process limit): the
+            // same work here, after the read
+            Err(_) => prepare(head, isize),
+        };
+        (read, prepared)
+    });
+    read?;
+    Ok(Some((compressed, prepared)))
 }
 
 /// The streaming decoder over a file at its start.

@@ -411,7 +411,16 @@ fn stored_layout(gz: &[u8]) -> Option<(StoredType, usize, usize)> {
 /// inflated in place, or the header is not within `head`.
 fn prepare_stored(head: &[u8], gz_len: u64, isize: u64) -> Option<StoredSamples> {
     use crate::gunzip::{prefaulted_zeroed_vec as zeroed, whole_len};
-    let (t, _, _) = stored_layout(head)?;
+    let (t, n, offset) = stored_layout(head)?;
+    // only when the trailer agrees with the header: a truncated or corrupt
+    // file's ISIZE is any number up to the whole-read limit, and faulting
+    // that much in would cost real memory before the same error
+    let expected = (n as u64)
+        .checked_mul(t.size() as u64)?
+        .checked_add(offset as u64)?;
+    if isize != expected {
+        return None;
+    }
     Some(match t {
         StoredType::U8 => StoredSamples::U8(zeroed(whole_len::<u8>(gz_len, isize)?)?),
         StoredType::I16 => StoredSamples::I16(zeroed(whole_len::<i16>(gz_len, isize)?)?),
@@ -1458,6 +1467,14 @@ mod in_place_tests {
             prepare_stored(&a[..20], a.len() as u64, isize).is_none(),
             "short head"
         );
+        // a trailer that disagrees with the header (a truncated or corrupt
+        // file) gets no buffer faulted in
+        for wrong in [isize - 2, isize + 2, 1 << 29] {
+            assert!(
+                prepare_stored(&a[..HEAD_BYTES], a.len() as u64, wrong).is_none(),
+                "ISIZE {wrong} against the header's {isize}"
+            );
+        }
         let isize_b = u32::from_le_bytes(b[b.len() - 4..].try_into().unwrap()) as u64;
         assert!(
             prepare_stored(&b, b.len() as u64, isize_b).is_none(),
