@@ -232,7 +232,7 @@ impl Solver {
         let mut history = Vec::new();
         let mut cut_reasons = Vec::new();
         let mut number = 0;
-        while load < 1.0 - 1e-14 {
+        while !at_path_end(load) {
             let target = (load + step).min(1.0);
             number += 1;
             let (xs, ps) = (x.clone(), p.clone());
@@ -567,6 +567,14 @@ impl Solver {
         );
         r
     }
+}
+
+/// Whether continuation fraction `load` is the end of its path (s = 1, the
+/// state `Solver::continuation` returns; a sum of increments may miss 1
+/// by round-off). Only that state is reported: the ends of the increments
+/// before it are the next increment's start and are written nowhere.
+pub(crate) fn at_path_end(load: f64) -> bool {
+    load >= 1.0 - 1e-14
 }
 
 #[cfg(test)]

@@ -149,13 +149,13 @@ fn the_contracted_spindle_reaches_full_load_against_the_tibia() {
 }
 
 /// The cost of contact on the contracted case, in Newton iterations
-/// (deterministic, unlike time). Measured: 18 with the tibia against 8
-/// without (2.25×: the issue's 2× is **not** met here). Aitken's relaxation
-/// of the multiplier updates took the plain Uzawa loop's 20 to 18; what is
-/// left is the contact-onset pass of the second load step (6 iterations)
-/// and one full-tolerance pass per step (docs/notes/contact.md, eighth
-/// session). A guard against regressions at the measured cost, not the
-/// issue's criterion.
+/// (deterministic, unlike time). Measured: 14 with the tibia against 8
+/// without (1.75×; the issue asks < 2×). The eighth session's 18 (2.25×)
+/// lost the full-tolerance pass of the intermediate load step (its state
+/// is written nowhere) and the last quadratic iteration(s) of the Uzawa
+/// loop's passes before an update (`UZAWA_PASS_TOLERANCE` 1e-4 → 1e-2);
+/// docs/notes/contact.md, ninth session. A guard against regressions at
+/// the measured cost and of the issue's criterion (in iterations).
 #[test]
 fn contact_costs_at_most_the_measured_iterations_of_the_contracted_spindle() {
     let (mut free, built) = contracted(true, false, true);
@@ -163,7 +163,7 @@ fn contact_costs_at_most_the_measured_iterations_of_the_contracted_spindle() {
     let (mut pressed, built) = contracted(true, true, true);
     let n_contact = pressed.solve(&built.options).unwrap().history.len();
     assert!(
-        n_contact <= 18 && n_free <= 8,
+        n_contact <= 14 && n_free <= 8 && n_contact < 2 * n_free,
         "{n_contact} Newton iterations with contact, {n_free} without"
     );
 }

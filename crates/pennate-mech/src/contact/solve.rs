@@ -9,11 +9,11 @@ use pennate_mesh::FaceRef;
 
 use super::coupled::CoupledForms;
 use super::relax::Aitken;
-use super::{BodyPair, ContactPair, ContactRelaxation, ContactReport, MeshSurface};
+use super::{BodyPair, ContactMethod, ContactPair, ContactRelaxation, ContactReport, MeshSurface};
 use crate::assembly::{CONSTRAINED, Pattern};
 use crate::error::{MechError, Rejection};
 use crate::linear::LinearSolver;
-use crate::newton::Attempt;
+use crate::newton::{Attempt, at_path_end};
 use crate::solver::{Level, Solution, Solver, SolverOptions, pressure_flags};
 
 /// A pair's penalty (MPa/mm) and tolerance (mm): finite and > 0; quadrature ≥ 1.
@@ -38,15 +38,24 @@ fn check_scalars(penalty: f64, tolerance: f64, quadrature: Option<usize>) -> Res
 /// ([`Solver::contact_increment`]). The next update moves the multipliers by
 /// ε g, which shifts the equilibrium by far more than a state this close to
 /// it is off, so the last quadratic iterations of a pass before an update
-/// are wasted; a pass after which the gaps are within tolerance is followed
-/// by one at the full tolerance, whose gaps are checked again, so the result
-/// meets both tolerances as before. 1e-4: on the muscle-on-bone spindle
-/// (`benches/contact/spindle_on_bone.toml`) the Newton passes after an
-/// update start at 2e-5 … 2e-4 relative, so most take one iteration; a
-/// residual of 1e-4 of the load moves the state by ~1e-4 of its
-/// displacement, below the default gap tolerance 1e-3 mm on mm-sized
-/// displacements (docs/notes/contact.md, fifth session).
-pub(crate) const UZAWA_PASS_TOLERANCE: f64 = 1e-4;
+/// are wasted (inexact Uzawa: the inner solves need only be accurate
+/// relative to the outer step, the inexact method of multipliers of
+/// Rockafellar 1976, "Augmented Lagrangians and applications of the
+/// proximal point algorithm in convex programming", Math. Oper. Res. 1,
+/// 97–116). What the reported result meets
+/// does not depend on this value: at the end of the path a pass after which
+/// the gaps are within tolerance is followed by one at the full tolerance,
+/// whose gaps are checked again, and past half the updates allowed every
+/// pass is a full one (so a loop that a loose pass would mislead falls back
+/// to the exact one). 1e-2 (was 1e-4, fifth session): a pass after an update
+/// starts at 1e-5 … 1e-3 relative on the muscle-on-bone spindles and takes
+/// one Newton iteration either way; what the looser value saves is the
+/// contact-onset pass's last quadratic iteration(s), whose multipliers are
+/// those of the previous load and move by ε g with g ≈ 0.07 mm there
+/// (`benches/contact/spindle_contracted_on_bone.toml`: 18 → 14 iterations
+/// with the intermediate steps' full pass dropped; docs/notes/contact.md,
+/// ninth session).
+pub(crate) const UZAWA_PASS_TOLERANCE: f64 = 1e-2;
 
 impl Solver {
     /// Adds a frictionless contact pair. Refused, naming the pair and the key:
@@ -295,6 +304,11 @@ impl Solver {
     /// are checked again. So the state returned meets both tolerances, as
     /// before, and the passes between updates skip their last quadratic
     /// iterations (their digits would be thrown away by the next update).
+    /// That full pass is made only at the end of the continuation path
+    /// ([`at_path_end`] of `load`): an increment before it ends once a loose
+    /// pass leaves the gaps within tolerance, its state (within
+    /// [`UZAWA_PASS_TOLERANCE`]) being written nowhere and only the next
+    /// increment's start, which Newton then takes to the full tolerance.
     ///
     /// Each update of the rigid-master pairs is relaxed by Aitken's factor
     /// ([`ContactRelaxation`], `relax.rs`) unless the solver was set to the
@@ -388,7 +402,7 @@ impl Solver {
                     if depth > 0.0 && self.contact.relaxation == ContactRelaxation::Aitken {
                         self.relax_rigid_pairs(&mut aitken, &before);
                     }
-                    if depth == 0.0 && full {
+                    if depth == 0.0 && (full || !at_path_end(load)) {
                         return Ok(Attempt::Converged(records));
                     }
                     // the gaps are closed: finish at the full tolerance
