@@ -1162,6 +1162,33 @@ impl SolverSpec {
         }
     }
 
+    /// Refuses `contact_relaxation` where it would do nothing: it relaxes
+    /// the Uzawa updates of augmented-Lagrangian pairs with a rigid master
+    /// (`contacts`, built from `[[contact]]`); penalty pairs have no updates
+    /// and pairs between bodies always keep the plain update
+    /// (`pennate_mech::ContactRelaxation`), so with no such pair the key is
+    /// meaningless input.
+    fn refuse_unused_relaxation(&self, contacts: &[pennate_mech::ContactPair]) -> Result<()> {
+        let Some(name) = self.contact_relaxation.as_deref() else {
+            return Ok(());
+        };
+        let augmented = (contacts.iter()).any(|c| {
+            matches!(
+                c.method,
+                pennate_mech::ContactMethod::AugmentedLagrangian { .. }
+            )
+        });
+        if !augmented {
+            bail!(
+                "solver.contact_relaxation = `{name}` relaxes the multiplier updates of \
+                 augmented-Lagrangian [[contact]] pairs with a rigid master, and this problem \
+                 has none (penalty pairs have no updates; pairs between bodies always use the \
+                 plain update): remove solver.contact_relaxation"
+            );
+        }
+        Ok(())
+    }
+
     /// The direct path's fill-reducing ordering (`ordering`; default auto);
     /// refused beside `linear = "iterative"`, which has no factor to order.
     pub fn ordering(&self) -> Result<pennate_mech::linear::Ordering> {
@@ -1335,6 +1362,7 @@ impl ProblemFile {
         let linear = self.solver.iterative()?;
         let ordering = self.solver.ordering()?;
         let contact_relaxation = self.solver.contact_relaxation()?;
+        self.solver.refuse_unused_relaxation(&contacts)?;
         if linear.is_some() && !self.contact.is_empty() {
             bail!(
                 "solver.linear = \"iterative\" does not handle [[contact]] pairs (their \

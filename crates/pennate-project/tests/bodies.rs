@@ -95,6 +95,30 @@ fn two_bodies_in_a_problem_file_pass_the_patch_test() {
     }
 }
 
+/// `[solver] contact_relaxation` relaxes only the updates of pairs with a
+/// rigid master: beside a body pair alone it would do nothing and is
+/// refused, naming the key; the body pair's updates are the plain ones.
+#[test]
+fn contact_relaxation_beside_only_a_body_pair_is_refused() {
+    let (s, _) = build(&format!("{TWO_BLOCKS}{PAIR}")).unwrap();
+    assert_eq!(
+        s.contact_relaxations(),
+        [Some(pennate_mech::ContactRelaxation::Plain)]
+    );
+    for value in ["aitken", "none"] {
+        let text = format!("{TWO_BLOCKS}{PAIR}").replace(
+            "[solver]\n",
+            &format!("[solver]\ncontact_relaxation = \"{value}\"\n"),
+        );
+        let err = format!("{:#}", build(&text).err().expect("accepted"));
+        assert!(
+            err.contains(&format!("solver.contact_relaxation = `{value}`"))
+                && err.contains("pairs between bodies always use the plain update"),
+            "{err}"
+        );
+    }
+}
+
 /// `reach` (mm) reaches the library's pair; without it the default (the
 /// largest face box diagonal: the 2 × 2 master's 0.5 × 0.5 faces) is used,
 /// and the patch test's force is the same either way.

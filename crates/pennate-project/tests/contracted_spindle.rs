@@ -401,4 +401,38 @@ fn the_contact_relaxation_key_is_read_and_checked() {
         Err(e) => format!("{e:#}"),
     };
     assert!(err.contains("solver.contact_relaxation = `fast`"), "{err}");
+    let (s, _) = contracted(true, true, true);
+    assert_eq!(s.contact_relaxations(), [Some(ContactRelaxation::Aitken)]);
+}
+
+/// `[solver] contact_relaxation` where no augmented-Lagrangian pair has a
+/// rigid master (no contact: the free twin; the tibia as a penalty pair)
+/// would do nothing: refused before any solve, naming the key and why.
+#[test]
+fn contact_relaxation_without_an_augmented_rigid_pair_is_refused() {
+    let dir = bench_dir();
+    let key = "[solver]\ncontact_relaxation = \"none\"\n";
+    let free = std::fs::read_to_string(dir.join("spindle_contracted_free.toml")).unwrap();
+    let on_bone = std::fs::read_to_string(dir.join("spindle_contracted_on_bone.toml")).unwrap();
+    let penalty = on_bone.replace("penalty = 0.05\n", "penalty = 0.05\nmethod = \"penalty\"\n");
+    assert_ne!(penalty, on_bone);
+    for text in [free, penalty.clone()] {
+        assert!(ProblemFile::parse(&text).unwrap().build(&dir).is_ok());
+        let text = text.replace("[solver]\n", key);
+        let err = match ProblemFile::parse(&text).and_then(|p| p.build(&dir)) {
+            Ok(_) => panic!("contact_relaxation accepted without an augmented rigid pair"),
+            Err(e) => format!("{e:#}"),
+        };
+        assert!(
+            err.contains("solver.contact_relaxation = `none`")
+                && err.contains("remove solver.contact_relaxation"),
+            "{err}"
+        );
+    }
+    let (built, _) = ProblemFile::parse(&penalty).unwrap().build(&dir).unwrap();
+    let mut s = Solver::new(built.problem).unwrap();
+    for pair in built.contacts {
+        s.add_contact(pair).unwrap();
+    }
+    assert_eq!(s.contact_relaxations(), [None]);
 }

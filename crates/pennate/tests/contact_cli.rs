@@ -64,6 +64,40 @@ fn block_lifted_by_a_plane_reports_the_exact_contact_force() {
     assert!(c["max_penetration_mm"].as_f64().unwrap() < 1e-9);
     let area = c["contact_area_mm2"].as_f64().unwrap();
     assert!((area - 1.0 / 0.8).abs() < 1e-8, "{area}");
+    assert_eq!(
+        (c["method"].as_str(), c["relaxation"].as_str()),
+        (Some("augmented-lagrangian"), Some("aitken"))
+    );
+}
+
+/// result.json names each pair's method and the relaxation its multiplier
+/// updates used: the `[solver]` key's value for an augmented-Lagrangian
+/// pair, null for a penalty pair (no updates); the key with no such pair
+/// is refused before the solve, naming it, and nothing is written.
+#[test]
+fn result_json_records_each_pair_s_method_and_relaxation() {
+    let plain = BLOCK.replace("[solver]\n", "[solver]\ncontact_relaxation = \"none\"\n");
+    let (dir, p) = write(&plain);
+    let (success, _, err) = outcome(&["solve", s(&p)]);
+    assert!(success, "{err}");
+    let c = &read_json(&dir.path().join("out/result.json"))["contact"][0];
+    assert_eq!(
+        (c["method"].as_str(), c["relaxation"].as_str()),
+        (Some("augmented-lagrangian"), Some("none"))
+    );
+    let penalty = BLOCK.replace("penalty = 1.0\n", "penalty = 1.0\nmethod = \"penalty\"\n");
+    let (dir, p) = write(&penalty);
+    let (success, _, err) = outcome(&["solve", s(&p)]);
+    assert!(success, "{err}");
+    let c = &read_json(&dir.path().join("out/result.json"))["contact"][0];
+    assert_eq!(c["method"], "penalty");
+    assert!(c["relaxation"].is_null(), "{c}");
+    let refused = penalty.replace("[solver]\n", "[solver]\ncontact_relaxation = \"aitken\"\n");
+    let (dir, p) = write(&refused);
+    let e = fails(&["solve", s(&p)]);
+    assert!(e.contains("solver.contact_relaxation = `aitken`"), "{e}");
+    assert!(e.contains("remove solver.contact_relaxation"), "{e}");
+    assert!(!dir.path().join("out").exists());
 }
 
 #[test]
@@ -429,6 +463,11 @@ fn two_bodies_pressed_together_report_the_exact_force() {
         (Some("body"), Some("upper"))
     );
     assert_eq!(c["master_body"], "lower");
+    // a pair between bodies keeps the plain update whatever the key says
+    assert_eq!(
+        (c["method"].as_str(), c["relaxation"].as_str()),
+        (Some("augmented-lagrangian"), Some("none"))
+    );
     let exact = 0.02 * (0.95f64.powi(-2) - 0.95);
     let fz = c["force_N"][2].as_f64().unwrap();
     assert!((fz / exact - 1.0).abs() < 1e-7, "{fz} vs {exact}");

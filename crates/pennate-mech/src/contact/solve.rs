@@ -119,6 +119,21 @@ impl Solver {
         self.contact.relaxation = relaxation;
     }
 
+    /// The relaxation each pair's multiplier updates use, in
+    /// [`Solver::contact_report`]'s order (rigid-master pairs, then pairs
+    /// between bodies): `None` for a penalty pair (it has no updates), the
+    /// solver's setting for an augmented-Lagrangian pair with a rigid master,
+    /// and the plain update for one between bodies, which is never relaxed
+    /// ([`Self::relax_rigid_pairs`]).
+    pub fn contact_relaxations(&self) -> Vec<Option<ContactRelaxation>> {
+        let augmented = |m: ContactMethod| matches!(m, ContactMethod::AugmentedLagrangian { .. });
+        let rigid = self.contact.specs().map(|p| p.method);
+        let bodies = self.contact.coupled.iter().map(|p| p.spec.method);
+        (rigid.map(|m| augmented(m).then_some(self.contact.relaxation)))
+            .chain(bodies.map(|m| augmented(m).then_some(ContactRelaxation::Plain)))
+            .collect()
+    }
+
     /// The contact pairs, in the order they were added.
     pub fn contact_pairs(&self) -> Vec<&ContactPair> {
         self.contact.specs().collect()

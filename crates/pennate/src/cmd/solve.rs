@@ -135,20 +135,25 @@ pub(crate) fn rigid_bodies_json(
         .collect()
 }
 
-/// Per contact pair: total force on the body (N), largest penetration (mm),
-/// area in contact (mm², current).
+/// Per contact pair: method and relaxation of its multiplier updates (null
+/// for a penalty pair), total force on the body (N), largest penetration
+/// (mm), area in contact (mm², current).
 pub(crate) fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value {
     let pairs = solver.contact_pairs();
     let reports = solver.contact_report(sol);
+    let relaxations = solver.contact_relaxations();
+    let relaxation = |i: usize| relaxations[i].map(|r| r.name());
     serde_json::Value::Array(
         pairs
             .iter()
             .zip(&reports)
-            .map(|(p, r)| {
+            .enumerate()
+            .map(|(i, (p, r))| {
                 json!({
                     "name": r.name,
                     "surface": p.surface.kind(),
                     "method": p.method.name(),
+                    "relaxation": relaxation(i),
                     "force_N": r.force,
                     "max_penetration_mm": r.max_penetration,
                     "contact_area_mm2": r.contact_area,
@@ -159,13 +164,15 @@ pub(crate) fn contact_json(solver: &Solver, sol: &Solution) -> serde_json::Value
                     .body_contact_pairs()
                     .iter()
                     .zip(reports.iter().skip(pairs.len()))
-                    .map(|(p, r)| {
+                    .enumerate()
+                    .map(|(i, (p, r))| {
                         json!({
                             "name": r.name,
                             "surface": "body",
                             "slave_body": p.slave_body,
                             "master_body": p.master_body,
                             "method": p.method.name(),
+                            "relaxation": relaxation(pairs.len() + i),
                             "force_N": r.force,
                             "max_penetration_mm": r.max_penetration,
                             "contact_area_mm2": r.contact_area,
