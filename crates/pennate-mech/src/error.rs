@@ -250,7 +250,10 @@ pub enum MechError {
         reason: Rejection,
         /// The last converged state when it is not a stable equilibrium
         /// ([`crate::Stability`]); `None` when it is, or when the problem is
-        /// too large or has no pressure unknowns to check.
+        /// too large or has no pressure unknowns to check, or (with an
+        /// augmented-Lagrangian pair, whose intermediate states end at the
+        /// Uzawa loop's loose 1e-2) when that state could not be brought to
+        /// the full tolerance for the check.
         unstable: Option<Box<crate::stability::UnstableState>>,
     },
 }

@@ -15,11 +15,33 @@ use crate::assembly::CONSTRAINED;
 use crate::assembly::global::Assembled;
 use crate::error::{MechError, Rejection};
 use crate::solver::{Level, NewtonRecord, Solution, Solver, SolverOptions};
+use crate::stability::UnstableState;
 
 /// The outcome of one load increment.
 pub(crate) enum Attempt {
     Converged(Vec<NewtonRecord>),
     Failed(Rejection, Vec<NewtonRecord>),
+}
+
+/// The tolerances of one Newton pass ([`Solver::increment`]): `opts` (the
+/// solve's own, `opts.tolerance` its full tolerance) and `stop`, the relative
+/// residual at which the pass ends — `opts.tolerance`, or the Uzawa loop's
+/// looser `UZAWA_PASS_TOLERANCE` (`contact/solve.rs`) for a pass whose
+/// multipliers are about to move.
+#[derive(Clone, Copy)]
+pub(crate) struct Pass<'a> {
+    pub opts: &'a SolverOptions,
+    pub stop: f64,
+}
+
+impl<'a> Pass<'a> {
+    /// A pass to the solve's own tolerance.
+    pub fn full(opts: &'a SolverOptions) -> Self {
+        Pass {
+            opts,
+            stop: opts.tolerance,
+        }
+    }
 }
 
 /// An accepted line-search trial state.
@@ -249,7 +271,8 @@ impl Solver {
                     p = ps;
                     step *= 0.5;
                     if step < opts.min_step {
-                        let unstable = self.unstable_state(&x, &p, path.at(self, load));
+                        let level = path.at(self, load);
+                        let unstable = self.unstable_end(&x, &p, load, level, number, opts)?;
                         return Err(MechError::StepFailed {
                             load,
                             step,
@@ -264,6 +287,34 @@ impl Solver {
         }
         let level = path.at(self, 1.0);
         self.finish(x, p, level, history, cut_reasons, t0)
+    }
+
+    /// [`Self::unstable_state`] of the last converged state (x, p) at `load`
+    /// of a continuation that gave up. With an augmented-Lagrangian pair that
+    /// state may have ended at the Uzawa loop's loose pass tolerance (1e-2
+    /// relative: only the end of the path is taken to the full one), too far
+    /// from equilibrium for the stability check to mean anything; it is first
+    /// brought to the full tolerance with its multipliers (the full pass the
+    /// end of the path makes), and a state that cannot be is not checked.
+    fn unstable_end(
+        &mut self,
+        x: &[f64],
+        p: &[f64],
+        load: f64,
+        level: Level,
+        number: usize,
+        opts: &SolverOptions,
+    ) -> Result<Option<Box<UnstableState>>, MechError> {
+        if load == 0.0 || self.contact.augmented().is_none() || !self.checks_failed_state() {
+            return Ok(self.unstable_state(x, p, level));
+        }
+        // `increment` holds the multipliers fixed
+        let (mut xf, mut pf) = (x.to_vec(), p.to_vec());
+        let full = self.increment(&mut xf, &mut pf, load, level, number, Pass::full(opts))?;
+        Ok(match full {
+            Attempt::Converged(_) => self.unstable_state(&xf, &pf, level),
+            Attempt::Failed(..) => None,
+        })
     }
 
     /// The solution at (x, p) and `level`, with its internal forces (reactions).
@@ -293,7 +344,8 @@ impl Solver {
     }
 
     /// Newton iterations for one increment, from (x, p) at the previous
-    /// level to `level` (at fraction `load` of the continuation).
+    /// level to `level` (at fraction `load` of the continuation), until the
+    /// relative residuals are below `pass.stop`.
     pub(crate) fn increment(
         &mut self,
         x: &mut Vec<f64>,
@@ -301,8 +353,9 @@ impl Solver {
         load: f64,
         level: Level,
         number: usize,
-        opts: &SolverOptions,
+        pass: Pass<'_>,
     ) -> Result<Attempt, MechError> {
+        let opts = pass.opts;
         let mut records = Vec::new();
         let targets = self.prescribed_values(level.load);
         let mut pending = vec![0.0; self.pattern.n_total];
@@ -379,10 +432,13 @@ impl Solver {
                 cb(&rec);
             }
             records.push(rec);
-            let converged = !any_pending(&pending)
-                && ru <= opts.tolerance * f_ref
-                && rp <= opts.tolerance * v_ref
-                || (update <= 1e-14 * self.length_scale && ru <= 1e3 * opts.tolerance * f_ref);
+            // a stagnated update (round-off) is accepted within 1e3 × the
+            // solve's own tolerance, not the pass's: a loose Uzawa pass stops
+            // at 1e-2 relative, and 1e3 × that (10 × the force scale) would
+            // accept and hand on an essentially unconverged state
+            let converged =
+                !any_pending(&pending) && ru <= pass.stop * f_ref && rp <= pass.stop * v_ref
+                    || (update <= 1e-14 * self.length_scale && ru <= 1e3 * opts.tolerance * f_ref);
             if converged {
                 return Ok(Attempt::Converged(records));
             }
@@ -571,8 +627,12 @@ impl Solver {
 
 /// Whether continuation fraction `load` is the end of its path (s = 1, the
 /// state `Solver::continuation` returns; a sum of increments may miss 1
-/// by round-off). Only that state is reported: the ends of the increments
-/// before it are the next increment's start and are written nowhere.
+/// by round-off). Only that state is returned and written: the end of an
+/// increment before it is the next increment's start, and of it only its
+/// Newton records reach the output (the solution's history, result.json's
+/// Newton history; with an augmented pair they may end at the Uzawa loop's
+/// loose 1e-2). A continuation that gives up there checks that state's
+/// stability after taking it to the full tolerance (`unstable_end`).
 pub(crate) fn at_path_end(load: f64) -> bool {
     load >= 1.0 - 1e-14
 }

@@ -175,6 +175,12 @@ impl Solver {
         })
     }
 
+    /// Whether [`Self::unstable_state`] checks anything here: mixed form, at
+    /// most [`FAILURE_CHECK_MAX_UNKNOWNS`] free unknowns.
+    pub(crate) fn checks_failed_state(&self) -> bool {
+        self.spaces.n_p > 0 && self.pattern.n_free <= FAILURE_CHECK_MAX_UNKNOWNS
+    }
+
     /// The last converged state of a failed continuation
     /// ([`MechError::StepFailed`]'s `unstable`) when it is checkable (mixed
     /// form, at most [`FAILURE_CHECK_MAX_UNKNOWNS`] free unknowns) and not a
@@ -186,7 +192,7 @@ impl Solver {
         p: &[f64],
         level: Level,
     ) -> Option<Box<UnstableState>> {
-        if self.spaces.n_p == 0 || self.pattern.n_free > FAILURE_CHECK_MAX_UNKNOWNS {
+        if !self.checks_failed_state() {
             return None;
         }
         match self.spectrum(x, p, level, false) {

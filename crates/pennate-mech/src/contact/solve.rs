@@ -13,7 +13,7 @@ use super::{BodyPair, ContactMethod, ContactPair, ContactRelaxation, ContactRepo
 use crate::assembly::{CONSTRAINED, Pattern};
 use crate::error::{MechError, Rejection};
 use crate::linear::LinearSolver;
-use crate::newton::{Attempt, at_path_end};
+use crate::newton::{Attempt, Pass, at_path_end};
 use crate::solver::{Level, Solution, Solver, SolverOptions, pressure_flags};
 
 /// A pair's penalty (MPa/mm) and tolerance (mm): finite and > 0; quadrature ≥ 1.
@@ -316,14 +316,18 @@ impl Solver {
     /// relative residual [`UZAWA_PASS_TOLERANCE`] (the multipliers are
     /// updated from that state); once the gaps are within tolerance, one
     /// more pass at `opts.tolerance` with the same multipliers, whose gaps
-    /// are checked again. So the state returned meets both tolerances, as
-    /// before, and the passes between updates skip their last quadratic
-    /// iterations (their digits would be thrown away by the next update).
-    /// That full pass is made only at the end of the continuation path
-    /// ([`at_path_end`] of `load`): an increment before it ends once a loose
-    /// pass leaves the gaps within tolerance, its state (within
-    /// [`UZAWA_PASS_TOLERANCE`]) being written nowhere and only the next
-    /// increment's start, which Newton then takes to the full tolerance.
+    /// are checked again. So the state returned at the end of the path
+    /// meets both tolerances, and the passes between updates skip their
+    /// last quadratic iterations (their digits would be thrown away by the
+    /// next update). That full pass is made only at the end of the
+    /// continuation path ([`at_path_end`] of `load`): an increment before it
+    /// ends once a loose pass leaves the gaps within tolerance, its state
+    /// within the gap tolerance but only [`UZAWA_PASS_TOLERANCE`] in the
+    /// residual. That state is not returned or written — it is the next
+    /// increment's start — but its Newton records are in the history
+    /// (result.json's Newton history), ending at the loose residual; a
+    /// continuation that gives up there takes it to the full tolerance
+    /// before checking its stability (`Solver::unstable_end`).
     ///
     /// Each update of the rigid-master pairs is relaxed by Aitken's factor
     /// ([`ContactRelaxation`], `relax.rs`) unless the solver was set to the
@@ -392,14 +396,14 @@ impl Solver {
         opts: &SolverOptions,
     ) -> Result<Attempt, MechError> {
         let Some(max_updates) = self.contact.augmented() else {
-            return self.increment(x, p, load, level, number, opts);
+            return self.increment(x, p, load, level, number, Pass::full(opts));
         };
         let saved = self.contact.multipliers();
-        let loose = SolverOptions {
-            tolerance: opts.tolerance.max(UZAWA_PASS_TOLERANCE),
-            ..opts.clone()
+        let loose = Pass {
+            opts,
+            stop: opts.tolerance.max(UZAWA_PASS_TOLERANCE),
         };
-        let mut tight = loose.tolerance == opts.tolerance;
+        let mut tight = loose.stop == opts.tolerance;
         let mut records = Vec::new();
         let mut depth = 0.0;
         let mut aitken = Aitken::default();
@@ -408,7 +412,7 @@ impl Solver {
             // before the inexact passes), so a slowly converging Uzawa loop
             // gets no fewer accurate updates than it had
             let full = tight || 2 * update >= max_updates;
-            let pass = if full { opts } else { &loose };
+            let pass = if full { Pass::full(opts) } else { loose };
             match self.increment(x, p, load, level, number, pass)? {
                 Attempt::Converged(r) => {
                     records.extend(r);
