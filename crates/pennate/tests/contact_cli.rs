@@ -463,7 +463,8 @@ fn two_bodies_pressed_together_report_the_exact_force() {
         (Some("body"), Some("upper"))
     );
     assert_eq!(c["master_body"], "lower");
-    // a pair between bodies keeps the plain update whatever the key says
+    // a pair between bodies keeps the plain update (solver.contact_relaxation
+    // is refused in a problem with only such pairs)
     assert_eq!(
         (c["method"].as_str(), c["relaxation"].as_str()),
         (Some("augmented-lagrangian"), Some("none"))
