@@ -179,7 +179,8 @@ fn a_distant_body_pair_adds_no_nonzeros_and_changes_nothing() {
 /// the augmented Lagrangian to 1e-10: its Newton passes stop at residuals
 /// (UZAWA_PASS_TOLERANCE, then the solve's tolerance) that the two
 /// orderings reach by other iterates, so the states differ within what
-/// that tolerance leaves (2e-11 measured).
+/// that tolerance leaves (3.9e-11 measured with the loose passes at 1e-2;
+/// 2e-11 at 1e-4).
 #[test]
 fn a_near_pair_gives_the_full_pattern_s_result_with_fewer_nonzeros() {
     let g = two_blocks([8, 4, 1], [6, 6, 1], [1.0, 1.0, 1.0], 0.5, 0.0);

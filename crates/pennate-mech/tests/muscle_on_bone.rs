@@ -114,8 +114,10 @@ fn stretched_spindle_against_a_rigid_cylinder_balances_and_keeps_volume() {
 
 /// The cost criterion, in Newton iterations (deterministic, unlike
 /// time): the spindle pressed by the tibia takes fewer than twice the
-/// iterations of the same stretch without it. 16 against 9 with the
-/// inexact Uzawa passes (22 against 9 before; docs/notes/contact.md).
+/// iterations of the same stretch without it. 11 against 9 (ninth
+/// session: loose passes at 1e-2, no full pass on the intermediate step;
+/// 16 against 9 with the fifth session's inexact passes, 22 against 9
+/// before them; docs/notes/contact.md).
 #[test]
 fn contact_costs_less_than_twice_the_newton_iterations_of_the_free_solve() {
     let opts = SolverOptions {
@@ -129,6 +131,7 @@ fn contact_costs_less_than_twice_the_newton_iterations_of_the_free_solve() {
     add_tibia(&mut s, &g, 1e-3);
     let pressed = s.solve(&opts).unwrap();
     let (n_free, n_contact) = (free.history.len(), pressed.history.len());
+    eprintln!("{n_contact} Newton iterations with contact, {n_free} without");
     assert!(
         n_contact < 2 * n_free,
         "{n_contact} Newton iterations with contact, {n_free} without"

@@ -152,19 +152,54 @@ fn the_contracted_spindle_reaches_full_load_against_the_tibia() {
 /// (deterministic, unlike time). Measured: 14 with the tibia against 8
 /// without (1.75×; the issue asks < 2×). The eighth session's 18 (2.25×)
 /// lost the full-tolerance pass of the intermediate load step (its state
-/// is written nowhere) and the last quadratic iteration(s) of the Uzawa
+/// is only the next step's start, not returned or written) and the last quadratic iteration(s) of the Uzawa
 /// loop's passes before an update (`UZAWA_PASS_TOLERANCE` 1e-4 → 1e-2);
 /// docs/notes/contact.md, ninth session. A guard against regressions at
-/// the measured cost and of the issue's criterion (in iterations).
+/// the measured cost and of the issue's criterion (in iterations), and
+/// that the state returned still meets the solve's tolerance.
 #[test]
 fn contact_costs_at_most_the_measured_iterations_of_the_contracted_spindle() {
     let (mut free, built) = contracted(true, false, true);
     let n_free = free.solve(&built.options).unwrap().history.len();
     let (mut pressed, built) = contracted(true, true, true);
-    let n_contact = pressed.solve(&built.options).unwrap().history.len();
+    let sol = pressed.solve(&built.options).unwrap();
+    let n_contact = sol.history.len();
+    eprintln!("{n_contact} Newton iterations with contact, {n_free} without");
     assert!(
-        n_contact <= 14 && n_free <= 8 && n_contact < 2 * n_free,
-        "{n_contact} Newton iterations with contact, {n_free} without"
+        n_contact <= 14 && n_free <= 8,
+        "{n_contact} Newton iterations with contact, {n_free} without (measured 14 and 8)"
+    );
+    assert!(
+        n_contact < 2 * n_free,
+        "the issue's criterion, fewer than twice the free solve's Newton iterations: \
+         {n_contact} with contact, {n_free} without"
+    );
+    // the intermediate load step may end at the Uzawa loop's loose 1e-2; the
+    // state returned must meet the solve's own tolerance (the force residual
+    // against the force scale, which is at least the largest reaction norm
+    // seen, here measured against the end reactions' magnitude; the volume
+    // residual against the volume)
+    let last = sol.history.last().unwrap();
+    assert_eq!(last.load, 1.0);
+    let tol = built.options.tolerance;
+    let origin = pressed.reaction(&sol, &built.faces["origin"]);
+    let insertion = pressed.reaction(&sol, &built.faces["insertion"]);
+    let norm = |v: [f64; 3]| v.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let f_scale = norm(origin).max(norm(insertion));
+    let v0 = pressed.reference_volume();
+    eprintln!(
+        "final record: force residual {:.3e} N ({:.2e} of the end reaction {f_scale:.3e} N), \
+         volume residual {:.2e} of the volume, tolerance {tol:e}",
+        last.residual_force,
+        last.residual_force / f_scale,
+        last.residual_volume / v0
+    );
+    assert!(
+        last.residual_force <= tol * f_scale && last.residual_volume <= tol * v0,
+        "final state off the tolerance {tol:e}: force residual {} N against the end reaction \
+         {f_scale} N, volume residual {} mm³",
+        last.residual_force,
+        last.residual_volume
     );
 }
 
