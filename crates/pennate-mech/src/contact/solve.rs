@@ -9,11 +9,11 @@ use pennate_mesh::FaceRef;
 
 use super::coupled::CoupledForms;
 use super::relax::Aitken;
-use super::{BodyPair, ContactPair, ContactRelaxation, ContactReport, MeshSurface};
+use super::{BodyPair, ContactMethod, ContactPair, ContactRelaxation, ContactReport, MeshSurface};
 use crate::assembly::{CONSTRAINED, Pattern};
 use crate::error::{MechError, Rejection};
 use crate::linear::LinearSolver;
-use crate::newton::Attempt;
+use crate::newton::{Attempt, Pass, at_path_end};
 use crate::solver::{Level, Solution, Solver, SolverOptions, pressure_flags};
 
 /// A pair's penalty (MPa/mm) and tolerance (mm): finite and > 0; quadrature ≥ 1.
@@ -38,15 +38,24 @@ fn check_scalars(penalty: f64, tolerance: f64, quadrature: Option<usize>) -> Res
 /// ([`Solver::contact_increment`]). The next update moves the multipliers by
 /// ε g, which shifts the equilibrium by far more than a state this close to
 /// it is off, so the last quadratic iterations of a pass before an update
-/// are wasted; a pass after which the gaps are within tolerance is followed
-/// by one at the full tolerance, whose gaps are checked again, so the result
-/// meets both tolerances as before. 1e-4: on the muscle-on-bone spindle
-/// (`benches/contact/spindle_on_bone.toml`) the Newton passes after an
-/// update start at 2e-5 … 2e-4 relative, so most take one iteration; a
-/// residual of 1e-4 of the load moves the state by ~1e-4 of its
-/// displacement, below the default gap tolerance 1e-3 mm on mm-sized
-/// displacements (docs/notes/contact.md, fifth session).
-pub(crate) const UZAWA_PASS_TOLERANCE: f64 = 1e-4;
+/// are wasted (inexact Uzawa: the inner solves need only be accurate
+/// relative to the outer step, the inexact method of multipliers of
+/// Rockafellar 1976, "Augmented Lagrangians and applications of the
+/// proximal point algorithm in convex programming", Math. Oper. Res. 1,
+/// 97–116). What the reported result meets
+/// does not depend on this value: at the end of the path a pass after which
+/// the gaps are within tolerance is followed by one at the full tolerance,
+/// whose gaps are checked again, and past half the updates allowed every
+/// pass is a full one (so a loop that a loose pass would mislead falls back
+/// to the exact one). 1e-2 (was 1e-4, fifth session): a pass after an update
+/// starts at 1e-5 … 1e-3 relative on the muscle-on-bone spindles and takes
+/// one Newton iteration either way; what the looser value saves is the
+/// contact-onset pass's last quadratic iteration(s), whose multipliers are
+/// those of the previous load and move by ε g with g ≈ 0.07 mm there
+/// (`benches/contact/spindle_contracted_on_bone.toml`: 18 → 14 iterations
+/// with the intermediate steps' full pass dropped; docs/notes/contact.md,
+/// ninth session).
+pub(crate) const UZAWA_PASS_TOLERANCE: f64 = 1e-2;
 
 impl Solver {
     /// Adds a frictionless contact pair. Refused, naming the pair and the key:
@@ -108,6 +117,21 @@ impl Solver {
     /// gap and residual tolerances either way; its digits below them differ.
     pub fn set_contact_relaxation(&mut self, relaxation: ContactRelaxation) {
         self.contact.relaxation = relaxation;
+    }
+
+    /// The relaxation each pair's multiplier updates use, in
+    /// [`Solver::contact_report`]'s order (rigid-master pairs, then pairs
+    /// between bodies): `None` for a penalty pair (it has no updates), the
+    /// solver's setting for an augmented-Lagrangian pair with a rigid master,
+    /// and the plain update for one between bodies, which is never relaxed
+    /// ([`Self::relax_rigid_pairs`]).
+    pub fn contact_relaxations(&self) -> Vec<Option<ContactRelaxation>> {
+        let augmented = |m: ContactMethod| matches!(m, ContactMethod::AugmentedLagrangian { .. });
+        let rigid = self.contact.specs().map(|p| p.method);
+        let bodies = self.contact.coupled.iter().map(|p| p.spec.method);
+        (rigid.map(|m| augmented(m).then_some(self.contact.relaxation)))
+            .chain(bodies.map(|m| augmented(m).then_some(ContactRelaxation::Plain)))
+            .collect()
     }
 
     /// The contact pairs, in the order they were added.
@@ -293,9 +317,18 @@ impl Solver {
     /// relative residual [`UZAWA_PASS_TOLERANCE`] (the multipliers are
     /// updated from that state); once the gaps are within tolerance, one
     /// more pass at `opts.tolerance` with the same multipliers, whose gaps
-    /// are checked again. So the state returned meets both tolerances, as
-    /// before, and the passes between updates skip their last quadratic
-    /// iterations (their digits would be thrown away by the next update).
+    /// are checked again. So the state returned at the end of the path
+    /// meets both tolerances, and the passes between updates skip their
+    /// last quadratic iterations (their digits would be thrown away by the
+    /// next update). That full pass is made only at the end of the
+    /// continuation path ([`at_path_end`] of `load`): an increment before it
+    /// ends once a loose pass leaves the gaps within tolerance, its state
+    /// within the gap tolerance but only [`UZAWA_PASS_TOLERANCE`] in the
+    /// residual. That state is not returned or written — it is the next
+    /// increment's start — but its Newton records are in the history
+    /// (result.json's Newton history), ending at the loose residual; a
+    /// continuation that gives up there takes it to the full tolerance
+    /// before checking its stability (`Solver::unstable_end`).
     ///
     /// Each update of the rigid-master pairs is relaxed by Aitken's factor
     /// ([`ContactRelaxation`], `relax.rs`) unless the solver was set to the
@@ -364,14 +397,14 @@ impl Solver {
         opts: &SolverOptions,
     ) -> Result<Attempt, MechError> {
         let Some(max_updates) = self.contact.augmented() else {
-            return self.increment(x, p, load, level, number, opts);
+            return self.increment(x, p, load, level, number, Pass::full(opts));
         };
         let saved = self.contact.multipliers();
-        let loose = SolverOptions {
-            tolerance: opts.tolerance.max(UZAWA_PASS_TOLERANCE),
-            ..opts.clone()
+        let loose = Pass {
+            opts,
+            stop: opts.tolerance.max(UZAWA_PASS_TOLERANCE),
         };
-        let mut tight = loose.tolerance == opts.tolerance;
+        let mut tight = loose.stop == opts.tolerance;
         let mut records = Vec::new();
         let mut depth = 0.0;
         let mut aitken = Aitken::default();
@@ -380,7 +413,7 @@ impl Solver {
             // before the inexact passes), so a slowly converging Uzawa loop
             // gets no fewer accurate updates than it had
             let full = tight || 2 * update >= max_updates;
-            let pass = if full { opts } else { &loose };
+            let pass = if full { Pass::full(opts) } else { loose };
             match self.increment(x, p, load, level, number, pass)? {
                 Attempt::Converged(r) => {
                     records.extend(r);
@@ -389,7 +422,7 @@ impl Solver {
                     if depth > 0.0 && self.contact.relaxation == ContactRelaxation::Aitken {
                         self.relax_rigid_pairs(&mut aitken, &before);
                     }
-                    if depth == 0.0 && full {
+                    if depth == 0.0 && (full || !at_path_end(load)) {
                         return Ok(Attempt::Converged(records));
                     }
                     // the gaps are closed: finish at the full tolerance
