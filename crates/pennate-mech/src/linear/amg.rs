@@ -163,6 +163,61 @@ impl Csr {
     }
 }
 
+/// A positive semidefinite Gram term G = K W Kᵀ (K: n × m sparse with m ≪ n,
+/// W = diag(`weight`) ≥ 0) added to the finest operator and held only as its
+/// factor: formed, G reaches two element rings further than A and has 5–7.5×
+/// A's entries on Q2/Q1 meshes (docs/notes/iterative.md, iter17), while K and
+/// the coarse product Kᵀ P are of A's and P's size or less.
+#[derive(Clone, Copy)]
+pub(crate) struct Gram<'a> {
+    pub k: &'a Csr,
+    pub weight: &'a [f64],
+}
+
+impl Gram<'_> {
+    /// y += K W Kᵀ x.
+    pub fn add_to(&self, x: &[f64], y: &mut [f64]) {
+        let mut t = self.k.mul_transpose(x);
+        t.iter_mut().zip(self.weight).for_each(|(t, w)| *t *= w);
+        y.iter_mut().zip(self.k.mul(&t)).for_each(|(y, k)| *y += k);
+    }
+
+    /// diag G: G_ii = Σ_j K_ij² w_j.
+    fn diagonal(&self) -> Vec<f64> {
+        let k = self.k;
+        (0..k.n_rows())
+            .map(|i| {
+                (k.rp[i]..k.rp[i + 1])
+                    .map(|e| k.v[e] * k.v[e] * self.weight[k.ci[e] as usize])
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// Pᵀ G P = Cᵀ W C with C = Kᵀ P (m × n_c: the small product), so the
+    /// Gram term enters the coarse level exactly without G being formed.
+    fn coarse(&self, p: &Csr) -> Csr {
+        let c = self.k.transpose().matmul(p);
+        self.weighted_gram_of(&c)
+    }
+
+    /// G itself (for a one-level hierarchy's dense LU and the tests).
+    pub fn formed(&self) -> Csr {
+        self.weighted_gram_of(&self.k.transpose())
+    }
+
+    /// Cᵀ W C for C with one row per column of K.
+    fn weighted_gram_of(&self, c: &Csr) -> Csr {
+        let mut wc = c.clone();
+        for (j, w) in self.weight.iter().enumerate() {
+            wc.v[wc.rp[j]..wc.rp[j + 1]]
+                .iter_mut()
+                .for_each(|x| *x *= w);
+        }
+        c.transpose().matmul(&wc)
+    }
+}
+
 /// One level of the hierarchy: its operator, the prolongator to it from the
 /// next coarser level (its transpose applied by [`Csr::mul_transpose`]), and
 /// the smoother's data.
@@ -184,9 +239,15 @@ pub(crate) struct Amg {
     coarse_n: usize,
     /// Whether level 0 still holds its operator ([`Amg::release_finest`]).
     finest_held: bool,
+    /// Whether the finest operator is A + G ([`Amg::with_gram`]): level 0
+    /// then holds A only, and cycles must come through [`Amg::vcycle_with`].
+    finest_has_gram: bool,
     options: AmgOptions,
     /// Unknowns per level, finest first (diagnostics).
     pub sizes: Vec<usize>,
+    /// The coarsest operator (its dense LU is what the cycles use).
+    #[cfg(test)]
+    coarsest: Csr,
 }
 
 /// The finest level's near-nullspace and node structure.
@@ -233,8 +294,20 @@ impl Amg {
     }
 
     /// [`Amg::new`] with `options`.
-    pub fn with_options(
+    pub fn with_options(a: Csr, nns: NearNullspace, options: AmgOptions) -> Result<Amg, String> {
+        Amg::with_gram(a, None, nns, options)
+    }
+
+    /// The hierarchy of A + G, `gram` = G held as its factor ([`Gram`]),
+    /// without forming A + G: the finest level's strength, aggregation and
+    /// smoothed prolongator P₀ come from `a` alone, its smoother's diagonal
+    /// and ρ from A + G, and the first coarse operator is the exact Galerkin
+    /// product P₀ᵀ A P₀ + P₀ᵀ G P₀ ([`Gram::coarse`]); the caller applies
+    /// A + G at the finest level ([`Amg::vcycle_with`]). `None`: the
+    /// hierarchy of `a`, as [`Amg::with_options`].
+    pub fn with_gram(
         a: Csr,
+        gram: Option<Gram>,
         mut nns: NearNullspace,
         options: AmgOptions,
     ) -> Result<Amg, String> {
@@ -247,13 +320,23 @@ impl Amg {
             if t.n_cols as f64 > 0.8 * a.n_rows() as f64 {
                 break; // coarsening stalled
             }
-            let (level, ac) = Level::new(a, t)?;
+            let finest_gram = if levels.is_empty() { gram } else { None };
+            let (level, ac) = Level::new(a, finest_gram, t)?;
             sizes.push(ac.n_rows());
             levels.push(level);
             a = ac;
             nns = coarse_nns;
         }
-        Ok(Amg::finish(levels, a, sizes, options))
+        if levels.is_empty()
+            && let Some(g) = gram
+        {
+            // one level: the dense LU needs the operator itself (small here)
+            a = a.add(&g.formed());
+        }
+        let finest_has_gram = gram.is_some() && !levels.is_empty();
+        let mut amg = Amg::finish(levels, a, sizes, options);
+        amg.finest_has_gram = finest_has_gram;
+        Ok(amg)
     }
 
     /// The hierarchy of `a` (same pattern as the operator this one was built
@@ -262,18 +345,27 @@ impl Amg {
     /// the coarsest factor are redone — the strength graph, the aggregation and
     /// the local QRs (which depend only weakly on the values along a Newton
     /// solve) are kept (PyAMG's "reuse the aggregation" for a sequence of
-    /// related matrices).
-    pub fn refresh(&self, a: Csr) -> Result<Amg, String> {
+    /// related matrices). With `gram` the operator is A + G ([`Amg::with_gram`]).
+    pub fn refresh(&self, a: Csr, gram: Option<Gram>) -> Result<Amg, String> {
         let mut levels = Vec::with_capacity(self.levels.len());
         let mut a = a;
         let mut sizes = vec![a.n_rows()];
         for old in &self.levels {
-            let (level, ac) = Level::new(a, old.t.clone())?;
+            let finest_gram = if levels.is_empty() { gram } else { None };
+            let (level, ac) = Level::new(a, finest_gram, old.t.clone())?;
             sizes.push(ac.n_rows());
             levels.push(level);
             a = ac;
         }
-        Ok(Amg::finish(levels, a, sizes, self.options))
+        if levels.is_empty()
+            && let Some(g) = gram
+        {
+            a = a.add(&g.formed());
+        }
+        let finest_has_gram = gram.is_some() && !levels.is_empty();
+        let mut amg = Amg::finish(levels, a, sizes, self.options);
+        amg.finest_has_gram = finest_has_gram;
+        Ok(amg)
     }
 
     /// Bytes held by the hierarchy (operators, prolongators, tentatives and
@@ -312,8 +404,11 @@ impl Amg {
             coarse,
             coarse_n: n,
             finest_held: true,
+            finest_has_gram: false,
             options,
             sizes,
+            #[cfg(test)]
+            coarsest: a,
         }
     }
 
@@ -323,6 +418,7 @@ impl Amg {
     #[cfg_attr(not(test), allow(dead_code))]
     pub fn vcycle(&self, b: &[f64]) -> Vec<f64> {
         assert!(self.finest_held, "the finest operator was released");
+        assert!(!self.finest_has_gram, "the finest level holds A, not A + G");
         self.cycle(0, b, &|x: &[f64]| self.levels[0].a.mul(x))
     }
 
@@ -362,6 +458,28 @@ impl Amg {
         self
     }
 
+    /// The operator of level `l` (the coarsest's too), for the tests.
+    #[cfg(test)]
+    pub fn operator(&self, l: usize) -> &Csr {
+        self.levels.get(l).map_or(&self.coarsest, |lv| &lv.a)
+    }
+
+    /// The prolongator from level `l + 1` to level `l`, for the tests.
+    #[cfg(test)]
+    pub fn prolongator(&self, l: usize) -> &Csr {
+        &self.levels[l].p
+    }
+
+    /// This hierarchy with `a` held as its finest operator (the tests
+    /// compare the cycle of a formed A + G with [`Amg::vcycle_with`]'s).
+    #[cfg(test)]
+    pub fn with_finest(mut self, a: Csr) -> Amg {
+        self.levels[0].a = a;
+        self.finest_held = true;
+        self.finest_has_gram = false;
+        self
+    }
+
     fn cycle(&self, l: usize, b: &[f64], fine: &(dyn Fn(&[f64]) -> Vec<f64> + Sync)) -> Vec<f64> {
         if l == self.levels.len() {
             use faer::prelude::Solve;
@@ -388,12 +506,29 @@ impl Amg {
 impl Level {
     /// The level of operator `a` with tentative prolongator `t`, and the next
     /// coarser operator Pᵀ A P.
-    fn new(a: Csr, t: Csr) -> Result<(Level, Csr), String> {
+    /// With `gram` G the level's operator is A + G: P from A alone, the
+    /// smoother's diagonal and ρ from A + G, and the coarse operator
+    /// Pᵀ A P + Pᵀ G P (the Galerkin product of A + G, exactly).
+    fn new(a: Csr, gram: Option<Gram>, t: Csr) -> Result<(Level, Csr), String> {
         let inv_diag = inverse_diagonal(&a)?;
         let rho = spectral_radius(&a, &inv_diag);
         let p = smooth_prolongator(&a, &inv_diag, rho, &t);
         // R = Pᵀ only while the Galerkin product needs its rows
         let ac = galerkin(&p.transpose(), &a, &p);
+        let (inv_diag, rho, ac) = match gram {
+            None => (inv_diag, rho, ac),
+            Some(g) => {
+                let diag = a.diagonal().into_iter().zip(g.diagonal());
+                let inv = positive_inverse(diag.map(|(d, e)| d + e).collect())?;
+                let op = |x: &[f64]| {
+                    let mut y = a.mul(x);
+                    g.add_to(x, &mut y);
+                    y
+                };
+                let rho = spectral_radius_of(&op, &inv);
+                (inv, rho, ac.add(&g.coarse(&p)))
+            }
+        };
         let level = Level {
             a,
             inv_diag,
@@ -486,7 +621,11 @@ fn from_rows(rows: Vec<Vec<(u32, f64)>>, n_cols: usize) -> Csr {
 }
 
 fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {
-    a.diagonal()
+    positive_inverse(a.diagonal())
+}
+
+fn positive_inverse(diagonal: Vec<f64>) -> Result<Vec<f64>, String> {
+    diagonal
         .into_iter()
         .enumerate()
         .map(|(i, d)| {

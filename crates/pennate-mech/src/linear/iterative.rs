@@ -358,10 +358,10 @@ impl IterativeSolver {
         let aug = self
             .augmentation
             .map(|gamma| Augmentation::new(gamma, pattern, values, layout, &blocks));
-        let a = blocks.a.take().map(|a| match &aug {
-            Some(al) => al.augment_block(&a, &blocks.k_up),
-            None => a,
-        });
+        // the AMG sees A + K_up Γ K_upᵀ through its factor (amg::Gram): the
+        // formed sum has 5–7.5× A's entries (docs/notes/iterative.md, iter17)
+        let a = blocks.a.take();
+        let gram = aug.as_ref().map(|al| al.gram(&blocks.k_up));
         let kept = match (reuse, self.kept.take()) {
             (Reuse::Keep, Some(mut k)) => {
                 let fine =
@@ -373,7 +373,7 @@ impl IterativeSolver {
                 let a = a.expect("displacement block built");
                 fresh(
                     k.amg
-                        .refresh(a)
+                        .refresh(a, gram)
                         .map_err(MechError::Linear)?
                         .release_finest(),
                 )
@@ -381,7 +381,7 @@ impl IterativeSolver {
             (_, _) => {
                 let a = a.expect("displacement block built");
                 let nns = rigid_body_modes(layout, &self.geometry);
-                let amg = Amg::with_options(a, nns, self.amg_options);
+                let amg = Amg::with_gram(a, gram, nns, self.amg_options);
                 fresh(amg.map_err(MechError::Linear)?.release_finest())
             }
         };

@@ -18,7 +18,7 @@
 //! K_pu (the symmetric part, as the AMG's A is).
 
 use super::{Blocks, FactorIndex, Layout, SymbolicSparseColMat, column};
-use crate::linear::amg::Csr;
+use crate::linear::amg::{Csr, Gram};
 
 /// The augmentation's weights and the pressure block it needs.
 pub(super) struct Augmentation {
@@ -61,7 +61,9 @@ impl Augmentation {
         Augmentation { weight, k_pp }
     }
 
-    /// A_γ = A + K_up Γ K_upᵀ (the AMG's operator; A's rows are sorted).
+    /// A_γ = A + K_up Γ K_upᵀ formed (A's rows are sorted): the tests' and
+    /// the rate study's reference; the solver never forms it ([`Self::gram`]).
+    #[cfg(test)]
     pub(super) fn augment_block(&self, a: &Csr, k_up: &Csr) -> Csr {
         let mut kw = k_up.clone();
         kw.v.iter_mut()
@@ -70,12 +72,19 @@ impl Augmentation {
         a.add(&kw.matmul(&k_up.transpose()))
     }
 
+    /// The Gram term K_up Γ K_upᵀ held as its factor: the AMG builds on
+    /// A + it without forming it, and the finest level applies it.
+    pub(super) fn gram<'a>(&'a self, k_up: &'a Csr) -> Gram<'a> {
+        Gram {
+            k: k_up,
+            weight: &self.weight,
+        }
+    }
+
     /// y += K_up Γ K_upᵀ x (the finest level's extra term, applied
     /// without holding A_γ).
     pub(super) fn add_gram(&self, k_up: &Csr, x: &[f64], y: &mut [f64]) {
-        let mut t = k_up.mul_transpose(x);
-        t.iter_mut().zip(&self.weight).for_each(|(t, w)| *t *= w);
-        y.iter_mut().zip(k_up.mul(&t)).for_each(|(y, k)| *y += k);
+        self.gram(k_up).add_to(x, y);
     }
 
     /// y ← T y: y_u += K_up Γ y_p (free numbering).
@@ -114,7 +123,108 @@ impl Augmentation {
 #[cfg(test)]
 mod tests {
     use super::super::tests::{StretchedSystem, narrow, stretched_system};
-    use super::super::{DofGeometry, IterativeOptions, IterativeSolver};
+    use super::super::{
+        Blocks, DofGeometry, IterativeOptions, IterativeSolver, Layout, Reuse, SchurApproximation,
+        rigid_body_modes,
+    };
+    use super::Augmentation;
+    use crate::linear::amg::{Amg, AmgOptions, Csr};
+
+    /// `m` as a dense row-major matrix (the comparisons below are small).
+    fn dense(m: &Csr) -> Vec<f64> {
+        let mut d = vec![0.0; m.n_rows() * m.n_cols];
+        for i in 0..m.n_rows() {
+            for k in m.rp[i]..m.rp[i + 1] {
+                d[i * m.n_cols + m.ci[k] as usize] += m.v[k];
+            }
+        }
+        d
+    }
+
+    fn max_abs(v: &[f64]) -> f64 {
+        v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    }
+
+    /// At the stretched 12 × 3 × 3 neo-Hookean block (γ = 1), the hierarchy
+    /// built on A with the Gram term K_up Γ K_upᵀ held as its factor
+    /// ([`Amg::with_gram`]) against the formed A_γ = A + K_up Γ K_upᵀ:
+    /// (1) its first coarse operator P₀ᵀ A P₀ + (K_upᵀP₀)ᵀ Γ (K_upᵀP₀) is the
+    /// Galerkin product P₀ᵀ A_γ P₀ of the formed matrix (same P₀) to
+    /// round-off (1e-12 of its largest entry); (2) its V-cycle, with A + G
+    /// applied matrix-free at the finest level, is the same hierarchy's
+    /// V-cycle holding the formed A_γ there, to 1e-12 of the result.
+    #[test]
+    fn the_unformed_gram_hierarchy_is_the_formed_one() {
+        let st = stretched_system([12, 3, 3]);
+        let pattern = narrow(&st.s);
+        let n = st.s.pattern.n_free;
+        let geometry = || {
+            DofGeometry::new(
+                &st.s.spaces.elements,
+                &st.s.pattern.free,
+                n,
+                st.s.reference.values(),
+            )
+        };
+        let layout = Layout::new(&pattern, &st.is_pressure, &geometry()).unwrap();
+        let mut blocks = Blocks::new(
+            &pattern,
+            &st.values,
+            &layout,
+            SchurApproximation::PressureMass,
+            Reuse::Build,
+        )
+        .unwrap();
+        let a = blocks.a.take().unwrap();
+        let al = Augmentation::new(1.0, &pattern, &st.values, &layout, &blocks);
+        let gram = al.gram(&blocks.k_up);
+        let formed = al.augment_block(&a, &blocks.k_up);
+        let build = || {
+            let nns = rigid_body_modes(&layout, &geometry());
+            Amg::with_gram(a.clone(), Some(gram), nns, AmgOptions::default()).unwrap()
+        };
+        let amg = build();
+        assert!(amg.sizes.len() >= 2, "levels {:?}", amg.sizes);
+        // (1) the coarse operator
+        let p0 = amg.prolongator(0);
+        let galerkin = p0.transpose().matmul(&formed.matmul(p0));
+        let (want, got) = (dense(&galerkin), dense(amg.operator(1)));
+        let scale = max_abs(&want);
+        let diff: Vec<f64> = want.iter().zip(&got).map(|(w, g)| w - g).collect();
+        assert!(
+            max_abs(&diff) <= 1e-12 * scale,
+            "{:e} of {scale:e}",
+            max_abs(&diff)
+        );
+        // (2) the preconditioner's action
+        let fine = |x: &[f64]| {
+            let mut y = a.mul(x);
+            gram.add_to(x, &mut y);
+            y
+        };
+        let b: Vec<f64> = (0..a.n_rows()).map(|i| (i as f64 * 0.413).cos()).collect();
+        let unformed = amg.vcycle_with(&b, &fine);
+        let reference = build().with_finest(formed.clone()).vcycle(&b);
+        let scale = max_abs(&reference);
+        let diff: Vec<f64> = unformed
+            .iter()
+            .zip(&reference)
+            .map(|(u, r)| u - r)
+            .collect();
+        assert!(
+            max_abs(&diff) <= 1e-12 * scale,
+            "{:e} of {scale:e}",
+            max_abs(&diff)
+        );
+        // the formed block has far more entries than A: what is not stored
+        eprintln!(
+            "levels {:?}; A {} entries, formed A_γ {}, A₁ {}",
+            amg.sizes,
+            a.v.len(),
+            formed.v.len(),
+            amg.operator(1).v.len()
+        );
+    }
 
     /// At the converged, stretched 12 × 3 × 3 neo-Hookean block (3 435
     /// unknowns, two AMG levels) the augmented solve (γ = 1 and 10) gives
