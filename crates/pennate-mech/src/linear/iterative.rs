@@ -31,7 +31,9 @@
 //! With `augmentation` γ > 0 (the default, γ = 1) the system is solved in its
 //! augmented-Lagrangian form (iterative/augmented.rs; Benzi & Olshanskii
 //! 2006), which on the stretched bipennate block needs 2.3–2.7× fewer
-//! iterations (docs/notes/iterative.md, iter3).
+//! iterations (docs/notes/iterative.md, iter3). Its displacement block
+//! A_γ = A + K_up Γ K_upᵀ is never formed (5–7.5× A's entries, iter17): the
+//! AMG takes the Gram term as its factor ([`super::amg::Gram`]; amg17).
 //!
 //! Memory: the tangent and its u32 pattern (the direct path's), a transpose
 //! map, the AMG hierarchy (its finest level applied through the tangent's own

@@ -10,12 +10,14 @@
 //! semidefinite term that penalises the volumetric displacements — where the
 //! stretched incompressible block's indefiniteness lies (the pressure's
 //! geometric stiffness), so A_γ is closer to definite and the AMG meant for
-//! it. By the Sherman–Morrison–Woodbury identity the new Schur complement
-//! (K_pp = 0) is S_γ⁻¹ = S⁻¹ − Γ, approximated by Ŝ⁻¹ − Γ with the pressure
-//! mass Ŝ of [`super::Blocks`]. W = −diag Ŝ (mm³/MPa, the pressure Schur
-//! diagonal): then K_up W⁻¹ K_pu is of A's size (entries of K_up ~ h², of
-//! W ~ h³/μ) and γ is dimensionless. The Gram term is built with K_upᵀ for
-//! K_pu (the symmetric part, as the AMG's A is).
+//! it (built on A with the Gram term held as its factor, [`Gram`]: the
+//! formed A_γ has 5–7.5× A's entries). By the Sherman–Morrison–Woodbury
+//! identity the new Schur complement (K_pp = 0) is S_γ⁻¹ = S⁻¹ − Γ,
+//! approximated by Ŝ⁻¹ − Γ with the pressure mass Ŝ of [`super::Blocks`].
+//! W = −diag Ŝ (mm³/MPa, the pressure Schur diagonal): then K_up W⁻¹ K_pu
+//! is of A's size (entries of K_up ~ h², of W ~ h³/μ) and γ is
+//! dimensionless. The Gram term is built with K_upᵀ for K_pu (the symmetric
+//! part, as the AMG's A is).
 
 use super::{Blocks, FactorIndex, Layout, SymbolicSparseColMat, column};
 use crate::linear::amg::{Csr, Gram};
