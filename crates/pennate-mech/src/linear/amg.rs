@@ -327,16 +327,27 @@ impl Amg {
             a = ac;
             nns = coarse_nns;
         }
-        if levels.is_empty()
-            && let Some(g) = gram
-        {
-            // one level: the dense LU needs the operator itself (small here)
-            a = a.add(&g.formed());
-        }
-        let finest_has_gram = gram.is_some() && !levels.is_empty();
+        Ok(Amg::finish_with_gram(levels, a, gram, sizes, options))
+    }
+
+    /// [`Amg::finish`] for the operator A + G: a one-level hierarchy's dense
+    /// LU needs A + G itself (formed: small below [`COARSEST`]); otherwise the
+    /// finest level holds A only ([`Amg::finest_has_gram`]).
+    fn finish_with_gram(
+        levels: Vec<Level>,
+        a: Csr,
+        gram: Option<Gram>,
+        sizes: Vec<usize>,
+        options: AmgOptions,
+    ) -> Amg {
+        let one_level = levels.is_empty();
+        let a = match gram {
+            Some(g) if one_level => a.add(&g.formed()),
+            _ => a,
+        };
         let mut amg = Amg::finish(levels, a, sizes, options);
-        amg.finest_has_gram = finest_has_gram;
-        Ok(amg)
+        amg.finest_has_gram = gram.is_some() && !one_level;
+        amg
     }
 
     /// The hierarchy of `a` (same pattern as the operator this one was built
@@ -357,15 +368,7 @@ impl Amg {
             levels.push(level);
             a = ac;
         }
-        if levels.is_empty()
-            && let Some(g) = gram
-        {
-            a = a.add(&g.formed());
-        }
-        let finest_has_gram = gram.is_some() && !levels.is_empty();
-        let mut amg = Amg::finish(levels, a, sizes, self.options);
-        amg.finest_has_gram = finest_has_gram;
-        Ok(amg)
+        Ok(Amg::finish_with_gram(levels, a, gram, sizes, self.options))
     }
 
     /// Bytes held by the hierarchy (operators, prolongators, tentatives and
