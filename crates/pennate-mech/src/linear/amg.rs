@@ -467,6 +467,13 @@ impl Amg {
         self.levels.get(l).map_or(&self.coarsest, |lv| &lv.a)
     }
 
+    /// The finest level's smoother data (D⁻¹'s entries, the ρ(D⁻¹A)
+    /// estimate), for the tests.
+    #[cfg(test)]
+    pub fn finest_smoother(&self) -> (&[f64], f64) {
+        (&self.levels[0].inv_diag, self.levels[0].rho)
+    }
+
     /// The prolongator from level `l + 1` to level `l`, for the tests.
     #[cfg(test)]
     pub fn prolongator(&self, l: usize) -> &Csr {
@@ -509,27 +516,36 @@ impl Amg {
 impl Level {
     /// The level of operator `a` with tentative prolongator `t`, and the next
     /// coarser operator Pᵀ A P.
-    /// With `gram` G the level's operator is A + G: P from A alone, the
-    /// smoother's diagonal and ρ from A + G, and the coarse operator
-    /// Pᵀ A P + Pᵀ G P (the Galerkin product of A + G, exactly).
+    /// With `gram` G the level's operator is A + G: P smoothed with A and
+    /// A + G's diagonal D_γ (ω from ρ(D_γ⁻¹A)), the smoother's diagonal and ρ
+    /// from A + G, and the coarse operator Pᵀ A P + Pᵀ G P (the Galerkin
+    /// product of A + G, exactly). Only diag(A + G) need be positive: a
+    /// stretched state's geometric stiffness can make some A_ii ≤ 0 where
+    /// G_ii > 0 lifts it, and the formed A_γ's hierarchy took that.
     fn new(a: Csr, gram: Option<Gram>, t: Csr) -> Result<(Level, Csr), String> {
-        let inv_diag = inverse_diagonal(&a)?;
-        let rho = spectral_radius(&a, &inv_diag);
-        let p = smooth_prolongator(&a, &inv_diag, rho, &t);
-        // R = Pᵀ only while the Galerkin product needs its rows
-        let ac = galerkin(&p.transpose(), &a, &p);
-        let (inv_diag, rho, ac) = match gram {
-            None => (inv_diag, rho, ac),
+        let inv_diag = match gram {
+            None => inverse_diagonal(&a)?,
             Some(g) => {
                 let diag = a.diagonal().into_iter().zip(g.diagonal());
-                let inv = positive_inverse(diag.map(|(d, e)| d + e).collect())?;
+                positive_inverse(
+                    diag.map(|(d, e)| d + e).collect(),
+                    "the augmented displacement block A + K_up Γ K_upᵀ",
+                )?
+            }
+        };
+        let rho_a = spectral_radius(&a, &inv_diag);
+        let p = smooth_prolongator(&a, &inv_diag, rho_a, &t);
+        // R = Pᵀ only while the Galerkin product needs its rows
+        let ac = galerkin(&p.transpose(), &a, &p);
+        let (rho, ac) = match gram {
+            None => (rho_a, ac),
+            Some(g) => {
                 let op = |x: &[f64]| {
                     let mut y = a.mul(x);
                     g.add_to(x, &mut y);
                     y
                 };
-                let rho = spectral_radius_of(&op, &inv);
-                (inv, rho, ac.add(&g.coarse(&p)))
+                (spectral_radius_of(&op, &inv_diag), ac.add(&g.coarse(&p)))
             }
         };
         let level = Level {
@@ -624,10 +640,12 @@ fn from_rows(rows: Vec<Vec<(u32, f64)>>, n_cols: usize) -> Csr {
 }
 
 fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {
-    positive_inverse(a.diagonal())
+    positive_inverse(a.diagonal(), "the displacement block")
 }
 
-fn positive_inverse(diagonal: Vec<f64>) -> Result<Vec<f64>, String> {
+/// 1/d for each entry of `diagonal`, the diagonal of `what`; an error names
+/// the first entry that is not positive.
+fn positive_inverse(diagonal: Vec<f64>, what: &str) -> Result<Vec<f64>, String> {
     diagonal
         .into_iter()
         .enumerate()
@@ -636,7 +654,8 @@ fn positive_inverse(diagonal: Vec<f64>) -> Result<Vec<f64>, String> {
                 Ok(1.0 / d)
             } else {
                 Err(format!(
-                    "the displacement block's diagonal entry {i} is {d}, not positive"
+                    "diagonal entry {i} of {what} is {d}, not positive (the AMG's \
+                     smoother divides by it)"
                 ))
             }
         })
@@ -645,7 +664,7 @@ fn positive_inverse(diagonal: Vec<f64>) -> Result<Vec<f64>, String> {
 
 /// ρ(D⁻¹A) by 15 power iterations from a fixed start (deterministic),
 /// 5 % added as PyAMG does for a lower estimate's safety.
-fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
+pub(crate) fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
     spectral_radius_of(&|x: &[f64]| a.mul(x), inv_diag)
 }
 
@@ -958,6 +977,76 @@ mod tests {
         for (s, f) in rows.v.iter().zip(&two_step.v) {
             assert!((s - f).abs() <= 1e-13 * (1.0 + f.abs()), "{s} against {f}");
         }
+    }
+
+    /// The 1-D Laplacian with one diagonal entry made negative (A_ii = −0.5)
+    /// and a Gram term G = k w kᵀ (k = e_i, w = 3) that lifts it
+    /// (diag(A + G)_i = 2.5, A + G diagonally dominant): A alone is refused,
+    /// naming the entry, while the hierarchy of A + G is built, its finest
+    /// smoother's diagonal is 1/diag(A + G), and its V-cycle (A + G applied
+    /// through G's factor) converges as a stationary iteration.
+    #[test]
+    fn the_gram_hierarchy_needs_only_a_positive_diagonal_of_a_plus_g() {
+        let (n, bad) = (2000usize, 700usize);
+        let mut rp = vec![0];
+        let (mut ci, mut v) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in i.saturating_sub(1)..(i + 2).min(n) {
+                ci.push(j as u32);
+                v.push(match (i == j, i == bad) {
+                    (true, true) => -0.5,
+                    (true, false) => 2.0,
+                    _ => -1.0,
+                });
+            }
+            rp.push(ci.len());
+        }
+        let a = Csr {
+            n_cols: n,
+            rp,
+            ci,
+            v,
+        };
+        let k = Csr {
+            n_cols: 1,
+            rp: (0..=n).map(|i| usize::from(i > bad)).collect(),
+            ci: vec![0],
+            v: vec![1.0],
+        };
+        let weight = [3.0];
+        let gram = Gram {
+            k: &k,
+            weight: &weight,
+        };
+        let nns = || NearNullspace {
+            node: (0..n as u32).collect(),
+            n_nodes: n,
+            basis: vec![1.0; n],
+            k: 1,
+        };
+        let err = Amg::new(a.clone(), nns())
+            .err()
+            .expect("A alone has A_ii < 0");
+        assert!(err.contains(&format!("entry {bad} ")), "{err}");
+        let amg = Amg::with_gram(a.clone(), Some(gram), nns(), AmgOptions::default()).unwrap();
+        assert!(amg.sizes.len() >= 2, "{:?}", amg.sizes);
+        let (inv_diag, _) = amg.finest_smoother();
+        assert_eq!(inv_diag[bad], 1.0 / 2.5);
+        let fine = |x: &[f64]| {
+            let mut y = a.mul(x);
+            gram.add_to(x, &mut y);
+            y
+        };
+        let b: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.37).sin()).collect();
+        let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let (mut x, mut res) = (vec![0.0; n], b.clone());
+        for _ in 0..10 {
+            let e = amg.vcycle_with(&res, &fine);
+            x.iter_mut().zip(&e).for_each(|(xi, ei)| *xi += ei);
+            res = b.iter().zip(fine(&x)).map(|(bi, ai)| bi - ai).collect();
+        }
+        let rate = (norm(&res) / norm(&b)).powf(0.1);
+        assert!(rate < 0.7, "{rate}");
     }
 
     /// The 1-D Laplacian (one unknown per node, constants as the

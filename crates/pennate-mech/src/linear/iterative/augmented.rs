@@ -127,10 +127,10 @@ mod tests {
     use super::super::tests::{StretchedSystem, narrow, stretched_system};
     use super::super::{
         Blocks, DofGeometry, IterativeOptions, IterativeSolver, Layout, Reuse, SchurApproximation,
-        rigid_body_modes,
+        fine_product, rigid_body_modes,
     };
     use super::Augmentation;
-    use crate::linear::amg::{Amg, AmgOptions, Csr};
+    use crate::linear::amg::{Amg, AmgOptions, Csr, spectral_radius};
 
     /// `m` as a dense row-major matrix (the comparisons below are small).
     fn dense(m: &Csr) -> Vec<f64> {
@@ -152,11 +152,17 @@ mod tests {
     /// ([`Amg::with_gram`]) against the formed A_γ = A + K_up Γ K_upᵀ:
     /// (1) its first coarse operator P₀ᵀ A P₀ + (K_upᵀP₀)ᵀ Γ (K_upᵀP₀) is the
     /// Galerkin product P₀ᵀ A_γ P₀ of the formed matrix (same P₀) to
-    /// round-off (1e-12 of its largest entry); (2) its V-cycle, with A + G
-    /// applied matrix-free at the finest level, is the same hierarchy's
-    /// V-cycle holding the formed A_γ there, to 1e-12 of the result.
+    /// round-off (1e-12 of its largest entry); (2) its finest smoother is
+    /// A_γ's: D⁻¹ = 1/diag(A_γ) to 1e-14 relative, and ρ is the estimate
+    /// [`spectral_radius`] makes on the formed A_γ (same fixed start vector,
+    /// so it differs only by the products' summation order: 1e-12
+    /// relative); (3) its V-cycle with the finest products from the
+    /// preconditioner's own [`fine_product`] (A through the tangent's
+    /// values plus the Gram term) is the V-cycle of the same hierarchy
+    /// holding the formed A_γ at the finest level, to 1e-12 of the result.
     #[test]
-    fn the_unformed_gram_hierarchy_is_the_formed_one() {
+    fn the_gram_coarse_operator_is_the_formed_galerkin_product_and_the_finest_smoother_sees_a_plus_g()
+     {
         let st = stretched_system([12, 3, 3]);
         let pattern = narrow(&st.s);
         let n = st.s.pattern.n_free;
@@ -198,12 +204,22 @@ mod tests {
             "{:e} of {scale:e}",
             max_abs(&diff)
         );
-        // (2) the preconditioner's action
-        let fine = |x: &[f64]| {
-            let mut y = a.mul(x);
-            gram.add_to(x, &mut y);
-            y
-        };
+        // (2) the finest smoother
+        let (inv_diag, rho) = amg.finest_smoother();
+        let want_inv: Vec<f64> = formed.diagonal().iter().map(|d| 1.0 / d).collect();
+        for (i, (got, want)) in inv_diag.iter().zip(&want_inv).enumerate() {
+            assert!(
+                (got - want).abs() <= 1e-14 * want.abs(),
+                "{i}: {got} against {want}"
+            );
+        }
+        let want_rho = spectral_radius(&formed, &want_inv);
+        assert!(
+            (rho - want_rho).abs() <= 1e-12 * want_rho,
+            "ρ {rho} against {want_rho}"
+        );
+        // (3) the preconditioner's action
+        let fine = |x: &[f64]| fine_product(&pattern, &st.values, &layout, &blocks, Some(&al), x);
         let b: Vec<f64> = (0..a.n_rows()).map(|i| (i as f64 * 0.413).cos()).collect();
         let unformed = amg.vcycle_with(&b, &fine);
         let reference = build().with_finest(formed.clone()).vcycle(&b);
@@ -220,7 +236,7 @@ mod tests {
         );
         // the formed block has far more entries than A: what is not stored
         eprintln!(
-            "levels {:?}; A {} entries, formed A_γ {}, A₁ {}",
+            "levels {:?}; A {} entries, formed A_γ {}, A₁ {}; ρ {rho} against {want_rho}",
             amg.sizes,
             a.v.len(),
             formed.v.len(),
