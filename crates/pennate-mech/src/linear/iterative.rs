@@ -811,7 +811,7 @@ impl System<'_> {
     }
 
     /// The finest level's operator: the displacement block through the
-    /// tangent's values, plus the augmentation's K_up W⁻¹ K_upᵀ.
+    /// tangent's values, plus the augmentation's K_up Γ K_upᵀ (Γ = γ W⁻¹).
     fn fine(&self, x: &[f64]) -> Vec<f64> {
         fine_product(
             self.pattern,

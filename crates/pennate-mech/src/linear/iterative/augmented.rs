@@ -9,9 +9,10 @@
 //! displacement block A_γ = A + K_up Γ K_pu is A plus a positive
 //! semidefinite term that penalises the volumetric displacements — where the
 //! stretched incompressible block's indefiniteness lies (the pressure's
-//! geometric stiffness), so A_γ is closer to definite and the AMG meant for
-//! it (built on A with the Gram term held as its factor, [`Gram`]: the
-//! formed A_γ has 5–7.5× A's entries). By the Sherman–Morrison–Woodbury
+//! geometric stiffness), so A_γ is closer to definite and suits the AMG
+//! better; the AMG is A_γ's hierarchy built on A with the Gram term held as
+//! its factor ([`Gram`]: the formed A_γ has 5–7.5× A's entries), never
+//! A_γ formed. By the Sherman–Morrison–Woodbury
 //! identity the new Schur complement (K_pp = 0) is S_γ⁻¹ = S⁻¹ − Γ,
 //! approximated by Ŝ⁻¹ − Γ with the pressure mass Ŝ of [`super::Blocks`].
 //! W = −diag Ŝ (mm³/MPa, the pressure Schur diagonal): then K_up W⁻¹ K_pu
