@@ -163,6 +163,61 @@ impl Csr {
     }
 }
 
+/// A positive semidefinite Gram term G = K W Kᵀ (K: n × m sparse with m ≪ n,
+/// W = diag(`weight`) ≥ 0) added to the finest operator and held only as its
+/// factor: formed, G reaches two element rings further than A and has 5–7.5×
+/// A's entries on Q2/Q1 meshes (docs/notes/iterative.md, iter17), while K and
+/// the coarse product Kᵀ P are of A's and P's size or less.
+#[derive(Clone, Copy)]
+pub(crate) struct Gram<'a> {
+    pub k: &'a Csr,
+    pub weight: &'a [f64],
+}
+
+impl Gram<'_> {
+    /// y += K W Kᵀ x.
+    pub fn add_to(&self, x: &[f64], y: &mut [f64]) {
+        let mut t = self.k.mul_transpose(x);
+        t.iter_mut().zip(self.weight).for_each(|(t, w)| *t *= w);
+        y.iter_mut().zip(self.k.mul(&t)).for_each(|(y, k)| *y += k);
+    }
+
+    /// diag G: G_ii = Σ_j K_ij² w_j.
+    fn diagonal(&self) -> Vec<f64> {
+        let k = self.k;
+        (0..k.n_rows())
+            .map(|i| {
+                (k.rp[i]..k.rp[i + 1])
+                    .map(|e| k.v[e] * k.v[e] * self.weight[k.ci[e] as usize])
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// Pᵀ G P = Cᵀ W C with C = Kᵀ P (m × n_c: the small product), so the
+    /// Gram term enters the coarse level exactly without G being formed.
+    fn coarse(&self, p: &Csr) -> Csr {
+        let c = self.k.transpose().matmul(p);
+        self.weighted_gram_of(&c)
+    }
+
+    /// G itself (for a one-level hierarchy's dense LU and the tests).
+    pub fn formed(&self) -> Csr {
+        self.weighted_gram_of(&self.k.transpose())
+    }
+
+    /// Cᵀ W C for C with one row per column of K.
+    fn weighted_gram_of(&self, c: &Csr) -> Csr {
+        let mut wc = c.clone();
+        for (j, w) in self.weight.iter().enumerate() {
+            wc.v[wc.rp[j]..wc.rp[j + 1]]
+                .iter_mut()
+                .for_each(|x| *x *= w);
+        }
+        c.transpose().matmul(&wc)
+    }
+}
+
 /// One level of the hierarchy: its operator, the prolongator to it from the
 /// next coarser level (its transpose applied by [`Csr::mul_transpose`]), and
 /// the smoother's data.
@@ -184,9 +239,15 @@ pub(crate) struct Amg {
     coarse_n: usize,
     /// Whether level 0 still holds its operator ([`Amg::release_finest`]).
     finest_held: bool,
+    /// Whether the finest operator is A + G ([`Amg::with_gram`]): level 0
+    /// then holds A only, and cycles must come through [`Amg::vcycle_with`].
+    finest_has_gram: bool,
     options: AmgOptions,
     /// Unknowns per level, finest first (diagnostics).
     pub sizes: Vec<usize>,
+    /// The coarsest operator (its dense LU is what the cycles use).
+    #[cfg(test)]
+    coarsest: Csr,
 }
 
 /// The finest level's near-nullspace and node structure.
@@ -233,8 +294,20 @@ impl Amg {
     }
 
     /// [`Amg::new`] with `options`.
-    pub fn with_options(
+    pub fn with_options(a: Csr, nns: NearNullspace, options: AmgOptions) -> Result<Amg, String> {
+        Amg::with_gram(a, None, nns, options)
+    }
+
+    /// The hierarchy of A + G, `gram` = G held as its factor ([`Gram`]),
+    /// without forming A + G: the finest level's strength, aggregation and
+    /// smoothed prolongator P₀ come from `a` alone, its smoother's diagonal
+    /// and ρ from A + G, and the first coarse operator is the exact Galerkin
+    /// product P₀ᵀ A P₀ + P₀ᵀ G P₀ ([`Gram::coarse`]); the caller applies
+    /// A + G at the finest level ([`Amg::vcycle_with`]). `None`: the
+    /// hierarchy of `a`, as [`Amg::with_options`].
+    pub fn with_gram(
         a: Csr,
+        gram: Option<Gram>,
         mut nns: NearNullspace,
         options: AmgOptions,
     ) -> Result<Amg, String> {
@@ -247,13 +320,34 @@ impl Amg {
             if t.n_cols as f64 > 0.8 * a.n_rows() as f64 {
                 break; // coarsening stalled
             }
-            let (level, ac) = Level::new(a, t)?;
+            let finest_gram = if levels.is_empty() { gram } else { None };
+            let (level, ac) = Level::new(a, finest_gram, t)?;
             sizes.push(ac.n_rows());
             levels.push(level);
             a = ac;
             nns = coarse_nns;
         }
-        Ok(Amg::finish(levels, a, sizes, options))
+        Ok(Amg::finish_with_gram(levels, a, gram, sizes, options))
+    }
+
+    /// [`Amg::finish`] for the operator A + G: a one-level hierarchy's dense
+    /// LU needs A + G itself (formed: small below [`COARSEST`]); otherwise the
+    /// finest level holds A only ([`Amg::finest_has_gram`]).
+    fn finish_with_gram(
+        levels: Vec<Level>,
+        a: Csr,
+        gram: Option<Gram>,
+        sizes: Vec<usize>,
+        options: AmgOptions,
+    ) -> Amg {
+        let one_level = levels.is_empty();
+        let a = match gram {
+            Some(g) if one_level => a.add(&g.formed()),
+            _ => a,
+        };
+        let mut amg = Amg::finish(levels, a, sizes, options);
+        amg.finest_has_gram = gram.is_some() && !one_level;
+        amg
     }
 
     /// The hierarchy of `a` (same pattern as the operator this one was built
@@ -262,18 +356,19 @@ impl Amg {
     /// the coarsest factor are redone — the strength graph, the aggregation and
     /// the local QRs (which depend only weakly on the values along a Newton
     /// solve) are kept (PyAMG's "reuse the aggregation" for a sequence of
-    /// related matrices).
-    pub fn refresh(&self, a: Csr) -> Result<Amg, String> {
+    /// related matrices). With `gram` the operator is A + G ([`Amg::with_gram`]).
+    pub fn refresh(&self, a: Csr, gram: Option<Gram>) -> Result<Amg, String> {
         let mut levels = Vec::with_capacity(self.levels.len());
         let mut a = a;
         let mut sizes = vec![a.n_rows()];
         for old in &self.levels {
-            let (level, ac) = Level::new(a, old.t.clone())?;
+            let finest_gram = if levels.is_empty() { gram } else { None };
+            let (level, ac) = Level::new(a, finest_gram, old.t.clone())?;
             sizes.push(ac.n_rows());
             levels.push(level);
             a = ac;
         }
-        Ok(Amg::finish(levels, a, sizes, self.options))
+        Ok(Amg::finish_with_gram(levels, a, gram, sizes, self.options))
     }
 
     /// Bytes held by the hierarchy (operators, prolongators, tentatives and
@@ -312,8 +407,11 @@ impl Amg {
             coarse,
             coarse_n: n,
             finest_held: true,
+            finest_has_gram: false,
             options,
             sizes,
+            #[cfg(test)]
+            coarsest: a,
         }
     }
 
@@ -323,6 +421,7 @@ impl Amg {
     #[cfg_attr(not(test), allow(dead_code))]
     pub fn vcycle(&self, b: &[f64]) -> Vec<f64> {
         assert!(self.finest_held, "the finest operator was released");
+        assert!(!self.finest_has_gram, "the finest level holds A, not A + G");
         self.cycle(0, b, &|x: &[f64]| self.levels[0].a.mul(x))
     }
 
@@ -362,6 +461,35 @@ impl Amg {
         self
     }
 
+    /// The operator of level `l` (the coarsest's too), for the tests.
+    #[cfg(test)]
+    pub fn operator(&self, l: usize) -> &Csr {
+        self.levels.get(l).map_or(&self.coarsest, |lv| &lv.a)
+    }
+
+    /// The finest level's smoother data (D⁻¹'s entries, the ρ(D⁻¹A)
+    /// estimate), for the tests.
+    #[cfg(test)]
+    pub fn finest_smoother(&self) -> (&[f64], f64) {
+        (&self.levels[0].inv_diag, self.levels[0].rho)
+    }
+
+    /// The prolongator from level `l + 1` to level `l`, for the tests.
+    #[cfg(test)]
+    pub fn prolongator(&self, l: usize) -> &Csr {
+        &self.levels[l].p
+    }
+
+    /// This hierarchy with `a` held as its finest operator (the tests
+    /// compare the cycle of a formed A + G with [`Amg::vcycle_with`]'s).
+    #[cfg(test)]
+    pub fn with_finest(mut self, a: Csr) -> Amg {
+        self.levels[0].a = a;
+        self.finest_held = true;
+        self.finest_has_gram = false;
+        self
+    }
+
     fn cycle(&self, l: usize, b: &[f64], fine: &(dyn Fn(&[f64]) -> Vec<f64> + Sync)) -> Vec<f64> {
         if l == self.levels.len() {
             use faer::prelude::Solve;
@@ -388,12 +516,38 @@ impl Amg {
 impl Level {
     /// The level of operator `a` with tentative prolongator `t`, and the next
     /// coarser operator Pᵀ A P.
-    fn new(a: Csr, t: Csr) -> Result<(Level, Csr), String> {
-        let inv_diag = inverse_diagonal(&a)?;
-        let rho = spectral_radius(&a, &inv_diag);
-        let p = smooth_prolongator(&a, &inv_diag, rho, &t);
+    /// With `gram` G the level's operator is A + G: P smoothed with A and
+    /// A + G's diagonal D_γ (ω from ρ(D_γ⁻¹A)), the smoother's diagonal and ρ
+    /// from A + G, and the coarse operator Pᵀ A P + Pᵀ G P (the Galerkin
+    /// product of A + G, exactly). Only diag(A + G) need be positive: a
+    /// stretched state's geometric stiffness can make some A_ii ≤ 0 where
+    /// G_ii > 0 lifts it, and the formed A_γ's hierarchy took that.
+    fn new(a: Csr, gram: Option<Gram>, t: Csr) -> Result<(Level, Csr), String> {
+        let inv_diag = match gram {
+            None => inverse_diagonal(&a)?,
+            Some(g) => {
+                let diag = a.diagonal().into_iter().zip(g.diagonal());
+                positive_inverse(
+                    diag.map(|(d, e)| d + e).collect(),
+                    "the augmented displacement block A + K_up Γ K_upᵀ",
+                )?
+            }
+        };
+        let rho_a = spectral_radius(&a, &inv_diag);
+        let p = smooth_prolongator(&a, &inv_diag, rho_a, &t);
         // R = Pᵀ only while the Galerkin product needs its rows
         let ac = galerkin(&p.transpose(), &a, &p);
+        let (rho, ac) = match gram {
+            None => (rho_a, ac),
+            Some(g) => {
+                let op = |x: &[f64]| {
+                    let mut y = a.mul(x);
+                    g.add_to(x, &mut y);
+                    y
+                };
+                (spectral_radius_of(&op, &inv_diag), ac.add(&g.coarse(&p)))
+            }
+        };
         let level = Level {
             a,
             inv_diag,
@@ -486,7 +640,13 @@ fn from_rows(rows: Vec<Vec<(u32, f64)>>, n_cols: usize) -> Csr {
 }
 
 fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {
-    a.diagonal()
+    positive_inverse(a.diagonal(), "the displacement block")
+}
+
+/// 1/d for each entry of `diagonal`, the diagonal of `what`; an error names
+/// the first entry that is not positive.
+fn positive_inverse(diagonal: Vec<f64>, what: &str) -> Result<Vec<f64>, String> {
+    diagonal
         .into_iter()
         .enumerate()
         .map(|(i, d)| {
@@ -494,7 +654,8 @@ fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {
                 Ok(1.0 / d)
             } else {
                 Err(format!(
-                    "the displacement block's diagonal entry {i} is {d}, not positive"
+                    "diagonal entry {i} of {what} is {d}, not positive (the AMG's \
+                     smoother divides by it)"
                 ))
             }
         })
@@ -503,7 +664,7 @@ fn inverse_diagonal(a: &Csr) -> Result<Vec<f64>, String> {
 
 /// ρ(D⁻¹A) by 15 power iterations from a fixed start (deterministic),
 /// 5 % added as PyAMG does for a lower estimate's safety.
-fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
+pub(crate) fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
     spectral_radius_of(&|x: &[f64]| a.mul(x), inv_diag)
 }
 
@@ -816,6 +977,76 @@ mod tests {
         for (s, f) in rows.v.iter().zip(&two_step.v) {
             assert!((s - f).abs() <= 1e-13 * (1.0 + f.abs()), "{s} against {f}");
         }
+    }
+
+    /// The 1-D Laplacian with one diagonal entry made negative (A_ii = −0.5)
+    /// and a Gram term G = k w kᵀ (k = e_i, w = 3) that lifts it
+    /// (diag(A + G)_i = 2.5, A + G diagonally dominant): A alone is refused,
+    /// naming the entry, while the hierarchy of A + G is built, its finest
+    /// smoother's diagonal is 1/diag(A + G), and its V-cycle (A + G applied
+    /// through G's factor) converges as a stationary iteration.
+    #[test]
+    fn the_gram_hierarchy_needs_only_a_positive_diagonal_of_a_plus_g() {
+        let (n, bad) = (2000usize, 700usize);
+        let mut rp = vec![0];
+        let (mut ci, mut v) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in i.saturating_sub(1)..(i + 2).min(n) {
+                ci.push(j as u32);
+                v.push(match (i == j, i == bad) {
+                    (true, true) => -0.5,
+                    (true, false) => 2.0,
+                    _ => -1.0,
+                });
+            }
+            rp.push(ci.len());
+        }
+        let a = Csr {
+            n_cols: n,
+            rp,
+            ci,
+            v,
+        };
+        let k = Csr {
+            n_cols: 1,
+            rp: (0..=n).map(|i| usize::from(i > bad)).collect(),
+            ci: vec![0],
+            v: vec![1.0],
+        };
+        let weight = [3.0];
+        let gram = Gram {
+            k: &k,
+            weight: &weight,
+        };
+        let nns = || NearNullspace {
+            node: (0..n as u32).collect(),
+            n_nodes: n,
+            basis: vec![1.0; n],
+            k: 1,
+        };
+        let err = Amg::new(a.clone(), nns())
+            .err()
+            .expect("A alone has A_ii < 0");
+        assert!(err.contains(&format!("entry {bad} ")), "{err}");
+        let amg = Amg::with_gram(a.clone(), Some(gram), nns(), AmgOptions::default()).unwrap();
+        assert!(amg.sizes.len() >= 2, "{:?}", amg.sizes);
+        let (inv_diag, _) = amg.finest_smoother();
+        assert_eq!(inv_diag[bad], 1.0 / 2.5);
+        let fine = |x: &[f64]| {
+            let mut y = a.mul(x);
+            gram.add_to(x, &mut y);
+            y
+        };
+        let b: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.37).sin()).collect();
+        let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let (mut x, mut res) = (vec![0.0; n], b.clone());
+        for _ in 0..10 {
+            let e = amg.vcycle_with(&res, &fine);
+            x.iter_mut().zip(&e).for_each(|(xi, ei)| *xi += ei);
+            res = b.iter().zip(fine(&x)).map(|(bi, ai)| bi - ai).collect();
+        }
+        let rate = (norm(&res) / norm(&b)).powf(0.1);
+        assert!(rate < 0.7, "{rate}");
     }
 
     /// The 1-D Laplacian (one unknown per node, constants as the

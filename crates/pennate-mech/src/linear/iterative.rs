@@ -31,7 +31,9 @@
 //! With `augmentation` γ > 0 (the default, γ = 1) the system is solved in its
 //! augmented-Lagrangian form (iterative/augmented.rs; Benzi & Olshanskii
 //! 2006), which on the stretched bipennate block needs 2.3–2.7× fewer
-//! iterations (docs/notes/iterative.md, iter3).
+//! iterations (docs/notes/iterative.md, iter3). Its displacement block
+//! A_γ = A + K_up Γ K_upᵀ is never formed (5–7.5× A's entries, iter17): the
+//! AMG takes the Gram term as its factor ([`super::amg::Gram`]; amg17).
 //!
 //! Memory: the tangent and its u32 pattern (the direct path's), a transpose
 //! map, the AMG hierarchy (its finest level applied through the tangent's own
@@ -358,10 +360,10 @@ impl IterativeSolver {
         let aug = self
             .augmentation
             .map(|gamma| Augmentation::new(gamma, pattern, values, layout, &blocks));
-        let a = blocks.a.take().map(|a| match &aug {
-            Some(al) => al.augment_block(&a, &blocks.k_up),
-            None => a,
-        });
+        // the AMG sees A + K_up Γ K_upᵀ through its factor (amg::Gram): the
+        // formed sum has 5–7.5× A's entries (docs/notes/iterative.md, iter17)
+        let a = blocks.a.take();
+        let gram = aug.as_ref().map(|al| al.gram(&blocks.k_up));
         let kept = match (reuse, self.kept.take()) {
             (Reuse::Keep, Some(mut k)) => {
                 let fine =
@@ -373,7 +375,7 @@ impl IterativeSolver {
                 let a = a.expect("displacement block built");
                 fresh(
                     k.amg
-                        .refresh(a)
+                        .refresh(a, gram)
                         .map_err(MechError::Linear)?
                         .release_finest(),
                 )
@@ -381,7 +383,7 @@ impl IterativeSolver {
             (_, _) => {
                 let a = a.expect("displacement block built");
                 let nns = rigid_body_modes(layout, &self.geometry);
-                let amg = Amg::with_options(a, nns, self.amg_options);
+                let amg = Amg::with_gram(a, gram, nns, self.amg_options);
                 fresh(amg.map_err(MechError::Linear)?.release_finest())
             }
         };
@@ -809,7 +811,7 @@ impl System<'_> {
     }
 
     /// The finest level's operator: the displacement block through the
-    /// tangent's values, plus the augmentation's K_up W⁻¹ K_upᵀ.
+    /// tangent's values, plus the augmentation's K_up Γ K_upᵀ (Γ = γ W⁻¹).
     fn fine(&self, x: &[f64]) -> Vec<f64> {
         fine_product(
             self.pattern,
