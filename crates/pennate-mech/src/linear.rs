@@ -57,15 +57,17 @@ pub mod ordering;
 
 pub use ordering::Ordering;
 
-/// Index type of the direct path's sparse structures: the solver's own copy
-/// of the tangent pattern, its upper (symmetric) part and the symbolic LDLᵀ.
-/// u32, not usize: half their memory (the solver's copy of the pattern alone
-/// is 4 bytes × nonzeros less, ≈ 90 MB at 111 k unknowns; docs/notes/mech.md,
-/// issue 17 sixth session). A tangent past u32::MAX nonzeros is refused at its
-/// first solve. The assembly's pattern ([`crate::assembly::Pattern`]) is built
-/// in this type so that the solver shares it instead of copying it
-/// ([`LinearSolver::with_shared_pattern`]; ninth session); other callers hand
-/// the solver a usize pattern ([`LinearSolver::new`]).
+/// Index type of the direct path's sparse structures: the tangent pattern
+/// (the assembly's, shared with the solver), its upper (symmetric) part and
+/// the symbolic LDLᵀ. u32, not usize: half their memory (4 bytes × nonzeros
+/// less per structure, ≈ 90 MB at 111 k unknowns; docs/notes/mech.md, issue
+/// 17 sixth session). The assembly's pattern ([`crate::assembly::Pattern`])
+/// is built in this type and the solver shares it instead of copying it
+/// ([`LinearSolver::with_shared_pattern`]; ninth session): a block past
+/// u32::MAX nonzeros or i32::MAX unknowns is refused when that pattern is
+/// built. Other callers hand the solver a usize pattern
+/// ([`LinearSolver::new`]), which is converted and refused at its first solve
+/// if past u32::MAX nonzeros.
 pub type FactorIndex = u32;
 
 /// Which factorisation the solver uses.
@@ -398,6 +400,13 @@ impl LinearSolver {
         self.memory_budget = bytes;
     }
 
+    /// The pattern this solver factors (tests: that it is the assembly's,
+    /// not a copy).
+    #[cfg(test)]
+    pub(crate) fn pattern_arc(&self) -> &Arc<SymbolicSparseColMat<FactorIndex>> {
+        &self.pattern
+    }
+
     /// The memory budget set (so a rebuilt solver keeps it).
     pub(crate) fn memory_budget(&self) -> Option<u64> {
         self.memory_budget
@@ -406,11 +415,7 @@ impl LinearSolver {
     /// The error of a pattern too large for [`FactorIndex`].
     fn oversize_error(&self) -> Option<MechError> {
         self.oversize.map(|nnz| {
-            MechError::Linear(format!(
-                "the tangent has {nnz} nonzeros, more than the {} this solver indexes; use fewer \
-                 or lower-order elements",
-                FactorIndex::MAX
-            ))
+            crate::assembly::global::too_many(&format!("{nnz} nonzeros"), FactorIndex::MAX as usize)
         })
     }
 
@@ -855,7 +860,9 @@ fn narrow_pattern<I: faer::Index>(
 ) -> Option<SymbolicSparseColMat<FactorIndex>> {
     let n = pattern.nrows();
     let cp = pattern.col_ptr();
-    if cp[n].zx() > FactorIndex::MAX as usize || n > FactorIndex::MAX as usize {
+    // faer's new_checked asserts n ≤ I::Signed::MAX (i32::MAX for u32)
+    let max_n = i32::MAX as usize;
+    if cp[n].zx() > FactorIndex::MAX as usize || n > max_n {
         return None;
     }
     let ncp = cp.iter().map(|&k| k.zx() as FactorIndex).collect();

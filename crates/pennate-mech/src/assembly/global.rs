@@ -239,7 +239,9 @@ impl Pattern {
 /// every element's whole list into each of its columns and sorted the
 /// duplicates away: 140 s of wall at 295 k unknowns (docs/notes/mech.md,
 /// issue 17 sixth session). Indices are [`FactorIndex`]: a block of more
-/// unknowns or nonzeros than it counts is refused.
+/// nonzeros than it counts, or more unknowns than its signed counterpart
+/// (faer's `SymbolicSparseColMat::new_checked` asserts nrows, ncols ≤
+/// `I::Signed::MAX`, i32::MAX for u32), is refused.
 fn columns(
     locals: &[Vec<usize>],
     free: &[usize],
@@ -247,8 +249,9 @@ fn columns(
     n_elements: usize,
     couplings: &[(usize, usize)],
 ) -> Result<(Vec<FactorIndex>, Vec<FactorIndex>), MechError> {
-    if n_free > FactorIndex::MAX as usize {
-        return Err(too_many(format!("{n_free} free unknowns")));
+    let max_unknowns = i32::MAX as usize;
+    if n_free > max_unknowns {
+        return Err(too_many(&format!("{n_free} free unknowns"), max_unknowns));
     }
     let free_lists: Vec<Vec<usize>> = locals
         .par_iter()
@@ -281,7 +284,7 @@ fn columns(
                             for &r in list {
                                 if mark[r] != c {
                                     mark[r] = c;
-                                    // r < n_free ≤ FactorIndex::MAX (checked above)
+                                    // r < n_free ≤ i32::MAX (checked above)
                                     rows.push(r as FactorIndex);
                                 }
                             }
@@ -296,7 +299,10 @@ fn columns(
         .collect();
     let nnz: usize = chunks.iter().map(|(r, _)| r.len()).sum();
     if nnz > FactorIndex::MAX as usize {
-        return Err(too_many(format!("{nnz} nonzeros")));
+        return Err(too_many(
+            &format!("{nnz} nonzeros"),
+            FactorIndex::MAX as usize,
+        ));
     }
     let mut col_ptr = Vec::with_capacity(n_free + 1);
     let mut row_idx = Vec::with_capacity(nnz);
@@ -312,12 +318,12 @@ fn columns(
 }
 
 /// The refusal of a free–free block larger than [`FactorIndex`] indexes
-/// (`what`: its count).
-fn too_many(what: String) -> MechError {
+/// (`what`: its count; `limit`: the most the solver indexes). Shared with
+/// the linear solver's own refusal of a usize pattern too large.
+pub(crate) fn too_many(what: &str, limit: usize) -> MechError {
     MechError::Linear(format!(
-        "the tangent has {what}, more than the {} the solver indexes; use fewer or lower-order \
-         elements",
-        FactorIndex::MAX
+        "the tangent has {what}, more than the {limit} the solver indexes; use fewer or \
+         lower-order elements"
     ))
 }
 

@@ -254,6 +254,12 @@ impl CoupledForms {
         found
     }
 
+    /// Puts back reserved couplings saved from [`Self::couplings`] (after
+    /// a refused pattern rebuild, so they match the pattern kept).
+    pub(crate) fn set_couplings(&mut self, reserved: Vec<(usize, usize)>) {
+        self.reserved = reserved;
+    }
+
     /// Reserves `pairs` too (the pattern must then be rebuilt).
     pub(crate) fn reserve(&mut self, pairs: &[(usize, usize)]) {
         self.reserved.extend_from_slice(pairs);

@@ -188,7 +188,11 @@ impl Solver {
             )));
         }
         self.contact.coupled.push(forms);
-        self.rebuild_pattern()
+        // a refused rebuild keeps the old pattern, so the pair must go too
+        // (else the contact state lists couplings the pattern lacks)
+        self.rebuild_pattern().inspect_err(|_| {
+            self.contact.coupled.pop();
+        })
     }
 
     /// Rebuilds the pattern and the linear solver with every body pair's
@@ -240,8 +244,15 @@ impl Solver {
 
     /// Reserves the element pairs pressed points needed outside the pattern
     /// during the last increment; `true` if there were any (the pattern was
-    /// then rebuilt).
+    /// then rebuilt). If the rebuild is refused, every pair's reserved
+    /// couplings are put back as they were, matching the old pattern kept.
     fn reserve_escapes(&mut self) -> Result<bool, MechError> {
+        let before: Vec<Vec<(usize, usize)>> = self
+            .contact
+            .coupled
+            .iter()
+            .map(|p| p.couplings().to_vec())
+            .collect();
         let mut any = false;
         for pair in &mut self.contact.coupled {
             let escaped = pair.take_escapes();
@@ -251,8 +262,13 @@ impl Solver {
             }
         }
         if any {
+            if let Err(e) = self.rebuild_pattern() {
+                for (pair, reserved) in self.contact.coupled.iter_mut().zip(before) {
+                    pair.set_couplings(reserved);
+                }
+                return Err(e);
+            }
             self.contact.pattern_rebuilds += 1;
-            self.rebuild_pattern()?;
         }
         Ok(any)
     }

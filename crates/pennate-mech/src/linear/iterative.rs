@@ -1043,6 +1043,14 @@ pub(super) mod tests {
         Solver::new(problem).unwrap()
     }
 
+    /// The linear solver holds the assembly's pattern itself (one
+    /// allocation, no u32 copy; docs/notes/mech.md, issue 17 ninth session).
+    #[test]
+    fn the_linear_solver_shares_the_assembly_pattern() {
+        let s = block([2, 1, 1]);
+        assert!(Arc::ptr_eq(&s.pattern.symbolic, s.linear.pattern_arc()));
+    }
+
     /// The solver's tangent pattern with the direct path's u32 indices (what
     /// [`crate::linear::LinearSolver`] hands the iterative path).
     pub(super) fn narrow(s: &Solver) -> SymbolicSparseColMat<FactorIndex> {
