@@ -2,7 +2,7 @@
 //! differentiation of W(E) for every law.
 
 use pennate_mech::law::{Law, derivatives_by_ad};
-use pennate_mech::{Guccione, MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm};
+use pennate_mech::{Guccione, Isochoric, MooneyRivlin, NeoHookean, PoleZero, PoleZeroForm};
 
 fn laws() -> Vec<Box<dyn Law>> {
     let mut sym = PoleZero::rabbit();
@@ -64,6 +64,49 @@ fn hand_derivatives_match_automatic_differentiation() {
             }
         }
     }
+}
+
+/// The residual's gradient ([`Law::gradient`], by hand without the Hessian
+/// for Guccione and the isochoric wrapper) is the tangent's
+/// ([`Law::derivatives`]), bit for bit, for every built-in law plain and
+/// isochoric; both refuse the same pole strains.
+#[test]
+fn the_residual_gradient_is_the_tangent_gradient() {
+    let strains = [
+        [0.05, -0.02, -0.03, 0.01, -0.015, 0.02],
+        [-0.1, 0.04, 0.05, -0.03, 0.02, -0.01],
+        [0.2, -0.08, -0.07, 0.0, 0.0, 0.0],
+        [0.0, 0.2, 0.0, 0.0, 0.0, 0.0],
+        [0.0; 6],
+    ];
+    let isochoric = laws()
+        .into_iter()
+        .map(|m| Box::new(Isochoric::new(m)) as Box<dyn Law>);
+    let (mut compared, mut refused) = (0, 0);
+    for m in laws().into_iter().chain(isochoric) {
+        for e in &strains {
+            match (m.derivatives(e), m.gradient(e)) {
+                (Ok(d), Ok(g)) => {
+                    assert_eq!(g, d.gradient, "{} at {e:?}", m.name());
+                    compared += 1;
+                }
+                (Err(a), Err(b)) => {
+                    assert_eq!(a.component, b.component, "{} at {e:?}", m.name());
+                    refused += 1;
+                }
+                (d, g) => panic!(
+                    "{} at {e:?}: {d:?} vs {g:?}",
+                    m.name(),
+                    d = d.is_ok(),
+                    g = g.is_ok()
+                ),
+            }
+        }
+    }
+    assert!(
+        compared > 40 && refused > 0,
+        "{compared} compared, {refused} refused"
+    );
 }
 
 #[test]

@@ -1,12 +1,12 @@
 //! The assembled Newton tangent equals the finite-difference derivative of the
-//! residual at deformed states, for every law, with follower pressure, active
-//! tension and the pressure unknowns.
+//! residual at deformed states, for every law (the isochoric wrapper
+//! included), with follower pressure, active tension and the pressure unknowns.
 
 use std::sync::Arc;
 
 use pennate_mech::{
     ActiveModel, ActiveTension, Constraint, FibreSource, Guccione, HillMuscle, Incompressibility,
-    Law, Load, MooneyRivlin, NeoHookean, PoleZero, Problem, Solver, Target,
+    Isochoric, Law, Load, MooneyRivlin, NeoHookean, PoleZero, Problem, Solver, Target,
 };
 use pennate_mesh::generate::{BoxBasis, generate_box, land_ellipsoid};
 
@@ -84,6 +84,15 @@ fn tangent_matches_finite_differences_on_boxes() {
             bfs: 4.0,
         }),
         law(PoleZero::human(2)),
+        // the isochoric wrapper's hand chain rule through Ē (Land problem 2's
+        // Guccione constants, and an isotropic inner law)
+        law(Isochoric::new(Box::new(Guccione {
+            c: 0.01,
+            bf: 1.0,
+            bt: 1.0,
+            bfs: 1.0,
+        }))),
+        law(Isochoric::new(Box::new(NeoHookean { c1: 0.0123 }))),
     ];
     for basis in [
         BoxBasis::LinearLagrange,

@@ -7,8 +7,9 @@
 //! with it, in pennate and in FEniCSx alike). Derivatives by the chain rule
 //! through Ē, written by hand (`chain_rule`) on the inner law's own
 //! derivatives; the hyper-dual automatic differentiation of the composite,
-//! which they replace (≈ 20 % of the whole Land problem 2 solve's CPU at
-//! 16×12×4, issue 17 ninth session), stays as the tests' reference.
+//! which they replace (the saving measured on the Land problem 2 solve at
+//! 16×12×4: docs/notes/mech.md, issue 17 ninth session), stays as the tests'
+//! reference.
 
 use num_dual::DualNum;
 
@@ -297,38 +298,54 @@ mod tests {
         v.into_iter().fold(0.0f64, |m, x| m.max(x.abs()))
     }
 
+    /// How far Ē(`e`) lies inside the rabbit pole-zero poles (both forms'
+    /// inner law in [`inner_laws`]): min over components of a_i − |Ē_i|.
+    fn pole_margin(e: &[f64; 6]) -> f64 {
+        let (ebar, a) = (isochoric_strain(e), PoleZero::rabbit().a);
+        (0..6)
+            .map(|i| a[i] - ebar[i].abs())
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// The hand chain rule through Ē agrees with hyper-dual automatic
     /// differentiation of the composite W(Ē(E)) (the derivatives it
     /// replaced) to 1e-12 of the largest entry, on random deformation
-    /// gradients (small and large) for every built-in inner law; the
-    /// residual's gradient is the tangent's, bit for bit.
+    /// gradients (small and large) for every built-in inner law; the energy
+    /// is the plain f64 energy's to 1e-12 of |W| + max|g| max|e| (its
+    /// round-off scale: W is second order in the deviatoric strain, so
+    /// |W| alone is near the noise floor); the residual's gradient is the
+    /// tangent's, bit for bit. Pole-zero strains past a pole of Ē are
+    /// refused by both paths (some of the large set are); admissible ones
+    /// within 1e-2 of a pole are skipped, where the energy's own
+    /// conditioning (k/(a − Ē)^b) amplifies round-off in both evaluations
+    /// past 1e-12, whatever the chain rule does.
     #[test]
     fn the_hand_chain_rule_matches_automatic_differentiation() {
-        let mut checked = 0;
+        let (mut checked, mut refused) = (0, 0);
         for inner in inner_laws() {
             let law = Isochoric::new(inner);
-            // the pole-zero laws only at small strains: near a pole the
-            // energy's own conditioning (k/(a − E)^b) amplifies round-off in
-            // both evaluations past 1e-12, whatever the chain rule does
-            let large = if law.name() == "pole-zero" { 0.05 } else { 0.3 };
-            let strains = [random_strains(40, 0.05, 1), random_strains(40, large, 2)].concat();
+            let pole_zero = law.name() == "pole-zero";
+            let strains = [random_strains(40, 0.05, 1), random_strains(40, 0.3, 2)].concat();
             for e in &strains {
                 let Ok(hand) = law.derivatives(e) else {
                     // a pole of the inner law: the residual's path refuses it too
-                    assert!(law.gradient(e).is_err());
+                    assert!(pole_zero && law.gradient(e).is_err());
+                    refused += 1;
                     continue;
                 };
+                if pole_zero && pole_margin(e) < 1e-2 {
+                    continue;
+                }
                 let ad = derivatives_by_ad(&law, e);
                 let (gs, hs) = (max_abs(&ad.gradient), max_abs(ad.hessian.iter().flatten()));
                 assert!(gs > 0.0 && hs > 0.0);
                 let name = law.name();
-                let dw = (hand.energy - ad.energy).abs();
+                let w = law.energy_f64(e);
+                let dw = (hand.energy - w).abs();
                 assert!(
-                    dw <= 1e-12 * ad.energy.abs(),
-                    "{}: W {} vs {} at {e:?}",
-                    law.name(),
-                    hand.energy,
-                    ad.energy
+                    dw <= 1e-12 * (w.abs() + gs * max_abs(e)),
+                    "{name}: W {} vs {w} at {e:?}",
+                    hand.energy
                 );
                 for i in 0..6 {
                     let dg = (hand.gradient[i] - ad.gradient[i]).abs();
@@ -353,9 +370,29 @@ mod tests {
                 checked += 1;
             }
         }
-        // most strains are admissible for every law (the pole-zero laws
-        // refuse some of the large ones)
-        assert!(checked > 6 * 60, "{checked} strains checked");
+        // most strains are admissible for every law; the pole branch ran
+        assert!(checked > 6 * 50, "{checked} strains checked");
+        assert!(refused > 0, "no strain reached a pole");
+    }
+
+    /// E22 = 0.2 puts Ē22 ≈ 0.126 past the rabbit set's transverse pole
+    /// 0.097 (Ē11 = Ē33 ≈ −0.053 inside it): both the tangent's and the
+    /// residual's paths refuse it, naming component 22.
+    #[test]
+    fn a_strain_past_a_pole_of_the_isochoric_strain_is_refused() {
+        let e: [f64; 6] = [0.0, 0.2, 0.0, 0.0, 0.0, 0.0];
+        let ebar = isochoric_strain(&e);
+        assert!((ebar[1] - 0.1258).abs() < 1e-3, "{ebar:?}");
+        for form in [PoleZeroForm::Standard, PoleZeroForm::Symmetric] {
+            let mut inner = PoleZero::rabbit();
+            inner.form = form;
+            let law = Isochoric::new(Box::new(inner));
+            let v = law.derivatives(&e).expect_err("past the pole");
+            assert_eq!((v.component, v.pole), (1, 0.097), "{form:?}");
+            assert!((v.strain - ebar[1]).abs() < 1e-15);
+            let v = law.gradient(&e).expect_err("past the pole");
+            assert_eq!((v.component, v.pole), (1, 0.097), "{form:?}");
+        }
     }
 
     /// An inverted state (det C ≤ 0) gives non-finite values, which the

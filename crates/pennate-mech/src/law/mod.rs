@@ -73,8 +73,9 @@ pub const COMPONENT_NAMES: [&str; 6] = ["E11", "E22", "E33", "E12", "E13", "E23"
 /// Hessian with respect to the six strain components.
 pub type HyperDual6 = num_dual::Dual2SVec64<6>;
 
-/// First-order dual numbers in six variables (value and gradient): what a
-/// residual needs of a law, 7 numbers per operation against the hyper-dual's 43.
+/// First-order dual numbers in six variables (value and gradient), 7 numbers
+/// per operation against the hyper-dual's 43: [`gradient_by_ad`], a
+/// reference for the gradient alone (the laws' residual gradients are by hand).
 pub type Dual6 = num_dual::DualSVec64<6>;
 
 /// W, its gradient g_i = ∂W/∂E_i and Hessian H_ij = ∂²W/∂E_i∂E_j with respect to the
@@ -236,7 +237,9 @@ pub trait Law: EnergyEval + std::fmt::Debug + Send + Sync {
 
     /// Energy, gradient and Hessian at `e`; `Err` at or past a pole. The default
     /// checks the poles and differentiates [`StrainEnergy::energy`] automatically;
-    /// laws override it with hand derivatives for speed.
+    /// laws override it with hand derivatives for speed. The Hessian must be
+    /// symmetric (it is a second derivative; [`Isochoric`]'s chain rule reads
+    /// h's rows as its columns).
     fn derivatives(&self, e: &[f64; 6]) -> Result<LawDerivatives, PoleViolation> {
         self.check_strain(e)?;
         Ok(derivatives_by_ad(self, e))
@@ -244,10 +247,11 @@ pub trait Law: EnergyEval + std::fmt::Debug + Send + Sync {
 
     /// The gradient ∂W/∂e alone (a residual needs no Hessian); `Err` at or
     /// past a pole. The default takes it from [`Law::derivatives`], so a law
-    /// with hand derivatives gives the same numbers in residual and tangent;
-    /// [`Isochoric`] overrides it with first-order automatic differentiation
-    /// ([`gradient_by_ad`]), which made its residual assembly cost a quarter of
-    /// a tangent one instead of a ninth (issue 17 §2).
+    /// with hand derivatives gives the same numbers in residual and tangent.
+    /// [`Guccione`] and [`Isochoric`] override it by hand without the Hessian
+    /// (the isochoric wrapper: the chain rule through Ē on the inner law's
+    /// gradient, the same formula as its tangent's gradient; issue 17 ninth
+    /// session), so the residual assembly skips the Hessian's cost.
     fn gradient(&self, e: &[f64; 6]) -> Result<[f64; 6], PoleViolation> {
         self.derivatives(e).map(|d| d.gradient)
     }
