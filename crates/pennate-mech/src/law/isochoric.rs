@@ -120,7 +120,7 @@ impl Law for Isochoric {
         Ok(LawDerivatives {
             energy: inner.energy,
             gradient: map.gradient(&inner.gradient),
-            hessian: map.hessian(&inner.gradient, &inner.hessian),
+            hessian: chain_rule(&map, &inner.gradient, &inner.hessian),
         })
     }
     /// The chain rule on the inner law's gradient alone (the residual's
@@ -189,11 +189,6 @@ impl ScaleDerivatives {
     fn gradient(&self, g: &[f64; 6]) -> [f64; 6] {
         let gc = dot(g, &self.c);
         std::array::from_fn(|i| self.s * g[i] + 0.5 * self.ds[i] * gc)
-    }
-
-    /// See [`chain_rule`].
-    fn hessian(&self, g: &[f64; 6], h: &[[f64; 6]; 6]) -> [[f64; 6]; 6] {
-        chain_rule(self, g, h)
     }
 }
 
