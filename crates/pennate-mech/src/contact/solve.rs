@@ -247,30 +247,33 @@ impl Solver {
     /// then rebuilt). If the rebuild is refused, every pair's reserved
     /// couplings are put back as they were, matching the old pattern kept.
     fn reserve_escapes(&mut self) -> Result<bool, MechError> {
+        let escaped: Vec<Vec<(usize, usize)>> = self
+            .contact
+            .coupled
+            .iter()
+            .map(|p| p.take_escapes())
+            .collect();
+        if escaped.iter().all(|e| e.is_empty()) {
+            return Ok(false);
+        }
+        // saved only when a rebuild is due (a copy of every reserved list)
         let before: Vec<Vec<(usize, usize)>> = self
             .contact
             .coupled
             .iter()
             .map(|p| p.couplings().to_vec())
             .collect();
-        let mut any = false;
-        for pair in &mut self.contact.coupled {
-            let escaped = pair.take_escapes();
-            if !escaped.is_empty() {
-                pair.reserve(&escaped);
-                any = true;
-            }
+        for (pair, e) in self.contact.coupled.iter_mut().zip(&escaped) {
+            pair.reserve(e);
         }
-        if any {
-            if let Err(e) = self.rebuild_pattern() {
-                for (pair, reserved) in self.contact.coupled.iter_mut().zip(before) {
-                    pair.set_couplings(reserved);
-                }
-                return Err(e);
+        if let Err(e) = self.rebuild_pattern() {
+            for (pair, reserved) in self.contact.coupled.iter_mut().zip(before) {
+                pair.set_couplings(reserved);
             }
-            self.contact.pattern_rebuilds += 1;
+            return Err(e);
         }
-        Ok(any)
+        self.contact.pattern_rebuilds += 1;
+        Ok(true)
     }
 
     /// Refuses a face of `faces` that is not on the mesh's boundary.
