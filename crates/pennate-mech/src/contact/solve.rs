@@ -212,7 +212,11 @@ impl Solver {
             )));
         }
         self.contact.coupled.push(forms);
-        self.rebuild_pattern()
+        // a refused rebuild keeps the old pattern, so the pair must go too
+        // (else the contact state lists couplings the pattern lacks)
+        self.rebuild_pattern().inspect_err(|_| {
+            self.contact.coupled.pop();
+        })
     }
 
     /// Rebuilds the pattern and the linear solver with every body pair's
@@ -264,21 +268,36 @@ impl Solver {
 
     /// Reserves the element pairs pressed points needed outside the pattern
     /// during the last increment; `true` if there were any (the pattern was
-    /// then rebuilt).
+    /// then rebuilt). If the rebuild is refused, every pair's reserved
+    /// couplings are put back as they were, matching the old pattern kept.
     fn reserve_escapes(&mut self) -> Result<bool, MechError> {
-        let mut any = false;
-        for pair in &mut self.contact.coupled {
-            let escaped = pair.take_escapes();
-            if !escaped.is_empty() {
-                pair.reserve(&escaped);
-                any = true;
+        let escaped: Vec<Vec<(usize, usize)>> = self
+            .contact
+            .coupled
+            .iter()
+            .map(|p| p.take_escapes())
+            .collect();
+        if escaped.iter().all(|e| e.is_empty()) {
+            return Ok(false);
+        }
+        // saved only when a rebuild is due (a copy of every reserved list)
+        let before: Vec<Vec<(usize, usize)>> = self
+            .contact
+            .coupled
+            .iter()
+            .map(|p| p.couplings().to_vec())
+            .collect();
+        for (pair, e) in self.contact.coupled.iter_mut().zip(&escaped) {
+            pair.reserve(e);
+        }
+        if let Err(e) = self.rebuild_pattern() {
+            for (pair, reserved) in self.contact.coupled.iter_mut().zip(before) {
+                pair.set_couplings(reserved);
             }
+            return Err(e);
         }
-        if any {
-            self.contact.pattern_rebuilds += 1;
-            self.rebuild_pattern()?;
-        }
-        Ok(any)
+        self.contact.pattern_rebuilds += 1;
+        Ok(true)
     }
 
     /// Refuses a face of `faces` that is not on the mesh's boundary.
