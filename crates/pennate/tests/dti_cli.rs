@@ -1139,6 +1139,302 @@ fn dicom_input_errors_name_the_folder() {
     assert!(!ok && err.contains("cannot be used with"), "{err}");
 }
 
+// ------------------------------------------------- synthetic enhanced DICOM
+//
+// A compact enhanced multi-frame MR writer, local to this file: pennate-io's
+// (tests/dicom_series.rs) is a test helper of another crate, which integration
+// tests here cannot import.
+
+mod enhanced {
+    use std::path::Path;
+
+    use dicom::core::value::{DataSetSequence, PrimitiveValue, Value};
+    use dicom::core::{DataElement, Length, Tag, VR};
+    use dicom::object::{FileMetaTableBuilder, InMemDicomObject};
+
+    type El = DataElement<InMemDicomObject>;
+
+    fn ds(tag: Tag, v: &[f64]) -> El {
+        let s: Vec<String> = v.iter().map(|x| format!("{x:.10}")).collect();
+        DataElement::new(tag, VR::DS, PrimitiveValue::from(s.join("\\")))
+    }
+    fn fd(tag: Tag, v: &[f64]) -> El {
+        DataElement::new(
+            tag,
+            VR::FD,
+            PrimitiveValue::F64(v.iter().copied().collect()),
+        )
+    }
+    fn us(tag: Tag, v: u16) -> El {
+        DataElement::new(tag, VR::US, PrimitiveValue::from(v))
+    }
+    fn ul(tag: Tag, v: &[u32]) -> El {
+        DataElement::new(
+            tag,
+            VR::UL,
+            PrimitiveValue::U32(v.iter().copied().collect()),
+        )
+    }
+    fn text(tag: Tag, vr: VR, v: &str) -> El {
+        DataElement::new(tag, vr, PrimitiveValue::from(v))
+    }
+    fn seq(tag: Tag, items: Vec<El>) -> El {
+        let item = InMemDicomObject::from_element_iter(items);
+        DataElement::new(
+            tag,
+            VR::SQ,
+            Value::Sequence(DataSetSequence::new(vec![item], Length::UNDEFINED)),
+        )
+    }
+
+    /// Axial geometry (rows along +x = L, columns along +y = P, slices along +z),
+    /// 2 mm pixels, 3 mm slices: `dims` = (columns, rows, slices).
+    pub struct Series<'a> {
+        pub dims: [usize; 3],
+        /// (b in s/mm², LPS unit direction) per volume.
+        pub table: &'a [(f64, [f64; 3])],
+        /// RescaleSlope (physical = slope · stored).
+        pub slope: f64,
+        /// Stored value at (column, row, slice, volume).
+        pub stored: &'a dyn Fn(usize, usize, usize, usize) -> u16,
+    }
+
+    fn header(obj: &mut InMemDicomObject, s: &Series, frames: usize) {
+        let [cols, rows, _] = s.dims;
+        for e in [
+            text(Tag(0x0008, 0x0016), VR::UI, "1.2.840.10008.5.1.4.1.1.4.1"),
+            text(Tag(0x0008, 0x0018), VR::UI, "1.2.3.4.1500.1"),
+            text(Tag(0x0008, 0x0060), VR::CS, "MR"),
+            text(Tag(0x0018, 0x5100), VR::CS, "HFS"),
+            text(Tag(0x0020, 0x000E), VR::UI, "1.2.3.4.1500"),
+            text(Tag(0x0020, 0x0013), VR::IS, "1"),
+            text(Tag(0x0028, 0x0008), VR::IS, &frames.to_string()),
+            us(Tag(0x0028, 0x0002), 1),
+            text(Tag(0x0028, 0x0004), VR::CS, "MONOCHROME2"),
+            us(Tag(0x0028, 0x0010), rows as u16),
+            us(Tag(0x0028, 0x0011), cols as u16),
+            us(Tag(0x0028, 0x0100), 16),
+            us(Tag(0x0028, 0x0101), 16),
+            us(Tag(0x0028, 0x0102), 15),
+            us(Tag(0x0028, 0x0103), 0),
+        ] {
+            obj.put(e);
+        }
+        let shared = vec![
+            seq(
+                Tag(0x0028, 0x9110),
+                vec![
+                    ds(Tag(0x0028, 0x0030), &[2.0, 2.0]),
+                    ds(Tag(0x0018, 0x0050), &[3.0]),
+                ],
+            ),
+            seq(
+                Tag(0x0020, 0x9116),
+                vec![ds(Tag(0x0020, 0x0037), &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0])],
+            ),
+            seq(
+                Tag(0x0028, 0x9145),
+                vec![
+                    ds(Tag(0x0028, 0x1053), &[s.slope]),
+                    ds(Tag(0x0028, 0x1052), &[0.0]),
+                ],
+            ),
+        ];
+        obj.put(DataElement::new(
+            Tag(0x5200, 0x9229),
+            VR::SQ,
+            Value::Sequence(DataSetSequence::new(
+                vec![InMemDicomObject::from_element_iter(shared)],
+                Length::UNDEFINED,
+            )),
+        ));
+    }
+
+    /// Per-frame groups of slice `k`, volume `t`: position, stack and time index,
+    /// diffusion b and direction.
+    fn frame(k: usize, t: usize, b: f64, g: &[f64; 3]) -> InMemDicomObject {
+        let mut diff = vec![
+            fd(Tag(0x0018, 0x9087), &[b]),
+            text(
+                Tag(0x0018, 0x9075),
+                VR::CS,
+                if b > 0.0 { "DIRECTIONAL" } else { "NONE" },
+            ),
+        ];
+        if b > 0.0 {
+            diff.push(seq(Tag(0x0018, 0x9076), vec![fd(Tag(0x0018, 0x9089), g)]));
+        }
+        let (k1, t1) = (k as u32 + 1, t as u32 + 1);
+        InMemDicomObject::from_element_iter([
+            seq(
+                Tag(0x0020, 0x9111),
+                vec![
+                    text(Tag(0x0020, 0x9056), VR::SH, "1"),
+                    ul(Tag(0x0020, 0x9057), &[k1]),
+                    ul(Tag(0x0020, 0x9128), &[t1]),
+                    ul(Tag(0x0020, 0x9157), &[k1, t1]),
+                ],
+            ),
+            seq(
+                Tag(0x0020, 0x9113),
+                vec![ds(
+                    Tag(0x0020, 0x0032),
+                    &[-3.0, -2.0, 10.0 + 3.0 * k as f64],
+                )],
+            ),
+            seq(Tag(0x0018, 0x9117), diff),
+        ])
+    }
+
+    /// Writes the series as one enhanced MR file `path` (explicit VR little endian).
+    pub fn write(path: &Path, s: &Series) {
+        let [cols, rows, nz] = s.dims;
+        let mut obj = InMemDicomObject::new_empty();
+        header(&mut obj, s, nz * s.table.len());
+        let (mut frames, mut px) = (Vec::new(), Vec::new());
+        for (t, (b, g)) in s.table.iter().enumerate() {
+            for k in 0..nz {
+                frames.push(frame(k, t, *b, g));
+                for r in 0..rows {
+                    px.extend((0..cols).map(|c| (s.stored)(c, r, k, t)));
+                }
+            }
+        }
+        obj.put(DataElement::new(
+            Tag(0x5200, 0x9230),
+            VR::SQ,
+            Value::Sequence(DataSetSequence::new(frames, Length::UNDEFINED)),
+        ));
+        obj.put(DataElement::new(
+            Tag(0x7FE0, 0x0010),
+            VR::OW,
+            PrimitiveValue::U16(px.into()),
+        ));
+        obj.with_meta(FileMetaTableBuilder::new().transfer_syntax("1.2.840.10008.1.2.1"))
+            .unwrap()
+            .write_to_file(path)
+            .unwrap();
+    }
+}
+
+/// `dti fit --dicom` on a synthetic enhanced multi-frame series (4 × 3 × 2
+/// voxels, b0 + 9 directions at b = 1000 s/mm², stored as u16 with
+/// RescaleSlope 1/16) fits the tensor it was made from — eigenvalues
+/// (1.7, 0.3, 0.3)·1e-3 mm²/s, principal axis e along LPS (0.6, −0.5, 0.62) —
+/// and gives the same maps as `dti convert` followed by `dti fit` on the NIfTI.
+/// FA and MD are checked against the closed form, V1 against e in the image
+/// frame: for this axial series (rows along L, columns along P) the project's
+/// (dcm2niix's) bvec frame is LPS with y negated (docs/notes/dicom.md;
+/// pennate-io's `axial_series_follows_dcm2niix_conventions`), so V1 = ±(eₓ, −e_y, e_z).
+#[test]
+fn a_synthetic_enhanced_dicom_series_is_fitted_through_the_cli_as_its_nifti_conversion() {
+    let u = |v: [f64; 3]| Vector3::from(v).normalize();
+    let e = u([0.6, -0.5, 0.62]);
+    let (l_par, l_perp) = (1.7e-3, 0.3e-3);
+    // D = λ⊥ I + (λ∥ − λ⊥) e eᵀ (axially symmetric)
+    let d = Matrix3::identity() * l_perp + e * e.transpose() * (l_par - l_perp);
+    let s2 = std::f64::consts::FRAC_1_SQRT_2;
+    let mut table = vec![(0.0, [0.0; 3])];
+    for g in [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [s2, s2, 0.0],
+        [s2, -s2, 0.0],
+        [s2, 0.0, s2],
+        [s2, 0.0, -s2],
+        [0.0, s2, s2],
+        [0.0, s2, -s2],
+    ] {
+        table.push((1000.0, g));
+    }
+    let slope = 1.0 / 16.0; // exact in f32 (scl_slope) and in the DS string
+    let s0 = |c: usize, r: usize, k: usize| 1200.0 + 100.0 * (c + 2 * r + 5 * k) as f64;
+    let stored = |c: usize, r: usize, k: usize, t: usize| {
+        let (b, g) = table[t];
+        let g = Vector3::from(g);
+        let sig = s0(c, r, k) * (-b * (g.transpose() * d * g)[0]).exp();
+        (sig / slope).round() as u16
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let src = tmp.path().join("dicom");
+    std::fs::create_dir(&src).unwrap();
+    let dims = [4, 3, 2];
+    enhanced::write(
+        &src.join("EN0001"),
+        &enhanced::Series {
+            dims,
+            table: &table,
+            slope,
+            stored: &stored,
+        },
+    );
+
+    let out1 = tmp.path().join("fit_dicom");
+    ok(&["dti", "fit", "--dicom", s(&src), "--out", s(&out1)]);
+
+    // closed forms: MD = mean eigenvalue; FA = √(3/2)·|λ − MD|/|λ|
+    let l = [l_par, l_perp, l_perp];
+    let md = l.iter().sum::<f64>() / 3.0;
+    let fa = (1.5 * l.iter().map(|x| (x - md).powi(2)).sum::<f64>()
+        / l.iter().map(|x| x * x).sum::<f64>())
+    .sqrt();
+    let n = dims.iter().product::<usize>();
+    let fa1 = read_volume(&out1.join("FA.nii")).unwrap();
+    let md1 = read_volume(&out1.join("MD.nii")).unwrap();
+    let v1 = read_volume(&out1.join("V1.nii")).unwrap();
+    assert_eq!(fa1.dims[..3], dims);
+    let e_img = Vector3::new(e[0], -e[1], e[2]);
+    let (mut fa_err, mut md_err, mut dot_min) = (0.0f64, 0.0f64, 1.0f64);
+    for vox in 0..n {
+        fa_err = fa_err.max((fa1.data[vox] - fa).abs());
+        md_err = md_err.max((md1.data[vox] - md).abs());
+        let v = Vector3::new(v1.data[vox], v1.data[vox + n], v1.data[vox + 2 * n]);
+        dot_min = dot_min.min(v.dot(&e_img).abs());
+    }
+    eprintln!(
+        "FA {fa:.6}: max error {fa_err:.2e}; MD {md:.4e}: max error {md_err:.2e}; \
+         min |V1·e| {dot_min:.9}"
+    );
+    // u16 rounding: ≤ 0.5/16 on signals ≥ 219 (relative ≤ 1.5e-4 in ln S)
+    assert!(fa_err < 1e-3, "FA off by {fa_err}");
+    assert!(md_err < 1e-7, "MD off by {md_err}");
+    assert!(dot_min > 0.999, "V1 off e: |V1·e| = {dot_min}");
+
+    // the same series through its NIfTI + FSL conversion
+    let nii = tmp.path().join("nii/x.nii.gz");
+    ok(&["dti", "convert", s(&src), "--out", s(&nii)]);
+    let out2 = tmp.path().join("fit_nifti");
+    ok(&[
+        "dti",
+        "fit",
+        "--dwi",
+        s(&nii),
+        "--bval",
+        s(&tmp.path().join("nii/x.bval")),
+        "--bvec",
+        s(&tmp.path().join("nii/x.bvec")),
+        "--out",
+        s(&out2),
+    ]);
+    for map in ["FA", "MD", "V1", "L1", "L2", "L3"] {
+        let a = read_volume(&out1.join(format!("{map}.nii"))).unwrap();
+        let b = read_volume(&out2.join(format!("{map}.nii"))).unwrap();
+        assert_eq!(a.dims, b.dims, "{map}");
+        assert!((a.affine - b.affine).abs().max() < 1e-9, "{map}: affine");
+        let worst = a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst == 0.0,
+            "{map}: DICOM and NIfTI fits differ by {worst}"
+        );
+    }
+}
+
 /// `--within-mesh` ends every streamline where it leaves the mesh (a linear
 /// box covering the lower half of the tracts along their main axis), and
 /// `--fa-max` below the data's FA (0.41) stops every seed; a maximum at or
