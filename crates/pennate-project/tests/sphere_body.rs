@@ -23,6 +23,12 @@ const CENTRE: [f64; 3] = [0.0, 0.0, -2.0];
 /// symmetry planes, indented 0.1 mm by the rigid body `bone` (`master`: its
 /// `[[body]]` table, moving up 0.1 mm).
 fn problem(master: &str) -> String {
+    problem_pressed_by(master, "surface = \"body\"\nmaster_body = \"bone\"")
+}
+
+/// The same block, its `[[contact]]` master given by `surface` (the keys
+/// after `face`), beside the `[[body]]` tables of `master`.
+fn problem_pressed_by(master: &str, surface: &str) -> String {
     format!(
         r#"
 [[body]]
@@ -36,8 +42,7 @@ basis = "linear-lagrange"
 [[contact]]
 name = "point"
 face = "block.z0"
-surface = "body"
-master_body = "bone"
+{surface}
 # the penalty (penetration p/ε, the same in every variant compared): the
 # augmented Lagrangian's updates do not settle on the faceted STL (25
 # updates at load 0.89 with a 1e-5 mm tolerance, the point contact sliding
@@ -64,6 +69,12 @@ load_steps = 2
 
 /// The pair's force (N) and largest penetration (mm) of `text` in `dir`.
 fn solve(text: &str, dir: &Path) -> ([f64; 3], f64) {
+    let r = solve_report(text, dir);
+    (r.force, r.max_penetration)
+}
+
+/// The pair's contact report of `text` solved in `dir`.
+fn solve_report(text: &str, dir: &Path) -> pennate_mech::ContactReport {
     let file = ProblemFile::parse(text).unwrap();
     let (built, _) = file.build(dir).unwrap();
     let mut s = Solver::new(built.problem).unwrap();
@@ -71,8 +82,7 @@ fn solve(text: &str, dir: &Path) -> ([f64; 3], f64) {
         s.add_contact(pair).unwrap();
     }
     let sol = s.solve(&built.options).unwrap();
-    let r = &s.contact_report(&sol)[0];
-    (r.force, r.max_penetration)
+    s.contact_report(&sol).swap_remove(0)
 }
 
 /// An icosphere: the icosahedron's faces split `levels` times, vertices
@@ -240,4 +250,86 @@ fn a_sphere_like_body_turned_about_its_centre_presses_as_unturned() {
     let between = (unturned[0] - unturned[1]).abs() / unturned[1];
     eprintln!("STL against mesh: {between:.3e}");
     assert!(between < 2e-2, "{unturned:?}");
+}
+
+/// The tricubic cap's interpolation of the sphere, in the force it gives:
+/// the analytic sphere and the cap agree to 4.0e-5 (measured), as the cap
+/// turned 5° agrees with itself unturned to 2.9e-5 (the test above): the
+/// same tolerance, 2e-4, five times the measured error.
+const TOL_CAP: f64 = 2e-4;
+
+/// The analytic rigid sphere of a `[[contact]]` table (`surface =
+/// "sphere"`, `centre`, `radius`, `motion`) presses the block as the
+/// tricubic cap `[[body]]` of the same sphere does (same block, penalty
+/// ε = 1 MPa/mm, 0.1 mm up): the forces agree to TOL_CAP, the cap's
+/// interpolation of the sphere (measured below, printed), the block is
+/// pressed (force z > 1e-4 N), and the penalty's penetration is the
+/// pressure over ε at every slave point: ε·(−gap) is the nominal pressure,
+/// the report's Cauchy pressure times the slave face's area stretch, which
+/// lies in (1, 1.2) where the squeezed incompressible block spreads
+/// sideways (measured 1.050..1.127; force 2.0144e-3 N, penetration
+/// 1.59e-2 mm, peak Cauchy pressure 1.41e-2 MPa); an open gap carries none.
+#[test]
+fn the_analytic_sphere_from_a_problem_file_presses_as_the_meshed_cap() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    pennate_io::ex::write_region(&d.join("cap.exf"), &cap_mesh()).unwrap();
+    let cap = solve_report(
+        &problem(
+            "[[body]]\nname = \"bone\"\nrigid = true\nmotion = [0.0, 0.0, 0.1]\n\
+             [body.mesh]\nfile = \"cap.exf\"",
+        ),
+        d,
+    );
+    let sphere = solve_report(
+        &problem_pressed_by(
+            "",
+            &format!(
+                "surface = \"sphere\"\ncentre = {CENTRE:?}\nradius = {RADIUS:?}\n\
+                 motion = [0.0, 0.0, 0.1]"
+            ),
+        ),
+        d,
+    );
+    let between = (sphere.force[2] - cap.force[2]).abs() / cap.force[2];
+    let penalty = 1.0;
+    // the penalty law point by point: nominal pressure ε·(−gap) where the
+    // gap is shut, none where it is open; the report's pressure is Cauchy
+    // (per current area), so ε·(−gap)/pressure is the slave face's area
+    // stretch there
+    let mut stretch = [f64::INFINITY, 0.0f64];
+    for p in &sphere.points {
+        if p.gap < 0.0 {
+            let s = penalty * -p.gap / p.pressure;
+            stretch = [stretch[0].min(s), stretch[1].max(s)];
+        } else {
+            assert_eq!(
+                p.pressure, 0.0,
+                "an open gap {} carries {}",
+                p.gap, p.pressure
+            );
+        }
+    }
+    let peak = sphere.points.iter().map(|p| p.pressure).fold(0.0, f64::max);
+    eprintln!(
+        "sphere: force {:?} N, penetration {:.4e} mm, peak pressure {peak:.4e} MPa, \
+         ε·(−gap)/pressure {:.4}..{:.4}; cap: force {:?} N, penetration {:.4e} mm; \
+         sphere against cap {between:.3e}",
+        sphere.force,
+        sphere.max_penetration,
+        stretch[0],
+        stretch[1],
+        cap.force,
+        cap.max_penetration
+    );
+    assert!(
+        sphere.force[2] > 1e-4,
+        "the block is pressed: {:?}",
+        sphere.force
+    );
+    assert!(between < TOL_CAP, "sphere against cap {between:e}");
+    assert!(
+        stretch[0] > 1.0 && stretch[1] < 1.2,
+        "area stretch {stretch:?}"
+    );
 }
