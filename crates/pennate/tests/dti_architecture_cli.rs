@@ -78,6 +78,25 @@ fn tracts_from_a_tck_against_a_plane() {
     }
     let rows = csv_rows(&out.join("tracts.csv"));
     assert_eq!(rows.len(), 3);
+    // the ParaView copy carries the measures as point data of the tracts,
+    // and the histograms are PNG images (signature, and more than a header)
+    let vtp = std::fs::read(out.join("tracts.vtp")).unwrap();
+    let vtp = String::from_utf8_lossy(&vtp);
+    for name in ["length_mm", "pennation_deg", "curvature_per_m", "tract"] {
+        assert!(
+            vtp.contains(&format!("Name=\"{name}\"")),
+            "tracts.vtp has no point array {name}"
+        );
+    }
+    assert!(vtp.contains("<Lines>") && vtp.contains("NumberOfLines=\"3\""));
+    for png in ["length.png", "pennation.png", "curvature.png"] {
+        let bytes = std::fs::read(out.join(png)).unwrap();
+        assert!(
+            bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{png} is not a PNG"
+        );
+        assert!(bytes.len() > 2000, "{png}: {} bytes", bytes.len());
+    }
     // the MRtrix copies: one streamline per accepted tract, and per-point
     // scalars matching it, with the CSV's values (float32)
     let smoothed = pennate_io::tck::read_tck(&out.join("tracts.tck")).unwrap();
