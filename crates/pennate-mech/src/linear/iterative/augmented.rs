@@ -166,15 +166,8 @@ mod tests {
      {
         let st = stretched_system([12, 3, 3]);
         let pattern = narrow(&st.s);
-        let n = st.s.pattern.n_free;
-        let geometry = || {
-            DofGeometry::new(
-                &st.s.spaces.elements,
-                &st.s.pattern.free,
-                n,
-                st.s.reference.values(),
-            )
-        };
+        // the rate study's DOF geometry of the same stretched system
+        let geometry = || super::super::rate::geometry(&st.s);
         let layout = Layout::new(&pattern, &st.is_pressure, &geometry()).unwrap();
         let mut blocks = Blocks::new(
             &pattern,

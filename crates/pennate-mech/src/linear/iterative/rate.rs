@@ -82,7 +82,7 @@ pub(super) fn stretched(counts: [usize; 3]) -> Stretched {
     }
 }
 
-fn geometry(s: &Solver) -> DofGeometry {
+pub(super) fn geometry(s: &Solver) -> DofGeometry {
     DofGeometry::new(
         &s.spaces.elements,
         &s.pattern.free,
